@@ -1,0 +1,5 @@
+import sys
+
+from lmorph.cli import main
+
+sys.exit(main())
