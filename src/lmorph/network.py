@@ -1,0 +1,379 @@
+"""The Network value: masses and nonlinear damped springs, attached to an arm and the world.
+
+A network is a struct of arrays (n masses, s springs):
+
+- ``positions`` (n, 2): positions at creation, length units; ``velocities`` (n, 2) initial ones.
+- ``masses`` (n,): mass of each node (default 1).
+- ``kinds`` (n,) int8: :data:`FREE` (moves under the spring forces), :data:`INPUT` (rigidly attached
+  to an arm segment) or :data:`ANCHOR` (fixed in the world).
+- ``segment`` (n,) int64, ``at`` (n,), ``offset`` (n,): the attachment of input masses (segment
+  index 0/1, fraction along it, perpendicular offset in length units; see :mod:`lmorph.arm`);
+  -1, 0, 0 for other kinds.
+- ``springs`` (s, 2) int64: the two mass indices of each spring; ``rest_length``, ``k1``, ``k3``,
+  ``d1``, ``d3`` (s,): the spring law ``F = k3·Δ³ + k1·Δ + d3·v³ + d1·v`` along the spring.
+- ``ids`` (n,): the mass ids of the JSON file (by default 0..n-1); spring ends are indices.
+- ``arm``: the :class:`~lmorph.arm.ArmGeometry`, or None when no mass is an input.
+- ``meta``: free-form provenance (seed, generator, skipped counts, ...).
+
+The JSON format ``lmorph.network`` version 1 is a public contract, see ``docs/network-format.md``.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from lmorph.arm import ArmGeometry, attachment_points
+from lmorph.errors import GrowthError
+from lmorph.validation import format_validation_error
+
+FREE, INPUT, ANCHOR = 0, 1, 2
+KIND_NAMES: tuple[str, str, str] = ("free", "input", "anchor")
+FORMAT_NAME = "lmorph.network"
+FORMAT_VERSION = 1
+SPRING_FIELDS: tuple[str, ...] = ("rest_length", "k1", "k3", "d1", "d3")
+
+
+def _ro(a: Any, dtype: Any, shape: tuple | None = None) -> NDArray:
+    arr = np.array(a, dtype=dtype, copy=True)
+    if shape is not None:
+        arr = arr.reshape(shape)
+    arr.setflags(write=False)
+    return arr
+
+
+@dataclass(frozen=True, eq=False)
+class Network:
+    """An immutable mass-spring network; see the module docstring for the fields and shapes."""
+
+    positions: NDArray[np.float64]
+    masses: NDArray[np.float64]
+    kinds: NDArray[np.int8]
+    springs: NDArray[np.int64]
+    rest_length: NDArray[np.float64]
+    k1: NDArray[np.float64]
+    k3: NDArray[np.float64]
+    d1: NDArray[np.float64]
+    d3: NDArray[np.float64]
+    segment: NDArray[np.int64] | None = None
+    at: NDArray[np.float64] | None = None
+    offset: NDArray[np.float64] | None = None
+    velocities: NDArray[np.float64] | None = None
+    ids: NDArray[np.int64] | None = None
+    arm: ArmGeometry | None = None
+    meta: Mapping[str, Any] = field(default_factory=dict)
+
+    def __post_init__(self) -> None:
+        pos = np.asarray(self.positions, dtype=np.float64)
+        if pos.ndim != 2 or pos.shape[1] != 2:
+            raise GrowthError(f"network positions must have shape (n, 2), got {pos.shape}")
+        n = pos.shape[0]
+        sp = np.asarray(self.springs, dtype=np.int64).reshape(-1, 2)
+        s = sp.shape[0]
+        set_ = lambda name, value: object.__setattr__(self, name, value)  # noqa: E731
+        set_("positions", _ro(pos, np.float64))
+        set_("springs", _ro(sp, np.int64))
+        set_("masses", _ro(self.masses, np.float64, (n,)))
+        set_("kinds", _ro(self.kinds, np.int8, (n,)))
+        zeros = np.zeros(n)
+        seg = np.full(n, -1) if self.segment is None else self.segment
+        set_("segment", _ro(seg, np.int64, (n,)))
+        set_("at", _ro(zeros if self.at is None else self.at, np.float64, (n,)))
+        set_("offset", _ro(zeros if self.offset is None else self.offset, np.float64, (n,)))
+        vel = np.zeros((n, 2)) if self.velocities is None else self.velocities
+        set_("velocities", _ro(vel, np.float64, (n, 2)))
+        set_("ids", _ro(np.arange(n) if self.ids is None else self.ids, np.int64, (n,)))
+        for name in SPRING_FIELDS:
+            set_(name, _ro(getattr(self, name), np.float64, (s,)))
+        set_("meta", dict(self.meta))
+        self._check()
+
+    def _check(self) -> None:
+        n = self.n_masses
+        if not np.all(np.isfinite(self.positions)) or not np.all(np.isfinite(self.velocities)):
+            raise GrowthError("network positions and velocities must be finite")
+        if np.any(~np.isfinite(self.masses) | (self.masses <= 0)):
+            raise GrowthError("network masses must be finite and > 0")
+        if np.any((self.kinds < 0) | (self.kinds > 2)):
+            raise GrowthError("network kinds must be 0 (free), 1 (input) or 2 (anchor)")
+        if len(np.unique(self.ids)) != n:
+            raise GrowthError("network mass ids must be unique")
+        if self.n_springs:
+            if np.any((self.springs < 0) | (self.springs >= n)):
+                raise GrowthError("a spring refers to a mass index out of range")
+            if np.any(self.springs[:, 0] == self.springs[:, 1]):
+                raise GrowthError("a spring joins a mass to itself")
+        for name in SPRING_FIELDS:
+            v = getattr(self, name)
+            if np.any(~np.isfinite(v) | (v < 0)):
+                raise GrowthError(f"spring {name} values must be finite and >= 0")
+        if np.any(self.rest_length <= 0):
+            raise GrowthError("spring rest lengths must be > 0 (two masses at the same place?)")
+        inp = self.kinds == INPUT
+        if np.any(inp):
+            if self.arm is None:
+                raise GrowthError("the network has input masses but no arm")
+            if np.any((self.segment[inp] < 0) | (self.segment[inp] > 1)):
+                raise GrowthError("input masses must be attached to segment 0 or 1")
+            if np.any(~np.isfinite(self.at[inp]) | ~np.isfinite(self.offset[inp])):
+                raise GrowthError("input attachments must be finite")
+
+    # ----------------------------------------------------------------- views
+    @property
+    def n_masses(self) -> int:
+        return int(self.positions.shape[0])
+
+    @property
+    def n_springs(self) -> int:
+        return int(self.springs.shape[0])
+
+    def count(self, kind: int) -> int:
+        """Number of masses of one kind (:data:`FREE`, :data:`INPUT`, :data:`ANCHOR`)."""
+        return int(np.count_nonzero(self.kinds == kind))
+
+    def indices(self, kind: int) -> NDArray[np.int64]:
+        """Indices of the masses of one kind, ascending."""
+        return np.flatnonzero(self.kinds == kind)
+
+    def lengths(self, positions: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Spring lengths (s,) for positions (n, 2) (default: the positions at creation)."""
+        p = self.positions if positions is None else np.asarray(positions)
+        d = p[self.springs[:, 1]] - p[self.springs[:, 0]]
+        return np.hypot(d[:, 0], d[:, 1])
+
+    def degrees(self) -> NDArray[np.int64]:
+        """Number of springs at each mass, shape (n,)."""
+        return np.bincount(self.springs.ravel(), minlength=self.n_masses).astype(np.int64)
+
+    def input_positions(self, angles: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+        """Positions (k, 2) of the input masses for arm angles (default: the arm's initial ones)."""
+        idx = self.indices(INPUT)
+        if self.arm is None or idx.size == 0:
+            return np.zeros((0, 2))
+        q = self.arm.angles if angles is None else angles
+        return attachment_points(self.arm, q, self.segment[idx], self.at[idx], self.offset[idx])
+
+    def replace(self, **changes: Any) -> Network:
+        """A copy with some fields replaced (validated again)."""
+        fields = {name: getattr(self, name) for name in self.__dataclass_fields__}
+        fields.update(changes)
+        return Network(**fields)
+
+    # ------------------------------------------------------------------ JSON
+    def to_json(self) -> dict[str, Any]:
+        """The ``lmorph.network`` version 1 JSON object."""
+        masses = []
+        for i in range(self.n_masses):
+            m: dict[str, Any] = {
+                "id": int(self.ids[i]),
+                "x": float(self.positions[i, 0]),
+                "y": float(self.positions[i, 1]),
+                "m": float(self.masses[i]),
+                "kind": KIND_NAMES[int(self.kinds[i])],
+            }
+            if self.kinds[i] == INPUT:
+                m["segment"] = int(self.segment[i])
+                m["at"] = float(self.at[i])
+                m["offset"] = float(self.offset[i])
+            if self.velocities[i, 0] != 0.0 or self.velocities[i, 1] != 0.0:
+                m["vx"] = float(self.velocities[i, 0])
+                m["vy"] = float(self.velocities[i, 1])
+            masses.append(m)
+        springs = [
+            {
+                "a": int(self.ids[self.springs[j, 0]]),
+                "b": int(self.ids[self.springs[j, 1]]),
+                **{name: float(getattr(self, name)[j]) for name in SPRING_FIELDS},
+            }
+            for j in range(self.n_springs)
+        ]
+        out: dict[str, Any] = {"format": FORMAT_NAME, "version": FORMAT_VERSION}
+        if self.arm is not None:
+            out["arm"] = self.arm.to_json()
+        out["masses"] = masses
+        out["springs"] = springs
+        out["meta"] = _jsonable(self.meta)
+        return out
+
+    @classmethod
+    def from_json(cls, data: Any, source: str = "<network>") -> Network:
+        """Validate a ``lmorph.network`` JSON object; errors name ``source`` and the key."""
+        try:
+            doc = _NetworkDoc.model_validate(data)
+        except ValidationError as exc:
+            raise GrowthError(format_validation_error(exc, source)) from None
+        index = {}
+        for i, m in enumerate(doc.masses):
+            if m.id in index:
+                raise GrowthError(f"{source}: masses[{i}].id: duplicate id {m.id}")
+            index[m.id] = i
+        arm = None
+        if doc.arm is not None:
+            arm = ArmGeometry(tuple(doc.arm.segments), tuple(doc.arm.shoulder),
+                              tuple(doc.arm.angles_deg))
+        kinds, seg, at, off = [], [], [], []
+        for i, m in enumerate(doc.masses):
+            kinds.append(KIND_NAMES.index(m.kind))
+            if m.kind == "input":
+                if arm is None:
+                    raise GrowthError(f"{source}: masses[{i}]: an input mass needs an 'arm'")
+                if m.segment is None or m.at is None:
+                    raise GrowthError(f"{source}: masses[{i}]: an input needs 'segment' and 'at'")
+                seg.append(m.segment)
+                at.append(m.at)
+                off.append(m.offset or 0.0)
+            else:
+                for key in ("segment", "at", "offset"):
+                    if getattr(m, key) is not None:
+                        raise GrowthError(f"{source}: masses[{i}].{key}: only input masses have it")
+                seg.append(-1)
+                at.append(0.0)
+                off.append(0.0)
+        pairs = []
+        for j, s in enumerate(doc.springs):
+            for end in ("a", "b"):
+                ref = getattr(s, end)
+                if ref not in index:
+                    raise GrowthError(f"{source}: springs[{j}].{end}: no mass has id {ref}")
+            if s.a == s.b:
+                raise GrowthError(f"{source}: springs[{j}]: joins mass {s.a} to itself")
+            pairs.append((index[s.a], index[s.b]))
+        try:
+            return cls(
+                positions=[(m.x, m.y) for m in doc.masses] or np.zeros((0, 2)),
+                velocities=[(m.vx, m.vy) for m in doc.masses] or np.zeros((0, 2)),
+                masses=[m.m for m in doc.masses],
+                kinds=kinds,
+                segment=seg,
+                at=at,
+                offset=off,
+                ids=[m.id for m in doc.masses],
+                springs=pairs or np.zeros((0, 2), dtype=np.int64),
+                **{name: [getattr(s, name) for s in doc.springs] for name in SPRING_FIELDS},
+                arm=arm,
+                meta=doc.meta,
+            )
+        except GrowthError as exc:
+            raise GrowthError(f"{source}: {exc}") from None
+
+    def save(self, path: str | Path) -> None:
+        """Write the JSON file atomically (a temporary name, then a rename)."""
+        write_text_atomic(path, json.dumps(self.to_json(), indent=1) + "\n")
+
+    @classmethod
+    def load(cls, path: str | Path) -> Network:
+        """Read and validate a network JSON file; errors name the file and the key."""
+        p = Path(path)
+        try:
+            text = p.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise GrowthError(f"{p}: no such file") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise GrowthError(f"{p}: cannot read: {exc}") from None
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as exc:
+            raise GrowthError(f"{p}: invalid JSON: {exc}") from None
+        return cls.from_json(data, source=str(p))
+
+    # -------------------------------------------------------------- analysis
+    def to_networkx(self) -> Any:
+        """A ``networkx.Graph``: nodes are mass indices with ``x, y, m, kind, id`` attributes,
+        edges carry the spring fields and ``index`` (row in :attr:`springs`).
+
+        Two springs between the same pair of masses make a ``MultiGraph`` instead.
+        """
+        import networkx as nx
+
+        pairs = {tuple(sorted(map(int, p))) for p in self.springs}
+        g = nx.Graph() if len(pairs) == self.n_springs else nx.MultiGraph()
+        for i in range(self.n_masses):
+            g.add_node(i, x=float(self.positions[i, 0]), y=float(self.positions[i, 1]),
+                       m=float(self.masses[i]), kind=KIND_NAMES[int(self.kinds[i])],
+                       id=int(self.ids[i]))
+        for j, (a, b) in enumerate(self.springs):
+            g.add_edge(int(a), int(b), index=j,
+                       **{name: float(getattr(self, name)[j]) for name in SPRING_FIELDS})
+        return g
+
+
+class _ArmDoc(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    segments: list[float] = Field(min_length=2, max_length=2)
+    shoulder: list[float] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
+    angles_deg: list[float] = Field(default=[90.0, 0.0], min_length=2, max_length=2)
+
+    @field_validator("segments")
+    @classmethod
+    def _positive(cls, v: list[float]) -> list[float]:
+        if not all(math.isfinite(x) and x > 0 for x in v):
+            raise ValueError("segment lengths must be finite and > 0")
+        return v
+
+
+class _MassDoc(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    id: int = Field(ge=0)
+    x: float = Field(allow_inf_nan=False)
+    y: float = Field(allow_inf_nan=False)
+    m: float = Field(default=1.0, gt=0, allow_inf_nan=False)
+    kind: Literal["free", "input", "anchor"]
+    segment: int | None = Field(default=None, ge=0, le=1)
+    at: float | None = Field(default=None, allow_inf_nan=False)
+    offset: float | None = Field(default=None, allow_inf_nan=False)
+    vx: float = Field(default=0.0, allow_inf_nan=False)
+    vy: float = Field(default=0.0, allow_inf_nan=False)
+
+
+class _SpringDoc(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    a: int
+    b: int
+    rest_length: float = Field(gt=0, allow_inf_nan=False)
+    k1: float = Field(ge=0, allow_inf_nan=False)
+    k3: float = Field(ge=0, allow_inf_nan=False)
+    d1: float = Field(ge=0, allow_inf_nan=False)
+    d3: float = Field(ge=0, allow_inf_nan=False)
+
+
+class _NetworkDoc(BaseModel):
+    model_config = ConfigDict(extra="forbid")
+    format: Literal["lmorph.network"]
+    version: Literal[1]
+    arm: _ArmDoc | None = None
+    masses: list[_MassDoc]
+    springs: list[_SpringDoc] = []
+    meta: dict[str, Any] = {}
+
+
+def _jsonable(obj: Any) -> Any:
+    if isinstance(obj, Mapping):
+        return {str(k): _jsonable(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_jsonable(v) for v in obj]
+    if isinstance(obj, np.generic):
+        return obj.item()
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return obj
+
+
+def write_text_atomic(path: str | Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
+    p = Path(path)
+    tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}")
+    try:
+        tmp.write_text(text, encoding="utf-8")
+        os.replace(tmp, p)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise GrowthError(f"{p}: cannot write: {exc.strerror}") from None

@@ -1,0 +1,31 @@
+"""Turning pydantic validation errors into one-line-per-problem messages that name the key."""
+
+from __future__ import annotations
+
+from pydantic import ValidationError
+
+
+def key_path(loc: tuple, prefix: str = "") -> str:
+    """Render a pydantic location tuple as ``table.key[3].field``."""
+    out = prefix
+    for part in loc:
+        if isinstance(part, int):
+            out += f"[{part}]"
+        else:
+            out += f".{part}" if out else str(part)
+    return out or "(top level)"
+
+
+def format_validation_error(exc: ValidationError, source: str, prefix: str = "") -> str:
+    """A message naming ``source`` and each offending key path, at most 8 problems."""
+    lines = []
+    errors = exc.errors(include_url=False)
+    for err in errors[:8]:
+        msg = err["msg"]
+        if err["type"] == "extra_forbidden":
+            msg = "unknown key"
+        loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
+        lines.append(f"{source}: {key_path(loc, prefix)}: {msg}")
+    if len(errors) > 8:
+        lines.append(f"{source}: ... and {len(errors) - 8} more problems")
+    return "\n".join(lines)
