@@ -1,0 +1,235 @@
+"""The immutable :class:`Grammar` and reading it from an ``[lsystem]`` TOML table."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from lmorph.errors import GrammarError
+from lmorph.lsystem.expr import ExprError, compile_expr
+from lmorph.lsystem.rules import Rule, RuleError, arities, parse_rule
+from lmorph.lsystem.word import (
+    CLOSE,
+    CUT,
+    OPEN,
+    Tokenizer,
+    Word,
+    check_brackets,
+    make,
+    plain,
+)
+from lmorph.tomlio import load_toml
+
+__all__ = ["DEFAULT_MAX_SYMBOLS", "Grammar", "load_grammar"]
+
+DEFAULT_MAX_SYMBOLS = 10_000_000
+_KEYS = ("axiom", "rules", "iterations", "seed", "max_symbols", "ignore", "modules")
+_REQUIRED = ("axiom", "rules", "iterations")
+
+
+def _shorten(text: str, limit: int = 60) -> str:
+    return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+@dataclass(frozen=True)
+class Grammar:
+    """A parsed L-system; build it with :meth:`from_table` or :func:`load_grammar`.
+
+    ``axiom`` is the start word, ``rules`` the productions in file order, ``iterations`` the
+    default number of derivation steps, ``seed`` the default seed of the derivation's random
+    stream, ``max_symbols`` the longest word allowed, ``ignore`` the module names skipped when
+    matching contexts, ``modules`` the declared multi-character names, ``arity`` the number of
+    parameters of every module name, ``source`` and ``key_prefix`` name the file and table in
+    error messages.
+    """
+
+    axiom: Word
+    rules: tuple[Rule, ...]
+    iterations: int
+    seed: int = 0
+    max_symbols: int = DEFAULT_MAX_SYMBOLS
+    ignore: tuple[str, ...] = ()
+    modules: tuple[str, ...] = ()
+    arity: Mapping[str, int] = field(default_factory=dict, repr=False, compare=False)
+    source: str = "<grammar>"
+    key_prefix: str = "lsystem"
+    _engine: Any = field(default=None, init=False, repr=False, compare=False)
+
+    def __post_init__(self) -> None:
+        from lmorph.lsystem.derive import build_engine
+
+        object.__setattr__(self, "_engine", build_engine(self))
+
+    def where(self, key: str) -> str:
+        """``source: prefix.key`` for error messages."""
+        return f"{self.source}: {self.key_prefix}.{key}"
+
+    def rule_where(self, index: int) -> str:
+        return f'{self.where(f"rules[{index}]")} "{_shorten(self.rules[index].text)}"'
+
+    @classmethod
+    def from_table(
+        cls, table: Mapping[str, Any], source: str = "<grammar>", key_prefix: str = "lsystem"
+    ) -> Grammar:
+        """Parse the contents of an ``[lsystem]`` table (a dict as :mod:`tomllib` returns it).
+
+        Raises :class:`~lmorph.errors.GrammarError` naming ``source``, the key path and, for a rule,
+        its 0-based index and text: ``g.toml: lsystem.rules[2] "A -> B(x": ...``.
+        """
+
+        def where(key: str) -> str:
+            return f"{source}: {key_prefix}.{key}" if key_prefix else f"{source}: {key}"
+
+        if not isinstance(table, Mapping):
+            raise GrammarError(f"{source}: {key_prefix} must be a table")
+        for key in table:
+            if key not in _KEYS:
+                raise GrammarError(f"{where(key)}: unknown key (known: {', '.join(_KEYS)})")
+        for key in _REQUIRED:
+            if key not in table:
+                raise GrammarError(f"{where(key)}: missing (required: {', '.join(_REQUIRED)})")
+
+        def integer(key: str, default: int, lo: int) -> int:
+            v = table.get(key, default)
+            if isinstance(v, bool) or not isinstance(v, int):
+                raise GrammarError(f"{where(key)}: must be an integer, not {type(v).__name__} "
+                                   f"{v!r}")
+            if v < lo:
+                raise GrammarError(f"{where(key)}: must be >= {lo}, not {v}")
+            return v
+
+        iterations = integer("iterations", 0, 0)
+        seed = integer("seed", 0, 0)
+        max_symbols = integer("max_symbols", DEFAULT_MAX_SYMBOLS, 1)
+
+        modules = table.get("modules", [])
+        if not isinstance(modules, list) or not all(isinstance(x, str) for x in modules):
+            raise GrammarError(f"{where('modules')}: must be a list of strings")
+        try:
+            tok = Tokenizer(modules)
+        except ValueError as exc:
+            raise GrammarError(f"{where('modules')}: {exc}") from None
+
+        ignore_v = table.get("ignore", "")
+        if isinstance(ignore_v, str):
+            try:
+                items = tok.split(ignore_v)
+            except ValueError as exc:
+                raise GrammarError(f"{where('ignore')}: {exc}") from None
+            if any(args is not None for _n, args, _c in items):
+                raise GrammarError(f"{where('ignore')}: list module names without parameters")
+            ignore = tuple(dict.fromkeys(name for name, _a, _c in items))
+        elif isinstance(ignore_v, list) and all(isinstance(x, str) and x for x in ignore_v):
+            ignore = tuple(dict.fromkeys(ignore_v))
+        else:
+            raise GrammarError(f"{where('ignore')}: must be a string of symbols or a list of "
+                               "module names")
+        for name in ignore:
+            if name in (OPEN, CLOSE):
+                raise GrammarError(f"{where('ignore')}: brackets cannot be ignored")
+
+        axiom_v = table["axiom"]
+        if not isinstance(axiom_v, str):
+            raise GrammarError(f"{where('axiom')}: must be a string, not "
+                               f"{type(axiom_v).__name__}")
+        try:
+            axiom = _parse_axiom(axiom_v, tok)
+        except ValueError as exc:
+            raise GrammarError(f'{where("axiom")} "{_shorten(axiom_v)}": {exc}') from None
+
+        rules_v = table["rules"]
+        if not isinstance(rules_v, list):
+            raise GrammarError(f"{where('rules')}: must be a list of strings, not "
+                               f"{type(rules_v).__name__}")
+        rules = []
+        for i, text in enumerate(rules_v):
+            if not isinstance(text, str):
+                raise GrammarError(f"{where(f'rules[{i}]')}: must be a string, not "
+                                   f"{type(text).__name__} {text!r}")
+            try:
+                rules.append(parse_rule(text, i, tok))
+            except RuleError as exc:
+                raise GrammarError(f'{where(f"rules[{i}]")} "{_shorten(text)}": {exc}') from None
+
+        # one arity per module name, first fixed by the axiom, then by the rules in order
+        arity: dict[str, int] = {}
+        seen_at: dict[str, str] = {}
+        for m in axiom:
+            if m[0] not in arity:
+                arity[m[0]] = len(m[1])
+                seen_at[m[0]] = "the axiom"
+            elif arity[m[0]] != len(m[1]):
+                raise GrammarError(
+                    f"{where('axiom')}: {m[0]} has {_nparams(len(m[1]))} here but "
+                    f"{_nparams(arity[m[0]])} earlier in the axiom"
+                )
+        for rule in rules:
+            for name, k, part in arities(rule):
+                if name not in arity:
+                    arity[name] = k
+                    seen_at[name] = f"rules[{rule.index}]"
+                elif arity[name] != k:
+                    raise GrammarError(
+                        f'{where(f"rules[{rule.index}]")} "{_shorten(rule.text)}": wrong number '
+                        f"of arguments: {part} {name} has {_nparams(k)}, but {name} has "
+                        f"{_nparams(arity[name])} in {seen_at[name]}"
+                    )
+        return cls(
+            axiom=axiom,
+            rules=tuple(rules),
+            iterations=iterations,
+            seed=seed,
+            max_symbols=max_symbols,
+            ignore=ignore,
+            modules=tok.modules,
+            arity=arity,
+            source=source,
+            key_prefix=key_prefix,
+        )
+
+
+def _nparams(k: int) -> str:
+    return "no parameters" if k == 0 else f"{k} parameter" + ("s" if k > 1 else "")
+
+
+def _parse_axiom(text: str, tok: Tokenizer) -> Word:
+    items = tok.split(text)
+    if not items:
+        raise ValueError("the axiom is empty")
+    word = []
+    for name, args, col in items:
+        if args is None:
+            word.append(plain(name))
+            continue
+        if name in (OPEN, CLOSE, CUT):
+            raise ValueError(f"{name!r} takes no parameters")
+        vals = []
+        for a in args:
+            try:
+                e = compile_expr(a, {}, condition=False)
+            except ExprError as exc:
+                raise ValueError(f"{name}(...) at column {col + 1}: {exc}") from None
+            if e.draws or not e.constant:
+                raise ValueError(f"{name}(...) at column {col + 1}: axiom parameters must be "
+                                 "constant numbers")
+            vals.append(float(e.fn(())))
+        word.append(make(name, tuple(vals)))
+    msg = check_brackets(m[0] for m in word)
+    if msg:
+        raise ValueError(msg)
+    return tuple(word)
+
+
+def load_grammar(path: str | Path, key_prefix: str = "lsystem") -> Grammar:
+    """Read the ``[lsystem]`` table of a TOML file (other top-level tables are ignored)."""
+    data = load_toml(path)
+    table: Any = data
+    for part in key_prefix.split("."):
+        if not isinstance(table, dict) or part not in table:
+            raise GrammarError(f"{path}: no [{key_prefix}] table")
+        table = table[part]
+    if not isinstance(table, dict):
+        raise GrammarError(f"{path}: {key_prefix} must be a table, not {type(table).__name__}")
+    return Grammar.from_table(table, source=str(path), key_prefix=key_prefix)
