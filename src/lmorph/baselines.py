@@ -1,0 +1,240 @@
+"""Random baseline networks, for comparing grown networks with the usual way of making them.
+
+- ``"delaunay"`` (Hauser et al.): free masses at random points uniform in the region, all masses
+  (inputs and anchors included) joined by a Delaunay triangulation; springs between two fixed
+  masses are dropped. When fewer springs are asked for, random springs are removed as long as
+  every free mass stays connected to an input or anchor; when more are asked for than the
+  triangulation has, the shortest other pairs are added.
+- ``"uniform"`` (the paper's description): free masses placed uniformly at random in the region,
+  "springs between randomly selected masses": each free mass, in random order, is first joined to
+  a random mass already attached (so all stay connected to an input or anchor), then the remaining
+  springs join random pairs (no duplicates, never two fixed masses).
+
+Both start with the arm's inputs and anchors (in that order), keep ``min_mass_distance`` between
+masses, and draw k1, k3, d1, d3 log-uniformly from ``growth.springs``; unlike grown networks they
+ignore the other growth constraints. Counts: ``n_masses`` counts inputs and anchors too. With
+``like=`` and no ``region``, the free masses go into like's bounding box (same extent).
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from lmorph.errors import GrowthError
+from lmorph.growth.config import ArmSection, BoxRegion, DiscRegion, GrowthSection
+from lmorph.growth.interpreter import seed_streams
+from lmorph.network import FREE, Network
+
+#: spawn-key word of the baseline streams ("base").
+BASELINE_STREAM = 0x62617365
+KINDS: tuple[str, ...] = ("delaunay", "uniform")
+
+
+def _place(region: DiscRegion | BoxRegion, fixed: np.ndarray, n_free: int, dmin: float,
+           rng: np.random.Generator, max_tries: int) -> np.ndarray:
+    """``n_free`` points uniform in the region, each at least ``dmin`` from all others."""
+    pts = [p for p in fixed]
+    placed = 0
+    tries = 0
+    budget = max_tries * max(n_free, 1)
+    while placed < n_free:
+        batch = region.sample(rng, 64)
+        for q in batch:
+            tries += 1
+            if tries > budget:
+                raise GrowthError(
+                    f"random network: could place only {placed} of {n_free} free masses with "
+                    f"min_mass_distance {dmin:g} in the region ({region.describe()})"
+                )
+            if dmin > 0 and pts:
+                d = np.asarray(pts) - q
+                if np.min(d[:, 0] ** 2 + d[:, 1] ** 2) < dmin * dmin:
+                    continue
+            pts.append(q)
+            placed += 1
+            if placed == n_free:
+                break
+    return np.asarray(pts, dtype=np.float64).reshape(-1, 2)[len(fixed):]
+
+
+def _delaunay_edges(points: np.ndarray) -> list[tuple[int, int]]:
+    from scipy.spatial import Delaunay, QhullError
+
+    try:
+        tri = Delaunay(points)
+    except QhullError as exc:
+        raise GrowthError(f"random network: Delaunay triangulation failed: {exc}") from None
+    edges = set()
+    for simplex in tri.simplices:
+        for i in range(3):
+            a, b = int(simplex[i]), int(simplex[(i + 1) % 3])
+            edges.add((min(a, b), max(a, b)))
+    return sorted(edges)
+
+
+def _connected_to_fixed(n: int, fixed: np.ndarray, edges: list[tuple[int, int]]) -> bool:
+    adj: list[list[int]] = [[] for _ in range(n)]
+    for a, b in edges:
+        adj[a].append(b)
+        adj[b].append(a)
+    seen = np.zeros(n, dtype=bool)
+    stack = [int(i) for i in np.flatnonzero(fixed)]
+    seen[stack] = True
+    while stack:
+        i = stack.pop()
+        for j in adj[i]:
+            if not seen[j]:
+                seen[j] = True
+                stack.append(j)
+    return bool(np.all(seen | fixed))
+
+
+def random_network(
+    kind: Literal["delaunay", "uniform"],
+    arm: ArmSection,
+    growth: GrowthSection,
+    seed: int | np.random.SeedSequence,
+    n_masses: int | None = None,
+    n_springs: int | None = None,
+    like: Network | None = None,
+    region: DiscRegion | BoxRegion | None = None,
+) -> Network:
+    """A random baseline network attached to the arm's inputs and anchors.
+
+    Args:
+        kind: ``"delaunay"`` or ``"uniform"`` (see the module docstring).
+        arm: inputs and anchors (the first masses).
+        growth: spring parameter ranges, ``min_mass_distance``, ``max_tries`` and the region.
+        seed: seed; placement, springs and spring parameters use separate streams.
+        n_masses: total masses including inputs and anchors (default: like's, else fixed + 14).
+        n_springs: springs (default: like's; else all Delaunay edges, or round(2.25·n_masses)).
+        like: a network whose numbers of masses and springs to match.
+        region: where the free masses go (default: like's bounding box when ``like`` is given,
+            else the ``growth.constraints`` region).
+
+    Raises:
+        GrowthError: impossible counts (fewer masses than fixed nodes, more springs than the
+            triangulation or the free pairs allow, too few to connect every free mass).
+    """
+    if kind not in KINDS:
+        raise GrowthError(f"random network: unknown kind {kind!r} (one of {', '.join(KINDS)})")
+    fixed_pos = np.concatenate([arm.input_positions(), arm.anchor_positions()]).reshape(-1, 2)
+    n_fixed = len(fixed_pos)
+    if like is not None:
+        n_masses = like.n_masses if n_masses is None else n_masses
+        n_springs = like.n_springs if n_springs is None else n_springs
+    n_masses = n_fixed + 14 if n_masses is None else int(n_masses)
+    if n_masses < n_fixed:
+        raise GrowthError(f"random network: n_masses = {n_masses} is below the {n_fixed} inputs "
+                          "and anchors it must include")
+    n_free = n_masses - n_fixed
+    if n_springs is None:
+        n_springs = -1 if kind == "delaunay" else round(2.25 * n_masses)
+    n_springs = int(n_springs)
+    if n_springs >= 0 and n_springs < n_free:
+        raise GrowthError(f"random network: n_springs = {n_springs} cannot connect all "
+                          f"{n_free} free masses (needs at least {n_free})")
+    place_rng, spring_rng, param_rng = seed_streams(seed, BASELINE_STREAM, 3)
+    if region is None and like is not None and like.n_masses:
+        lo, hi = like.positions.min(axis=0), like.positions.max(axis=0)
+        region = BoxRegion(shape="box", min=tuple(lo - 1e-6), max=tuple(hi + 1e-6))
+    reg = region or growth.constraints.region_for(arm)
+    free_pos = _place(reg, fixed_pos, n_free, growth.constraints.min_mass_distance, place_rng,
+                      growth.max_tries)
+    pos = np.concatenate([fixed_pos, free_pos])
+    is_fixed = np.arange(n_masses) < n_fixed
+    if kind == "delaunay":
+        edges = _delaunay(pos, is_fixed, n_springs, spring_rng)
+    else:
+        edges = _uniform(n_masses, n_fixed, n_springs, spring_rng)
+    sp = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    d = pos[sp[:, 1]] - pos[sp[:, 0]]
+    kinds = np.full(n_masses, FREE, dtype=np.int8)
+    kinds[: len(arm.inputs)] = 1
+    kinds[len(arm.inputs): n_fixed] = 2
+    segment = np.full(n_masses, -1)
+    at = np.zeros(n_masses)
+    offset = np.zeros(n_masses)
+    for i, spec in enumerate(arm.inputs):
+        segment[i], at[i], offset[i] = spec.segment, spec.at, spec.offset
+    return Network(
+        positions=pos,
+        masses=np.full(n_masses, growth.mass),
+        kinds=kinds,
+        springs=sp,
+        rest_length=np.hypot(d[:, 0], d[:, 1]),
+        segment=segment,
+        at=at,
+        offset=offset,
+        arm=arm.geometry(),
+        meta={"seed": None if isinstance(seed, np.random.SeedSequence) else int(seed),
+              "generator": kind},
+        **growth.springs.draw(param_rng, len(sp)),
+    )
+
+
+def _delaunay(pos: np.ndarray, is_fixed: np.ndarray, n_springs: int,
+              rng: np.random.Generator) -> list[tuple[int, int]]:
+    n = len(pos)
+    if n < 3:
+        raise GrowthError(f"random network: a Delaunay triangulation needs 3 masses, got {n}")
+    edges = [e for e in _delaunay_edges(pos) if not (is_fixed[e[0]] and is_fixed[e[1]])]
+    if n_springs < 0:
+        return edges
+    if n_springs > len(edges):
+        # too few triangulation edges: add the shortest other pairs with a free end
+        have = set(edges)
+        extra = [(a, b) for a in range(n) for b in range(a + 1, n)
+                 if (a, b) not in have and not (is_fixed[a] and is_fixed[b])]
+        if n_springs > len(edges) + len(extra):
+            raise GrowthError(f"random network: n_springs = {n_springs} exceeds the "
+                              f"{len(edges) + len(extra)} pairs of {n} masses with a free end")
+        ln = np.array([np.hypot(*(pos[b] - pos[a])) for a, b in extra])
+        add = [extra[i] for i in np.argsort(ln, kind="stable")[: n_springs - len(edges)]]
+        return edges + add
+    # remove random edges whose removal keeps every free mass attached
+    order = list(rng.permutation(len(edges)))
+    keep = list(edges)
+    for idx in order:
+        if len(keep) == n_springs:
+            break
+        e = edges[idx]
+        trial = [x for x in keep if x != e]
+        if _connected_to_fixed(n, is_fixed, trial):
+            keep = trial
+    if len(keep) != n_springs:
+        raise GrowthError(f"random network: cannot remove Delaunay edges down to n_springs = "
+                          f"{n_springs} and keep every free mass attached")
+    return keep
+
+
+def _uniform(n: int, n_fixed: int, n_springs: int, rng: np.random.Generator
+             ) -> list[tuple[int, int]]:
+    n_free = n - n_fixed
+    possible = n_free * (n_free - 1) // 2 + n_free * n_fixed
+    if n_springs > possible:
+        raise GrowthError(f"random network: n_springs = {n_springs} exceeds the {possible} "
+                          f"pairs of {n} masses that have a free end")
+    if n_fixed == 0 and n_free:
+        raise GrowthError("random network: needs at least one input or anchor")
+    attached = list(range(n_fixed))
+    edges: list[tuple[int, int]] = []
+    pairs: set[tuple[int, int]] = set()
+    for i in rng.permutation(np.arange(n_fixed, n)):
+        j = attached[int(rng.integers(len(attached)))]
+        e = (min(int(i), j), max(int(i), j))
+        edges.append(e)
+        pairs.add(e)
+        attached.append(int(i))
+    while len(edges) < n_springs:
+        a, b = (int(x) for x in rng.integers(n, size=2))
+        if a == b or (a < n_fixed and b < n_fixed):
+            continue
+        e = (min(a, b), max(a, b))
+        if e in pairs:
+            continue
+        pairs.add(e)
+        edges.append(e)
+    return edges

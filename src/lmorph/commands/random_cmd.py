@@ -1,0 +1,51 @@
+"""``lmorph random FILE.toml --kind delaunay|uniform [--like network.json] [--seed S] ...``.
+
+A random baseline network on the arm of FILE, with its spring ranges and region
+(see :mod:`lmorph.baselines`).
+"""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+from lmorph.commands.grow import add_output_args, emit
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``random`` sub-command."""
+    p = subparsers.add_parser(
+        "random",
+        help="make a random baseline network (Delaunay or uniform)",
+        description="Make a random network on the arm of FILE's [arm] table, with the spring "
+        "ranges and region of its [growth] table, optionally matching the numbers of masses and "
+        "springs of another network.",
+    )
+    p.add_argument("file", metavar="FILE.toml", help="growth or experiment file")
+    p.add_argument("--kind", choices=("delaunay", "uniform"), required=True)
+    p.add_argument("--like", metavar="network.json", default=None,
+                   help="match this network's numbers of masses and springs")
+    p.add_argument("--masses", type=int, default=None, metavar="N",
+                   help="total masses, inputs and anchors included")
+    p.add_argument("--springs", type=int, default=None, metavar="S", help="number of springs")
+    p.add_argument("--seed", type=int, default=None, metavar="S",
+                   help="seed (default: growth.seed)")
+    add_output_args(p)
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load the tables, make the network, print."""
+    from lmorph.baselines import random_network
+    from lmorph.errors import ConfigError
+    from lmorph.growth import load_growth_file
+    from lmorph.network import Network
+
+    _, arm, growth = load_growth_file(args.file)
+    like = Network.load(args.like) if args.like else None
+    seed = growth.seed if args.seed is None else args.seed
+    if seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {seed}")
+    net = random_network(args.kind, arm, growth, seed, n_masses=args.masses,
+                         n_springs=args.springs, like=like)
+    return emit(net, args)

@@ -1,0 +1,40 @@
+"""``lmorph show network.json [--png out.png]``: statistics of a network file, and the figure."""
+
+from __future__ import annotations
+
+import argparse
+from typing import Any
+
+
+def register(subparsers: Any) -> None:
+    """Add the ``show`` sub-command."""
+    p = subparsers.add_parser(
+        "show",
+        help="print a network's statistics (and draw it)",
+        description="Load an lmorph.network JSON file, print its statistics and optionally "
+        "draw it with the arm.",
+    )
+    p.add_argument("network", metavar="network.json")
+    p.add_argument("--png", metavar="out.png", default=None, help="draw the network (PNG)")
+    p.add_argument("--color-by", choices=("k1", "k3", "d1", "d3", "none"), default="k1",
+                   help="what shades the springs (default k1)")
+    p.add_argument("--json", action="store_true", help="print the statistics as JSON")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Load, print, draw."""
+    import json
+
+    from lmorph.network import Network
+    from lmorph.network_stats import format_stats, network_stats
+
+    net = Network.load(args.network)
+    stats = network_stats(net)
+    print(json.dumps(stats, indent=1) if args.json else format_stats(stats))
+    if args.png:
+        from lmorph.viz import plot_network
+
+        plot_network(net, args.png, color_by=args.color_by)
+        print(f"wrote {args.png}")
+    return 0

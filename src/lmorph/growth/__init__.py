@@ -1,0 +1,39 @@
+"""Growing mass-spring networks from L-system words.
+
+>>> from lmorph.growth import ArmSection, GrowthSection, grow, load_growth_file
+
+The ``[arm]`` and ``[growth]`` tables are pydantic models (:class:`ArmSection`,
+:class:`GrowthSection`); :func:`grow` interprets a word into a :class:`lmorph.network.Network`.
+The file format is documented in ``docs/growth.md``.
+"""
+
+from lmorph.growth.config import (
+    ArmSection,
+    BoxRegion,
+    Constraints,
+    DiscRegion,
+    GrowthSection,
+    InputSpec,
+    SpringRanges,
+    parse_section,
+)
+from lmorph.growth.files import GrowthFile, grow_file, load_growth_file, parse_growth_tables
+from lmorph.growth.interpreter import check_compatible, grow, seed_streams
+
+__all__ = [
+    "ArmSection",
+    "BoxRegion",
+    "Constraints",
+    "DiscRegion",
+    "GrowthFile",
+    "GrowthSection",
+    "InputSpec",
+    "SpringRanges",
+    "check_compatible",
+    "grow",
+    "grow_file",
+    "load_growth_file",
+    "parse_growth_tables",
+    "parse_section",
+    "seed_streams",
+]

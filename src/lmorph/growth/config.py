@@ -1,0 +1,439 @@
+"""The ``[arm]`` and ``[growth]`` tables of a growth (or experiment) file, as pydantic models.
+
+Every key has a documented default (see ``docs/growth.md``); unknown keys are errors. The models
+are plain values: :func:`lmorph.growth.grow` reads them, and a larger experiment schema can embed
+them as fields.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from typing import Annotated, Any, ClassVar, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic_core import PydanticCustomError
+
+from lmorph.arm import ArmGeometry, attachment_points, default_inputs
+from lmorph.errors import ConfigError
+from lmorph.validation import format_validation_error
+
+_STRICT = ConfigDict(extra="forbid", frozen=True)
+Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+
+def _pair(v: Any) -> Any:
+    """Accept a TOML array of two numbers as a tuple."""
+    return tuple(v) if isinstance(v, list) else v
+
+
+# ------------------------------------------------------------------------------------------ arm
+class InputSpec(BaseModel):
+    """One input node, rigidly attached to an arm segment (see :mod:`lmorph.arm`)."""
+
+    model_config = _STRICT
+    segment: Literal[0, 1]
+    at: Finite = Field(ge=0.0, le=1.0)
+    offset: Finite = 0.0
+
+
+class ArmSection(BaseModel):
+    """The ``[arm]`` table: the arm's geometry, its input nodes and the world anchors.
+
+    Defaults are the paper's arm: segments 10 and 10, shoulder (0, 1), angles (90°, 0°), the four
+    inputs of :func:`lmorph.arm.default_inputs` and one anchor at (-6, 1).
+    """
+
+    model_config = _STRICT
+    segments: tuple[Finite, Finite] = (10.0, 10.0)
+    shoulder: tuple[Finite, Finite] = (0.0, 1.0)
+    angles_deg: tuple[Finite, Finite] = (90.0, 0.0)
+    inputs: tuple[InputSpec, ...] = Field(
+        default_factory=lambda: tuple(InputSpec(**d) for d in default_inputs())
+    )
+    anchors: tuple[tuple[Finite, Finite], ...] = ((-6.0, 1.0),)
+
+    _pairs = field_validator("segments", "shoulder", "angles_deg", mode="before")(_pair)
+
+    @field_validator("anchors", mode="before")
+    @classmethod
+    def _anchor_pairs(cls, v: Any) -> Any:
+        return tuple(_pair(a) for a in v) if isinstance(v, list) else v
+
+    @field_validator("segments")
+    @classmethod
+    def _positive(cls, v: tuple[float, float]) -> tuple[float, float]:
+        if min(v) <= 0:
+            raise ValueError("segment lengths must be > 0")
+        return v
+
+    @model_validator(mode="after")
+    def _something_to_attach(self) -> ArmSection:
+        if not self.inputs and not self.anchors:
+            raise ValueError("the arm needs at least one input or anchor to attach a network to")
+        return self
+
+    def geometry(self) -> ArmGeometry:
+        """The :class:`~lmorph.arm.ArmGeometry` of this table."""
+        return ArmGeometry(self.segments, self.shoulder, self.angles_deg)
+
+    def input_positions(self) -> NDArray[np.float64]:
+        """Positions (k, 2) of the input nodes at the initial angles, length units."""
+        if not self.inputs:
+            return np.zeros((0, 2))
+        g = self.geometry()
+        return attachment_points(
+            g, g.angles, [i.segment for i in self.inputs], [i.at for i in self.inputs],
+            [i.offset for i in self.inputs],
+        )
+
+    def anchor_positions(self) -> NDArray[np.float64]:
+        """Positions (a, 2) of the anchors, length units."""
+        return np.array(self.anchors, dtype=np.float64).reshape(-1, 2)
+
+
+# ------------------------------------------------------------------------------ constraints
+class DiscRegion(BaseModel):
+    """A disc: every mass must lie within ``radius`` of ``center`` (boundary included)."""
+
+    model_config = _STRICT
+    shape: Literal["disc"]
+    center: tuple[Finite, Finite]
+    radius: Finite = Field(gt=0)
+    _pairs = field_validator("center", mode="before")(_pair)
+
+    def contains(self, p: NDArray[np.float64], tol: float = 1e-9) -> NDArray[np.bool_]:
+        """Whether points (..., 2) lie in the disc."""
+        d = np.asarray(p, dtype=np.float64) - np.asarray(self.center)
+        return np.hypot(d[..., 0], d[..., 1]) <= self.radius + tol
+
+    def sample(self, rng: np.random.Generator, n: int) -> NDArray[np.float64]:
+        """``n`` points uniform by area in the disc, shape (n, 2)."""
+        r = self.radius * np.sqrt(rng.random(n))
+        phi = rng.uniform(0.0, 2.0 * np.pi, n)
+        return np.asarray(self.center) + np.stack([r * np.cos(phi), r * np.sin(phi)], axis=-1)
+
+    def describe(self) -> str:
+        return f"disc of radius {self.radius:g} around ({self.center[0]:g}, {self.center[1]:g})"
+
+
+class BoxRegion(BaseModel):
+    """An axis-aligned box ``min <= (x, y) <= max`` (boundary included)."""
+
+    model_config = _STRICT
+    shape: Literal["box"]
+    min: tuple[Finite, Finite]
+    max: tuple[Finite, Finite]
+    _pairs = field_validator("min", "max", mode="before")(_pair)
+
+    @model_validator(mode="after")
+    def _ordered(self) -> BoxRegion:
+        if not (self.min[0] < self.max[0] and self.min[1] < self.max[1]):
+            raise ValueError("the box needs min < max in both x and y")
+        return self
+
+    def contains(self, p: NDArray[np.float64], tol: float = 1e-9) -> NDArray[np.bool_]:
+        """Whether points (..., 2) lie in the box."""
+        q = np.asarray(p, dtype=np.float64)
+        lo, hi = np.asarray(self.min) - tol, np.asarray(self.max) + tol
+        return np.all((q >= lo) & (q <= hi), axis=-1)
+
+    def sample(self, rng: np.random.Generator, n: int) -> NDArray[np.float64]:
+        """``n`` points uniform in the box, shape (n, 2)."""
+        return rng.uniform(np.asarray(self.min), np.asarray(self.max), size=(n, 2))
+
+    def describe(self) -> str:
+        return (f"box ({self.min[0]:g}, {self.min[1]:g})..({self.max[0]:g}, {self.max[1]:g})")
+
+
+Region = Annotated[DiscRegion | BoxRegion, Field(discriminator="shape")]
+
+
+def _range(lo_gt: float | None = None):
+    """A validator for ``[lo, hi]`` pairs: finite (hi may be inf), lo <= hi, lo > lo_gt."""
+
+    def check(v: tuple[float, float]) -> tuple[float, float]:
+        lo, hi = v
+        if math.isnan(lo) or math.isnan(hi) or math.isinf(lo):
+            raise ValueError("the range must hold numbers (the upper end may be inf)")
+        if lo_gt is not None and lo <= lo_gt:
+            raise ValueError(f"the lower end must be > {lo_gt:g}, got {lo:g}")
+        if hi < lo:
+            raise ValueError(f"the upper end {hi:g} is below the lower end {lo:g}")
+        return v
+
+    return check
+
+
+class Constraints(BaseModel):
+    """``[growth.constraints]``: what every instruction must respect (and the baselines' region).
+
+    Attributes:
+        spring_length: allowed spring length at creation ``[lo, hi]``, lo > 0.
+        min_mass_distance: smallest allowed distance between two masses.
+        max_springs_per_mass: most springs at one mass (0: unlimited); inputs and anchors count too.
+        min_angle_deg: smallest angle between two springs that meet at a mass.
+        region: where masses may lie; absent: a disc around the shoulder with radius
+            1.25 × (l1 + l2) (25 for the paper's arm). It must contain every input and anchor.
+        no_crossings: refuse a spring that crosses an existing one (springs sharing a mass never
+            count as crossing).
+    """
+
+    model_config = _STRICT
+    spring_length: tuple[float, float] = (0.1, math.inf)
+    min_mass_distance: Finite = Field(default=0.1, ge=0.0)
+    max_springs_per_mass: int = Field(default=0, ge=0)
+    min_angle_deg: Finite = Field(default=0.0, ge=0.0, lt=180.0)
+    region: Region | None = None
+    no_crossings: bool = False
+
+    _pairs = field_validator("spring_length", mode="before")(_pair)
+    _len = field_validator("spring_length")(_range(lo_gt=0.0))
+
+    def region_for(self, arm: ArmSection) -> DiscRegion | BoxRegion:
+        """The region, or the default disc around the arm's shoulder."""
+        if self.region is not None:
+            return self.region
+        return DiscRegion(shape="disc", center=arm.shoulder, radius=1.25 * sum(arm.segments))
+
+
+class SpringRanges(BaseModel):
+    """``[growth.springs]``: per-spring parameter ranges ``[lo, hi]``, drawn log-uniformly.
+
+    Defaults are those of Hauser et al.'s toolbox: k1, d1 in [1, 10], k3, d3 in [100, 200].
+    ``lo == hi`` gives that value exactly.
+    """
+
+    model_config = _STRICT
+    k1: tuple[Finite, Finite] = (1.0, 10.0)
+    k3: tuple[Finite, Finite] = (100.0, 200.0)
+    d1: tuple[Finite, Finite] = (1.0, 10.0)
+    d3: tuple[Finite, Finite] = (100.0, 200.0)
+    _pairs = field_validator("k1", "k3", "d1", "d3", mode="before")(_pair)
+    _ranges = field_validator("k1", "k3", "d1", "d3")(_range(lo_gt=0.0))
+
+    FIELDS: ClassVar[tuple[str, ...]] = ("k1", "k3", "d1", "d3")
+
+    def draw(self, rng: np.random.Generator, n: int) -> dict[str, NDArray[np.float64]]:
+        """Draw ``n`` springs' parameters: ``{name: (n,)}``, log-uniform in each range.
+
+        One call draws an (n, 4) block row by row (k1, k3, d1, d3 per spring).
+        """
+        lo = np.log(np.array([getattr(self, f)[0] for f in self.FIELDS]))
+        hi = np.log(np.array([getattr(self, f)[1] for f in self.FIELDS]))
+        u = rng.random((n, 4))
+        vals = np.exp(lo + u * (hi - lo))
+        out = {}
+        for j, f in enumerate(self.FIELDS):
+            a, b = getattr(self, f)
+            out[f] = np.full(n, a) if a == b else np.clip(vals[:, j], a, b)
+        return out
+
+
+# ----------------------------------------------------------------------------- instructions
+class _Op(BaseModel):
+    """Common base: ``params`` names the instruction parameters that module parameters set."""
+
+    model_config = _STRICT
+    PARAMS: ClassVar[tuple[str, ...]] = ()
+    params: tuple[str, ...] | None = None
+
+    @field_validator("params")
+    @classmethod
+    def _check_params(cls, v: tuple[str, ...] | None) -> tuple[str, ...] | None:
+        for name in v or ():
+            if name not in cls.PARAMS:
+                allowed = ", ".join(cls.PARAMS) or "none"
+                raise ValueError(f"{name!r} is not a settable parameter here (settable: {allowed})")
+        return v
+
+    def param_order(self) -> tuple[str, ...]:
+        """Which instruction parameter each module parameter sets, in order."""
+        return self.PARAMS if self.params is None else self.params
+
+
+class _RingOp(_Op):
+    r1: Finite = Field(default=2.0, ge=0.0)
+    r2: float = Field(default=4.0, gt=0.0)  # may be inf
+
+    @model_validator(mode="after")
+    def _ring(self) -> _RingOp:
+        if self.r2 < self.r1:
+            raise ValueError(f"r2 = {self.r2:g} is below r1 = {self.r1:g}")
+        return self
+
+
+class MassOp(_RingOp):
+    """A new mass in the ring r1..r2 around the interpreter (uniform by area); see docs."""
+
+    op: Literal["mass"]
+    PARAMS: ClassVar[tuple[str, ...]] = ("r1", "r2", "spread_deg", "m")
+    link: bool = True
+    follow: bool = True
+    spread_deg: Finite = Field(default=360.0, gt=0.0, le=360.0)
+    m: Finite | None = Field(default=None, gt=0.0)
+
+
+class SpringOp(_RingOp):
+    """A new spring; ``mode`` picks the reading of the paper's "spring creation [r1, r2]"."""
+
+    op: Literal["spring"]
+    PARAMS: ClassVar[tuple[str, ...]] = ("r1", "r2")
+    mode: Literal["current", "ring", "nearest"] = "current"
+    fallback: Literal["none", "nearest"] = "none"
+
+
+class MoveOp(_Op):
+    """Move the interpreter ``distance`` along its heading (no mass is created)."""
+
+    op: Literal["move"]
+    PARAMS: ClassVar[tuple[str, ...]] = ("distance",)
+    distance: Finite = 1.0
+
+
+class TurnOp(_Op):
+    """Turn the heading by ``angle_deg`` (counter-clockwise) plus U(-jitter_deg, jitter_deg)."""
+
+    op: Literal["turn"]
+    PARAMS: ClassVar[tuple[str, ...]] = ("angle_deg", "jitter_deg")
+    angle_deg: Finite = 90.0
+    jitter_deg: Finite = Field(default=0.0, ge=0.0)
+
+
+_TARGET = re.compile(r"^(input|anchor):(\d+)$|^(next_input|next_anchor|start)$")
+
+
+def _check_target(v: str) -> str:
+    if not _TARGET.match(v):
+        raise ValueError(
+            f"{v!r} is not a target: use 'input:K', 'anchor:K', 'next_input', 'next_anchor' "
+            "or 'start'"
+        )
+    return v
+
+
+class JumpOp(_Op):
+    """Jump to an input or anchor: it becomes the current mass, the interpreter moves there."""
+
+    op: Literal["jump"]
+    PARAMS: ClassVar[tuple[str, ...]] = ("index",)
+    target: str = "next_input"
+    _t = field_validator("target")(_check_target)
+
+
+class PushOp(_Op):
+    """Push (position, heading, current mass) on the stack."""
+
+    op: Literal["push"]
+
+
+class PopOp(_Op):
+    """Pop the state pushed last; a pop on an empty stack does nothing (counted in meta)."""
+
+    op: Literal["pop"]
+
+
+class NoopOp(_Op):
+    """Do nothing (a nonterminal such as the paper's A and B)."""
+
+    op: Literal["noop"]
+
+
+Instruction = Annotated[
+    MassOp | SpringOp | MoveOp | TurnOp | JumpOp | PushOp | PopOp | NoopOp,
+    Field(discriminator="op"),
+]
+OP_NAMES: tuple[str, ...] = ("mass", "spring", "move", "turn", "jump", "push", "pop", "noop")
+
+
+def _check_start(v: Any) -> Any:
+    if isinstance(v, str):
+        if not re.match(r"^(input|anchor):\d+$", v):
+            raise ValueError(f"{v!r} is not a start: use 'input:K', 'anchor:K' or a point [x, y]")
+        return v
+    return _pair(v)
+
+
+class GrowthSection(BaseModel):
+    """The ``[growth]`` table: the start, the instruction of each symbol, spring ranges, limits.
+
+    Attributes:
+        start: ``"input:K"``, ``"anchor:K"`` or a point ``[x, y]`` (then the current mass is the
+            input or anchor nearest to it, the interpreter sits at the point).
+        heading_deg: the interpreter's initial heading, degrees from +x.
+        seed: the growth seed used when the caller passes none.
+        mass: mass of each new mass (a ``mass`` op may override it with ``m``).
+        max_tries: random placements a ``mass`` instruction tries before it is skipped.
+        unmapped: what a word symbol with no entry in ``symbols`` does: ``"error"`` or ``"ignore"``.
+        symbols: symbol -> instruction.
+        springs: spring parameter ranges.
+        constraints: the constraints.
+    """
+
+    model_config = _STRICT
+    start: tuple[Finite, Finite] | str = "input:0"
+    heading_deg: Finite = 0.0
+    seed: int = Field(default=0, ge=0)
+    mass: Finite = Field(default=1.0, gt=0.0)
+    max_tries: int = Field(default=100, ge=1, le=100_000)
+    unmapped: Literal["error", "ignore"] = "error"
+    symbols: dict[str, Instruction] = Field(default_factory=dict)
+    springs: SpringRanges = Field(default_factory=SpringRanges)
+    constraints: Constraints = Field(default_factory=Constraints)
+
+    _start = field_validator("start", mode="before")(_check_start)
+
+
+_TAGS = {"symbols": set(OP_NAMES), "region": {"disc", "box"}}
+
+
+def _clean_loc(loc: tuple) -> tuple:
+    """Drop the discriminator tags pydantic puts in locations (``symbols.a.mass.r1``)."""
+    out: list = []
+    for i, part in enumerate(loc):
+        if i >= 2 and loc[i - 2] == "symbols" and part in _TAGS["symbols"]:
+            continue
+        if i >= 1 and loc[i - 1] == "region" and part in _TAGS["region"]:
+            continue
+        out.append(part)
+    return tuple(out)
+
+
+def clean_validation_error(exc: ValidationError) -> ValidationError:
+    """The same errors with tag-free locations and op-specific messages."""
+    line_errors = []
+    for err in exc.errors(include_url=False):
+        loc = _clean_loc(tuple(err["loc"]))
+        kind, msg = err["type"], err["msg"]
+        if kind == "union_tag_invalid" and loc and loc[-1] != "region":
+            ops = ", ".join(OP_NAMES)
+            loc, msg = (*loc, "op"), f"unknown op {err['ctx']['tag']!r} (one of {ops})"
+        elif kind == "union_tag_not_found":
+            loc, msg = (*loc, "op" if "region" not in loc[-1:] else "shape"), "missing key"
+        elif kind == "value_error" and msg.startswith("Value error, r2 ="):
+            loc = (*loc, "r2")
+        elif kind != "extra_forbidden":
+            pass
+        else:
+            line_errors.append({"type": kind, "loc": loc, "input": err.get("input")})
+            continue
+        line_errors.append(
+            {"type": PydanticCustomError(kind, msg.replace("{", "(").replace("}", ")")),
+             "loc": loc, "input": err.get("input")}
+        )
+    return ValidationError.from_exception_data(exc.title, line_errors)
+
+
+def parse_section(model: type[BaseModel], table: Any, source: str, prefix: str) -> Any:
+    """Validate ``table`` as ``model``; errors read ``source: prefix.key: what``."""
+    if table is None:
+        table = {}
+    if not isinstance(table, dict):
+        raise ConfigError(f"{source}: {prefix}: must be a table")
+    try:
+        return model.model_validate(table)
+    except ValidationError as exc:
+        msg = format_validation_error(clean_validation_error(exc), source, prefix)
+        raise ConfigError(msg) from None

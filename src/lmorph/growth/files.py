@@ -1,0 +1,89 @@
+"""Growth files: ``[lsystem]``, ``[arm]`` and ``[growth]``, alone or inside an experiment file."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, NamedTuple
+
+import numpy as np
+
+from lmorph.errors import ConfigError
+from lmorph.growth.config import ArmSection, GrowthSection, parse_section
+from lmorph.growth.interpreter import check_compatible, grow
+from lmorph.network import Network
+from lmorph.tomlio import load_toml
+
+
+class GrowthFile(NamedTuple):
+    """What a growth file holds (unpacks as ``grammar, arm, growth``)."""
+
+    grammar: Any
+    arm: ArmSection
+    growth: GrowthSection
+
+
+def grammar_symbols(grammar: Any) -> set[str] | None:
+    """Module names a grammar can produce (axiom, predecessors, successors), or None if unknown."""
+    names: set[str] = set()
+    try:
+        for mod in grammar.axiom:
+            names.add(mod.name)
+        for rule in grammar.rules:
+            names.add(rule.predecessor.name)
+            for item in rule.successor:
+                names.add(item[0] if isinstance(item, tuple) else item.name)
+    except (AttributeError, TypeError, IndexError):
+        return None
+    return names
+
+
+def parse_growth_tables(data: dict[str, Any], source: str = "<growth>") -> GrowthFile:
+    """Validate the ``lsystem``, ``arm`` and ``growth`` tables of a parsed TOML document.
+
+    Other top-level tables are ignored (an experiment file may hold more). ``[arm]`` may be
+    absent (the paper's arm); ``[lsystem]`` and ``[growth]`` are required.
+    """
+    from lmorph.lsystem import Grammar
+
+    for key in ("lsystem", "growth"):
+        if key not in data:
+            raise ConfigError(f"{source}: missing table [{key}]")
+    grammar = Grammar.from_table(data["lsystem"], source=source, key_prefix="lsystem")
+    arm = parse_section(ArmSection, data.get("arm"), source, "arm")
+    growth = parse_section(GrowthSection, data["growth"], source, "growth")
+    check_compatible(arm, growth, source)
+    names = grammar_symbols(grammar)
+    if names is not None:
+        for sym in growth.symbols:
+            if sym not in names:
+                known = ", ".join(sorted(names))
+                raise ConfigError(
+                    f"{source}: growth.symbols.{sym}: the grammar has no symbol {sym!r} "
+                    f"(its symbols: {known})"
+                )
+    return GrowthFile(grammar, arm, growth)
+
+
+def load_growth_file(path: str | Path) -> GrowthFile:
+    """Read and validate a growth file; errors name the file and the key."""
+    p = Path(path)
+    return parse_growth_tables(load_toml(p), str(p))
+
+
+def grow_file(
+    path: str | Path | GrowthFile,
+    seed: int | np.random.SeedSequence | None = None,
+) -> Network:
+    """Derive the file's grammar and grow its final word.
+
+    ``seed`` (when given) sets both the derivation seed and the growth seed; otherwise the
+    derivation uses ``[lsystem] seed`` and the growth ``[growth] seed``. The two use separate
+    random streams.
+    """
+    from lmorph.lsystem import derive
+
+    gf = path if isinstance(path, GrowthFile) else load_growth_file(path)
+    dseed = None if seed is None or isinstance(seed, np.random.SeedSequence) else int(seed)
+    words = derive(gf.grammar, seed=dseed)
+    source = None if isinstance(path, GrowthFile) else str(path)
+    return grow(words[-1], gf.arm, gf.growth, seed, source=source)

@@ -1,0 +1,126 @@
+"""Statistics of a :class:`~lmorph.network.Network`: counts, lengths, degrees, angles, extent.
+
+>>> stats = network_stats(net)            # a plain dict (JSON-ready)
+>>> print(format_stats(stats))            # one screen of text
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+
+from lmorph.growth.geometry import angles_at_masses, count_crossings
+from lmorph.network import ANCHOR, FREE, INPUT, KIND_NAMES, Network
+
+#: "long" springs: longer than 0.7 of an arm segment (the paper's "airy" network).
+DEFAULT_LONG = 7.0
+
+
+def _summary(v: np.ndarray) -> dict[str, float | None]:
+    if v.size == 0:
+        return {"min": None, "median": None, "mean": None, "max": None}
+    return {"min": float(v.min()), "median": float(np.median(v)), "mean": float(v.mean()),
+            "max": float(v.max())}
+
+
+def network_stats(net: Network, long_threshold: float = DEFAULT_LONG) -> dict[str, Any]:
+    """Statistics of a network at its creation positions.
+
+    Returns a dict with ``masses`` (total and per kind), ``springs`` (total and per pair of end
+    kinds such as ``"free-input"``), ``length`` (min/median/mean/max, a 10-bin ``histogram``
+    with ``edges``, ``share_longer`` than ``long_threshold``), ``degree`` (per kind summary, a
+    ``histogram`` {degree: count}, ``share_above_3``), ``angles`` (smallest angle between
+    springs meeting at each mass: overall ``min`` and per-mass summary, degrees), ``extent``
+    (bounding box and size), ``connected`` (free masses without a path to an input or anchor)
+    and ``crossings`` (pairs of springs that cross).
+    """
+    kinds = net.kinds
+    masses = {"total": net.n_masses, **{KIND_NAMES[k]: net.count(k) for k in (FREE, INPUT, ANCHOR)}}
+    pair_counts: dict[str, int] = {}
+    for a, b in net.springs:
+        ka, kb = sorted((int(kinds[a]), int(kinds[b])))
+        key = f"{KIND_NAMES[ka]}-{KIND_NAMES[kb]}"
+        pair_counts[key] = pair_counts.get(key, 0) + 1
+    lengths = net.lengths()
+    if lengths.size:
+        hist, edges = np.histogram(lengths, bins=10)
+        length_hist = {"counts": hist.tolist(), "edges": edges.tolist()}
+    else:
+        length_hist = {"counts": [], "edges": []}
+    deg = net.degrees()
+    degree = {KIND_NAMES[k]: _summary(deg[kinds == k].astype(float)) for k in (FREE, INPUT, ANCHOR)}
+    values, counts = np.unique(deg, return_counts=True)
+    gaps = angles_at_masses(net.positions, net.springs)
+    min_gap = np.array([g.min() for g in gaps if g.size])
+    pos = net.positions
+    lo, hi = (pos.min(axis=0), pos.max(axis=0)) if net.n_masses else (np.zeros(2), np.zeros(2))
+    g = net.to_networkx()
+    import networkx as nx
+
+    fixed = set(np.flatnonzero(kinds != FREE).tolist())
+    unattached = 0
+    for comp in nx.connected_components(g):
+        if not comp & fixed:
+            unattached += sum(1 for i in comp if kinds[i] == FREE)
+    return {
+        "generator": net.meta.get("generator"),
+        "seed": net.meta.get("seed"),
+        "masses": masses,
+        "springs": {"total": net.n_springs, **dict(sorted(pair_counts.items()))},
+        "length": {
+            **_summary(lengths),
+            "threshold": float(long_threshold),
+            "share_longer": float(np.mean(lengths > long_threshold)) if lengths.size else 0.0,
+            "histogram": length_hist,
+        },
+        "degree": {
+            "all": _summary(deg.astype(float)),
+            **degree,
+            "histogram": {int(v): int(c) for v, c in zip(values, counts, strict=True)},
+            "share_above_3": float(np.mean(deg > 3)) if deg.size else 0.0,
+        },
+        "angles": {
+            "min": float(min_gap.min()) if min_gap.size else None,
+            "per_mass_min": _summary(min_gap),
+        },
+        "extent": {"min": lo.tolist(), "max": hi.tolist(), "size": (hi - lo).tolist()},
+        "unattached_free": int(unattached),
+        "crossings": count_crossings(net.positions, net.springs),
+        "skipped": net.meta.get("skipped"),
+    }
+
+
+def _f(x: float | None, fmt: str = ".3g") -> str:
+    return "-" if x is None else format(x, fmt)
+
+
+def format_stats(stats: dict[str, Any]) -> str:
+    """A one-screen text summary of :func:`network_stats`."""
+    m, s, ln, dg, an, ex = (stats[k] for k in ("masses", "springs", "length", "degree", "angles",
+                                                "extent"))
+    pairs = ", ".join(f"{k} {v}" for k, v in s.items() if k != "total")
+    hist = " ".join(f"{k}:{v}" for k, v in dg["histogram"].items())
+    lines = [
+        f"network: {stats.get('generator') or '?'} (seed {stats.get('seed')})",
+        f"masses   {m['total']}  (free {m['free']}, input {m['input']}, anchor {m['anchor']})",
+        f"springs  {s['total']}  ({pairs or 'none'})",
+        f"length   min {_f(ln['min'])}  median {_f(ln['median'])}  mean {_f(ln['mean'])}  "
+        f"max {_f(ln['max'])};  longer than {ln['threshold']:g}: {100 * ln['share_longer']:.0f}%",
+        f"degree   mean {_f(dg['all']['mean'])}  max {_f(dg['all']['max'])};  "
+        f"more than 3 springs: {100 * dg['share_above_3']:.0f}% of masses",
+        f"         histogram (degree:masses) {hist}",
+        f"         mean per kind: free {_f(dg['free']['mean'])}, input {_f(dg['input']['mean'])}, "
+        f"anchor {_f(dg['anchor']['mean'])}",
+        f"angles   smallest between springs at a mass {_f(an['min'])} deg;  per-mass smallest "
+        f"median {_f(an['per_mass_min']['median'])} deg",
+        f"extent   x {ex['min'][0]:.3g}..{ex['max'][0]:.3g}, "
+        f"y {ex['min'][1]:.3g}..{ex['max'][1]:.3g}"
+        f"  ({ex['size'][0]:.3g} x {ex['size'][1]:.3g})",
+        f"checks   unattached free masses {stats['unattached_free']}, "
+        f"crossing spring pairs {stats['crossings']}",
+    ]
+    if stats.get("skipped"):
+        sk = stats["skipped"]
+        lines.append(f"skipped  mass {sk.get('mass', 0)}, spring {sk.get('spring', 0)}")
+    return "\n".join(lines)
