@@ -17,6 +17,10 @@ from lmorph.errors import LmorphError
 # One module per sub-command under lmorph.commands, in the order --help lists them.
 _COMMAND_MODULES: tuple[str, ...] = (
     "derive",
+    "grow",
+    "random_cmd",
+    "show",
+    "run",
 )
 
 

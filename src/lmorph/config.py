@@ -27,7 +27,8 @@ from lmorph.control import (
     TrajectorySection,
 )
 from lmorph.errors import ConfigError
-from lmorph.growth import ArmSection, GrowthSection
+from lmorph.growth import ArmSection, GrowthFile, GrowthSection, parse_growth_tables
+from lmorph.growth.config import clean_validation_error
 from lmorph.lsystem import Grammar
 from lmorph.physics import PhysicsSection
 from lmorph.tomlio import load_toml
@@ -57,12 +58,16 @@ class ExperimentConfig(BaseModel):
 
 @dataclass(frozen=True)
 class Experiment:
-    """A validated experiment with its parsed grammar and where it came from."""
+    """A validated experiment, its parsed grammar and growth tables, and where it came from."""
 
     config: ExperimentConfig
-    grammar: Grammar
+    growth_file: GrowthFile
     source: str
     raw: dict[str, Any]
+
+    @property
+    def grammar(self) -> Grammar:
+        return self.growth_file.grammar
 
     def to_toml(self) -> str:
         """The resolved configuration, every default filled in, as TOML text."""
@@ -157,9 +162,11 @@ def build_experiment(
     try:
         config = ExperimentConfig.model_validate(raw)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(exc, source)) from None
-    grammar = Grammar.from_table(config.lsystem, source=source, key_prefix="lsystem")
-    return Experiment(config=config, grammar=grammar, source=source, raw=raw)
+        # clean_validation_error drops pydantic's union tags from key paths (symbols, region)
+        raise ConfigError(format_validation_error(clean_validation_error(exc), source)) from None
+    # the grammar, and the checks across [lsystem], [arm] and [growth] (symbols, inputs in region)
+    growth_file = parse_growth_tables(raw, source)
+    return Experiment(config=config, growth_file=growth_file, source=source, raw=raw)
 
 
 def load_experiment(

@@ -112,8 +112,10 @@ class RunDirectory:
         self.write_text(name, json.dumps(obj, indent=2, allow_nan=False) + "\n")
 
     def write_npz(self, name: str, **arrays: np.ndarray) -> None:
+        # uncompressed: spring lengths are noise-like floats that compress by ~10 % at ~40x the
+        # cost of writing them
         with self.open(name, "wb") as f:
-            np.savez_compressed(f, **arrays)
+            np.savez(f, **arrays)
 
     def file(self, name: str) -> Path:
         return self.path / name

@@ -1,0 +1,281 @@
+"""The main job: grow the network, learn, fade over, run freely with blows, write a run directory.
+
+>>> from lmorph.config import load_experiment
+>>> from lmorph.experiment import run_experiment
+>>> result = run_experiment(load_experiment(seed=7), "runs/paper")  # doctest: +SKIP
+
+Seeds: the experiment's top-level ``seed`` seeds the derivation, the growth (placement and spring
+parameters, separate streams) and the control run (training noise, drive noise, sensor noise,
+separate streams), so ``lmorph run --seed S`` and ``lmorph grow --seed S`` grow the same network.
+"""
+
+from __future__ import annotations
+
+import platform
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tqdm import tqdm
+
+from lmorph import __version__
+from lmorph.config import Experiment
+from lmorph.control import ControlResult, run_control
+from lmorph.growth import grow_file
+from lmorph.network import Network
+from lmorph.rundir import RunDirectory
+
+LIBRARIES: tuple[str, ...] = ("numpy", "scipy", "numba", "matplotlib", "pydantic", "networkx")
+PHASES: tuple[str, ...] = ("grow", "learn and run", "metrics", "figures", "animation", "report")
+
+
+@dataclass(frozen=True)
+class RunResult:
+    """What :func:`run_experiment` produced: the network, the control run, the metrics, where."""
+
+    network: Network
+    control: ControlResult
+    metrics: dict[str, Any]
+    path: Path | None
+    timings: dict[str, float]
+
+
+def git_commit(where: Path) -> str | None:
+    """The git commit of the source tree lmorph runs from, if it is a git checkout."""
+    try:
+        out = subprocess.run(
+            ["git", "-C", str(where), "rev-parse", "HEAD"],
+            capture_output=True, text=True, timeout=5, check=False,
+        )
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return out.stdout.strip() or None if out.returncode == 0 else None
+
+
+def library_versions() -> dict[str, str]:
+    versions = {"python": platform.python_version()}
+    for name in LIBRARIES:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            pass
+    return versions
+
+
+def grow_network(experiment: Experiment) -> Network:
+    """The experiment's network: its grammar derived and grown with the experiment's seed."""
+    return grow_file(experiment.growth_file, experiment.config.seed)
+
+
+def _recording_arrays(result: ControlResult) -> dict[str, np.ndarray]:
+    """recording.npz: the exploitation run on its own clock (t = 0 at the start of the fade), the
+    guided velocities and fade table, and the training run (``train_*``); no mass positions (they
+    serve the animation only and would triple the file)."""
+    ex = result.exploitation
+    tr = result.training
+    arrays = {
+        "time": np.asarray(result.time),
+        "lengths": np.asarray(ex.lengths),
+        "effector": np.asarray(ex.effector),
+        "angles": np.asarray(ex.angles),
+        "omega": np.asarray(ex.omega),
+        "commands": np.asarray(ex.command),
+        "target": np.asarray(result.target),
+        "lam": np.asarray(result.lam),
+        "v_pre": np.asarray(result.guidance.v_pre),
+        "train_time": np.asarray(tr.time),
+        "train_lengths": np.asarray(tr.lengths),
+        "train_effector": np.asarray(tr.effector),
+        "train_angles": np.asarray(tr.angles),
+        "train_v_pre": np.asarray(result.train_guidance.v_pre),
+    }
+    return arrays
+
+
+def _readout_json(result: ControlResult) -> dict[str, Any]:
+    return {
+        "actuators": ["shoulder", "elbow"],
+        "inputs": "spring lengths, in the order of network.json's springs",
+        "weights": np.asarray(result.readout.weights).tolist(),
+        "bias": np.asarray(result.readout.bias).tolist(),
+        "nrmse": [float(v) for v in result.fit.nrmse],
+    }
+
+
+def summary_lines(metrics: dict[str, Any]) -> list[tuple[str, str]]:
+    """The few lines a person reads first: size, fit, tracking, blows, verdict."""
+    net = metrics["network"]
+    traj = metrics["trajectory"]
+    lines = [
+        ("network", f"{net['masses']} masses, {net['springs']} springs"),
+        ("trajectory", f"{traj['kind']}, scale {traj['scale']:g}, period {traj['period']:g} s"),
+        ("training NRMSE", ", ".join(f"{v:.3g}" for v in metrics["training"]["nrmse"])),
+    ]
+    free = [c for c in metrics["cycles"] if c["phase"] == "free"]
+    if free:
+        worst = max(free, key=lambda c: c["rmse"])
+        lines.append(("free cycles", f"{len(free)}, worst RMSE {worst['rmse']:.3g} "
+                      f"({worst['rmse'] / traj['scale']:.1%} of scale), "
+                      f"largest drift {max(c['drift'] for c in free):.3g}"))
+    for i, b in enumerate(metrics["blows"]):
+        rec = b["recovery_time"]
+        outcome = "never recovered" if rec is None else f"recovered in {rec:.3g} s"
+        lines.append((f"blow {i + 1}", f"t = {b['start']:g} s, {b['force']} N for "
+                      f"{b['duration']:g} s: {outcome}"))
+    lines.append(("control", "LOST" if metrics["lost_control"] else "held"))
+    return lines
+
+
+def run_experiment(
+    experiment: Experiment,
+    out: str | Path | None,
+    *,
+    animation: bool = True,
+    progress: bool | None = None,
+    command_line: Sequence[str] | None = None,
+    on_phase: Callable[[str], None] | None = None,
+) -> RunResult:
+    """Run one experiment and, with ``out``, write its run directory.
+
+    Args:
+        out: the run directory (created; known outputs of an earlier run there are removed),
+            or None to only compute.
+        animation: write ``animation.gif`` (the slowest part).
+        progress: show a progress bar (None: only on a terminal).
+        on_phase: called with each phase's name as it starts (tests use it to interrupt).
+
+    Raises:
+        LmorphError: bad configuration, an unreachable trajectory, an unstable training run.
+        A diverging free run is not an error: it is reported as lost control.
+    """
+    cfg = experiment.config
+    phases = [p for p in PHASES if (animation or p != "animation") and (out or p == PHASES[0]
+                                                                       or p in PHASES[1:3])]
+    bar = tqdm(total=len(phases), desc="lmorph run", unit="phase", disable=not progress
+               if progress is not None else None, file=sys.stderr, leave=False)
+    timings: dict[str, float] = {}
+    clock = [time.perf_counter()]
+
+    def phase(name: str) -> None:
+        now = time.perf_counter()
+        if timings or bar.n:
+            bar.update(1)
+        timings[name] = now
+        clock[0] = now
+        bar.set_postfix_str(name)
+        if on_phase is not None:
+            on_phase(name)
+
+    def finish() -> dict[str, float]:
+        end = time.perf_counter()
+        names = list(timings)
+        starts = [timings[n] for n in names] + [end]
+        return {n: starts[i + 1] - starts[i] for i, n in enumerate(names)}
+
+    meta = {
+        "lmorph": __version__,
+        "git_commit": git_commit(Path(__file__).resolve().parent),
+        "seed": cfg.seed,
+        "seed_entropy": int(np.random.SeedSequence(cfg.seed).entropy),
+        "source": experiment.source,
+        "command_line": list(command_line) if command_line is not None else None,
+        "libraries": library_versions(),
+    }
+    rd = RunDirectory(out, meta) if out is not None else None
+    try:
+        if rd is not None:
+            rd.__enter__()
+        phase("grow")
+        network = grow_network(experiment)
+        phase("learn and run")
+        control = run_control(
+            network,
+            experiment.growth_file.arm.geometry(),
+            cfg.trajectory,
+            cfg.learning,
+            cfg.exploitation,
+            cfg.perturbation,
+            physics=cfg.physics.to_config(),
+            seed=cfg.seed,
+            record_positions=animation and rd is not None,
+        )
+        phase("metrics")
+        metrics = {"seed": cfg.seed, **control.metrics}
+        if rd is not None:
+            _write_run(rd, experiment, network, control, metrics, animation, phase)
+        bar.update(1)
+    except BaseException as exc:
+        bar.close()
+        if rd is not None:
+            rd.__exit__(type(exc), exc, exc.__traceback__)
+        raise
+    bar.close()
+    durations = finish()
+    if rd is not None:
+        rd.meta["timings_s"] = {k: round(v, 4) for k, v in durations.items()}
+        rd.__exit__(None, None, None)
+    return RunResult(network=network, control=control, metrics=metrics,
+                     path=None if rd is None else rd.path, timings=durations)
+
+
+def _write_run(rd: RunDirectory, experiment: Experiment, network: Network,
+               control: ControlResult, metrics: dict[str, Any], animation: bool,
+               phase: Callable[[str], None]) -> None:
+    from lmorph.viz.control import error_figure, trajectory_figure, velocities_figure
+    from lmorph.viz.network import plot_network
+
+    rd.write_text("config.toml", experiment.to_toml())
+    rd.write_text("network.json", _json(network.to_json()))
+    rd.write_npz("recording.npz", **_recording_arrays(control))
+    rd.write_json("readout.json", _readout_json(control))
+    rd.write_json("metrics.json", metrics)
+
+    phase("figures")
+    figures = [("network.png", "The grown network and the arm (paper, Fig. 2)")]
+    with rd.atomic("figures/network.png") as tmp:
+        plot_network(network, tmp, title=f"{network.n_masses} masses, {network.n_springs} springs")
+    for name, make, caption in (
+        ("trajectory", trajectory_figure, "End-effector path and target (paper, Fig. 3)"),
+        ("velocities", velocities_figure, "Joint velocities: guided and the network's"),
+        ("error", error_figure, "Tracking error over time, phases shaded"),
+    ):
+        with rd.atomic(f"figures/{name}.png") as tmp:
+            make(control).savefig(tmp, dpi=110)
+        figures.append((f"{name}.png", caption))
+    shown = [(cap, rd.file("figures") / name) for name, cap in figures]
+
+    if animation:
+        phase("animation")
+        from lmorph.viz.animation import animate_run
+
+        ex = control.exploitation
+        blows = [(b["start"], b["duration"], tuple(b["force"])) for b in metrics["blows"]]
+        sched = metrics["schedule"]
+        phases = [(sched["guided_start"], 0.0, "guided"), (0.0, sched["fade_time"], "fade"),
+                  (sched["fade_time"], sched["end"] + 1.0, "free")]
+        with rd.atomic("animation.gif") as tmp:
+            animate_run(tmp, network, experiment.growth_file.arm.geometry(), control.time,
+                        np.asarray(ex.angles), np.asarray(ex.positions),
+                        target=control.trajectory.dense(256), blows=blows, phases=phases)
+        shown.append(("Animation: the arm and the network, springs coloured by strain",
+                      rd.file("animation.gif")))
+
+    phase("report")
+    from lmorph.report import write_report
+
+    with rd.atomic("report.html") as tmp:
+        write_report(tmp, title=f"lmorph run: {experiment.source}, seed {experiment.config.seed}",
+                     metrics=metrics, config_toml=experiment.to_toml(), meta=rd.meta,
+                     figures=shown, summary=summary_lines(metrics))
+
+
+def _json(obj: Any) -> str:
+    import json
+
+    return json.dumps(obj, indent=1) + "\n"
