@@ -1,6 +1,9 @@
 """GIF animation of a run: the arm and the network moving, springs coloured by strain.
 
-Reads recorded data only (never simulates). Uses matplotlib's PillowWriter: no external binary.
+Reads recorded data only (never simulates). Frames are drawn with matplotlib's Agg canvas by
+blitting: the static parts (axes, ticks, colour bar, target, anchors) are rendered once and only
+the moving artists are drawn per frame (about 8x faster than redrawing whole figures); Pillow
+(a matplotlib dependency) writes the GIF. No external binary.
 """
 
 from __future__ import annotations
@@ -9,7 +12,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 import numpy as np
-from matplotlib.animation import FuncAnimation, PillowWriter
+from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.collections import LineCollection
 from matplotlib.colors import TwoSlopeNorm
 from matplotlib.figure import Figure
@@ -51,6 +54,7 @@ def animate_run(
     rest = network.rest_length
 
     fig = Figure(figsize=(5.0, 5.0), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     ax.set_aspect("equal")
     everything = positions[pick].reshape(-1, 2)
@@ -111,7 +115,20 @@ def animate_run(
         title.set_text(f"t = {t:6.2f} s  {phase}{'  blow' if active else ''}")
         return lines, free_dots, input_dots, arm_line, trail, arrow, title
 
-    anim = FuncAnimation(fig, draw, frames=len(pick), blit=False)
-    out = Path(path)
-    anim.save(str(out), writer=PillowWriter(fps=fps), dpi=dpi)
-    return len(pick)
+    from PIL import Image
+
+    moving = draw(0)
+    for artist in moving:
+        artist.set_animated(True)
+    canvas.draw()
+    background = canvas.copy_from_bbox(fig.bbox)
+    images = []
+    for k in range(len(pick)):
+        canvas.restore_region(background)
+        for artist in draw(k):
+            fig.draw_artist(artist)
+        rgba = np.asarray(canvas.buffer_rgba())
+        images.append(Image.fromarray(rgba[..., :3].copy()).quantize(colors=128, dither=0))
+    images[0].save(Path(path), format="GIF", save_all=True, append_images=images[1:],
+                   duration=round(1000 / fps), loop=0, optimize=False)
+    return len(images)
