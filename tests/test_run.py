@@ -151,3 +151,22 @@ def test_embedded_default_is_the_paper_example():
     assert packaged.read_text() == (ROOT / "examples" / "paper" / "experiment.toml").read_text()
     example = load_experiment(ROOT / "examples" / "paper" / "experiment.toml")
     assert load_experiment().config == example.config
+
+
+def test_docs_show_the_resolved_default_and_every_key_is_documented():
+    import re
+
+    text = (ROOT / "docs" / "experiment.md").read_text()
+    block = re.search(r"resolved default.*?```toml\n(.*?)```", text, re.S).group(1)
+    assert block.strip() == load_experiment().to_toml().strip()
+    docs = "".join(p.read_text() for p in (ROOT / "docs").glob("*.md"))
+
+    def keys(table, prefix=""):
+        for k, v in table.items():
+            if isinstance(v, dict) and not prefix.endswith("symbols"):
+                yield from keys(v, f"{prefix}.{k}" if prefix else k)
+            elif not prefix.startswith(("lsystem", "growth.symbols")):
+                yield f"{prefix}.{k}" if prefix else k
+
+    missing = [k for k in keys(tomllib.loads(block)) if f"`{k.split('.')[-1]}`" not in docs]
+    assert not missing, f"keys without documentation: {missing}"
