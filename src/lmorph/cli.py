@@ -20,6 +20,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "grow",
     "random_cmd",
     "show",
+    "simulate",
     "run",
 )
 

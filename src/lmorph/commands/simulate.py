@@ -1,0 +1,99 @@
+"""``lmorph simulate``: run a network with its arm at constant joint velocities, save an npz."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from lmorph.errors import SimulationError
+from lmorph.network import Network
+from lmorph.physics import PhysicsConfig, simulate
+
+
+def _positive_int(text: str) -> int:
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not an integer: {text!r}") from None
+    if value < 0:
+        raise argparse.ArgumentTypeError(f"must be >= 0, got {value}")
+    return value
+
+
+def _positive_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text}")
+    return value
+
+
+def _velocity(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected W1,W2 (two numbers), got {text!r}") from None
+    if len(values) != 2 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(f"expected W1,W2 (two finite numbers), got {text!r}")
+    return values  # type: ignore[return-value]
+
+
+def register(subparsers: argparse._SubParsersAction) -> None:
+    """Add the ``simulate`` sub-command."""
+    p = subparsers.add_parser(
+        "simulate",
+        help="simulate a network and its arm, save the recording as .npz",
+        description=(
+            "Simulate a network (lmorph.network JSON) with its arm driven at constant joint "
+            "velocities. The .npz holds time (rows,), lengths (rows, springs), positions "
+            "(rows, masses, 2), effector (rows, 2), angles (rows, 2, radians) and omega "
+            "(rows, 2, rad/s); row 0 is t = 0, row i the state after i steps (N steps give "
+            "N + 1 rows). An unstable run exits with code 2."
+        ),
+    )
+    p.add_argument("network", type=Path, help="network JSON file")
+    p.add_argument("--steps", type=_positive_int, default=1000,
+                   help="number of steps (default 1000)")
+    p.add_argument("--dt", type=_positive_float, default=PhysicsConfig.dt,
+                   help=f"step in seconds (default {PhysicsConfig.dt:g})")
+    p.add_argument("--substeps", type=_positive_int, default=1,
+                   help="integration substeps per step (default 1)")
+    p.add_argument("--arm-velocity", type=_velocity, default=(0.0, 0.0), metavar="W1,W2",
+                   help="constant shoulder and elbow velocities, rad/s (default 0,0)")
+    p.add_argument("--arm", choices=("kinematic", "dynamic"), default="kinematic",
+                   help="arm model (default kinematic)")
+    p.add_argument("-o", "--output", type=Path, default=None,
+                   help="output .npz (default: the network's name with .npz)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the command; returns the exit code."""
+    if args.substeps < 1:
+        raise SimulationError("--substeps must be >= 1")
+    network = Network.load(args.network)
+    config = PhysicsConfig(dt=args.dt, substeps=args.substeps, arm=args.arm)
+    rec = simulate(network, args.steps, config=config, v_pre=args.arm_velocity,
+                   record_positions=True)
+    out = args.output if args.output is not None else args.network.with_suffix(".npz")
+    assert rec.positions is not None
+    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
+    try:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, time=rec.time, lengths=rec.lengths, positions=rec.positions,
+                     effector=rec.effector, angles=rec.angles, omega=rec.omega)
+        os.replace(tmp, out)
+    except OSError as exc:
+        tmp.unlink(missing_ok=True)
+        raise SimulationError(f"{out}: cannot write: {exc.strerror}") from None
+    print(f"simulated {args.steps} steps ({args.steps * args.dt:g} s) of {network.n_masses} "
+          f"masses and {network.n_springs} springs ({args.arm} arm): {out} "
+          f"({rec.rows} rows)")
+    return 0

@@ -1,0 +1,527 @@
+"""Running simulations: :func:`simulate` (one network) and :func:`simulate_batch` (many).
+
+Both prepare flat arrays from the :class:`~lmorph.network.Network`, call the compiled kernels
+of :mod:`lmorph.physics.kernel`, turn a bad status into :class:`~lmorph.errors.SimulationError`
+and wrap the recording buffers in a :class:`~lmorph.physics.data.Recording`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+import numba
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from lmorph.errors import SimulationError
+from lmorph.network import ANCHOR, FREE, INPUT, Network
+from lmorph.physics import kernel
+from lmorph.physics.config import PhysicsConfig
+from lmorph.physics.data import ForceWindow, Readout, Recording, State
+
+Seed = int | np.random.SeedSequence | None
+
+
+class RecordingBuffers:
+    """Preallocated recording memory, reused across runs and batches.
+
+    First touch of fresh memory is slow on small cloud machines (≈ 0.4 GB/s), so studies that
+    run many simulations should pass one of these as ``buffers=``. Buffers grow as needed and
+    never shrink. A :class:`Recording` made with them holds read-only views into the buffers,
+    valid until the next run with the same buffers.
+    """
+
+    def __init__(self) -> None:
+        self._store: dict[str, NDArray[np.float64]] = {}
+
+    def take(self, name: str, size: int) -> NDArray[np.float64]:
+        """A writable flat float64 view of ``size`` elements of buffer ``name``."""
+        buf = self._store.get(name)
+        if buf is None or buf.size < size:
+            buf = np.empty(max(size, 1), dtype=np.float64)
+            self._store[name] = buf
+        return buf[:size]
+
+    @property
+    def nbytes(self) -> int:
+        """Bytes held."""
+        return sum(b.nbytes for b in self._store.values())
+
+
+def _fresh(size: int) -> NDArray[np.float64]:
+    return np.empty(size, dtype=np.float64)
+
+
+@dataclass
+class _Prep:
+    """Flat kernel inputs of one network (all arrays contiguous and writable)."""
+
+    net: Network
+    n: int
+    s: int
+    st: NDArray
+    qw: NDArray
+    invm: NDArray
+    grav: NDArray
+    sidx: NDArray
+    spar: NDArray
+    in_idx: NDArray
+    in_seg: NDArray
+    in_al: NDArray
+    in_off: NDArray
+    vpre: NDArray
+    lam: NDArray
+    wout: NDArray
+    bout: NDArray
+    win_k: NDArray
+    win_f: NDArray
+    win_ptr: NDArray
+    win_idx: NDArray
+    fpar: NDArray
+    ipar: NDArray
+    key: np.uint64
+    t0: float
+    rows: int
+
+
+def _f64(a: Any) -> NDArray[np.float64]:
+    return np.array(a, dtype=np.float64, copy=True, order="C")
+
+
+def _i64(a: Any) -> NDArray[np.int64]:
+    return np.array(a, dtype=np.int64, copy=True, order="C")
+
+
+def noise_key(seed: Seed) -> np.uint64:
+    """The 64-bit key of the sensor-noise stream for a seed (None: fresh OS entropy)."""
+    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+    return np.uint64(ss.generate_state(1, dtype=np.uint64)[0])
+
+
+def arm_parameters(network: Network, config: PhysicsConfig) -> dict[str, float]:
+    """Lumped rigid-body parameters of the two links, input masses included.
+
+    Returns A1 (link 1 inertia about the shoulder), A2 (link 2 about the elbow), M1, M2
+    (masses) and S1x, S1y, S2x, S2y (first moments of mass in each link's frame: x along the
+    link from its proximal joint, y to its left).
+    """
+    geom = network.arm
+    if geom is None:
+        raise SimulationError("the network has no arm")
+    out: dict[str, float] = {}
+    for s in (0, 1):
+        length = geom.segments[s]
+        m_rod = config.link_masses[s]
+        i_rod = (m_rod * length * length / 12.0 if config.link_inertias is None
+                 else config.link_inertias[s])
+        a = i_rod + m_rod * (length / 2.0) ** 2
+        sx = m_rod * length / 2.0
+        sy = 0.0
+        mass = m_rod
+        sel = (network.kinds == INPUT) & (network.segment == s)
+        for m, at, off in zip(network.masses[sel], network.at[sel], network.offset[sel],
+                              strict=True):
+            al = at * length
+            a += m * (al * al + off * off)
+            sx += m * al
+            sy += m * off
+            mass += m
+        out[f"A{s + 1}"] = float(a)
+        out[f"M{s + 1}"] = float(mass)
+        out[f"S{s + 1}x"] = float(sx)
+        out[f"S{s + 1}y"] = float(sy)
+    return out
+
+
+def _table(value: ArrayLike | None, steps: int, width: int, name: str, default: float
+           ) -> tuple[NDArray[np.float64], int]:
+    """A per-step table as (rows, width) (or (rows,) for width 0) and its row stride."""
+    shape_one = (1, width) if width else (1,)
+    if value is None:
+        return np.full(shape_one, default, dtype=np.float64), 0
+    arr = np.asarray(value, dtype=np.float64)
+    if not np.all(np.isfinite(arr)):
+        raise SimulationError(f"{name} must be finite")
+    if (width and arr.shape == (width,)) or (not width and arr.ndim == 0):
+        return _f64(arr.reshape(shape_one)), 0
+    want = (steps, width) if width else (steps,)
+    if arr.shape != want:
+        what = f"({width},) or {want}" if width else f"a number or {want}"
+        raise SimulationError(f"{name} must have shape {what}, got {arr.shape}")
+    if steps == 0:
+        return np.full(shape_one, default, dtype=np.float64), 0
+    return _f64(arr), 1
+
+
+def _prepare(network: Network, steps: int, config: PhysicsConfig, v_pre: ArrayLike | None,
+             lam: ArrayLike | None, readout: Readout | None, forces: Sequence[ForceWindow],
+             record_every: int, record_positions: bool, sensor_noise: float, seed: Seed,
+             initial: State | None) -> _Prep:
+    if not isinstance(network, Network):
+        raise TypeError(f"expected a Network, got {type(network).__name__}")
+    if int(steps) != steps or steps < 0:
+        raise SimulationError(f"steps must be an integer >= 0, got {steps}")
+    steps = int(steps)
+    if int(record_every) != record_every or record_every < 1:
+        raise SimulationError(f"record_every must be an integer >= 1, got {record_every}")
+    record_every = int(record_every)
+    if not (math.isfinite(sensor_noise) and sensor_noise >= 0):
+        raise SimulationError(f"sensor_noise must be finite and >= 0, got {sensor_noise}")
+    n, s = network.n_masses, network.n_springs
+    kinds = network.kinds
+    free = kinds == FREE
+    geom = network.arm
+    h = config.h
+
+    # state
+    if initial is not None:
+        if initial.positions.shape != (n, 2):
+            raise SimulationError(
+                f"initial state has {initial.positions.shape[0]} masses, the network {n}")
+        pos, vel = initial.positions, initial.velocities
+        angles, omega, t0 = initial.angles, initial.omega, initial.time
+        if not all(np.all(np.isfinite(a)) for a in (pos, vel, angles, omega)):
+            raise SimulationError("initial state must be finite")
+    else:
+        pos, vel = network.positions, network.velocities
+        angles = geom.angles if geom is not None else np.zeros(2)
+        omega, t0 = np.zeros(2), 0.0
+    vel = np.where((kinds == ANCHOR)[:, None], 0.0, vel)
+    qw = _f64([angles[0], angles[1], omega[0], omega[1]])
+
+    # arm parameters
+    fpar = np.zeros(kernel.NF)
+    fpar[0] = h
+    lims = [-np.inf, np.inf, -np.inf, np.inf]
+    if geom is not None:
+        fpar[1:5] = (*geom.segments, *geom.shoulder)
+        ap = arm_parameters(network, config)
+        fpar[5:12] = (ap["A1"], ap["A2"], ap["M2"], ap["S1x"], ap["S1y"], ap["S2x"], ap["S2y"])
+        if config.joint_limits_deg is not None:
+            lims = [math.radians(v) for pair in config.joint_limits_deg for v in pair]
+            for j in range(2):
+                if not lims[2 * j] <= angles[j] <= lims[2 * j + 1]:
+                    raise SimulationError(
+                        f"initial angle {j + 1} ({math.degrees(angles[j]):.6g} deg) is outside "
+                        f"joint_limits_deg {config.joint_limits_deg[j]}")
+    if config.motor_gain is not None:
+        fpar[12:14] = config.motor_gain
+        fpar[23] = 1.0
+    fpar[14:16] = config.torque_limit
+    fpar[16:18] = config.gravity
+    fpar[18:22] = lims
+    fpar[22] = sensor_noise
+
+    # control tables
+    vpre, vst = _table(v_pre, steps, 2, "v_pre", 0.0)
+    lam_t, lst = _table(lam, steps, 0, "lam", 1.0)
+    if np.any((lam_t < 0) | (lam_t > 1)):
+        raise SimulationError("lam must lie in [0, 1]")
+    if readout is None:
+        if np.any(lam_t < 1):
+            raise SimulationError("a readout is required where lam < 1")
+        wout, bout = np.zeros((2, s)), np.zeros(2)
+    else:
+        if readout.weights.shape != (2, s):
+            raise SimulationError(
+                f"readout weights have shape {readout.weights.shape}, the network needs (2, {s})")
+        wout, bout = _f64(readout.weights), _f64(readout.bias)
+
+    # external forces: substep ranges [k0, k1) relative to this run's start
+    nsub_total = steps * config.substeps
+    win_k, win_f, win_ptr, win_idx = [], [], [0], []
+    free_idx = np.flatnonzero(free)
+    for w, fw in enumerate(forces):
+        if not isinstance(fw, ForceWindow):
+            raise TypeError(f"forces[{w}] is not a ForceWindow")
+        k0 = math.ceil((fw.start - t0) / h - 1e-9)
+        k1 = math.ceil((fw.start + fw.duration - t0) / h - 1e-9)
+        k0, k1 = min(max(k0, 0), nsub_total), min(max(k1, 0), nsub_total)
+        idx = free_idx if fw.masses is None else np.asarray(fw.masses, dtype=np.int64)
+        if idx.size and (idx.min() < 0 or idx.max() >= n):
+            raise SimulationError(f"forces[{w}].masses: index out of range 0..{n - 1}")
+        win_k.append((k0, k1))
+        win_f.append(fw.force)
+        win_idx.extend(int(i) for i in idx)
+        win_ptr.append(len(win_idx))
+
+    inp = network.indices(INPUT)
+    seg = network.segment[inp]
+    al = (network.at[inp] * np.asarray(geom.segments)[seg] if geom is not None
+          else np.zeros(0))
+    ipar = _i64([steps, config.substeps, record_every, geom is not None,
+                 config.arm == "dynamic", bool(record_positions), vst, lst])
+    key = noise_key(seed) if sensor_noise > 0 else np.uint64(0)
+    rest = network.rest_length
+    return _Prep(
+        net=network, n=n, s=s,
+        st=_f64(np.concatenate([pos, vel], axis=1).reshape(n, 4)), qw=qw,
+        invm=_f64(np.where(free, 1.0 / network.masses, 0.0)),
+        grav=_f64(np.where(free[:, None], np.asarray(config.gravity)[None, :], 0.0)
+                  .reshape(n, 2)),
+        sidx=_i64(network.springs.T),
+        spar=_f64(np.stack([rest, network.k1, network.k3, network.d1, network.d3,
+                            np.maximum(rest, np.median(rest) if s else 0.0) * config.max_stretch])
+                  .reshape(6, s)),
+        in_idx=_i64(inp), in_seg=_i64(seg), in_al=_f64(al), in_off=_f64(network.offset[inp]),
+        vpre=vpre, lam=lam_t, wout=wout, bout=bout,
+        win_k=_i64(np.reshape(win_k, (-1, 2))), win_f=_f64(np.reshape(win_f, (-1, 2))),
+        win_ptr=_i64(win_ptr), win_idx=_i64(win_idx),
+        fpar=fpar, ipar=ipar, key=key, t0=float(t0), rows=steps // record_every + 1,
+    )
+
+
+def _raise_status(p: _Prep, status: NDArray, config: PhysicsConfig) -> None:
+    code = int(status[0])
+    if code == kernel.OK:
+        if not np.all(np.isfinite(p.st)):
+            bad = int(np.flatnonzero(~np.all(np.isfinite(p.st), axis=1))[0])
+            raise SimulationError(
+                f"simulation unstable: mass {bad} (id {int(p.net.ids[bad])}) has a non-finite "
+                f"position or velocity at the end of the run; reduce dt or raise substeps")
+        return
+    step, spring, sub = int(status[1]), int(status[2]), int(status[3])
+    t = p.t0 + (step + sub / config.substeps) * config.dt
+    where = f"step {step}" + (f" substep {sub}" if sub else "") + f" (t = {t:.6g} s)"
+    if code == kernel.ARM_NONFINITE:
+        raise SimulationError(f"simulation unstable at {where}: the arm's angles or joint "
+                              f"velocities are not finite; reduce dt or raise substeps")
+    a, b = (int(v) for v in p.net.springs[spring])
+    ends = f"spring {spring} (masses {int(p.net.ids[a])}-{int(p.net.ids[b])})"
+    length = float(status[4])
+    if code == kernel.RUNAWAY:
+        raise SimulationError(
+            f"simulation unstable at {where}: {ends} has length {length:.6g}, more than "
+            f"{p.spar[5, spring]:.6g} = max_stretch {config.max_stretch:g} x max(rest length, "
+            f"median rest length) (runaway extension); reduce dt or raise substeps")
+    raise SimulationError(f"simulation unstable at {where}: {ends} has length {length} "
+                          f"(non-finite state); reduce dt or raise substeps")
+
+
+def _ro_view(a: NDArray) -> NDArray:
+    v = a.view()
+    v.setflags(write=False)
+    return v
+
+
+def _recording(p: _Prep, config: PhysicsConfig, rec_len: NDArray, rec_arm: NDArray,
+               rec_pos: NDArray | None, steps: int) -> Recording:
+    every = int(p.ipar[2])
+    time = p.t0 + np.arange(p.rows, dtype=np.float64) * (every * config.dt)
+    time.setflags(write=False)
+    final = State(positions=p.st[:, 0:2], velocities=p.st[:, 2:4],
+                  angles=p.qw[:2], omega=p.qw[2:], time=p.t0 + steps * config.dt)
+    dyn = config.arm == "dynamic" and p.net.arm is not None
+    return Recording(
+        time=time, lengths=_ro_view(rec_len), effector=_ro_view(rec_arm[:, 0:2]),
+        angles=_ro_view(rec_arm[:, 2:4]), omega=_ro_view(rec_arm[:, 4:6]),
+        command=_ro_view(rec_arm[:, 6:8]),
+        positions=None if rec_pos is None else _ro_view(rec_pos), final=final,
+        torque=_ro_view(rec_arm[:, 8:10]) if dyn else None,
+    )
+
+
+_DEFAULT_CONFIG = PhysicsConfig()
+
+
+def simulate(network: Network, steps: int, *, config: PhysicsConfig = _DEFAULT_CONFIG,
+             v_pre: ArrayLike | None = None, lam: ArrayLike | None = None,
+             readout: Readout | None = None, forces: Sequence[ForceWindow] = (),
+             record_every: int = 1, record_positions: bool = False,
+             sensor_noise: float = 0.0, seed: Seed = None, initial: State | None = None,
+             buffers: RecordingBuffers | None = None) -> Recording:
+    """Simulate a network and its arm for ``steps`` steps of ``config.dt``.
+
+    Per step i (state = row i): ``l`` = spring lengths (+ sensor noise, N(0, sensor_noise²) per
+    spring and step, seen only by the readout); ``command_i = lam[i]·v_pre[i] +
+    (1 − lam[i])·(W @ l + b)``; then ``config.substeps`` semi-implicit Euler substeps.
+
+    Args:
+        network: the masses, springs and arm.
+        steps: number of steps (>= 0).
+        config: physics settings.
+        v_pre: guided joint velocities, rad/s: (steps, 2), or (2,) constant; default 0.
+        lam: guidance weight per step in [0, 1]: (steps,) or a number; default 1 (guided).
+        readout: W (2, springs), b (2,); required where lam < 1.
+        forces: external force windows (:class:`ForceWindow`).
+        record_every: record every k-th state (rows = steps // k + 1).
+        record_positions: also record mass positions (rows, masses, 2).
+        sensor_noise: standard deviation of the noise on l seen by the readout, length units.
+        seed: seed of the sensor-noise stream (int or SeedSequence).
+        initial: state to start from (default: the network at rest, arm at its initial angles).
+        buffers: reusable recording memory (see :class:`RecordingBuffers`).
+
+    Returns:
+        the :class:`Recording`.
+
+    Raises:
+        SimulationError: bad arguments, or the run became unstable (the message names the
+            step, the time and the spring).
+    """
+    p = _prepare(network, steps, config, v_pre, lam, readout, forces, record_every,
+                 record_positions, sensor_noise, seed, initial)
+    take = buffers.take if buffers is not None else (lambda _name, size: _fresh(size))
+    rec_len = take("lengths", (p.rows + 1) * p.s).reshape(p.rows + 1, p.s)
+    rec_arm = take("arm", p.rows * kernel.ARM_COLS).reshape(p.rows, kernel.ARM_COLS)
+    prow = p.rows if record_positions else 0
+    rec_pos = take("positions", prow * p.n * 2).reshape(prow, p.n, 2)
+    status = np.zeros(5)
+    kernel.run_network(p.st, p.qw, p.invm, p.grav, p.sidx, p.spar, p.in_idx, p.in_seg,
+                       p.in_al, p.in_off, p.vpre, p.lam, p.wout, p.bout, p.win_k, p.win_f,
+                       p.win_ptr, p.win_idx, p.fpar, p.ipar, p.key, rec_len, rec_arm, rec_pos,
+                       np.empty((p.n, 2)), np.empty((4, p.s)), status)
+    _raise_status(p, status, config)
+    return _recording(p, config, rec_len[:p.rows], rec_arm,
+                      rec_pos if record_positions else None, steps)
+
+
+def _per_network(value: Any, count: int, name: str, is_single: Any) -> list[Any]:
+    if value is None or is_single(value):
+        return [value] * count
+    items = list(value)
+    if len(items) != count:
+        raise SimulationError(f"{name}: {len(items)} entries for {count} networks")
+    return items
+
+
+def _is_table(v: Any) -> bool:
+    """True for one table shared by all networks: an array, a number, or a flat sequence.
+
+    A list or tuple whose first entry is itself a sequence or array is one entry per network
+    (so pass a shared (steps, 2) table as an array, not as a list of pairs).
+    """
+    if isinstance(v, np.ndarray) or np.ndim(v) == 0:
+        return True
+    return isinstance(v, list | tuple) and (len(v) == 0 or np.ndim(v[0]) == 0)
+
+
+def simulate_batch(networks: Sequence[Network], steps: int, *,
+                   config: PhysicsConfig = _DEFAULT_CONFIG,
+                   v_pre: ArrayLike | Sequence[ArrayLike] | None = None,
+                   lam: ArrayLike | Sequence[ArrayLike] | None = None,
+                   readout: Readout | Sequence[Readout | None] | None = None,
+                   forces: Sequence[ForceWindow] | Sequence[Sequence[ForceWindow]] = (),
+                   record_every: int = 1, record_positions: bool = False,
+                   sensor_noise: float = 0.0,
+                   seed: Seed | Sequence[int | np.random.SeedSequence] = None,
+                   initial: Sequence[State | None] | None = None,
+                   buffers: RecordingBuffers | None = None) -> list[Recording]:
+    """Simulate many networks (any sizes) in parallel; one :class:`Recording` per network.
+
+    Arguments are as for :func:`simulate`; ``v_pre``, ``lam``, ``readout``, ``forces`` and
+    ``initial`` may be given once for all networks (an array or a flat sequence / a Readout /
+    a sequence of ForceWindow) or as a list with one entry per network. ``seed`` is either one
+    seed per network or one seed whose ``SeedSequence(seed).spawn(len(networks))`` children seed the
+    networks' noise streams. Network k's recording equals ``simulate(networks[k], ...)`` with
+    the same per-network arguments, bit for bit. Threads: ``numba.set_num_threads``.
+
+    Raises:
+        SimulationError: as :func:`simulate`; an unstable run names the network's index.
+    """
+    nets = list(networks)
+    count = len(nets)
+    if count == 0:
+        return []
+    vps = _per_network(v_pre, count, "v_pre", _is_table)
+    lams = _per_network(lam, count, "lam", _is_table)
+    rds = _per_network(readout, count, "readout", lambda v: isinstance(v, Readout))
+    fl = list(forces)
+    fws = [fl] * count if (not fl or isinstance(fl[0], ForceWindow)) else \
+        _per_network(fl, count, "forces", lambda v: False)
+    inits = _per_network(initial, count, "initial", lambda v: isinstance(v, State))
+    if isinstance(seed, Sequence) and not isinstance(seed, str):
+        seeds = _per_network(seed, count, "seed", lambda v: False)
+    else:
+        root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
+        seeds = root.spawn(count) if sensor_noise > 0 else [None] * count
+    preps = []
+    for k in range(count):
+        try:
+            preps.append(_prepare(nets[k], steps, config, vps[k], lams[k], rds[k], fws[k],
+                                  record_every, record_positions, sensor_noise, seeds[k],
+                                  inits[k]))
+        except SimulationError as exc:
+            raise SimulationError(f"network {k}: {exc}") from None
+
+    batch = _BatchArgs(preps, record_positions, buffers)
+    with numba.parallel_chunksize(1):
+        kernel.run_batch(*batch.args)
+    return batch.recordings(config, steps)
+
+
+class _BatchArgs:
+    """The flat, concatenated kernel arguments of a batch, and the unpacking of its results."""
+
+    def __init__(self, preps: list[_Prep], record_positions: bool,
+                 buffers: RecordingBuffers | None) -> None:
+        def offsets(sizes: list[int]) -> NDArray[np.int64]:
+            return _i64(np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]))
+
+        def cat(name: str, dtype: Any = np.float64) -> NDArray:
+            parts = [getattr(p, name).ravel() for p in preps]
+            return np.array(np.concatenate(parts) if parts else [], dtype=dtype, order="C")
+
+        self.preps = preps
+        self.record_positions = record_positions
+        count = len(preps)
+        moff = offsets([p.n for p in preps])
+        soff = offsets([p.s for p in preps])
+        rows = preps[0].rows
+        self.rows = rows
+        self.prow = prow = rows if record_positions else 0
+        self.moff = moff
+        self.rl_off = rl_off = offsets([(rows + 1) * p.s for p in preps])
+        self.ra_off = ra_off = offsets([rows * kernel.ARM_COLS for p in preps])
+        self.rp_off = rp_off = offsets([prow * p.n * 2 for p in preps])
+        take = buffers.take if buffers is not None else (lambda _name, size: _fresh(size))
+        self.rec_len = take("lengths", int(rl_off[-1]))
+        self.rec_arm = take("arm", int(ra_off[-1]))
+        self.rec_pos = take("positions", int(rp_off[-1]))
+        # windows: per network a block of rows; win_ptr blocks are (w_k + 1) long
+        win_rows = offsets([p.win_k.shape[0] for p in preps])
+        ptr_parts, base = [], 0
+        for p in preps:
+            ptr_parts.append(p.win_ptr + base)
+            base += p.win_idx.size
+        self.st = _f64(np.concatenate([p.st for p in preps]).reshape(-1, 4))
+        self.qw = _f64(np.stack([p.qw for p in preps]))
+        self.status = np.zeros((count, 5))
+        total_n, total_s = int(moff[-1]), int(soff[-1])
+        self.args = (
+            moff, soff, offsets([p.in_idx.size for p in preps]),
+            offsets([p.vpre.shape[0] for p in preps]), offsets([p.lam.shape[0] for p in preps]),
+            offsets([2 * p.s for p in preps]), self.st, self.qw, cat("invm"),
+            _f64(np.concatenate([p.grav for p in preps]).reshape(-1, 2)),
+            cat("sidx", np.int64), cat("spar"), cat("in_idx", np.int64),
+            cat("in_seg", np.int64), cat("in_al"), cat("in_off"),
+            _f64(np.concatenate([p.vpre for p in preps])), cat("lam"), cat("wout"),
+            _f64(np.stack([p.bout for p in preps])), win_rows,
+            _i64(np.concatenate([p.win_k for p in preps]).reshape(-1, 2)),
+            _f64(np.concatenate([p.win_f for p in preps]).reshape(-1, 2)),
+            _i64(np.concatenate(ptr_parts)), _i64(np.concatenate([p.win_idx for p in preps])),
+            _f64(np.stack([p.fpar for p in preps])), _i64(np.stack([p.ipar for p in preps])),
+            np.array([p.key for p in preps], dtype=np.uint64), rl_off, ra_off, rp_off,
+            self.rec_len, self.rec_arm, self.rec_pos, np.empty((total_n, 2)),
+            np.empty(4 * total_s), self.status,
+        )
+
+    def recordings(self, config: PhysicsConfig, steps: int) -> list[Recording]:
+        """Check every network's status and wrap its recording (raises for the first bad one)."""
+        out = []
+        rows, prow = self.rows, self.prow
+        for k, p in enumerate(self.preps):
+            p.st = self.st[int(self.moff[k]):int(self.moff[k + 1])]
+            p.qw = self.qw[k]
+            try:
+                _raise_status(p, self.status[k], config)
+            except SimulationError as exc:
+                raise SimulationError(f"network {k}: {exc}") from None
+            rl = self.rec_len[self.rl_off[k]:self.rl_off[k + 1]].reshape(rows + 1, p.s)[:rows]
+            ra = self.rec_arm[self.ra_off[k]:self.ra_off[k + 1]].reshape(rows, kernel.ARM_COLS)
+            rp = (self.rec_pos[self.rp_off[k]:self.rp_off[k + 1]].reshape(prow, p.n, 2)
+                  if self.record_positions else None)
+            out.append(_recording(p, config, rl, ra, rp, steps))
+        return out

@@ -1,0 +1,294 @@
+"""The compiled kernel against the NumPy reference, the batch kernel, determinism, errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from _physics_nets import one_spring, random_network, smooth_velocity
+
+from lmorph.errors import ConfigError, SimulationError
+from lmorph.network import ANCHOR, FREE, INPUT, Network
+from lmorph.physics import (
+    ForceWindow,
+    PhysicsConfig,
+    Readout,
+    RecordingBuffers,
+    State,
+    simulate,
+    simulate_batch,
+)
+from lmorph.physics.reference import simulate_reference
+
+FIELDS = ("time", "lengths", "effector", "angles", "omega", "command")
+
+
+def _readout(net: Network, seed: int, scale: float = 2e-3) -> Readout:
+    rng = np.random.default_rng(seed)
+    return Readout(scale * rng.standard_normal((2, net.n_springs)),
+                   -scale * rng.standard_normal(2))
+
+
+def _assert_close(a, b, atol: float) -> None:
+    for name in FIELDS:
+        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=atol,
+                                   err_msg=name)
+    if a.positions is not None:
+        np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=atol)
+    if a.torque is not None:
+        np.testing.assert_allclose(a.torque, b.torque, rtol=0, atol=atol * 1e3)
+    for name in ("positions", "velocities", "angles", "omega"):
+        np.testing.assert_allclose(getattr(a.final, name), getattr(b.final, name), rtol=0,
+                                   atol=atol, err_msg=f"final.{name}")
+
+
+def _assert_equal(a, b) -> None:
+    for name in (*FIELDS, "positions", "torque"):
+        x, y = getattr(a, name), getattr(b, name)
+        assert (x is None) == (y is None), name
+        if x is not None:
+            assert np.array_equal(x, y), name
+    for name in ("positions", "velocities", "angles", "omega"):
+        assert np.array_equal(getattr(a.final, name), getattr(b.final, name)), name
+
+
+CASES = {
+    "kinematic-guided": dict(config=PhysicsConfig()),
+    "kinematic-faded-noise-blow": dict(
+        config=PhysicsConfig(substeps=2, gravity=(0.0, -1.0)), fade=True, noise=0.05,
+        forces=(ForceWindow(0.3, 0.2, (5.0, 0.0)),)),
+    "dynamic-guided-blow": dict(
+        config=PhysicsConfig(arm="dynamic"), forces=(ForceWindow(0.5, 0.5, (5.0, 0.0)),)),
+    "dynamic-faded-limits-gravity": dict(
+        config=PhysicsConfig(arm="dynamic", substeps=2, gravity=(0.0, -9.81),
+                             torque_limit=(300.0, 150.0),
+                             joint_limits_deg=((85.0, 95.0), (-5.0, 3.0))),
+        fade=True, noise=0.02, forces=(ForceWindow(0.2, 0.1, (0.0, 5.0), masses=(0, 3, 22)),)),
+}
+
+
+@pytest.mark.parametrize("case", sorted(CASES))
+@pytest.mark.parametrize("seed", [1, 2])
+def test_kernel_matches_numpy_reference(case: str, seed: int) -> None:
+    spec = CASES[case]
+    net = random_network(seed, n_free=20)
+    steps = 2000
+    kwargs = dict(config=spec["config"], v_pre=smooth_velocity(steps, amp=0.08),
+                  forces=spec.get("forces", ()), record_positions=True,
+                  sensor_noise=spec.get("noise", 0.0), seed=seed)
+    if spec.get("fade"):
+        kwargs["lam"] = np.clip(1.5 - np.arange(steps) / 1000, 0.0, 1.0)
+        kwargs["readout"] = _readout(net, seed)
+    fast = simulate(net, steps, **kwargs)
+    slow = simulate_reference(net, steps, **kwargs)
+    assert fast.rows == steps + 1
+    # the run must actually move: masses, arm and (where faded) the readout
+    assert np.ptp(fast.lengths, axis=0).max() > 1e-3
+    assert np.ptp(fast.angles, axis=0).max() > 1e-3
+    _assert_close(fast, slow, atol=1e-10)
+
+
+def test_batch_is_bit_identical_to_single_runs() -> None:
+    nets = [random_network(10 + k, n_free=n) for k, n in enumerate((8, 30, 15, 22, 12))]
+    nets.append(random_network(20, n_free=10, arm=False))  # no arm, no inputs
+    nets.append(Network(positions=[(0.0, 0.0), (1.0, 0.0)], masses=[1.0, 2.0],
+                        kinds=[FREE, FREE], springs=np.zeros((0, 2)), rest_length=[], k1=[],
+                        k3=[], d1=[], d3=[]))  # no springs
+    steps = 300
+    config = PhysicsConfig(arm="dynamic", substeps=2, gravity=(0.0, -0.5))
+    v_pres = [smooth_velocity(steps, amp=0.05 + 0.01 * k) for k in range(len(nets))]
+    lam = np.linspace(1.0, 0.0, steps)
+    readouts = [_readout(n, k) for k, n in enumerate(nets)]
+    forces = [ForceWindow(0.1, 0.05, (5.0, 0.0))]
+    seeds = [np.random.SeedSequence(7).spawn(len(nets))[k] for k in range(len(nets))]
+    batch = simulate_batch(nets, steps, config=config, v_pre=v_pres, lam=lam, readout=readouts,
+                           forces=forces, record_every=3, record_positions=True,
+                           sensor_noise=0.01, seed=seeds, buffers=RecordingBuffers())
+    assert len(batch) == len(nets)
+    for k, net in enumerate(nets):
+        single = simulate(net, steps, config=config, v_pre=v_pres[k], lam=lam,
+                          readout=readouts[k], forces=forces, record_every=3,
+                          record_positions=True, sensor_noise=0.01, seed=seeds[k])
+        _assert_equal(batch[k], single)
+    # one seed for the batch = SeedSequence(seed).spawn(N), network by network
+    batch2 = simulate_batch(nets[:2], steps, config=config, v_pre=v_pres[0], lam=lam,
+                            readout=readouts[:2], sensor_noise=0.01, seed=7)
+    single = simulate(nets[1], steps, config=config, v_pre=v_pres[0], lam=lam,
+                      readout=readouts[1], sensor_noise=0.01,
+                      seed=np.random.SeedSequence(7).spawn(2)[1])
+    _assert_equal(batch2[1], single)
+
+
+def test_batch_reports_the_unstable_network() -> None:
+    nets = [random_network(1), random_network(2)]
+    with pytest.raises(SimulationError, match=r"^network 1: simulation unstable at step"):
+        simulate_batch(nets, 50, forces=[[], [ForceWindow(0.0, 1.0, (1e5, 0.0))]])
+
+
+def test_determinism_and_seeds() -> None:
+    net = random_network(3)
+    kw = dict(v_pre=smooth_velocity(400), lam=0.5, readout=_readout(net, 3), sensor_noise=0.1)
+    a = simulate(net, 400, seed=11, **kw)
+    b = simulate(net, 400, seed=11, **kw)
+    c = simulate(net, 400, seed=12, **kw)
+    _assert_equal(a, b)
+    assert not np.array_equal(a.command, c.command)
+    # without noise the seed does not matter
+    kw["sensor_noise"] = 0.0
+    _assert_equal(simulate(net, 400, seed=1, **kw), simulate(net, 400, seed=2, **kw))
+
+
+def test_record_every_subsamples_the_full_recording() -> None:
+    net = random_network(4)
+    vp = smooth_velocity(1000)
+    full = simulate(net, 1000, v_pre=vp, record_positions=True)
+    sub = simulate(net, 1000, v_pre=vp, record_every=7, record_positions=True)
+    assert sub.rows == 1000 // 7 + 1
+    for name in (*FIELDS, "positions"):
+        assert np.array_equal(getattr(sub, name), getattr(full, name)[::7]), name
+    assert np.array_equal(sub.final.positions, full.final.positions)
+
+
+def test_continuing_from_a_state_equals_one_long_run() -> None:
+    net = random_network(5)
+    config = PhysicsConfig(arm="dynamic")
+    vp = smooth_velocity(1000)
+    whole = simulate(net, 1000, config=config, v_pre=vp)
+    first = simulate(net, 600, config=config, v_pre=vp[:600])
+    rest = simulate(net, 400, config=config, v_pre=vp[600:], initial=first.final)
+    assert rest.time[0] == pytest.approx(0.6)
+    assert np.array_equal(rest.lengths, whole.lengths[600:])
+    assert np.array_equal(rest.angles, whole.angles[600:])
+    assert np.array_equal(rest.final.velocities, whole.final.velocities)
+
+
+def test_buffers_are_reused_and_give_the_same_numbers() -> None:
+    net = random_network(6)
+    buf = RecordingBuffers()
+    a = simulate(net, 500, v_pre=smooth_velocity(500), buffers=buf)
+    first = a.lengths.copy()
+    nbytes = buf.nbytes
+    b = simulate(net, 500, v_pre=smooth_velocity(500), buffers=buf)
+    assert buf.nbytes == nbytes
+    assert np.shares_memory(a.lengths, b.lengths)
+    assert np.array_equal(first, b.lengths)
+    assert np.array_equal(first, simulate(net, 500, v_pre=smooth_velocity(500)).lengths)
+    assert not b.lengths.flags.writeable
+
+
+def test_network_without_arm_or_inputs() -> None:
+    net = random_network(7, n_free=12, arm=False)
+    rec = simulate(net, 500, config=PhysicsConfig(gravity=(0.0, -9.81)), record_positions=True)
+    anchors = net.kinds == ANCHOR
+    assert np.all(rec.positions[:, anchors] == net.positions[anchors])
+    assert rec.positions[-1, ~anchors, 1].mean() < net.positions[~anchors, 1].mean()
+    assert np.all(rec.effector == 0.0) and np.all(rec.angles == 0.0)
+    assert rec.torque is None
+
+
+# ------------------------------------------------------------------ instability and errors
+def test_runaway_extension_names_step_time_and_spring() -> None:
+    net = one_spring(k1=1.0, x0=2.0)
+    blow = [ForceWindow(0.0, 10.0, (50.0, 0.0))]
+    with pytest.raises(SimulationError) as err:
+        simulate(net, 5000, config=PhysicsConfig(max_stretch=3.0), forces=blow)
+    msg = str(err.value)
+    assert "step" in msg and "t = " in msg and "spring 0 (masses 0-1)" in msg
+    assert "runaway extension" in msg and "\n" not in msg
+    # the reported step is the first with length > 3 * rest: compare with the reference
+    with pytest.raises(SimulationError, match="runaway"):
+        simulate_reference(net, 5000, config=PhysicsConfig(max_stretch=3.0), forces=blow)
+
+
+def test_non_finite_state_raises() -> None:
+    net = random_network(8)
+    with pytest.raises(SimulationError, match=r"non-finite state"):
+        simulate(net, 100, forces=[ForceWindow(0.0, 1.0, (1e308, 1e308))],
+                 config=PhysicsConfig(max_stretch=1e300))
+
+
+def test_cubic_damper_blow_up_is_detected() -> None:
+    # an abrupt 1 rad/s start drives the explicit cubic damper unstable at dt = 1 ms
+    net = random_network(9)
+    with pytest.raises(SimulationError, match=r"unstable at step \d+ \(t = "):
+        simulate(net, 2000, v_pre=(0.0, 1.0))
+    # smaller substeps cure the same run where the speed is moderate
+    simulate(net, 200, v_pre=(0.0, 0.3), config=PhysicsConfig(substeps=4))
+
+
+def test_arm_blow_up_raises() -> None:
+    arm_only = random_network(1, n_free=0, anchors=0)
+    assert arm_only.n_springs == 0 and arm_only.count(INPUT) == 4
+    config = PhysicsConfig(arm="dynamic", motor_gain=(1e9, 1e9), torque_limit=(1e300, 1e300))
+    with pytest.raises(SimulationError, match="arm's angles or joint velocities"):
+        simulate(arm_only, 3000, config=config, v_pre=(1.0, 1.0))
+
+
+def test_isolated_mass_blow_up_raises_at_the_end() -> None:
+    net = Network(positions=[(0.0, 0.0)], masses=[1e-10], kinds=[FREE], springs=np.zeros((0, 2)),
+                  rest_length=[], k1=[], k3=[], d1=[], d3=[])
+    with pytest.raises(SimulationError, match=r"mass 0 .* non-finite"):
+        simulate(net, 10, forces=[ForceWindow(0.0, 1.0, (1e308, 0.0))])
+
+
+@pytest.mark.parametrize(("kwargs", "match"), [
+    (dict(v_pre=np.zeros((3, 2))), "v_pre must have shape"),
+    (dict(v_pre=(np.nan, 0.0)), "v_pre must be finite"),
+    (dict(lam=1.5), r"lam must lie in \[0, 1\]"),
+    (dict(lam=0.5), "a readout is required"),
+    (dict(lam=0.5, readout=Readout(np.zeros((2, 3)), np.zeros(2))), "readout weights have shape"),
+    (dict(record_every=0), "record_every"),
+    (dict(sensor_noise=-1.0), "sensor_noise"),
+    (dict(forces=[ForceWindow(0.0, 1.0, (1.0, 0.0), masses=(999,))]), "out of range"),
+    (dict(initial=State(np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(2), np.zeros(2), 0.0)),
+     "initial state has 2 masses"),
+    (dict(config=PhysicsConfig(joint_limits_deg=((0.0, 10.0), (-5.0, 5.0)))),
+     "outside joint_limits_deg"),
+])
+def test_bad_arguments(kwargs: dict, match: str) -> None:
+    with pytest.raises(SimulationError, match=match):
+        simulate(random_network(1), 10, **kwargs)
+
+
+def test_negative_steps() -> None:
+    with pytest.raises(SimulationError, match="steps"):
+        simulate(random_network(1), -1)
+
+
+def test_zero_steps_gives_the_initial_row() -> None:
+    net = random_network(1)
+    rec = simulate(net, 0, record_positions=True)
+    assert rec.rows == 1
+    np.testing.assert_allclose(rec.lengths[0], net.rest_length, atol=1e-12)
+    np.testing.assert_allclose(rec.positions[0], net.positions, atol=1e-12)
+
+
+# --------------------------------------------------------------------------------- config
+def test_physics_section_maps_the_toml_table() -> None:
+    cfg = PhysicsConfig.from_mapping({"dt": 5e-4, "substeps": 2, "arm": "dynamic",
+                                      "gravity": [0, -9.81], "torque_limit": 50,
+                                      "joint_limits_deg": [[0, 180], [-150, 150]]}, "exp.toml")
+    assert cfg == PhysicsConfig(dt=5e-4, substeps=2, arm="dynamic", gravity=(0.0, -9.81),
+                                torque_limit=(50.0, 50.0),
+                                joint_limits_deg=((0.0, 180.0), (-150.0, 150.0)))
+    assert PhysicsConfig.from_mapping({}) == PhysicsConfig()
+
+
+@pytest.mark.parametrize(("table", "match"), [
+    ({"dtt": 1e-3}, r"exp.toml: physics.dtt: unknown key"),
+    ({"dt": -1.0}, r"exp.toml: physics.dt: "),
+    ({"arm": "floppy"}, r"exp.toml: physics.arm: "),
+    ({"link_masses": [1.0, 0.0]}, r"physics.link_masses: "),
+    ({"joint_limits_deg": [[10, 0], [0, 1]]}, r"physics: "),
+    ({"substeps": 0}, r"physics.substeps"),
+])
+def test_physics_section_errors_name_the_key(table: dict, match: str) -> None:
+    with pytest.raises(ConfigError, match=match):
+        PhysicsConfig.from_mapping(table, "exp.toml")
+
+
+def test_physics_config_validates() -> None:
+    with pytest.raises(ConfigError, match="dt must be"):
+        PhysicsConfig(dt=0.0)
+    with pytest.raises(ConfigError, match="max_stretch"):
+        PhysicsConfig(max_stretch=0.5)
+    assert PhysicsConfig(dt=1e-3, substeps=4).h == pytest.approx(2.5e-4)

@@ -1,0 +1,94 @@
+"""``lmorph simulate``, the physics docs' examples and the benchmark script."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+from _physics_nets import random_network
+
+from lmorph.cli import main
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def test_simulate_writes_the_npz(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    net = random_network(1)
+    path = tmp_path / "net.json"
+    net.save(path)
+    out = tmp_path / "out.npz"
+    rc = main(["simulate", str(path), "--steps", "200", "--dt", "0.001", "--substeps", "2",
+               "--arm-velocity", "0.05,-0.02", "-o", str(out)])
+    assert rc == 0
+    assert "200 steps" in capsys.readouterr().out
+    data = np.load(out)
+    assert data["time"].shape == (201,)
+    assert data["time"][0] == 0.0 and data["time"][-1] == pytest.approx(0.2)
+    assert data["lengths"].shape == (201, net.n_springs)
+    assert data["positions"].shape == (201, net.n_masses, 2)
+    assert data["effector"].shape == (201, 2) and data["angles"].shape == (201, 2)
+    np.testing.assert_allclose(data["angles"][0], net.arm.angles)
+    np.testing.assert_allclose(data["angles"][-1] - data["angles"][0], (0.01, -0.004),
+                               atol=1e-12)
+    np.testing.assert_allclose(data["positions"][0], net.positions, atol=1e-12)
+    np.testing.assert_allclose(data["lengths"][0], net.rest_length, atol=1e-12)
+
+
+def test_simulate_default_output_and_dynamic_arm(tmp_path: Path) -> None:
+    path = tmp_path / "free.json"
+    random_network(2, arm=False).save(path)  # no inputs, no arm
+    assert main(["simulate", str(path), "--steps", "50", "--arm", "dynamic"]) == 0
+    assert np.load(tmp_path / "free.npz")["lengths"].shape[0] == 51
+
+
+def test_unstable_run_exits_2_with_one_line(tmp_path: Path) -> None:
+    path = tmp_path / "net.json"
+    random_network(3).save(path)
+    proc = subprocess.run([sys.executable, "-m", "lmorph", "simulate", str(path), "--steps",
+                           "500", "--arm-velocity", "0,3", "-o", str(tmp_path / "x.npz")],
+                          capture_output=True, text=True, check=False)
+    assert proc.returncode == 2
+    lines = proc.stderr.strip().splitlines()
+    assert len(lines) == 1 and re.match(r"lmorph: error: simulation unstable at step \d+ "
+                                        r"\(t = [0-9.]+ s\): spring \d+", lines[0])
+    assert not (tmp_path / "x.npz").exists()
+
+
+@pytest.mark.parametrize("argv", [["--steps", "-3"], ["--arm-velocity", "1"],
+                                  ["--dt", "0"], ["--arm", "wobbly"]])
+def test_bad_options_exit_2(tmp_path: Path, argv: list[str]) -> None:
+    path = tmp_path / "net.json"
+    random_network(4).save(path)
+    with pytest.raises(SystemExit) as exc:
+        main(["simulate", str(path), *argv])
+    assert exc.value.code == 2
+
+
+def test_missing_network_file(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    assert main(["simulate", str(tmp_path / "nope.json")]) == 2
+    assert "nope.json: no such file" in capsys.readouterr().err
+
+
+def test_docs_examples_run() -> None:
+    text = (ROOT / "docs" / "physics.md").read_text(encoding="utf-8")
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert blocks
+    for block in blocks:
+        exec(compile(block, "docs/physics.md", "exec"), {})
+
+
+@pytest.mark.slow
+def test_bench_quick_json() -> None:
+    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "physics.py"), "--quick",
+                           "--json"], capture_output=True, text=True, check=True, timeout=300)
+    rows = json.loads(proc.stdout)["rows"]
+    impls = {r["impl"] for r in rows}
+    assert {"kernel", "batch", "numpy", "floor"} <= impls
+    assert {r["springs"] for r in rows} == {20, 50, 100, 200}
+    assert all(r["ns_per_spring_update"] > 0 for r in rows)
+    assert {r["threads"] for r in rows if r["impl"] == "batch"} == {1, 2}
