@@ -1,0 +1,115 @@
+"""Guided joint velocities ``v_pre`` along a trajectory, by inverse kinematics.
+
+The guided motion over ``n`` steps of ``dt``: an optional *approach* from the arm's initial pose
+to the path start (joint-space smoothstep over ``approach`` s; skipped when the effector already
+is at the start), then the path itself, cycle after cycle. Joint angles are computed by
+:func:`lmorph.arm.inverse` at every step (``elbow`` up or down) and unwrapped in time, so they are
+continuous across cycles (a path around the shoulder adds 2π to θ1 per cycle). The velocity table
+is the forward difference ``v_pre[i] = (θ[i+1] − θ[i]) / dt``, so a velocity-servo arm
+(``θ += dt·v``) lands exactly on the IK angles at every step.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from lmorph.arm import ArmGeometry, forward, inverse
+from lmorph.control.trajectory import Trajectory
+from lmorph.errors import TrajectoryError
+
+FloatArray = NDArray[np.float64]
+
+
+@dataclass(frozen=True, eq=False)
+class Guidance:
+    """Guided joint angles and velocities on the step grid.
+
+    Attributes:
+        time: (n + 1,) s, the step grid ``t0 + i·dt`` (row 0 = the initial pose).
+        angles: (n + 1, 2) rad, the guided angles at each grid time.
+        v_pre: (n, 2) rad/s, the guided velocities of each step.
+        target: (n + 1, 2) the guided effector positions (= the path after the approach).
+        approach_steps: steps spent on the approach (0 when none).
+        path_t0: simulation time of the path's phase 0 (the end of the approach).
+    """
+
+    time: FloatArray
+    angles: FloatArray
+    v_pre: FloatArray
+    target: FloatArray
+    approach_steps: int
+    path_t0: float
+
+
+def path_angles(arm: ArmGeometry, traj: Trajectory, phases: FloatArray, elbow: str,
+                singularity: float) -> FloatArray:
+    """IK angles (n, 2) at the given phases, unwrapped; checks reach and singularities.
+
+    Raises:
+        TrajectoryError: a point is out of reach, or ``|sin θ2| < singularity`` there.
+    """
+    pts = traj.at_phase(phases)
+    try:
+        q = inverse(arm, pts, elbow)  # type: ignore[arg-type]
+    except TrajectoryError as exc:
+        raise TrajectoryError(f"trajectory ({traj.kind}): {exc}") from None
+    s2 = np.abs(np.sin(q[:, 1]))
+    if np.any(s2 < singularity):
+        k = int(np.argmin(s2))
+        raise TrajectoryError(
+            f"trajectory ({traj.kind}) passes near a singularity of the arm at "
+            f"({pts[k, 0]:.4g}, {pts[k, 1]:.4g}): |sin(theta2)| = {s2[k]:.3g} < "
+            f"trajectory.singularity = {singularity:g} (arm stretched out or folded back)"
+        )
+    return np.unwrap(q, axis=0)
+
+
+def guidance(arm: ArmGeometry, traj: Trajectory, steps: int, dt: float, *,
+             elbow: str = "up", approach: float = 2.0, singularity: float = 0.05,
+             t0: float = 0.0) -> Guidance:
+    """The guided motion for ``steps`` steps of ``dt`` s starting from the arm's initial pose.
+
+    Args:
+        approach: seconds for the joint-space approach to the path start (when the initial
+            effector position is more than 1e-9 from the path start). 0 with a distant start
+            raises :class:`TrajectoryError`.
+        t0: simulation time of row 0.
+    """
+    if steps < 1:
+        raise TrajectoryError(f"need at least one step, got {steps}")
+    q0 = arm.angles
+    start = traj.start
+    gap = float(np.hypot(*(forward(arm, q0) - start)))
+    n_app = 0
+    if gap > 1e-9:
+        n_app = round(approach / dt)
+        if n_app < 1:
+            raise TrajectoryError(
+                f"the arm starts with its effector at distance {gap:.4g} from the path start "
+                f"({start[0]:.4g}, {start[1]:.4g}); set trajectory.approach > 0 s"
+            )
+    n_path = max(steps + 1 - n_app, 1)
+    # reach and singularities over one whole cycle, whatever the run's length
+    path_angles(arm, traj, np.arange(2048) / 2048, elbow, singularity)
+    phases = np.arange(n_path) * dt / traj.period
+    q_path = path_angles(arm, traj, phases, elbow, singularity)
+    if n_app:
+        # the path's start angles nearest (mod 2π) to the initial pose
+        shift = 2 * np.pi * np.round((q0 - q_path[0]) / (2 * np.pi))
+        q_path = q_path + shift
+        u = np.arange(n_app) / n_app
+        w = u * u * (3.0 - 2.0 * u)
+        q_app = q0 + w[:, None] * (q_path[0] - q0)
+        q = np.vstack([q_app, q_path])[: steps + 1]
+    else:
+        q = q_path[: steps + 1]
+    v = np.diff(q, axis=0) / dt
+    time = t0 + np.arange(steps + 1) * dt
+    target = forward(arm, q)
+    for a in (time, q, v, target):
+        a.setflags(write=False)
+    return Guidance(time=time, angles=q, v_pre=v, target=target, approach_steps=n_app,
+                    path_t0=t0 + n_app * dt)

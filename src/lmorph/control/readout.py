@@ -1,0 +1,147 @@
+"""Fitting the linear readout ``v_morph = W·l + b`` from spring lengths to joint velocities.
+
+Paper, section 2.2: record the spring lengths ``L`` (steps × springs) while guiding the arm,
+superimpose white noise (σ, length units), drop the washout rows, and solve ``L·w = v_pre`` per
+actuator in the least-squares sense. Options: ridge regularisation (``ridge > 0``: minimise
+``|L·w − v|² + ridge·|w|²``, the bias is not penalised) and a bias column.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from pydantic import BaseModel, ConfigDict, Field, ValidationError
+
+from lmorph.errors import ConfigError, SimulationError
+from lmorph.validation import format_validation_error
+
+FloatArray = NDArray[np.float64]
+
+
+class LearningSection(BaseModel):
+    """The ``[learning]`` table of an experiment file (every key has a default)."""
+
+    model_config = ConfigDict(extra="forbid")
+    cycles: float = Field(5.0, gt=0, allow_inf_nan=False,
+                          description="training cycles of the trajectory after the approach")
+    noise: float = Field(0.0, ge=0, allow_inf_nan=False,
+                         description="σ of the white noise added to recorded lengths")
+    washout: int = Field(300, ge=0, description="steps dropped at the start of the training run")
+    ridge: float = Field(0.0, ge=0, allow_inf_nan=False,
+                         description="ridge penalty; 0 = plain least squares (the paper)")
+    bias: bool = Field(False, description="fit a bias term b (the paper: none)")
+    target: Literal["velocity", "corrective", "attractor"] = Field(
+        "velocity", description="'velocity': v_pre (the paper); 'corrective': v_pre + "
+        "gain·(θ_guided − θ), the guided velocity plus a pull back to the guided pose of the "
+        "same time; 'attractor': v_pre(θ*) + gain·(θ* − θ) with θ* the nearest point of the "
+        "guided cycle in joint space (a vector field that depends on the pose only)")
+    gain: float = Field(1.0, ge=0, allow_inf_nan=False,
+                        description="1/s, the pull of target = 'corrective'")
+    drive_noise: float = Field(0.0, ge=0, allow_inf_nan=False,
+                               description="rad/s, σ of noise added to the training drive "
+                               "(teacher forcing noise; the arm leaves the path a little)")
+    drive_tau: float = Field(0.5, gt=0, allow_inf_nan=False,
+                             description="s, correlation time of the drive noise")
+
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "<experiment>") -> LearningSection:
+        """Validate a ``[learning]`` table; errors name ``source`` and ``learning.key``."""
+        try:
+            return cls.model_validate(data)
+        except ValidationError as exc:
+            raise ConfigError(format_validation_error(exc, source, "learning")) from None
+
+
+@dataclass(frozen=True, eq=False)
+class Fit:
+    """A fitted readout and its fit quality.
+
+    Attributes:
+        weights: (2, springs); bias: (2,) (zeros without a bias term).
+        nrmse: (2,) per actuator, on the rows used for the fit (noisy lengths):
+            ``rms(L·w + b − v) / std(v)``.
+        nrmse_clean: (2,) the same on the noise-free lengths.
+        rows: number of rows used (after the washout).
+    """
+
+    weights: FloatArray
+    bias: FloatArray
+    nrmse: FloatArray
+    nrmse_clean: FloatArray
+    rows: int
+
+
+def nrmse(y_true: ArrayLike, y_pred: ArrayLike) -> FloatArray:
+    """Per-column RMSE normalised by the standard deviation of ``y_true``; (rows, k) → (k,)."""
+    yt = np.asarray(y_true, dtype=np.float64)
+    yp = np.asarray(y_pred, dtype=np.float64)
+    err = np.sqrt(np.mean((yp - yt) ** 2, axis=0))
+    sd = np.std(yt, axis=0)
+    return np.where(sd > 0, err / np.where(sd > 0, sd, 1.0), np.where(err > 0, np.inf, 0.0))
+
+
+def fit_readout(lengths: ArrayLike, targets: ArrayLike, *, noise: float = 0.0, washout: int = 300,
+                ridge: float = 0.0, bias: bool = False,
+                rng: np.random.Generator | None = None) -> Fit:
+    """Fit ``targets ≈ (lengths + noise)·Wᵀ + b`` after dropping ``washout`` rows.
+
+    Args:
+        lengths: (rows, springs) spring lengths, row i aligned with ``targets`` row i.
+        targets: (rows, 2) the joint velocities to produce (rad/s).
+        noise: σ of Gaussian white noise added to every length (needs ``rng`` when > 0).
+        washout: leading rows dropped.
+
+    Raises:
+        SimulationError: too few springs or rows for a fit, or non-finite data.
+    """
+    L = np.asarray(lengths, dtype=np.float64)
+    y = np.asarray(targets, dtype=np.float64)
+    if L.ndim != 2 or y.ndim != 2 or L.shape[0] != y.shape[0]:
+        raise ValueError(f"lengths {L.shape} and targets {y.shape} must be (rows, ·) alike")
+    springs = L.shape[1]
+    if springs < 1:
+        raise SimulationError("the network has no springs: a readout of spring lengths needs "
+                              "at least one")
+    L = L[washout:]
+    y = y[washout:]
+    cols = springs + int(bias)
+    if L.shape[0] < cols:
+        raise SimulationError(
+            f"learning: {L.shape[0]} rows after the washout of {washout} steps for {cols} "
+            "unknowns; train longer (learning.cycles) or shorten learning.washout"
+        )
+    if not (np.all(np.isfinite(L)) and np.all(np.isfinite(y))):
+        raise SimulationError("learning: recorded lengths or targets are not finite")
+    if noise > 0:
+        if rng is None:
+            raise ValueError("noise > 0 needs an rng")
+        Ln = L + rng.normal(0.0, noise, size=L.shape)
+    else:
+        Ln = L
+    X = np.hstack([Ln, np.ones((Ln.shape[0], 1))]) if bias else Ln
+    if ridge > 0:
+        # centre for the bias so that it is not penalised
+        if bias:
+            mx, my = Ln.mean(axis=0), y.mean(axis=0)
+            Xc, yc = Ln - mx, y - my
+        else:
+            Xc, yc = Ln, y
+        A = Xc.T @ Xc + ridge * np.eye(springs)
+        w = np.linalg.solve(A, Xc.T @ yc).T
+        b = (my - w @ mx) if bias else np.zeros(y.shape[1])
+    else:
+        sol, *_ = np.linalg.lstsq(X, y, rcond=None)
+        w = sol[:springs].T
+        b = sol[springs] if bias else np.zeros(y.shape[1])
+    w = np.ascontiguousarray(w)
+    b = np.asarray(b, dtype=np.float64)
+    fitted = Ln @ w.T + b
+    clean = L @ w.T + b
+    out = Fit(weights=w, bias=b, nrmse=nrmse(y, fitted), nrmse_clean=nrmse(y, clean),
+              rows=int(L.shape[0]))
+    for a in (out.weights, out.bias, out.nrmse, out.nrmse_clean):
+        a.setflags(write=False)
+    return out

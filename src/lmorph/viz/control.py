@@ -1,0 +1,137 @@
+"""Figures of a control run (reads a :class:`lmorph.control.ControlResult`; never simulates).
+
+- :func:`trajectory_figure`: the paper's Figure 3, the target path dashed, the end-effector path
+  (guided cycle grey, free run coloured), the blow periods drawn thick black with force arrows;
+- :func:`velocities_figure`: joint velocities, guided ``v_pre`` against the network's
+  ``W·l + b`` (the command actually applied is drawn too);
+- :func:`error_figure`: shape and phase error over time, the guided / fade / free phases shaded,
+  the blows marked.
+
+Matplotlib's object API (no pyplot state), Agg; :func:`save_control_figures` writes PNGs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+_PHASE_COLORS = {"guided": "#dddddd", "fade": "#ffe9b3", "free": "#ffffff"}
+
+
+def _blows(result: Any) -> list[dict]:
+    return list(result.metrics.get("blows", []))
+
+
+def trajectory_figure(result: Any, *, size: tuple[float, float] = (5.5, 5.5)) -> Figure:
+    """The paper's Figure 3 for ``result``."""
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    path = result.trajectory.dense(1024)
+    closed = np.vstack([path, path[:1]])
+    t = np.asarray(result.time)
+    eff = _effector(result)
+    guided = t < 0.0  # t = 0 starts the fade
+    ax.plot(eff[guided, 0], eff[guided, 1], color="0.6", lw=1.0, label="guided")
+    ax.plot(eff[~guided, 0], eff[~guided, 1], color="tab:blue", lw=1.0,
+            label="network (fade, free)")
+    ax.plot(closed[:, 0], closed[:, 1], "k--", lw=1.2, label="target")
+    span = np.ptp(closed, axis=0).max()
+    for k, b in enumerate(_blows(result), start=1):
+        sel = (t >= b["start"]) & (t < b["start"] + b["duration"])
+        if not np.any(sel):
+            continue
+        ax.plot(eff[sel, 0], eff[sel, 1], color="k", lw=4, solid_capstyle="butt")
+        p = eff[sel][0]
+        f = np.asarray(b["force"], dtype=float)
+        d = f / (np.hypot(*f) or 1.0) * 0.25 * span
+        ax.annotate("", xy=p, xytext=p - d,
+                    arrowprops={"arrowstyle": "->", "lw": 1.5, "color": "k"})
+        ax.text(*(p - 1.15 * d), f"$F_{k}$", ha="center", va="center")
+    ax.set_aspect("equal")
+    ax.set_xlabel("x")
+    ax.set_ylabel("y")
+    lost = result.metrics.get("lost_control")
+    ax.set_title("end-effector path" + (" (control lost)" if lost else ""))
+    ax.legend(loc="upper right", fontsize="small")
+    return fig
+
+
+def _effector(result: Any) -> np.ndarray:
+    if result.exploitation is not None:
+        return np.asarray(result.exploitation.effector)
+    return np.asarray(result.guidance.target[: len(result.time)])
+
+
+def _shade(ax: Any, result: Any) -> None:
+    t = np.asarray(result.time)
+    if t.size == 0:
+        return
+    t1 = result.metrics["schedule"]["fade_time"]
+    for a, b, ph in ((t[0], 0.0, "guided"), (0.0, t1, "fade"), (t1, t[-1], "free")):
+        if b > a:
+            ax.axvspan(a, b, color=_PHASE_COLORS[ph], zorder=0, lw=0)
+            ax.text((a + b) / 2, 1.0, ph, transform=ax.get_xaxis_transform(), ha="center",
+                    va="bottom", fontsize="x-small")
+    for b in _blows(result):
+        ax.axvspan(b["start"], b["start"] + b["duration"], color="k", alpha=0.6, lw=0)
+
+
+def velocities_figure(result: Any, *, size: tuple[float, float] = (8.0, 5.0)) -> Figure:
+    """Guided joint velocities against the network's output, per joint."""
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(2, 1, sharex=True)
+    t = np.asarray(result.time)
+    n = min(len(t) - 1, len(result.guidance.v_pre))
+    v_pre = np.asarray(result.guidance.v_pre)[:n]
+    rec = result.exploitation
+    for j, ax in enumerate(axes):
+        _shade(ax, result)
+        ax.plot(t[:n], v_pre[:, j], "k--", lw=1.0, label="guided $v^{pre}$")
+        if rec is not None:
+            L = np.asarray(rec.lengths)[:n]
+            v_morph = L @ np.asarray(result.readout.weights)[j] + result.readout.bias[j]
+            ax.plot(t[:n], v_morph, color="tab:orange", lw=0.8, label="network $W l + b$")
+            ax.plot(t[:n], np.asarray(rec.command)[:n, j], color="tab:blue", lw=0.8,
+                    label="applied")
+        ax.set_ylabel(f"$\\dot\\theta_{j + 1}$ (rad/s)")
+    axes[0].legend(loc="upper right", fontsize="x-small", ncols=3)
+    axes[-1].set_xlabel("t (s), 0 = start of the fade")
+    return fig
+
+
+def error_figure(result: Any, *, size: tuple[float, float] = (8.0, 3.5)) -> Figure:
+    """Shape and phase error over time, phases shaded, blows marked."""
+    fig = Figure(figsize=size, layout="constrained")
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    _shade(ax, result)
+    t = np.asarray(result.time)
+    eff = _effector(result)
+    ax.plot(t, result.trajectory.distance(eff), color="tab:red", lw=1.0,
+            label="shape error (to nearest path point)")
+    ax.plot(t, np.hypot(*(eff - np.asarray(result.target)).T), color="tab:purple", lw=0.8,
+            alpha=0.7, label="phase error (to time-aligned target)")
+    ax.set_xlabel("t (s), 0 = start of the fade")
+    ax.set_ylabel("error (length units)")
+    ax.set_yscale("symlog", linthresh=1e-2)
+    ax.legend(loc="upper left", fontsize="x-small")
+    return fig
+
+
+def save_control_figures(result: Any, folder: str | Path, *, dpi: int = 110) -> list[Path]:
+    """Write trajectory.png, velocities.png and error.png into ``folder``; returns the paths."""
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    paths = []
+    for name, make in (("trajectory", trajectory_figure), ("velocities", velocities_figure),
+                       ("error", error_figure)):
+        p = out / f"{name}.png"
+        make(result).savefig(p, dpi=dpi)
+        paths.append(p)
+    return paths

@@ -1,0 +1,111 @@
+"""End-to-end control runs on the real physics: a small network holds its trajectory; bad input
+gives clear errors or a clearly reported loss of control."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import Delaunay
+
+from lmorph.arm import ArmGeometry, attachment_points
+from lmorph.control import (
+    ExploitationSection,
+    LearningSection,
+    PerturbationSection,
+    TrajectorySection,
+    run_control,
+)
+from lmorph.errors import ConfigError, SimulationError
+from lmorph.network import ANCHOR, FREE, INPUT, Network
+
+pytest.importorskip("lmorph.physics")
+ARM = ArmGeometry()
+INPUTS = [(0, 0.1), (0, 0.9), (1, 0.1), (1, 0.9)]
+
+
+def small_network(seed: int = 0, n_free: int = 15) -> Network:
+    """Inputs at 0.1/0.9 of both segments, an anchor at (-6, 1), free masses around the arm,
+    joined by Delaunay triangulation (no spring between two driven or fixed masses)."""
+    rng = np.random.default_rng(seed)
+    seg = [s for s, _ in INPUTS]
+    at = [a for _, a in INPUTS]
+    ip = attachment_points(ARM, ARM.angles, seg, at, [0.0] * 4)
+    free = np.column_stack([rng.uniform(-7, 7, n_free), rng.uniform(1, 22, n_free)])
+    pos = np.vstack([ip, [[-6.0, 1.0]], free])
+    kinds = [INPUT] * 4 + [ANCHOR] + [FREE] * n_free
+    edges = set()
+    for s in Delaunay(pos).simplices:
+        for i in range(3):
+            p, q = sorted((int(s[i]), int(s[(i + 1) % 3])))
+            if kinds[p] == FREE or kinds[q] == FREE:
+                edges.add((p, q))
+    sp = np.array(sorted(edges))
+    n = len(sp)
+    rest = np.hypot(*(pos[sp[:, 1]] - pos[sp[:, 0]]).T)
+    return Network(positions=pos, masses=np.ones(len(pos)), kinds=kinds, springs=sp,
+                   rest_length=rest, k1=10 ** rng.uniform(0, 1, n), k3=np.zeros(n),
+                   d1=10 ** rng.uniform(0, 1, n), d3=np.zeros(n),
+                   segment=seg + [-1] * (1 + n_free), at=at + [0.0] * (1 + n_free),
+                   offset=[0.0] * (5 + n_free), arm=ARM)
+
+
+TRAJ = TrajectorySection(period=5.0, radius=3.0, center=(0.0, 14.0))
+
+
+def test_small_network_holds_its_trajectory():
+    net = small_network(0)
+    res = run_control(net, ARM, TRAJ, LearningSection(cycles=3, noise=0.01),
+                      ExploitationSection(free_cycles=3),
+                      [PerturbationSection(start=6.0, duration=0.2, force=(2.0, 0.0))], seed=1)
+    m = res.metrics
+    assert set(m) >= {"network", "trajectory", "training", "cycles", "blows", "lost_control"}
+    assert m["trajectory"] == {**m["trajectory"], "kind": "circle", "period": 5.0}
+    assert m["trajectory"]["scale"] == pytest.approx(3.0)
+    assert [c["phase"] for c in m["cycles"][:3]] == ["guided", "fade", "free"]
+    # the guided cycle is exact; the free run holds the circle
+    assert m["cycles"][0]["rmse"] < 1e-6
+    assert not m["lost_control"], m["lost_control_reason"]
+    assert m["free_run"]["shape_error"]["rel_rmse"] < 0.35
+    assert all(v < 0.5 for v in m["training"]["nrmse"])
+    assert m["blows"][0]["peak_error"] is not None and m["blows"][0]["band"] is not None
+    # metrics match the recording
+    err = res.trajectory.distance(res.exploitation.effector)
+    free = res.time >= m["schedule"]["fade_time"]
+    assert m["free_run"]["shape_error"]["max"] == pytest.approx(err[free].max())
+    # the run is reproducible bit for bit
+    again = run_control(net, ARM, TRAJ, LearningSection(cycles=3, noise=0.01),
+                        ExploitationSection(free_cycles=3),
+                        [PerturbationSection(start=6.0, duration=0.2, force=(2.0, 0.0))], seed=1)
+    np.testing.assert_array_equal(again.exploitation.effector, res.exploitation.effector)
+    np.testing.assert_array_equal(again.fit.weights, res.fit.weights)
+
+
+def test_guided_phase_follows_v_pre_exactly():
+    net = small_network(1)
+    res = run_control(net, ARM, TRAJ, LearningSection(cycles=1),
+                      ExploitationSection(free_cycles=0.5), seed=0)
+    rec = res.exploitation
+    n = res.guidance.approach_steps + round(5.0 / 1e-3)
+    np.testing.assert_allclose(rec.command[:n], res.guidance.v_pre[:n], atol=1e-12)
+    np.testing.assert_allclose(rec.angles[: n + 1], res.guidance.angles[: n + 1], atol=1e-9)
+
+
+def test_bad_timing_and_networks():
+    net = small_network(0)
+    with pytest.raises(ConfigError, match=r"shorter than learning\.washout"):
+        run_control(net, ARM, TrajectorySection(period=0.2), seed=0)
+    with pytest.raises(SimulationError, match="rows after the washout"):
+        run_control(net, ARM, TRAJ, LearningSection(cycles=0.004, washout=0), seed=0)
+
+
+def test_diverging_free_run_is_reported_not_raised():
+    net = small_network(2)
+    # a wildly overdriven blow on a soft network: the loop cannot hold the path
+    res = run_control(net, ARM, TRAJ, LearningSection(cycles=1),
+                      ExploitationSection(free_cycles=2),
+                      [PerturbationSection(start=1.0, duration=2.0, force=(500.0, 0.0))], seed=0)
+    m = res.metrics
+    assert m["lost_control"] is True
+    assert isinstance(m["lost_control_reason"], str)
+    assert m["success"] is False
+    assert m["blows"][0]["recovery_time"] is None
