@@ -168,5 +168,7 @@ def test_docs_show_the_resolved_default_and_every_key_is_documented():
             elif not prefix.startswith(("lsystem", "growth.symbols")):
                 yield f"{prefix}.{k}" if prefix else k
 
-    missing = [k for k in keys(tomllib.loads(block)) if f"`{k.split('.')[-1]}`" not in docs]
+    # each key named in code style somewhere in docs/: `key` or `key = value`
+    missing = [k for k in keys(tomllib.loads(block))
+               if not re.search(r"`" + re.escape(k.split(".")[-1]) + r"\b", docs)]
     assert not missing, f"keys without documentation: {missing}"
