@@ -92,3 +92,24 @@ def test_bench_quick_json() -> None:
     assert {r["springs"] for r in rows} == {20, 50, 100, 200}
     assert all(r["ns_per_spring_update"] > 0 for r in rows)
     assert {r["threads"] for r in rows if r["impl"] == "batch"} == {1, 2}
+
+
+def test_ramp_reaches_the_velocity_smoothly_and_sudden_starts_point_to_it(
+        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    path = ROOT / "examples" / "paper" / "growth.toml"
+    net_path = tmp_path / "net.json"
+    assert main(["grow", str(path), "-o", str(net_path)]) == 0
+    out = tmp_path / "out.npz"
+    # a sudden 0.5 rad/s start: the cubic damper blows up at dt = 1 ms; the error says what helps
+    assert main(["simulate", str(net_path), "--steps", "500", "--arm-velocity", "0.5,0",
+                 "-o", str(out)]) == 2
+    assert "--ramp" in capsys.readouterr().err and not out.exists()
+    assert main(["simulate", str(net_path), "--steps", "1500", "--arm-velocity", "0.5,0",
+                 "--ramp", "1", "-o", str(out)]) == 0
+    data = np.load(out)
+    omega = data["omega"][:, 0]
+    assert omega[0] == 0.0 and np.all(np.diff(omega) >= -1e-15)
+    assert omega[1001:] == pytest.approx(0.5)  # row i: the velocity of step i - 1
+    # the angle is the integral of the smoothstep ramp: 0.5 * (t - ramp / 2) after the ramp
+    assert data["angles"][-1, 0] - data["angles"][0, 0] == pytest.approx(0.5 * (1.5 - 0.5),
+                                                                         abs=2e-3)

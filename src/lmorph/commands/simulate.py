@@ -24,14 +24,37 @@ def _positive_int(text: str) -> int:
     return value
 
 
-def _positive_float(text: str) -> float:
+def _float_at_least(text: str, low: float, strict: bool) -> float:
     try:
         value = float(text)
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be finite and > 0, got {text}")
+    if not (math.isfinite(value) and (value > low if strict else value >= low)):
+        raise argparse.ArgumentTypeError(f"must be finite and {'>' if strict else '>='} {low:g},"
+                                         f" got {text}")
     return value
+
+
+def _positive_float(text: str) -> float:
+    return _float_at_least(text, 0.0, strict=True)
+
+
+def _non_negative_float(text: str) -> float:
+    return _float_at_least(text, 0.0, strict=False)
+
+
+def velocity_table(velocity: tuple[float, float], steps: int, dt: float,
+                   ramp: float) -> np.ndarray:
+    """Joint velocities (steps, 2): ``velocity`` reached along a smoothstep over ``ramp`` s.
+
+    ``ramp = 0`` gives the constant velocity from the first step. A servo that jumps to speed
+    in one step gives the free masses an impulse that the cubic damper cannot absorb at the
+    default dt (docs/physics.md, "Stability"); a ramp of a second avoids it.
+    """
+    t = np.arange(steps) * dt
+    s = np.ones(steps) if ramp <= 0 else np.clip(t / ramp, 0.0, 1.0)
+    s = s * s * (3.0 - 2.0 * s)
+    return s[:, None] * np.asarray(velocity, dtype=np.float64)[None, :]
 
 
 def _velocity(text: str) -> tuple[float, float]:
@@ -67,6 +90,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
                    help="integration substeps per step (default 1)")
     p.add_argument("--arm-velocity", type=_velocity, default=(0.0, 0.0), metavar="W1,W2",
                    help="constant shoulder and elbow velocities, rad/s (default 0,0)")
+    p.add_argument("--ramp", type=_non_negative_float, default=0.0, metavar="SECONDS",
+                   help="reach the velocities along a smooth ramp of this length (default 0: "
+                   "constant from the start; a second avoids the impulse of a sudden start)")
     p.add_argument("--arm", choices=("kinematic", "dynamic"), default="kinematic",
                    help="arm model (default kinematic)")
     p.add_argument("-o", "--output", type=Path, default=None,
@@ -80,8 +106,13 @@ def run(args: argparse.Namespace) -> int:
         raise SimulationError("--substeps must be >= 1")
     network = Network.load(args.network)
     config = PhysicsConfig(dt=args.dt, substeps=args.substeps, arm=args.arm)
-    rec = simulate(network, args.steps, config=config, v_pre=args.arm_velocity,
-                   record_positions=True)
+    v_pre = velocity_table(args.arm_velocity, args.steps, args.dt, args.ramp)
+    try:
+        rec = simulate(network, args.steps, config=config, v_pre=v_pre, record_positions=True)
+    except SimulationError as exc:
+        if args.ramp == 0 and any(args.arm_velocity):
+            raise SimulationError(f"{exc}; or start smoothly with --ramp 1") from None
+        raise
     out = args.output if args.output is not None else args.network.with_suffix(".npz")
     assert rec.positions is not None
     tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
