@@ -22,6 +22,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "show",
     "simulate",
     "run",
+    "study",
 )
 
 

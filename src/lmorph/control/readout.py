@@ -41,8 +41,9 @@ class LearningSection(BaseModel):
     gain: float = Field(1.0, ge=0, allow_inf_nan=False,
                         description="1/s, the pull of target = 'corrective'")
     drive_noise: float = Field(0.0, ge=0, allow_inf_nan=False,
-                               description="rad/s, σ of noise added to the training drive "
-                               "(teacher forcing noise; the arm leaves the path a little)")
+                               description="rad, σ of the smooth deviations added to the "
+                               "training drive (teacher forcing noise; the arm leaves the path "
+                               "a little)")
     drive_tau: float = Field(0.5, gt=0, allow_inf_nan=False,
                              description="s, correlation time of the drive noise")
 

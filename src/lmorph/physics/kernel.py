@@ -254,14 +254,17 @@ def _dynamic(f, st, in_idx, in_seg, w1, w2, cmd1, cmd2, ex, ey, c1, s1, c12, s12
 
 @njit(cache=True, error_model="numpy")
 def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, vpre, lam,
-                wout, bout, win_k, win_f, win_ptr, win_idx, fpar, ipar, key,
-                rec_len, rec_arm, rec_pos, f, tmp, status) -> None:
+                wout, bout, win_k, win_f, win_ptr, win_idx, sig, sig_idx, sig_w, fpar, ipar,
+                key, rec_len, rec_arm, rec_pos, f, tmp, status) -> None:
     """Simulate one network for ``ipar[0]`` steps; ``st`` and ``qw`` are updated in place.
 
     Shapes: st (n, 4) = x, y, vx, vy; invm (n,); grav, f (n, 2); sidx (2, s) spring ends;
     spar (6, s) rest length, k1, k3, d1, d3, largest length; tmp (4, s); in_* (k,);
     qw (4,) = angles, omega; vpre (m, 2); lam (m,); wout (2, s); bout (2,);
     win_k (w, 2) substep ranges [k0, k1); win_f (w, 2); win_ptr (w + 1,);
+    sig (steps or 1,) the per-step input signal u, sig_idx (k,) the masses it drives and
+    sig_w (k, 2) their weights: force ``sig_w[p]·u[i]`` on mass ``sig_idx[p]`` during step i
+    (k = 0: no input);
     rec_len (rows + 1, s) (the last row is scratch for unrecorded steps);
     rec_arm (rows, ARM_COLS); rec_pos (rows or 0, n, 2); status (5,).
     """
@@ -282,6 +285,7 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
     n = st.shape[0]
     ns = sidx.shape[1]
     nwin = win_k.shape[0]
+    nsig = sig_idx.shape[0]
     q1 = qw[0]
     q2 = qw[1]
     w1 = qw[2]
@@ -382,6 +386,11 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
                     for p in range(win_ptr[wd], win_ptr[wd + 1]):
                         f[win_idx[p], 0] += wfx
                         f[win_idx[p], 1] += wfy
+            if nsig > 0:
+                ui = sig[i]
+                for p in range(nsig):
+                    f[sig_idx[p], 0] += sig_w[p, 0] * ui
+                    f[sig_idx[p], 1] += sig_w[p, 1] * ui
             if has_arm:
                 if dyn:
                     w1, w2, t1, t2 = _dynamic(f, st, in_idx, in_seg, w1, w2, cm1, cm2,
@@ -428,7 +437,7 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
 @njit(cache=True, error_model="numpy", parallel=True)
 def run_batch(moff, soff, ioff, voff, loff, woff, st, qw, invm, grav, sidx, spar, in_idx,
               in_seg, in_al, in_off, vpre, lam, wout, bout, win_rows, win_k, win_f, win_ptr,
-              win_idx, fpar, ipar, keys,
+              win_idx, goff, gioff, sig, sig_idx, sig_w, fpar, ipar, keys,
               rlen_off, rarm_off, rpos_off, rec_len, rec_arm, rec_pos, f, tmp,
               status) -> None:
     """:func:`run_network` for many networks in parallel (prange), ragged arrays via offsets.
@@ -439,8 +448,10 @@ def run_batch(moff, soff, ioff, voff, loff, woff, st, qw, invm, grav, sidx, spar
     ``ioff[k]:ioff[k+1]``; v_pre rows ``voff[k]:voff[k+1]``; lam rows ``loff[k]:loff[k+1]``;
     readout weights ``woff[k]:woff[k+1]`` (2·s, row-major); force windows
     ``win_rows[k]:win_rows[k+1]`` (their ``win_ptr`` block starts at ``win_rows[k] + k``,
-    pointers into the shared ``win_idx``); and the recording blocks starting at
-    ``rlen_off[k]`` (rows + 1 rows of lengths), ``rarm_off[k]``, ``rpos_off[k]``.
+    pointers into the shared ``win_idx``); input signal rows ``goff[k]:goff[k+1]`` of ``sig``
+    and driven masses ``gioff[k]:gioff[k+1]`` of ``sig_idx``/``sig_w``; and the recording
+    blocks starting at ``rlen_off[k]`` (rows + 1 rows of lengths), ``rarm_off[k]``,
+    ``rpos_off[k]``.
     fpar (N, NF), ipar (N, NI), qw (N, 4), bout (N, 2), status (N, 5).
     """
     nnet = moff.shape[0] - 1
@@ -466,5 +477,7 @@ def run_batch(moff, soff, ioff, voff, loff, woff, st, qw, invm, grav, sidx, spar
                     vpre[voff[k]:voff[k + 1]], lam[loff[k]:loff[k + 1]],
                     wout[woff[k]:woff[k + 1]].reshape((2, ns)), bout[k],
                     win_k[w0:w1], win_f[w0:w1], win_ptr[w0 + k:w1 + k + 1], win_idx,
+                    sig[goff[k]:goff[k + 1]], sig_idx[gioff[k]:gioff[k + 1]],
+                    sig_w[gioff[k]:gioff[k + 1]],
                     fpar[k], ipar[k], keys[k], rl, ra, rp, f[m0:m1],
                     tmp[4 * s0:4 * s1].reshape((4, ns)), status[k])

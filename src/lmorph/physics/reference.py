@@ -104,10 +104,11 @@ def simulate_reference(network: Network, steps: int, *, config: PhysicsConfig = 
                        readout: Readout | None = None, forces: Sequence[ForceWindow] = (),
                        record_every: int = 1, record_positions: bool = False,
                        sensor_noise: float = 0.0, seed: Seed = None,
-                       initial: State | None = None) -> Recording:
+                       initial: State | None = None, input_signal: ArrayLike | None = None,
+                       input_weights: ArrayLike | None = None) -> Recording:
     """The same contract as :func:`lmorph.physics.simulate`, in NumPy."""
     p = _prepare(network, steps, config, v_pre, lam, readout, forces, record_every,
-                 record_positions, sensor_noise, seed, initial)
+                 record_positions, sensor_noise, seed, initial, input_signal, input_weights)
     n, s, k_sub, h = p.n, p.s, config.substeps, config.h
     geom = network.arm
     dynamic = config.arm == "dynamic" and geom is not None
@@ -213,6 +214,8 @@ def simulate_reference(network: Network, steps: int, *, config: PhysicsConfig = 
                 if p.win_k[wd, 0] <= gstep < p.win_k[wd, 1]:
                     idx = p.win_idx[p.win_ptr[wd]:p.win_ptr[wd + 1]]
                     np.add.at(force, idx, p.win_f[wd])
+            if p.sig_idx.size:
+                force[p.sig_idx] += p.sig_w * p.sig[i]
             if geom is not None:
                 if dynamic:
                     mass, gen = generalised(force)

@@ -80,6 +80,9 @@ class _Prep:
     win_f: NDArray
     win_ptr: NDArray
     win_idx: NDArray
+    sig: NDArray
+    sig_idx: NDArray
+    sig_w: NDArray
     fpar: NDArray
     ipar: NDArray
     key: np.uint64
@@ -159,7 +162,8 @@ def _table(value: ArrayLike | None, steps: int, width: int, name: str, default: 
 def _prepare(network: Network, steps: int, config: PhysicsConfig, v_pre: ArrayLike | None,
              lam: ArrayLike | None, readout: Readout | None, forces: Sequence[ForceWindow],
              record_every: int, record_positions: bool, sensor_noise: float, seed: Seed,
-             initial: State | None) -> _Prep:
+             initial: State | None, input_signal: ArrayLike | None = None,
+             input_weights: ArrayLike | None = None) -> _Prep:
     if not isinstance(network, Network):
         raise TypeError(f"expected a Network, got {type(network).__name__}")
     if int(steps) != steps or steps < 0:
@@ -248,6 +252,8 @@ def _prepare(network: Network, steps: int, config: PhysicsConfig, v_pre: ArrayLi
         win_idx.extend(int(i) for i in idx)
         win_ptr.append(len(win_idx))
 
+    sig, sig_idx, sig_w = _input_tables(input_signal, input_weights, steps, n)
+
     inp = network.indices(INPUT)
     seg = network.segment[inp]
     al = (network.at[inp] * np.asarray(geom.segments)[seg] if geom is not None
@@ -269,9 +275,29 @@ def _prepare(network: Network, steps: int, config: PhysicsConfig, v_pre: ArrayLi
         in_idx=_i64(inp), in_seg=_i64(seg), in_al=_f64(al), in_off=_f64(network.offset[inp]),
         vpre=vpre, lam=lam_t, wout=wout, bout=bout,
         win_k=_i64(np.reshape(win_k, (-1, 2))), win_f=_f64(np.reshape(win_f, (-1, 2))),
-        win_ptr=_i64(win_ptr), win_idx=_i64(win_idx),
+        win_ptr=_i64(win_ptr), win_idx=_i64(win_idx), sig=sig, sig_idx=sig_idx, sig_w=sig_w,
         fpar=fpar, ipar=ipar, key=key, t0=float(t0), rows=steps // record_every + 1,
     )
+
+
+def _input_tables(signal: ArrayLike | None, weights: ArrayLike | None, steps: int, n: int
+                  ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+    """The per-step input as kernel arrays: signal (steps or 1,), driven masses (k,) and their
+    weights (k, 2) (the rows of ``weights`` that are not zero)."""
+    if signal is None and weights is None:
+        return np.zeros(1), np.zeros(0, dtype=np.int64), np.zeros((0, 2))
+    if signal is None or weights is None:
+        raise SimulationError("input_signal and input_weights must be given together")
+    u = np.asarray(signal, dtype=np.float64)
+    w = np.asarray(weights, dtype=np.float64)
+    if u.shape != (steps,):
+        raise SimulationError(f"input_signal must have shape ({steps},), got {u.shape}")
+    if w.shape != (n, 2):
+        raise SimulationError(f"input_weights must have shape ({n}, 2), got {w.shape}")
+    if not (np.all(np.isfinite(u)) and np.all(np.isfinite(w))):
+        raise SimulationError("input_signal and input_weights must be finite")
+    idx = np.flatnonzero(np.any(w != 0.0, axis=1))
+    return (_f64(u) if steps else np.zeros(1)), _i64(idx), _f64(w[idx].reshape(-1, 2))
 
 
 def _raise_status(p: _Prep, status: NDArray, config: PhysicsConfig) -> None:
@@ -332,7 +358,8 @@ def simulate(network: Network, steps: int, *, config: PhysicsConfig = _DEFAULT_C
              readout: Readout | None = None, forces: Sequence[ForceWindow] = (),
              record_every: int = 1, record_positions: bool = False,
              sensor_noise: float = 0.0, seed: Seed = None, initial: State | None = None,
-             buffers: RecordingBuffers | None = None) -> Recording:
+             buffers: RecordingBuffers | None = None, input_signal: ArrayLike | None = None,
+             input_weights: ArrayLike | None = None) -> Recording:
     """Simulate a network and its arm for ``steps`` steps of ``config.dt``.
 
     Per step i (state = row i): ``l`` = spring lengths (+ sensor noise, N(0, sensor_noise²) per
@@ -353,6 +380,10 @@ def simulate(network: Network, steps: int, *, config: PhysicsConfig = _DEFAULT_C
         seed: seed of the sensor-noise stream (int or SeedSequence).
         initial: state to start from (default: the network at rest, arm at its initial angles).
         buffers: reusable recording memory (see :class:`RecordingBuffers`).
+        input_signal: (steps,) a per-step input u (reservoir benchmarks); with
+            ``input_weights`` (masses, 2), mass m feels the force ``input_weights[m]·u[i]``
+            (N) during step i, like a :class:`ForceWindow` (ignored on anchors, acting on the
+            arm through input masses in dynamic mode). Default: no input.
 
     Returns:
         the :class:`Recording`.
@@ -362,7 +393,7 @@ def simulate(network: Network, steps: int, *, config: PhysicsConfig = _DEFAULT_C
             step, the time and the spring).
     """
     p = _prepare(network, steps, config, v_pre, lam, readout, forces, record_every,
-                 record_positions, sensor_noise, seed, initial)
+                 record_positions, sensor_noise, seed, initial, input_signal, input_weights)
     take = buffers.take if buffers is not None else (lambda _name, size: _fresh(size))
     rec_len = take("lengths", (p.rows + 1) * p.s).reshape(p.rows + 1, p.s)
     rec_arm = take("arm", p.rows * kernel.ARM_COLS).reshape(p.rows, kernel.ARM_COLS)
@@ -371,7 +402,8 @@ def simulate(network: Network, steps: int, *, config: PhysicsConfig = _DEFAULT_C
     status = np.zeros(5)
     kernel.run_network(p.st, p.qw, p.invm, p.grav, p.sidx, p.spar, p.in_idx, p.in_seg,
                        p.in_al, p.in_off, p.vpre, p.lam, p.wout, p.bout, p.win_k, p.win_f,
-                       p.win_ptr, p.win_idx, p.fpar, p.ipar, p.key, rec_len, rec_arm, rec_pos,
+                       p.win_ptr, p.win_idx, p.sig, p.sig_idx, p.sig_w, p.fpar, p.ipar, p.key,
+                       rec_len, rec_arm, rec_pos,
                        np.empty((p.n, 2)), np.empty((4, p.s)), status)
     _raise_status(p, status, config)
     return _recording(p, config, rec_len[:p.rows], rec_arm,
@@ -408,7 +440,10 @@ def simulate_batch(networks: Sequence[Network], steps: int, *,
                    sensor_noise: float = 0.0,
                    seed: Seed | Sequence[int | np.random.SeedSequence] = None,
                    initial: Sequence[State | None] | None = None,
-                   buffers: RecordingBuffers | None = None) -> list[Recording]:
+                   buffers: RecordingBuffers | None = None,
+                   input_signal: ArrayLike | Sequence[ArrayLike] | None = None,
+                   input_weights: ArrayLike | Sequence[ArrayLike] | None = None
+                   ) -> list[Recording]:
     """Simulate many networks (any sizes) in parallel; one :class:`Recording` per network.
 
     Arguments are as for :func:`simulate`; ``v_pre``, ``lam``, ``readout``, ``forces`` and
@@ -417,6 +452,8 @@ def simulate_batch(networks: Sequence[Network], steps: int, *,
     seed per network or one seed whose ``SeedSequence(seed).spawn(len(networks))`` children seed the
     networks' noise streams. Network k's recording equals ``simulate(networks[k], ...)`` with
     the same per-network arguments, bit for bit. Threads: ``numba.set_num_threads``.
+    ``input_signal`` is one (steps,) array for all networks or a list of them;
+    ``input_weights`` one (masses, 2) array (networks of equal size) or a list, one per network.
 
     Raises:
         SimulationError: as :func:`simulate`; an unstable run names the network's index.
@@ -432,6 +469,9 @@ def simulate_batch(networks: Sequence[Network], steps: int, *,
     fws = [fl] * count if (not fl or isinstance(fl[0], ForceWindow)) else \
         _per_network(fl, count, "forces", lambda v: False)
     inits = _per_network(initial, count, "initial", lambda v: isinstance(v, State))
+    sigs = _per_network(input_signal, count, "input_signal", _is_table)
+    wins = _per_network(input_weights, count, "input_weights",
+                        lambda v: isinstance(v, np.ndarray) and v.ndim == 2)
     if isinstance(seed, Sequence) and not isinstance(seed, str):
         seeds = _per_network(seed, count, "seed", lambda v: False)
     else:
@@ -442,7 +482,7 @@ def simulate_batch(networks: Sequence[Network], steps: int, *,
         try:
             preps.append(_prepare(nets[k], steps, config, vps[k], lams[k], rds[k], fws[k],
                                   record_every, record_positions, sensor_noise, seeds[k],
-                                  inits[k]))
+                                  inits[k], sigs[k], wins[k]))
         except SimulationError as exc:
             raise SimulationError(f"network {k}: {exc}") from None
 
@@ -502,6 +542,9 @@ class _BatchArgs:
             _i64(np.concatenate([p.win_k for p in preps]).reshape(-1, 2)),
             _f64(np.concatenate([p.win_f for p in preps]).reshape(-1, 2)),
             _i64(np.concatenate(ptr_parts)), _i64(np.concatenate([p.win_idx for p in preps])),
+            offsets([p.sig.shape[0] for p in preps]), offsets([p.sig_idx.shape[0] for p in preps]),
+            cat("sig"), cat("sig_idx", np.int64),
+            _f64(np.concatenate([p.sig_w for p in preps]).reshape(-1, 2)),
             _f64(np.stack([p.fpar for p in preps])), _i64(np.stack([p.ipar for p in preps])),
             np.array([p.key for p in preps], dtype=np.uint64), rl_off, ra_off, rp_off,
             self.rec_len, self.rec_arm, self.rec_pos, np.empty((total_n, 2)),

@@ -40,15 +40,13 @@ def trajectory_figure(result: Any, *, size: tuple[float, float] = (5.5, 5.5)) ->
     ax.plot(eff[~guided, 0], eff[~guided, 1], color="tab:blue", lw=1.0,
             label="network (fade, free)")
     ax.plot(closed[:, 0], closed[:, 1], "k--", lw=1.2, label="target")
-    span = np.ptp(closed, axis=0).max()
-    for k, b in enumerate(_blows(result), start=1):
+    span = float(np.ptp(closed, axis=0).max())
+    for k, (p, d) in enumerate(blow_arrows(t, eff, _blows(result), span), start=1):
+        b = _blows(result)[k - 1]
         sel = (t >= b["start"]) & (t < b["start"] + b["duration"])
-        if not np.any(sel):
-            continue
         ax.plot(eff[sel, 0], eff[sel, 1], color="k", lw=4, solid_capstyle="butt")
-        p = eff[sel][0]
-        f = np.asarray(b["force"], dtype=float)
-        d = f / (np.hypot(*f) or 1.0) * 0.25 * span
+        if p is None:
+            continue
         ax.annotate("", xy=p, xytext=p - d,
                     arrowprops={"arrowstyle": "->", "lw": 1.5, "color": "k"})
         ax.text(*(p - 1.15 * d), f"$F_{k}$", ha="center", va="center")
@@ -59,6 +57,35 @@ def trajectory_figure(result: Any, *, size: tuple[float, float] = (5.5, 5.5)) ->
     ax.set_title("end-effector path" + (" (control lost)" if lost else ""))
     ax.legend(loc="upper right", fontsize="small")
     return fig
+
+
+def blow_arrows(t: np.ndarray, eff: np.ndarray, blows: list[dict], span: float
+                ) -> list[tuple[np.ndarray | None, np.ndarray | None]]:
+    """Arrow head and vector (each (2,)) per blow, (None, None) for a blow outside the run.
+
+    The head sits at the effector's position when the blow starts, the arrow (length
+    0.25·span) points along the force. Blows at (nearly) the same place of the path, e.g. at
+    the same phase of later cycles, would draw on top of each other: the k-th such blow's
+    arrow is moved sideways (perpendicular to its force) by 0.15·span per earlier blow within
+    0.1·span, alternating sides, so arrows and labels stay apart.
+    """
+    out: list[tuple[np.ndarray | None, np.ndarray | None]] = []
+    placed: list[np.ndarray] = []
+    for b in blows:
+        sel = (t >= b["start"]) & (t < b["start"] + b["duration"])
+        if not np.any(sel):
+            out.append((None, None))
+            continue
+        p0 = eff[sel][0]
+        f = np.asarray(b["force"], dtype=float)
+        u = f / (np.hypot(*f) or 1.0)
+        d = u * 0.25 * span
+        near = sum(1 for q in placed if np.hypot(*(q - p0)) < 0.1 * span)
+        side = 1.0 if near % 2 else -1.0
+        shift = np.array([-u[1], u[0]]) * 0.15 * span * ((near + 1) // 2) * side
+        placed.append(p0)
+        out.append((p0 + shift, d))
+    return out
 
 
 def _effector(result: Any) -> np.ndarray:
