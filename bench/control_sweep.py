@@ -82,6 +82,8 @@ VARIANTS: dict[str, dict[str, Any]] = {
     "attractor_tube_k1_10_100": {"physics": {"substeps": 4}, "learning": TUBE,
                                  "net": {"springs": {"k1": [10.0, 100.0]}}},
     "attractor_tube_c20": {"physics": {"substeps": 4}, "learning": IMPROVED},
+    "attractor_tube_c20_washout3000": {"physics": {"substeps": 4},
+                                       "learning": {**IMPROVED, "washout": 3000}},
     "improved": {"physics": {"substeps": 4}, "learning": IMPROVED,
                  "exploitation": {"sensor_noise": 0.01}},
     "improved_sub1": {"learning": IMPROVED, "exploitation": {"sensor_noise": 0.01}},
@@ -96,7 +98,7 @@ TABLES: dict[str, list[str]] = {
                  "iter12", "iter12_noise003", "k1_10_100", "k1_100_1000", "attractor_d05",
                  "corrective_tube", "attractor_tube", "attractor_tube_g3",
                  "attractor_tube_iter16", "attractor_tube_k1_10_100", "attractor_tube_c20",
-                 "improved", "improved_sub1", "improved_noblows"],
+                 "attractor_tube_c20_washout3000", "improved", "improved_sub1", "improved_noblows"],
 }
 
 

@@ -372,4 +372,5 @@ def success_rate(seeds: Iterable[int], make_network: Callable[[int], Network],
 
 
 __all__ = ["ControlResult", "ExploitationSection", "PerturbationSection", "SweepResult",
-           "TrajectoryError", "run_control", "success_rate", "summarize", "sweep"]
+           "TrajectoryError", "attractor_targets", "run_control", "success_rate", "summarize",
+           "sweep"]

@@ -1,0 +1,122 @@
+"""The paper's experiment (seed 7) and the improved configuration on the real physics; the
+pose-only 'attractor' training target; the blow arrows of the trajectory figure."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lmorph.arm import forward, jacobian
+from lmorph.control import TrajectorySection, guidance, make_trajectory, run_control
+from lmorph.control.pipeline import attractor_targets
+
+pytest.importorskip("lmorph.physics")
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _cycle():
+    from lmorph.arm import ArmGeometry
+
+    arm = ArmGeometry()
+    traj = make_trajectory(TrajectorySection())
+    dt = 1e-3
+    g = guidance(arm, traj, 2000 + 10_000, dt)
+    s = g.approach_steps
+    return arm, traj, dt, g.angles[s:s + 10_001], g.v_pre[s:s + 10_000]
+
+
+def test_attractor_targets_on_the_cycle_are_the_guided_velocities():
+    arm, _, dt, cyc, v = _cycle()
+    y = attractor_targets(arm, cyc, cyc[:-1], 1.0, dt)
+    # J(θ)⁻¹ of the effector's forward difference = the joints' forward difference + O(dt)
+    np.testing.assert_allclose(y, v, atol=1e-4)
+    assert np.abs(v).max() > 0.1
+
+
+@pytest.mark.parametrize("gain", [0.5, 2.0])
+def test_attractor_targets_off_the_cycle_pull_radially_back(gain):
+    # circle r = 4 around (0, 15), ccw, period 10 s: off the path at angle φ and radius ρ the
+    # effector velocity must be the path's tangential velocity at φ plus gain·(4 − ρ) radially
+    arm, _, dt, cyc, _ = _cycle()
+    rng = np.random.default_rng(3)
+    phi = rng.uniform(0, 2 * np.pi, 200)
+    rho = 4.0 + rng.uniform(-0.6, 0.6, 200)
+    c = np.array([0.0, 15.0])
+    ur = np.column_stack([np.cos(phi), np.sin(phi)])
+    ut = np.column_stack([-np.sin(phi), np.cos(phi)])
+    from lmorph.arm import inverse
+
+    q = inverse(arm, c + rho[:, None] * ur, "up")
+    y = attractor_targets(arm, cyc, q, gain, dt)
+    u = np.einsum("nij,nj->ni", jacobian(arm, q), y)
+    expected = ut * (2 * np.pi * 4.0 / 10.0) + gain * (4.0 - rho)[:, None] * ur
+    np.testing.assert_allclose(u, expected, atol=5e-3)
+    np.testing.assert_allclose(forward(arm, q), c + rho[:, None] * ur, atol=1e-9)
+
+
+def _run(experiment: str | None, seed: int):
+    from lmorph.config import load_experiment
+    from lmorph.growth import grow_file
+
+    exp = load_experiment(experiment, seed=seed)
+    cfg = exp.config
+    net = grow_file(exp.growth_file, seed)
+    return run_control(net, exp.growth_file.arm.geometry(), cfg.trajectory, cfg.learning,
+                       cfg.exploitation, cfg.perturbation, physics=cfg.physics.to_config(),
+                       seed=seed)
+
+
+def _holds(m: dict) -> bool:
+    """Control held for 5 free cycles after the fade (no cycle lost, the run reached its end)
+    and both blows recovered within one and a half cycles (the pipeline's ``success``)."""
+    period = m["trajectory"]["period"]
+    free_time = m["schedule"]["end"] - m["schedule"]["fade_time"]
+    return (not m["lost_control"] and free_time >= 5 * period - 1e-6 and m["success"]
+            and all(b["recovery_time"] is not None and b["recovery_time"] <= 1.5 * period
+                    for b in m["blows"]))
+
+
+@pytest.mark.slow
+def test_paper_seed_7_reproduces():
+    m = _run(None, 7).metrics
+    assert m["network"] == {"masses": 19, "springs": 43}
+    assert _holds(m), m["lost_control_reason"]
+    assert len(m["blows"]) == 2
+    assert m["free_run"]["shape_error"]["rel_rmse"] < 0.05
+    assert m["free_run"]["max_drift"] < 0.2
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [1, 4])
+def test_improved_configuration_holds_where_the_paper_fails(seed):
+    # seeds where the paper's settings lose control in the free run (docs/control.md)
+    improved = ROOT / "examples/improved/experiment.toml"
+    paper = _run(None, seed).metrics
+    assert paper["lost_control"] and not _holds(paper)
+    m = _run(improved, seed).metrics
+    assert _holds(m), m["lost_control_reason"]
+    assert m["training"]["target"] == "attractor"
+
+
+def test_blow_arrows_at_the_same_place_are_offset():
+    from lmorph.viz.control import blow_arrows
+
+    t = np.arange(0, 30, 0.01)
+    eff = np.column_stack([4 * np.cos(2 * np.pi * t / 10), 15 + 4 * np.sin(2 * np.pi * t / 10)])
+    blows = [{"start": 5.0, "duration": 0.5, "force": [5.0, 0.0]},
+             {"start": 15.0, "duration": 0.5, "force": [5.0, 0.0]},
+             {"start": 25.0, "duration": 0.5, "force": [5.0, 0.0]},
+             {"start": 99.0, "duration": 0.5, "force": [5.0, 0.0]}]
+    arrows = blow_arrows(t, eff, blows, 8.0)
+    heads = [p for p, _ in arrows[:3]]
+    # the first arrow points at the effector where the blow starts, along the force
+    np.testing.assert_allclose(heads[0], eff[500], atol=1e-12)
+    np.testing.assert_allclose(arrows[0][1], [2.0, 0.0])
+    # the other two (same phase, later cycles) are moved apart, perpendicular to the force
+    for i in range(3):
+        for j in range(i):
+            assert np.hypot(*(heads[i] - heads[j])) >= 0.15 * 8.0 - 1e-9
+    np.testing.assert_allclose([h[0] for h in heads], heads[0][0], atol=1e-9)
+    assert arrows[3] == (None, None)
