@@ -23,6 +23,7 @@ from lmorph.control import (
 )
 from lmorph.control.fade import FADES
 from lmorph.errors import ConfigError, SimulationError, TrajectoryError
+from lmorph.validation import parse_section
 
 ARM = ArmGeometry()
 
@@ -92,15 +93,15 @@ def test_csv_time_resampling_and_errors(tmp_path):
 
 def test_sections_validate_and_name_keys():
     with pytest.raises(ConfigError, match=r"trajectory\.radious: unknown key"):
-        TrajectorySection.from_dict({"radious": 3}, "exp.toml")
+        parse_section(TrajectorySection, {"radious": 3}, "exp.toml", "trajectory")
     with pytest.raises(ConfigError, match="not used by kind 'circle'"):
-        TrajectorySection.from_dict({"radii": [1, 2]}, "exp.toml")
+        parse_section(TrajectorySection, {"radii": [1, 2]}, "exp.toml", "trajectory")
     with pytest.raises(ConfigError, match=r"learning\.washout"):
-        LearningSection.from_dict({"washout": -1}, "exp.toml")
+        parse_section(LearningSection, {"washout": -1}, "exp.toml", "learning")
     with pytest.raises(ConfigError, match=r"exploitation\.fade"):
-        ExploitationSection.from_dict({"fade": "cubic"}, "exp.toml")
+        parse_section(ExploitationSection, {"fade": "cubic"}, "exp.toml", "exploitation")
     with pytest.raises(ConfigError, match=r"perturbation\[1\]\.duration"):
-        PerturbationSection.from_dict({"duration": 0}, "exp.toml", 1)
+        parse_section(PerturbationSection, {"duration": 0}, "exp.toml", "perturbation[1]")
     p = PerturbationSection()
     assert p.force == (5.0, 0.0) and p.duration == 0.5 and p.masses is None
 

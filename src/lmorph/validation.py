@@ -2,7 +2,14 @@
 
 from __future__ import annotations
 
-from pydantic import ValidationError
+from collections.abc import Callable
+from typing import Any, TypeVar
+
+from pydantic import BaseModel, ValidationError
+
+from lmorph.errors import ConfigError
+
+M = TypeVar("M", bound=BaseModel)
 
 
 def key_path(loc: tuple, prefix: str = "") -> str:
@@ -29,3 +36,27 @@ def format_validation_error(exc: ValidationError, source: str, prefix: str = "")
     if len(errors) > 8:
         lines.append(f"{source}: ... and {len(errors) - 8} more problems")
     return "\n".join(lines)
+
+
+def parse_section(
+    model: type[M],
+    table: Any,
+    source: str,
+    prefix: str,
+    *,
+    clean: Callable[[ValidationError], ValidationError] | None = None,
+) -> M:
+    """Validate one table of a file as ``model``; errors read ``source: prefix.key: what``.
+
+    ``None`` is an empty table (every default). ``clean`` may rewrite the errors first (the
+    growth tables drop pydantic's union tags from key paths).
+    """
+    if table is None:
+        table = {}
+    if not isinstance(table, dict):
+        raise ConfigError(f"{source}: {prefix}: must be a table")
+    try:
+        return model.model_validate(table)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(clean(exc) if clean else exc, source, prefix)) \
+            from None

@@ -25,7 +25,7 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
 from lmorph.arm import ArmGeometry
 from lmorph.control.fade import FadeKind, fade
@@ -35,7 +35,6 @@ from lmorph.control.readout import Fit, LearningSection, fit_readout
 from lmorph.control.trajectory import Trajectory, TrajectorySection, make_trajectory
 from lmorph.errors import ConfigError, SimulationError, TrajectoryError
 from lmorph.network import Network
-from lmorph.validation import format_validation_error
 
 FloatArray = NDArray[np.float64]
 
@@ -62,13 +61,6 @@ class ExploitationSection(BaseModel):
     recovery_limit: float = Field(1.5, gt=0, description="cycles within which every blow must "
                                   "recover for the run to count as a success")
 
-    @classmethod
-    def from_dict(cls, data: dict, source: str = "<experiment>") -> ExploitationSection:
-        """Validate an ``[exploitation]`` table; errors name ``source`` and the key."""
-        try:
-            return cls.model_validate(data)
-        except ValidationError as exc:
-            raise ConfigError(format_validation_error(exc, source, "exploitation")) from None
 
 
 class PerturbationSection(BaseModel):
@@ -81,15 +73,6 @@ class PerturbationSection(BaseModel):
     force: tuple[float, float] = Field((5.0, 0.0), description="N on each mass")
     masses: list[int] | None = Field(None, description="mass indices; omitted = all free masses")
 
-    @classmethod
-    def from_dict(cls, data: dict, source: str = "<experiment>",
-                  index: int = 0) -> PerturbationSection:
-        """Validate one ``[[perturbation]]`` table."""
-        try:
-            return cls.model_validate(data)
-        except ValidationError as exc:
-            raise ConfigError(
-                format_validation_error(exc, source, f"perturbation[{index}]")) from None
 
 
 @dataclass(frozen=True, eq=False)

@@ -13,10 +13,9 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydantic import BaseModel, ConfigDict, Field, ValidationError
+from pydantic import BaseModel, ConfigDict, Field
 
-from lmorph.errors import ConfigError, SimulationError
-from lmorph.validation import format_validation_error
+from lmorph.errors import SimulationError
 
 FloatArray = NDArray[np.float64]
 
@@ -47,13 +46,6 @@ class LearningSection(BaseModel):
     drive_tau: float = Field(0.5, gt=0, allow_inf_nan=False,
                              description="s, correlation time of the drive noise")
 
-    @classmethod
-    def from_dict(cls, data: dict, source: str = "<experiment>") -> LearningSection:
-        """Validate a ``[learning]`` table; errors name ``source`` and ``learning.key``."""
-        try:
-            return cls.model_validate(data)
-        except ValidationError as exc:
-            raise ConfigError(format_validation_error(exc, source, "learning")) from None
 
 
 @dataclass(frozen=True, eq=False)

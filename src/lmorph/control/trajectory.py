@@ -25,10 +25,9 @@ from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
-from lmorph.errors import ConfigError, TrajectoryError
-from lmorph.validation import format_validation_error
+from lmorph.errors import TrajectoryError
 
 FloatArray = NDArray[np.float64]
 Kind = Literal["circle", "ellipse", "figure-eight", "lissajous", "csv"]
@@ -79,13 +78,6 @@ class TrajectorySection(BaseModel):
             raise ValueError("frequencies must be >= 1")
         return self
 
-    @classmethod
-    def from_dict(cls, data: dict, source: str = "<experiment>") -> TrajectorySection:
-        """Validate a ``[trajectory]`` table; errors name ``source`` and ``trajectory.key``."""
-        try:
-            return cls.model_validate(data)
-        except ValidationError as exc:
-            raise ConfigError(format_validation_error(exc, source, "trajectory")) from None
 
 
 @dataclass(frozen=True, eq=False)

@@ -16,9 +16,8 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
+from lmorph import validation
 from lmorph.arm import ArmGeometry, attachment_points, default_inputs
-from lmorph.errors import ConfigError
-from lmorph.validation import format_validation_error
 
 _STRICT = ConfigDict(extra="forbid", frozen=True)
 Finite = Annotated[float, Field(allow_inf_nan=False)]
@@ -427,13 +426,5 @@ def clean_validation_error(exc: ValidationError) -> ValidationError:
 
 
 def parse_section(model: type[BaseModel], table: Any, source: str, prefix: str) -> Any:
-    """Validate ``table`` as ``model``; errors read ``source: prefix.key: what``."""
-    if table is None:
-        table = {}
-    if not isinstance(table, dict):
-        raise ConfigError(f"{source}: {prefix}: must be a table")
-    try:
-        return model.model_validate(table)
-    except ValidationError as exc:
-        msg = format_validation_error(clean_validation_error(exc), source, prefix)
-        raise ConfigError(msg) from None
+    """Validate a growth-file table as ``model``; errors read ``source: prefix.key: what``."""
+    return validation.parse_section(model, table, source, prefix, clean=clean_validation_error)
