@@ -11,6 +11,7 @@ separate streams), so ``lmorph run --seed S`` and ``lmorph grow --seed S`` grow 
 
 from __future__ import annotations
 
+import contextlib
 import platform
 import subprocess
 import sys
@@ -155,29 +156,9 @@ def run_experiment(
         A diverging free run is not an error: it is reported as lost control.
     """
     cfg = experiment.config
-    phases = [p for p in PHASES if (animation or p != "animation") and (out or p == PHASES[0]
-                                                                       or p in PHASES[1:3])]
-    bar = tqdm(total=len(phases), desc="lmorph run", unit="phase", disable=not progress
-               if progress is not None else None, file=sys.stderr, leave=False)
-    timings: dict[str, float] = {}
-    clock = [time.perf_counter()]
-
-    def phase(name: str) -> None:
-        now = time.perf_counter()
-        if timings or bar.n:
-            bar.update(1)
-        timings[name] = now
-        clock[0] = now
-        bar.set_postfix_str(name)
-        if on_phase is not None:
-            on_phase(name)
-
-    def finish() -> dict[str, float]:
-        end = time.perf_counter()
-        names = list(timings)
-        starts = [timings[n] for n in names] + [end]
-        return {n: starts[i + 1] - starts[i] for i, n in enumerate(names)}
-
+    names = [p for p in PHASES if (out is not None or p in PHASES[:3])
+             and (animation or p != "animation")]
+    phases = _Phases(names, progress, on_phase)
     meta = {
         "lmorph": __version__,
         "git_commit": git_commit(Path(__file__).resolve().parent),
@@ -187,41 +168,60 @@ def run_experiment(
         "command_line": list(command_line) if command_line is not None else None,
         "libraries": library_versions(),
     }
-    rd = RunDirectory(out, meta) if out is not None else None
+    directory = RunDirectory(out, meta) if out is not None else contextlib.nullcontext()
     try:
-        if rd is not None:
-            rd.__enter__()
-        phase("grow")
-        network = grow_network(experiment)
-        phase("learn and run")
-        control = run_control(
-            network,
-            experiment.growth_file.arm.geometry(),
-            cfg.trajectory,
-            cfg.learning,
-            cfg.exploitation,
-            cfg.perturbation,
-            physics=cfg.physics.to_config(),
-            seed=cfg.seed,
-            record_positions=animation and rd is not None,
-        )
-        phase("metrics")
-        metrics = {"seed": cfg.seed, **control.metrics}
-        if rd is not None:
-            _write_run(rd, experiment, network, control, metrics, animation, phase)
-        bar.update(1)
-    except BaseException as exc:
-        bar.close()
-        if rd is not None:
-            rd.__exit__(type(exc), exc, exc.__traceback__)
-        raise
-    bar.close()
-    durations = finish()
-    if rd is not None:
-        rd.meta["timings_s"] = {k: round(v, 4) for k, v in durations.items()}
-        rd.__exit__(None, None, None)
+        with directory as rd:
+            phases("grow")
+            network = grow_network(experiment)
+            phases("learn and run")
+            control = run_control(
+                network,
+                experiment.growth_file.arm.geometry(),
+                cfg.trajectory,
+                cfg.learning,
+                cfg.exploitation,
+                cfg.perturbation,
+                physics=cfg.physics.to_config(),
+                seed=cfg.seed,
+                record_positions=animation and rd is not None,
+            )
+            phases("metrics")
+            metrics = {"seed": cfg.seed, **control.metrics}
+            if rd is not None:
+                _write_run(rd, experiment, network, control, metrics, animation, phases)
+            durations = phases.durations()
+            if rd is not None:
+                rd.meta["timings_s"] = {k: round(v, 4) for k, v in durations.items()}
+    finally:
+        phases.close()
     return RunResult(network=network, control=control, metrics=metrics,
                      path=None if rd is None else rd.path, timings=durations)
+
+
+class _Phases:
+    """The progress bar over a run's phases and the seconds each took."""
+
+    def __init__(self, names: Sequence[str], progress: bool | None,
+                 on_phase: Callable[[str], None] | None) -> None:
+        self.bar = tqdm(total=len(names), desc="lmorph run", unit="phase", file=sys.stderr,
+                        leave=False, disable=None if progress is None else not progress)
+        self.starts: dict[str, float] = {}
+        self.on_phase = on_phase
+
+    def __call__(self, name: str) -> None:
+        if self.starts:
+            self.bar.update(1)
+        self.starts[name] = time.perf_counter()
+        self.bar.set_postfix_str(name)
+        if self.on_phase is not None:
+            self.on_phase(name)
+
+    def durations(self) -> dict[str, float]:
+        ends = [*list(self.starts.values())[1:], time.perf_counter()]
+        return {n: e - s for (n, s), e in zip(self.starts.items(), ends, strict=True)}
+
+    def close(self) -> None:
+        self.bar.close()
 
 
 def _write_run(rd: RunDirectory, experiment: Experiment, network: Network,
