@@ -172,3 +172,10 @@ def test_docs_show_the_resolved_default_and_every_key_is_documented():
     missing = [k for k in keys(tomllib.loads(block))
                if not re.search(r"`" + re.escape(k.split(".")[-1]) + r"\b", docs)]
     assert not missing, f"keys without documentation: {missing}"
+
+
+def test_grow_on_an_experiment_file_grows_the_run_network(run_dir, tmp_path):
+    out = tmp_path / "grown.json"
+    assert main(["grow", str(SMALL), "-o", str(out)]) == 0
+    grown, ran = json.loads(out.read_text()), json.loads((run_dir / "network.json").read_text())
+    assert grown["masses"] == ran["masses"] and grown["springs"] == ran["springs"]

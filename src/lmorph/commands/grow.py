@@ -49,12 +49,35 @@ def emit(net: Any, args: argparse.Namespace) -> int:
     return 0
 
 
+EXPERIMENT_KEYS = frozenset(
+    {"seed", "physics", "trajectory", "learning", "exploitation", "perturbation"})
+
+
+def load_tables(path: str, seed: int | None) -> tuple[Any, int | None]:
+    """The growth tables of FILE and the seed to grow with.
+
+    A file with experiment-only keys (``seed``, ``[physics]``, ``[learning]``, ...) is read as
+    an experiment — over the embedded default, like ``lmorph run`` — and its ``seed`` is the
+    default seed, so ``lmorph grow EXPERIMENT.toml`` grows the network ``lmorph run`` would.
+    """
+    from lmorph.errors import ConfigError
+    from lmorph.growth import parse_growth_tables
+    from lmorph.tomlio import load_toml
+
+    if seed is not None and seed < 0:
+        raise ConfigError(f"--seed must be >= 0, got {seed}")
+    table = load_toml(path)
+    if EXPERIMENT_KEYS & set(table):
+        from lmorph.config import load_experiment
+
+        experiment = load_experiment(path, seed=seed)
+        return experiment.growth_file, experiment.config.seed
+    return parse_growth_tables(table, path), seed
+
+
 def run(args: argparse.Namespace) -> int:
     """Load, derive, grow, print."""
     from lmorph.growth import grow_file
 
-    if args.seed is not None and args.seed < 0:
-        from lmorph.errors import ConfigError
-
-        raise ConfigError(f"--seed must be >= 0, got {args.seed}")
-    return emit(grow_file(args.file, seed=args.seed), args)
+    tables, seed = load_tables(args.file, args.seed)
+    return emit(grow_file(tables, seed=seed), args)

@@ -9,7 +9,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from lmorph.commands.grow import add_output_args, emit
+from lmorph.commands.grow import add_output_args, emit, load_tables
 
 
 def register(subparsers: Any) -> None:
@@ -37,15 +37,11 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     """Load the tables, make the network, print."""
     from lmorph.baselines import random_network
-    from lmorph.errors import ConfigError
-    from lmorph.growth import load_growth_file
     from lmorph.network import Network
 
-    _, arm, growth = load_growth_file(args.file)
+    (_, arm, growth), seed = load_tables(args.file, args.seed)
     like = Network.load(args.like) if args.like else None
-    seed = growth.seed if args.seed is None else args.seed
-    if seed < 0:
-        raise ConfigError(f"--seed must be >= 0, got {seed}")
+    seed = growth.seed if seed is None else seed
     net = random_network(args.kind, arm, growth, seed, n_masses=args.masses,
                          n_springs=args.springs, like=like)
     return emit(net, args)
