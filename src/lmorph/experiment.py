@@ -71,7 +71,7 @@ def library_versions() -> dict[str, str]:
 
 def grow_network(experiment: Experiment) -> Network:
     """The experiment's network: its grammar derived and grown with the experiment's seed."""
-    return grow_file(experiment.growth_file, experiment.config.seed)
+    return grow_file(experiment.growth_file, experiment.config.seed, source=experiment.source)
 
 
 def _recording_arrays(result: ControlResult) -> dict[str, np.ndarray]:

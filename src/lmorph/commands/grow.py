@@ -56,10 +56,13 @@ EXPERIMENT_KEYS = frozenset(
 def load_tables(path: str, seed: int | None) -> tuple[Any, int | None]:
     """The growth tables of FILE and the seed to grow with.
 
-    A file with experiment-only keys (``seed``, ``[physics]``, ``[learning]``, ...) is read as
-    an experiment — over the embedded default, like ``lmorph run`` — and its ``seed`` is the
-    default seed, so ``lmorph grow EXPERIMENT.toml`` grows the network ``lmorph run`` would.
+    A file with experiment-only keys (``seed``, ``[physics]``, ``[learning]``, ...) is an
+    experiment: its ``[lsystem]``, ``[arm]`` and ``[growth]`` are read over the embedded default
+    like ``lmorph run`` does, and its ``seed`` is the default seed, so ``lmorph grow
+    EXPERIMENT.toml`` grows the network ``lmorph run EXPERIMENT.toml`` would. Other tables are
+    not looked at.
     """
+    from lmorph.config import default_table, merge
     from lmorph.errors import ConfigError
     from lmorph.growth import parse_growth_tables
     from lmorph.tomlio import load_toml
@@ -67,12 +70,15 @@ def load_tables(path: str, seed: int | None) -> tuple[Any, int | None]:
     if seed is not None and seed < 0:
         raise ConfigError(f"--seed must be >= 0, got {seed}")
     table = load_toml(path)
-    if EXPERIMENT_KEYS & set(table):
-        from lmorph.config import load_experiment
-
-        experiment = load_experiment(path, seed=seed)
-        return experiment.growth_file, experiment.config.seed
-    return parse_growth_tables(table, path), seed
+    if not EXPERIMENT_KEYS & set(table):
+        return parse_growth_tables(table, path), seed
+    grown = {k: v for k, v in table.items() if k in ("lsystem", "arm", "growth")}
+    raw = merge(default_table(), grown)
+    if seed is None:
+        seed = table.get("seed", raw["seed"])
+        if not isinstance(seed, int) or isinstance(seed, bool) or seed < 0:
+            raise ConfigError(f"{path}: seed: must be an integer >= 0, got {seed!r}")
+    return parse_growth_tables(raw, path), seed
 
 
 def run(args: argparse.Namespace) -> int:
@@ -80,4 +86,4 @@ def run(args: argparse.Namespace) -> int:
     from lmorph.growth import grow_file
 
     tables, seed = load_tables(args.file, args.seed)
-    return emit(grow_file(tables, seed=seed), args)
+    return emit(grow_file(tables, seed=seed, source=args.file), args)

@@ -73,6 +73,8 @@ def load_growth_file(path: str | Path) -> GrowthFile:
 def grow_file(
     path: str | Path | GrowthFile,
     seed: int | np.random.SeedSequence | None = None,
+    *,
+    source: str | None = None,
 ) -> Network:
     """Derive the file's grammar and grow its final word.
 
@@ -85,5 +87,6 @@ def grow_file(
     gf = path if isinstance(path, GrowthFile) else load_growth_file(path)
     dseed = None if seed is None or isinstance(seed, np.random.SeedSequence) else int(seed)
     words = derive(gf.grammar, seed=dseed)
-    source = None if isinstance(path, GrowthFile) else str(path)
+    if source is None and not isinstance(path, GrowthFile):
+        source = str(path)
     return grow(words[-1], gf.arm, gf.growth, seed, source=source)
