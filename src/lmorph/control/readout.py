@@ -14,6 +14,7 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field
+from threadpoolctl import threadpool_limits
 
 from lmorph.errors import SimulationError
 
@@ -114,21 +115,25 @@ def fit_readout(lengths: ArrayLike, targets: ArrayLike, *, noise: float = 0.0, w
         Ln = L + rng.normal(0.0, noise, size=L.shape)
     else:
         Ln = L
-    X = np.hstack([Ln, np.ones((Ln.shape[0], 1))]) if bias else Ln
-    if ridge > 0:
-        # centre for the bias so that it is not penalised
-        if bias:
-            mx, my = Ln.mean(axis=0), y.mean(axis=0)
-            Xc, yc = Ln - mx, y - my
+    # one BLAS thread: a multi-threaded BLAS sums in an order that depends on the thread count,
+    # the last bits of the weights change with it, and the closed loop amplifies them; with one
+    # thread `lmorph run`, a study's worker and any machine give the same weights
+    with threadpool_limits(limits=1, user_api="blas"):
+        X = np.hstack([Ln, np.ones((Ln.shape[0], 1))]) if bias else Ln
+        if ridge > 0:
+            # centre for the bias so that it is not penalised
+            if bias:
+                mx, my = Ln.mean(axis=0), y.mean(axis=0)
+                Xc, yc = Ln - mx, y - my
+            else:
+                Xc, yc = Ln, y
+            A = Xc.T @ Xc + ridge * np.eye(springs)
+            w = np.linalg.solve(A, Xc.T @ yc).T
+            b = (my - w @ mx) if bias else np.zeros(y.shape[1])
         else:
-            Xc, yc = Ln, y
-        A = Xc.T @ Xc + ridge * np.eye(springs)
-        w = np.linalg.solve(A, Xc.T @ yc).T
-        b = (my - w @ mx) if bias else np.zeros(y.shape[1])
-    else:
-        sol, *_ = np.linalg.lstsq(X, y, rcond=None)
-        w = sol[:springs].T
-        b = sol[springs] if bias else np.zeros(y.shape[1])
+            sol, *_ = np.linalg.lstsq(X, y, rcond=None)
+            w = sol[:springs].T
+            b = sol[springs] if bias else np.zeros(y.shape[1])
     w = np.ascontiguousarray(w)
     b = np.asarray(b, dtype=np.float64)
     fitted = Ln @ w.T + b

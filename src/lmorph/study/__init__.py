@@ -1,0 +1,41 @@
+"""Population studies: grown versus random networks, at scale (docs/study.md).
+
+>>> from lmorph.study import load_study, make_executor, run_study
+>>> study = load_study("examples/study/grown_vs_random.toml")  # doctest: +SKIP
+>>> with make_executor(workers=2) as (executor, _):  # doctest: +SKIP
+...     result = run_study(study, "runs/study", executor=executor)
+"""
+
+from lmorph.study.config import (
+    EVALUATIONS,
+    FAMILIES,
+    Study,
+    StudyFile,
+    build_study,
+    load_study,
+)
+from lmorph.study.evaluate import TaskSpec, derived_seeds, evaluate
+from lmorph.study.executors import SerialExecutor, make_executor
+from lmorph.study.results import ResultsLog, read_rows
+from lmorph.study.runner import StudyResult, network_seeds, plan, run_study, summarize
+
+__all__ = [
+    "EVALUATIONS",
+    "FAMILIES",
+    "ResultsLog",
+    "SerialExecutor",
+    "Study",
+    "StudyFile",
+    "StudyResult",
+    "TaskSpec",
+    "build_study",
+    "derived_seeds",
+    "evaluate",
+    "load_study",
+    "make_executor",
+    "network_seeds",
+    "plan",
+    "read_rows",
+    "run_study",
+    "summarize",
+]

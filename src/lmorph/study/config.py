@@ -1,0 +1,192 @@
+"""Study files: a base experiment, the families of networks, the evaluations (docs/study.md).
+
+A study file is TOML::
+
+    [study]
+    seed = 2026                 # root of SeedSequence(seed).spawn(networks)
+    networks = 100              # grown networks per variant
+    families = ["grown", "delaunay", "uniform"]
+    evaluations = ["closed_loop", "narma10", "volterra"]
+    experiment = "../paper/experiment.toml"   # optional base file, relative to this file
+
+    [experiment]                # optional inline tables over the base (an experiment file's)
+    learning = { noise = 0.0 }
+
+    [[variant]]                 # optional grown variants (default: one named "default")
+    name = "iter7"
+    set = ["lsystem.iterations=7"]
+
+    [reservoir]                 # the benchmarks' schedule
+    washout = 10.0
+
+Everything is validated with unknown keys forbidden; errors name the file and the key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
+
+from lmorph.config import apply_override, build_experiment, merge
+from lmorph.errors import ConfigError, LmorphError
+from lmorph.tomlio import load_toml
+from lmorph.validation import format_validation_error
+
+Family = Literal["grown", "delaunay", "uniform"]
+Evaluation = Literal["closed_loop", "narma10", "volterra"]
+FAMILIES: tuple[str, ...] = ("grown", "delaunay", "uniform")
+RANDOM_FAMILIES: tuple[str, ...] = ("delaunay", "uniform")
+EVALUATIONS: tuple[str, ...] = ("closed_loop", "narma10", "volterra")
+
+
+class StudySection(BaseModel):
+    """The ``[study]`` table."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    name: str | None = Field(None, description="name in the report (default: the file's stem)")
+    seed: int = Field(2026, ge=0, description="root seed of every network's seeds")
+    networks: int = Field(100, ge=1, le=1_000_000, description="grown networks per variant")
+    families: tuple[Family, ...] = Field(FAMILIES, min_length=1)
+    evaluations: tuple[Evaluation, ...] = Field(("closed_loop",), min_length=1)
+    experiment: str | None = Field(None, description="base experiment file, relative to the "
+                                   "study file (default: the embedded paper default)")
+
+    @field_validator("families", "evaluations")
+    @classmethod
+    def _unique(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        if len(set(v)) != len(v):
+            raise ValueError("entries must be unique")
+        return v
+
+    @field_validator("families")
+    @classmethod
+    def _grown_first(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        if "grown" not in v:
+            raise ValueError("must include 'grown' (the random families are matched to it)")
+        return v
+
+
+class VariantSection(BaseModel):
+    """One ``[[variant]]``: a named set of changes to the base experiment for the grown family
+    (a grammar, a parameter); its random networks are matched to its grown ones."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", max_length=64)
+    set: tuple[str, ...] = Field((), description="--set style overrides, 'key.path=value'")
+    experiment: dict[str, Any] = Field(default_factory=dict,
+                                       description="inline experiment tables over the base")
+
+
+class ReservoirSection(BaseModel):
+    """The ``[reservoir]`` table: schedule of the NARMA-10 and Volterra benchmarks."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    washout: float = Field(10.0, ge=0, le=3600, allow_inf_nan=False, description="s dropped")
+    train: float = Field(40.0, gt=0, le=3600, allow_inf_nan=False, description="s fitted")
+    test: float = Field(20.0, gt=0, le=3600, allow_inf_nan=False, description="s scored")
+    input_fraction: float = Field(0.2, gt=0, le=1, description="share of the masses driven "
+                                  "(⌈fraction·masses⌉ random free masses)")
+
+
+class StudyFile(BaseModel):
+    """A whole study file, validated."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    study: StudySection = StudySection()
+    experiment: dict[str, Any] = Field(default_factory=dict)
+    variant: tuple[VariantSection, ...] = ()
+    reservoir: ReservoirSection = ReservoirSection()
+
+    @field_validator("variant")
+    @classmethod
+    def _names(cls, v: tuple[VariantSection, ...]) -> tuple[VariantSection, ...]:
+        names = [x.name for x in v]
+        if len(set(names)) != len(names):
+            raise ValueError(f"variant names must be unique, got {names}")
+        return v
+
+
+@dataclass(frozen=True)
+class Study:
+    """A validated study: its settings and, per variant, the resolved raw experiment table.
+
+    Attributes:
+        file: the validated study file; source: where it came from.
+        name: the study's name; variants: variant name → the raw experiment table (the
+            default merged with the base, the inline tables and the overrides; no seed), in
+            file order; ``lmorph.config.build_experiment(table, seed=s)`` makes it whole.
+        fingerprint: a hash of everything that decides the rows (not of workers or schedulers).
+    """
+
+    file: StudyFile
+    source: str
+    name: str
+    variants: dict[str, dict[str, Any]]
+    fingerprint: str
+
+    @property
+    def settings(self) -> StudySection:
+        return self.file.study
+
+    def resolved(self) -> dict[str, Any]:
+        """A JSON-ready description of the study: settings and each variant's experiment."""
+        return {"name": self.name, "source": self.source, "fingerprint": self.fingerprint,
+                "study": self.file.study.model_dump(mode="json"),
+                "reservoir": self.file.reservoir.model_dump(mode="json"),
+                "variants": self.variants}
+
+
+def build_study(table: dict[str, Any], source: str, base_dir: Path | None = None, *,
+                overrides: tuple[str, ...] | list[str] = ()) -> Study:
+    """Validate a study table (``--set`` overrides applied first) and resolve its experiments.
+
+    Raises:
+        ConfigError: naming ``source`` and the key (or the variant) of every problem.
+    """
+    raw = json.loads(json.dumps(table))  # a deep copy of plain data
+    for text in overrides:
+        apply_override(raw, text)
+    try:
+        sf = StudyFile.model_validate(raw)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, source)) from None
+    base: dict[str, Any] = {}
+    if sf.study.experiment is not None:
+        path = Path(sf.study.experiment)
+        if not path.is_absolute() and base_dir is not None:
+            path = base_dir / path
+        try:
+            base = load_toml(path)
+        except ConfigError as exc:
+            raise ConfigError(f"{source}: study.experiment: {exc}") from None
+    base = merge(base, sf.experiment)
+    variants: dict[str, dict[str, Any]] = {}
+    for v in sf.variant or (VariantSection(name="default"),):
+        where = f"{source}: variant {v.name!r}" if sf.variant else source
+        table_v = merge(base, v.experiment)
+        try:
+            exp = build_experiment(table_v, where, overrides=list(v.set))
+        except LmorphError as exc:
+            raise ConfigError(str(exc)) from None
+        resolved = json.loads(json.dumps(exp.raw))
+        resolved.pop("seed", None)
+        variants[v.name] = resolved
+    name = sf.study.name or (Path(source).stem if source and not source.startswith("<")
+                             else "study")
+    digest = hashlib.sha256(json.dumps(
+        {"study": sf.study.model_dump(mode="json", exclude={"name", "experiment"}),
+         "reservoir": sf.reservoir.model_dump(mode="json"), "variants": variants},
+        sort_keys=True).encode()).hexdigest()[:16]
+    return Study(file=sf, source=source, name=name, variants=variants, fingerprint=digest)
+
+
+def load_study(path: str | Path, *, overrides: tuple[str, ...] | list[str] = ()) -> Study:
+    """Read and validate a study file; relative paths in it are relative to the file."""
+    p = Path(path)
+    return build_study(load_toml(p), str(p), p.parent, overrides=overrides)
+

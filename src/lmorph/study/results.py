@@ -1,0 +1,96 @@
+"""``results.jsonl``: one JSON row per finished evaluation, appended, durable, resumable.
+
+- Each row is written as one line with a single ``write``, then flushed and ``fsync``-ed, so a
+  row on disk is complete and a killed run loses at most the row being written.
+- On reopening, a last line without its newline (a run killed mid-write) is dropped and the
+  file is cut back to the last complete row; any other unreadable line is an error naming the
+  file and the line. Rows are keyed by their ``task`` id: a duplicate id is an error, and
+  :class:`ResultsLog` refuses to append a task that is already there.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterable
+from pathlib import Path
+from typing import Any
+
+from lmorph.errors import ConfigError
+
+
+def read_rows(path: str | Path, *, repair: bool = False) -> dict[str, dict[str, Any]]:
+    """The complete rows of a results file by task id, in file order.
+
+    Args:
+        repair: cut a truncated last line off the file (else it is only ignored).
+
+    Raises:
+        ConfigError: a damaged line other than the last, a row without a task id, a duplicate.
+    """
+    p = Path(path)
+    if not p.exists():
+        return {}
+    data = p.read_bytes()
+    end = data.rfind(b"\n") + 1  # bytes up to and including the last newline
+    if repair and end < len(data):
+        with open(p, "r+b") as f:
+            f.truncate(end)
+            f.flush()
+            os.fsync(f.fileno())
+    rows: dict[str, dict[str, Any]] = {}
+    for number, line in enumerate(data[:end].split(b"\n")[:-1], start=1):
+        if not line.strip():
+            continue
+        try:
+            row = json.loads(line)
+        except (json.JSONDecodeError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"{p}: line {number}: not a JSON row ({exc})") from None
+        task = row.get("task") if isinstance(row, dict) else None
+        if not isinstance(task, str):
+            raise ConfigError(f"{p}: line {number}: a row without a 'task' id")
+        if task in rows:
+            raise ConfigError(f"{p}: line {number}: task {task!r} appears twice")
+        rows[task] = row
+    return rows
+
+
+class ResultsLog:
+    """An append-only results file; see the module docstring.
+
+    >>> log = ResultsLog("out/results.jsonl")  # doctest: +SKIP
+    >>> log.append({"task": "default/grown/00000", ...})  # doctest: +SKIP
+    """
+
+    def __init__(self, path: str | Path) -> None:
+        self.path = Path(path)
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        self.rows = read_rows(self.path, repair=True)
+        self._file = open(self.path, "ab")
+
+    def __contains__(self, task: str) -> bool:
+        return task in self.rows
+
+    def append(self, row: dict[str, Any]) -> None:
+        """Write one row durably (one write, flush, fsync)."""
+        task = row["task"]
+        if task in self.rows:
+            raise ValueError(f"task {task!r} is already in {self.path}")
+        line = (json.dumps(row, allow_nan=False, separators=(",", ":")) + "\n").encode()
+        self._file.write(line)
+        self._file.flush()
+        os.fsync(self._file.fileno())
+        self.rows[task] = row
+
+    def extend(self, rows: Iterable[dict[str, Any]]) -> None:
+        for row in rows:
+            self.append(row)
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> ResultsLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

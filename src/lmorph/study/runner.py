@@ -1,0 +1,269 @@
+"""Running a study: plan the tasks, evaluate the missing ones, keep rows, summarise, report.
+
+Output directory ``DIR``: ``study.json`` (the resolved study and its fingerprint),
+``results.jsonl`` (one row per network, appended as each finishes), ``summary.json`` and
+``report.html`` (written when every row is in), ``.lock`` (held while a run is going on).
+Rerunning the same study into the same ``DIR`` resumes it; a different study is refused.
+"""
+
+from __future__ import annotations
+
+import fcntl
+import json
+import os
+import sys
+import time
+from collections.abc import Callable
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lmorph import __version__
+from lmorph.errors import ConfigError
+from lmorph.study.config import RANDOM_FAMILIES, Study
+from lmorph.study.evaluate import TaskSpec, evaluate
+from lmorph.study.results import ResultsLog
+from lmorph.study.stats import (
+    METRICS,
+    compare_binary,
+    compare_continuous,
+    describe,
+    holm,
+    wilson,
+)
+
+
+def network_seeds(seed: int, count: int) -> list[int]:
+    """Per-network seeds: the first 32-bit word of each ``SeedSequence(seed).spawn(count)``
+    child (so network i's seed depends on neither the workers nor the order of completion)."""
+    return [int(c.generate_state(1, dtype=np.uint32)[0])
+            for c in np.random.SeedSequence(seed).spawn(count)]
+
+
+def plan(study: Study) -> list[tuple[TaskSpec, int]]:
+    """Every task of the study with its seed, in the canonical order (variant, index, family).
+
+    Task ids are ``variant/family/index`` (index zero-padded to 5 digits). Variants share the
+    network seeds (common random numbers).
+    """
+    s = study.settings
+    seeds = network_seeds(s.seed, s.networks)
+    res = tuple(sorted(study.file.reservoir.model_dump().items()))
+    out = []
+    for variant, table in study.variants.items():
+        for i, seed in enumerate(seeds):
+            for fam in s.families:
+                spec = TaskSpec(task=f"{variant}/{fam}/{i:05d}", variant=variant, family=fam,
+                                index=i, experiment=table, evaluations=s.evaluations,
+                                reservoir=res)
+                out.append((spec, seed))
+    return out
+
+
+def _run_task(spec: TaskSpec, seed: int) -> dict[str, Any]:
+    return evaluate(spec, seed)
+
+
+@dataclass(frozen=True)
+class StudyResult:
+    """What :func:`run_study` did: where, how many rows were run now and before, the summary."""
+
+    path: Path
+    ran: int
+    resumed: int
+    rows: list[dict[str, Any]]
+    summary: dict[str, Any]
+
+
+class _Lock:
+    def __init__(self, path: Path) -> None:
+        self.path = path
+        self.fd: int | None = None
+
+    def __enter__(self) -> _Lock:
+        self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            os.close(self.fd)
+            raise ConfigError(f"{self.path.parent}: another lmorph study is running there "
+                              "(its .lock is held)") from None
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self.fd is not None:
+            fcntl.flock(self.fd, fcntl.LOCK_UN)
+            os.close(self.fd)
+
+
+def _write_atomic(path: Path, text: str) -> None:
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text, encoding="utf-8")
+    os.replace(tmp, path)
+
+
+def _check_study_file(out: Path, study: Study) -> None:
+    meta = out / "study.json"
+    if meta.exists():
+        try:
+            old = json.loads(meta.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"{meta}: unreadable ({exc}); use another -o") from None
+        if old.get("fingerprint") != study.fingerprint:
+            raise ConfigError(
+                f"{out}: holds results of a different study (fingerprint "
+                f"{old.get('fingerprint')}, this one {study.fingerprint}); use another -o or "
+                "remove the folder")
+        return
+    if (out / "results.jsonl").exists():
+        raise ConfigError(f"{out}: has results.jsonl but no study.json; use another -o")
+    _write_atomic(meta, json.dumps({**study.resolved(), "lmorph": __version__}, indent=1) + "\n")
+
+
+def run_study(study: Study, out: str | Path, *, executor: Executor | None = None,
+              progress: bool | None = None, report: bool = True,
+              on_row: Callable[[dict[str, Any]], None] | None = None) -> StudyResult:
+    """Evaluate every task of ``study`` not yet in ``out/results.jsonl``, then summarise.
+
+    Args:
+        executor: where to evaluate (default: serial in this process); see
+            :func:`lmorph.study.executors.make_executor`.
+        progress: show a progress bar with rate and time left (None: on a terminal only).
+        report: write ``summary.json`` and ``report.html`` at the end.
+        on_row: called with each new row after it is on disk (tests use it).
+
+    Raises:
+        ConfigError: ``out`` holds another study's results, or is in use.
+    """
+    from tqdm import tqdm
+
+    from lmorph.study.executors import SerialExecutor
+
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    tasks = plan(study)
+    known = {spec.task for spec, _ in tasks}
+    with _Lock(out / ".lock"):
+        _check_study_file(out, study)
+        with ResultsLog(out / "results.jsonl") as log:
+            stray = [t for t in log.rows if t not in known]
+            if stray:
+                raise ConfigError(f"{log.path}: row {stray[0]!r} is not a task of this study")
+            pending = [(spec, seed) for spec, seed in tasks if spec.task not in log]
+            resumed = len(tasks) - len(pending)
+            ex = executor if executor is not None else SerialExecutor()
+            bar = tqdm(total=len(tasks), initial=resumed, desc=f"lmorph study {study.name}",
+                       unit="net", file=sys.stderr, smoothing=0.05, dynamic_ncols=True,
+                       disable=(not progress) if progress is not None else None)
+            futures: dict[Future, str] = {}
+            try:
+                for spec, seed in pending:
+                    futures[ex.submit(_run_task, spec, seed)] = spec.task
+                    if isinstance(ex, SerialExecutor):
+                        _drain(futures, log, bar, on_row, block=False)
+                while futures:
+                    _drain(futures, log, bar, on_row, block=True)
+            except BaseException:
+                for f in futures:
+                    f.cancel()
+                raise
+            finally:
+                bar.close()
+            rows = [log.rows[spec.task] for spec, _ in tasks]
+    summary = summarize(study, rows)
+    if report:
+        _write_atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+        from lmorph.study.report import write_study_report
+
+        write_study_report(out / "report.html", study, rows, summary)
+    return StudyResult(path=out, ran=len(pending), resumed=resumed, rows=rows, summary=summary)
+
+
+def _drain(futures: dict[Future, str], log: ResultsLog, bar: Any,
+           on_row: Callable[[dict[str, Any]], None] | None, *, block: bool) -> None:
+    done = [f for f in futures if f.done()]
+    if not done and block:
+        done = list(wait(list(futures), return_when=FIRST_COMPLETED).done)
+    for f in done:
+        task = futures.pop(f)
+        row = f.result()  # a bug in an evaluation stops the study (rows so far are kept)
+        if row.get("task") != task:
+            raise RuntimeError(f"evaluation of {task} returned a row for {row.get('task')}")
+        log.append(row)
+        bar.update(1)
+        if on_row is not None:
+            on_row(row)
+
+
+def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
+    """The statistics of a study's rows (``summary.json``); see :mod:`lmorph.study.stats`."""
+    s = study.settings
+    metrics = [m for m in METRICS if m.evaluation in s.evaluations]
+    families: dict[str, Any] = {}
+    comparisons: list[dict[str, Any]] = []
+    for variant in study.variants:
+        by_fam = {f: [r for r in rows if r["variant"] == variant and r["family"] == f]
+                  for f in s.families}
+        fam_out: dict[str, Any] = {}
+        for fam, rs in by_fam.items():
+            entry: dict[str, Any] = {"n": len(rs)}
+            sizes = [r["springs"] for r in rs if r["springs"] is not None]
+            entry["springs"] = describe(sizes)
+            entry["masses"] = describe([r["masses"] for r in rs if r["masses"] is not None])
+            for m in metrics:
+                vals = [r.get(m.key) for r in rs]
+                if m.kind == "binary":
+                    k = sum(bool(v) for v in vals)
+                    lo, hi = wilson(k, len(vals))
+                    entry[m.key] = {"k": k, "n": len(vals),
+                                    "rate": k / len(vals) if vals else None, "ci": [lo, hi]}
+                else:
+                    entry[m.key] = describe(vals)
+            fam_out[fam] = entry
+        families[variant] = fam_out
+        grown = by_fam["grown"]
+        for fam in (f for f in s.families if f in RANDOM_FAMILIES):
+            other = by_fam[fam]
+            for m in metrics:
+                g = [r.get(m.key) for r in grown]
+                o = [r.get(m.key) for r in other]
+                if m.kind == "binary":
+                    k1, k2 = sum(bool(v) for v in g), sum(bool(v) for v in o)
+                    test = {"test": "fisher_exact", **compare_binary(k1, len(g), k2, len(o)),
+                            "grown": k1 / len(g) if g else None,
+                            "other": k2 / len(o) if o else None}
+                    better = test["difference"]
+                else:
+                    test = {"test": "mann_whitney_u",
+                            **compare_continuous(g, o, higher_is_better=m.higher_is_better),
+                            "grown": describe(g)["median"], "other": describe(o)["median"]}
+                    better = test["delta"] or 0.0
+                comparisons.append({"variant": variant, "metric": m.key, "label": m.label,
+                                    "grown_vs": fam, **test, "_better": better})
+    valid = [c for c in comparisons if c.get("p") is not None]
+    for c, p in zip(valid, holm([c["p"] for c in valid]), strict=True):
+        c["p_holm"] = p
+    for c in comparisons:
+        better = c.pop("_better")
+        ph = c.get("p_holm")
+        c["favours"] = ("neither" if ph is None or ph >= 0.05 or better == 0
+                        else "grown" if better > 0 else c["grown_vs"])
+    baselines = {}
+    if any(e in s.evaluations for e in ("narma10", "volterra")):
+        from lmorph.study.benchmarks import Schedule, no_body
+
+        r = study.file.reservoir
+        for variant, table in study.variants.items():
+            dt = float(table.get("physics", {}).get("dt", 1e-3))
+            sched = Schedule.from_seconds(r.washout, r.train, r.test, dt)
+            baselines[variant] = {b: no_body(b, sched, dt) for b in ("narma10", "volterra")
+                                  if b in s.evaluations}
+    return {"study": study.name, "fingerprint": study.fingerprint,
+            "networks_per_family": s.networks, "variants": list(study.variants),
+            "families": families, "comparisons": comparisons,
+            "no_body_nmse": baselines, "rows": len(rows),
+            "seconds_per_network": describe([r.get("time_s") for r in rows])["mean"],
+            "written": time.strftime("%Y-%m-%dT%H:%M:%S%z")}

@@ -1,0 +1,235 @@
+"""lmorph study: the same rows on every executor, resume after a kill, results-file repair,
+study-file errors, the command line."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from lmorph.cli import main
+from lmorph.errors import ConfigError
+from lmorph.study import (
+    ResultsLog,
+    load_study,
+    make_executor,
+    network_seeds,
+    plan,
+    read_rows,
+    run_study,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ROOT / "examples" / "study" / "small.toml"
+# two networks per family: 6 rows, closed loop and both benchmarks
+TINY = ["study.networks=2"]
+
+
+def _clean(rows):
+    """Rows without their wall time, by task id."""
+    return {r["task"]: {k: v for k, v in r.items() if k != "time_s"} for r in rows}
+
+
+@pytest.fixture(scope="module")
+def serial_rows(tmp_path_factory):
+    out = tmp_path_factory.mktemp("serial")
+    res = run_study(load_study(SMALL, overrides=TINY), out, progress=False)
+    return _clean(res.rows)
+
+
+def test_rows_and_outputs(serial_rows, tmp_path):
+    assert len(serial_rows) == 6
+    for task, row in serial_rows.items():
+        variant, family, index = task.split("/")
+        assert (row["variant"], row["family"], row["index"]) == (variant, family, int(index))
+        assert row["masses"] and row["springs"]
+        assert {"success", "free_rel_rmse", "narma10_nmse", "volterra_nmse"} <= row.keys()
+    # matched one for one: random networks have their grown partner's counts and seed
+    for i in range(2):
+        g = serial_rows[f"default/grown/{i:05d}"]
+        for fam in ("delaunay", "uniform"):
+            r = serial_rows[f"default/{fam}/{i:05d}"]
+            assert (r["masses"], r["springs"], r["seed"]) == (g["masses"], g["springs"],
+                                                              g["seed"])
+            assert r["network_seed"] is not None
+
+
+def test_seeds_from_seedsequence_spawn():
+    study = load_study(SMALL, overrides=TINY)
+    seeds = [int(c.generate_state(1, dtype=np.uint32)[0])
+             for c in np.random.SeedSequence(11).spawn(2)]
+    assert network_seeds(11, 2) == seeds
+    tasks = plan(study)
+    assert len({t.task for t, _ in tasks}) == len(tasks) == 6
+    assert sorted({s for _, s in tasks}) == sorted(seeds)
+    # more networks keep the first ones' seeds
+    assert network_seeds(11, 5)[:2] == seeds
+
+
+def test_same_rows_with_processes(serial_rows, tmp_path):
+    with make_executor(workers=2) as (ex, where):
+        assert "processes" in where
+        res = run_study(load_study(SMALL, overrides=TINY), tmp_path, executor=ex,
+                        progress=False)
+    assert _clean(res.rows) == serial_rows
+
+
+def test_same_rows_on_dask(serial_rows, tmp_path):
+    distributed = pytest.importorskip("distributed")
+    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
+                                  host="127.0.0.1", protocol="tcp",
+                                  dashboard_address=None) as cluster:
+        with make_executor(scheduler=cluster.scheduler_address) as (ex, where):
+            assert "Dask" in where
+            res = run_study(load_study(SMALL, overrides=TINY), tmp_path, executor=ex,
+                            progress=False)
+    assert _clean(res.rows) == serial_rows
+
+
+def test_resume_skips_finished_rows(serial_rows, tmp_path):
+    study = load_study(SMALL, overrides=TINY)
+    seen = []
+
+    class Stop(Exception):
+        pass
+
+    def stop_after_two(row):
+        seen.append(row["task"])
+        if len(seen) == 2:
+            raise Stop
+
+    with pytest.raises(Stop):
+        run_study(study, tmp_path, progress=False, on_row=stop_after_two)
+    assert list(read_rows(tmp_path / "results.jsonl")) == seen
+    again = []
+    res = run_study(study, tmp_path, progress=False, on_row=lambda r: again.append(r["task"]))
+    assert res.resumed == 2 and res.ran == 4 and not set(again) & set(seen)
+    assert _clean(res.rows) == serial_rows
+    assert (tmp_path / "summary.json").exists() and (tmp_path / "report.html").exists()
+    page = (tmp_path / "report.html").read_text()
+    assert "data:image/png;base64," in page and "<script" not in page
+
+
+def test_killed_run_resumes_with_every_row_once(serial_rows, tmp_path):
+    """SIGKILL a real `lmorph study` process after some rows, add a torn last line as a write
+    cut short would leave it, rerun: every task exactly once, the rows of an unbroken run."""
+    out = tmp_path / "killed"
+    cmd = [sys.executable, "-m", "lmorph", "study", str(SMALL), "-o", str(out),
+           "--workers", "1", "--no-progress", "--set", TINY[0]]
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
+                            start_new_session=True)
+    results = out / "results.jsonl"
+    deadline = time.monotonic() + 120
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if results.exists() and results.read_bytes().count(b"\n") >= 2:
+                break
+            time.sleep(0.02)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+        proc.wait()
+    done = read_rows(results)
+    assert 2 <= len(done) < 6, "the run should have been killed midway"
+    with open(results, "ab") as f:
+        f.write(b'{"task": "default/uniform/00001", "variant": "def')
+    assert main(["study", str(SMALL), "-o", str(out), "--workers", "1", "--no-progress",
+                 "--set", TINY[0]]) == 0
+    lines = results.read_bytes().split(b"\n")
+    assert lines[-1] == b""
+    tasks = [json.loads(line)["task"] for line in lines[:-1]]
+    assert sorted(tasks) == sorted(serial_rows) and len(tasks) == len(set(tasks))
+    assert _clean(read_rows(results).values()) == serial_rows
+
+
+def test_results_file_repair_and_errors(tmp_path):
+    p = tmp_path / "results.jsonl"
+    p.write_bytes(b'{"task": "a", "x": 1}\n{"task": "b", "x": 2}\n{"task": "c"')
+    assert list(read_rows(p)) == ["a", "b"]
+    assert p.read_bytes().endswith(b'"c"')  # read only: untouched
+    with ResultsLog(p) as log:
+        assert p.read_bytes() == b'{"task": "a", "x": 1}\n{"task": "b", "x": 2}\n'
+        log.append({"task": "c", "x": 3})
+        with pytest.raises(ValueError, match="already"):
+            log.append({"task": "a"})
+    assert list(read_rows(p)) == ["a", "b", "c"]
+    p.write_bytes(b'{"task": "a"}\nnot json\n{"task": "b"}\n')
+    with pytest.raises(ConfigError, match="line 2"):
+        read_rows(p)
+    p.write_bytes(b'{"task": "a"}\n{"task": "a"}\n')
+    with pytest.raises(ConfigError, match="twice"):
+        read_rows(p)
+
+
+def test_other_study_in_same_folder_is_refused(tmp_path):
+    run_study(load_study(SMALL, overrides=["study.networks=1", "study.families=['grown']",
+                                           "study.evaluations=['narma10']"]),
+              tmp_path, progress=False)
+    other = load_study(SMALL, overrides=["study.networks=1", "study.families=['grown']",
+                                         "study.evaluations=['volterra']"])
+    with pytest.raises(ConfigError, match="different study"):
+        run_study(other, tmp_path, progress=False)
+
+
+def test_study_file_errors(tmp_path):
+    bad = tmp_path / "bad.toml"
+    bad.write_text("[study]\nnetworks = 0\nfamilys = ['grown']\n")
+    with pytest.raises(ConfigError) as exc:
+        load_study(bad)
+    msg = str(exc.value)
+    assert f"{bad}: study.networks" in msg and f"{bad}: study.familys: unknown key" in msg
+    bad.write_text("[study]\nfamilies = ['delaunay']\n")
+    with pytest.raises(ConfigError, match="must include 'grown'"):
+        load_study(bad)
+    bad.write_text("[[variant]]\nname = 'v1'\nset = ['learning.nosie=1']\n")
+    with pytest.raises(ConfigError, match=r"variant 'v1'.*learning.nosie: unknown key"):
+        load_study(bad)
+    bad.write_text("[study]\nexperiment = 'missing.toml'\n")
+    with pytest.raises(ConfigError, match=r"study.experiment: .*missing.toml: no such file"):
+        load_study(bad)
+
+
+def test_variants_and_base_file(tmp_path):
+    base = tmp_path / "base.toml"
+    base.write_text("[learning]\nnoise = 0.01\n")
+    f = tmp_path / "s.toml"
+    f.write_text("[study]\nexperiment = 'base.toml'\nnetworks = 1\n"
+                 "[experiment.exploitation]\nfree_cycles = 2.0\n"
+                 "[[variant]]\nname = 'paper'\n"
+                 "[[variant]]\nname = 'it7'\nset = ['lsystem.iterations=7']\n")
+    study = load_study(f)
+    assert list(study.variants) == ["paper", "it7"]
+    for table in study.variants.values():
+        assert table["learning"]["noise"] == 0.01
+        assert table["exploitation"]["free_cycles"] == 2.0
+    assert study.variants["it7"]["lsystem"]["iterations"] == 7
+    assert [t.task for t, _ in plan(study)][:3] == ["paper/grown/00000",
+                                                   "paper/delaunay/00000",
+                                                   "paper/uniform/00000"]
+
+
+def test_answer_study_file_is_valid():
+    study = load_study(ROOT / "examples" / "study" / "grown_vs_random.toml")
+    assert study.settings.networks >= 100
+    assert set(study.settings.families) == {"grown", "delaunay", "uniform"}
+    big = load_study(ROOT / "examples" / "study" / "grown_vs_delaunay_1000.toml")
+    assert big.settings.networks * len(big.settings.families) == 1000
+
+
+def test_cli_errors(tmp_path, capsys, monkeypatch):
+    assert main(["study", str(tmp_path / "none.toml")]) == 2
+    assert "no such file" in capsys.readouterr().err
+    assert main(["study", str(SMALL), "--workers", "0", "-o", str(tmp_path / "o")]) == 2
+    assert "--workers 0" in capsys.readouterr().err
+    monkeypatch.setitem(sys.modules, "distributed", None)  # as if Dask were not installed
+    assert main(["study", str(SMALL), "--scheduler", "tcp://127.0.0.1:1",
+                 "-o", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'lmorph[dask]'" in err and err.count("\n") == 1

@@ -1,0 +1,175 @@
+"""Study statistics and benchmark generators against known answers and their definitions."""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections import deque
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from lmorph.study import build_study, summarize
+from lmorph.study.benchmarks import (
+    Schedule,
+    narma10,
+    no_body,
+    product_of_sines,
+    task_signals,
+    volterra,
+)
+from lmorph.study.stats import (
+    cliffs_delta,
+    compare_binary,
+    compare_continuous,
+    holm,
+    newcombe,
+    wilson,
+)
+
+
+def test_wilson_known_values():
+    # Newcombe (1998), Table I: 81/263 -> 0.2553 .. 0.3662; 15/148 -> 0.0624 .. 0.1605
+    assert wilson(81, 263) == pytest.approx((0.2553, 0.3662), abs=5e-5)
+    assert wilson(15, 148) == pytest.approx((0.0624, 0.1605), abs=5e-5)
+    lo, hi = wilson(0, 10)
+    assert lo == 0.0 and hi == pytest.approx(0.2775, abs=5e-5)
+    assert wilson(0, 0) == (0.0, 1.0)
+
+
+def test_newcombe_known_value():
+    # Newcombe (1998b), example (a): 56/70 - 48/80 = 0.2, method 10: 0.0524 .. 0.3339
+    assert newcombe(56, 70, 48, 80) == pytest.approx((0.0524, 0.3339), abs=5e-5)
+
+
+@settings(max_examples=60, deadline=None)
+@given(st.lists(st.integers(0, 6), min_size=1, max_size=12),
+       st.lists(st.integers(0, 6), min_size=1, max_size=12))
+def test_cliffs_delta_is_the_pair_count(x, y):
+    pairs = list(itertools.product(x, y))
+    brute = (sum(a > b for a, b in pairs) - sum(a < b for a, b in pairs)) / len(pairs)
+    assert cliffs_delta(x, y) == pytest.approx(brute, abs=1e-12)
+
+
+def test_separated_samples():
+    """Grown all better (lower) than random, 5 vs 5: δ = 1, exact two-sided p = 2/C(10,5)."""
+    res = compare_continuous([1, 2, 3, 4, 5], [6, 7, 8, 9, 10], bootstrap=200)
+    assert res["delta"] == 1.0
+    assert res["p"] == pytest.approx(2 / math.comb(10, 5))
+    assert res["delta_ci"] == [1.0, 1.0]
+    worse = compare_continuous([6, 7, 8, 9, 10], [1, 2, 3, 4, 5], bootstrap=0)
+    assert worse["delta"] == -1.0
+    # higher is better flips the orientation
+    assert compare_continuous([6, 7, 8], [1, 2, 3], higher_is_better=True,
+                              bootstrap=0)["delta"] == 1.0
+
+
+def test_failures_rank_worst():
+    """None (a failed run) is worse than every value: hand-counted pairs give δ = 5/9."""
+    res = compare_continuous([1.0, 2.0, None], [None, None, 3.0], bootstrap=0)
+    assert res["delta"] == pytest.approx(5 / 9)
+    same = compare_continuous([None, None], [None, None], bootstrap=0)
+    assert same["delta"] == 0.0 and same["p"] == 1.0
+
+
+def test_fisher_and_holm():
+    res = compare_binary(10, 10, 0, 10)
+    # Fisher exact two-sided for the table [[10, 0], [0, 10]]: 2 / C(20, 10)
+    assert res["p"] == pytest.approx(2 / math.comb(20, 10))
+    assert res["difference"] == 1.0
+    assert holm([0.01, 0.04, 0.03]) == pytest.approx([0.03, 0.06, 0.06])
+    assert holm([0.5, 0.9]) == pytest.approx([1.0, 1.0])
+
+
+def _row(task, family, index, success, err):
+    return {"task": task, "variant": "default", "family": family, "index": index, "seed": index,
+            "network_seed": None, "masses": 19, "springs": 43, "error": None,
+            "trained": True, "success": success, "held_control": success,
+            "free_rel_rmse": err, "max_drift": err, "worst_recovery": err, "train_nrmse": err}
+
+
+def test_summary_of_synthetic_rows():
+    """40 grown rows (30 successes, errors 0..0.39) against 40 delaunay rows (10 successes,
+    errors 1..1.39): the rates, intervals and directions are known."""
+    study = build_study({"study": {"networks": 40, "families": ["grown", "delaunay"]}},
+                        "<test>")
+    rows = [_row(f"default/grown/{i:05d}", "grown", i, i < 30, i / 100) for i in range(40)]
+    rows += [_row(f"default/delaunay/{i:05d}", "delaunay", i, i < 10, 1 + i / 100)
+             for i in range(40)]
+    s = summarize(study, rows)
+    g = s["families"]["default"]["grown"]["success"]
+    assert (g["k"], g["n"], g["rate"]) == (30, 40, 0.75)
+    assert g["ci"] == pytest.approx(list(wilson(30, 40)))
+    med = s["families"]["default"]["delaunay"]["free_rel_rmse"]["median"]
+    assert med == pytest.approx(1.195)
+    comp = {c["metric"]: c for c in s["comparisons"]}
+    assert comp["success"]["difference"] == pytest.approx(0.5)
+    assert comp["success"]["favours"] == "grown"
+    assert comp["free_rel_rmse"]["delta"] == 1.0
+    assert comp["free_rel_rmse"]["favours"] == "grown"
+    assert comp["trained"]["favours"] == "neither"  # 40/40 both
+    assert all(c["p_holm"] >= c["p"] for c in s["comparisons"])
+
+
+# ---- benchmark generators against their definitions (plain loops)
+
+def _narma_loop(u):
+    hist = deque([0.0] * 10, maxlen=10)  # y(k-10) .. y(k-1)
+    uh = deque([0.0] * 10, maxlen=10)    # u(k-10) .. u(k-1)
+    out = []
+    for uk in u:
+        y1 = hist[-1]
+        yk = 0.3 * y1 + 0.05 * y1 * sum(hist) + 1.5 * uh[0] * uh[-1] + 0.1
+        out.append(yk)
+        hist.append(yk)
+        uh.append(uk)
+    return np.array(out)
+
+
+def _volterra_loop(s, dt):
+    """y(t) = Σ_τ1 Σ_τ2 h(τ1, τ2) s(t − τ1) s(t − τ2), h = A·g(τ1)·g(τ2), A = dt."""
+    taps = round(0.2 / dt) + 1
+    g = [math.exp(-((j * dt - 0.1) ** 2) / (2 * 0.05**2)) for j in range(taps)]
+    out = []
+    for k in range(len(s)):
+        acc = 0.0
+        for a in range(min(taps, k + 1)):
+            for b in range(min(taps, k + 1)):
+                acc += dt * g[a] * g[b] * s[k - a] * s[k - b]
+        out.append(acc)
+    return np.array(out)
+
+
+def test_product_of_sines():
+    t = np.arange(50) * 1e-3
+    want = [math.sin(2 * math.pi * 2.11 * x) * math.sin(2 * math.pi * 3.73 * x)
+            * math.sin(2 * math.pi * 4.33 * x) for x in t]
+    np.testing.assert_allclose(product_of_sines(50, 1e-3), want, rtol=1e-12, atol=1e-15)
+
+
+def test_narma10_matches_definition():
+    u = 0.1 * product_of_sines(3000, 1e-3)
+    np.testing.assert_allclose(narma10(u), _narma_loop(u), rtol=1e-12)
+    rng = np.random.default_rng(0)
+    v = rng.uniform(0, 0.5, 400)  # the classic NARMA input range
+    np.testing.assert_allclose(narma10(v), _narma_loop(v), rtol=1e-12)
+
+
+def test_volterra_matches_definition():
+    dt = 0.005  # 41 taps: the double sum stays cheap
+    s = product_of_sines(300, dt)
+    np.testing.assert_allclose(volterra(s, dt), _volterra_loop(s, dt), rtol=1e-10, atol=1e-14)
+
+
+def test_task_signals_and_no_body():
+    inp, y = task_signals("narma10", 20_000, 1e-3)
+    assert abs(inp.mean()) < 1e-9 and inp.std() == pytest.approx(1.0)
+    assert y.std() == pytest.approx(1.0)
+    sched = Schedule.from_seconds(2.0, 12.0, 6.0, 1e-3)
+    # reference.md: a linear model on the raw input gives ≈ 1 (NARMA) and ≈ 2 (Volterra)
+    assert no_body("narma10", sched, 1e-3) == pytest.approx(1.0, abs=0.05)
+    assert 1.5 < no_body("volterra", sched, 1e-3) < 2.5
+    with pytest.raises(ValueError, match="unknown benchmark"):
+        task_signals("narma2", 10, 1e-3)
