@@ -120,3 +120,51 @@ def test_blow_arrows_at_the_same_place_are_offset():
             assert np.hypot(*(heads[i] - heads[j])) >= 0.15 * 8.0 - 1e-9
     np.testing.assert_allclose([h[0] for h in heads], heads[0][0], atol=1e-9)
     assert arrows[3] == (None, None)
+
+
+def _with_ring_sensors(net):
+    """The grown network plus 8 anchors on a circle of radius 2 around the path's centre (0, 15),
+    each joined to input 3 (segment 1 at 0.9) by a spring between two driven masses: its length
+    is the distance of that arm point from the anchor (bench/control_sweep.py, 'sensors')."""
+    from lmorph.network import ANCHOR, INPUT
+
+    a = np.column_stack([2 * np.cos(np.arange(8) * np.pi / 4),
+                         15 + 2 * np.sin(np.arange(8) * np.pi / 4)])
+    n, k = net.n_masses, len(a)
+    target = int(net.indices(INPUT)[3])
+    pos = np.vstack([net.positions, a])
+    new = np.column_stack([n + np.arange(k), np.full(k, target)])
+    fill = {f: np.concatenate([getattr(net, f), np.full(k, v)])
+            for f, v in (("k1", 5.0), ("k3", 150.0), ("d1", 5.0), ("d3", 150.0))}
+    return net.replace(
+        positions=pos, masses=np.concatenate([net.masses, np.ones(k)]),
+        kinds=np.concatenate([net.kinds, np.full(k, ANCHOR, np.int8)]),
+        segment=np.concatenate([net.segment, np.full(k, -1)]),
+        at=np.concatenate([net.at, np.zeros(k)]), offset=np.concatenate([net.offset, np.zeros(k)]),
+        velocities=np.vstack([net.velocities, np.zeros((k, 2))]),
+        ids=np.arange(n + k), springs=np.vstack([net.springs, new]),
+        rest_length=np.concatenate([net.rest_length, np.hypot(*(pos[target] - a).T)]), **fill)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [2, 6])
+def test_ring_sensor_springs_hold_a_small_cycle_where_improved_fails(seed):
+    # seeds 2 and 6: the improved configuration alone loses control (docs/control.md); with the
+    # ring of sensor springs and the same training it holds, recovers, and stays within a few
+    # per cent of the radius (the improved configuration's held runs: about 8 %)
+    from lmorph.config import load_experiment
+    from lmorph.growth import grow_file
+
+    exp = load_experiment(ROOT / "examples/improved/experiment.toml", seed=seed)
+    cfg = exp.config
+    base = grow_file(exp.growth_file, seed)
+    kw = {"trajectory": cfg.trajectory, "learning": cfg.learning,
+          "exploitation": cfg.exploitation, "perturbations": cfg.perturbation,
+          "physics": cfg.physics.to_config(), "seed": seed}
+    arm = exp.growth_file.arm.geometry()
+    assert not _holds(run_control(base, arm, **kw).metrics)
+    net = _with_ring_sensors(base)
+    assert net.n_springs == base.n_springs + 8
+    m = run_control(net, arm, **kw).metrics
+    assert _holds(m), m["lost_control_reason"]
+    assert m["free_run"]["shape_error"]["rel_rmse"] < 0.05
