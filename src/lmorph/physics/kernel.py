@@ -69,22 +69,25 @@ def gauss(key: np.uint64, step: int, spring: int) -> float:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _springs(st, sidx, spar, f, lens, row, tmp) -> int:
-    """Lengths of all springs into ``lens[row]`` and their forces added to ``f``; first bad or -1.
+def _springs(st4, sidx, spar, f2, lens, row, tmp) -> int:
+    """Lengths of all springs into ``lens[row]`` and their forces added to ``f2``; first bad or -1.
 
     F = k3·D³ + k1·D + d3·v³ + d1·v along the unit vector a→b: +F on a, −F on b. Three
     passes so that the middle one (square root, division, force law) vectorises: gather the
-    end differences into ``tmp`` (4, s), compute, scatter-add in spring order. ``sidx`` (2, s)
-    holds the ends a, b; ``spar`` (6, s) rest length, k1, k3, d1, d3 and the largest length.
+    end differences into ``tmp`` (4, s), compute, scatter-add in spring order. ``st4`` (4·n,)
+    and ``f2`` (2·n,) are the flat state and force arrays; ``sidx`` (2, s) holds the ends a, b
+    (uint32: unsigned indices need no negative-index wraparound, which halves the integer work
+    of the gather and the scatter); ``spar`` (6, s) rest length, k1, k3, d1, d3 and the largest
+    length.
     """
     ns = sidx.shape[1]
     for j in range(ns):
-        a = sidx[0, j]
-        b = sidx[1, j]
-        tmp[0, j] = st[b, 0] - st[a, 0]
-        tmp[1, j] = st[b, 1] - st[a, 1]
-        tmp[2, j] = st[b, 2] - st[a, 2]
-        tmp[3, j] = st[b, 3] - st[a, 3]
+        a = 4 * sidx[0, j]
+        b = 4 * sidx[1, j]
+        tmp[0, j] = st4[b] - st4[a]
+        tmp[1, j] = st4[b + 1] - st4[a + 1]
+        tmp[2, j] = st4[b + 2] - st4[a + 2]
+        tmp[3, j] = st4[b + 3] - st4[a + 3]
     ok = True
     for j in range(ns):
         dx = tmp[0, j]
@@ -101,14 +104,14 @@ def _springs(st, sidx, spar, f, lens, row, tmp) -> int:
         lens[row, j] = length
         ok &= length <= spar[5, j]
     for j in range(ns):
-        a = sidx[0, j]
-        b = sidx[1, j]
+        a = 2 * sidx[0, j]
+        b = 2 * sidx[1, j]
         fxj = tmp[0, j]
         fyj = tmp[1, j]
-        f[a, 0] += fxj
-        f[a, 1] += fyj
-        f[b, 0] -= fxj
-        f[b, 1] -= fyj
+        f2[a] += fxj
+        f2[a + 1] += fyj
+        f2[b] -= fxj
+        f2[b + 1] -= fyj
     if ok:
         return -1
     for j in range(ns):
@@ -118,20 +121,21 @@ def _springs(st, sidx, spar, f, lens, row, tmp) -> int:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _move(st, f, invm, grav, h) -> None:
-    """Semi-implicit Euler for all masses (inverse mass 0 keeps anchors still); clears f.
+def _move(st4, f2, invm, grav, h) -> None:
+    """Semi-implicit Euler for all masses (inverse mass 0 keeps anchors still); clears f2.
 
-    st (n, 4) = x, y, vx, vy; f (n, 2) forces; grav (n, 2) gravity acceleration (0 unless free).
+    st4 (4·n,) = x, y, vx, vy per mass; f2 (2·n,) forces; grav (n, 2) gravity acceleration
+    (0 unless free).
     """
-    for i in range(st.shape[0]):
-        vxi = st[i, 2] + h * (f[i, 0] * invm[i] + grav[i, 0])
-        vyi = st[i, 3] + h * (f[i, 1] * invm[i] + grav[i, 1])
-        st[i, 2] = vxi
-        st[i, 3] = vyi
-        st[i, 0] += h * vxi
-        st[i, 1] += h * vyi
-        f[i, 0] = 0.0
-        f[i, 1] = 0.0
+    for i in range(invm.shape[0]):
+        vxi = st4[4 * i + 2] + h * (f2[2 * i] * invm[i] + grav[i, 0])
+        vyi = st4[4 * i + 3] + h * (f2[2 * i + 1] * invm[i] + grav[i, 1])
+        st4[4 * i + 2] = vxi
+        st4[4 * i + 3] = vyi
+        st4[4 * i] += h * vxi
+        st4[4 * i + 1] += h * vyi
+        f2[2 * i] = 0.0
+        f2[2 * i + 1] = 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -258,7 +262,8 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
                 key, rec_len, rec_arm, rec_pos, f, tmp, status) -> None:
     """Simulate one network for ``ipar[0]`` steps; ``st`` and ``qw`` are updated in place.
 
-    Shapes: st (n, 4) = x, y, vx, vy; invm (n,); grav, f (n, 2); sidx (2, s) spring ends;
+    Shapes: st (n, 4) = x, y, vx, vy; invm (n,); grav, f (n, 2) (st and f C-contiguous);
+    sidx (2, s) spring ends (uint32);
     spar (6, s) rest length, k1, k3, d1, d3, largest length; tmp (4, s); in_* (k,);
     qw (4,) = angles, omega; vpre (m, 2); lam (m,); wout (2, s); bout (2,);
     win_k (w, 2) substep ranges [k0, k1); win_f (w, 2); win_ptr (w + 1,);
@@ -286,6 +291,8 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
     ns = sidx.shape[1]
     nwin = win_k.shape[0]
     nsig = sig_idx.shape[0]
+    st4 = st.reshape(4 * n)
+    f2 = f.reshape(2 * n)
     q1 = qw[0]
     q2 = qw[1]
     w1 = qw[2]
@@ -306,7 +313,7 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
     for i in range(steps + 1):
         rec = count == 0
         lr = row if rec else scratch
-        bad = _springs(st, sidx, spar, f, rec_len, lr, tmp)
+        bad = _springs(st4, sidx, spar, f2, rec_len, lr, tmp)
         if bad >= 0 or not (abs(w1) + abs(w2) + abs(q1) + abs(q2) < np.inf):
             status[0] = ARM_NONFINITE
             if bad >= 0:
@@ -369,7 +376,7 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
         for k in range(nsub):
             g = i * nsub + k
             if k > 0:
-                bad = _springs(st, sidx, spar, f, rec_len, scratch, tmp)
+                bad = _springs(st4, sidx, spar, f2, rec_len, scratch, tmp)
                 if bad >= 0:
                     length = rec_len[scratch, bad]
                     status[0] = RUNAWAY if length < np.inf else NONFINITE
@@ -414,7 +421,7 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
                 elif q2 > hi2:
                     q2 = hi2
                     w2 = min(w2, 0.0)
-            _move(st, f, invm, grav, h)
+            _move(st4, f2, invm, grav, h)
             if has_arm:
                 ex, ey, fxe, fye, c1, s1, c12, s12 = _place(st, in_idx, in_seg, in_al, in_off,
                                                             q1, q2, w1, w2, fpar)

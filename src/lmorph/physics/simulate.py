@@ -268,7 +268,7 @@ def _prepare(network: Network, steps: int, config: PhysicsConfig, v_pre: ArrayLi
         invm=_f64(np.where(free, 1.0 / network.masses, 0.0)),
         grav=_f64(np.where(free[:, None], np.asarray(config.gravity)[None, :], 0.0)
                   .reshape(n, 2)),
-        sidx=_i64(network.springs.T),
+        sidx=np.ascontiguousarray(network.springs.T, dtype=np.uint32),
         spar=_f64(np.stack([rest, network.k1, network.k3, network.d1, network.d3,
                             np.maximum(rest, np.median(rest) if s else 0.0) * config.max_stretch])
                   .reshape(6, s)),
@@ -535,7 +535,7 @@ class _BatchArgs:
             offsets([p.vpre.shape[0] for p in preps]), offsets([p.lam.shape[0] for p in preps]),
             offsets([2 * p.s for p in preps]), self.st, self.qw, cat("invm"),
             _f64(np.concatenate([p.grav for p in preps]).reshape(-1, 2)),
-            cat("sidx", np.int64), cat("spar"), cat("in_idx", np.int64),
+            cat("sidx", np.uint32), cat("spar"), cat("in_idx", np.int64),
             cat("in_seg", np.int64), cat("in_al"), cat("in_off"),
             _f64(np.concatenate([p.vpre for p in preps])), cat("lam"), cat("wout"),
             _f64(np.stack([p.bout for p in preps])), win_rows,
