@@ -168,3 +168,25 @@ def test_ring_sensor_springs_hold_a_small_cycle_where_improved_fails(seed):
     m = run_control(net, arm, **kw).metrics
     assert _holds(m), m["lost_control_reason"]
     assert m["free_run"]["shape_error"]["rel_rmse"] < 0.05
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", [6, 7])
+def test_anchored_example_holds_a_small_cycle(seed):
+    """examples/anchored/: eight grown distance sensors; holds, recovers, stays within 5 %."""
+    from lmorph.config import load_experiment
+    from lmorph.experiment import run_experiment
+
+    exp = load_experiment(ROOT / "examples" / "anchored" / "experiment.toml", seed=seed)
+    from lmorph.network import ANCHOR, INPUT
+
+    result = run_experiment(exp, None, animation=False, progress=False)
+    m, net = result.metrics, result.network
+    assert m["success"] and not m["lost_control"]
+    assert all(b["recovery_time"] is not None for b in m["blows"])
+    assert m["free_run"]["shape_error"]["rel_rmse"] < 0.05
+    # sensor springs: anchor to the input next to the effector (up to eight; the min angle
+    # between springs at that input rejects some)
+    kinds = net.kinds[net.springs]
+    sensors = np.sum(((kinds == ANCHOR) & (kinds[:, ::-1] == INPUT)).any(axis=1))
+    assert 4 <= sensors <= 8

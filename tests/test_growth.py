@@ -248,3 +248,20 @@ def test_paper_example_counts():
     counts = [grow_file(gf, seed=s).n_springs for s in range(20)]
     assert sum(c == 43 for c in counts) >= 16  # the size is typical, not one lucky seed
     assert max(counts) <= 43
+
+
+def test_spring_to_a_fixed_mass_and_fixed_ends():
+    """`to` joins the current mass to a named input/anchor; two fixed ends need `fixed_ends`."""
+    from lmorph.lsystem import parse_word
+    from lmorph.network import ANCHOR
+
+    arm = ArmSection.model_validate({"anchors": [[-6.0, 1.0], [2.0, 15.0]]})
+    symbols = {"J": {"op": "jump", "target": "anchor:1"},
+               "s": {"op": "spring", "to": "input:3", "fixed_ends": True},
+               "t": {"op": "spring", "to": "input:2"}}
+    growth = GrowthSection.model_validate({"symbols": symbols})
+    net = grow(parse_word("Jst"), arm, growth, seed=1)
+    assert net.n_springs == 1 and net.meta["skipped"]["spring"] == 1
+    a, b = sorted(int(i) for i in net.springs[0])
+    assert {net.kinds[a], net.kinds[b]} == {INPUT, ANCHOR}
+    assert net.rest_length[0] == pytest.approx(np.hypot(*(net.positions[a] - net.positions[b])))

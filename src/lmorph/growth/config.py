@@ -282,6 +282,17 @@ class SpringOp(_RingOp):
     PARAMS: ClassVar[tuple[str, ...]] = ("r1", "r2")
     mode: Literal["current", "ring", "nearest"] = "current"
     fallback: Literal["none", "nearest"] = "none"
+    #: a spring from the current mass to this input or anchor (``input:K``, ``anchor:K``,
+    #: ``next_input``, ``next_anchor``, ``start``); ``mode``, ``r1`` and ``r2`` are then unused
+    to: str | None = None
+    #: allow a spring whose both ends are fixed (an anchor and an input, two inputs): it does
+    #: not move but its length measures the arm's pose in the world (a distance sensor)
+    fixed_ends: bool = False
+
+    @field_validator("to")
+    @classmethod
+    def _to(cls, v: str | None) -> str | None:
+        return None if v is None else _check_target(v)
 
 
 class MoveOp(_Op):

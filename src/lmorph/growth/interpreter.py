@@ -98,6 +98,9 @@ def check_compatible(arm: ArmSection, growth: GrowthSection, source: str = "<gro
         key = f"growth.symbols.{sym}"
         if isinstance(op, JumpOp):
             target_ok(op.target, f"{key}.target")
+        if isinstance(op, SpringOp) and op.to is not None:
+            target_ok(op.to, f"{key}.to")
+            continue
         ring_fixed = isinstance(op, SpringOp) and op.mode in ("current", "nearest")
         ring_fixed |= isinstance(op, MassOp) and op.link and not has_move
         if ring_fixed and (op.r2 < lo or op.r1 > hi):  # type: ignore[union-attr]
@@ -157,14 +160,15 @@ class _Builder:
         cos = (w @ u) / (np.hypot(w[:, 0], w[:, 1]) * math.hypot(u[0], u[1]))
         return bool(np.all(cos <= self.cos_min + 1e-12))
 
-    def spring_ok(self, a: int, b: int, pb: NDArray | None = None) -> bool:
+    def spring_ok(self, a: int, b: int, pb: NDArray | None = None,
+                  fixed_ends: bool = False) -> bool:
         """Whether a spring a–b may be added; ``pb`` is b's position when b is a candidate mass
-        not yet added (index ``self.n``)."""
+        not yet added (index ``self.n``); ``fixed_ends`` allows two fixed ends."""
         new_b = pb is not None
         if a == b:
             return False
         if not new_b:
-            if self.kinds[a] != FREE and self.kinds[b] != FREE:
+            if not fixed_ends and self.kinds[a] != FREE and self.kinds[b] != FREE:
                 return False
             if (min(a, b), max(a, b)) in self.pairs:
                 return False
@@ -354,9 +358,16 @@ def _grow(word: Iterable[ModuleLike], arm: ArmSection, growth: GrowthSection,
                 skipped["mass"] += 1
         elif kind == "spring":
             attempted["spring"] += 1
-            made = _spring(b, st, op.mode, v["r1"], v["r2"], rng)
+            if op.to is not None:
+                other = _jump_target(op.to, None, mod, index, n_inputs, n_anchors, next_counter,
+                                     start_mass)
+                made = b.spring_ok(st.current, other, fixed_ends=op.fixed_ends)
+                if made:
+                    b.add_spring(st.current, other)
+            else:
+                made = _spring(b, st, op.mode, v["r1"], v["r2"], rng, op.fixed_ends)
             if not made and op.fallback == "nearest":
-                made = _spring(b, st, "nearest", 0.0, math.inf, rng)
+                made = _spring(b, st, "nearest", 0.0, math.inf, rng, op.fixed_ends)
                 fallbacks += made
             if not made:
                 skipped["spring"] += 1
@@ -407,7 +418,7 @@ def _jump_target(target: str, index: float | None, mod: ModuleLike, i: int, n_in
 
 
 def _spring(b: _Builder, st: _State, mode: str, r1: float, r2: float,
-            rng: np.random.Generator) -> bool:
+            rng: np.random.Generator, fixed_ends: bool = False) -> bool:
     """One spring instruction; True when a spring was made."""
     pos = b.pos[: b.n]
     if mode in ("current", "nearest"):
@@ -418,7 +429,7 @@ def _spring(b: _Builder, st: _State, mode: str, r1: float, r2: float,
         order = rng.permutation(len(cand)) if mode == "current" else np.argsort(d[cand],
                                                                                  kind="stable")
         for j in cand[order]:
-            if b.spring_ok(c, int(j)):
+            if b.spring_ok(c, int(j), fixed_ends=fixed_ends):
                 b.add_spring(c, int(j))
                 return True
         return False
@@ -431,7 +442,7 @@ def _spring(b: _Builder, st: _State, mode: str, r1: float, r2: float,
     iu, ju = np.triu_indices(k, 1)
     for p in rng.permutation(len(iu)):
         a, c = int(cand[iu[p]]), int(cand[ju[p]])
-        if b.spring_ok(a, c):
+        if b.spring_ok(a, c, fixed_ends=fixed_ends):
             b.add_spring(a, c)
             return True
     return False
