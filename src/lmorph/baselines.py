@@ -24,8 +24,8 @@ import numpy as np
 
 from lmorph.errors import GrowthError
 from lmorph.growth.config import ArmSection, BoxRegion, DiscRegion, GrowthSection
-from lmorph.growth.interpreter import seed_streams
-from lmorph.network import FREE, Network
+from lmorph.growth.interpreter import pack_network, seed_streams
+from lmorph.network import ANCHOR, FREE, INPUT, Network
 
 #: spawn-key word of the baseline streams ("base").
 BASELINE_STREAM = 0x62617365
@@ -150,29 +150,13 @@ def random_network(
     else:
         edges = _uniform(n_masses, n_fixed, n_springs, spring_rng)
     sp = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
-    d = pos[sp[:, 1]] - pos[sp[:, 0]]
     kinds = np.full(n_masses, FREE, dtype=np.int8)
-    kinds[: len(arm.inputs)] = 1
-    kinds[len(arm.inputs): n_fixed] = 2
-    segment = np.full(n_masses, -1)
-    at = np.zeros(n_masses)
-    offset = np.zeros(n_masses)
-    for i, spec in enumerate(arm.inputs):
-        segment[i], at[i], offset[i] = spec.segment, spec.at, spec.offset
-    return Network(
-        positions=pos,
-        masses=np.full(n_masses, growth.mass),
-        kinds=kinds,
-        springs=sp,
-        rest_length=np.hypot(d[:, 0], d[:, 1]),
-        segment=segment,
-        at=at,
-        offset=offset,
-        arm=arm.geometry(),
-        meta={"seed": None if isinstance(seed, np.random.SeedSequence) else int(seed),
-              "generator": kind},
-        **growth.springs.draw(param_rng, len(sp)),
-    )
+    kinds[: len(arm.inputs)] = INPUT
+    kinds[len(arm.inputs): n_fixed] = ANCHOR
+    meta = {"seed": None if isinstance(seed, np.random.SeedSequence) else int(seed),
+            "generator": kind}
+    return pack_network(arm, pos, kinds, np.full(n_masses, growth.mass), sp,
+                        growth.springs.draw(param_rng, len(sp)), meta)
 
 
 def _delaunay(pos: np.ndarray, is_fixed: np.ndarray, n_springs: int,

@@ -12,13 +12,10 @@ from lmorph.lsystem.expr import ExprError, compile_expr
 from lmorph.lsystem.rules import Rule, RuleError, arities, parse_rule
 from lmorph.lsystem.word import (
     CLOSE,
-    CUT,
     OPEN,
     Tokenizer,
     Word,
-    check_brackets,
-    make,
-    plain,
+    build_word,
 )
 from lmorph.tomlio import load_toml
 
@@ -198,28 +195,18 @@ def _parse_axiom(text: str, tok: Tokenizer) -> Word:
     items = tok.split(text)
     if not items:
         raise ValueError("the axiom is empty")
-    word = []
-    for name, args, col in items:
-        if args is None:
-            word.append(plain(name))
-            continue
-        if name in (OPEN, CLOSE, CUT):
-            raise ValueError(f"{name!r} takes no parameters")
-        vals = []
-        for a in args:
-            try:
-                e = compile_expr(a, {}, condition=False)
-            except ExprError as exc:
-                raise ValueError(f"{name}(...) at column {col + 1}: {exc}") from None
-            if e.draws or not e.constant:
-                raise ValueError(f"{name}(...) at column {col + 1}: axiom parameters must be "
-                                 "constant numbers")
-            vals.append(float(e.fn(())))
-        word.append(make(name, tuple(vals)))
-    msg = check_brackets(m[0] for m in word)
-    if msg:
-        raise ValueError(msg)
-    return tuple(word)
+
+    def constant(name: str, arg: str, col: int) -> float:
+        try:
+            e = compile_expr(arg, {}, condition=False)
+        except ExprError as exc:
+            raise ValueError(f"{name}(...) at column {col + 1}: {exc}") from None
+        if e.draws or not e.constant:
+            raise ValueError(f"{name}(...) at column {col + 1}: axiom parameters must be "
+                             "constant numbers")
+        return float(e.fn(()))
+
+    return build_word(items, constant)
 
 
 def load_grammar(path: str | Path, key_prefix: str = "lsystem") -> Grammar:

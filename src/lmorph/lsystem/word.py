@@ -16,7 +16,7 @@ names are matched greedily, longest first. Whitespace between modules is insigni
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from typing import NamedTuple, TypeAlias
 
 from lmorph.errors import GrammarError
@@ -190,33 +190,38 @@ def parse_word(text: str, modules: Sequence[str] = ()) -> Word:
     ``modules`` declares multi-character names. Parameters must be finite numbers; brackets must
     balance. Raises :class:`~lmorph.errors.GrammarError` naming the column on bad text.
     """
+    def number(name: str, arg: str, col: int) -> float:
+        try:
+            v = float(arg)
+        except ValueError:
+            raise ValueError(f"{name}(...) at column {col + 1}: {arg.strip()!r} is not a "
+                             "number") from None
+        if not math.isfinite(v):
+            raise ValueError(f"{name}(...) at column {col + 1}: {arg.strip()!r} is not finite")
+        return v
+
     try:
-        items = Tokenizer(modules).split(text)
-        word = []
-        for name, args, col in items:
-            if args is None:
-                word.append(plain(name))
-                continue
-            if name in (OPEN, CLOSE, CUT):
-                raise ValueError(f"{name!r} takes no parameters (column {col + 1})")
-            vals = []
-            for a in args:
-                try:
-                    v = float(a)
-                except ValueError:
-                    raise ValueError(f"{name}(...) at column {col + 1}: {a.strip()!r} is not a "
-                                     "number") from None
-                if not math.isfinite(v):
-                    raise ValueError(f"{name}(...) at column {col + 1}: {a.strip()!r} is not "
-                                     "finite")
-                vals.append(v)
-            word.append(_new(Module, (name, tuple(vals))))
-        msg = check_brackets(m[0] for m in word)
-        if msg:
-            raise ValueError(msg)
+        return build_word(Tokenizer(modules).split(text), number)
     except ValueError as exc:
         shown = text if len(text) <= 60 else text[:57] + "..."
         raise GrammarError(f"word {shown!r}: {exc}") from None
+
+
+def build_word(items: Iterable[tuple[str, list[str] | None, int]],
+               value: Callable[[str, str, int], float]) -> Word:
+    """A word from tokens ``(name, argument texts or None, column)``; ``value(name, text,
+    column)`` turns one argument into a number. Brackets must balance (``ValueError``)."""
+    word = []
+    for name, args, col in items:
+        if args is None:
+            word.append(plain(name))
+            continue
+        if name in (OPEN, CLOSE, CUT):
+            raise ValueError(f"{name!r} takes no parameters (column {col + 1})")
+        word.append(_new(Module, (name, tuple(value(name, a, col) for a in args))))
+    msg = check_brackets(m[0] for m in word)
+    if msg:
+        raise ValueError(msg)
     return tuple(word)
 
 

@@ -10,18 +10,10 @@ import math
 from pathlib import Path
 from typing import Any
 
+from lmorph.report import STYLE
 from lmorph.study.stats import METRICS
 
-_STYLE = """
-body { font-family: system-ui, sans-serif; max-width: 1150px; margin: 2em auto; padding: 0 1em;
-       color: #222; }
-h1 { font-size: 1.6em; } h2 { font-size: 1.25em; border-bottom: 1px solid #ddd; }
-table { border-collapse: collapse; margin: 0.5em 0 1.5em; font-size: 0.9em; }
-th, td { border: 1px solid #ccc; padding: 0.25em 0.6em; text-align: right; }
-th { background: #f3f3f3; } td.l, th.l { text-align: left; }
-pre { background: #f7f7f7; padding: 0.8em; overflow-x: auto; font-size: 0.82em; }
-figure { display: inline-block; margin: 0.5em; vertical-align: top; }
-figure img { max-width: 540px; border: 1px solid #eee; }
+_STYLE = STYLE + """
 .g { color: #176117; font-weight: bold; } .r { color: #a11; font-weight: bold; }
 """
 _COLOURS = {"grown": "#2e7d32", "delaunay": "#1565c0", "uniform": "#ef6c00"}
