@@ -65,5 +65,17 @@ def run(args: argparse.Namespace) -> int:
         print(f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} {eff:24s} "
               f"p_holm {p:.3g}  favours {c['favours']}" if p is not None else
               f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} no data")
+    for c in result.summary.get("paired_comparisons", []):
+        if c["test"] == "mcnemar_exact":
+            eff = (f"pairs +{c['grown_only']}/-{c['other_only']} "
+                   f"diff {c['difference']:+.3f}")
+        else:
+            eff = f"paired r {c['r']:+.3f}" if c["r"] is not None else "paired r -"
+        p = c.get("p_holm")
+        sign = (f"; sign test p_holm {c['sign_p_holm']:.3g}"
+                if c.get("sign_p_holm") is not None else "")
+        print(f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} {eff:24s} "
+              f"p_holm {p:.3g}  favours {c['favours']}  (paired{sign})" if p is not None else
+              f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} no data (paired)")
     print(f"report         {out / 'report.html'}")
     return 0

@@ -94,6 +94,45 @@ def _box_figure(rows: list[dict[str, Any]], variant: str, families: list[str], k
     return _png(fig)
 
 
+def _paired_table(summary: dict[str, Any], variant: str) -> list[str]:
+    """The paired comparisons of a variant (network i against its matched partner i)."""
+    paired = [c for c in summary.get("paired_comparisons", []) if c["variant"] == variant]
+    if not paired:
+        return []
+    out = ["<h3>Paired: grown network i against the random network built like it</h3>",
+           "<table><tr><th class='l'>metric</th><th>grown vs</th><th>pairs</th>"
+           "<th>grown better / other better / tied</th><th>test</th>"
+           "<th>effect [95 % CI]</th><th>p</th><th>p (Holm)</th><th class='l'>favours</th>"
+           "</tr>"]
+    for c in paired:
+        if c["test"] == "mcnemar_exact":
+            counts = f"{c['grown_only']} / {c['other_only']} / {c['both'] + c['neither']}"
+            ci = c["difference_ci"]
+            eff = f"Δrate {_f(c['difference'])} [{_f(ci[0])}, {_f(ci[1])}]"
+        else:
+            counts = f"{c['grown_better']} / {c['other_better']} / {c['ties']}"
+            if c.get("sign_p_holm") is not None:
+                counts += f" (sign test p<sub>Holm</sub> {_f(c['sign_p_holm'])})"
+            ci = c.get("r_ci") or [None, None]
+            eff = f"r {_f(c['r'])} [{_f(ci[0])}, {_f(ci[1])}]"
+        fav = c["favours"]
+        cls = "g" if fav == "grown" else "r" if fav != "neither" else ""
+        out.append(
+            f"<tr><td class='l'>{html.escape(c['label'])}</td><td>{c['grown_vs']}</td>"
+            f"<td>{c['n_pairs']}</td><td>{counts}</td><td>{c['test']}</td><td>{eff}</td>"
+            f"<td>{_f(c['p'])}</td><td>{_f(c.get('p_holm'))}</td>"
+            f"<td class='l {cls}'>{fav}</td></tr>")
+    out.append("</table><p>Binary: McNemar's exact test on the discordant pairs, Δrate with "
+               "Newcombe's paired square-and-add interval. Continuous: Wilcoxon signed-rank "
+               "on the pair differences (a failed run is worse than any value; pairs that tie, "
+               "both failed included, are dropped), matched-pairs rank-biserial r with a "
+               "bootstrap interval over pairs. r &gt; 0 and Δrate &gt; 0 favour grown; Holm "
+               "over the paired tests. The signed-rank test ranks a failure against a working "
+               "run above every other difference; the sign test (which network of a pair is "
+               "better, nothing else) is its scale-free check.</p>")
+    return out
+
+
 def write_study_report(path: str | Path, study: Any, rows: list[dict[str, Any]],
                        summary: dict[str, Any]) -> None:
     """Write the study's report page (rates, comparisons, distributions, settings)."""
@@ -152,6 +191,7 @@ def write_study_report(path: str | Path, study: Any, rows: list[dict[str, Any]],
                 f"<td class='l {cls}'>{fav}</td></tr>")
         parts.append("</table><p>Cliff's δ &gt; 0 and Δrate &gt; 0 favour grown; failed runs "
                      "count as the worst value of a continuous metric.</p>")
+        parts.extend(_paired_table(summary, variant))
         if binary:
             parts.append(f"<figure>{_rates_figure(summary, variant, binary)}</figure>")
         for m in metrics:

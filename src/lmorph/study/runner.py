@@ -13,7 +13,7 @@ import json
 import os
 import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass
 from pathlib import Path
@@ -30,6 +30,8 @@ from lmorph.study.stats import (
     METRICS,
     compare_binary,
     compare_continuous,
+    compare_paired_binary,
+    compare_paired_continuous,
     describe,
     holm,
     wilson,
@@ -198,12 +200,55 @@ def _drain(futures: dict[Future, str], log: ResultsLog, bar: Any,
             on_row(row)
 
 
+def _paired_tests(variant: str, grown: list[dict[str, Any]],
+                  by_fam: dict[str, list[dict[str, Any]]], metrics: list[Any],
+                  families: Sequence[str]) -> list[dict[str, Any]]:
+    """Grown network i against random network i (built ``like=`` it), per family and metric.
+
+    Pairs are matched by ``index``; every index of the grown rows must have its partner.
+    """
+    out: list[dict[str, Any]] = []
+    g_by = {r["index"]: r for r in grown}
+    order = sorted(g_by)
+    for fam in (f for f in families if f in RANDOM_FAMILIES):
+        o_by = {r["index"]: r for r in by_fam[fam]}
+        if set(o_by) != set(g_by):
+            raise ValueError(f"variant {variant!r}: {fam} rows do not pair one for one with "
+                             "the grown rows")
+        for m in metrics:
+            g = [g_by[i].get(m.key) for i in order]
+            o = [o_by[i].get(m.key) for i in order]
+            if m.kind == "binary":
+                test = {"test": "mcnemar_exact", **compare_paired_binary(g, o)}
+                better = test["difference"]
+            else:
+                test = {"test": "wilcoxon_signed_rank",
+                        **compare_paired_continuous(g, o, higher_is_better=m.higher_is_better)}
+                better = test["r"] or 0.0
+            out.append({"variant": variant, "metric": m.key, "label": m.label,
+                        "grown_vs": fam, **test, "_better": better})
+    return out
+
+
+def _holm_and_favours(comparisons: list[dict[str, Any]]) -> None:
+    """Holm over this family of tests (``p_holm``), then ``favours`` (at p_holm < 0.05)."""
+    valid = [c for c in comparisons if c.get("p") is not None]
+    for c, p in zip(valid, holm([c["p"] for c in valid]), strict=True):
+        c["p_holm"] = p
+    for c in comparisons:
+        better = c.pop("_better")
+        ph = c.get("p_holm")
+        c["favours"] = ("neither" if ph is None or ph >= 0.05 or better == 0
+                        else "grown" if better > 0 else c["grown_vs"])
+
+
 def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
     """The statistics of a study's rows (``summary.json``); see :mod:`lmorph.study.stats`."""
     s = study.settings
     metrics = [m for m in METRICS if m.evaluation in s.evaluations]
     families: dict[str, Any] = {}
     comparisons: list[dict[str, Any]] = []
+    paired: list[dict[str, Any]] = []
     for variant in study.variants:
         by_fam = {f: [r for r in rows if r["variant"] == variant and r["family"] == f]
                   for f in s.families}
@@ -243,14 +288,15 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
                     better = test["delta"] or 0.0
                 comparisons.append({"variant": variant, "metric": m.key, "label": m.label,
                                     "grown_vs": fam, **test, "_better": better})
-    valid = [c for c in comparisons if c.get("p") is not None]
-    for c, p in zip(valid, holm([c["p"] for c in valid]), strict=True):
-        c["p_holm"] = p
-    for c in comparisons:
-        better = c.pop("_better")
-        ph = c.get("p_holm")
-        c["favours"] = ("neither" if ph is None or ph >= 0.05 or better == 0
-                        else "grown" if better > 0 else c["grown_vs"])
+        paired.extend(_paired_tests(variant, grown, by_fam, metrics, s.families))
+    for family in (comparisons, paired):
+        _holm_and_favours(family)
+    # the sign tests in place of the signed-rank tests: the same family, its own Holm
+    alt = [c for c in paired if c.get("p") is not None]
+    alt_p = [c["sign_p"] if c["test"] == "wilcoxon_signed_rank" else c["p"] for c in alt]
+    for c, ph in zip(alt, holm(alt_p), strict=True):
+        if c["test"] == "wilcoxon_signed_rank":
+            c["sign_p_holm"] = ph
     baselines = {}
     if any(e in s.evaluations for e in ("narma10", "volterra")):
         from lmorph.study.benchmarks import Schedule, no_body
@@ -263,7 +309,7 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
                                   if b in s.evaluations}
     return {"study": study.name, "fingerprint": study.fingerprint,
             "networks_per_family": s.networks, "variants": list(study.variants),
-            "families": families, "comparisons": comparisons,
+            "families": families, "comparisons": comparisons, "paired_comparisons": paired,
             "no_body_nmse": baselines, "rows": len(rows),
             "seconds_per_network": describe([r.get("time_s") for r in rows])["mean"],
             "written": time.strftime("%Y-%m-%dT%H:%M:%S%z")}

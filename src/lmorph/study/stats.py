@@ -1,4 +1,4 @@
-"""Statistics of a study: rates with Wilson intervals, Mann–Whitney U, Cliff's δ, Holm.
+"""Statistics of a study: Wilson rates, Mann–Whitney U, Cliff's δ, paired tests, Holm.
 
 Conventions (docs/study.md):
 
@@ -13,6 +13,28 @@ Conventions (docs/study.md):
   (δ = 1 − 2U/(n₁n₂) for a lower-is-better metric, U the grown sample's statistic), with a
   seeded percentile-bootstrap 95 % interval.
 - Holm's step-down correction over all the tests of a summary (``p_holm``).
+
+Paired analysis (random network *i* is built like grown network *i*, so the samples are
+matched pairs, not independent):
+
+- binary: **McNemar's exact test** (two-sided conditional binomial test on the discordant
+  pairs b = grown only, c = random only: p = min(1, 2·P[Bin(b + c, ½) ≤ min(b, c)])); the
+  difference of the paired proportions (b − c)/n with **Newcombe's square-and-add interval for
+  paired proportions** (Newcombe 1998, Stat. Med. 17:2635, method 10: Wilson limits of both
+  margins combined with the correlation estimate φ, corrected towards 0 by n/2 when
+  ad − bc > 0, as in Fagerland, Lydersen & Laake 2014, Stat. Med. 33:2850);
+- continuous: **Wilcoxon signed-rank** (two-sided, ``scipy.stats.wilcoxon``) on the pair
+  differences d = other − grown (lower is better, so d > 0 favours grown), failures +inf as
+  above: a pair where one run failed has |d| larger than every finite difference (all such
+  pairs tie at the top ranks), a pair where both failed is a zero difference. Zero differences
+  carry no direction and are dropped (Wilcoxon's convention, ``zero_method="wilcox"``; the
+  analogue of McNemar using only discordant pairs). Effect size: the **matched-pairs
+  rank-biserial correlation** r = (R₊ − R₋)/(R₊ + R₋) over the non-zero differences (Kerby
+  2014), r > 0 favours grown, with a seeded percentile-bootstrap 95 % interval over pairs.
+  The signed-rank test weighs differences by size, so the top-ranked failure pairs dominate it
+  when failures are common; the **sign test** (exact binomial on the pairs grown wins against
+  the pairs it loses, ``sign_p``) and the paired dominance (wins − losses)/pairs use only which
+  network of a pair is better, the paired analogue of Cliff's δ, and are reported beside it.
 """
 
 from __future__ import annotations
@@ -87,8 +109,9 @@ def cliffs_delta(x: ArrayLike, y: ArrayLike) -> float:
 
 def _prepare(values: Sequence[float | None], higher_is_better: bool) -> np.ndarray:
     """Values as "lower is better" floats, missing ones +inf (worst)."""
-    a = np.array([math.inf if v is None else float(v) for v in values], dtype=np.float64)
-    return -a if higher_is_better and a.size else a
+    sign = -1.0 if higher_is_better else 1.0
+    return np.array([math.inf if v is None else sign * float(v) for v in values],
+                    dtype=np.float64)
 
 
 def compare_continuous(grown: Sequence[float | None], other: Sequence[float | None], *,
@@ -151,3 +174,143 @@ def describe(values: Sequence[float | None]) -> dict[str, float | int | None]:
     else:
         out.update(median=None, q1=None, q3=None, mean=None)
     return out
+
+
+# ---- paired analysis (network i of a random family is matched to grown network i)
+
+def mcnemar_exact(b: int, c: int) -> float:
+    """McNemar's exact (conditional binomial) two-sided p of b and c discordant pairs."""
+    if b + c == 0:
+        return 1.0
+    return float(min(1.0, 2.0 * sst.binom.cdf(min(b, c), b + c, 0.5)))
+
+
+def newcombe_paired(a: int, b: int, c: int, d: int, z: float = Z95) -> tuple[float, float]:
+    """Newcombe's square-and-add interval for p₁ − p₂ of paired proportions (method 10).
+
+    The 2×2 table of pairs: ``a`` both yes, ``b`` first only, ``c`` second only, ``d`` neither;
+    p₁ = (a + b)/n, p₂ = (a + c)/n. φ = (ad − bc)/√((a+b)(c+d)(a+c)(b+d)), with ad − bc
+    replaced by max(ad − bc − n/2, 0) when positive, and 0 when a margin is empty.
+    """
+    n = a + b + c + d
+    if n == 0:
+        return -1.0, 1.0
+    p1, p2 = (a + b) / n, (a + c) / n
+    l1, u1 = wilson(a + b, n, z)
+    l2, u2 = wilson(a + c, n, z)
+    margins = (a + b) * (c + d) * (a + c) * (b + d)
+    cross = a * d - b * c
+    if margins == 0:
+        phi = 0.0
+    else:
+        num = max(cross - n / 2, 0.0) if cross > 0 else float(cross)
+        phi = num / math.sqrt(margins)
+    diff = p1 - p2
+    lo = diff - math.sqrt(max(0.0, (p1 - l1) ** 2 - 2 * phi * (p1 - l1) * (u2 - p2)
+                              + (u2 - p2) ** 2))
+    hi = diff + math.sqrt(max(0.0, (u1 - p1) ** 2 - 2 * phi * (u1 - p1) * (p2 - l2)
+                              + (p2 - l2) ** 2))
+    return max(-1.0, lo), min(1.0, hi)
+
+
+def compare_paired_binary(grown: Sequence[object], other: Sequence[object]
+                          ) -> dict[str, float | int | list[float]]:
+    """McNemar's exact test and the paired rate difference (grown − other), Newcombe's CI.
+
+    ``grown[i]`` and ``other[i]`` are the outcomes of pair i (truthy: yes; None: a failed run,
+    counted as no). Returns the table counts ``both``, ``grown_only`` (b), ``other_only`` (c),
+    ``neither``, ``n_pairs``, ``p``, ``difference`` = (b − c)/n and ``difference_ci``.
+    """
+    if len(grown) != len(other):
+        raise ValueError(f"paired samples differ in length: {len(grown)} and {len(other)}")
+    g = [bool(v) for v in grown]
+    o = [bool(v) for v in other]
+    a = sum(x and y for x, y in zip(g, o, strict=True))
+    b = sum(x and not y for x, y in zip(g, o, strict=True))
+    c = sum(y and not x for x, y in zip(g, o, strict=True))
+    n = len(g)
+    d = n - a - b - c
+    return {"n_pairs": n, "both": a, "grown_only": b, "other_only": c, "neither": d,
+            "p": mcnemar_exact(b, c), "difference": (b - c) / n if n else 0.0,
+            "difference_ci": list(newcombe_paired(a, b, c, d))}
+
+
+def paired_differences(grown: Sequence[float | None], other: Sequence[float | None], *,
+                       higher_is_better: bool = False) -> np.ndarray:
+    """Pair differences, shape (pairs,), oriented so that > 0 favours grown; failures ±inf.
+
+    d = other − grown for a lower-is-better metric (None, a failed run, is +inf, the worst
+    value); a pair where both runs failed gives 0, one failed run gives ±inf.
+    """
+    if len(grown) != len(other):
+        raise ValueError(f"paired samples differ in length: {len(grown)} and {len(other)}")
+    g = _prepare(grown, higher_is_better)
+    o = _prepare(other, higher_is_better)
+    with np.errstate(invalid="ignore"):
+        d = o - g
+    d[np.isinf(g) & np.isinf(o)] = 0.0  # both failed: inf − inf
+    return d
+
+
+def _rank_biserial_rows(d: np.ndarray) -> np.ndarray:
+    """Matched-pairs rank-biserial r of each row of d (finite, shape (rows, pairs))."""
+    a = np.abs(d)
+    ranks = sst.rankdata(a, axis=1)
+    zeros = (a == 0).sum(axis=1, keepdims=True)
+    r = np.where(a > 0, ranks - zeros, 0.0)  # rank among the non-zero differences
+    total = r.sum(axis=1)
+    signed = (np.sign(d) * r).sum(axis=1)
+    return np.divide(signed, total, out=np.zeros_like(total), where=total > 0)
+
+
+def _finite_stand_in(d: np.ndarray) -> np.ndarray:
+    finite = np.abs(d[np.isfinite(d)])
+    big = 2.0 * finite.max() + 1.0 if finite.size else 1.0
+    return np.where(np.isinf(d), np.sign(d) * big, d)
+
+
+def rank_biserial_paired(d: ArrayLike) -> float:
+    """(R₊ − R₋)/(R₊ + R₋): signed-rank sums of the non-zero differences d; 0 if none."""
+    a = _finite_stand_in(np.asarray(d, dtype=np.float64))
+    if a.size == 0:
+        return 0.0
+    return float(_rank_biserial_rows(a[None, :])[0])
+
+
+def compare_paired_continuous(grown: Sequence[float | None], other: Sequence[float | None], *,
+                              higher_is_better: bool = False, bootstrap: int = 2000,
+                              seed: int = 0) -> dict[str, float | int | list[float] | None]:
+    """Wilcoxon signed-rank test and rank-biserial r (> 0 favours grown) of matched pairs.
+
+    ``grown[i]`` and ``other[i]`` are pair i; see the module doc for failures and zeros.
+    Returns ``n_pairs``, ``grown_better``, ``other_better``, ``ties`` (pair counts),
+    ``w_plus``/``w_minus`` (rank sums of the pairs grown / other is better in), ``p``,
+    ``r`` and ``r_ci`` (percentile bootstrap over pairs, ``bootstrap`` resamples, ``seed``),
+    the sign test's ``sign_p`` and ``dominance`` = (grown_better − other_better)/n_pairs.
+    """
+    d = _finite_stand_in(paired_differences(grown, other, higher_is_better=higher_is_better))
+    nz = d[d != 0]
+    out: dict[str, float | int | list[float] | None] = {
+        "n_pairs": int(d.size), "grown_better": int((d > 0).sum()),
+        "other_better": int((d < 0).sum()), "ties": int((d == 0).sum())}
+    if d.size == 0:
+        return {**out, "w_plus": None, "w_minus": None, "p": None, "r": None, "r_ci": None,
+                "sign_p": None, "dominance": None}
+    out["sign_p"] = mcnemar_exact(out["grown_better"], out["other_better"])
+    out["dominance"] = (out["grown_better"] - out["other_better"]) / d.size
+    ranks = sst.rankdata(np.abs(nz))
+    w_plus, w_minus = float(ranks[nz > 0].sum()), float(ranks[nz < 0].sum())
+    if nz.size == 0:
+        p = 1.0
+    else:
+        p = float(sst.wilcoxon(nz, zero_method="wilcox", alternative="two-sided",
+                               method="auto").pvalue)
+    r = (w_plus - w_minus) / (w_plus + w_minus) if nz.size else 0.0
+    if bootstrap:
+        rng = np.random.default_rng(seed)
+        boots = _rank_biserial_rows(d[rng.integers(0, d.size, (bootstrap, d.size))])
+        lo, hi = np.quantile(boots, [0.025, 0.975])
+        ci = [float(lo), float(hi)]
+    else:
+        ci = [math.nan, math.nan]
+    return {**out, "w_plus": w_plus, "w_minus": w_minus, "p": p, "r": float(r), "r_ci": ci}
