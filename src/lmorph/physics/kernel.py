@@ -69,25 +69,25 @@ def gauss(key: np.uint64, step: int, spring: int) -> float:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _springs(st4, sidx, spar, f2, lens, row, tmp) -> int:
-    """Lengths of all springs into ``lens[row]`` and their forces added to ``f2``; first bad or -1.
+def _springs(sw, fr, sidx, spar, lens, row, tmp) -> int:
+    """Lengths of all springs into ``lens[row]`` and their forces added to ``fr``; first bad or -1.
 
     F = k3·D³ + k1·D + d3·v³ + d1·v along the unit vector a→b: +F on a, −F on b. Three
     passes so that the middle one (square root, division, force law) vectorises: gather the
-    end differences into ``tmp`` (4, s), compute, scatter-add in spring order. ``st4`` (4·n,)
-    and ``f2`` (2·n,) are the flat state and force arrays; ``sidx`` (2, s) holds the ends a, b
-    (uint32: unsigned indices need no negative-index wraparound, which halves the integer work
-    of the gather and the scatter); ``spar`` (6, s) rest length, k1, k3, d1, d3 and the largest
-    length.
+    end differences into ``tmp`` (4, s), compute, scatter-add in spring order. ``sw`` (6, n)
+    is the state as struct of arrays (rows x, y, vx, vy, then gravity x, y) and ``fr`` (2, n)
+    the forces (rows fx, fy); ``sidx`` (2, s) holds the ends a, b (uint32: unsigned indices
+    need no negative-index wraparound, which halves the integer work of the gather and the
+    scatter); ``spar`` (6, s) rest length, k1, k3, d1, d3 and the largest length.
     """
     ns = sidx.shape[1]
     for j in range(ns):
-        a = 4 * sidx[0, j]
-        b = 4 * sidx[1, j]
-        tmp[0, j] = st4[b] - st4[a]
-        tmp[1, j] = st4[b + 1] - st4[a + 1]
-        tmp[2, j] = st4[b + 2] - st4[a + 2]
-        tmp[3, j] = st4[b + 3] - st4[a + 3]
+        a = sidx[0, j]
+        b = sidx[1, j]
+        tmp[0, j] = sw[0, b] - sw[0, a]
+        tmp[1, j] = sw[1, b] - sw[1, a]
+        tmp[2, j] = sw[2, b] - sw[2, a]
+        tmp[3, j] = sw[3, b] - sw[3, a]
     ok = True
     for j in range(ns):
         dx = tmp[0, j]
@@ -104,14 +104,14 @@ def _springs(st4, sidx, spar, f2, lens, row, tmp) -> int:
         lens[row, j] = length
         ok &= length <= spar[5, j]
     for j in range(ns):
-        a = 2 * sidx[0, j]
-        b = 2 * sidx[1, j]
+        a = sidx[0, j]
+        b = sidx[1, j]
         fxj = tmp[0, j]
         fyj = tmp[1, j]
-        f2[a] += fxj
-        f2[a + 1] += fyj
-        f2[b] -= fxj
-        f2[b + 1] -= fyj
+        fr[0, a] += fxj
+        fr[1, a] += fyj
+        fr[0, b] -= fxj
+        fr[1, b] -= fyj
     if ok:
         return -1
     for j in range(ns):
@@ -121,26 +121,26 @@ def _springs(st4, sidx, spar, f2, lens, row, tmp) -> int:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _move(st4, f2, invm, grav, h) -> None:
-    """Semi-implicit Euler for all masses (inverse mass 0 keeps anchors still); clears f2.
+def _move(sw, fr, invm, h) -> None:
+    """Semi-implicit Euler for all masses (inverse mass 0 keeps anchors still); clears fr.
 
-    st4 (4·n,) = x, y, vx, vy per mass; f2 (2·n,) forces; grav (n, 2) gravity acceleration
-    (0 unless free).
+    sw (6, n) rows x, y, vx, vy, gravity acceleration x, y (0 unless free); fr (2, n) forces.
+    Struct of arrays, so that this loop vectorises (AVX2, 4 masses at a time).
     """
     for i in range(invm.shape[0]):
-        vxi = st4[4 * i + 2] + h * (f2[2 * i] * invm[i] + grav[i, 0])
-        vyi = st4[4 * i + 3] + h * (f2[2 * i + 1] * invm[i] + grav[i, 1])
-        st4[4 * i + 2] = vxi
-        st4[4 * i + 3] = vyi
-        st4[4 * i] += h * vxi
-        st4[4 * i + 1] += h * vyi
-        f2[2 * i] = 0.0
-        f2[2 * i + 1] = 0.0
+        vxi = sw[2, i] + h * (fr[0, i] * invm[i] + sw[4, i])
+        vyi = sw[3, i] + h * (fr[1, i] * invm[i] + sw[5, i])
+        sw[2, i] = vxi
+        sw[3, i] = vyi
+        sw[0, i] += h * vxi
+        sw[1, i] += h * vyi
+        fr[0, i] = 0.0
+        fr[1, i] = 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _place(st, in_idx, in_seg, in_al, in_off, q1, q2, w1, w2, fpar):
-    """Put the input masses at their attachment points (velocity J·omega).
+def _place(sw, in_idx, in_seg, in_al, in_off, q1, q2, w1, w2, fpar):
+    """Put the input masses at their attachment points in ``sw`` (velocity J·omega).
 
     Returns (elbow x, elbow y, effector x, effector y, cos t1, sin t1, cos t12, sin t12).
     """
@@ -163,15 +163,15 @@ def _place(st, in_idx, in_seg, in_al, in_off, q1, q2, w1, w2, fpar):
         al = in_al[p]
         of = in_off[p]
         if in_seg[p] == 0:
-            st[m, 0] = sx + al * c1 - of * s1
-            st[m, 1] = sy + al * s1 + of * c1
-            st[m, 2] = w1 * (-al * s1 - of * c1)
-            st[m, 3] = w1 * (al * c1 - of * s1)
+            sw[0, m] = sx + al * c1 - of * s1
+            sw[1, m] = sy + al * s1 + of * c1
+            sw[2, m] = w1 * (-al * s1 - of * c1)
+            sw[3, m] = w1 * (al * c1 - of * s1)
         else:
-            st[m, 0] = ex + al * c12 - of * s12
-            st[m, 1] = ey + al * s12 + of * c12
-            st[m, 2] = evx + w12 * (-al * s12 - of * c12)
-            st[m, 3] = evy + w12 * (al * c12 - of * s12)
+            sw[0, m] = ex + al * c12 - of * s12
+            sw[1, m] = ey + al * s12 + of * c12
+            sw[2, m] = evx + w12 * (-al * s12 - of * c12)
+            sw[3, m] = evy + w12 * (al * c12 - of * s12)
     return ex, ey, ex + l2 * c12, ey + l2 * s12, c1, s1, c12, s12
 
 
@@ -186,7 +186,7 @@ def _motor(cmd, w, gain, limit) -> float:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _dynamic(f, st, in_idx, in_seg, w1, w2, cmd1, cmd2, ex, ey, c1, s1, c12, s12, fpar):
+def _dynamic(fr, sw, in_idx, in_seg, w1, w2, cmd1, cmd2, ex, ey, c1, s1, c12, s12, fpar):
     """One semi-implicit Euler velocity update of the two-link arm.
 
     M(q)·dω/dt = τ_motor + Σ_inputs J_pᵀ F_p + τ_gravity − c(q, ω), with the input masses lumped
@@ -205,11 +205,11 @@ def _dynamic(f, st, in_idx, in_seg, w1, w2, cmd1, cmd2, ex, ey, c1, s1, c12, s12
     q2f = 0.0
     for p in range(in_idx.shape[0]):
         m = in_idx[p]
-        ffx = f[m, 0]
-        ffy = f[m, 1]
-        q1f += (st[m, 0] - sx) * ffy - (st[m, 1] - sy) * ffx
+        ffx = fr[0, m]
+        ffy = fr[1, m]
+        q1f += (sw[0, m] - sx) * ffy - (sw[1, m] - sy) * ffx
         if in_seg[p] == 1:
-            q2f += (st[m, 0] - ex) * ffy - (st[m, 1] - ey) * ffx
+            q2f += (sw[0, m] - ex) * ffy - (sw[1, m] - ey) * ffx
     # gravity on the links (first moments of mass rotated into the world frame)
     r1x = c1 * fpar[8] - s1 * fpar[9]
     r1y = s1 * fpar[8] + c1 * fpar[9]
@@ -271,7 +271,8 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
     sig_w (k, 2) their weights: force ``sig_w[p]·u[i]`` on mass ``sig_idx[p]`` during step i
     (k = 0: no input);
     rec_len (rows + 1, s) (the last row is scratch for unrecorded steps);
-    rec_arm (rows, ARM_COLS); rec_pos (rows or 0, n, 2); status (5,).
+    rec_arm (rows, ARM_COLS); rec_pos (rows or 0, n, 2); f (n, 2) and tmp (4, s) scratch
+    (their contents on return are unspecified); status (5,).
     """
     steps = ipar[0]
     nsub = ipar[1]
@@ -291,20 +292,28 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
     ns = sidx.shape[1]
     nwin = win_k.shape[0]
     nsig = sig_idx.shape[0]
-    st4 = st.reshape(4 * n)
-    f2 = f.reshape(2 * n)
+    # Inside the loop the state is a struct of arrays, sw (6, n): x, y, vx, vy, gravity x, y
+    # (allocated once per call, copied back to st at the end), and f is used as fr (2, n): fx,
+    # fy. The mass update then vectorises; the gather and scatter cost the same as with (n, 4).
+    sw = np.empty((6, n))
+    for i in range(n):
+        for c in range(4):
+            sw[c, i] = st[i, c]
+        sw[4, i] = grav[i, 0]
+        sw[5, i] = grav[i, 1]
+    fr = f.reshape((2, n))
     q1 = qw[0]
     q2 = qw[1]
     w1 = qw[2]
     w2 = qw[3]
     for i in range(n):
-        f[i, 0] = 0.0
-        f[i, 1] = 0.0
+        fr[0, i] = 0.0
+        fr[1, i] = 0.0
     for c in range(5):
         status[c] = 0.0
     ex = ey = fxe = fye = c1 = s1 = c12 = s12 = 0.0
     if has_arm:
-        ex, ey, fxe, fye, c1, s1, c12, s12 = _place(st, in_idx, in_seg, in_al, in_off,
+        ex, ey, fxe, fye, c1, s1, c12, s12 = _place(sw, in_idx, in_seg, in_al, in_off,
                                                     q1, q2, w1, w2, fpar)
     stop = False
     scratch = rec_len.shape[0] - 1
@@ -313,7 +322,7 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
     for i in range(steps + 1):
         rec = count == 0
         lr = row if rec else scratch
-        bad = _springs(st4, sidx, spar, f2, rec_len, lr, tmp)
+        bad = _springs(sw, fr, sidx, spar, rec_len, lr, tmp)
         if bad >= 0 or not (abs(w1) + abs(w2) + abs(q1) + abs(q2) < np.inf):
             status[0] = ARM_NONFINITE
             if bad >= 0:
@@ -358,25 +367,25 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
             rec_arm[row, 9] = 0.0
             if rpos:
                 for m in range(n):
-                    rec_pos[row, m, 0] = st[m, 0]
-                    rec_pos[row, m, 1] = st[m, 1]
+                    rec_pos[row, m, 0] = sw[0, m]
+                    rec_pos[row, m, 1] = sw[1, m]
         if i == steps:
             if rec and dyn and has_arm:
                 # the torque the final state would get (forces on the inputs are in f)
-                t1, t2 = _dynamic(f, st, in_idx, in_seg, w1, w2, cm1, cm2, ex, ey, c1, s1,
+                t1, t2 = _dynamic(fr, sw, in_idx, in_seg, w1, w2, cm1, cm2, ex, ey, c1, s1,
                                   c12, s12, fpar)[2:]
                 rec_arm[row, 8] = t1
                 rec_arm[row, 9] = t2
             for m in range(n):
-                f[m, 0] = 0.0
-                f[m, 1] = 0.0
+                fr[0, m] = 0.0
+                fr[1, m] = 0.0
             break
         tsum1 = 0.0
         tsum2 = 0.0
         for k in range(nsub):
             g = i * nsub + k
             if k > 0:
-                bad = _springs(st4, sidx, spar, f2, rec_len, scratch, tmp)
+                bad = _springs(sw, fr, sidx, spar, rec_len, scratch, tmp)
                 if bad >= 0:
                     length = rec_len[scratch, bad]
                     status[0] = RUNAWAY if length < np.inf else NONFINITE
@@ -391,16 +400,16 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
                     wfx = win_f[wd, 0]
                     wfy = win_f[wd, 1]
                     for p in range(win_ptr[wd], win_ptr[wd + 1]):
-                        f[win_idx[p], 0] += wfx
-                        f[win_idx[p], 1] += wfy
+                        fr[0, win_idx[p]] += wfx
+                        fr[1, win_idx[p]] += wfy
             if nsig > 0:
                 ui = sig[i]
                 for p in range(nsig):
-                    f[sig_idx[p], 0] += sig_w[p, 0] * ui
-                    f[sig_idx[p], 1] += sig_w[p, 1] * ui
+                    fr[0, sig_idx[p]] += sig_w[p, 0] * ui
+                    fr[1, sig_idx[p]] += sig_w[p, 1] * ui
             if has_arm:
                 if dyn:
-                    w1, w2, t1, t2 = _dynamic(f, st, in_idx, in_seg, w1, w2, cm1, cm2,
+                    w1, w2, t1, t2 = _dynamic(fr, sw, in_idx, in_seg, w1, w2, cm1, cm2,
                                               ex, ey, c1, s1, c12, s12, fpar)
                     tsum1 += t1
                     tsum2 += t2
@@ -421,9 +430,9 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
                 elif q2 > hi2:
                     q2 = hi2
                     w2 = min(w2, 0.0)
-            _move(st4, f2, invm, grav, h)
+            _move(sw, fr, invm, h)
             if has_arm:
-                ex, ey, fxe, fye, c1, s1, c12, s12 = _place(st, in_idx, in_seg, in_al, in_off,
+                ex, ey, fxe, fye, c1, s1, c12, s12 = _place(sw, in_idx, in_seg, in_al, in_off,
                                                             q1, q2, w1, w2, fpar)
         if stop:
             break
@@ -435,6 +444,9 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
         count += 1
         if count == every:
             count = 0
+    for i in range(n):
+        for c in range(4):
+            st[i, c] = sw[c, i]
     qw[0] = q1
     qw[1] = q2
     qw[2] = w1
