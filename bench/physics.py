@@ -232,7 +232,7 @@ def measure(quick: bool = False) -> list[dict]:
         nets = [test_network(springs, rng) for _ in range(256)]
         per_step = {
             ("floor", 1): time_floor(net, int(100_000 * scale), 5),
-            ("kernel", 1): time_kernel(net, int(20_000 * scale), 5),
+            ("kernel", 1): time_kernel(net, int(60_000 * scale), 5),
             ("batch", 1): time_batch(nets, int(200 * scale) or 20, 1, 5) / len(nets),
             ("batch", 2): time_batch(nets, int(200 * scale) or 20, 2, 5) / len(nets),
             ("numpy", 1): time_numpy(net, int(300 * scale) or 30, 2),
