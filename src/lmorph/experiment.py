@@ -230,8 +230,9 @@ def _write_run(rd: RunDirectory, experiment: Experiment, network: Network,
     from lmorph.viz.control import error_figure, trajectory_figure, velocities_figure
     from lmorph.viz.network import plot_network
 
-    rd.write_text("config.toml", experiment.to_toml())
-    rd.write_text("network.json", _json(network.to_json()))
+    config_toml = experiment.to_toml()
+    rd.write_text("config.toml", config_toml)
+    rd.write_json("network.json", network.to_json())
     rd.write_npz("recording.npz", **_recording_arrays(control))
     rd.write_json("readout.json", _readout_json(control))
     rd.write_json("metrics.json", metrics)
@@ -271,11 +272,6 @@ def _write_run(rd: RunDirectory, experiment: Experiment, network: Network,
 
     with rd.atomic("report.html") as tmp:
         write_report(tmp, title=f"lmorph run: {experiment.source}, seed {experiment.config.seed}",
-                     metrics=metrics, config_toml=experiment.to_toml(), meta=rd.meta,
+                     metrics=metrics, config_toml=config_toml, meta=rd.meta,
                      figures=shown, summary=summary_lines(metrics))
 
-
-def _json(obj: Any) -> str:
-    import json
-
-    return json.dumps(obj, indent=1) + "\n"
