@@ -1,6 +1,6 @@
 # lmorph: two commands set everything up.
 #   make demo   create .venv if missing, install lmorph, run the paper's experiment
-#   make test   create .venv if missing, install lmorph with test tools, run ruff and the whole suite
+#   make test   create .venv if missing, install lmorph with test tools, run the linters and the whole suite
 
 PYTHON ?= python3
 VENV   := .venv
@@ -20,6 +20,7 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check src tests bench
+	$(BIN)/ruff format --check src tests bench
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)

@@ -28,9 +28,16 @@ CASES: dict[str, dict] = {
         "axiom": "F1F1F1",
         "ignore": "+-F",
         "rules": [
-            "0 < 0 > 0 -> 0", "0 < 0 > 1 -> 1[+F1F1]", "0 < 1 > 0 -> 1", "0 < 1 > 1 -> 1",
-            "1 < 0 > 0 -> 0", "1 < 0 > 1 -> 1F1", "1 < 1 > 0 -> 0", "1 < 1 > 1 -> 0",
-            "+ -> -", "- -> +",
+            "0 < 0 > 0 -> 0",
+            "0 < 0 > 1 -> 1[+F1F1]",
+            "0 < 1 > 0 -> 1",
+            "0 < 1 > 1 -> 1",
+            "1 < 0 > 0 -> 0",
+            "1 < 0 > 1 -> 1F1",
+            "1 < 1 > 0 -> 0",
+            "1 < 1 > 1 -> 0",
+            "+ -> -",
+            "- -> +",
         ],
         "iterations": 44,
     },
@@ -58,16 +65,20 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=3)
     args = ap.parse_args()
-    print(f"{'grammar':34} {'engine':>10} {'steps':>5} {'produced':>10} "
-          f"{'Msym/s':>8} {'ns/sym':>8} {'ns/sym text':>11}")
+    print(
+        f"{'grammar':34} {'engine':>10} {'steps':>5} {'produced':>10} "
+        f"{'Msym/s':>8} {'ns/sym':>8} {'ns/sym text':>11}"
+    )
     for name, table in CASES.items():
         g = Grammar.from_table({"max_symbols": 50_000_000, "seed": 7, **table})
         words = derive(g)
         produced = sum(len(w) for w in words[1:])
         t = _best(lambda g=g: derive(g), args.repeats)
         tt = _best(lambda g=g: derive_text(g), args.repeats)
-        print(f"{name:34} {g._engine.kind:>10} {g.iterations:5d} {produced:10,d} "
-              f"{produced / t / 1e6:8.2f} {t / produced * 1e9:8.1f} {tt / produced * 1e9:11.1f}")
+        print(
+            f"{name:34} {g._engine.kind:>10} {g.iterations:5d} {produced:10,d} "
+            f"{produced / t / 1e6:8.2f} {t / produced * 1e9:8.1f} {tt / produced * 1e9:11.1f}"
+        )
 
 
 if __name__ == "__main__":

@@ -75,10 +75,18 @@ def test_network(springs: int, rng: np.random.Generator) -> Network:
     lu = lambda lo, hi: 10 ** rng.uniform(np.log10(lo), np.log10(hi), springs)  # noqa: E731
     n = len(pts)
     return Network(
-        positions=pts, masses=np.ones(n), kinds=kinds, springs=e,
+        positions=pts,
+        masses=np.ones(n),
+        kinds=kinds,
+        springs=e,
         rest_length=np.hypot(*(pts[e[:, 1]] - pts[e[:, 0]]).T),
-        k1=lu(1, 10), k3=lu(100, 200), d1=lu(1, 10), d3=lu(100, 200),
-        segment=[-1] * n_free + seg, at=[0.0] * n_free + at, offset=[0.0] * n_free + off,
+        k1=lu(1, 10),
+        k3=lu(100, 200),
+        d1=lu(1, 10),
+        d3=lu(100, 200),
+        segment=[-1] * n_free + seg,
+        at=[0.0] * n_free + at,
+        offset=[0.0] * n_free + off,
         arm=geom,
     )
 
@@ -129,8 +137,10 @@ def time_batch(nets: list[Network], steps: int, threads: int, reps: int) -> floa
     best = np.inf
     try:
         for _ in range(reps + 1):
-            preps = [_prepare(n, steps, config, vp, None, None, (), 1, False, 0.0, None, None)
-                     for n in nets]
+            preps = [
+                _prepare(n, steps, config, vp, None, None, (), 1, False, 0.0, None, None)
+                for n in nets
+            ]
             args = _BatchArgs(preps, False, buf).args
             t = time.perf_counter()
             with numba.parallel_chunksize(1):
@@ -181,18 +191,22 @@ def time_pybullet(net: Network, steps: int, reps: int) -> float | None:
             bodies = []
             for i in range(net.n_masses):
                 m = float(net.masses[i]) if net.kinds[i] == FREE else 0.0
-                b = pb.createMultiBody(baseMass=m, baseCollisionShapeIndex=-1,
-                                       basePosition=[*net.positions[i], 0.0],
-                                       physicsClientId=cid)
-                pb.changeDynamics(b, -1, linearDamping=0.0, angularDamping=0.0,
-                                  physicsClientId=cid)
+                b = pb.createMultiBody(
+                    baseMass=m,
+                    baseCollisionShapeIndex=-1,
+                    basePosition=[*net.positions[i], 0.0],
+                    physicsClientId=cid,
+                )
+                pb.changeDynamics(b, -1, linearDamping=0.0, angularDamping=0.0, physicsClientId=cid)
                 bodies.append(b)
             q = geom.angles.copy()
             for step in range(steps):
-                pos = np.array([pb.getBasePositionAndOrientation(b, physicsClientId=cid)[0]
-                                for b in bodies])[:, :2]
-                vel = np.array([pb.getBaseVelocity(b, physicsClientId=cid)[0]
-                                for b in bodies])[:, :2]
+                pos = np.array(
+                    [pb.getBasePositionAndOrientation(b, physicsClientId=cid)[0] for b in bodies]
+                )[:, :2]
+                vel = np.array([pb.getBaseVelocity(b, physicsClientId=cid)[0] for b in bodies])[
+                    :, :2
+                ]
                 d = pos[b_idx] - pos[a_idx]
                 length = np.hypot(d[:, 0], d[:, 1])
                 u = d / length[:, None]
@@ -203,17 +217,23 @@ def time_pybullet(net: Network, steps: int, reps: int) -> float | None:
                 np.add.at(force, a_idx, f[:, None] * u)
                 np.add.at(force, b_idx, -f[:, None] * u)
                 for i in free:
-                    pb.applyExternalForce(bodies[i], -1, [force[i, 0], force[i, 1], 0.0],
-                                          [pos[i, 0], pos[i, 1], 0.0], pb.WORLD_FRAME,
-                                          physicsClientId=cid)
+                    pb.applyExternalForce(
+                        bodies[i],
+                        -1,
+                        [force[i, 0], force[i, 1], 0.0],
+                        [pos[i, 0], pos[i, 1], 0.0],
+                        pb.WORLD_FRAME,
+                        physicsClientId=cid,
+                    )
                 q = q + DT * vp[step]
-                ipos = attachment_points(geom, q, net.segment[inp], net.at[inp],
-                                         net.offset[inp])
-                ivel = attachment_velocities(geom, q, vp[step], net.segment[inp],
-                                             net.at[inp], net.offset[inp])
+                ipos = attachment_points(geom, q, net.segment[inp], net.at[inp], net.offset[inp])
+                ivel = attachment_velocities(
+                    geom, q, vp[step], net.segment[inp], net.at[inp], net.offset[inp]
+                )
                 for k, i in enumerate(inp):
-                    pb.resetBasePositionAndOrientation(bodies[i], [*ipos[k], 0.0], [0, 0, 0, 1],
-                                                       physicsClientId=cid)
+                    pb.resetBasePositionAndOrientation(
+                        bodies[i], [*ipos[k], 0.0], [0, 0, 0, 1], physicsClientId=cid
+                    )
                     pb.resetBaseVelocity(bodies[i], [*ivel[k], 0.0], physicsClientId=cid)
                 pb.stepSimulation(physicsClientId=cid)
         finally:
@@ -243,34 +263,48 @@ def measure(quick: bool = False) -> list[dict]:
         floor_ns = per_step[("floor", 1)] / springs * 1e9
         for (impl, threads), sec in per_step.items():
             ns = sec / springs * 1e9
-            rows.append({"impl": impl, "springs": springs, "threads": threads,
-                         "ns_per_spring_update": round(ns, 3),
-                         "steps_per_s": round(1.0 / sec, 1),
-                         "ratio_to_floor": round(ns / floor_ns, 3)})
+            rows.append(
+                {
+                    "impl": impl,
+                    "springs": springs,
+                    "threads": threads,
+                    "ns_per_spring_update": round(ns, 3),
+                    "steps_per_s": round(1.0 / sec, 1),
+                    "ratio_to_floor": round(ns / floor_ns, 3),
+                }
+            )
     return rows
 
 
 def table(rows: list[dict]) -> str:
-    impls = [("kernel", 1), ("batch", 1), ("batch", 2), ("numpy", 1), ("pybullet", 1),
-             ("floor", 1)]
+    impls = [("kernel", 1), ("batch", 1), ("batch", 2), ("numpy", 1), ("pybullet", 1), ("floor", 1)]
     head = f"{'impl':<10}{'threads':>8}" + "".join(f"{s:>26}" for s in SIZES)
     sub = " " * 18 + "".join(f"{'ns/upd  steps/s  x floor':>26}" for _ in SIZES)
-    lines = ["ns per spring update, steps per second (batch: network-steps), ratio to floor",
-             head, sub]
+    lines = [
+        "ns per spring update, steps per second (batch: network-steps), ratio to floor",
+        head,
+        sub,
+    ]
     for impl, th in impls:
         cells = []
         for s in SIZES:
-            r = next((r for r in rows if (r["impl"], r["threads"], r["springs"]) == (impl, th, s)),
-                     None)
-            cells.append(" " * 26 if r is None else
-                         f"{r['ns_per_spring_update']:>8.2f}{r['steps_per_s']:>10.3g}"
-                         f"{r['ratio_to_floor']:>8.2f}")
+            r = next(
+                (r for r in rows if (r["impl"], r["threads"], r["springs"]) == (impl, th, s)), None
+            )
+            cells.append(
+                " " * 26
+                if r is None
+                else f"{r['ns_per_spring_update']:>8.2f}{r['steps_per_s']:>10.3g}"
+                f"{r['ratio_to_floor']:>8.2f}"
+            )
         lines.append(f"{impl:<10}{th:>8}" + "".join(cells))
     for s in SIZES:
         b1 = next(r for r in rows if (r["impl"], r["threads"], r["springs"]) == ("batch", 1, s))
         b2 = next(r for r in rows if (r["impl"], r["threads"], r["springs"]) == ("batch", 2, s))
-        lines.append(f"batch speed-up 2 vs 1 thread at {s} springs: "
-                     f"{b1['ns_per_spring_update'] / b2['ns_per_spring_update']:.2f}x")
+        lines.append(
+            f"batch speed-up 2 vs 1 thread at {s} springs: "
+            f"{b1['ns_per_spring_update'] / b2['ns_per_spring_update']:.2f}x"
+        )
     return "\n".join(lines)
 
 

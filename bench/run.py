@@ -54,8 +54,9 @@ def main() -> None:
         clear_numba_cache()
         rows.append({"run": "cold, with animation", **one_run(out, True)})
         for animation in (True, False):
-            best = min((one_run(out, animation) for _ in range(args.repeat)),
-                       key=lambda r: r["wall_s"])
+            best = min(
+                (one_run(out, animation) for _ in range(args.repeat)), key=lambda r: r["wall_s"]
+            )
             label = "warm, with animation" if animation else "warm, no animation"
             rows.append({"run": label, **best})
         shutil.rmtree(out, ignore_errors=True)
@@ -70,10 +71,15 @@ def main() -> None:
         total = sum(r["phases_s"].values())
         cells = " ".join(
             f"{r['phases_s'].get(n, 0.0):6.2f} ({r['phases_s'].get(n, 0.0) / total:4.0%})"
-            if n in r["phases_s"] else f"{'-':>13s}" for n in names)
+            if n in r["phases_s"]
+            else f"{'-':>13s}"
+            for n in names
+        )
         print(f"{r['run']:22s} {r['wall_s']:7.2f} {cells}")
-    print("\nwall s = the whole `lmorph run` process (start-up, imports, compile or cache load, "
-          "run, outputs).")
+    print(
+        "\nwall s = the whole `lmorph run` process (start-up, imports, compile or cache load, "
+        "run, outputs)."
+    )
 
 
 if __name__ == "__main__":

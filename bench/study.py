@@ -26,9 +26,22 @@ def naive(count: int) -> float:
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
         for seed in range(count):
-            subprocess.run([sys.executable, "-m", "lmorph", "run", "--no-animation", "-o",
-                            f"{tmp}/run{seed}", "--seed", str(seed)], check=False,
-                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            subprocess.run(
+                [
+                    sys.executable,
+                    "-m",
+                    "lmorph",
+                    "run",
+                    "--no-animation",
+                    "-o",
+                    f"{tmp}/run{seed}",
+                    "--seed",
+                    str(seed),
+                ],
+                check=False,
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.DEVNULL,
+            )
         return (time.perf_counter() - t) / count
 
 
@@ -36,9 +49,18 @@ def study(networks: int, workers: int) -> float:
     """Seconds per network of `lmorph study` (grown + Delaunay, closed loop only)."""
     from lmorph.study import build_study, make_executor, run_study
 
-    s = build_study({"study": {"name": "bench", "seed": 1, "networks": networks,
-                               "families": ["grown", "delaunay"],
-                               "evaluations": ["closed_loop"]}}, "<bench>")
+    s = build_study(
+        {
+            "study": {
+                "name": "bench",
+                "seed": 1,
+                "networks": networks,
+                "families": ["grown", "delaunay"],
+                "evaluations": ["closed_loop"],
+            }
+        },
+        "<bench>",
+    )
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
         with make_executor(workers) as (ex, _):
@@ -54,13 +76,19 @@ def main() -> None:
     args = ap.parse_args()
     t_naive = naive(args.naive)
     t_study = study(args.networks, args.workers)
-    print(f"naive loop of lmorph run : {t_naive:6.3f} s/network, {60 / t_naive:7.1f} per minute"
-          f" ({args.naive} networks)")
-    print(f"lmorph study, {args.workers} workers : {t_study:6.3f} s/network, "
-          f"{60 / t_study:7.1f} per minute ({2 * args.networks} networks)")
+    print(
+        f"naive loop of lmorph run : {t_naive:6.3f} s/network, {60 / t_naive:7.1f} per minute"
+        f" ({args.naive} networks)"
+    )
+    print(
+        f"lmorph study, {args.workers} workers : {t_study:6.3f} s/network, "
+        f"{60 / t_study:7.1f} per minute ({2 * args.networks} networks)"
+    )
     print(f"speed-up                 : {t_naive / t_study:6.1f}x")
-    print(f"1,000 networks (extrapolated): study {1000 * t_study / 60:5.1f} min, "
-          f"naive {1000 * t_naive / 60:5.1f} min (goal: under 10 min)")
+    print(
+        f"1,000 networks (extrapolated): study {1000 * t_study / 60:5.1f} min, "
+        f"naive {1000 * t_naive / 60:5.1f} min (goal: under 10 min)"
+    )
 
 
 if __name__ == "__main__":

@@ -61,8 +61,9 @@ def test_full_delaunay_is_the_triangulation(paper, n_free):
     n = 5 + n_free
     net = random_network("delaunay", gf.arm, gf.growth, 3, n_masses=n)
     tri = Delaunay(net.positions)  # independent triangulation of the same points
-    edges = {tuple(sorted((int(s[i]), int(s[(i + 1) % 3]))))
-             for s in tri.simplices for i in range(3)}
+    edges = {
+        tuple(sorted((int(s[i]), int(s[(i + 1) % 3])))) for s in tri.simplices for i in range(3)
+    }
     edges = {e for e in edges if not (net.kinds[e[0]] != FREE and net.kinds[e[1]] != FREE)}
     assert {tuple(sorted(p)) for p in net.springs.tolist()} == edges
     assert count_crossings(net.positions, net.springs) == 0
@@ -99,8 +100,25 @@ def test_random_cli(tmp_path, capsys, paper):
     grown.save(like)
     out = tmp_path / "d.json"
     png = tmp_path / "d.png"
-    assert main(["random", str(PAPER), "--kind", "delaunay", "--like", str(like), "--seed", "2",
-                 "-o", str(out), "--png", str(png)]) == 0
+    assert (
+        main(
+            [
+                "random",
+                str(PAPER),
+                "--kind",
+                "delaunay",
+                "--like",
+                str(like),
+                "--seed",
+                "2",
+                "-o",
+                str(out),
+                "--png",
+                str(png),
+            ]
+        )
+        == 0
+    )
     net = Network.load(out)
     assert (net.n_masses, net.n_springs) == (19, 43)
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

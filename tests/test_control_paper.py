@@ -24,7 +24,7 @@ def _cycle():
     dt = 1e-3
     g = guidance(arm, traj, 2000 + 10_000, dt)
     s = g.approach_steps
-    return arm, traj, dt, g.angles[s:s + 10_001], g.v_pre[s:s + 10_000]
+    return arm, traj, dt, g.angles[s : s + 10_001], g.v_pre[s : s + 10_000]
 
 
 def test_attractor_targets_on_the_cycle_are_the_guided_velocities():
@@ -63,9 +63,16 @@ def _run(experiment: str | None, seed: int):
     exp = load_experiment(experiment, seed=seed)
     cfg = exp.config
     net = grow_file(exp.growth_file, seed)
-    return run_control(net, exp.growth_file.arm.geometry(), cfg.trajectory, cfg.learning,
-                       cfg.exploitation, cfg.perturbation, physics=cfg.physics.to_config(),
-                       seed=seed)
+    return run_control(
+        net,
+        exp.growth_file.arm.geometry(),
+        cfg.trajectory,
+        cfg.learning,
+        cfg.exploitation,
+        cfg.perturbation,
+        physics=cfg.physics.to_config(),
+        seed=seed,
+    )
 
 
 def _holds(m: dict) -> bool:
@@ -73,9 +80,15 @@ def _holds(m: dict) -> bool:
     and both blows recovered within one and a half cycles (the pipeline's ``success``)."""
     period = m["trajectory"]["period"]
     free_time = m["schedule"]["end"] - m["schedule"]["fade_time"]
-    return (not m["lost_control"] and free_time >= 5 * period - 1e-6 and m["success"]
-            and all(b["recovery_time"] is not None and b["recovery_time"] <= 1.5 * period
-                    for b in m["blows"]))
+    return (
+        not m["lost_control"]
+        and free_time >= 5 * period - 1e-6
+        and m["success"]
+        and all(
+            b["recovery_time"] is not None and b["recovery_time"] <= 1.5 * period
+            for b in m["blows"]
+        )
+    )
 
 
 @pytest.mark.slow
@@ -105,10 +118,12 @@ def test_blow_arrows_at_the_same_place_are_offset():
 
     t = np.arange(0, 30, 0.01)
     eff = np.column_stack([4 * np.cos(2 * np.pi * t / 10), 15 + 4 * np.sin(2 * np.pi * t / 10)])
-    blows = [{"start": 5.0, "duration": 0.5, "force": [5.0, 0.0]},
-             {"start": 15.0, "duration": 0.5, "force": [5.0, 0.0]},
-             {"start": 25.0, "duration": 0.5, "force": [5.0, 0.0]},
-             {"start": 99.0, "duration": 0.5, "force": [5.0, 0.0]}]
+    blows = [
+        {"start": 5.0, "duration": 0.5, "force": [5.0, 0.0]},
+        {"start": 15.0, "duration": 0.5, "force": [5.0, 0.0]},
+        {"start": 25.0, "duration": 0.5, "force": [5.0, 0.0]},
+        {"start": 99.0, "duration": 0.5, "force": [5.0, 0.0]},
+    ]
     arrows = blow_arrows(t, eff, blows, 8.0)
     heads = [p for p, _ in arrows[:3]]
     # the first arrow points at the effector where the blow starts, along the force
@@ -128,22 +143,30 @@ def _with_ring_sensors(net):
     is the distance of that arm point from the anchor (bench/control_sweep.py, 'sensors')."""
     from lmorph.network import ANCHOR, INPUT
 
-    a = np.column_stack([2 * np.cos(np.arange(8) * np.pi / 4),
-                         15 + 2 * np.sin(np.arange(8) * np.pi / 4)])
+    a = np.column_stack(
+        [2 * np.cos(np.arange(8) * np.pi / 4), 15 + 2 * np.sin(np.arange(8) * np.pi / 4)]
+    )
     n, k = net.n_masses, len(a)
     target = int(net.indices(INPUT)[3])
     pos = np.vstack([net.positions, a])
     new = np.column_stack([n + np.arange(k), np.full(k, target)])
-    fill = {f: np.concatenate([getattr(net, f), np.full(k, v)])
-            for f, v in (("k1", 5.0), ("k3", 150.0), ("d1", 5.0), ("d3", 150.0))}
+    fill = {
+        f: np.concatenate([getattr(net, f), np.full(k, v)])
+        for f, v in (("k1", 5.0), ("k3", 150.0), ("d1", 5.0), ("d3", 150.0))
+    }
     return net.replace(
-        positions=pos, masses=np.concatenate([net.masses, np.ones(k)]),
+        positions=pos,
+        masses=np.concatenate([net.masses, np.ones(k)]),
         kinds=np.concatenate([net.kinds, np.full(k, ANCHOR, np.int8)]),
         segment=np.concatenate([net.segment, np.full(k, -1)]),
-        at=np.concatenate([net.at, np.zeros(k)]), offset=np.concatenate([net.offset, np.zeros(k)]),
+        at=np.concatenate([net.at, np.zeros(k)]),
+        offset=np.concatenate([net.offset, np.zeros(k)]),
         velocities=np.vstack([net.velocities, np.zeros((k, 2))]),
-        ids=np.arange(n + k), springs=np.vstack([net.springs, new]),
-        rest_length=np.concatenate([net.rest_length, np.hypot(*(pos[target] - a).T)]), **fill)
+        ids=np.arange(n + k),
+        springs=np.vstack([net.springs, new]),
+        rest_length=np.concatenate([net.rest_length, np.hypot(*(pos[target] - a).T)]),
+        **fill,
+    )
 
 
 @pytest.mark.slow
@@ -158,9 +181,14 @@ def test_ring_sensor_springs_hold_a_small_cycle_where_improved_fails(seed):
     exp = load_experiment(ROOT / "examples/improved/experiment.toml", seed=seed)
     cfg = exp.config
     base = grow_file(exp.growth_file, seed)
-    kw = {"trajectory": cfg.trajectory, "learning": cfg.learning,
-          "exploitation": cfg.exploitation, "perturbations": cfg.perturbation,
-          "physics": cfg.physics.to_config(), "seed": seed}
+    kw = {
+        "trajectory": cfg.trajectory,
+        "learning": cfg.learning,
+        "exploitation": cfg.exploitation,
+        "perturbations": cfg.perturbation,
+        "physics": cfg.physics.to_config(),
+        "seed": seed,
+    }
     arm = exp.growth_file.arm.geometry()
     assert not _holds(run_control(base, arm, **kw).metrics)
     net = _with_ring_sensors(base)

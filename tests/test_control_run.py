@@ -42,11 +42,21 @@ def small_network(seed: int = 0, n_free: int = 15) -> Network:
     sp = np.array(sorted(edges))
     n = len(sp)
     rest = np.hypot(*(pos[sp[:, 1]] - pos[sp[:, 0]]).T)
-    return Network(positions=pos, masses=np.ones(len(pos)), kinds=kinds, springs=sp,
-                   rest_length=rest, k1=10 ** rng.uniform(0, 1, n), k3=np.zeros(n),
-                   d1=10 ** rng.uniform(0, 1, n), d3=np.zeros(n),
-                   segment=seg + [-1] * (1 + n_free), at=at + [0.0] * (1 + n_free),
-                   offset=[0.0] * (5 + n_free), arm=ARM)
+    return Network(
+        positions=pos,
+        masses=np.ones(len(pos)),
+        kinds=kinds,
+        springs=sp,
+        rest_length=rest,
+        k1=10 ** rng.uniform(0, 1, n),
+        k3=np.zeros(n),
+        d1=10 ** rng.uniform(0, 1, n),
+        d3=np.zeros(n),
+        segment=seg + [-1] * (1 + n_free),
+        at=at + [0.0] * (1 + n_free),
+        offset=[0.0] * (5 + n_free),
+        arm=ARM,
+    )
 
 
 TRAJ = TrajectorySection(period=5.0, radius=3.0, center=(0.0, 14.0))
@@ -54,9 +64,15 @@ TRAJ = TrajectorySection(period=5.0, radius=3.0, center=(0.0, 14.0))
 
 def test_small_network_holds_its_trajectory():
     net = small_network(0)
-    res = run_control(net, ARM, TRAJ, LearningSection(cycles=3, noise=0.01),
-                      ExploitationSection(free_cycles=3),
-                      [PerturbationSection(start=6.0, duration=0.2, force=(2.0, 0.0))], seed=1)
+    res = run_control(
+        net,
+        ARM,
+        TRAJ,
+        LearningSection(cycles=3, noise=0.01),
+        ExploitationSection(free_cycles=3),
+        [PerturbationSection(start=6.0, duration=0.2, force=(2.0, 0.0))],
+        seed=1,
+    )
     m = res.metrics
     assert set(m) >= {"network", "trajectory", "training", "cycles", "blows", "lost_control"}
     assert m["trajectory"] == {**m["trajectory"], "kind": "circle", "period": 5.0}
@@ -73,17 +89,24 @@ def test_small_network_holds_its_trajectory():
     free = res.time >= m["schedule"]["fade_time"]
     assert m["free_run"]["shape_error"]["max"] == pytest.approx(err[free].max())
     # the run is reproducible bit for bit
-    again = run_control(net, ARM, TRAJ, LearningSection(cycles=3, noise=0.01),
-                        ExploitationSection(free_cycles=3),
-                        [PerturbationSection(start=6.0, duration=0.2, force=(2.0, 0.0))], seed=1)
+    again = run_control(
+        net,
+        ARM,
+        TRAJ,
+        LearningSection(cycles=3, noise=0.01),
+        ExploitationSection(free_cycles=3),
+        [PerturbationSection(start=6.0, duration=0.2, force=(2.0, 0.0))],
+        seed=1,
+    )
     np.testing.assert_array_equal(again.exploitation.effector, res.exploitation.effector)
     np.testing.assert_array_equal(again.fit.weights, res.fit.weights)
 
 
 def test_guided_phase_follows_v_pre_exactly():
     net = small_network(1)
-    res = run_control(net, ARM, TRAJ, LearningSection(cycles=1),
-                      ExploitationSection(free_cycles=0.5), seed=0)
+    res = run_control(
+        net, ARM, TRAJ, LearningSection(cycles=1), ExploitationSection(free_cycles=0.5), seed=0
+    )
     rec = res.exploitation
     n = res.guidance.approach_steps + round(5.0 / 1e-3)
     np.testing.assert_allclose(rec.command[:n], res.guidance.v_pre[:n], atol=1e-12)
@@ -101,9 +124,15 @@ def test_bad_timing_and_networks():
 def test_diverging_free_run_is_reported_not_raised():
     net = small_network(2)
     # a wildly overdriven blow on a soft network: the loop cannot hold the path
-    res = run_control(net, ARM, TRAJ, LearningSection(cycles=1),
-                      ExploitationSection(free_cycles=2),
-                      [PerturbationSection(start=1.0, duration=2.0, force=(500.0, 0.0))], seed=0)
+    res = run_control(
+        net,
+        ARM,
+        TRAJ,
+        LearningSection(cycles=1),
+        ExploitationSection(free_cycles=2),
+        [PerturbationSection(start=1.0, duration=2.0, force=(500.0, 0.0))],
+        seed=0,
+    )
     m = res.metrics
     assert m["lost_control"] is True
     assert isinstance(m["lost_control_reason"], str)

@@ -144,12 +144,15 @@ def test_guidance_tracks_path_and_jacobian(elbow):
     np.testing.assert_allclose(vel, ref, atol=1e-4)
     # continuous across cycles: v_pre after one period equals v_pre now
     n = round(2.0 / dt)
-    np.testing.assert_allclose(g.v_pre[2000 + n:2000 + 2 * n], g.v_pre[2000:2000 + n], atol=1e-9)
+    np.testing.assert_allclose(
+        g.v_pre[2000 + n : 2000 + 2 * n], g.v_pre[2000 : 2000 + n], atol=1e-9
+    )
 
 
 def test_guidance_unwraps_around_shoulder():
-    tr = make_trajectory(TrajectorySection(center=(0.0, 1.0), radius=12.0, start_deg=90.0,
-                                           period=1.0))
+    tr = make_trajectory(
+        TrajectorySection(center=(0.0, 1.0), radius=12.0, start_deg=90.0, period=1.0)
+    )
     arm = ArmGeometry(angles_deg=(90.0, -106.26))
     g = guidance(arm, tr, 3000, 1e-3, approach=0.5)
     assert np.all(np.abs(np.diff(g.angles, axis=0)) < 0.1)
@@ -162,16 +165,23 @@ def test_unreachable_and_singular_paths():
     # radius 3.997 around (0, 17): the top is 19.997 from the shoulder, the arm nearly straight;
     # the check covers the whole cycle even when the run is shorter
     with pytest.raises(TrajectoryError, match="singularity"):
-        guidance(ARM, make_trajectory(TrajectorySection(center=(0.0, 17.0), radius=3.997,
-                                                        start_deg=0.0)), 100, 1e-3)
+        guidance(
+            ARM,
+            make_trajectory(TrajectorySection(center=(0.0, 17.0), radius=3.997, start_deg=0.0)),
+            100,
+            1e-3,
+        )
     with pytest.raises(TrajectoryError, match="approach"):
         guidance(ARM, make_trajectory(TrajectorySection()), 100, 1e-3, approach=0.0)
 
 
 # ------------------------------------------------------------------ fades
 @settings(max_examples=200, deadline=None)
-@given(t1=st.floats(0.01, 100.0), kind=st.sampled_from(FADES),
-       ts=st.lists(st.floats(-50, 200), min_size=2, max_size=50))
+@given(
+    t1=st.floats(0.01, 100.0),
+    kind=st.sampled_from(FADES),
+    ts=st.lists(st.floats(-50, 200), min_size=2, max_size=50),
+)
 def test_fade_properties(t1, kind, ts):
     t = np.sort(np.asarray(ts))
     lam = fade(t, t1, kind)
@@ -291,8 +301,9 @@ def test_metrics_perfect_tracking():
     m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0)
     assert [c["phase"] for c in m["cycles"]][:3] == ["guided", "fade", "free"]
     assert len(m["cycles"]) == 7 and m["cycles"][-1]["complete"] is False
-    assert all(c["rmse"] < 1e-6 and c["phase_rmse"] < 1e-6 and c["drift"] < 1e-6
-               for c in m["cycles"][:-1])
+    assert all(
+        c["rmse"] < 1e-6 and c["phase_rmse"] < 1e-6 and c["drift"] < 1e-6 for c in m["cycles"][:-1]
+    )
     assert not m["lost_control"] and m["success"]
 
 
@@ -319,8 +330,7 @@ def test_metrics_lost_control_by_error_and_by_stopping():
 
 def test_metrics_recovery_time():
     tr, t, p = _run(blow=30.0)
-    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0,
-                        blows=[Blow(30.0, 0.5, (5.0, 0.0))])
+    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0, blows=[Blow(30.0, 0.5, (5.0, 0.0))])
     b = m["blows"][0]
     band = 0.02 * 4.0
     # error = |sin(pi·s/3)|·|x-component of the radial direction| enters the band before 3 s
@@ -328,6 +338,5 @@ def test_metrics_recovery_time():
     assert 2.5 < b["recovery_time"] <= 3.0
     assert m["success"]
     tr, t, p = _run(stop_at=31.0)
-    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0,
-                        blows=[Blow(30.0, 0.5, (5.0, 0.0))])
+    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0, blows=[Blow(30.0, 0.5, (5.0, 0.0))])
     assert m["blows"][0]["recovery_time"] is None and not m["success"]

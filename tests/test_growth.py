@@ -62,8 +62,9 @@ def check_network(net, growth: GrowthSection, arm: ArmSection) -> None:
         nb = [b if a == i else a for a, b in net.springs if i in (a, b)]
         for x, y in combinations(nb, 2):
             u, v = pos[x] - pos[i], pos[y] - pos[i]
-            ang = math.degrees(math.acos(np.clip(u @ v / np.linalg.norm(u) / np.linalg.norm(v),
-                                                 -1, 1)))
+            ang = math.degrees(
+                math.acos(np.clip(u @ v / np.linalg.norm(u) / np.linalg.norm(v), -1, 1))
+            )
             assert ang >= c.min_angle_deg - 1e-6
     # region
     assert np.all(c.region_for(arm).contains(pos))
@@ -102,26 +103,34 @@ SYMBOLS = {
     "n": {"op": "noop"},
 }
 
-constraints = st.fixed_dictionaries({
-    "spring_length": st.tuples(st.floats(0.2, 1.5), st.floats(3.0, 12.0)).map(list),
-    "min_mass_distance": st.floats(0.0, 1.0),
-    "max_springs_per_mass": st.sampled_from([0, 2, 3, 4, 6]),
-    "min_angle_deg": st.floats(0.0, 45.0),
-    "no_crossings": st.booleans(),
-    "region": st.sampled_from([
-        {"shape": "disc", "center": [0.0, 10.0], "radius": 14.0},
-        {"shape": "box", "min": [-8.0, 0.0], "max": [6.0, 22.0]},
-    ]),
-})
+constraints = st.fixed_dictionaries(
+    {
+        "spring_length": st.tuples(st.floats(0.2, 1.5), st.floats(3.0, 12.0)).map(list),
+        "min_mass_distance": st.floats(0.0, 1.0),
+        "max_springs_per_mass": st.sampled_from([0, 2, 3, 4, 6]),
+        "min_angle_deg": st.floats(0.0, 45.0),
+        "no_crossings": st.booleans(),
+        "region": st.sampled_from(
+            [
+                {"shape": "disc", "center": [0.0, 10.0], "radius": 14.0},
+                {"shape": "box", "min": [-8.0, 0.0], "max": [6.0, 22.0]},
+            ]
+        ),
+    }
+)
 
 
 @settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
-@given(cons=constraints, word=st.text(alphabet="aaaafubbbcdd+mjk[]n", min_size=40, max_size=160),
-       seed=st.integers(0, 2**32 - 1))
+@given(
+    cons=constraints,
+    word=st.text(alphabet="aaaafubbbcdd+mjk[]n", min_size=40, max_size=160),
+    seed=st.integers(0, 2**32 - 1),
+)
 def test_constraints_hold(cons, word, seed):
     arm = ArmSection()
-    growth = GrowthSection.model_validate({"symbols": SYMBOLS, "constraints": cons,
-                                           "unmapped": "ignore"})
+    growth = GrowthSection.model_validate(
+        {"symbols": SYMBOLS, "constraints": cons, "unmapped": "ignore"}
+    )
     try:
         net = grow(W(word), arm, growth, seed)
     except Exception as exc:  # only the documented "every placement excluded" error is allowed
@@ -147,8 +156,9 @@ def test_determinism_and_seed_dependence():
 def test_placement_and_parameter_streams_are_separate():
     """Changing the spring ranges changes the parameters but not one position."""
     gf = load_growth_file(PAPER)
-    other = gf.growth.model_copy(update={"springs": gf.growth.springs.model_copy(
-        update={"k1": (5.0, 50.0)})})
+    other = gf.growth.model_copy(
+        update={"springs": gf.growth.springs.model_copy(update={"k1": (5.0, 50.0)})}
+    )
     w = W("abbabbabbabb")
     n1 = grow(w, gf.arm, gf.growth, 3)
     n2 = grow(w, gf.arm, other, 3)
@@ -158,12 +168,17 @@ def test_placement_and_parameter_streams_are_separate():
 
 
 def _ring_points(r1: float, r2: float, n: int, seed: int) -> np.ndarray:
-    growth = GrowthSection.model_validate({
-        "start": [0.0, 1.0],
-        "symbols": {"a": {"op": "mass", "r1": r1, "r2": r2, "follow": False}},
-        "constraints": {"spring_length": [1e-9, math.inf], "min_mass_distance": 0.0,
-                        "region": {"shape": "disc", "center": [0.0, 1.0], "radius": 100.0}},
-    })
+    growth = GrowthSection.model_validate(
+        {
+            "start": [0.0, 1.0],
+            "symbols": {"a": {"op": "mass", "r1": r1, "r2": r2, "follow": False}},
+            "constraints": {
+                "spring_length": [1e-9, math.inf],
+                "min_mass_distance": 0.0,
+                "region": {"shape": "disc", "center": [0.0, 1.0], "radius": 100.0},
+            },
+        }
+    )
     net = grow(W("a" * n), ArmSection(), growth, seed)
     free = net.positions[net.kinds == FREE]
     assert len(free) == n
@@ -185,12 +200,16 @@ def test_ring_sampling_uniform_by_area(r1, r2):
 
 
 def test_parametric_module_overrides_ring():
-    growth = GrowthSection.model_validate({
-        "start": [0.0, 1.0],
-        "symbols": {"a": {"op": "mass", "r1": 1.0, "r2": 1.5, "follow": False},
-                    "c": {"op": "mass", "params": ["r2"], "follow": False}},
-        "constraints": {"spring_length": [1e-9, math.inf], "min_mass_distance": 0.0},
-    })
+    growth = GrowthSection.model_validate(
+        {
+            "start": [0.0, 1.0],
+            "symbols": {
+                "a": {"op": "mass", "r1": 1.0, "r2": 1.5, "follow": False},
+                "c": {"op": "mass", "params": ["r2"], "follow": False},
+            },
+            "constraints": {"spring_length": [1e-9, math.inf], "min_mass_distance": 0.0},
+        }
+    )
     word = tuple(Module("a", (6.0, 7.0)) for _ in range(200))
     d = grow(word, ArmSection(), growth, 1).positions[5:] - np.array([0.0, 1.0])
     r = np.hypot(d[:, 0], d[:, 1])
@@ -205,10 +224,14 @@ def test_parametric_module_overrides_ring():
 
 
 def test_interpreter_moves_to_new_mass_and_jumps():
-    growth = GrowthSection.model_validate({
-        "symbols": {"a": {"op": "mass", "r1": 2.0, "r2": 2.0},
-                    "J": {"op": "jump", "target": "input:3"}},
-    })
+    growth = GrowthSection.model_validate(
+        {
+            "symbols": {
+                "a": {"op": "mass", "r1": 2.0, "r2": 2.0},
+                "J": {"op": "jump", "target": "input:3"},
+            },
+        }
+    )
     net = grow(W("aaJa"), ArmSection(), growth, 5)
     p = net.positions
     # chain: input 0 -> m5 -> m6, then jump to input 3 -> m7; all links of length 2
@@ -218,11 +241,16 @@ def test_interpreter_moves_to_new_mass_and_jumps():
 
 
 def test_push_pop_restore_state():
-    growth = GrowthSection.model_validate({
-        "symbols": {"a": {"op": "mass", "r1": 3.0, "r2": 3.0}, "[": {"op": "push"},
-                    "]": {"op": "pop"}},
-        "constraints": {"min_mass_distance": 0.0},
-    })
+    growth = GrowthSection.model_validate(
+        {
+            "symbols": {
+                "a": {"op": "mass", "r1": 3.0, "r2": 3.0},
+                "[": {"op": "push"},
+                "]": {"op": "pop"},
+            },
+            "constraints": {"min_mass_distance": 0.0},
+        }
+    )
     net = grow(W("a[a]a]"), ArmSection(), growth, 2)
     # the third mass grows from the first one again (the branch was popped)
     assert net.springs.tolist() == [[0, 5], [5, 6], [5, 7]]
@@ -230,9 +258,11 @@ def test_push_pop_restore_state():
 
 
 def test_pruning_counts_unattached_masses():
-    growth = GrowthSection.model_validate({
-        "symbols": {"u": {"op": "mass", "r1": 2.0, "r2": 3.0, "link": False}},
-    })
+    growth = GrowthSection.model_validate(
+        {
+            "symbols": {"u": {"op": "mass", "r1": 2.0, "r2": 3.0, "link": False}},
+        }
+    )
     net = grow(W("uuu"), ArmSection(), growth, 0)
     assert net.count(FREE) == 0
     assert net.meta["pruned"] == {"mass": 3, "spring": 0}
@@ -256,9 +286,11 @@ def test_spring_to_a_fixed_mass_and_fixed_ends():
     from lmorph.network import ANCHOR
 
     arm = ArmSection.model_validate({"anchors": [[-6.0, 1.0], [2.0, 15.0]]})
-    symbols = {"J": {"op": "jump", "target": "anchor:1"},
-               "s": {"op": "spring", "to": "input:3", "fixed_ends": True},
-               "t": {"op": "spring", "to": "input:2"}}
+    symbols = {
+        "J": {"op": "jump", "target": "anchor:1"},
+        "s": {"op": "spring", "to": "input:3", "fixed_ends": True},
+        "t": {"op": "spring", "to": "input:2"},
+    }
     growth = GrowthSection.model_validate({"symbols": symbols})
     net = grow(parse_word("Jst"), arm, growth, seed=1)
     assert net.n_springs == 1 and net.meta["skipped"]["spring"] == 1

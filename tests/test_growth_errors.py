@@ -19,41 +19,80 @@ def _run(tmp_path: Path, text: str, capsys, *extra: str) -> tuple[int, str]:
     return rc, capsys.readouterr().err
 
 
-@pytest.mark.parametrize(("old", "new", "expect"), [
-    ('a = {op = "mass", r1 = 2.0, r2 = 4.0}', 'a = {op = "grow", r1 = 2.0}',
-     "growth.symbols.a.op: unknown op 'grow'"),
-    ('a = {op = "mass", r1 = 2.0, r2 = 4.0}', 'a = {op = "mass", r1 = 5.0, r2 = 4.0}',
-     "growth.symbols.a.r2"),
-    ('a = {op = "mass", r1 = 2.0, r2 = 4.0}', 'a = {op = "mass", r1 = -1.0, r2 = 4.0}',
-     "growth.symbols.a.r1"),
-    ('a = {op = "mass", r1 = 2.0, r2 = 4.0}', 'a = {op = "mass", r2 = 0.0}',
-     "growth.symbols.a.r2"),
-    ('a = {op = "mass", r1 = 2.0, r2 = 4.0}', 'a = {op = "mass", size = 1}',
-     "growth.symbols.a.size: unknown key"),
-    ('B = {op = "jump", target = "next_input"}', 'B = {op = "noop"}\nz = {op = "noop"}',
-     "growth.symbols.z: the grammar has no symbol 'z'"),
-    ('k1 = [1.0, 10.0]', 'k1 = [0.0, 10.0]', "growth.springs.k1"),
-    ('k1 = [1.0, 10.0]', 'k1 = [-1.0, 10.0]', "growth.springs.k1"),
-    ('k1 = [1.0, 10.0]', 'k1 = [10.0, 1.0]', "growth.springs.k1"),
-    ('spring_length = [0.5, 20.0]', 'spring_length = [0.0, 20.0]',
-     "growth.constraints.spring_length"),
-    ('radius = 25.0}', 'radius = 15.0}', "growth.constraints.region: input 3 at (0, 20)"),
-    ('radius = 25.0}', 'radius = -1.0}', "growth.constraints.region.radius"),
-    ('spring_length = [0.5, 20.0]', 'spring_length = [10.0, 20.0]',
-     "growth.symbols.a: the ring 2..4 lies outside growth.constraints.spring_length"),
-    ('min_mass_distance = 0.5', 'min_mass_distance = 30.0',
-     "growth.constraints: all 14 mass instructions were skipped"),
-    ('start = "input:0"', 'start = "input:9"', "growth.start: 'input:9' does not exist"),
-    ('start = "input:0"', 'start = "elbow"', "growth.start"),
-    ('B = {op = "jump", target = "next_input"}', 'B = {op = "jump", target = "anchor:3"}',
-     "growth.symbols.B.target"),
-    ('B = {op = "jump", target = "next_input"}', '', "symbol 'B' (word module 21) has no "
-     "instruction"),
-    ('anchors = [[-6.0, 1.0]]', 'anchors = [[-6.0]]', "arm.anchors[0]"),
-    ('segments = [10.0, 10.0]', 'segments = [10.0, 0.0]', "arm.segments"),
-    ('seed = 1\n\n[growth.symbols]', 'seed = 1\ncolour = "red"\n\n[growth.symbols]',
-     "growth.colour: unknown key"),
-])
+@pytest.mark.parametrize(
+    ("old", "new", "expect"),
+    [
+        (
+            'a = {op = "mass", r1 = 2.0, r2 = 4.0}',
+            'a = {op = "grow", r1 = 2.0}',
+            "growth.symbols.a.op: unknown op 'grow'",
+        ),
+        (
+            'a = {op = "mass", r1 = 2.0, r2 = 4.0}',
+            'a = {op = "mass", r1 = 5.0, r2 = 4.0}',
+            "growth.symbols.a.r2",
+        ),
+        (
+            'a = {op = "mass", r1 = 2.0, r2 = 4.0}',
+            'a = {op = "mass", r1 = -1.0, r2 = 4.0}',
+            "growth.symbols.a.r1",
+        ),
+        (
+            'a = {op = "mass", r1 = 2.0, r2 = 4.0}',
+            'a = {op = "mass", r2 = 0.0}',
+            "growth.symbols.a.r2",
+        ),
+        (
+            'a = {op = "mass", r1 = 2.0, r2 = 4.0}',
+            'a = {op = "mass", size = 1}',
+            "growth.symbols.a.size: unknown key",
+        ),
+        (
+            'B = {op = "jump", target = "next_input"}',
+            'B = {op = "noop"}\nz = {op = "noop"}',
+            "growth.symbols.z: the grammar has no symbol 'z'",
+        ),
+        ("k1 = [1.0, 10.0]", "k1 = [0.0, 10.0]", "growth.springs.k1"),
+        ("k1 = [1.0, 10.0]", "k1 = [-1.0, 10.0]", "growth.springs.k1"),
+        ("k1 = [1.0, 10.0]", "k1 = [10.0, 1.0]", "growth.springs.k1"),
+        (
+            "spring_length = [0.5, 20.0]",
+            "spring_length = [0.0, 20.0]",
+            "growth.constraints.spring_length",
+        ),
+        ("radius = 25.0}", "radius = 15.0}", "growth.constraints.region: input 3 at (0, 20)"),
+        ("radius = 25.0}", "radius = -1.0}", "growth.constraints.region.radius"),
+        (
+            "spring_length = [0.5, 20.0]",
+            "spring_length = [10.0, 20.0]",
+            "growth.symbols.a: the ring 2..4 lies outside growth.constraints.spring_length",
+        ),
+        (
+            "min_mass_distance = 0.5",
+            "min_mass_distance = 30.0",
+            "growth.constraints: all 14 mass instructions were skipped",
+        ),
+        ('start = "input:0"', 'start = "input:9"', "growth.start: 'input:9' does not exist"),
+        ('start = "input:0"', 'start = "elbow"', "growth.start"),
+        (
+            'B = {op = "jump", target = "next_input"}',
+            'B = {op = "jump", target = "anchor:3"}',
+            "growth.symbols.B.target",
+        ),
+        (
+            'B = {op = "jump", target = "next_input"}',
+            "",
+            "symbol 'B' (word module 21) has no instruction",
+        ),
+        ("anchors = [[-6.0, 1.0]]", "anchors = [[-6.0]]", "arm.anchors[0]"),
+        ("segments = [10.0, 10.0]", "segments = [10.0, 0.0]", "arm.segments"),
+        (
+            "seed = 1\n\n[growth.symbols]",
+            'seed = 1\ncolour = "red"\n\n[growth.symbols]',
+            "growth.colour: unknown key",
+        ),
+    ],
+)
 def test_bad_growth_file(tmp_path, capsys, old, new, expect):
     assert old in PAPER
     rc, err = _run(tmp_path, PAPER.replace(old, new, 1), capsys)
@@ -79,7 +118,9 @@ def test_bad_seed_and_bad_network_file(tmp_path, capsys):
     rc, err = _run(tmp_path, PAPER, capsys, "--seed", "-3")
     assert rc == 2 and "--seed" in err
     bad = tmp_path / "n.json"
-    bad.write_text('{"format": "lmorph.network", "version": 1, "masses": [{"id": 0, "x": 0, '
-                   '"y": 0, "kind": "blob"}]}')
+    bad.write_text(
+        '{"format": "lmorph.network", "version": 1, "masses": [{"id": 0, "x": 0, '
+        '"y": 0, "kind": "blob"}]}'
+    )
     assert main(["show", str(bad)]) == 2
     assert "masses[0].kind" in capsys.readouterr().err

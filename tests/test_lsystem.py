@@ -111,8 +111,14 @@ def test_parametric_section_1_10() -> None:
     # ABOP section 1.10, Fig. 1.30: the published words (the book rounds 8/7 to 1.143)
     gr = load_grammar(ROOT / "examples/lsystem/parametric.toml")
     words = derive(gr)
-    published = ["B(2)A(4,4)", "B(1)B(4)A(1,0)", "B(0)B(3)A(2,1)", "CB(2)A(4,3)",
-                 "CB(1)A(8,7)", "CB(0)B(8)A(1.143,0)"]
+    published = [
+        "B(2)A(4,4)",
+        "B(1)B(4)A(1,0)",
+        "B(0)B(3)A(2,1)",
+        "CB(2)A(4,3)",
+        "CB(1)A(8,7)",
+        "CB(0)B(8)A(1.143,0)",
+    ]
     assert len(words) == len(published)
     for got, text in zip(words, published, strict=True):
         want = parse_word(text)

@@ -37,8 +37,9 @@ def test_docs_have_examples() -> None:
 
 
 @pytest.mark.parametrize(("toml_text", "expected"), EXAMPLES)
-def test_doc_example(toml_text: str, expected: str | None, tmp_path: Path,
-                     capsys: pytest.CaptureFixture[str]) -> None:
+def test_doc_example(
+    toml_text: str, expected: str | None, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     table = tomllib.loads(toml_text)["lsystem"]
     words = derive_text(Grammar.from_table(table, source="docs/grammar.md"))
     assert expected is not None
@@ -55,8 +56,10 @@ def test_paper_example_matches_docs() -> None:
     assert doc_table == file_table
 
 
-GRAMMARS = [*sorted((ROOT / "examples/lsystem").glob("*.toml")),
-            ROOT / "examples/paper/grammar.toml"]
+GRAMMARS = [
+    *sorted((ROOT / "examples/lsystem").glob("*.toml")),
+    ROOT / "examples/paper/grammar.toml",
+]
 
 
 @pytest.mark.parametrize("path", GRAMMARS, ids=lambda p: p.name)

@@ -36,13 +36,19 @@ CASES = [
     ({"rules": '["A B -> C"]'}, ["rules[0]", "exactly one module"]),
     ({"rules": '["A => B"]'}, ["rules[0]", "missing '->'"]),
     ({"rules": '["A -> B", "A -> C -> D"]'}, ["rules[1]", "more than one '->'"]),
-    ({"axiom": '"A(1)"', "rules": '["A(x) : y > 1 -> B"]'},
-     ["rules[0]", "guard", "unknown parameter 'y'", "x"]),
+    (
+        {"axiom": '"A(1)"', "rules": '["A(x) : y > 1 -> B"]'},
+        ["rules[0]", "guard", "unknown parameter 'y'", "x"],
+    ),
     ({"axiom": '"A(1)"', "rules": '["A(x) -> A(z)"]'}, ["successor", "unknown parameter 'z'"]),
-    ({"axiom": '"A(1)"', "rules": '["A(x,y) -> A(x)"]'},
-     ["rules[0]", "wrong number of arguments", "predecessor A has 2 parameters", "the axiom"]),
-    ({"axiom": '"A(1)"', "rules": '["A(x) -> A(x)B", "B(y) -> B"]'},
-     ["rules[1]", "wrong number of arguments"]),
+    (
+        {"axiom": '"A(1)"', "rules": '["A(x,y) -> A(x)"]'},
+        ["rules[0]", "wrong number of arguments", "predecessor A has 2 parameters", "the axiom"],
+    ),
+    (
+        {"axiom": '"A(1)"', "rules": '["A(x) -> A(x)B", "B(y) -> B"]'},
+        ["rules[1]", "wrong number of arguments"],
+    ),
     ({"axiom": '"A(1)"', "rules": '["A(x) -> A(sqrt(x, 2))"]'}, ["sqrt() takes 1 argument"]),
     ({"axiom": '"A(1)"', "rules": '["A(x) -> A(foo(x))"]'}, ["unknown function 'foo'"]),
     ({"axiom": '"A(1)"', "rules": '["A(x) -> A(x ^ 2)"]'}, ["write ** for a power"]),
@@ -76,20 +82,27 @@ CASES = [
     ({"modules": '"Fr"'}, ["lsystem.modules", "must be a list of strings"]),
     ({"rules": '["A(x -> B"]'}, ["rules[0]"]),
     # runtime failures name the rule, iteration and module
-    ({"axiom": '"A(1)"', "rules": '["A(x) -> A(1/(x-x))"]'},
-     ["rules[0]", "iteration 1", "A(1)", "division by zero"]),
+    (
+        {"axiom": '"A(1)"', "rules": '["A(x) -> A(1/(x-x))"]'},
+        ["rules[0]", "iteration 1", "A(1)", "division by zero"],
+    ),
     ({"axiom": '"A(-1)"', "rules": '["A(x) -> A(sqrt(x))"]'}, ["iteration 1", "math domain"]),
-    ({"axiom": '"A(10)"', "rules": '["A(x) -> A(x*x*x*x*x*x*x*x)"]', "iterations": "12"},
-     ["non-finite"]),
+    (
+        {"axiom": '"A(10)"', "rules": '["A(x) -> A(x*x*x*x*x*x*x*x)"]', "iterations": "12"},
+        ["non-finite"],
+    ),
     ({"axiom": '"A(1)"', "rules": '["A(x) -> A(exp(x*1000))"]'}, ["result too large"]),
-    ({"rules": '["A -> AA"]', "iterations": "30", "max_symbols": "1000"},
-     ["lsystem.max_symbols", "iteration 10 would reach 1,024 symbols", "1,000"]),
+    (
+        {"rules": '["A -> AA"]', "iterations": "30", "max_symbols": "1000"},
+        ["lsystem.max_symbols", "iteration 10 would reach 1,024 symbols", "1,000"],
+    ),
 ]
 
 
 @pytest.mark.parametrize(("fields", "fragments"), CASES)
-def test_bad_file(tmp_path: Path, capsys: pytest.CaptureFixture[str], fields: dict,
-                  fragments: list[str]) -> None:
+def test_bad_file(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], fields: dict, fragments: list[str]
+) -> None:
     err = run_err(capsys, write(tmp_path, **fields))
     for frag in fragments:
         assert frag in err, (frag, err)
@@ -114,7 +127,9 @@ def test_bad_command_line_values(tmp_path: Path, capsys: pytest.CaptureFixture[s
 
 def test_other_tables_are_ignored(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
     p = tmp_path / "growth.toml"
-    p.write_text('[growth]\nr1 = 2\n\n[lsystem]\naxiom = "A"\niterations = 2\n'
-                 'rules = ["A -> AB", "B -> A"]\n\n[physics]\ndt = 0.001\n')
+    p.write_text(
+        '[growth]\nr1 = 2\n\n[lsystem]\naxiom = "A"\niterations = 2\n'
+        'rules = ["A -> AB", "B -> A"]\n\n[physics]\ndt = 0.001\n'
+    )
     assert main(["derive", str(p)]) == 0
     assert capsys.readouterr().out == "ABA\n"

@@ -22,7 +22,7 @@ from lmorph.lsystem.derive import _GeneralEngine, _rules_by_name
 NAMES = ["A", "B", "F", "+", "-", "Fr", "Fl", "X1"]
 MODULES = ["Fr", "Fl", "X1"]
 
-finite = st.floats(allow_nan=False, allow_infinity=False, width=64) | st.integers(-10**9, 10**9)
+finite = st.floats(allow_nan=False, allow_infinity=False, width=64) | st.integers(-(10**9), 10**9)
 module = st.builds(Module, st.sampled_from(NAMES), st.lists(finite, max_size=3).map(tuple))
 
 
@@ -68,8 +68,9 @@ def d0l(draw: st.DrawFn) -> tuple[str, dict[str, str]]:
 @settings(max_examples=150, deadline=None)
 def test_d0l_lengths_equal_growth_matrix(case: tuple[str, dict[str, str]], n: int) -> None:
     axiom, rules = case
-    gr = Grammar.from_table({"axiom": axiom, "rules": [f"{k} -> {v}" for k, v in rules.items()],
-                             "iterations": n})
+    gr = Grammar.from_table(
+        {"axiom": axiom, "rules": [f"{k} -> {v}" for k, v in rules.items()], "iterations": n}
+    )
     # independent prediction: counts @ M^n with M[s, t] = occurrences of t in the successor of s
     alpha = "ABC[]"
     m = np.zeros((5, 5), dtype=np.int64)
@@ -113,8 +114,14 @@ def test_vectorised_and_general_engines_agree(rules: list[str], seed: int, n: in
 
 def test_stochastic_frequencies_binomial() -> None:
     n = 20_000
-    gr = Grammar.from_table({"axiom": "F" * n, "iterations": 1, "max_symbols": 10**6,
-                             "rules": ["F -> A : 1", "F -> B : 3", "F -> C : 0.5"]})
+    gr = Grammar.from_table(
+        {
+            "axiom": "F" * n,
+            "iterations": 1,
+            "max_symbols": 10**6,
+            "rules": ["F -> A : 1", "F -> B : 3", "F -> C : 0.5"],
+        }
+    )
     w = derive_text(gr, seed=11)[1]
     for sym, p in [("A", 1 / 4.5), ("B", 3 / 4.5), ("C", 0.5 / 4.5)]:
         assert binomtest(w.count(sym), n, p).pvalue > 1e-4
@@ -124,18 +131,27 @@ def test_stochastic_frequencies_binomial() -> None:
 def test_stochastic_group_among_applicable_members_general_engine() -> None:
     # x < 5 rules out the first member for A(9): its group then picks C or D at 1:3
     n = 20_000
-    gr = Grammar.from_table({
-        "axiom": "A(9)" * n, "iterations": 1, "max_symbols": 10**6,
-        "rules": ["A(x) : x < 5 -> B : 5", "A(x) -> C : 1", "A(x) -> D : 3"],
-    })
+    gr = Grammar.from_table(
+        {
+            "axiom": "A(9)" * n,
+            "iterations": 1,
+            "max_symbols": 10**6,
+            "rules": ["A(x) : x < 5 -> B : 5", "A(x) -> C : 1", "A(x) -> D : 3"],
+        }
+    )
     w = derive_text(gr, seed=5)[1]
     assert w.count("B") == 0 and w.count("C") + w.count("D") == n
     assert binomtest(w.count("C"), n, 0.25).pvalue > 1e-4
 
 
 def test_deterministic_rule_before_group_wins() -> None:
-    gr = Grammar.from_table({"axiom": "A(1)A(9)" * 500, "iterations": 1,
-                             "rules": ["A(x) : x > 5 -> X", "A(x) -> C : 1", "A(x) -> D : 1"]})
+    gr = Grammar.from_table(
+        {
+            "axiom": "A(1)A(9)" * 500,
+            "iterations": 1,
+            "rules": ["A(x) : x > 5 -> X", "A(x) -> C : 1", "A(x) -> D : 1"],
+        }
+    )
     w = derive_text(gr)[1]
     assert w.count("X") == 500 and w.count("C") + w.count("D") == 500
 
@@ -151,10 +167,12 @@ def test_same_seed_same_words_other_seed_other_words() -> None:
 def test_editing_one_rule_leaves_other_draws() -> None:
     # F's choices depend only on (seed, step, position), not on G's rules
     base = {"axiom": "FG" * 300, "iterations": 1}
-    a = Grammar.from_table({**base, "rules": ["F -> X : 1", "F -> Y : 1", "G -> P : 1",
-                                              "G -> Q : 1"]})
-    b = Grammar.from_table({**base, "rules": ["F -> X : 1", "F -> Y : 1", "G -> P : 9",
-                                              "G -> QQQ : 1"]})
+    a = Grammar.from_table(
+        {**base, "rules": ["F -> X : 1", "F -> Y : 1", "G -> P : 1", "G -> Q : 1"]}
+    )
+    b = Grammar.from_table(
+        {**base, "rules": ["F -> X : 1", "F -> Y : 1", "G -> P : 9", "G -> QQQ : 1"]}
+    )
     fa = [m.name for m in derive(a)[1] if m.name in "XY"]
     fb = [m.name for m in derive(b)[1] if m.name in "XY"]
     assert fa == fb
@@ -162,6 +180,11 @@ def test_editing_one_rule_leaves_other_draws() -> None:
 
 @pytest.mark.parametrize("seed", [0, 1, 2**40])
 def test_stochastic_parametric_reproducible(seed: int) -> None:
-    gr = Grammar.from_table({"axiom": "A(1)", "iterations": 6, "rules": [
-        "A(x) -> A(x*2)B(uniform(0, x)) : 1", "A(x) : x < 20 -> A(x+1)[A(x/2)] : 2"]})
+    gr = Grammar.from_table(
+        {
+            "axiom": "A(1)",
+            "iterations": 6,
+            "rules": ["A(x) -> A(x*2)B(uniform(0, x)) : 1", "A(x) : x < 20 -> A(x+1)[A(x/2)] : 2"],
+        }
+    )
     assert derive_text(gr, seed=seed) == derive_text(gr, seed=seed)

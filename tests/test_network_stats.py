@@ -23,9 +23,17 @@ def _square() -> Network:
     pos = [(0, 0), (1, 0), (1, 1), (0, 1), (-2, 0)]
     springs = [(0, 1), (1, 2), (2, 3), (3, 0), (0, 2), (4, 0)]
     d = np.diff(np.array(pos, float)[np.array(springs)], axis=1)[:, 0]
-    return Network(positions=pos, masses=[1] * 5, kinds=[0, 0, 0, 0, 2], springs=springs,
-                   rest_length=np.hypot(d[:, 0], d[:, 1]), k1=[1] * 6, k3=[1] * 6, d1=[1] * 6,
-                   d3=[1] * 6)
+    return Network(
+        positions=pos,
+        masses=[1] * 5,
+        kinds=[0, 0, 0, 0, 2],
+        springs=springs,
+        rest_length=np.hypot(d[:, 0], d[:, 1]),
+        k1=[1] * 6,
+        k3=[1] * 6,
+        d1=[1] * 6,
+        d3=[1] * 6,
+    )
 
 
 def test_stats_of_a_known_network():
@@ -45,8 +53,14 @@ def test_stats_of_a_known_network():
 
 def test_stats_count_crossings_and_unattached():
     net = _square()
-    crossed = net.replace(springs=[(0, 2), (1, 3)], rest_length=[2**0.5] * 2, k1=[1, 1],
-                          k3=[1, 1], d1=[1, 1], d3=[1, 1])
+    crossed = net.replace(
+        springs=[(0, 2), (1, 3)],
+        rest_length=[2**0.5] * 2,
+        k1=[1, 1],
+        k3=[1, 1],
+        d1=[1, 1],
+        d3=[1, 1],
+    )
     s = network_stats(crossed)
     assert s["crossings"] == 1 and s["unattached_free"] == 4
 
@@ -56,8 +70,20 @@ def test_json_round_trip_of_grown_network(tmp_path):
     f = tmp_path / "n.json"
     net.save(f)
     back = Network.load(f)
-    for name in ("positions", "springs", "kinds", "rest_length", "k1", "k3", "d1", "d3",
-                 "segment", "at", "offset", "masses"):
+    for name in (
+        "positions",
+        "springs",
+        "kinds",
+        "rest_length",
+        "k1",
+        "k3",
+        "d1",
+        "d3",
+        "segment",
+        "at",
+        "offset",
+        "masses",
+    ):
         np.testing.assert_array_equal(getattr(back, name), getattr(net, name))
     assert back.meta == json.loads(json.dumps(net.meta))
     assert back.to_json() == net.to_json()
@@ -66,12 +92,15 @@ def test_json_round_trip_of_grown_network(tmp_path):
     assert doc["meta"]["skipped"] == net.meta["skipped"]
 
 
-@pytest.mark.parametrize(("mutate", "expect"), [
-    (lambda d: d["springs"][0].update(a=999), "springs[0].a: no mass has id 999"),
-    (lambda d: d["springs"][0].update(k1=-1.0), "springs.0.k1"),
-    (lambda d: d["masses"][0].pop("segment"), "masses[0]: an input needs"),
-    (lambda d: d.update(version=2), "version"),
-])
+@pytest.mark.parametrize(
+    ("mutate", "expect"),
+    [
+        (lambda d: d["springs"][0].update(a=999), "springs[0].a: no mass has id 999"),
+        (lambda d: d["springs"][0].update(k1=-1.0), "springs.0.k1"),
+        (lambda d: d["masses"][0].pop("segment"), "masses[0]: an input needs"),
+        (lambda d: d.update(version=2), "version"),
+    ],
+)
 def test_network_load_errors(tmp_path, mutate, expect):
     doc = grow_file(PAPER).to_json()
     mutate(doc)

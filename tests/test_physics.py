@@ -24,21 +24,26 @@ FIELDS = ("time", "lengths", "effector", "angles", "omega", "command")
 
 def _readout(net: Network, seed: int, scale: float = 2e-3) -> Readout:
     rng = np.random.default_rng(seed)
-    return Readout(scale * rng.standard_normal((2, net.n_springs)),
-                   -scale * rng.standard_normal(2))
+    return Readout(scale * rng.standard_normal((2, net.n_springs)), -scale * rng.standard_normal(2))
 
 
 def _assert_close(a, b, atol: float) -> None:
     for name in FIELDS:
-        np.testing.assert_allclose(getattr(a, name), getattr(b, name), rtol=0, atol=atol,
-                                   err_msg=name)
+        np.testing.assert_allclose(
+            getattr(a, name), getattr(b, name), rtol=0, atol=atol, err_msg=name
+        )
     if a.positions is not None:
         np.testing.assert_allclose(a.positions, b.positions, rtol=0, atol=atol)
     if a.torque is not None:
         np.testing.assert_allclose(a.torque, b.torque, rtol=0, atol=atol * 1e3)
     for name in ("positions", "velocities", "angles", "omega"):
-        np.testing.assert_allclose(getattr(a.final, name), getattr(b.final, name), rtol=0,
-                                   atol=atol, err_msg=f"final.{name}")
+        np.testing.assert_allclose(
+            getattr(a.final, name),
+            getattr(b.final, name),
+            rtol=0,
+            atol=atol,
+            err_msg=f"final.{name}",
+        )
 
 
 def _assert_equal(a, b) -> None:
@@ -54,15 +59,26 @@ def _assert_equal(a, b) -> None:
 CASES = {
     "kinematic-guided": dict(config=PhysicsConfig()),
     "kinematic-faded-noise-blow": dict(
-        config=PhysicsConfig(substeps=2, gravity=(0.0, -1.0)), fade=True, noise=0.05,
-        forces=(ForceWindow(0.3, 0.2, (5.0, 0.0)),)),
+        config=PhysicsConfig(substeps=2, gravity=(0.0, -1.0)),
+        fade=True,
+        noise=0.05,
+        forces=(ForceWindow(0.3, 0.2, (5.0, 0.0)),),
+    ),
     "dynamic-guided-blow": dict(
-        config=PhysicsConfig(arm="dynamic"), forces=(ForceWindow(0.5, 0.5, (5.0, 0.0)),)),
+        config=PhysicsConfig(arm="dynamic"), forces=(ForceWindow(0.5, 0.5, (5.0, 0.0)),)
+    ),
     "dynamic-faded-limits-gravity": dict(
-        config=PhysicsConfig(arm="dynamic", substeps=2, gravity=(0.0, -9.81),
-                             torque_limit=(300.0, 150.0),
-                             joint_limits_deg=((85.0, 95.0), (-5.0, 3.0))),
-        fade=True, noise=0.02, forces=(ForceWindow(0.2, 0.1, (0.0, 5.0), masses=(0, 3, 22)),)),
+        config=PhysicsConfig(
+            arm="dynamic",
+            substeps=2,
+            gravity=(0.0, -9.81),
+            torque_limit=(300.0, 150.0),
+            joint_limits_deg=((85.0, 95.0), (-5.0, 3.0)),
+        ),
+        fade=True,
+        noise=0.02,
+        forces=(ForceWindow(0.2, 0.1, (0.0, 5.0), masses=(0, 3, 22)),),
+    ),
 }
 
 
@@ -72,9 +88,14 @@ def test_kernel_matches_numpy_reference(case: str, seed: int) -> None:
     spec = CASES[case]
     net = random_network(seed, n_free=20)
     steps = 2000
-    kwargs = dict(config=spec["config"], v_pre=smooth_velocity(steps, amp=0.08),
-                  forces=spec.get("forces", ()), record_positions=True,
-                  sensor_noise=spec.get("noise", 0.0), seed=seed)
+    kwargs = dict(
+        config=spec["config"],
+        v_pre=smooth_velocity(steps, amp=0.08),
+        forces=spec.get("forces", ()),
+        record_positions=True,
+        sensor_noise=spec.get("noise", 0.0),
+        seed=seed,
+    )
     if spec.get("fade"):
         kwargs["lam"] = np.clip(1.5 - np.arange(steps) / 1000, 0.0, 1.0)
         kwargs["readout"] = _readout(net, seed)
@@ -90,9 +111,19 @@ def test_kernel_matches_numpy_reference(case: str, seed: int) -> None:
 def test_batch_is_bit_identical_to_single_runs() -> None:
     nets = [random_network(10 + k, n_free=n) for k, n in enumerate((8, 30, 15, 22, 12))]
     nets.append(random_network(20, n_free=10, arm=False))  # no arm, no inputs
-    nets.append(Network(positions=[(0.0, 0.0), (1.0, 0.0)], masses=[1.0, 2.0],
-                        kinds=[FREE, FREE], springs=np.zeros((0, 2)), rest_length=[], k1=[],
-                        k3=[], d1=[], d3=[]))  # no springs
+    nets.append(
+        Network(
+            positions=[(0.0, 0.0), (1.0, 0.0)],
+            masses=[1.0, 2.0],
+            kinds=[FREE, FREE],
+            springs=np.zeros((0, 2)),
+            rest_length=[],
+            k1=[],
+            k3=[],
+            d1=[],
+            d3=[],
+        )
+    )  # no springs
     steps = 300
     config = PhysicsConfig(arm="dynamic", substeps=2, gravity=(0.0, -0.5))
     v_pres = [smooth_velocity(steps, amp=0.05 + 0.01 * k) for k in range(len(nets))]
@@ -100,21 +131,57 @@ def test_batch_is_bit_identical_to_single_runs() -> None:
     readouts = [_readout(n, k) for k, n in enumerate(nets)]
     forces = [ForceWindow(0.1, 0.05, (5.0, 0.0))]
     seeds = [np.random.SeedSequence(7).spawn(len(nets))[k] for k in range(len(nets))]
-    batch = simulate_batch(nets, steps, config=config, v_pre=v_pres, lam=lam, readout=readouts,
-                           forces=forces, record_every=3, record_positions=True,
-                           sensor_noise=0.01, seed=seeds, buffers=RecordingBuffers())
+    batch = simulate_batch(
+        nets,
+        steps,
+        config=config,
+        v_pre=v_pres,
+        lam=lam,
+        readout=readouts,
+        forces=forces,
+        record_every=3,
+        record_positions=True,
+        sensor_noise=0.01,
+        seed=seeds,
+        buffers=RecordingBuffers(),
+    )
     assert len(batch) == len(nets)
     for k, net in enumerate(nets):
-        single = simulate(net, steps, config=config, v_pre=v_pres[k], lam=lam,
-                          readout=readouts[k], forces=forces, record_every=3,
-                          record_positions=True, sensor_noise=0.01, seed=seeds[k])
+        single = simulate(
+            net,
+            steps,
+            config=config,
+            v_pre=v_pres[k],
+            lam=lam,
+            readout=readouts[k],
+            forces=forces,
+            record_every=3,
+            record_positions=True,
+            sensor_noise=0.01,
+            seed=seeds[k],
+        )
         _assert_equal(batch[k], single)
     # one seed for the batch = SeedSequence(seed).spawn(N), network by network
-    batch2 = simulate_batch(nets[:2], steps, config=config, v_pre=v_pres[0], lam=lam,
-                            readout=readouts[:2], sensor_noise=0.01, seed=7)
-    single = simulate(nets[1], steps, config=config, v_pre=v_pres[0], lam=lam,
-                      readout=readouts[1], sensor_noise=0.01,
-                      seed=np.random.SeedSequence(7).spawn(2)[1])
+    batch2 = simulate_batch(
+        nets[:2],
+        steps,
+        config=config,
+        v_pre=v_pres[0],
+        lam=lam,
+        readout=readouts[:2],
+        sensor_noise=0.01,
+        seed=7,
+    )
+    single = simulate(
+        nets[1],
+        steps,
+        config=config,
+        v_pre=v_pres[0],
+        lam=lam,
+        readout=readouts[1],
+        sensor_noise=0.01,
+        seed=np.random.SeedSequence(7).spawn(2)[1],
+    )
     _assert_equal(batch2[1], single)
 
 
@@ -202,8 +269,12 @@ def test_runaway_extension_names_step_time_and_spring() -> None:
 def test_non_finite_state_raises() -> None:
     net = random_network(8)
     with pytest.raises(SimulationError, match=r"non-finite state"):
-        simulate(net, 100, forces=[ForceWindow(0.0, 1.0, (1e308, 1e308))],
-                 config=PhysicsConfig(max_stretch=1e300))
+        simulate(
+            net,
+            100,
+            forces=[ForceWindow(0.0, 1.0, (1e308, 1e308))],
+            config=PhysicsConfig(max_stretch=1e300),
+        )
 
 
 def test_cubic_damper_blow_up_is_detected() -> None:
@@ -224,26 +295,45 @@ def test_arm_blow_up_raises() -> None:
 
 
 def test_isolated_mass_blow_up_raises_at_the_end() -> None:
-    net = Network(positions=[(0.0, 0.0)], masses=[1e-10], kinds=[FREE], springs=np.zeros((0, 2)),
-                  rest_length=[], k1=[], k3=[], d1=[], d3=[])
+    net = Network(
+        positions=[(0.0, 0.0)],
+        masses=[1e-10],
+        kinds=[FREE],
+        springs=np.zeros((0, 2)),
+        rest_length=[],
+        k1=[],
+        k3=[],
+        d1=[],
+        d3=[],
+    )
     with pytest.raises(SimulationError, match=r"mass 0 .* non-finite"):
         simulate(net, 10, forces=[ForceWindow(0.0, 1.0, (1e308, 0.0))])
 
 
-@pytest.mark.parametrize(("kwargs", "match"), [
-    (dict(v_pre=np.zeros((3, 2))), "v_pre must have shape"),
-    (dict(v_pre=(np.nan, 0.0)), "v_pre must be finite"),
-    (dict(lam=1.5), r"lam must lie in \[0, 1\]"),
-    (dict(lam=0.5), "a readout is required"),
-    (dict(lam=0.5, readout=Readout(np.zeros((2, 3)), np.zeros(2))), "readout weights have shape"),
-    (dict(record_every=0), "record_every"),
-    (dict(sensor_noise=-1.0), "sensor_noise"),
-    (dict(forces=[ForceWindow(0.0, 1.0, (1.0, 0.0), masses=(999,))]), "out of range"),
-    (dict(initial=State(np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(2), np.zeros(2), 0.0)),
-     "initial state has 2 masses"),
-    (dict(config=PhysicsConfig(joint_limits_deg=((0.0, 10.0), (-5.0, 5.0)))),
-     "outside joint_limits_deg"),
-])
+@pytest.mark.parametrize(
+    ("kwargs", "match"),
+    [
+        (dict(v_pre=np.zeros((3, 2))), "v_pre must have shape"),
+        (dict(v_pre=(np.nan, 0.0)), "v_pre must be finite"),
+        (dict(lam=1.5), r"lam must lie in \[0, 1\]"),
+        (dict(lam=0.5), "a readout is required"),
+        (
+            dict(lam=0.5, readout=Readout(np.zeros((2, 3)), np.zeros(2))),
+            "readout weights have shape",
+        ),
+        (dict(record_every=0), "record_every"),
+        (dict(sensor_noise=-1.0), "sensor_noise"),
+        (dict(forces=[ForceWindow(0.0, 1.0, (1.0, 0.0), masses=(999,))]), "out of range"),
+        (
+            dict(initial=State(np.zeros((2, 2)), np.zeros((2, 2)), np.zeros(2), np.zeros(2), 0.0)),
+            "initial state has 2 masses",
+        ),
+        (
+            dict(config=PhysicsConfig(joint_limits_deg=((0.0, 10.0), (-5.0, 5.0)))),
+            "outside joint_limits_deg",
+        ),
+    ],
+)
 def test_bad_arguments(kwargs: dict, match: str) -> None:
     with pytest.raises(SimulationError, match=match):
         simulate(random_network(1), 10, **kwargs)
@@ -264,23 +354,39 @@ def test_zero_steps_gives_the_initial_row() -> None:
 
 # --------------------------------------------------------------------------------- config
 def test_physics_section_maps_the_toml_table() -> None:
-    cfg = PhysicsConfig.from_mapping({"dt": 5e-4, "substeps": 2, "arm": "dynamic",
-                                      "gravity": [0, -9.81], "torque_limit": 50,
-                                      "joint_limits_deg": [[0, 180], [-150, 150]]}, "exp.toml")
-    assert cfg == PhysicsConfig(dt=5e-4, substeps=2, arm="dynamic", gravity=(0.0, -9.81),
-                                torque_limit=(50.0, 50.0),
-                                joint_limits_deg=((0.0, 180.0), (-150.0, 150.0)))
+    cfg = PhysicsConfig.from_mapping(
+        {
+            "dt": 5e-4,
+            "substeps": 2,
+            "arm": "dynamic",
+            "gravity": [0, -9.81],
+            "torque_limit": 50,
+            "joint_limits_deg": [[0, 180], [-150, 150]],
+        },
+        "exp.toml",
+    )
+    assert cfg == PhysicsConfig(
+        dt=5e-4,
+        substeps=2,
+        arm="dynamic",
+        gravity=(0.0, -9.81),
+        torque_limit=(50.0, 50.0),
+        joint_limits_deg=((0.0, 180.0), (-150.0, 150.0)),
+    )
     assert PhysicsConfig.from_mapping({}) == PhysicsConfig()
 
 
-@pytest.mark.parametrize(("table", "match"), [
-    ({"dtt": 1e-3}, r"exp.toml: physics.dtt: unknown key"),
-    ({"dt": -1.0}, r"exp.toml: physics.dt: "),
-    ({"arm": "floppy"}, r"exp.toml: physics.arm: "),
-    ({"link_masses": [1.0, 0.0]}, r"physics.link_masses: "),
-    ({"joint_limits_deg": [[10, 0], [0, 1]]}, r"physics: "),
-    ({"substeps": 0}, r"physics.substeps"),
-])
+@pytest.mark.parametrize(
+    ("table", "match"),
+    [
+        ({"dtt": 1e-3}, r"exp.toml: physics.dtt: unknown key"),
+        ({"dt": -1.0}, r"exp.toml: physics.dt: "),
+        ({"arm": "floppy"}, r"exp.toml: physics.arm: "),
+        ({"link_masses": [1.0, 0.0]}, r"physics.link_masses: "),
+        ({"joint_limits_deg": [[10, 0], [0, 1]]}, r"physics: "),
+        ({"substeps": 0}, r"physics.substeps"),
+    ],
+)
 def test_physics_section_errors_name_the_key(table: dict, match: str) -> None:
     with pytest.raises(ConfigError, match=match):
         PhysicsConfig.from_mapping(table, "exp.toml")

@@ -57,8 +57,12 @@ def test_energy_stays_bounded_without_damping() -> None:
     net = net.replace(velocities=vel)
     config = PhysicsConfig(dt=1e-3)
     e0 = mechanical_energy(net, simulate(net, 0).final, config)["total"]
-    energies = np.array([mechanical_energy(net, s, config)["total"]
-                         for s in _chunks(net, 40_000, 500, config=config)])
+    energies = np.array(
+        [
+            mechanical_energy(net, s, config)["total"]
+            for s in _chunks(net, 40_000, 500, config=config)
+        ]
+    )
     assert np.max(np.abs(energies - e0)) < 5e-3 * e0
     # no drift: the last quarter wanders no further than the first
     q = len(energies) // 4
@@ -87,14 +91,16 @@ def test_duffing_oscillator_matches_solve_ivp() -> None:
         return [v, -(k3 * dl**3 + k1 * dl + d3 * v**3 + d1 * v) / m]
 
     t_end = 2.0
-    sol = solve_ivp(rhs, (0, t_end), [2.4, 0.3], method="DOP853", rtol=1e-12, atol=1e-12,
-                    dense_output=True)
+    sol = solve_ivp(
+        rhs, (0, t_end), [2.4, 0.3], method="DOP853", rtol=1e-12, atol=1e-12, dense_output=True
+    )
     errors = []
     for dt in (1e-4, 1e-5):
         steps = round(t_end / dt)
         net = one_spring(k1=k1, k3=k3, d1=d1, d3=d3, mass=m, rest=rest, x0=2.4, v0=0.3)
-        rec = simulate(net, steps, config=PhysicsConfig(dt=dt), record_every=100,
-                       record_positions=True)
+        rec = simulate(
+            net, steps, config=PhysicsConfig(dt=dt), record_every=100, record_positions=True
+        )
         exact = sol.sol(rec.time)[0]
         errors.append(np.max(np.abs(rec.positions[:, 1, 0] - exact)))
     assert errors[1] < 2e-5
@@ -105,8 +111,9 @@ def test_duffing_oscillator_matches_solve_ivp() -> None:
 def test_input_masses_follow_forward_kinematics(arm: str) -> None:
     net = random_network(4)
     config = PhysicsConfig(arm=arm)
-    rec = simulate(net, 1500, config=config, v_pre=smooth_velocity(1500, amp=0.1),
-                   record_positions=True)
+    rec = simulate(
+        net, 1500, config=config, v_pre=smooth_velocity(1500, amp=0.1), record_positions=True
+    )
     geom = net.arm
     inp = net.indices(INPUT)
     seg, at, off = net.segment[inp], net.at[inp], net.offset[inp]
@@ -116,9 +123,12 @@ def test_input_masses_follow_forward_kinematics(arm: str) -> None:
         np.testing.assert_allclose(rec.positions[row, inp], expect, rtol=0, atol=1e-12)
     np.testing.assert_allclose(rec.effector, forward(geom, rec.angles), rtol=0, atol=1e-12)
     final = rec.final
-    np.testing.assert_allclose(final.velocities[inp],
-                               attachment_velocities(geom, final.angles, final.omega, seg, at,
-                                                     off), rtol=0, atol=1e-12)
+    np.testing.assert_allclose(
+        final.velocities[inp],
+        attachment_velocities(geom, final.angles, final.omega, seg, at, off),
+        rtol=0,
+        atol=1e-12,
+    )
     anchors = net.kinds == ANCHOR
     assert np.all(rec.positions[:, anchors] == net.positions[anchors])
 
@@ -148,15 +158,15 @@ def test_faded_command_and_sensor_noise() -> None:
     expect = lam[:, None] * vp + (1 - lam[:, None]) * (clean.lengths[:-1] @ w.T + b)
     np.testing.assert_allclose(clean.command[:-1], expect, rtol=0, atol=1e-14)
     sigma, seed = 0.3, 5
-    noisy = simulate(net, steps, v_pre=vp, lam=lam, readout=readout, sensor_noise=sigma,
-                     seed=seed)
+    noisy = simulate(net, steps, v_pre=vp, lam=lam, readout=readout, sensor_noise=sigma, seed=seed)
     from lmorph.physics.simulate import noise_key
 
     key = noise_key(seed)
     springs = np.arange(net.n_springs)
     noise = np.array([gauss_np(key, i, springs) for i in range(steps)])
-    expect = lam[:, None] * vp + (1 - lam[:, None]) * ((noisy.lengths[:-1] + sigma * noise)
-                                                       @ w.T + b)
+    expect = lam[:, None] * vp + (1 - lam[:, None]) * (
+        (noisy.lengths[:-1] + sigma * noise) @ w.T + b
+    )
     np.testing.assert_allclose(noisy.command[:-1], expect, rtol=0, atol=1e-12)
     # the kernel's generator equals the NumPy one and is standard normal
     assert gauss(key, 3, 4) == pytest.approx(noise[3, 4], abs=1e-15)
@@ -188,8 +198,14 @@ def test_dynamic_angular_momentum_without_shoulder_torque() -> None:
     states = _chunks(net, 3000, 100, config=config, v_pre=(0.0, 0.4))
     momenta = np.array([angular_momentum(net, s, config) for s in states])
     # the elbow motor spins the lower arm, so the parts exchange a lot of momentum...
-    arm_part = np.array([angular_momentum(net.replace(kinds=np.where(
-        net.kinds == FREE, ANCHOR, net.kinds)), s, config) for s in states])
+    arm_part = np.array(
+        [
+            angular_momentum(
+                net.replace(kinds=np.where(net.kinds == FREE, ANCHOR, net.kinds)), s, config
+            )
+            for s in states
+        ]
+    )
     assert np.ptp(arm_part) > 1.0
     # ... but the total about the shoulder stays put (it starts at 0)
     assert np.max(np.abs(momenta)) < 1e-3 * np.ptp(arm_part)
@@ -198,8 +214,9 @@ def test_dynamic_angular_momentum_without_shoulder_torque() -> None:
 @pytest.mark.parametrize("gain", [None, (800.0, 800.0)])
 def test_dynamic_energy_bookkeeping_with_motor_work(gain: tuple | None) -> None:
     net = _free_network(9, damping=False)
-    config = PhysicsConfig(arm="dynamic", gravity=(0.0, -2.0), motor_gain=gain,
-                           torque_limit=(60.0, 40.0))
+    config = PhysicsConfig(
+        arm="dynamic", gravity=(0.0, -2.0), motor_gain=gain, torque_limit=(60.0, 40.0)
+    )
     steps = 3000
     vp = smooth_velocity(steps, amp=0.3)
     rec = simulate(net, steps, config=config, v_pre=vp)
@@ -218,17 +235,26 @@ def test_dynamic_energy_conserved_without_motor_or_damping() -> None:
     total = np.array([x["total"] for x in e])
     swing = np.ptp([x["arm_kinetic"] for x in e])
     assert swing > 1.0  # gravity swings the arm
-    assert np.max(np.abs(total - mechanical_energy(net, simulate(net, 0, config=config).final,
-                                                   config)["total"])) < 1e-2 * swing
+    assert (
+        np.max(
+            np.abs(
+                total
+                - mechanical_energy(net, simulate(net, 0, config=config).final, config)["total"]
+            )
+        )
+        < 1e-2 * swing
+    )
 
 
 def test_torque_limit_limits() -> None:
     arm_only = random_network(1, n_free=0, anchors=0)
     vp = (0.5, -0.5)
-    strong = simulate(arm_only, 400, config=PhysicsConfig(arm="dynamic",
-                                                          torque_limit=(1e5, 1e5)), v_pre=vp)
-    weak = simulate(arm_only, 400, config=PhysicsConfig(arm="dynamic",
-                                                        torque_limit=(40.0, 20.0)), v_pre=vp)
+    strong = simulate(
+        arm_only, 400, config=PhysicsConfig(arm="dynamic", torque_limit=(1e5, 1e5)), v_pre=vp
+    )
+    weak = simulate(
+        arm_only, 400, config=PhysicsConfig(arm="dynamic", torque_limit=(40.0, 20.0)), v_pre=vp
+    )
     assert np.all(np.abs(weak.torque[:, 0]) <= 40.0) and np.all(np.abs(weak.torque[:, 1]) <= 20.0)
     assert weak.torque[0, 0] == 40.0 and weak.torque[0, 1] == -20.0
     assert np.abs(strong.torque[0]).max() > 100.0
@@ -258,6 +284,9 @@ def test_dynamic_motor_tracks_command() -> None:
     rec = simulate(net, 1500, config=config, v_pre=(0.05, -0.05))
     np.testing.assert_allclose(rec.omega[-1], (0.05, -0.05), atol=0.03)
     assert np.abs(rec.omega[-1] - (0.05, -0.05)).max() > 1e-4
-    np.testing.assert_allclose(rec.torque[:-1],
-                               np.asarray(config.motor_gain) * (rec.command - rec.omega)[:-1],
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        rec.torque[:-1],
+        np.asarray(config.motor_gain) * (rec.command - rec.omega)[:-1],
+        rtol=1e-12,
+        atol=1e-12,
+    )

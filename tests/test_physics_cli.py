@@ -22,8 +22,22 @@ def test_simulate_writes_the_npz(tmp_path: Path, capsys: pytest.CaptureFixture) 
     path = tmp_path / "net.json"
     net.save(path)
     out = tmp_path / "out.npz"
-    rc = main(["simulate", str(path), "--steps", "200", "--dt", "0.001", "--substeps", "2",
-               "--arm-velocity", "0.05,-0.02", "-o", str(out)])
+    rc = main(
+        [
+            "simulate",
+            str(path),
+            "--steps",
+            "200",
+            "--dt",
+            "0.001",
+            "--substeps",
+            "2",
+            "--arm-velocity",
+            "0.05,-0.02",
+            "-o",
+            str(out),
+        ]
+    )
     assert rc == 0
     assert "200 steps" in capsys.readouterr().out
     data = np.load(out)
@@ -33,8 +47,7 @@ def test_simulate_writes_the_npz(tmp_path: Path, capsys: pytest.CaptureFixture) 
     assert data["positions"].shape == (201, net.n_masses, 2)
     assert data["effector"].shape == (201, 2) and data["angles"].shape == (201, 2)
     np.testing.assert_allclose(data["angles"][0], net.arm.angles)
-    np.testing.assert_allclose(data["angles"][-1] - data["angles"][0], (0.01, -0.004),
-                               atol=1e-12)
+    np.testing.assert_allclose(data["angles"][-1] - data["angles"][0], (0.01, -0.004), atol=1e-12)
     np.testing.assert_allclose(data["positions"][0], net.positions, atol=1e-12)
     np.testing.assert_allclose(data["lengths"][0], net.rest_length, atol=1e-12)
 
@@ -49,18 +62,37 @@ def test_simulate_default_output_and_dynamic_arm(tmp_path: Path) -> None:
 def test_unstable_run_exits_2_with_one_line(tmp_path: Path) -> None:
     path = tmp_path / "net.json"
     random_network(3).save(path)
-    proc = subprocess.run([sys.executable, "-m", "lmorph", "simulate", str(path), "--steps",
-                           "500", "--arm-velocity", "0,3", "-o", str(tmp_path / "x.npz")],
-                          capture_output=True, text=True, check=False)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "lmorph",
+            "simulate",
+            str(path),
+            "--steps",
+            "500",
+            "--arm-velocity",
+            "0,3",
+            "-o",
+            str(tmp_path / "x.npz"),
+        ],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
     assert proc.returncode == 2
     lines = proc.stderr.strip().splitlines()
-    assert len(lines) == 1 and re.match(r"lmorph: error: simulation unstable at step \d+ "
-                                        r"\(t = [0-9.]+ s\): spring \d+", lines[0])
+    assert len(lines) == 1 and re.match(
+        r"lmorph: error: simulation unstable at step \d+ "
+        r"\(t = [0-9.]+ s\): spring \d+",
+        lines[0],
+    )
     assert not (tmp_path / "x.npz").exists()
 
 
-@pytest.mark.parametrize("argv", [["--steps", "-3"], ["--arm-velocity", "1"],
-                                  ["--dt", "0"], ["--arm", "wobbly"]])
+@pytest.mark.parametrize(
+    "argv", [["--steps", "-3"], ["--arm-velocity", "1"], ["--dt", "0"], ["--arm", "wobbly"]]
+)
 def test_bad_options_exit_2(tmp_path: Path, argv: list[str]) -> None:
     path = tmp_path / "net.json"
     random_network(4).save(path)
@@ -84,8 +116,13 @@ def test_docs_examples_run() -> None:
 
 @pytest.mark.slow
 def test_bench_quick_json() -> None:
-    proc = subprocess.run([sys.executable, str(ROOT / "bench" / "physics.py"), "--quick",
-                           "--json"], capture_output=True, text=True, check=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "physics.py"), "--quick", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
     rows = json.loads(proc.stdout)["rows"]
     impls = {r["impl"] for r in rows}
     assert {"kernel", "batch", "numpy", "floor"} <= impls
@@ -95,21 +132,42 @@ def test_bench_quick_json() -> None:
 
 
 def test_ramp_reaches_the_velocity_smoothly_and_sudden_starts_point_to_it(
-        tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
     path = ROOT / "examples" / "paper" / "growth.toml"
     net_path = tmp_path / "net.json"
     assert main(["grow", str(path), "-o", str(net_path)]) == 0
     out = tmp_path / "out.npz"
     # a sudden 0.5 rad/s start: the cubic damper blows up at dt = 1 ms; the error says what helps
-    assert main(["simulate", str(net_path), "--steps", "500", "--arm-velocity", "0.5,0",
-                 "-o", str(out)]) == 2
+    assert (
+        main(
+            ["simulate", str(net_path), "--steps", "500", "--arm-velocity", "0.5,0", "-o", str(out)]
+        )
+        == 2
+    )
     assert "--ramp" in capsys.readouterr().err and not out.exists()
-    assert main(["simulate", str(net_path), "--steps", "1500", "--arm-velocity", "0.5,0",
-                 "--ramp", "1", "-o", str(out)]) == 0
+    assert (
+        main(
+            [
+                "simulate",
+                str(net_path),
+                "--steps",
+                "1500",
+                "--arm-velocity",
+                "0.5,0",
+                "--ramp",
+                "1",
+                "-o",
+                str(out),
+            ]
+        )
+        == 0
+    )
     data = np.load(out)
     omega = data["omega"][:, 0]
     assert omega[0] == 0.0 and np.all(np.diff(omega) >= -1e-15)
     assert omega[1001:] == pytest.approx(0.5)  # row i: the velocity of step i - 1
     # the angle is the integral of the smoothstep ramp: 0.5 * (t - ramp / 2) after the ramp
-    assert data["angles"][-1, 0] - data["angles"][0, 0] == pytest.approx(0.5 * (1.5 - 0.5),
-                                                                         abs=2e-3)
+    assert data["angles"][-1, 0] - data["angles"][0, 0] == pytest.approx(
+        0.5 * (1.5 - 0.5), abs=2e-3
+    )

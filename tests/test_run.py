@@ -14,16 +14,37 @@ from lmorph.network import Network
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "tests" / "data" / "small_experiment.toml"
-FILES = ("config.toml", "meta.json", "network.json", "recording.npz", "readout.json",
-         "metrics.json", "report.html", "animation.gif", "figures/network.png",
-         "figures/trajectory.png", "figures/velocities.png", "figures/error.png")
+FILES = (
+    "config.toml",
+    "meta.json",
+    "network.json",
+    "recording.npz",
+    "readout.json",
+    "metrics.json",
+    "report.html",
+    "animation.gif",
+    "figures/network.png",
+    "figures/trajectory.png",
+    "figures/velocities.png",
+    "figures/error.png",
+)
 
 
 @pytest.fixture(scope="module")
 def run_dir(tmp_path_factory):
     out = tmp_path_factory.mktemp("run") / "small"
-    rc = main(["run", str(SMALL), "-o", str(out), "--set", "learning.noise=0.001",
-               "--set", "exploitation.fade=\"cosine\""])
+    rc = main(
+        [
+            "run",
+            str(SMALL),
+            "-o",
+            str(out),
+            "--set",
+            "learning.noise=0.001",
+            "--set",
+            'exploitation.fade="cosine"',
+        ]
+    )
     assert rc == 0
     return out
 
@@ -35,13 +56,21 @@ def test_every_file_exists_and_parses(run_dir):
     tomllib.loads((run_dir / "config.toml").read_text())
     meta = json.loads((run_dir / "meta.json").read_text())
     assert meta["status"] == "complete" and meta["seed"] == 7
-    assert {"lmorph", "git_commit", "seed_entropy", "command_line", "started", "finished",
-            "libraries"} <= set(meta)
+    assert {
+        "lmorph",
+        "git_commit",
+        "seed_entropy",
+        "command_line",
+        "started",
+        "finished",
+        "libraries",
+    } <= set(meta)
     net = Network.load(run_dir / "network.json")
     metrics = json.loads((run_dir / "metrics.json").read_text())
     assert metrics["network"] == {"masses": net.n_masses, "springs": net.n_springs}
-    assert {"seed", "network", "trajectory", "training", "cycles", "blows",
-            "lost_control"} <= set(metrics)
+    assert {"seed", "network", "trajectory", "training", "cycles", "blows", "lost_control"} <= set(
+        metrics
+    )
     assert metrics["trajectory"]["kind"] == "circle" and metrics["trajectory"]["scale"] == 4.0
     assert {c["phase"] for c in metrics["cycles"]} <= {"guided", "fade", "free"}
     for name in ("figures/network.png", "figures/trajectory.png"):
@@ -55,9 +84,9 @@ def test_overrides_are_applied_and_recorded(run_dir):
     config = tomllib.loads((run_dir / "config.toml").read_text())
     assert config["learning"]["noise"] == 0.001
     assert config["exploitation"]["fade"] == "cosine"
-    assert config["learning"]["cycles"] == 2.0          # from the file
-    assert config["trajectory"]["radius"] == 4.0        # from the default
-    assert len(config["perturbation"]) == 1             # the file's list replaced the default's
+    assert config["learning"]["cycles"] == 2.0  # from the file
+    assert config["trajectory"]["radius"] == 4.0  # from the default
+    assert len(config["perturbation"]) == 1  # the file's list replaced the default's
 
 
 def test_metrics_match_the_recording(run_dir):
@@ -83,11 +112,13 @@ def test_metrics_match_the_recording(run_dir):
     free = np.flatnonzero(rec["lam"] == 0.0)
     free = free[free < len(rec["lengths"])]
     assert free.size > 1000
-    np.testing.assert_allclose(rec["commands"][free], rec["lengths"][free] @ w.T + b,
-                               rtol=1e-12, atol=1e-12)
+    np.testing.assert_allclose(
+        rec["commands"][free], rec["lengths"][free] @ w.T + b, rtol=1e-12, atol=1e-12
+    )
     # the blows of metrics.json are the file's
     assert [(b["start"], b["duration"], b["force"]) for b in metrics["blows"]] == [
-        (7.0, 0.3, [5.0, 0.0])]
+        (7.0, 0.3, [5.0, 0.0])
+    ]
 
 
 def test_same_seed_same_metrics_bit_for_bit(tmp_path):
@@ -97,8 +128,9 @@ def test_same_seed_same_metrics_bit_for_bit(tmp_path):
         outs.append((tmp_path / name / "metrics.json").read_bytes())
         assert not (tmp_path / name / "animation.gif").exists()
     assert outs[0] == outs[1]
-    assert main(["run", str(SMALL), "-o", str(tmp_path / "c"), "--no-animation",
-                 "--seed", "8"]) == 0
+    assert (
+        main(["run", str(SMALL), "-o", str(tmp_path / "c"), "--no-animation", "--seed", "8"]) == 0
+    )
     assert (tmp_path / "c" / "metrics.json").read_bytes() != outs[0]
 
 
@@ -169,8 +201,11 @@ def test_docs_show_the_resolved_default_and_every_key_is_documented():
                 yield f"{prefix}.{k}" if prefix else k
 
     # each key named in code style somewhere in docs/: `key` or `key = value`
-    missing = [k for k in keys(tomllib.loads(block))
-               if not re.search(r"`" + re.escape(k.split(".")[-1]) + r"\b", docs)]
+    missing = [
+        k
+        for k in keys(tomllib.loads(block))
+        if not re.search(r"`" + re.escape(k.split(".")[-1]) + r"\b", docs)
+    ]
     assert not missing, f"keys without documentation: {missing}"
 
 

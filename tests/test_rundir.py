@@ -49,8 +49,14 @@ def test_report_is_self_contained(tmp_path):
     png = tmp_path / "f.png"
     png.write_bytes(b"\x89PNG\r\n\x1a\nfake")
     out = tmp_path / "report.html"
-    write_report(out, title="t", metrics={"lost_control": False, "cycles": [{"index": 0}]},
-                 config_toml="seed = 1\n", meta={"seed": 1}, figures=[("fig", png)])
+    write_report(
+        out,
+        title="t",
+        metrics={"lost_control": False, "cycles": [{"index": 0}]},
+        config_toml="seed = 1\n",
+        meta={"seed": 1},
+        figures=[("fig", png)],
+    )
     text = out.read_text()
-    assert "data:image/png;base64," in text and "src=\"http" not in text and "<script" not in text
+    assert "data:image/png;base64," in text and 'src="http' not in text and "<script" not in text
     assert "control held" in text

@@ -56,15 +56,15 @@ def test_rows_and_outputs(serial_rows, tmp_path):
         g = serial_rows[f"default/grown/{i:05d}"]
         for fam in ("delaunay", "uniform"):
             r = serial_rows[f"default/{fam}/{i:05d}"]
-            assert (r["masses"], r["springs"], r["seed"]) == (g["masses"], g["springs"],
-                                                              g["seed"])
+            assert (r["masses"], r["springs"], r["seed"]) == (g["masses"], g["springs"], g["seed"])
             assert r["network_seed"] is not None
 
 
 def test_seeds_from_seedsequence_spawn():
     study = load_study(SMALL, overrides=TINY)
-    seeds = [int(c.generate_state(1, dtype=np.uint32)[0])
-             for c in np.random.SeedSequence(11).spawn(2)]
+    seeds = [
+        int(c.generate_state(1, dtype=np.uint32)[0]) for c in np.random.SeedSequence(11).spawn(2)
+    ]
     assert network_seeds(11, 2) == seeds
     tasks = plan(study)
     assert len({t.task for t, _ in tasks}) == len(tasks) == 6
@@ -76,20 +76,25 @@ def test_seeds_from_seedsequence_spawn():
 def test_same_rows_with_processes(serial_rows, tmp_path):
     with make_executor(workers=2) as (ex, where):
         assert "processes" in where
-        res = run_study(load_study(SMALL, overrides=TINY), tmp_path, executor=ex,
-                        progress=False)
+        res = run_study(load_study(SMALL, overrides=TINY), tmp_path, executor=ex, progress=False)
     assert _clean(res.rows) == serial_rows
 
 
 def test_same_rows_on_dask(serial_rows, tmp_path):
     distributed = pytest.importorskip("distributed")
-    with distributed.LocalCluster(n_workers=1, threads_per_worker=2, processes=False,
-                                  host="127.0.0.1", protocol="tcp",
-                                  dashboard_address=None) as cluster:
+    with distributed.LocalCluster(
+        n_workers=1,
+        threads_per_worker=2,
+        processes=False,
+        host="127.0.0.1",
+        protocol="tcp",
+        dashboard_address=None,
+    ) as cluster:
         with make_executor(scheduler=cluster.scheduler_address) as (ex, where):
             assert "Dask" in where
-            res = run_study(load_study(SMALL, overrides=TINY), tmp_path, executor=ex,
-                            progress=False)
+            res = run_study(
+                load_study(SMALL, overrides=TINY), tmp_path, executor=ex, progress=False
+            )
     assert _clean(res.rows) == serial_rows
 
 
@@ -121,10 +126,23 @@ def test_killed_run_resumes_with_every_row_once(serial_rows, tmp_path):
     """SIGKILL a real `lmorph study` process after some rows, add a torn last line as a write
     cut short would leave it, rerun: every task exactly once, the rows of an unbroken run."""
     out = tmp_path / "killed"
-    cmd = [sys.executable, "-m", "lmorph", "study", str(SMALL), "-o", str(out),
-           "--workers", "1", "--no-progress", "--set", TINY[0]]
-    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL,
-                            start_new_session=True)
+    cmd = [
+        sys.executable,
+        "-m",
+        "lmorph",
+        "study",
+        str(SMALL),
+        "-o",
+        str(out),
+        "--workers",
+        "1",
+        "--no-progress",
+        "--set",
+        TINY[0],
+    ]
+    proc = subprocess.Popen(
+        cmd, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, start_new_session=True
+    )
     results = out / "results.jsonl"
     deadline = time.monotonic() + 120
     try:
@@ -140,8 +158,22 @@ def test_killed_run_resumes_with_every_row_once(serial_rows, tmp_path):
     assert 2 <= len(done) < 6, "the run should have been killed midway"
     with open(results, "ab") as f:
         f.write(b'{"task": "default/uniform/00001", "variant": "def')
-    assert main(["study", str(SMALL), "-o", str(out), "--workers", "1", "--no-progress",
-                 "--set", TINY[0]]) == 0
+    assert (
+        main(
+            [
+                "study",
+                str(SMALL),
+                "-o",
+                str(out),
+                "--workers",
+                "1",
+                "--no-progress",
+                "--set",
+                TINY[0],
+            ]
+        )
+        == 0
+    )
     lines = results.read_bytes().split(b"\n")
     assert lines[-1] == b""
     tasks = [json.loads(line)["task"] for line in lines[:-1]]
@@ -169,11 +201,26 @@ def test_results_file_repair_and_errors(tmp_path):
 
 
 def test_other_study_in_same_folder_is_refused(tmp_path):
-    run_study(load_study(SMALL, overrides=["study.networks=1", "study.families=['grown']",
-                                           "study.evaluations=['narma10']"]),
-              tmp_path, progress=False)
-    other = load_study(SMALL, overrides=["study.networks=1", "study.families=['grown']",
-                                         "study.evaluations=['volterra']"])
+    run_study(
+        load_study(
+            SMALL,
+            overrides=[
+                "study.networks=1",
+                "study.families=['grown']",
+                "study.evaluations=['narma10']",
+            ],
+        ),
+        tmp_path,
+        progress=False,
+    )
+    other = load_study(
+        SMALL,
+        overrides=[
+            "study.networks=1",
+            "study.families=['grown']",
+            "study.evaluations=['volterra']",
+        ],
+    )
     with pytest.raises(ConfigError, match="different study"):
         run_study(other, tmp_path, progress=False)
 
@@ -200,19 +247,23 @@ def test_variants_and_base_file(tmp_path):
     base = tmp_path / "base.toml"
     base.write_text("[learning]\nnoise = 0.01\n")
     f = tmp_path / "s.toml"
-    f.write_text("[study]\nexperiment = 'base.toml'\nnetworks = 1\n"
-                 "[experiment.exploitation]\nfree_cycles = 2.0\n"
-                 "[[variant]]\nname = 'paper'\n"
-                 "[[variant]]\nname = 'it7'\nset = ['lsystem.iterations=7']\n")
+    f.write_text(
+        "[study]\nexperiment = 'base.toml'\nnetworks = 1\n"
+        "[experiment.exploitation]\nfree_cycles = 2.0\n"
+        "[[variant]]\nname = 'paper'\n"
+        "[[variant]]\nname = 'it7'\nset = ['lsystem.iterations=7']\n"
+    )
     study = load_study(f)
     assert list(study.variants) == ["paper", "it7"]
     for table in study.variants.values():
         assert table["learning"]["noise"] == 0.01
         assert table["exploitation"]["free_cycles"] == 2.0
     assert study.variants["it7"]["lsystem"]["iterations"] == 7
-    assert [t.task for t, _ in plan(study)][:3] == ["paper/grown/00000",
-                                                   "paper/delaunay/00000",
-                                                   "paper/uniform/00000"]
+    assert [t.task for t, _ in plan(study)][:3] == [
+        "paper/grown/00000",
+        "paper/delaunay/00000",
+        "paper/uniform/00000",
+    ]
 
 
 def test_answer_study_file_is_valid():
@@ -229,7 +280,9 @@ def test_cli_errors(tmp_path, capsys, monkeypatch):
     assert main(["study", str(SMALL), "--workers", "0", "-o", str(tmp_path / "o")]) == 2
     assert "--workers 0" in capsys.readouterr().err
     monkeypatch.setitem(sys.modules, "distributed", None)  # as if Dask were not installed
-    assert main(["study", str(SMALL), "--scheduler", "tcp://127.0.0.1:1",
-                 "-o", str(tmp_path / "o")]) == 2
+    assert (
+        main(["study", str(SMALL), "--scheduler", "tcp://127.0.0.1:1", "-o", str(tmp_path / "o")])
+        == 2
+    )
     err = capsys.readouterr().err
     assert "pip install 'lmorph[dask]'" in err and err.count("\n") == 1

@@ -71,8 +71,10 @@ def _exact_signed_rank_p(d):
     n = len(d)
     mean = n * (n + 1) / 4
     obs = abs(ranks[np.asarray(d) > 0].sum() - mean)
-    hits = sum(abs(sum(r for r, s in zip(ranks, signs, strict=True) if s) - mean) >= obs - 1e-9
-               for signs in itertools.product([0, 1], repeat=n))
+    hits = sum(
+        abs(sum(r for r, s in zip(ranks, signs, strict=True) if s) - mean) >= obs - 1e-9
+        for signs in itertools.product([0, 1], repeat=n)
+    )
     return hits / 2**n
 
 
@@ -132,18 +134,31 @@ def test_bootstrap_interval_is_seeded_and_brackets():
 
 
 def _row(family, index, success, err):
-    return {"task": f"default/{family}/{index:05d}", "variant": "default", "family": family,
-            "index": index, "seed": index, "network_seed": None, "masses": 19, "springs": 43,
-            "error": None, "trained": True, "success": success, "held_control": success,
-            "free_rel_rmse": err, "max_drift": err, "worst_recovery": err, "train_nrmse": err}
+    return {
+        "task": f"default/{family}/{index:05d}",
+        "variant": "default",
+        "family": family,
+        "index": index,
+        "seed": index,
+        "network_seed": None,
+        "masses": 19,
+        "springs": 43,
+        "error": None,
+        "trained": True,
+        "success": success,
+        "held_control": success,
+        "free_rel_rmse": err,
+        "max_drift": err,
+        "worst_recovery": err,
+        "train_nrmse": err,
+    }
 
 
 def test_summary_pairs_by_index():
     """Grown i beats its partner i on the errors (grown errors i/100, partner i/100 + 0.5),
     though the samples overlap; successes: 12 grown-only and 2 random-only pairs. The rows
     are shuffled: pairing goes by index, not by order."""
-    study = build_study({"study": {"networks": 30, "families": ["grown", "delaunay"]}},
-                        "<test>")
+    study = build_study({"study": {"networks": 30, "families": ["grown", "delaunay"]}}, "<test>")
     rows = [_row("grown", i, i < 14, i / 10) for i in range(30)]
     rows += [_row("delaunay", i, 12 <= i < 16, i / 10 + 0.5) for i in range(30)]
     order = np.random.default_rng(1).permutation(len(rows))
@@ -162,14 +177,14 @@ def test_summary_pairs_by_index():
     ps = [c["p"] for c in s["paired_comparisons"]]
     assert all(c["p_holm"] >= c["p"] for c in s["paired_comparisons"])
     assert min(c["p_holm"] for c in s["paired_comparisons"]) == pytest.approx(
-        min(1.0, len(ps) * min(ps)))
+        min(1.0, len(ps) * min(ps))
+    )
 
 
 def test_report_shows_the_paired_table(tmp_path):
     from lmorph.study.report import write_study_report
 
-    study = build_study({"study": {"networks": 6, "families": ["grown", "delaunay"]}},
-                        "<test>")
+    study = build_study({"study": {"networks": 6, "families": ["grown", "delaunay"]}}, "<test>")
     rows = [_row("grown", i, i < 4, i / 10) for i in range(6)]
     rows += [_row("delaunay", i, i == 5, None if i < 2 else i / 10 + 0.5) for i in range(6)]
     s = summarize(study, rows)

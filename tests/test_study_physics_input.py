@@ -31,8 +31,7 @@ def test_kernel_matches_reference(arm):
     steps = 600
     u, w = _inputs(net, steps, 1)
     cfg = PhysicsConfig(arm=arm, substeps=2)
-    kw = {"config": cfg, "v_pre": smooth_velocity(steps), "input_signal": 5 * u,
-          "input_weights": w}
+    kw = {"config": cfg, "v_pre": smooth_velocity(steps), "input_signal": 5 * u, "input_weights": w}
     fast = simulate(net, steps, **kw)
     slow = simulate_reference(net, steps, **kw)
     np.testing.assert_allclose(fast.lengths, slow.lengths, rtol=1e-9, atol=1e-11)
@@ -54,8 +53,12 @@ def test_constant_input_equals_force_window():
     u = np.zeros(steps)
     u[a:b] = c
     rec = simulate(net, steps, input_signal=u, input_weights=w)
-    win = ForceWindow(start=a * 1e-3, duration=(b - a) * 1e-3, force=tuple(wv * c),
-                      masses=tuple(int(i) for i in idx))
+    win = ForceWindow(
+        start=a * 1e-3,
+        duration=(b - a) * 1e-3,
+        force=tuple(wv * c),
+        masses=tuple(int(i) for i in idx),
+    )
     ref = simulate(net, steps, forces=[win])
     np.testing.assert_array_equal(rec.lengths, ref.lengths)
 
@@ -64,8 +67,9 @@ def test_batch_equals_single():
     nets = [random_network(s, 8 + 3 * s) for s in range(3)]
     steps = 400
     ins = [_inputs(n, steps, k) for k, n in enumerate(nets)]
-    batch = simulate_batch(nets, steps, input_signal=[u for u, _ in ins],
-                           input_weights=[w for _, w in ins])
+    batch = simulate_batch(
+        nets, steps, input_signal=[u for u, _ in ins], input_weights=[w for _, w in ins]
+    )
     for net, (u, w), rec in zip(nets, ins, batch, strict=True):
         one = simulate(net, steps, input_signal=u, input_weights=w)
         np.testing.assert_array_equal(rec.lengths, one.lengths)

@@ -45,8 +45,10 @@ def test_newcombe_known_value():
 
 
 @settings(max_examples=60, deadline=None)
-@given(st.lists(st.integers(0, 6), min_size=1, max_size=12),
-       st.lists(st.integers(0, 6), min_size=1, max_size=12))
+@given(
+    st.lists(st.integers(0, 6), min_size=1, max_size=12),
+    st.lists(st.integers(0, 6), min_size=1, max_size=12),
+)
 def test_cliffs_delta_is_the_pair_count(x, y):
     pairs = list(itertools.product(x, y))
     brute = (sum(a > b for a, b in pairs) - sum(a < b for a, b in pairs)) / len(pairs)
@@ -62,8 +64,9 @@ def test_separated_samples():
     worse = compare_continuous([6, 7, 8, 9, 10], [1, 2, 3, 4, 5], bootstrap=0)
     assert worse["delta"] == -1.0
     # higher is better flips the orientation
-    assert compare_continuous([6, 7, 8], [1, 2, 3], higher_is_better=True,
-                              bootstrap=0)["delta"] == 1.0
+    assert (
+        compare_continuous([6, 7, 8], [1, 2, 3], higher_is_better=True, bootstrap=0)["delta"] == 1.0
+    )
 
 
 def test_failures_rank_worst():
@@ -84,20 +87,34 @@ def test_fisher_and_holm():
 
 
 def _row(task, family, index, success, err):
-    return {"task": task, "variant": "default", "family": family, "index": index, "seed": index,
-            "network_seed": None, "masses": 19, "springs": 43, "error": None,
-            "trained": True, "success": success, "held_control": success,
-            "free_rel_rmse": err, "max_drift": err, "worst_recovery": err, "train_nrmse": err}
+    return {
+        "task": task,
+        "variant": "default",
+        "family": family,
+        "index": index,
+        "seed": index,
+        "network_seed": None,
+        "masses": 19,
+        "springs": 43,
+        "error": None,
+        "trained": True,
+        "success": success,
+        "held_control": success,
+        "free_rel_rmse": err,
+        "max_drift": err,
+        "worst_recovery": err,
+        "train_nrmse": err,
+    }
 
 
 def test_summary_of_synthetic_rows():
     """40 grown rows (30 successes, errors 0..0.39) against 40 delaunay rows (10 successes,
     errors 1..1.39): the rates, intervals and directions are known."""
-    study = build_study({"study": {"networks": 40, "families": ["grown", "delaunay"]}},
-                        "<test>")
+    study = build_study({"study": {"networks": 40, "families": ["grown", "delaunay"]}}, "<test>")
     rows = [_row(f"default/grown/{i:05d}", "grown", i, i < 30, i / 100) for i in range(40)]
-    rows += [_row(f"default/delaunay/{i:05d}", "delaunay", i, i < 10, 1 + i / 100)
-             for i in range(40)]
+    rows += [
+        _row(f"default/delaunay/{i:05d}", "delaunay", i, i < 10, 1 + i / 100) for i in range(40)
+    ]
     s = summarize(study, rows)
     g = s["families"]["default"]["grown"]["success"]
     assert (g["k"], g["n"], g["rate"]) == (30, 40, 0.75)
@@ -115,9 +132,10 @@ def test_summary_of_synthetic_rows():
 
 # ---- benchmark generators against their definitions (plain loops)
 
+
 def _narma_loop(u):
     hist = deque([0.0] * 10, maxlen=10)  # y(k-10) .. y(k-1)
-    uh = deque([0.0] * 10, maxlen=10)    # u(k-10) .. u(k-1)
+    uh = deque([0.0] * 10, maxlen=10)  # u(k-10) .. u(k-1)
     out = []
     for uk in u:
         y1 = hist[-1]
@@ -144,8 +162,12 @@ def _volterra_loop(s, dt):
 
 def test_product_of_sines():
     t = np.arange(50) * 1e-3
-    want = [math.sin(2 * math.pi * 2.11 * x) * math.sin(2 * math.pi * 3.73 * x)
-            * math.sin(2 * math.pi * 4.33 * x) for x in t]
+    want = [
+        math.sin(2 * math.pi * 2.11 * x)
+        * math.sin(2 * math.pi * 3.73 * x)
+        * math.sin(2 * math.pi * 4.33 * x)
+        for x in t
+    ]
     np.testing.assert_allclose(product_of_sines(50, 1e-3), want, rtol=1e-12, atol=1e-15)
 
 

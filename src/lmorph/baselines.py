@@ -32,8 +32,14 @@ BASELINE_STREAM = 0x62617365
 KINDS: tuple[str, ...] = ("delaunay", "uniform")
 
 
-def _place(region: DiscRegion | BoxRegion, fixed: np.ndarray, n_free: int, dmin: float,
-           rng: np.random.Generator, max_tries: int) -> np.ndarray:
+def _place(
+    region: DiscRegion | BoxRegion,
+    fixed: np.ndarray,
+    n_free: int,
+    dmin: float,
+    rng: np.random.Generator,
+    max_tries: int,
+) -> np.ndarray:
     """``n_free`` points uniform in the region, each at least ``dmin`` from all others."""
     pts = [p for p in fixed]
     placed = 0
@@ -56,7 +62,7 @@ def _place(region: DiscRegion | BoxRegion, fixed: np.ndarray, n_free: int, dmin:
             placed += 1
             if placed == n_free:
                 break
-    return np.asarray(pts, dtype=np.float64).reshape(-1, 2)[len(fixed):]
+    return np.asarray(pts, dtype=np.float64).reshape(-1, 2)[len(fixed) :]
 
 
 def _delaunay_edges(points: np.ndarray) -> list[tuple[int, int]]:
@@ -127,22 +133,27 @@ def random_network(
         n_springs = like.n_springs if n_springs is None else n_springs
     n_masses = n_fixed + 14 if n_masses is None else int(n_masses)
     if n_masses < n_fixed:
-        raise GrowthError(f"random network: n_masses = {n_masses} is below the {n_fixed} inputs "
-                          "and anchors it must include")
+        raise GrowthError(
+            f"random network: n_masses = {n_masses} is below the {n_fixed} inputs "
+            "and anchors it must include"
+        )
     n_free = n_masses - n_fixed
     if n_springs is None:
         n_springs = -1 if kind == "delaunay" else round(2.25 * n_masses)
     n_springs = int(n_springs)
     if n_springs >= 0 and n_springs < n_free:
-        raise GrowthError(f"random network: n_springs = {n_springs} cannot connect all "
-                          f"{n_free} free masses (needs at least {n_free})")
+        raise GrowthError(
+            f"random network: n_springs = {n_springs} cannot connect all "
+            f"{n_free} free masses (needs at least {n_free})"
+        )
     place_rng, spring_rng, param_rng = seed_streams(seed, BASELINE_STREAM, 3)
     if region is None and like is not None and like.n_masses:
         lo, hi = like.positions.min(axis=0), like.positions.max(axis=0)
         region = BoxRegion(shape="box", min=tuple(lo - 1e-6), max=tuple(hi + 1e-6))
     reg = region or growth.constraints.region_for(arm)
-    free_pos = _place(reg, fixed_pos, n_free, growth.constraints.min_mass_distance, place_rng,
-                      growth.max_tries)
+    free_pos = _place(
+        reg, fixed_pos, n_free, growth.constraints.min_mass_distance, place_rng, growth.max_tries
+    )
     pos = np.concatenate([fixed_pos, free_pos])
     is_fixed = np.arange(n_masses) < n_fixed
     if kind == "delaunay":
@@ -152,15 +163,25 @@ def random_network(
     sp = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     kinds = np.full(n_masses, FREE, dtype=np.int8)
     kinds[: len(arm.inputs)] = INPUT
-    kinds[len(arm.inputs): n_fixed] = ANCHOR
-    meta = {"seed": None if isinstance(seed, np.random.SeedSequence) else int(seed),
-            "generator": kind}
-    return pack_network(arm, pos, kinds, np.full(n_masses, growth.mass), sp,
-                        growth.springs.draw(param_rng, len(sp)), meta)
+    kinds[len(arm.inputs) : n_fixed] = ANCHOR
+    meta = {
+        "seed": None if isinstance(seed, np.random.SeedSequence) else int(seed),
+        "generator": kind,
+    }
+    return pack_network(
+        arm,
+        pos,
+        kinds,
+        np.full(n_masses, growth.mass),
+        sp,
+        growth.springs.draw(param_rng, len(sp)),
+        meta,
+    )
 
 
-def _delaunay(pos: np.ndarray, is_fixed: np.ndarray, n_springs: int,
-              rng: np.random.Generator) -> list[tuple[int, int]]:
+def _delaunay(
+    pos: np.ndarray, is_fixed: np.ndarray, n_springs: int, rng: np.random.Generator
+) -> list[tuple[int, int]]:
     n = len(pos)
     if n < 3:
         raise GrowthError(f"random network: a Delaunay triangulation needs 3 masses, got {n}")
@@ -170,11 +191,17 @@ def _delaunay(pos: np.ndarray, is_fixed: np.ndarray, n_springs: int,
     if n_springs > len(edges):
         # too few triangulation edges: add the shortest other pairs with a free end
         have = set(edges)
-        extra = [(a, b) for a in range(n) for b in range(a + 1, n)
-                 if (a, b) not in have and not (is_fixed[a] and is_fixed[b])]
+        extra = [
+            (a, b)
+            for a in range(n)
+            for b in range(a + 1, n)
+            if (a, b) not in have and not (is_fixed[a] and is_fixed[b])
+        ]
         if n_springs > len(edges) + len(extra):
-            raise GrowthError(f"random network: n_springs = {n_springs} exceeds the "
-                              f"{len(edges) + len(extra)} pairs of {n} masses with a free end")
+            raise GrowthError(
+                f"random network: n_springs = {n_springs} exceeds the "
+                f"{len(edges) + len(extra)} pairs of {n} masses with a free end"
+            )
         ln = np.array([np.hypot(*(pos[b] - pos[a])) for a, b in extra])
         add = [extra[i] for i in np.argsort(ln, kind="stable")[: n_springs - len(edges)]]
         return edges + add
@@ -189,18 +216,23 @@ def _delaunay(pos: np.ndarray, is_fixed: np.ndarray, n_springs: int,
         if _connected_to_fixed(n, is_fixed, trial):
             keep = trial
     if len(keep) != n_springs:
-        raise GrowthError(f"random network: cannot remove Delaunay edges down to n_springs = "
-                          f"{n_springs} and keep every free mass attached")
+        raise GrowthError(
+            f"random network: cannot remove Delaunay edges down to n_springs = "
+            f"{n_springs} and keep every free mass attached"
+        )
     return keep
 
 
-def _uniform(n: int, n_fixed: int, n_springs: int, rng: np.random.Generator
-             ) -> list[tuple[int, int]]:
+def _uniform(
+    n: int, n_fixed: int, n_springs: int, rng: np.random.Generator
+) -> list[tuple[int, int]]:
     n_free = n - n_fixed
     possible = n_free * (n_free - 1) // 2 + n_free * n_fixed
     if n_springs > possible:
-        raise GrowthError(f"random network: n_springs = {n_springs} exceeds the {possible} "
-                          f"pairs of {n} masses that have a free end")
+        raise GrowthError(
+            f"random network: n_springs = {n_springs} exceeds the {possible} "
+            f"pairs of {n} masses that have a free end"
+        )
     if n_fixed == 0 and n_free:
         raise GrowthError("random network: needs at least one input or anchor")
     attached = list(range(n_fixed))

@@ -52,7 +52,10 @@ def git_commit(where: Path) -> str | None:
     try:
         out = subprocess.run(
             ["git", "-C", str(where), "rev-parse", "HEAD"],
-            capture_output=True, text=True, timeout=5, check=False,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
         )
     except (OSError, subprocess.SubprocessError):
         return None
@@ -121,14 +124,23 @@ def summary_lines(metrics: dict[str, Any]) -> list[tuple[str, str]]:
     free = [c for c in metrics["cycles"] if c["phase"] == "free"]
     if free:
         worst = max(free, key=lambda c: c["rmse"])
-        lines.append(("free cycles", f"{len(free)}, worst RMSE {worst['rmse']:.3g} "
-                      f"({worst['rmse'] / traj['scale']:.1%} of scale), "
-                      f"largest drift {max(c['drift'] for c in free):.3g}"))
+        lines.append(
+            (
+                "free cycles",
+                f"{len(free)}, worst RMSE {worst['rmse']:.3g} "
+                f"({worst['rmse'] / traj['scale']:.1%} of scale), "
+                f"largest drift {max(c['drift'] for c in free):.3g}",
+            )
+        )
     for i, b in enumerate(metrics["blows"]):
         rec = b["recovery_time"]
         outcome = "never recovered" if rec is None else f"recovered in {rec:.3g} s"
-        lines.append((f"blow {i + 1}", f"t = {b['start']:g} s, {b['force']} N for "
-                      f"{b['duration']:g} s: {outcome}"))
+        lines.append(
+            (
+                f"blow {i + 1}",
+                f"t = {b['start']:g} s, {b['force']} N for {b['duration']:g} s: {outcome}",
+            )
+        )
     lines.append(("control", "LOST" if metrics["lost_control"] else "held"))
     return lines
 
@@ -156,8 +168,11 @@ def run_experiment(
         A diverging free run is not an error: it is reported as lost control.
     """
     cfg = experiment.config
-    names = [p for p in PHASES if (out is not None or p in PHASES[:3])
-             and (animation or p != "animation")]
+    names = [
+        p
+        for p in PHASES
+        if (out is not None or p in PHASES[:3]) and (animation or p != "animation")
+    ]
     phases = _Phases(names, progress, on_phase)
     meta = {
         "lmorph": __version__,
@@ -194,17 +209,29 @@ def run_experiment(
                 rd.meta["timings_s"] = {k: round(v, 4) for k, v in durations.items()}
     finally:
         phases.close()
-    return RunResult(network=network, control=control, metrics=metrics,
-                     path=None if rd is None else rd.path, timings=durations)
+    return RunResult(
+        network=network,
+        control=control,
+        metrics=metrics,
+        path=None if rd is None else rd.path,
+        timings=durations,
+    )
 
 
 class _Phases:
     """The progress bar over a run's phases and the seconds each took."""
 
-    def __init__(self, names: Sequence[str], progress: bool | None,
-                 on_phase: Callable[[str], None] | None) -> None:
-        self.bar = tqdm(total=len(names), desc="lmorph run", unit="phase", file=sys.stderr,
-                        leave=False, disable=None if progress is None else not progress)
+    def __init__(
+        self, names: Sequence[str], progress: bool | None, on_phase: Callable[[str], None] | None
+    ) -> None:
+        self.bar = tqdm(
+            total=len(names),
+            desc="lmorph run",
+            unit="phase",
+            file=sys.stderr,
+            leave=False,
+            disable=None if progress is None else not progress,
+        )
         self.starts: dict[str, float] = {}
         self.on_phase = on_phase
 
@@ -224,9 +251,15 @@ class _Phases:
         self.bar.close()
 
 
-def _write_run(rd: RunDirectory, experiment: Experiment, network: Network,
-               control: ControlResult, metrics: dict[str, Any], animation: bool,
-               phase: Callable[[str], None]) -> None:
+def _write_run(
+    rd: RunDirectory,
+    experiment: Experiment,
+    network: Network,
+    control: ControlResult,
+    metrics: dict[str, Any],
+    animation: bool,
+    phase: Callable[[str], None],
+) -> None:
     from lmorph.viz.control import error_figure, trajectory_figure, velocities_figure
     from lmorph.viz.network import plot_network
 
@@ -258,20 +291,40 @@ def _write_run(rd: RunDirectory, experiment: Experiment, network: Network,
         ex = control.exploitation
         blows = [(b["start"], b["duration"], tuple(b["force"])) for b in metrics["blows"]]
         sched = metrics["schedule"]
-        phases = [(sched["guided_start"], 0.0, "guided"), (0.0, sched["fade_time"], "fade"),
-                  (sched["fade_time"], sched["end"] + 1.0, "free")]
+        phases = [
+            (sched["guided_start"], 0.0, "guided"),
+            (0.0, sched["fade_time"], "fade"),
+            (sched["fade_time"], sched["end"] + 1.0, "free"),
+        ]
         with rd.atomic("animation.gif") as tmp:
-            animate_run(tmp, network, experiment.growth_file.arm.geometry(), control.time,
-                        np.asarray(ex.angles), np.asarray(ex.positions),
-                        target=control.trajectory.dense(256), blows=blows, phases=phases)
-        shown.append(("Animation: the arm and the network, springs coloured by strain",
-                      rd.file("animation.gif")))
+            animate_run(
+                tmp,
+                network,
+                experiment.growth_file.arm.geometry(),
+                control.time,
+                np.asarray(ex.angles),
+                np.asarray(ex.positions),
+                target=control.trajectory.dense(256),
+                blows=blows,
+                phases=phases,
+            )
+        shown.append(
+            (
+                "Animation: the arm and the network, springs coloured by strain",
+                rd.file("animation.gif"),
+            )
+        )
 
     phase("report")
     from lmorph.report import write_report
 
     with rd.atomic("report.html") as tmp:
-        write_report(tmp, title=f"lmorph run: {experiment.source}, seed {experiment.config.seed}",
-                     metrics=metrics, config_toml=config_toml, meta=rd.meta,
-                     figures=shown, summary=summary_lines(metrics))
-
+        write_report(
+            tmp,
+            title=f"lmorph run: {experiment.source}, seed {experiment.config.seed}",
+            metrics=metrics,
+            config_toml=config_toml,
+            meta=rd.meta,
+            figures=shown,
+            summary=summary_lines(metrics),
+        )

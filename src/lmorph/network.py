@@ -218,8 +218,9 @@ class Network:
             index[m.id] = i
         arm = None
         if doc.arm is not None:
-            arm = ArmGeometry(tuple(doc.arm.segments), tuple(doc.arm.shoulder),
-                              tuple(doc.arm.angles_deg))
+            arm = ArmGeometry(
+                tuple(doc.arm.segments), tuple(doc.arm.shoulder), tuple(doc.arm.angles_deg)
+            )
         kinds, seg, at, off = [], [], [], []
         for i, m in enumerate(doc.masses):
             kinds.append(KIND_NAMES.index(m.kind))
@@ -297,12 +298,21 @@ class Network:
         pairs = {tuple(sorted(map(int, p))) for p in self.springs}
         g = nx.Graph() if len(pairs) == self.n_springs else nx.MultiGraph()
         for i in range(self.n_masses):
-            g.add_node(i, x=float(self.positions[i, 0]), y=float(self.positions[i, 1]),
-                       m=float(self.masses[i]), kind=KIND_NAMES[int(self.kinds[i])],
-                       id=int(self.ids[i]))
+            g.add_node(
+                i,
+                x=float(self.positions[i, 0]),
+                y=float(self.positions[i, 1]),
+                m=float(self.masses[i]),
+                kind=KIND_NAMES[int(self.kinds[i])],
+                id=int(self.ids[i]),
+            )
         for j, (a, b) in enumerate(self.springs):
-            g.add_edge(int(a), int(b), index=j,
-                       **{name: float(getattr(self, name)[j]) for name in SPRING_FIELDS})
+            g.add_edge(
+                int(a),
+                int(b),
+                index=j,
+                **{name: float(getattr(self, name)[j]) for name in SPRING_FIELDS},
+            )
         return g
 
 

@@ -20,8 +20,12 @@ DEFAULT_LONG = 7.0
 def _summary(v: np.ndarray) -> dict[str, float | None]:
     if v.size == 0:
         return {"min": None, "median": None, "mean": None, "max": None}
-    return {"min": float(v.min()), "median": float(np.median(v)), "mean": float(v.mean()),
-            "max": float(v.max())}
+    return {
+        "min": float(v.min()),
+        "median": float(np.median(v)),
+        "mean": float(v.mean()),
+        "max": float(v.max()),
+    }
 
 
 def network_stats(net: Network, long_threshold: float = DEFAULT_LONG) -> dict[str, Any]:
@@ -97,8 +101,9 @@ def _f(x: float | None, fmt: str = ".3g") -> str:
 
 def format_stats(stats: dict[str, Any]) -> str:
     """A one-screen text summary of :func:`network_stats`."""
-    m, s, ln, dg, an, ex = (stats[k] for k in ("masses", "springs", "length", "degree", "angles",
-                                                "extent"))
+    m, s, ln, dg, an, ex = (
+        stats[k] for k in ("masses", "springs", "length", "degree", "angles", "extent")
+    )
     pairs = ", ".join(f"{k} {v}" for k, v in s.items() if k != "total")
     hist = " ".join(f"{k}:{v}" for k, v in dg["histogram"].items())
     lines = [

@@ -89,8 +89,9 @@ def write_report(
     parts.append("<h2>Figures</h2>")
     for caption, fig in figures:
         if fig.exists():
-            parts.append(f"<figure>{_img(fig)}<figcaption>{html.escape(caption)}</figcaption>"
-                         "</figure>")
+            parts.append(
+                f"<figure>{_img(fig)}<figcaption>{html.escape(caption)}</figcaption></figure>"
+            )
     parts.append("<h2>Cycles</h2>" + _table(metrics.get("cycles", [])))
     parts.append("<h2>Blows</h2>" + _table(metrics.get("blows", [])))
     parts.append("<h2>Metrics</h2><pre>" + html.escape(json.dumps(metrics, indent=2)) + "</pre>")

@@ -58,5 +58,6 @@ def parse_section(
     try:
         return model.model_validate(table)
     except ValidationError as exc:
-        raise ConfigError(format_validation_error(clean(exc) if clean else exc, source, prefix)) \
-            from None
+        raise ConfigError(
+            format_validation_error(clean(exc) if clean else exc, source, prefix)
+        ) from None

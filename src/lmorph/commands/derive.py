@@ -21,12 +21,27 @@ def register(subparsers: Any) -> None:
         "notation (or every word with --json).",
     )
     p.add_argument("grammar", metavar="GRAMMAR.toml", help="TOML file with an [lsystem] table")
-    p.add_argument("-n", "--iterations", dest="n", type=int, default=None, metavar="N",
-                   help="number of derivation steps (overrides lsystem.iterations)")
-    p.add_argument("--seed", type=int, default=None, metavar="S",
-                   help="seed of the derivation's random stream (overrides lsystem.seed)")
-    p.add_argument("--json", action="store_true",
-                   help='print {"words": [w0, ..., wN]} instead of the final word')
+    p.add_argument(
+        "-n",
+        "--iterations",
+        dest="n",
+        type=int,
+        default=None,
+        metavar="N",
+        help="number of derivation steps (overrides lsystem.iterations)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        metavar="S",
+        help="seed of the derivation's random stream (overrides lsystem.seed)",
+    )
+    p.add_argument(
+        "--json",
+        action="store_true",
+        help='print {"words": [w0, ..., wN]} instead of the final word',
+    )
     p.set_defaults(func=run)
 
 

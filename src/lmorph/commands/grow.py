@@ -12,10 +12,16 @@ from typing import Any
 
 def add_output_args(p: argparse.ArgumentParser) -> None:
     """``-o`` and ``--png``, shared by ``grow`` and ``random``."""
-    p.add_argument("-o", "--output", metavar="network.json", default=None,
-                   help="write the network (lmorph.network JSON)")
-    p.add_argument("--png", metavar="network.png", default=None,
-                   help="draw the network with the arm (PNG)")
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="network.json",
+        default=None,
+        help="write the network (lmorph.network JSON)",
+    )
+    p.add_argument(
+        "--png", metavar="network.png", default=None, help="draw the network with the arm (PNG)"
+    )
 
 
 def register(subparsers: Any) -> None:
@@ -27,8 +33,13 @@ def register(subparsers: Any) -> None:
         "mass-spring network with the [arm] and [growth] tables (docs/growth.md).",
     )
     p.add_argument("file", metavar="FILE.toml", help="growth or experiment file")
-    p.add_argument("--seed", type=int, default=None, metavar="S",
-                   help="seed of derivation and growth (default: lsystem.seed, growth.seed)")
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        metavar="S",
+        help="seed of derivation and growth (default: lsystem.seed, growth.seed)",
+    )
     add_output_args(p)
     p.set_defaults(func=run)
 
@@ -50,7 +61,8 @@ def emit(net: Any, args: argparse.Namespace) -> int:
 
 
 EXPERIMENT_KEYS = frozenset(
-    {"seed", "physics", "trajectory", "learning", "exploitation", "perturbation"})
+    {"seed", "physics", "trajectory", "learning", "exploitation", "perturbation"}
+)
 
 
 def load_tables(path: str, seed: int | None) -> tuple[Any, int | None]:

@@ -23,13 +23,23 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("file", metavar="FILE.toml", help="growth or experiment file")
     p.add_argument("--kind", choices=("delaunay", "uniform"), required=True)
-    p.add_argument("--like", metavar="network.json", default=None,
-                   help="match this network's numbers of masses and springs")
-    p.add_argument("--masses", type=int, default=None, metavar="N",
-                   help="total masses, inputs and anchors included")
+    p.add_argument(
+        "--like",
+        metavar="network.json",
+        default=None,
+        help="match this network's numbers of masses and springs",
+    )
+    p.add_argument(
+        "--masses",
+        type=int,
+        default=None,
+        metavar="N",
+        help="total masses, inputs and anchors included",
+    )
     p.add_argument("--springs", type=int, default=None, metavar="S", help="number of springs")
-    p.add_argument("--seed", type=int, default=None, metavar="S",
-                   help="seed (default: growth.seed)")
+    p.add_argument(
+        "--seed", type=int, default=None, metavar="S", help="seed (default: growth.seed)"
+    )
     add_output_args(p)
     p.set_defaults(func=run)
 
@@ -42,6 +52,7 @@ def run(args: argparse.Namespace) -> int:
     (_, arm, growth), seed = load_tables(args.file, args.seed)
     like = Network.load(args.like) if args.like else None
     seed = growth.seed if seed is None else seed
-    net = random_network(args.kind, arm, growth, seed, n_masses=args.masses,
-                         n_springs=args.springs, like=like)
+    net = random_network(
+        args.kind, arm, growth, seed, n_masses=args.masses, n_springs=args.springs, like=like
+    )
     return emit(net, args)

@@ -25,18 +25,39 @@ def register(subparsers: Any) -> None:
         ),
         epilog="Example: lmorph run -o runs/paper --set learning.noise=0.01 --set seed=3",
     )
-    p.add_argument("experiment", nargs="?", metavar="EXPERIMENT.toml", default=None,
-                   help="experiment file (default: the paper's experiment)")
-    p.add_argument("-o", "--output", metavar="RUN_DIR", default=None,
-                   help="run directory (default: runs/<name>-<date>-<time>)")
-    p.add_argument("--seed", type=int, default=None, metavar="S",
-                   help="seed of every random stream (overrides the file's seed)")
-    p.add_argument("--set", dest="overrides", action="append", default=[],
-                   metavar="key.path=value",
-                   help="override one key, value in TOML syntax (repeatable), e.g. "
-                   "--set learning.ridge=1e-3 --set perturbation.0.start=20")
-    p.add_argument("--no-animation", action="store_true",
-                   help="skip animation.gif (the slowest output)")
+    p.add_argument(
+        "experiment",
+        nargs="?",
+        metavar="EXPERIMENT.toml",
+        default=None,
+        help="experiment file (default: the paper's experiment)",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="RUN_DIR",
+        default=None,
+        help="run directory (default: runs/<name>-<date>-<time>)",
+    )
+    p.add_argument(
+        "--seed",
+        type=int,
+        default=None,
+        metavar="S",
+        help="seed of every random stream (overrides the file's seed)",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="key.path=value",
+        help="override one key, value in TOML syntax (repeatable), e.g. "
+        "--set learning.ridge=1e-3 --set perturbation.0.start=20",
+    )
+    p.add_argument(
+        "--no-animation", action="store_true", help="skip animation.gif (the slowest output)"
+    )
     p.set_defaults(func=run)
 
 
@@ -52,8 +73,9 @@ def run(args: argparse.Namespace) -> int:
     if out is None:
         name = Path(args.experiment).stem if args.experiment else "paper"
         out = Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
-    result = run_experiment(experiment, out, animation=not args.no_animation,
-                            command_line=["lmorph", *sys.argv[1:]])
+    result = run_experiment(
+        experiment, out, animation=not args.no_animation, command_line=["lmorph", *sys.argv[1:]]
+    )
     for label, value in summary_lines(result.metrics):
         print(f"{label:15s} {value}")
     print(f"report         {Path(out) / 'report.html'}")

@@ -16,8 +16,12 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("network", metavar="network.json")
     p.add_argument("--png", metavar="out.png", default=None, help="draw the network (PNG)")
-    p.add_argument("--color-by", choices=("k1", "k3", "d1", "d3", "none"), default="k1",
-                   help="what shades the springs (default k1)")
+    p.add_argument(
+        "--color-by",
+        choices=("k1", "k3", "d1", "d3", "none"),
+        default="k1",
+        help="what shades the springs (default k1)",
+    )
     p.add_argument("--json", action="store_true", help="print the statistics as JSON")
     p.set_defaults(func=run)
 

@@ -30,8 +30,9 @@ def _float_at_least(text: str, low: float, strict: bool) -> float:
     except ValueError:
         raise argparse.ArgumentTypeError(f"not a number: {text!r}") from None
     if not (math.isfinite(value) and (value > low if strict else value >= low)):
-        raise argparse.ArgumentTypeError(f"must be finite and {'>' if strict else '>='} {low:g},"
-                                         f" got {text}")
+        raise argparse.ArgumentTypeError(
+            f"must be finite and {'>' if strict else '>='} {low:g}, got {text}"
+        )
     return value
 
 
@@ -43,8 +44,7 @@ def _non_negative_float(text: str) -> float:
     return _float_at_least(text, 0.0, strict=False)
 
 
-def velocity_table(velocity: tuple[float, float], steps: int, dt: float,
-                   ramp: float) -> np.ndarray:
+def velocity_table(velocity: tuple[float, float], steps: int, dt: float, ramp: float) -> np.ndarray:
     """Joint velocities (steps, 2): ``velocity`` reached along a smoothstep over ``ramp`` s.
 
     ``ramp = 0`` gives the constant velocity from the first step. A servo that jumps to speed
@@ -82,21 +82,49 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         ),
     )
     p.add_argument("network", type=Path, help="network JSON file")
-    p.add_argument("--steps", type=_positive_int, default=1000,
-                   help="number of steps (default 1000)")
-    p.add_argument("--dt", type=_positive_float, default=PhysicsConfig.dt,
-                   help=f"step in seconds (default {PhysicsConfig.dt:g})")
-    p.add_argument("--substeps", type=_positive_int, default=1,
-                   help="integration substeps per step (default 1)")
-    p.add_argument("--arm-velocity", type=_velocity, default=(0.0, 0.0), metavar="W1,W2",
-                   help="constant shoulder and elbow velocities, rad/s (default 0,0)")
-    p.add_argument("--ramp", type=_non_negative_float, default=0.0, metavar="SECONDS",
-                   help="reach the velocities along a smooth ramp of this length (default 0: "
-                   "constant from the start; a second avoids the impulse of a sudden start)")
-    p.add_argument("--arm", choices=("kinematic", "dynamic"), default="kinematic",
-                   help="arm model (default kinematic)")
-    p.add_argument("-o", "--output", type=Path, default=None,
-                   help="output .npz (default: the network's name with .npz)")
+    p.add_argument(
+        "--steps", type=_positive_int, default=1000, help="number of steps (default 1000)"
+    )
+    p.add_argument(
+        "--dt",
+        type=_positive_float,
+        default=PhysicsConfig.dt,
+        help=f"step in seconds (default {PhysicsConfig.dt:g})",
+    )
+    p.add_argument(
+        "--substeps",
+        type=_positive_int,
+        default=1,
+        help="integration substeps per step (default 1)",
+    )
+    p.add_argument(
+        "--arm-velocity",
+        type=_velocity,
+        default=(0.0, 0.0),
+        metavar="W1,W2",
+        help="constant shoulder and elbow velocities, rad/s (default 0,0)",
+    )
+    p.add_argument(
+        "--ramp",
+        type=_non_negative_float,
+        default=0.0,
+        metavar="SECONDS",
+        help="reach the velocities along a smooth ramp of this length (default 0: "
+        "constant from the start; a second avoids the impulse of a sudden start)",
+    )
+    p.add_argument(
+        "--arm",
+        choices=("kinematic", "dynamic"),
+        default="kinematic",
+        help="arm model (default kinematic)",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        type=Path,
+        default=None,
+        help="output .npz (default: the network's name with .npz)",
+    )
     p.set_defaults(func=run)
 
 
@@ -118,13 +146,22 @@ def run(args: argparse.Namespace) -> int:
     tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
     try:
         with open(tmp, "wb") as fh:
-            np.savez(fh, time=rec.time, lengths=rec.lengths, positions=rec.positions,
-                     effector=rec.effector, angles=rec.angles, omega=rec.omega)
+            np.savez(
+                fh,
+                time=rec.time,
+                lengths=rec.lengths,
+                positions=rec.positions,
+                effector=rec.effector,
+                angles=rec.angles,
+                omega=rec.omega,
+            )
         os.replace(tmp, out)
     except OSError as exc:
         tmp.unlink(missing_ok=True)
         raise SimulationError(f"{out}: cannot write: {exc.strerror}") from None
-    print(f"simulated {args.steps} steps ({args.steps * args.dt:g} s) of {network.n_masses} "
-          f"masses and {network.n_springs} springs ({args.arm} arm): {out} "
-          f"({rec.rows} rows)")
+    print(
+        f"simulated {args.steps} steps ({args.steps * args.dt:g} s) of {network.n_masses} "
+        f"masses and {network.n_springs} springs ({args.arm} arm): {out} "
+        f"({rec.rows} rows)"
+    )
     return 0

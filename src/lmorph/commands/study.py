@@ -26,18 +26,36 @@ def register(subparsers: Any) -> None:
         "--workers 2 --set study.networks=20",
     )
     p.add_argument("study", metavar="STUDY.toml", help="study file")
-    p.add_argument("-o", "--output", metavar="DIR", default=None,
-                   help="output folder (default: runs/<study name>); an existing one resumes")
-    p.add_argument("--workers", type=int, default=None, metavar="N",
-                   help="local worker processes (default: all cores; 1: serial, in this "
-                   "process)")
-    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
-                   help="run on a Dask distributed scheduler, e.g. tcp://host:8786 (needs "
-                   "pip install 'lmorph[dask]')")
-    p.add_argument("--set", dest="overrides", action="append", default=[],
-                   metavar="key.path=value",
-                   help="override one key of the study file, value in TOML syntax (repeatable),"
-                   " e.g. --set study.networks=20 --set experiment.learning.noise=0.01")
+    p.add_argument(
+        "-o",
+        "--output",
+        metavar="DIR",
+        default=None,
+        help="output folder (default: runs/<study name>); an existing one resumes",
+    )
+    p.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        metavar="N",
+        help="local worker processes (default: all cores; 1: serial, in this process)",
+    )
+    p.add_argument(
+        "--scheduler",
+        default=None,
+        metavar="ADDRESS",
+        help="run on a Dask distributed scheduler, e.g. tcp://host:8786 (needs "
+        "pip install 'lmorph[dask]')",
+    )
+    p.add_argument(
+        "--set",
+        dest="overrides",
+        action="append",
+        default=[],
+        metavar="key.path=value",
+        help="override one key of the study file, value in TOML syntax (repeatable),"
+        " e.g. --set study.networks=20 --set experiment.learning.noise=0.01",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -49,33 +67,45 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.output) if args.output else Path("runs") / study.name
     t0 = time.perf_counter()
     with make_executor(args.workers, args.scheduler) as (executor, where):
-        print(f"study          {study.name}: {len(study.variants)} variant(s), "
-              f"{study.settings.networks} networks per family, on {where}", file=sys.stderr)
-        result = run_study(study, out, executor=executor,
-                           progress=False if args.no_progress else None)
+        print(
+            f"study          {study.name}: {len(study.variants)} variant(s), "
+            f"{study.settings.networks} networks per family, on {where}",
+            file=sys.stderr,
+        )
+        result = run_study(
+            study, out, executor=executor, progress=False if args.no_progress else None
+        )
     wall = time.perf_counter() - t0
-    print(f"rows           {len(result.rows)} ({result.ran} run now, {result.resumed} resumed)"
-          f" in {wall:.1f} s")
+    print(
+        f"rows           {len(result.rows)} ({result.ran} run now, {result.resumed} resumed)"
+        f" in {wall:.1f} s"
+    )
     for c in result.summary["comparisons"]:
         if c["test"] == "fisher_exact":
             eff = f"rate {c['grown']:.3f} vs {c['other']:.3f}"
         else:
             eff = f"delta {c['delta']:+.3f}" if c["delta"] is not None else "delta -"
         p = c.get("p_holm")
-        print(f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} {eff:24s} "
-              f"p_holm {p:.3g}  favours {c['favours']}" if p is not None else
-              f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} no data")
+        print(
+            f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} {eff:24s} "
+            f"p_holm {p:.3g}  favours {c['favours']}"
+            if p is not None
+            else f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} no data"
+        )
     for c in result.summary.get("paired_comparisons", []):
         if c["test"] == "mcnemar_exact":
-            eff = (f"pairs +{c['grown_only']}/-{c['other_only']} "
-                   f"diff {c['difference']:+.3f}")
+            eff = f"pairs +{c['grown_only']}/-{c['other_only']} diff {c['difference']:+.3f}"
         else:
             eff = f"paired r {c['r']:+.3f}" if c["r"] is not None else "paired r -"
         p = c.get("p_holm")
-        sign = (f"; sign test p_holm {c['sign_p_holm']:.3g}"
-                if c.get("sign_p_holm") is not None else "")
-        print(f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} {eff:24s} "
-              f"p_holm {p:.3g}  favours {c['favours']}  (paired{sign})" if p is not None else
-              f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} no data (paired)")
+        sign = (
+            f"; sign test p_holm {c['sign_p_holm']:.3g}" if c.get("sign_p_holm") is not None else ""
+        )
+        print(
+            f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} {eff:24s} "
+            f"p_holm {p:.3g}  favours {c['favours']}  (paired{sign})"
+            if p is not None
+            else f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} no data (paired)"
+        )
     print(f"report         {out / 'report.html'}")
     return 0

@@ -44,8 +44,9 @@ class Guidance:
     path_t0: float
 
 
-def path_angles(arm: ArmGeometry, traj: Trajectory, phases: FloatArray, elbow: str,
-                singularity: float) -> FloatArray:
+def path_angles(
+    arm: ArmGeometry, traj: Trajectory, phases: FloatArray, elbow: str, singularity: float
+) -> FloatArray:
     """IK angles (n, 2) at the given phases, unwrapped; checks reach and singularities.
 
     Raises:
@@ -67,9 +68,17 @@ def path_angles(arm: ArmGeometry, traj: Trajectory, phases: FloatArray, elbow: s
     return np.unwrap(q, axis=0)
 
 
-def guidance(arm: ArmGeometry, traj: Trajectory, steps: int, dt: float, *,
-             elbow: str = "up", approach: float = 2.0, singularity: float = 0.05,
-             t0: float = 0.0) -> Guidance:
+def guidance(
+    arm: ArmGeometry,
+    traj: Trajectory,
+    steps: int,
+    dt: float,
+    *,
+    elbow: str = "up",
+    approach: float = 2.0,
+    singularity: float = 0.05,
+    t0: float = 0.0,
+) -> Guidance:
     """The guided motion for ``steps`` steps of ``dt`` s starting from the arm's initial pose.
 
     Args:
@@ -111,5 +120,6 @@ def guidance(arm: ArmGeometry, traj: Trajectory, steps: int, dt: float, *,
     target = forward(arm, q)
     for a in (time, q, v, target):
         a.setflags(write=False)
-    return Guidance(time=time, angles=q, v_pre=v, target=target, approach_steps=n_app,
-                    path_t0=t0 + n_app * dt)
+    return Guidance(
+        time=time, angles=q, v_pre=v, target=target, approach_steps=n_app, path_t0=t0 + n_app * dt
+    )

@@ -40,7 +40,7 @@ class MetricOptions:
 
     lost_threshold: float = 0.5
     stop_fraction: float = 0.2
-    hold: float = 0.5          # cycles the error must stay in band to count as recovered
+    hold: float = 0.5  # cycles the error must stay in band to count as recovered
     band_rel: float = 0.1
     band_abs: float = 0.02
     success_recovery: float = 1.5  # cycles: a run succeeds when every blow recovers within it
@@ -59,10 +59,17 @@ def _f(x: float) -> float | None:
     return None if x is None or not math.isfinite(x) else float(x)
 
 
-def control_metrics(time: ArrayLike, effector: ArrayLike, traj: Trajectory, *,
-                    fade_time: float, path_t0: float, blows: Sequence[Blow] = (),
-                    options: MetricOptions = MetricOptions(),
-                    diverged: tuple[float, str] | None = None) -> dict[str, Any]:
+def control_metrics(
+    time: ArrayLike,
+    effector: ArrayLike,
+    traj: Trajectory,
+    *,
+    fade_time: float,
+    path_t0: float,
+    blows: Sequence[Blow] = (),
+    options: MetricOptions = MetricOptions(),
+    diverged: tuple[float, str] | None = None,
+) -> dict[str, Any]:
     """Metrics of an exploitation run.
 
     Args:
@@ -106,10 +113,16 @@ def control_metrics(time: ArrayLike, effector: ArrayLike, traj: Trajectory, *,
         expected = perim * (tt[-1] - tt[0]) / T
         rmse = float(np.sqrt(np.mean(es**2)))
         cyc = {
-            "index": k - k0, "phase": phase, "start": float(a), "complete": complete,
-            "rmse": rmse, "max_error": float(es.max()),
-            "rel_rmse": rmse / scale, "rel_max_error": float(es.max()) / scale,
-            "phase_rmse": float(np.sqrt(np.mean(ep**2))), "phase_max_error": float(ep.max()),
+            "index": k - k0,
+            "phase": phase,
+            "start": float(a),
+            "complete": complete,
+            "rmse": rmse,
+            "max_error": float(es.max()),
+            "rel_rmse": rmse / scale,
+            "rel_max_error": float(es.max()) / scale,
+            "phase_rmse": float(np.sqrt(np.mean(ep**2))),
+            "phase_max_error": float(ep.max()),
             "rel_phase_rmse": float(np.sqrt(np.mean(ep**2))) / scale,
             "drift": float(np.hypot(*(centroid - tc))),
             "drift_vector": [float(v) for v in centroid - tc],
@@ -118,12 +131,16 @@ def control_metrics(time: ArrayLike, effector: ArrayLike, traj: Trajectory, *,
         cycles.append(cyc)
         if a >= fade_time - 1e-9 and lost_reason is None:
             if rmse > options.lost_threshold * scale:
-                lost_reason = (f"cycle {cyc['index']}: shape RMSE {rmse:.3g} > "
-                               f"{options.lost_threshold:g} × scale {scale:.3g}")
+                lost_reason = (
+                    f"cycle {cyc['index']}: shape RMSE {rmse:.3g} > "
+                    f"{options.lost_threshold:g} × scale {scale:.3g}"
+                )
                 lost_time = float(a)
             elif expected > 0 and travelled < options.stop_fraction * expected:
-                lost_reason = (f"cycle {cyc['index']}: the arm stopped off the path (travelled "
-                               f"{travelled / expected:.2f} of the path length)")
+                lost_reason = (
+                    f"cycle {cyc['index']}: the arm stopped off the path (travelled "
+                    f"{travelled / expected:.2f} of the path length)"
+                )
                 lost_time = float(a)
         k += 1
     if diverged is not None and lost_reason is None:
@@ -134,8 +151,10 @@ def control_metrics(time: ArrayLike, effector: ArrayLike, traj: Trajectory, *,
     for bw in blows:
         blow_out.append(_recovery(t, e_shape, bw, starts, fade_time, T, scale, options))
     free = t >= fade_time
-    recovered = all(bw["recovery_time"] is not None
-                    and bw["recovery_time"] <= options.success_recovery * T for bw in blow_out)
+    recovered = all(
+        bw["recovery_time"] is not None and bw["recovery_time"] <= options.success_recovery * T
+        for bw in blow_out
+    )
     summary = {}
     for name, err in (("shape_error", e_shape), ("phase_error", e_phase)):
         if np.any(free):
@@ -145,8 +164,13 @@ def control_metrics(time: ArrayLike, effector: ArrayLike, traj: Trajectory, *,
             summary[name] = {"rmse": None, "max": None, "rel_rmse": None}
     free_cycles = [c for c in cycles if c["phase"] == "free" and c["complete"]]
     return {
-        "trajectory": {"kind": traj.kind, "scale": scale, "period": T,
-                       "centroid": [float(v) for v in traj.centroid], "perimeter": perim},
+        "trajectory": {
+            "kind": traj.kind,
+            "scale": scale,
+            "period": T,
+            "centroid": [float(v) for v in traj.centroid],
+            "perimeter": perim,
+        },
         "cycles": cycles,
         "blows": blow_out,
         "lost_control": lost_reason is not None,
@@ -162,11 +186,24 @@ def control_metrics(time: ArrayLike, effector: ArrayLike, traj: Trajectory, *,
     }
 
 
-def _recovery(t: np.ndarray, e: np.ndarray, bw: Blow, starts: list[float], fade_time: float,
-              T: float, scale: float, opt: MetricOptions) -> dict[str, Any]:
-    out: dict[str, Any] = {"start": float(bw.start), "duration": float(bw.duration),
-                           "force": [float(v) for v in bw.force], "recovery_time": None,
-                           "band": None, "peak_error": None}
+def _recovery(
+    t: np.ndarray,
+    e: np.ndarray,
+    bw: Blow,
+    starts: list[float],
+    fade_time: float,
+    T: float,
+    scale: float,
+    opt: MetricOptions,
+) -> dict[str, Any]:
+    out: dict[str, Any] = {
+        "start": float(bw.start),
+        "duration": float(bw.duration),
+        "force": [float(v) for v in bw.force],
+        "recovery_time": None,
+        "band": None,
+        "peak_error": None,
+    }
     lo = max(bw.start - T, fade_time) if bw.start - fade_time >= 0.25 * T else bw.start - T
     pre = (t >= lo) & (t < bw.start)
     after = t >= bw.start
@@ -176,8 +213,9 @@ def _recovery(t: np.ndarray, e: np.ndarray, bw: Blow, starts: list[float], fade_
     out["band"] = band
     nxt = min((s for s in starts if s > bw.start + 1e-12), default=math.inf)
     win = after & (t < nxt)
-    out["peak_error"] = float(e[win & (t < bw.start + T)].max()) if np.any(
-        win & (t < bw.start + T)) else None
+    out["peak_error"] = (
+        float(e[win & (t < bw.start + T)].max()) if np.any(win & (t < bw.start + T)) else None
+    )
     idx = np.flatnonzero(win)
     ok = e[idx] <= band
     tw = t[idx]

@@ -43,36 +43,53 @@ class ExploitationSection(BaseModel):
     """The ``[exploitation]`` table of an experiment file (every key has a default)."""
 
     model_config = ConfigDict(extra="forbid")
-    guided_cycles: float = Field(1.0, ge=0, allow_inf_nan=False,
-                                 description="guided cycles before the fade (paper: one)")
+    guided_cycles: float = Field(
+        1.0, ge=0, allow_inf_nan=False, description="guided cycles before the fade (paper: one)"
+    )
     fade: FadeKind = "linear"
-    fade_cycles: float = Field(0.5, gt=0, allow_inf_nan=False,
-                               description="t1 in periods (paper: half a cycle)")
-    free_cycles: float = Field(5.0, gt=0, allow_inf_nan=False,
-                               description="free-running cycles after the fade")
-    sensor_noise: float = Field(0.0, ge=0, allow_inf_nan=False,
-                                description="σ of noise on the lengths the readout sees")
-    lost_threshold: float = Field(0.5, gt=0, description="shape RMSE per cycle / scale that "
-                                  "counts as lost control")
-    stop_fraction: float = Field(0.2, ge=0, lt=1, description="travelled / expected path length "
-                                 "below which the arm counts as stopped")
-    recovery_hold: float = Field(0.5, gt=0, description="cycles the error must stay in its "
-                                 "pre-blow band to count as recovered")
-    recovery_limit: float = Field(1.5, gt=0, description="cycles within which every blow must "
-                                  "recover for the run to count as a success")
-
+    fade_cycles: float = Field(
+        0.5, gt=0, allow_inf_nan=False, description="t1 in periods (paper: half a cycle)"
+    )
+    free_cycles: float = Field(
+        5.0, gt=0, allow_inf_nan=False, description="free-running cycles after the fade"
+    )
+    sensor_noise: float = Field(
+        0.0, ge=0, allow_inf_nan=False, description="σ of noise on the lengths the readout sees"
+    )
+    lost_threshold: float = Field(
+        0.5, gt=0, description="shape RMSE per cycle / scale that counts as lost control"
+    )
+    stop_fraction: float = Field(
+        0.2,
+        ge=0,
+        lt=1,
+        description="travelled / expected path length below which the arm counts as stopped",
+    )
+    recovery_hold: float = Field(
+        0.5,
+        gt=0,
+        description="cycles the error must stay in its pre-blow band to count as recovered",
+    )
+    recovery_limit: float = Field(
+        1.5,
+        gt=0,
+        description="cycles within which every blow must recover for the run to count as a success",
+    )
 
 
 class PerturbationSection(BaseModel):
     """One ``[[perturbation]]`` table: a blow on masses (paper: 5 N along x on all masses)."""
 
     model_config = ConfigDict(extra="forbid")
-    start: float = Field(15.0, ge=0, allow_inf_nan=False,
-                         description="s after the start of the fade (exploitation clock)")
+    start: float = Field(
+        15.0,
+        ge=0,
+        allow_inf_nan=False,
+        description="s after the start of the fade (exploitation clock)",
+    )
     duration: float = Field(0.5, gt=0, allow_inf_nan=False, description="s")
     force: tuple[float, float] = Field((5.0, 0.0), description="N on each mass")
     masses: list[int] | None = Field(None, description="mass indices; omitted = all free masses")
-
 
 
 @dataclass(frozen=True, eq=False)
@@ -105,8 +122,9 @@ class ControlResult:
     metrics: dict[str, Any] = field(default_factory=dict)
 
 
-def _drive_perturbation(n: int, dt: float, sigma: float, tau: float,
-                        rng: np.random.Generator) -> FloatArray:
+def _drive_perturbation(
+    n: int, dt: float, sigma: float, tau: float, rng: np.random.Generator
+) -> FloatArray:
     """Smooth zero-mean angle deviations (n, 2), std ``sigma`` rad, correlation time ``tau`` s
     (white noise through two first-order low-pass filters), ramped in over ``tau``."""
     from scipy.signal import lfilter
@@ -115,14 +133,15 @@ def _drive_perturbation(n: int, dt: float, sigma: float, tau: float,
     x = rng.normal(size=(n, 2))
     for _ in range(2):
         x = lfilter([1 - a], [1, -a], x, axis=0)
-    sd = x[n // 4:].std(axis=0) if n > 8 else np.ones(2)
+    sd = x[n // 4 :].std(axis=0) if n > 8 else np.ones(2)
     x = x / np.where(sd > 0, sd, 1.0) * sigma
     ramp = np.clip(np.arange(n) * dt / tau, 0.0, 1.0)
     return x * ramp[:, None]
 
 
-def attractor_targets(arm: ArmGeometry, cycle: FloatArray, angles: FloatArray, gain: float,
-                      dt: float) -> FloatArray:
+def attractor_targets(
+    arm: ArmGeometry, cycle: FloatArray, angles: FloatArray, gain: float, dt: float
+) -> FloatArray:
     """Joint velocities (rows, 2) that follow the path and pull back onto it.
 
     ``cycle``: (m + 1, 2) rad, one guided cycle on the step grid; ``angles``: (rows, 2) rad,
@@ -144,13 +163,19 @@ def attractor_targets(arm: ArmGeometry, cycle: FloatArray, angles: FloatArray, g
     return np.linalg.solve(jacobian(arm, angles), u[..., None])[..., 0]
 
 
-def run_control(network: Network, arm: ArmGeometry, trajectory: TrajectorySection | Trajectory,
-                learning: LearningSection | None = None,
-                exploitation: ExploitationSection | None = None,
-                perturbations: Sequence[PerturbationSection] = (),
-                physics: Any = None, seed: int | np.random.SeedSequence = 0, *,
-                traj_options: TrajectorySection | None = None,
-                record_positions: bool = False) -> ControlResult:
+def run_control(
+    network: Network,
+    arm: ArmGeometry,
+    trajectory: TrajectorySection | Trajectory,
+    learning: LearningSection | None = None,
+    exploitation: ExploitationSection | None = None,
+    perturbations: Sequence[PerturbationSection] = (),
+    physics: Any = None,
+    seed: int | np.random.SeedSequence = 0,
+    *,
+    traj_options: TrajectorySection | None = None,
+    record_positions: bool = False,
+) -> ControlResult:
     """Learn a readout on ``network`` and let it drive the arm; see the module docstring.
 
     Args:
@@ -197,9 +222,9 @@ def run_control(network: Network, arm: ArmGeometry, trajectory: TrajectorySectio
     drive = gt.v_pre
     if learning.drive_noise > 0:
         dev = np.zeros((n_train + 1, 2))
-        dev[gt.approach_steps:] = _drive_perturbation(
-            n_cyc + 1, dt, learning.drive_noise, learning.drive_tau,
-            np.random.default_rng(s_drive))
+        dev[gt.approach_steps :] = _drive_perturbation(
+            n_cyc + 1, dt, learning.drive_noise, learning.drive_tau, np.random.default_rng(s_drive)
+        )
         drive = np.diff(gt.angles + dev, axis=0) / dt
     rec_t = simulate(network, n_train, config=cfg, v_pre=drive)
     start = gt.approach_steps
@@ -208,12 +233,24 @@ def run_control(network: Network, arm: ArmGeometry, trajectory: TrajectorySectio
         off = gt.angles[start:n_train] - np.asarray(rec_t.angles)[start:n_train]
         y = gt.v_pre[start:] + learning.gain * off
     elif learning.target == "attractor":
-        y = attractor_targets(arm, gt.angles[start:start + steps_per_cycle + 1],
-                              np.asarray(rec_t.angles)[start:n_train], learning.gain, dt)
+        y = attractor_targets(
+            arm,
+            gt.angles[start : start + steps_per_cycle + 1],
+            np.asarray(rec_t.angles)[start:n_train],
+            learning.gain,
+            dt,
+        )
     else:
         y = gt.v_pre[start:]
-    fit = fit_readout(L, y, noise=learning.noise, washout=learning.washout, ridge=learning.ridge,
-                      bias=learning.bias, rng=np.random.default_rng(s_noise))
+    fit = fit_readout(
+        L,
+        y,
+        noise=learning.noise,
+        washout=learning.washout,
+        ridge=learning.ridge,
+        bias=learning.bias,
+        rng=np.random.default_rng(s_noise),
+    )
     readout = Readout(weights=np.array(fit.weights), bias=np.array(fit.bias))
 
     # ---- 2. exploitation run
@@ -226,15 +263,26 @@ def run_control(network: Network, arm: ArmGeometry, trajectory: TrajectorySectio
     t1 = exploitation.fade_cycles * T
     lam = fade(ge.time[:-1] - t_offset, t1, exploitation.fade)
     lam.setflags(write=False)
-    forces = [ForceWindow(start=p.start + t_offset, duration=p.duration,
-                          force=(float(p.force[0]), float(p.force[1])),
-                          masses=None if p.masses is None else tuple(p.masses))
-              for p in perturbations]
-    blows = [Blow(p.start, p.duration, (float(p.force[0]), float(p.force[1])))
-             for p in perturbations]
+    forces = [
+        ForceWindow(
+            start=p.start + t_offset,
+            duration=p.duration,
+            force=(float(p.force[0]), float(p.force[1])),
+            masses=None if p.masses is None else tuple(p.masses),
+        )
+        for p in perturbations
+    ]
+    blows = [
+        Blow(p.start, p.duration, (float(p.force[0]), float(p.force[1]))) for p in perturbations
+    ]
     diverged = None
-    sim_kw = {"config": cfg, "readout": readout, "forces": forces,
-              "sensor_noise": exploitation.sensor_noise, "record_positions": record_positions}
+    sim_kw = {
+        "config": cfg,
+        "readout": readout,
+        "forces": forces,
+        "sensor_noise": exploitation.sensor_noise,
+        "record_positions": record_positions,
+    }
     try:
         first = np.random.SeedSequence(s_sensor.entropy, spawn_key=s_sensor.spawn_key)
         rec_e = simulate(network, n_exp, v_pre=ge.v_pre, lam=lam, seed=first, **sim_kw)
@@ -245,37 +293,61 @@ def run_control(network: Network, arm: ArmGeometry, trajectory: TrajectorySectio
         diverged = ((fail * dt) - t_offset, str(exc))
         keep = max(fail - 2, 1)
         again = np.random.SeedSequence(s_sensor.entropy, spawn_key=s_sensor.spawn_key)
-        rec_e = simulate(network, keep, v_pre=ge.v_pre[:keep], lam=lam[:keep], seed=again,
-                         **sim_kw)
+        rec_e = simulate(network, keep, v_pre=ge.v_pre[:keep], lam=lam[:keep], seed=again, **sim_kw)
     time = np.asarray(rec_e.time) - t_offset
     eff = np.asarray(rec_e.effector)
     path_t0 = float(ge.path_t0) - t_offset
-    opts = MetricOptions(lost_threshold=exploitation.lost_threshold,
-                         stop_fraction=exploitation.stop_fraction,
-                         hold=exploitation.recovery_hold,
-                         success_recovery=exploitation.recovery_limit)
-    m = control_metrics(time, eff, traj, fade_time=t1, path_t0=path_t0, blows=blows,
-                        options=opts, diverged=diverged)
+    opts = MetricOptions(
+        lost_threshold=exploitation.lost_threshold,
+        stop_fraction=exploitation.stop_fraction,
+        hold=exploitation.recovery_hold,
+        success_recovery=exploitation.recovery_limit,
+    )
+    m = control_metrics(
+        time, eff, traj, fade_time=t1, path_t0=path_t0, blows=blows, options=opts, diverged=diverged
+    )
     if diverged is not None:
         m["success"] = False
     metrics = {
         "network": {"masses": network.n_masses, "springs": network.n_springs},
         "trajectory": m.pop("trajectory"),
-        "schedule": {"guided_start": -exploitation.guided_cycles * T, "fade_time": t1,
-                     "fade": exploitation.fade, "end": float(n_exp * dt - t_offset),
-                     "approach_steps": int(ge.approach_steps), "dt": dt},
-        "training": {"nrmse": [float(v) for v in fit.nrmse],
-                     "nrmse_clean": [float(v) for v in fit.nrmse_clean], "rows": fit.rows,
-                     "noise": learning.noise, "ridge": learning.ridge, "bias": learning.bias,
-                     "washout": learning.washout, "target": learning.target},
+        "schedule": {
+            "guided_start": -exploitation.guided_cycles * T,
+            "fade_time": t1,
+            "fade": exploitation.fade,
+            "end": float(n_exp * dt - t_offset),
+            "approach_steps": int(ge.approach_steps),
+            "dt": dt,
+        },
+        "training": {
+            "nrmse": [float(v) for v in fit.nrmse],
+            "nrmse_clean": [float(v) for v in fit.nrmse_clean],
+            "rows": fit.rows,
+            "noise": learning.noise,
+            "ridge": learning.ridge,
+            "bias": learning.bias,
+            "washout": learning.washout,
+            "target": learning.target,
+        },
         **m,
     }
     target = traj.at_time(time, t0=path_t0)
     for a in (time, target):
         a.setflags(write=False)
-    return ControlResult(trajectory=traj, training=rec_t, train_guidance=gt, fit=fit,
-                         readout=readout, exploitation=rec_e, guidance=ge, lam=lam,
-                         t_offset=t_offset, time=time, target=target, metrics=metrics)
+    return ControlResult(
+        trajectory=traj,
+        training=rec_t,
+        train_guidance=gt,
+        fit=fit,
+        readout=readout,
+        exploitation=rec_e,
+        guidance=ge,
+        lam=lam,
+        t_offset=t_offset,
+        time=time,
+        target=target,
+        metrics=metrics,
+    )
 
 
 def _failure_step(exc: Exception, n: int) -> int:
@@ -308,7 +380,9 @@ def summarize(seed: int, result: ControlResult | None, error: str | None = None)
         return {"seed": seed, "success": False, "lost_control": True, "error": error}
     m = result.metrics
     return {
-        "seed": seed, "success": bool(m["success"]), "lost_control": bool(m["lost_control"]),
+        "seed": seed,
+        "success": bool(m["success"]),
+        "lost_control": bool(m["lost_control"]),
         "reason": m["lost_control_reason"],
         "nrmse": m["training"]["nrmse"],
         "free_rmse": m["free_run"]["shape_error"]["rmse"],
@@ -332,8 +406,13 @@ def _one(args: tuple) -> dict:
     return summarize(seed, res)
 
 
-def sweep(seeds: Iterable[int], make_network: Callable[[int], Network], *,
-          executor: Executor | None = None, **run_kwargs: Any) -> SweepResult:
+def sweep(
+    seeds: Iterable[int],
+    make_network: Callable[[int], Network],
+    *,
+    executor: Executor | None = None,
+    **run_kwargs: Any,
+) -> SweepResult:
     """Run :func:`run_control` for each seed on ``make_network(seed)``; report the success rate.
 
     ``run_kwargs`` are :func:`run_control`'s (``arm``, ``trajectory``, ``learning``, ...).
@@ -348,12 +427,22 @@ def sweep(seeds: Iterable[int], make_network: Callable[[int], Network], *,
     return SweepResult(seeds=seeds, rows=tuple(rows), success_rate=rate)
 
 
-def success_rate(seeds: Iterable[int], make_network: Callable[[int], Network],
-                 **run_kwargs: Any) -> float:
+def success_rate(
+    seeds: Iterable[int], make_network: Callable[[int], Network], **run_kwargs: Any
+) -> float:
     """Share of seeds whose run succeeds (see :func:`sweep`)."""
     return sweep(seeds, make_network, **run_kwargs).success_rate
 
 
-__all__ = ["ControlResult", "ExploitationSection", "PerturbationSection", "SweepResult",
-           "TrajectoryError", "attractor_targets", "run_control", "success_rate", "summarize",
-           "sweep"]
+__all__ = [
+    "ControlResult",
+    "ExploitationSection",
+    "PerturbationSection",
+    "SweepResult",
+    "TrajectoryError",
+    "attractor_targets",
+    "run_control",
+    "success_rate",
+    "summarize",
+    "sweep",
+]

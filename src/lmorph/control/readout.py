@@ -25,28 +25,44 @@ class LearningSection(BaseModel):
     """The ``[learning]`` table of an experiment file (every key has a default)."""
 
     model_config = ConfigDict(extra="forbid")
-    cycles: float = Field(5.0, gt=0, allow_inf_nan=False,
-                          description="training cycles of the trajectory after the approach")
-    noise: float = Field(0.0, ge=0, allow_inf_nan=False,
-                         description="σ of the white noise added to recorded lengths")
+    cycles: float = Field(
+        5.0,
+        gt=0,
+        allow_inf_nan=False,
+        description="training cycles of the trajectory after the approach",
+    )
+    noise: float = Field(
+        0.0, ge=0, allow_inf_nan=False, description="σ of the white noise added to recorded lengths"
+    )
     washout: int = Field(300, ge=0, description="steps dropped at the start of the training run")
-    ridge: float = Field(0.0, ge=0, allow_inf_nan=False,
-                         description="ridge penalty; 0 = plain least squares (the paper)")
+    ridge: float = Field(
+        0.0,
+        ge=0,
+        allow_inf_nan=False,
+        description="ridge penalty; 0 = plain least squares (the paper)",
+    )
     bias: bool = Field(False, description="fit a bias term b (the paper: none)")
     target: Literal["velocity", "corrective", "attractor"] = Field(
-        "velocity", description="'velocity': v_pre (the paper); 'corrective': v_pre + "
+        "velocity",
+        description="'velocity': v_pre (the paper); 'corrective': v_pre + "
         "gain·(θ_guided − θ), the guided velocity plus a pull back to the guided pose of the "
         "same time; 'attractor': v_pre(θ*) + gain·(θ* − θ) with θ* the nearest point of the "
-        "guided cycle in joint space (a vector field that depends on the pose only)")
-    gain: float = Field(1.0, ge=0, allow_inf_nan=False,
-                        description="1/s, the pull of target = 'corrective'")
-    drive_noise: float = Field(0.0, ge=0, allow_inf_nan=False,
-                               description="rad, σ of the smooth deviations added to the "
-                               "training drive (teacher forcing noise; the arm leaves the path "
-                               "a little)")
-    drive_tau: float = Field(0.5, gt=0, allow_inf_nan=False,
-                             description="s, correlation time of the drive noise")
-
+        "guided cycle in joint space (a vector field that depends on the pose only)",
+    )
+    gain: float = Field(
+        1.0, ge=0, allow_inf_nan=False, description="1/s, the pull of target = 'corrective'"
+    )
+    drive_noise: float = Field(
+        0.0,
+        ge=0,
+        allow_inf_nan=False,
+        description="rad, σ of the smooth deviations added to the "
+        "training drive (teacher forcing noise; the arm leaves the path "
+        "a little)",
+    )
+    drive_tau: float = Field(
+        0.5, gt=0, allow_inf_nan=False, description="s, correlation time of the drive noise"
+    )
 
 
 @dataclass(frozen=True, eq=False)
@@ -77,9 +93,16 @@ def nrmse(y_true: ArrayLike, y_pred: ArrayLike) -> FloatArray:
     return np.where(sd > 0, err / np.where(sd > 0, sd, 1.0), np.where(err > 0, np.inf, 0.0))
 
 
-def fit_readout(lengths: ArrayLike, targets: ArrayLike, *, noise: float = 0.0, washout: int = 300,
-                ridge: float = 0.0, bias: bool = False,
-                rng: np.random.Generator | None = None) -> Fit:
+def fit_readout(
+    lengths: ArrayLike,
+    targets: ArrayLike,
+    *,
+    noise: float = 0.0,
+    washout: int = 300,
+    ridge: float = 0.0,
+    bias: bool = False,
+    rng: np.random.Generator | None = None,
+) -> Fit:
     """Fit ``targets ≈ (lengths + noise)·Wᵀ + b`` after dropping ``washout`` rows.
 
     Args:
@@ -97,8 +120,9 @@ def fit_readout(lengths: ArrayLike, targets: ArrayLike, *, noise: float = 0.0, w
         raise ValueError(f"lengths {L.shape} and targets {y.shape} must be (rows, ·) alike")
     springs = L.shape[1]
     if springs < 1:
-        raise SimulationError("the network has no springs: a readout of spring lengths needs "
-                              "at least one")
+        raise SimulationError(
+            "the network has no springs: a readout of spring lengths needs at least one"
+        )
     L = L[washout:]
     y = y[washout:]
     cols = springs + int(bias)
@@ -138,8 +162,9 @@ def fit_readout(lengths: ArrayLike, targets: ArrayLike, *, noise: float = 0.0, w
     b = np.asarray(b, dtype=np.float64)
     fitted = Ln @ w.T + b
     clean = L @ w.T + b
-    out = Fit(weights=w, bias=b, nrmse=nrmse(y, fitted), nrmse_clean=nrmse(y, clean),
-              rows=int(L.shape[0]))
+    out = Fit(
+        weights=w, bias=b, nrmse=nrmse(y, fitted), nrmse_clean=nrmse(y, clean), rows=int(L.shape[0])
+    )
     for a in (out.weights, out.bias, out.nrmse, out.nrmse_clean):
         a.setflags(write=False)
     return out

@@ -37,8 +37,15 @@ _KIND_KEYS: dict[str, set[str]] = {
     "circle": {"center", "radius", "start_deg", "direction"},
     "ellipse": {"center", "radii", "rotation_deg", "start_deg", "direction"},
     "figure-eight": {"center", "radii", "rotation_deg", "start_deg", "direction"},
-    "lissajous": {"center", "radii", "rotation_deg", "frequencies", "phase_deg", "start_deg",
-                  "direction"},
+    "lissajous": {
+        "center",
+        "radii",
+        "rotation_deg",
+        "frequencies",
+        "phase_deg",
+        "start_deg",
+        "direction",
+    },
     "csv": {"file", "resample"},
 }
 _COMMON = {"kind", "period", "elbow", "approach", "singularity"}
@@ -61,8 +68,12 @@ class TrajectorySection(BaseModel):
     file: str | None = None
     resample: Literal["arclength", "time"] = "arclength"
     elbow: Literal["up", "down"] = "up"
-    approach: float = Field(2.0, ge=0, allow_inf_nan=False,
-                            description="s to move from the arm's initial pose to the path start")
+    approach: float = Field(
+        2.0,
+        ge=0,
+        allow_inf_nan=False,
+        description="s to move from the arm's initial pose to the path start",
+    )
     singularity: float = Field(0.05, gt=0, lt=1, description="smallest |sin theta2| allowed")
 
     @model_validator(mode="after")
@@ -77,7 +88,6 @@ class TrajectorySection(BaseModel):
         if self.kind == "lissajous" and min(self.frequencies) < 1:
             raise ValueError("frequencies must be >= 1")
         return self
-
 
 
 @dataclass(frozen=True, eq=False)
@@ -161,8 +171,12 @@ class Trajectory:
             a = poly[(idx + shift) % m]
             b = poly[(idx + shift + 1) % m]
             ab = b - a
-            u = np.clip(np.einsum("ij,ij->i", flat - a, ab)
-                        / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300), 0.0, 1.0)
+            u = np.clip(
+                np.einsum("ij,ij->i", flat - a, ab)
+                / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300),
+                0.0,
+                1.0,
+            )
             best = np.minimum(best, np.hypot(*(flat - a - u[:, None] * ab).T))
         return best.reshape(p.shape[:-1])
 
@@ -172,8 +186,9 @@ def _rot(xy: FloatArray, deg: float) -> FloatArray:
     return xy @ np.array([[c, s], [-s, c]])
 
 
-def make_trajectory(section: TrajectorySection, base: Path | None = None,
-                    m: int = 4096) -> Trajectory:
+def make_trajectory(
+    section: TrajectorySection, base: Path | None = None, m: int = 4096
+) -> Trajectory:
     """Build the :class:`Trajectory` of a ``[trajectory]`` table.
 
     Args:
@@ -192,14 +207,16 @@ def make_trajectory(section: TrajectorySection, base: Path | None = None,
         xy = c + _rot(np.stack([a * np.cos(phi), b * np.sin(phi)], axis=1), sec.rotation_deg)
     elif sec.kind == "figure-eight":
         a, b = sec.radii
-        xy = c + _rot(np.stack([a * np.sin(phi), b * np.sin(phi) * np.cos(phi)], axis=1),
-                      sec.rotation_deg)
+        xy = c + _rot(
+            np.stack([a * np.sin(phi), b * np.sin(phi) * np.cos(phi)], axis=1), sec.rotation_deg
+        )
     elif sec.kind == "lissajous":
         a, b = sec.radii
         fx, fy = sec.frequencies
         ph = math.radians(sec.phase_deg)
-        xy = c + _rot(np.stack([a * np.sin(fx * phi + ph), b * np.sin(fy * phi)], axis=1),
-                      sec.rotation_deg)
+        xy = c + _rot(
+            np.stack([a * np.sin(fx * phi + ph), b * np.sin(fy * phi)], axis=1), sec.rotation_deg
+        )
     else:
         path = Path(sec.file)  # type: ignore[arg-type]
         if base is not None and not path.is_absolute():

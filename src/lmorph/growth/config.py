@@ -84,7 +84,10 @@ class ArmSection(BaseModel):
             return np.zeros((0, 2))
         g = self.geometry()
         return attachment_points(
-            g, g.angles, [i.segment for i in self.inputs], [i.at for i in self.inputs],
+            g,
+            g.angles,
+            [i.segment for i in self.inputs],
+            [i.at for i in self.inputs],
             [i.offset for i in self.inputs],
         )
 
@@ -144,7 +147,7 @@ class BoxRegion(BaseModel):
         return rng.uniform(np.asarray(self.min), np.asarray(self.max), size=(n, 2))
 
     def describe(self) -> str:
-        return (f"box ({self.min[0]:g}, {self.min[1]:g})..({self.max[0]:g}, {self.max[1]:g})")
+        return f"box ({self.min[0]:g}, {self.min[1]:g})..({self.max[0]:g}, {self.max[1]:g})"
 
 
 Region = Annotated[DiscRegion | BoxRegion, Field(discriminator="shape")]
@@ -430,8 +433,11 @@ def clean_validation_error(exc: ValidationError) -> ValidationError:
             line_errors.append({"type": kind, "loc": loc, "input": err.get("input")})
             continue
         line_errors.append(
-            {"type": PydanticCustomError(kind, msg.replace("{", "(").replace("}", ")")),
-             "loc": loc, "input": err.get("input")}
+            {
+                "type": PydanticCustomError(kind, msg.replace("{", "(").replace("}", ")")),
+                "loc": loc,
+                "input": err.get("input"),
+            }
         )
     return ValidationError.from_exception_data(exc.title, line_errors)
 

@@ -46,7 +46,7 @@ def count_crossings(positions: NDArray, springs: NDArray) -> int:
     sp = np.asarray(springs, dtype=np.int64).reshape(-1, 2)
     total = 0
     for j in range(len(sp) - 1):
-        rest = sp[j + 1:]
+        rest = sp[j + 1 :]
         share = np.any(rest[:, :, None] == sp[j][None, None, :], axis=(1, 2))
         hit = crosses(pos[sp[j, 0]], pos[sp[j, 1]], pos[rest[:, 0]], pos[rest[:, 1]])
         total += int(np.count_nonzero(hit & ~share))

@@ -90,8 +90,10 @@ def check_compatible(arm: ArmSection, growth: GrowthSection, source: str = "<gro
     if isinstance(growth.start, str):
         target_ok(growth.start, "growth.start")
     elif not bool(region.contains(np.asarray(growth.start))):
-        raise ConfigError(f"{source}: growth.start: the point {list(growth.start)} lies outside "
-                          f"the region ({region.describe()})")
+        raise ConfigError(
+            f"{source}: growth.start: the point {list(growth.start)} lies outside "
+            f"the region ({region.describe()})"
+        )
     lo, hi = c.spring_length
     has_move = any(isinstance(op, MoveOp) for op in growth.symbols.values())
     for sym, op in growth.symbols.items():
@@ -160,8 +162,9 @@ class _Builder:
         cos = (w @ u) / (np.hypot(w[:, 0], w[:, 1]) * math.hypot(u[0], u[1]))
         return bool(np.all(cos <= self.cos_min + 1e-12))
 
-    def spring_ok(self, a: int, b: int, pb: NDArray | None = None,
-                  fixed_ends: bool = False) -> bool:
+    def spring_ok(
+        self, a: int, b: int, pb: NDArray | None = None, fixed_ends: bool = False
+    ) -> bool:
         """Whether a spring a–b may be added; ``pb`` is b's position when b is a candidate mass
         not yet added (index ``self.n``); ``fixed_ends`` allows two fixed ends."""
         new_b = pb is not None
@@ -283,8 +286,12 @@ def grow(
         raise GrowthError(f"{source}: {exc}") from None
 
 
-def _grow(word: Iterable[ModuleLike], arm: ArmSection, growth: GrowthSection,
-          seed: int | np.random.SeedSequence) -> Network:
+def _grow(
+    word: Iterable[ModuleLike],
+    arm: ArmSection,
+    growth: GrowthSection,
+    seed: int | np.random.SeedSequence,
+) -> Network:
     rng, param_rng = seed_streams(seed, GROWTH_STREAM, 2)
     b = _Builder(arm, growth)
     n_inputs, n_anchors = len(arm.inputs), len(arm.anchors)
@@ -320,7 +327,7 @@ def _grow(word: Iterable[ModuleLike], arm: ArmSection, growth: GrowthSection,
                 continue
             raise GrowthError(
                 f"growth.symbols: symbol {mod.name!r} (word module {index}) has no instruction; "
-                "map it (e.g. {op = \"noop\"}) or set growth.unmapped = \"ignore\""
+                'map it (e.g. {op = "noop"}) or set growth.unmapped = "ignore"'
             )
         kind = op.op
         if kind == "push":
@@ -359,8 +366,9 @@ def _grow(word: Iterable[ModuleLike], arm: ArmSection, growth: GrowthSection,
         elif kind == "spring":
             attempted["spring"] += 1
             if op.to is not None:
-                other = _jump_target(op.to, None, mod, index, n_inputs, n_anchors, next_counter,
-                                     start_mass)
+                other = _jump_target(
+                    op.to, None, mod, index, n_inputs, n_anchors, next_counter, start_mass
+                )
                 made = b.spring_ok(st.current, other, fixed_ends=op.fixed_ends)
                 if made:
                     b.add_spring(st.current, other)
@@ -378,8 +386,9 @@ def _grow(word: Iterable[ModuleLike], arm: ArmSection, growth: GrowthSection,
             extra = rng.uniform(-jitter, jitter) if jitter > 0 else 0.0
             st.heading += math.radians(v["angle_deg"] + extra)
         elif kind == "jump":
-            st.current = _jump_target(op.target, v.get("index"), mod, index, n_inputs, n_anchors,
-                                      next_counter, start_mass)
+            st.current = _jump_target(
+                op.target, v.get("index"), mod, index, n_inputs, n_anchors, next_counter, start_mass
+            )
             st.pos = b.pos[st.current].copy()
 
     if attempted["mass"] and skipped["mass"] == attempted["mass"]:
@@ -391,13 +400,33 @@ def _grow(word: Iterable[ModuleLike], arm: ArmSection, growth: GrowthSection,
             f"max_springs_per_mass {c.max_springs_per_mass}, min_angle_deg {c.min_angle_deg:g}, "
             f"region {b.region.describe()})"
         )
-    return _finish(b, arm, growth, seed, param_rng, skipped, attempted,
-                   {"fallbacks": int(fallbacks), "empty_pops": empty_pops, "ignored": ignored,
-                    "word_length": len(modules)})
+    return _finish(
+        b,
+        arm,
+        growth,
+        seed,
+        param_rng,
+        skipped,
+        attempted,
+        {
+            "fallbacks": int(fallbacks),
+            "empty_pops": empty_pops,
+            "ignored": ignored,
+            "word_length": len(modules),
+        },
+    )
 
 
-def _jump_target(target: str, index: float | None, mod: ModuleLike, i: int, n_inputs: int,
-                 n_anchors: int, counter: dict[str, int], start_mass: int) -> int:
+def _jump_target(
+    target: str,
+    index: float | None,
+    mod: ModuleLike,
+    i: int,
+    n_inputs: int,
+    n_anchors: int,
+    counter: dict[str, int],
+    start_mass: int,
+) -> int:
     if target == "start":
         return start_mass
     if target.startswith("next_"):
@@ -412,13 +441,21 @@ def _jump_target(target: str, index: float | None, mod: ModuleLike, i: int, n_in
     if index is not None:
         k = int(index)
         if k >= count:
-            raise GrowthError(f"word module {i} {_module_text(mod)}: there is no {kind} {k} "
-                              f"(the arm has {count})")
+            raise GrowthError(
+                f"word module {i} {_module_text(mod)}: there is no {kind} {k} (the arm has {count})"
+            )
     return k + (n_inputs if kind == "anchor" else 0)
 
 
-def _spring(b: _Builder, st: _State, mode: str, r1: float, r2: float,
-            rng: np.random.Generator, fixed_ends: bool = False) -> bool:
+def _spring(
+    b: _Builder,
+    st: _State,
+    mode: str,
+    r1: float,
+    r2: float,
+    rng: np.random.Generator,
+    fixed_ends: bool = False,
+) -> bool:
     """One spring instruction; True when a spring was made."""
     pos = b.pos[: b.n]
     if mode in ("current", "nearest"):
@@ -426,8 +463,9 @@ def _spring(b: _Builder, st: _State, mode: str, r1: float, r2: float,
         d = np.hypot(pos[:, 0] - pos[c, 0], pos[:, 1] - pos[c, 1])
         cand = np.flatnonzero((d >= r1) & (d <= r2))
         cand = cand[cand != c]
-        order = rng.permutation(len(cand)) if mode == "current" else np.argsort(d[cand],
-                                                                                 kind="stable")
+        order = (
+            rng.permutation(len(cand)) if mode == "current" else np.argsort(d[cand], kind="stable")
+        )
         for j in cand[order]:
             if b.spring_ok(c, int(j), fixed_ends=fixed_ends):
                 b.add_spring(c, int(j))
@@ -448,9 +486,16 @@ def _spring(b: _Builder, st: _State, mode: str, r1: float, r2: float,
     return False
 
 
-def _finish(b: _Builder, arm: ArmSection, growth: GrowthSection, seed: Any,
-            param_rng: np.random.Generator, skipped: dict, attempted: dict,
-            extra: dict) -> Network:
+def _finish(
+    b: _Builder,
+    arm: ArmSection,
+    growth: GrowthSection,
+    seed: Any,
+    param_rng: np.random.Generator,
+    skipped: dict,
+    attempted: dict,
+    extra: dict,
+) -> Network:
     """Prune free masses not connected to an input or anchor, draw spring parameters, pack."""
     n = b.n
     parent = list(range(n))
@@ -481,13 +526,20 @@ def _finish(b: _Builder, arm: ArmSection, growth: GrowthSection, seed: Any,
         "pruned": pruned,
         **extra,
     }
-    return pack_network(arm, pos, np.array(b.kinds, dtype=np.int8)[keep], np.array(b.m)[keep],
-                        sp, params, meta)
+    return pack_network(
+        arm, pos, np.array(b.kinds, dtype=np.int8)[keep], np.array(b.m)[keep], sp, params, meta
+    )
 
 
-def pack_network(arm: ArmSection, positions: NDArray[np.float64], kinds: NDArray[np.int8],
-                 masses: NDArray[np.float64], springs: NDArray[np.int64],
-                 params: dict[str, NDArray[np.float64]], meta: dict[str, Any]) -> Network:
+def pack_network(
+    arm: ArmSection,
+    positions: NDArray[np.float64],
+    kinds: NDArray[np.int8],
+    masses: NDArray[np.float64],
+    springs: NDArray[np.int64],
+    params: dict[str, NDArray[np.float64]],
+    meta: dict[str, Any],
+) -> Network:
     """The Network of grown or random masses on ``arm``: the first ``len(arm.inputs)`` masses
     are its inputs (attached as the table says), rest lengths are the lengths at creation.
 
@@ -503,6 +555,16 @@ def pack_network(arm: ArmSection, positions: NDArray[np.float64], kinds: NDArray
     for i, spec in enumerate(arm.inputs):
         segment[i], at[i], offset[i] = spec.segment, spec.at, spec.offset
     d = positions[springs[:, 1]] - positions[springs[:, 0]]
-    return Network(positions=positions, masses=masses, kinds=kinds, springs=springs,
-                   rest_length=np.hypot(d[:, 0], d[:, 1]), segment=segment, at=at,
-                   offset=offset, arm=arm.geometry(), meta=meta, **params)
+    return Network(
+        positions=positions,
+        masses=masses,
+        kinds=kinds,
+        springs=springs,
+        rest_length=np.hypot(d[:, 0], d[:, 1]),
+        segment=segment,
+        at=at,
+        offset=offset,
+        arm=arm.geometry(),
+        meta=meta,
+        **params,
+    )

@@ -127,8 +127,11 @@ def _growth(grammar: Any) -> tuple[list[str], list[list[tuple[int, int]]], list[
     return list(names), succ, axiom_counts
 
 
-def _lengths_from_growth(growth: tuple[list[str], list[list[tuple[int, int]]], list[int]],
-                         n: int, stop_above: int | None = None) -> list[int]:
+def _lengths_from_growth(
+    growth: tuple[list[str], list[list[tuple[int, int]]], list[int]],
+    n: int,
+    stop_above: int | None = None,
+) -> list[int]:
     _alpha, succ, counts = growth
     lengths = [sum(counts)]
     for _ in range(n):
@@ -272,8 +275,7 @@ def _branch_end(names: list[str], match: dict[int, int], i: int) -> int:
     return n
 
 
-def _left_neighbour(names: list[str], match: dict[int, int], i: int,
-                    ignore: frozenset[str]) -> int:
+def _left_neighbour(names: list[str], match: dict[int, int], i: int, ignore: frozenset[str]) -> int:
     """Index of the module before ``i`` on the path to the root (-1 if none)."""
     j = i - 1
     while j >= 0:
@@ -287,8 +289,9 @@ def _left_neighbour(names: list[str], match: dict[int, int], i: int,
     return -1
 
 
-def _right_neighbour(names: list[str], match: dict[int, int], i: int,
-                     ignore: frozenset[str]) -> int:
+def _right_neighbour(
+    names: list[str], match: dict[int, int], i: int, ignore: frozenset[str]
+) -> int:
     """Index of the next module after ``i`` in the same branch, skipping branches (-1 if none)."""
     j, n = i + 1, len(names)
     while j < n:
@@ -305,7 +308,11 @@ def _right_neighbour(names: list[str], match: dict[int, int], i: int,
 
 
 def _context_env(
-    r: Compiled, word: Sequence[Module], names: list[str], match: dict[int, int], i: int,
+    r: Compiled,
+    word: Sequence[Module],
+    names: list[str],
+    match: dict[int, int],
+    i: int,
     ignore: frozenset[str],
 ) -> tuple | None:
     """The rule's parameter tuple if its contexts match at position ``i``, else ``None``."""
@@ -373,13 +380,21 @@ class _GeneralEngine:
         self.stochastic = any(r.weight is not None for r in rules)
         self.draws = any(r.draws for r in rules)
         self.contexts = any(r.has_ctx for r in rules)
-        names = {m[0] for m in grammar.axiom} | {nm for r in grammar.rules
-                                                 for nm, _a in r.successor}
+        names = {m[0] for m in grammar.axiom} | {
+            nm for r in grammar.rules for nm, _a in r.successor
+        }
         self.cut = CUT in names
         self.max_len = max([1, *(r.length for r in rules)])
 
-    def _applies(self, r: Compiled, word: Sequence[Module], names: list[str] | None,
-                 match: dict[int, int] | None, i: int, draws: _Draws | None) -> tuple | None:
+    def _applies(
+        self,
+        r: Compiled,
+        word: Sequence[Module],
+        names: list[str] | None,
+        match: dict[int, int] | None,
+        i: int,
+        draws: _Draws | None,
+    ) -> tuple | None:
         if r.has_ctx:
             env = _context_env(r, word, names, match, i, self.ignore)  # type: ignore[arg-type]
             if env is None:
@@ -392,9 +407,18 @@ class _GeneralEngine:
             return None
         return env
 
-    def _choose(self, rs: tuple[Compiled, ...], first: Compiled, env: tuple,
-                word: Sequence[Module], names: list[str] | None, match: dict[int, int] | None,
-                i: int, draws: _Draws | None, u: float) -> tuple[Compiled, tuple]:
+    def _choose(
+        self,
+        rs: tuple[Compiled, ...],
+        first: Compiled,
+        env: tuple,
+        word: Sequence[Module],
+        names: list[str] | None,
+        match: dict[int, int] | None,
+        i: int,
+        draws: _Draws | None,
+        u: float,
+    ) -> tuple[Compiled, tuple]:
         cands = [(first, env)]
         after = False
         for r in rs:
@@ -417,8 +441,9 @@ class _GeneralEngine:
                 return r, e
         return cands[-1]
 
-    def step(self, word: Sequence[Module], t: int, seed: int, limit: int | None,
-             out: Any = None) -> list[Module]:
+    def step(
+        self, word: Sequence[Module], t: int, seed: int, limit: int | None, out: Any = None
+    ) -> list[Module]:
         by, n = self.by, len(word)
         if out is None:
             out = []
@@ -464,8 +489,11 @@ class _GeneralEngine:
                                 if ri < 0 or names[ri] != r.right[0]:  # type: ignore[index]
                                     continue
                             if r.ctx_params:
-                                env = (*(word[li][1] if r.left else ()), *m[1],
-                                       *(word[ri][1] if r.right else ()))
+                                env = (
+                                    *(word[li][1] if r.left else ()),
+                                    *m[1],
+                                    *(word[ri][1] if r.right else ()),
+                                )
                             else:
                                 env = m[1]
                         else:
@@ -479,8 +507,7 @@ class _GeneralEngine:
                     if r.guard is not None and not r.guard(env):
                         continue
                     if r.weight is not None:
-                        r, env = self._choose(rs, r, env, word, names, match, i, draws,
-                                              us[i])  # type: ignore[index]
+                        r, env = self._choose(rs, r, env, word, names, match, i, draws, us[i])  # type: ignore[index]
                     if r.const is not None:
                         extend(r.const)
                     else:
@@ -494,8 +521,9 @@ class _GeneralEngine:
             g = self.grammar
             what = g.rule_where(r.index) if r is not None else g.where("rules")
             msg = str(exc) if isinstance(exc, NonFiniteError) else safe_arith_message(exc)
-            raise GrammarError(f"{what}: at iteration {t}, module {m} (position {i}): "
-                               f"{msg}") from None
+            raise GrammarError(
+                f"{what}: at iteration {t}, module {m} (position {i}): {msg}"
+            ) from None
         if limit is not None and len(out) > limit:
             raise _Overflow()
         return out
@@ -533,8 +561,9 @@ def _check_args(grammar: Any, n: int | None, seed: int | None) -> tuple[int, int
     n = grammar.iterations if n is None else n
     seed = grammar.seed if seed is None else seed
     if isinstance(n, bool) or not isinstance(n, int) or n < 0:
-        raise GrammarError(f"{grammar.source}: the number of iterations must be an integer >= 0, "
-                           f"not {n!r}")
+        raise GrammarError(
+            f"{grammar.source}: the number of iterations must be an integer >= 0, not {n!r}"
+        )
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise GrammarError(f"{grammar.source}: the seed must be an integer >= 0, not {seed!r}")
     return n, seed

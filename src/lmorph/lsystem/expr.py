@@ -100,31 +100,41 @@ def _spec_binop(sym: str, a: _Node, b: _Node) -> Callable[[tuple], Any] | None:
     if a.var is not None and b.const is not _NOCONST:
         i, c = a.var, b.const
         table = {
-            "+": lambda p: p[i] + c, "-": lambda p: p[i] - c,
-            "*": lambda p: p[i] * c, "/": lambda p: p[i] / c,
+            "+": lambda p: p[i] + c,
+            "-": lambda p: p[i] - c,
+            "*": lambda p: p[i] * c,
+            "/": lambda p: p[i] / c,
         }
     elif a.const is not _NOCONST and b.var is not None:
         c, j = a.const, b.var
         table = {
-            "+": lambda p: c + p[j], "-": lambda p: c - p[j],
-            "*": lambda p: c * p[j], "/": lambda p: c / p[j],
+            "+": lambda p: c + p[j],
+            "-": lambda p: c - p[j],
+            "*": lambda p: c * p[j],
+            "/": lambda p: c / p[j],
         }
     elif a.var is not None and b.var is not None:
         i, j = a.var, b.var
         table = {
-            "+": lambda p: p[i] + p[j], "-": lambda p: p[i] - p[j],
-            "*": lambda p: p[i] * p[j], "/": lambda p: p[i] / p[j],
+            "+": lambda p: p[i] + p[j],
+            "-": lambda p: p[i] - p[j],
+            "*": lambda p: p[i] * p[j],
+            "/": lambda p: p[i] / p[j],
         }
     elif b.const is not _NOCONST:
         c = b.const
         table = {
-            "+": lambda p: fa(p) + c, "-": lambda p: fa(p) - c,
-            "*": lambda p: fa(p) * c, "/": lambda p: fa(p) / c,
+            "+": lambda p: fa(p) + c,
+            "-": lambda p: fa(p) - c,
+            "*": lambda p: fa(p) * c,
+            "/": lambda p: fa(p) / c,
         }
     else:
         table = {
-            "+": lambda p: fa(p) + fb(p), "-": lambda p: fa(p) - fb(p),
-            "*": lambda p: fa(p) * fb(p), "/": lambda p: fa(p) / fb(p),
+            "+": lambda p: fa(p) + fb(p),
+            "-": lambda p: fa(p) - fb(p),
+            "*": lambda p: fa(p) * fb(p),
+            "/": lambda p: fa(p) / fb(p),
         }
     return table.get(sym)
 
@@ -134,21 +144,28 @@ def _spec_cmp(op: type, a: _Node, b: _Node) -> Callable[[tuple], bool] | None:
     if a.var is not None and b.const is not _NOCONST:
         i, c = a.var, b.const
         table = {
-            ast.Lt: lambda p: p[i] < c, ast.LtE: lambda p: p[i] <= c,
-            ast.Gt: lambda p: p[i] > c, ast.GtE: lambda p: p[i] >= c,
-            ast.Eq: lambda p: p[i] == c, ast.NotEq: lambda p: p[i] != c,
+            ast.Lt: lambda p: p[i] < c,
+            ast.LtE: lambda p: p[i] <= c,
+            ast.Gt: lambda p: p[i] > c,
+            ast.GtE: lambda p: p[i] >= c,
+            ast.Eq: lambda p: p[i] == c,
+            ast.NotEq: lambda p: p[i] != c,
         }
     elif a.var is not None and b.var is not None:
         i, j = a.var, b.var
         table = {
-            ast.Lt: lambda p: p[i] < p[j], ast.LtE: lambda p: p[i] <= p[j],
-            ast.Gt: lambda p: p[i] > p[j], ast.GtE: lambda p: p[i] >= p[j],
+            ast.Lt: lambda p: p[i] < p[j],
+            ast.LtE: lambda p: p[i] <= p[j],
+            ast.Gt: lambda p: p[i] > p[j],
+            ast.GtE: lambda p: p[i] >= p[j],
         }
     elif b.const is not _NOCONST:
         c = b.const
         table = {
-            ast.Lt: lambda p: fa(p) < c, ast.LtE: lambda p: fa(p) <= c,
-            ast.Gt: lambda p: fa(p) > c, ast.GtE: lambda p: fa(p) >= c,
+            ast.Lt: lambda p: fa(p) < c,
+            ast.LtE: lambda p: fa(p) <= c,
+            ast.Gt: lambda p: fa(p) > c,
+            ast.GtE: lambda p: fa(p) >= c,
         }
     else:
         return None
@@ -199,8 +216,7 @@ class _Compiler:
     def cond(self, n: ast.AST, what: str) -> _Node:
         r = self.node(n)
         if r.kind != _BOOL:
-            raise ExprError(f"{what} must be a condition (a comparison, and/or/not), "
-                            "not a number")
+            raise ExprError(f"{what} must be a condition (a comparison, and/or/not), not a number")
         return r
 
     # --- leaves
@@ -314,8 +330,9 @@ class _Compiler:
         if a.kind != b.kind:
             raise ExprError("both branches of 'a if c else b' must be numbers or both conditions")
         fc, fa, fb = c.fn, a.fn, b.fn
-        return _Node(lambda p: fa(p) if fc(p) else fb(p), a.kind,
-                     draws=a.draws or b.draws or c.draws)
+        return _Node(
+            lambda p: fa(p) if fc(p) else fb(p), a.kind, draws=a.draws or b.draws or c.draws
+        )
 
     def _Call(self, n: ast.Call) -> _Node:
         if not isinstance(n.func, ast.Name):
@@ -374,13 +391,28 @@ class _Compiler:
 
 def _describe(n: ast.AST) -> str:
     names = {
-        "Attribute": "attribute access ('.')", "Subscript": "indexing ('[]')",
-        "Lambda": "lambda", "List": "a list", "Tuple": "a tuple", "Dict": "a dict",
-        "Set": "a set", "JoinedStr": "an f-string", "NamedExpr": "':='",
-        "ListComp": "a comprehension", "GeneratorExp": "a generator", "Starred": "'*'",
-        "Is": "'is'", "IsNot": "'is not'", "In": "'in'", "NotIn": "'not in'",
-        "Invert": "'~'", "LShift": "'<<'", "RShift": "'>>'", "MatMult": "'@'",
-        "Await": "await", "Yield": "yield",
+        "Attribute": "attribute access ('.')",
+        "Subscript": "indexing ('[]')",
+        "Lambda": "lambda",
+        "List": "a list",
+        "Tuple": "a tuple",
+        "Dict": "a dict",
+        "Set": "a set",
+        "JoinedStr": "an f-string",
+        "NamedExpr": "':='",
+        "ListComp": "a comprehension",
+        "GeneratorExp": "a generator",
+        "Starred": "'*'",
+        "Is": "'is'",
+        "IsNot": "'is not'",
+        "In": "'in'",
+        "NotIn": "'not in'",
+        "Invert": "'~'",
+        "LShift": "'<<'",
+        "RShift": "'>>'",
+        "MatMult": "'@'",
+        "Await": "await",
+        "Yield": "yield",
     }
     return names.get(type(n).__name__, type(n).__name__)
 

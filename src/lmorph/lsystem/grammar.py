@@ -91,8 +91,9 @@ class Grammar:
         def integer(key: str, default: int, lo: int) -> int:
             v = table.get(key, default)
             if isinstance(v, bool) or not isinstance(v, int):
-                raise GrammarError(f"{where(key)}: must be an integer, not {type(v).__name__} "
-                                   f"{v!r}")
+                raise GrammarError(
+                    f"{where(key)}: must be an integer, not {type(v).__name__} {v!r}"
+                )
             if v < lo:
                 raise GrammarError(f"{where(key)}: must be >= {lo}, not {v}")
             return v
@@ -121,16 +122,16 @@ class Grammar:
         elif isinstance(ignore_v, list) and all(isinstance(x, str) and x for x in ignore_v):
             ignore = tuple(dict.fromkeys(ignore_v))
         else:
-            raise GrammarError(f"{where('ignore')}: must be a string of symbols or a list of "
-                               "module names")
+            raise GrammarError(
+                f"{where('ignore')}: must be a string of symbols or a list of module names"
+            )
         for name in ignore:
             if name in (OPEN, CLOSE):
                 raise GrammarError(f"{where('ignore')}: brackets cannot be ignored")
 
         axiom_v = table["axiom"]
         if not isinstance(axiom_v, str):
-            raise GrammarError(f"{where('axiom')}: must be a string, not "
-                               f"{type(axiom_v).__name__}")
+            raise GrammarError(f"{where('axiom')}: must be a string, not {type(axiom_v).__name__}")
         try:
             axiom = _parse_axiom(axiom_v, tok)
         except ValueError as exc:
@@ -138,13 +139,15 @@ class Grammar:
 
         rules_v = table["rules"]
         if not isinstance(rules_v, list):
-            raise GrammarError(f"{where('rules')}: must be a list of strings, not "
-                               f"{type(rules_v).__name__}")
+            raise GrammarError(
+                f"{where('rules')}: must be a list of strings, not {type(rules_v).__name__}"
+            )
         rules = []
         for i, text in enumerate(rules_v):
             if not isinstance(text, str):
-                raise GrammarError(f"{where(f'rules[{i}]')}: must be a string, not "
-                                   f"{type(text).__name__} {text!r}")
+                raise GrammarError(
+                    f"{where(f'rules[{i}]')}: must be a string, not {type(text).__name__} {text!r}"
+                )
             try:
                 rules.append(parse_rule(text, i, tok))
             except RuleError as exc:
@@ -202,8 +205,9 @@ def _parse_axiom(text: str, tok: Tokenizer) -> Word:
         except ExprError as exc:
             raise ValueError(f"{name}(...) at column {col + 1}: {exc}") from None
         if e.draws or not e.constant:
-            raise ValueError(f"{name}(...) at column {col + 1}: axiom parameters must be "
-                             "constant numbers")
+            raise ValueError(
+                f"{name}(...) at column {col + 1}: axiom parameters must be constant numbers"
+            )
         return float(e.fn(()))
 
     return build_word(items, constant)

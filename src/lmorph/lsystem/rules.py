@@ -119,8 +119,10 @@ def _pattern_list(text: str, tok: Tokenizer, where: str) -> list[Pattern]:
             params = tuple(a.strip() for a in args)
             for p in params:
                 if not p.isidentifier() or keyword.iskeyword(p):
-                    raise RuleError(f"{where}: {name}({','.join(params)}): parameter {p!r} must "
-                                    "be a name such as x or len")
+                    raise RuleError(
+                        f"{where}: {name}({','.join(params)}): parameter {p!r} must "
+                        "be a name such as x or len"
+                    )
                 if p in FUNCTIONS or p in DRAWS:
                     raise RuleError(f"{where}: parameter name {p!r} is a function name")
         pats.append(Pattern(name, params))
@@ -226,8 +228,9 @@ def parse_rule(text: str, index: int, tok: Tokenizer) -> Rule:
         raise RuleError("empty right context after '>'")
     for p in left:
         if p.name in (OPEN, CLOSE):
-            raise RuleError("a left context cannot contain brackets (it follows the path "
-                            "towards the root)")
+            raise RuleError(
+                "a left context cannot contain brackets (it follows the path towards the root)"
+            )
     depth = 0
     for p in right:
         if p.name in (OPEN, CLOSE) and p.params:
@@ -308,7 +311,8 @@ def parse_rule(text: str, index: int, tok: Tokenizer) -> Rule:
         weight=weight,
         index=index,
         has_ctx=bool(left or right),
-        simple_ctx=len(left) <= 1 and len(right) <= 1
+        simple_ctx=len(left) <= 1
+        and len(right) <= 1
         and all(p.name not in (OPEN, CLOSE) for p in right),
     )
     return Rule(

@@ -87,8 +87,13 @@ def format_number(value: float) -> str:
     values of 1e16 and more keep Python's exponent form). Non-finite values give ``inf`` or ``nan``,
     which :func:`parse_word` refuses.
     """
-    r = repr(value) if type(value) is float else repr(float(value)) if type(value) is not int \
+    r = (
+        repr(value)
+        if type(value) is float
+        else repr(float(value))
+        if type(value) is not int
         else str(value)
+    )
     return r[:-2] if r.endswith(".0") else r
 
 
@@ -190,12 +195,14 @@ def parse_word(text: str, modules: Sequence[str] = ()) -> Word:
     ``modules`` declares multi-character names. Parameters must be finite numbers; brackets must
     balance. Raises :class:`~lmorph.errors.GrammarError` naming the column on bad text.
     """
+
     def number(name: str, arg: str, col: int) -> float:
         try:
             v = float(arg)
         except ValueError:
-            raise ValueError(f"{name}(...) at column {col + 1}: {arg.strip()!r} is not a "
-                             "number") from None
+            raise ValueError(
+                f"{name}(...) at column {col + 1}: {arg.strip()!r} is not a number"
+            ) from None
         if not math.isfinite(v):
             raise ValueError(f"{name}(...) at column {col + 1}: {arg.strip()!r} is not finite")
         return v
@@ -207,8 +214,9 @@ def parse_word(text: str, modules: Sequence[str] = ()) -> Word:
         raise GrammarError(f"word {shown!r}: {exc}") from None
 
 
-def build_word(items: Iterable[tuple[str, list[str] | None, int]],
-               value: Callable[[str, str, int], float]) -> Word:
+def build_word(
+    items: Iterable[tuple[str, list[str] | None, int]], value: Callable[[str, str, int], float]
+) -> Word:
     """A word from tokens ``(name, argument texts or None, column)``; ``value(name, text,
     column)`` turns one argument into a number. Brackets must balance (``ValueError``)."""
     word = []

@@ -157,8 +157,9 @@ class PhysicsSection(BaseModel):
     torque_limit: tuple[float, float] = (1000.0, 1000.0)
     joint_limits_deg: tuple[tuple[float, float], tuple[float, float]] | None = None
 
-    @field_validator("gravity", "link_masses", "link_inertias", "motor_gain", "torque_limit",
-                     mode="before")
+    @field_validator(
+        "gravity", "link_masses", "link_inertias", "motor_gain", "torque_limit", mode="before"
+    )
     @classmethod
     def _scalar_to_pair(cls, v: Any) -> Any:
         if isinstance(v, int | float) and not isinstance(v, bool):

@@ -72,7 +72,8 @@ class Readout:
         b = _ro(self.bias)
         if w.ndim != 2 or w.shape[0] != 2 or b.shape != (2,):
             raise SimulationError(
-                f"readout weights must be (2, springs) and bias (2,), got {w.shape}, {b.shape}")
+                f"readout weights must be (2, springs) and bias (2,), got {w.shape}, {b.shape}"
+            )
         if not (np.all(np.isfinite(w)) and np.all(np.isfinite(b))):
             raise SimulationError("readout weights and bias must be finite")
         object.__setattr__(self, "weights", w)
@@ -99,7 +100,8 @@ class State:
         v = _ro(self.velocities)
         if p.ndim != 2 or p.shape[1:] != (2,) or v.shape != p.shape:
             raise SimulationError(
-                f"state positions and velocities must be (masses, 2), got {p.shape}, {v.shape}")
+                f"state positions and velocities must be (masses, 2), got {p.shape}, {v.shape}"
+            )
         object.__setattr__(self, "positions", p)
         object.__setattr__(self, "velocities", v)
         object.__setattr__(self, "angles", _ro(self.angles, (2,)))

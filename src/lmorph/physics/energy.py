@@ -33,8 +33,13 @@ def mechanical_energy(network: Network, state: State, config: PhysicsConfig) -> 
         arm_ke = 0.5 * float(w @ bodies.mass_matrix(state.angles) @ w)
         if config.arm == "dynamic":
             pg -= float(np.sum(bodies.mass * (bodies.points(state.angles) @ g)))
-    return {"free_kinetic": ke, "arm_kinetic": arm_ke, "springs": pe, "gravity": pg,
-            "total": ke + arm_ke + pe + pg}
+    return {
+        "free_kinetic": ke,
+        "arm_kinetic": arm_ke,
+        "springs": pe,
+        "gravity": pg,
+        "total": ke + arm_ke + pe + pg,
+    }
 
 
 def angular_momentum(network: Network, state: State, config: PhysicsConfig) -> float:

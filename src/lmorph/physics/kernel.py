@@ -257,9 +257,38 @@ def _dynamic(fr, sw, in_idx, in_seg, w1, w2, cmd1, cmd2, ex, ey, c1, s1, c12, s1
 
 
 @njit(cache=True, error_model="numpy")
-def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, vpre, lam,
-                wout, bout, win_k, win_f, win_ptr, win_idx, sig, sig_idx, sig_w, fpar, ipar,
-                key, rec_len, rec_arm, rec_pos, f, tmp, status) -> None:
+def run_network(
+    st,
+    qw,
+    invm,
+    grav,
+    sidx,
+    spar,
+    in_idx,
+    in_seg,
+    in_al,
+    in_off,
+    vpre,
+    lam,
+    wout,
+    bout,
+    win_k,
+    win_f,
+    win_ptr,
+    win_idx,
+    sig,
+    sig_idx,
+    sig_w,
+    fpar,
+    ipar,
+    key,
+    rec_len,
+    rec_arm,
+    rec_pos,
+    f,
+    tmp,
+    status,
+) -> None:
     """Simulate one network for ``ipar[0]`` steps; ``st`` and ``qw`` are updated in place.
 
     Shapes: st (n, 4) = x, y, vx, vy; invm (n,); grav, f (n, 2) (st and f C-contiguous);
@@ -313,8 +342,9 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
         status[c] = 0.0
     ex = ey = fxe = fye = c1 = s1 = c12 = s12 = 0.0
     if has_arm:
-        ex, ey, fxe, fye, c1, s1, c12, s12 = _place(sw, in_idx, in_seg, in_al, in_off,
-                                                    q1, q2, w1, w2, fpar)
+        ex, ey, fxe, fye, c1, s1, c12, s12 = _place(
+            sw, in_idx, in_seg, in_al, in_off, q1, q2, w1, w2, fpar
+        )
     stop = False
     scratch = rec_len.shape[0] - 1
     row = 0
@@ -372,8 +402,9 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
         if i == steps:
             if rec and dyn and has_arm:
                 # the torque the final state would get (forces on the inputs are in f)
-                t1, t2 = _dynamic(fr, sw, in_idx, in_seg, w1, w2, cm1, cm2, ex, ey, c1, s1,
-                                  c12, s12, fpar)[2:]
+                t1, t2 = _dynamic(
+                    fr, sw, in_idx, in_seg, w1, w2, cm1, cm2, ex, ey, c1, s1, c12, s12, fpar
+                )[2:]
                 rec_arm[row, 8] = t1
                 rec_arm[row, 9] = t2
             for m in range(n):
@@ -409,8 +440,9 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
                     fr[1, sig_idx[p]] += sig_w[p, 1] * ui
             if has_arm:
                 if dyn:
-                    w1, w2, t1, t2 = _dynamic(fr, sw, in_idx, in_seg, w1, w2, cm1, cm2,
-                                              ex, ey, c1, s1, c12, s12, fpar)
+                    w1, w2, t1, t2 = _dynamic(
+                        fr, sw, in_idx, in_seg, w1, w2, cm1, cm2, ex, ey, c1, s1, c12, s12, fpar
+                    )
                     tsum1 += t1
                     tsum2 += t2
                 else:
@@ -432,8 +464,9 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
                     w2 = min(w2, 0.0)
             _move(sw, fr, invm, h)
             if has_arm:
-                ex, ey, fxe, fye, c1, s1, c12, s12 = _place(sw, in_idx, in_seg, in_al, in_off,
-                                                            q1, q2, w1, w2, fpar)
+                ex, ey, fxe, fye, c1, s1, c12, s12 = _place(
+                    sw, in_idx, in_seg, in_al, in_off, q1, q2, w1, w2, fpar
+                )
         if stop:
             break
         if rec:
@@ -454,11 +487,50 @@ def run_network(st, qw, invm, grav, sidx, spar, in_idx, in_seg, in_al, in_off, v
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
-def run_batch(moff, soff, ioff, voff, loff, woff, st, qw, invm, grav, sidx, spar, in_idx,
-              in_seg, in_al, in_off, vpre, lam, wout, bout, win_rows, win_k, win_f, win_ptr,
-              win_idx, goff, gioff, sig, sig_idx, sig_w, fpar, ipar, keys,
-              rlen_off, rarm_off, rpos_off, rec_len, rec_arm, rec_pos, f, tmp,
-              status) -> None:
+def run_batch(
+    moff,
+    soff,
+    ioff,
+    voff,
+    loff,
+    woff,
+    st,
+    qw,
+    invm,
+    grav,
+    sidx,
+    spar,
+    in_idx,
+    in_seg,
+    in_al,
+    in_off,
+    vpre,
+    lam,
+    wout,
+    bout,
+    win_rows,
+    win_k,
+    win_f,
+    win_ptr,
+    win_idx,
+    goff,
+    gioff,
+    sig,
+    sig_idx,
+    sig_w,
+    fpar,
+    ipar,
+    keys,
+    rlen_off,
+    rarm_off,
+    rpos_off,
+    rec_len,
+    rec_arm,
+    rec_pos,
+    f,
+    tmp,
+    status,
+) -> None:
     """:func:`run_network` for many networks in parallel (prange), ragged arrays via offsets.
 
     Network ``k`` owns masses ``moff[k]:moff[k+1]`` (rows of st, grav, f; spring ends are
@@ -487,16 +559,38 @@ def run_batch(moff, soff, ioff, voff, loff, woff, st, qw, invm, grav, sidx, spar
         ns = s1 - s0
         rows = ipar[k, 0] // ipar[k, 2] + 1
         prow = rows if ipar[k, 5] != 0 else 0
-        rl = rec_len[rlen_off[k]:rlen_off[k] + (rows + 1) * ns].reshape((rows + 1, ns))
-        ra = rec_arm[rarm_off[k]:rarm_off[k] + rows * ARM_COLS].reshape((rows, ARM_COLS))
-        rp = rec_pos[rpos_off[k]:rpos_off[k] + prow * n * 2].reshape((prow, n, 2))
-        run_network(st[m0:m1], qw[k], invm[m0:m1], grav[m0:m1],
-                    sidx[2 * s0:2 * s1].reshape((2, ns)), spar[6 * s0:6 * s1].reshape((6, ns)),
-                    in_idx[i0:i1], in_seg[i0:i1], in_al[i0:i1], in_off[i0:i1],
-                    vpre[voff[k]:voff[k + 1]], lam[loff[k]:loff[k + 1]],
-                    wout[woff[k]:woff[k + 1]].reshape((2, ns)), bout[k],
-                    win_k[w0:w1], win_f[w0:w1], win_ptr[w0 + k:w1 + k + 1], win_idx,
-                    sig[goff[k]:goff[k + 1]], sig_idx[gioff[k]:gioff[k + 1]],
-                    sig_w[gioff[k]:gioff[k + 1]],
-                    fpar[k], ipar[k], keys[k], rl, ra, rp, f[m0:m1],
-                    tmp[4 * s0:4 * s1].reshape((4, ns)), status[k])
+        rl = rec_len[rlen_off[k] : rlen_off[k] + (rows + 1) * ns].reshape((rows + 1, ns))
+        ra = rec_arm[rarm_off[k] : rarm_off[k] + rows * ARM_COLS].reshape((rows, ARM_COLS))
+        rp = rec_pos[rpos_off[k] : rpos_off[k] + prow * n * 2].reshape((prow, n, 2))
+        run_network(
+            st[m0:m1],
+            qw[k],
+            invm[m0:m1],
+            grav[m0:m1],
+            sidx[2 * s0 : 2 * s1].reshape((2, ns)),
+            spar[6 * s0 : 6 * s1].reshape((6, ns)),
+            in_idx[i0:i1],
+            in_seg[i0:i1],
+            in_al[i0:i1],
+            in_off[i0:i1],
+            vpre[voff[k] : voff[k + 1]],
+            lam[loff[k] : loff[k + 1]],
+            wout[woff[k] : woff[k + 1]].reshape((2, ns)),
+            bout[k],
+            win_k[w0:w1],
+            win_f[w0:w1],
+            win_ptr[w0 + k : w1 + k + 1],
+            win_idx,
+            sig[goff[k] : goff[k + 1]],
+            sig_idx[gioff[k] : gioff[k + 1]],
+            sig_w[gioff[k] : gioff[k + 1]],
+            fpar[k],
+            ipar[k],
+            keys[k],
+            rl,
+            ra,
+            rp,
+            f[m0:m1],
+            tmp[4 * s0 : 4 * s1].reshape((4, ns)),
+            status[k],
+        )

@@ -62,13 +62,18 @@ class ArmBodies:
         self.mass = np.concatenate([config.link_masses, network.masses[inp]])
         lengths = np.asarray(geom.segments)
         m = np.asarray(config.link_masses)
-        self.rod_inertia = (m * lengths**2 / 12.0 if config.link_inertias is None
-                            else np.asarray(config.link_inertias, dtype=np.float64))
+        self.rod_inertia = (
+            m * lengths**2 / 12.0
+            if config.link_inertias is None
+            else np.asarray(config.link_inertias, dtype=np.float64)
+        )
 
     def jacobians(self, q: NDArray) -> NDArray:
         """(p, 2, 2): d(point)/d(angles) of every point."""
-        cols = [attachment_velocities(self.geom, q, e, self.seg, self.at, self.off)
-                for e in ((1.0, 0.0), (0.0, 1.0))]
+        cols = [
+            attachment_velocities(self.geom, q, e, self.seg, self.at, self.off)
+            for e in ((1.0, 0.0), (0.0, 1.0))
+        ]
         return np.stack(cols, axis=-1)
 
     def mass_matrix(self, q: NDArray) -> NDArray:
@@ -89,8 +94,8 @@ class ArmBodies:
         elbow = sh + self.geom.segments[0] * np.array([np.cos(q[0]), np.sin(q[0])])
         acc = np.where(
             (self.seg == 0)[:, None],
-            -w[0] ** 2 * (pts - sh),
-            -w[0] ** 2 * (elbow - sh) - (w[0] + w[1]) ** 2 * (pts - elbow),
+            -(w[0] ** 2) * (pts - sh),
+            -(w[0] ** 2) * (elbow - sh) - (w[0] + w[1]) ** 2 * (pts - elbow),
         )
         return np.einsum("p,pki,pk->i", self.mass, self.jacobians(q), acc)
 
@@ -99,16 +104,40 @@ class ArmBodies:
         return np.einsum("p,pki,k->i", self.mass, self.jacobians(q), g)
 
 
-def simulate_reference(network: Network, steps: int, *, config: PhysicsConfig = _DEFAULT,
-                       v_pre: ArrayLike | None = None, lam: ArrayLike | None = None,
-                       readout: Readout | None = None, forces: Sequence[ForceWindow] = (),
-                       record_every: int = 1, record_positions: bool = False,
-                       sensor_noise: float = 0.0, seed: Seed = None,
-                       initial: State | None = None, input_signal: ArrayLike | None = None,
-                       input_weights: ArrayLike | None = None) -> Recording:
+def simulate_reference(
+    network: Network,
+    steps: int,
+    *,
+    config: PhysicsConfig = _DEFAULT,
+    v_pre: ArrayLike | None = None,
+    lam: ArrayLike | None = None,
+    readout: Readout | None = None,
+    forces: Sequence[ForceWindow] = (),
+    record_every: int = 1,
+    record_positions: bool = False,
+    sensor_noise: float = 0.0,
+    seed: Seed = None,
+    initial: State | None = None,
+    input_signal: ArrayLike | None = None,
+    input_weights: ArrayLike | None = None,
+) -> Recording:
     """The same contract as :func:`lmorph.physics.simulate`, in NumPy."""
-    p = _prepare(network, steps, config, v_pre, lam, readout, forces, record_every,
-                 record_positions, sensor_noise, seed, initial, input_signal, input_weights)
+    p = _prepare(
+        network,
+        steps,
+        config,
+        v_pre,
+        lam,
+        readout,
+        forces,
+        record_every,
+        record_positions,
+        sensor_noise,
+        seed,
+        initial,
+        input_signal,
+        input_weights,
+    )
     n, s, k_sub, h = p.n, p.s, config.substeps, config.h
     geom = network.arm
     dynamic = config.arm == "dynamic" and geom is not None
@@ -148,8 +177,10 @@ def simulate_reference(network: Network, steps: int, *, config: PhysicsConfig = 
             j = int(np.argmax(bad))
             t = p.t0 + (step + sub / k_sub) * config.dt
             kind = "runaway extension" if np.isfinite(length[j]) else "non-finite state"
-            raise SimulationError(f"simulation unstable at step {step} (t = {t:.6g} s): spring "
-                                  f"{j} has length {length[j]:.6g} ({kind})")
+            raise SimulationError(
+                f"simulation unstable at step {step} (t = {t:.6g} s): spring "
+                f"{j} has length {length[j]:.6g} ({kind})"
+            )
         force = np.zeros((n, 2))
         np.add.at(force, a_idx, f[:, None] * u)
         np.add.at(force, b_idx, -f[:, None] * u)
@@ -169,8 +200,7 @@ def simulate_reference(network: Network, steps: int, *, config: PhysicsConfig = 
         o = 1 - j
         tau[j] = np.clip(tau[j], -limit[j], limit[j])
         acc_j = (rest[j] + tau[j] - mass[j, o] * target[o]) / mass[j, j]
-        tau[o] = np.clip(mass[o, j] * acc_j + mass[o, o] * target[o] - rest[o], -limit[o],
-                         limit[o])
+        tau[o] = np.clip(mass[o, j] * acc_j + mass[o, o] * target[o] - rest[o], -limit[o], limit[o])
         return tau
 
     def generalised(force: NDArray) -> tuple[NDArray, NDArray]:
@@ -212,7 +242,7 @@ def simulate_reference(network: Network, steps: int, *, config: PhysicsConfig = 
             gstep = i * k_sub + k
             for wd in range(p.win_k.shape[0]):
                 if p.win_k[wd, 0] <= gstep < p.win_k[wd, 1]:
-                    idx = p.win_idx[p.win_ptr[wd]:p.win_ptr[wd + 1]]
+                    idx = p.win_idx[p.win_ptr[wd] : p.win_ptr[wd + 1]]
                     np.add.at(force, idx, p.win_f[wd])
             if p.sig_idx.size:
                 force[p.sig_idx] += p.sig_w * p.sig[i]

@@ -118,15 +118,19 @@ def arm_parameters(network: Network, config: PhysicsConfig) -> dict[str, float]:
     for s in (0, 1):
         length = geom.segments[s]
         m_rod = config.link_masses[s]
-        i_rod = (m_rod * length * length / 12.0 if config.link_inertias is None
-                 else config.link_inertias[s])
+        i_rod = (
+            m_rod * length * length / 12.0
+            if config.link_inertias is None
+            else config.link_inertias[s]
+        )
         a = i_rod + m_rod * (length / 2.0) ** 2
         sx = m_rod * length / 2.0
         sy = 0.0
         mass = m_rod
         sel = (network.kinds == INPUT) & (network.segment == s)
-        for m, at, off in zip(network.masses[sel], network.at[sel], network.offset[sel],
-                              strict=True):
+        for m, at, off in zip(
+            network.masses[sel], network.at[sel], network.offset[sel], strict=True
+        ):
             al = at * length
             a += m * (al * al + off * off)
             sx += m * al
@@ -139,8 +143,9 @@ def arm_parameters(network: Network, config: PhysicsConfig) -> dict[str, float]:
     return out
 
 
-def _table(value: ArrayLike | None, steps: int, width: int, name: str, default: float
-           ) -> tuple[NDArray[np.float64], int]:
+def _table(
+    value: ArrayLike | None, steps: int, width: int, name: str, default: float
+) -> tuple[NDArray[np.float64], int]:
     """A per-step table as (rows, width) (or (rows,) for width 0) and its row stride."""
     shape_one = (1, width) if width else (1,)
     if value is None:
@@ -159,11 +164,22 @@ def _table(value: ArrayLike | None, steps: int, width: int, name: str, default: 
     return _f64(arr), 1
 
 
-def _prepare(network: Network, steps: int, config: PhysicsConfig, v_pre: ArrayLike | None,
-             lam: ArrayLike | None, readout: Readout | None, forces: Sequence[ForceWindow],
-             record_every: int, record_positions: bool, sensor_noise: float, seed: Seed,
-             initial: State | None, input_signal: ArrayLike | None = None,
-             input_weights: ArrayLike | None = None) -> _Prep:
+def _prepare(
+    network: Network,
+    steps: int,
+    config: PhysicsConfig,
+    v_pre: ArrayLike | None,
+    lam: ArrayLike | None,
+    readout: Readout | None,
+    forces: Sequence[ForceWindow],
+    record_every: int,
+    record_positions: bool,
+    sensor_noise: float,
+    seed: Seed,
+    initial: State | None,
+    input_signal: ArrayLike | None = None,
+    input_weights: ArrayLike | None = None,
+) -> _Prep:
     if not isinstance(network, Network):
         raise TypeError(f"expected a Network, got {type(network).__name__}")
     if int(steps) != steps or steps < 0:
@@ -184,7 +200,8 @@ def _prepare(network: Network, steps: int, config: PhysicsConfig, v_pre: ArrayLi
     if initial is not None:
         if initial.positions.shape != (n, 2):
             raise SimulationError(
-                f"initial state has {initial.positions.shape[0]} masses, the network {n}")
+                f"initial state has {initial.positions.shape[0]} masses, the network {n}"
+            )
         pos, vel = initial.positions, initial.velocities
         angles, omega, t0 = initial.angles, initial.omega, initial.time
         if not all(np.all(np.isfinite(a)) for a in (pos, vel, angles, omega)):
@@ -210,7 +227,8 @@ def _prepare(network: Network, steps: int, config: PhysicsConfig, v_pre: ArrayLi
                 if not lims[2 * j] <= angles[j] <= lims[2 * j + 1]:
                     raise SimulationError(
                         f"initial angle {j + 1} ({math.degrees(angles[j]):.6g} deg) is outside "
-                        f"joint_limits_deg {config.joint_limits_deg[j]}")
+                        f"joint_limits_deg {config.joint_limits_deg[j]}"
+                    )
     if config.motor_gain is not None:
         fpar[12:14] = config.motor_gain
         fpar[23] = 1.0
@@ -231,7 +249,8 @@ def _prepare(network: Network, steps: int, config: PhysicsConfig, v_pre: ArrayLi
     else:
         if readout.weights.shape != (2, s):
             raise SimulationError(
-                f"readout weights have shape {readout.weights.shape}, the network needs (2, {s})")
+                f"readout weights have shape {readout.weights.shape}, the network needs (2, {s})"
+            )
         wout, bout = _f64(readout.weights), _f64(readout.bias)
 
     # external forces: substep ranges [k0, k1) relative to this run's start
@@ -256,32 +275,68 @@ def _prepare(network: Network, steps: int, config: PhysicsConfig, v_pre: ArrayLi
 
     inp = network.indices(INPUT)
     seg = network.segment[inp]
-    al = (network.at[inp] * np.asarray(geom.segments)[seg] if geom is not None
-          else np.zeros(0))
-    ipar = _i64([steps, config.substeps, record_every, geom is not None,
-                 config.arm == "dynamic", bool(record_positions), vst, lst])
+    al = network.at[inp] * np.asarray(geom.segments)[seg] if geom is not None else np.zeros(0)
+    ipar = _i64(
+        [
+            steps,
+            config.substeps,
+            record_every,
+            geom is not None,
+            config.arm == "dynamic",
+            bool(record_positions),
+            vst,
+            lst,
+        ]
+    )
     key = noise_key(seed) if sensor_noise > 0 else np.uint64(0)
     rest = network.rest_length
     return _Prep(
-        net=network, n=n, s=s,
-        st=_f64(np.concatenate([pos, vel], axis=1).reshape(n, 4)), qw=qw,
+        net=network,
+        n=n,
+        s=s,
+        st=_f64(np.concatenate([pos, vel], axis=1).reshape(n, 4)),
+        qw=qw,
         invm=_f64(np.where(free, 1.0 / network.masses, 0.0)),
-        grav=_f64(np.where(free[:, None], np.asarray(config.gravity)[None, :], 0.0)
-                  .reshape(n, 2)),
+        grav=_f64(np.where(free[:, None], np.asarray(config.gravity)[None, :], 0.0).reshape(n, 2)),
         sidx=np.ascontiguousarray(network.springs.T, dtype=np.uint32),
-        spar=_f64(np.stack([rest, network.k1, network.k3, network.d1, network.d3,
-                            np.maximum(rest, np.median(rest) if s else 0.0) * config.max_stretch])
-                  .reshape(6, s)),
-        in_idx=_i64(inp), in_seg=_i64(seg), in_al=_f64(al), in_off=_f64(network.offset[inp]),
-        vpre=vpre, lam=lam_t, wout=wout, bout=bout,
-        win_k=_i64(np.reshape(win_k, (-1, 2))), win_f=_f64(np.reshape(win_f, (-1, 2))),
-        win_ptr=_i64(win_ptr), win_idx=_i64(win_idx), sig=sig, sig_idx=sig_idx, sig_w=sig_w,
-        fpar=fpar, ipar=ipar, key=key, t0=float(t0), rows=steps // record_every + 1,
+        spar=_f64(
+            np.stack(
+                [
+                    rest,
+                    network.k1,
+                    network.k3,
+                    network.d1,
+                    network.d3,
+                    np.maximum(rest, np.median(rest) if s else 0.0) * config.max_stretch,
+                ]
+            ).reshape(6, s)
+        ),
+        in_idx=_i64(inp),
+        in_seg=_i64(seg),
+        in_al=_f64(al),
+        in_off=_f64(network.offset[inp]),
+        vpre=vpre,
+        lam=lam_t,
+        wout=wout,
+        bout=bout,
+        win_k=_i64(np.reshape(win_k, (-1, 2))),
+        win_f=_f64(np.reshape(win_f, (-1, 2))),
+        win_ptr=_i64(win_ptr),
+        win_idx=_i64(win_idx),
+        sig=sig,
+        sig_idx=sig_idx,
+        sig_w=sig_w,
+        fpar=fpar,
+        ipar=ipar,
+        key=key,
+        t0=float(t0),
+        rows=steps // record_every + 1,
     )
 
 
-def _input_tables(signal: ArrayLike | None, weights: ArrayLike | None, steps: int, n: int
-                  ) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
+def _input_tables(
+    signal: ArrayLike | None, weights: ArrayLike | None, steps: int, n: int
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.float64]]:
     """The per-step input as kernel arrays: signal (steps or 1,), driven masses (k,) and their
     weights (k, 2) (the rows of ``weights`` that are not zero)."""
     if signal is None and weights is None:
@@ -307,14 +362,17 @@ def _raise_status(p: _Prep, status: NDArray, config: PhysicsConfig) -> None:
             bad = int(np.flatnonzero(~np.all(np.isfinite(p.st), axis=1))[0])
             raise SimulationError(
                 f"simulation unstable: mass {bad} (id {int(p.net.ids[bad])}) has a non-finite "
-                f"position or velocity at the end of the run; reduce dt or raise substeps")
+                f"position or velocity at the end of the run; reduce dt or raise substeps"
+            )
         return
     step, spring, sub = int(status[1]), int(status[2]), int(status[3])
     t = p.t0 + (step + sub / config.substeps) * config.dt
     where = f"step {step}" + (f" substep {sub}" if sub else "") + f" (t = {t:.6g} s)"
     if code == kernel.ARM_NONFINITE:
-        raise SimulationError(f"simulation unstable at {where}: the arm's angles or joint "
-                              f"velocities are not finite; reduce dt or raise substeps")
+        raise SimulationError(
+            f"simulation unstable at {where}: the arm's angles or joint "
+            f"velocities are not finite; reduce dt or raise substeps"
+        )
     a, b = (int(v) for v in p.net.springs[spring])
     ends = f"spring {spring} (masses {int(p.net.ids[a])}-{int(p.net.ids[b])})"
     length = float(status[4])
@@ -322,9 +380,12 @@ def _raise_status(p: _Prep, status: NDArray, config: PhysicsConfig) -> None:
         raise SimulationError(
             f"simulation unstable at {where}: {ends} has length {length:.6g}, more than "
             f"{p.spar[5, spring]:.6g} = max_stretch {config.max_stretch:g} x max(rest length, "
-            f"median rest length) (runaway extension); reduce dt or raise substeps")
-    raise SimulationError(f"simulation unstable at {where}: {ends} has length {length} "
-                          f"(non-finite state); reduce dt or raise substeps")
+            f"median rest length) (runaway extension); reduce dt or raise substeps"
+        )
+    raise SimulationError(
+        f"simulation unstable at {where}: {ends} has length {length} "
+        f"(non-finite state); reduce dt or raise substeps"
+    )
 
 
 def _ro_view(a: NDArray) -> NDArray:
@@ -333,19 +394,34 @@ def _ro_view(a: NDArray) -> NDArray:
     return v
 
 
-def _recording(p: _Prep, config: PhysicsConfig, rec_len: NDArray, rec_arm: NDArray,
-               rec_pos: NDArray | None, steps: int) -> Recording:
+def _recording(
+    p: _Prep,
+    config: PhysicsConfig,
+    rec_len: NDArray,
+    rec_arm: NDArray,
+    rec_pos: NDArray | None,
+    steps: int,
+) -> Recording:
     every = int(p.ipar[2])
     time = p.t0 + np.arange(p.rows, dtype=np.float64) * (every * config.dt)
     time.setflags(write=False)
-    final = State(positions=p.st[:, 0:2], velocities=p.st[:, 2:4],
-                  angles=p.qw[:2], omega=p.qw[2:], time=p.t0 + steps * config.dt)
+    final = State(
+        positions=p.st[:, 0:2],
+        velocities=p.st[:, 2:4],
+        angles=p.qw[:2],
+        omega=p.qw[2:],
+        time=p.t0 + steps * config.dt,
+    )
     dyn = config.arm == "dynamic" and p.net.arm is not None
     return Recording(
-        time=time, lengths=_ro_view(rec_len), effector=_ro_view(rec_arm[:, 0:2]),
-        angles=_ro_view(rec_arm[:, 2:4]), omega=_ro_view(rec_arm[:, 4:6]),
+        time=time,
+        lengths=_ro_view(rec_len),
+        effector=_ro_view(rec_arm[:, 0:2]),
+        angles=_ro_view(rec_arm[:, 2:4]),
+        omega=_ro_view(rec_arm[:, 4:6]),
         command=_ro_view(rec_arm[:, 6:8]),
-        positions=None if rec_pos is None else _ro_view(rec_pos), final=final,
+        positions=None if rec_pos is None else _ro_view(rec_pos),
+        final=final,
         torque=_ro_view(rec_arm[:, 8:10]) if dyn else None,
     )
 
@@ -353,13 +429,24 @@ def _recording(p: _Prep, config: PhysicsConfig, rec_len: NDArray, rec_arm: NDArr
 _DEFAULT_CONFIG = PhysicsConfig()
 
 
-def simulate(network: Network, steps: int, *, config: PhysicsConfig = _DEFAULT_CONFIG,
-             v_pre: ArrayLike | None = None, lam: ArrayLike | None = None,
-             readout: Readout | None = None, forces: Sequence[ForceWindow] = (),
-             record_every: int = 1, record_positions: bool = False,
-             sensor_noise: float = 0.0, seed: Seed = None, initial: State | None = None,
-             buffers: RecordingBuffers | None = None, input_signal: ArrayLike | None = None,
-             input_weights: ArrayLike | None = None) -> Recording:
+def simulate(
+    network: Network,
+    steps: int,
+    *,
+    config: PhysicsConfig = _DEFAULT_CONFIG,
+    v_pre: ArrayLike | None = None,
+    lam: ArrayLike | None = None,
+    readout: Readout | None = None,
+    forces: Sequence[ForceWindow] = (),
+    record_every: int = 1,
+    record_positions: bool = False,
+    sensor_noise: float = 0.0,
+    seed: Seed = None,
+    initial: State | None = None,
+    buffers: RecordingBuffers | None = None,
+    input_signal: ArrayLike | None = None,
+    input_weights: ArrayLike | None = None,
+) -> Recording:
     """Simulate a network and its arm for ``steps`` steps of ``config.dt``.
 
     Per step i (state = row i): ``l`` = spring lengths (+ sensor noise, N(0, sensor_noise²) per
@@ -392,22 +479,64 @@ def simulate(network: Network, steps: int, *, config: PhysicsConfig = _DEFAULT_C
         SimulationError: bad arguments, or the run became unstable (the message names the
             step, the time and the spring).
     """
-    p = _prepare(network, steps, config, v_pre, lam, readout, forces, record_every,
-                 record_positions, sensor_noise, seed, initial, input_signal, input_weights)
+    p = _prepare(
+        network,
+        steps,
+        config,
+        v_pre,
+        lam,
+        readout,
+        forces,
+        record_every,
+        record_positions,
+        sensor_noise,
+        seed,
+        initial,
+        input_signal,
+        input_weights,
+    )
     take = buffers.take if buffers is not None else (lambda _name, size: _fresh(size))
     rec_len = take("lengths", (p.rows + 1) * p.s).reshape(p.rows + 1, p.s)
     rec_arm = take("arm", p.rows * kernel.ARM_COLS).reshape(p.rows, kernel.ARM_COLS)
     prow = p.rows if record_positions else 0
     rec_pos = take("positions", prow * p.n * 2).reshape(prow, p.n, 2)
     status = np.zeros(5)
-    kernel.run_network(p.st, p.qw, p.invm, p.grav, p.sidx, p.spar, p.in_idx, p.in_seg,
-                       p.in_al, p.in_off, p.vpre, p.lam, p.wout, p.bout, p.win_k, p.win_f,
-                       p.win_ptr, p.win_idx, p.sig, p.sig_idx, p.sig_w, p.fpar, p.ipar, p.key,
-                       rec_len, rec_arm, rec_pos,
-                       np.empty((p.n, 2)), np.empty((4, p.s)), status)
+    kernel.run_network(
+        p.st,
+        p.qw,
+        p.invm,
+        p.grav,
+        p.sidx,
+        p.spar,
+        p.in_idx,
+        p.in_seg,
+        p.in_al,
+        p.in_off,
+        p.vpre,
+        p.lam,
+        p.wout,
+        p.bout,
+        p.win_k,
+        p.win_f,
+        p.win_ptr,
+        p.win_idx,
+        p.sig,
+        p.sig_idx,
+        p.sig_w,
+        p.fpar,
+        p.ipar,
+        p.key,
+        rec_len,
+        rec_arm,
+        rec_pos,
+        np.empty((p.n, 2)),
+        np.empty((4, p.s)),
+        status,
+    )
     _raise_status(p, status, config)
-    return _recording(p, config, rec_len[:p.rows], rec_arm,
-                      rec_pos if record_positions else None, steps)
+    return _recording(
+        p, config, rec_len[: p.rows], rec_arm, rec_pos if record_positions else None, steps
+    )
 
 
 def _per_network(value: Any, count: int, name: str, is_single: Any) -> list[Any]:
@@ -430,20 +559,24 @@ def _is_table(v: Any) -> bool:
     return isinstance(v, list | tuple) and (len(v) == 0 or np.ndim(v[0]) == 0)
 
 
-def simulate_batch(networks: Sequence[Network], steps: int, *,
-                   config: PhysicsConfig = _DEFAULT_CONFIG,
-                   v_pre: ArrayLike | Sequence[ArrayLike] | None = None,
-                   lam: ArrayLike | Sequence[ArrayLike] | None = None,
-                   readout: Readout | Sequence[Readout | None] | None = None,
-                   forces: Sequence[ForceWindow] | Sequence[Sequence[ForceWindow]] = (),
-                   record_every: int = 1, record_positions: bool = False,
-                   sensor_noise: float = 0.0,
-                   seed: Seed | Sequence[int | np.random.SeedSequence] = None,
-                   initial: Sequence[State | None] | None = None,
-                   buffers: RecordingBuffers | None = None,
-                   input_signal: ArrayLike | Sequence[ArrayLike] | None = None,
-                   input_weights: ArrayLike | Sequence[ArrayLike] | None = None
-                   ) -> list[Recording]:
+def simulate_batch(
+    networks: Sequence[Network],
+    steps: int,
+    *,
+    config: PhysicsConfig = _DEFAULT_CONFIG,
+    v_pre: ArrayLike | Sequence[ArrayLike] | None = None,
+    lam: ArrayLike | Sequence[ArrayLike] | None = None,
+    readout: Readout | Sequence[Readout | None] | None = None,
+    forces: Sequence[ForceWindow] | Sequence[Sequence[ForceWindow]] = (),
+    record_every: int = 1,
+    record_positions: bool = False,
+    sensor_noise: float = 0.0,
+    seed: Seed | Sequence[int | np.random.SeedSequence] = None,
+    initial: Sequence[State | None] | None = None,
+    buffers: RecordingBuffers | None = None,
+    input_signal: ArrayLike | Sequence[ArrayLike] | None = None,
+    input_weights: ArrayLike | Sequence[ArrayLike] | None = None,
+) -> list[Recording]:
     """Simulate many networks (any sizes) in parallel; one :class:`Recording` per network.
 
     Arguments are as for :func:`simulate`; ``v_pre``, ``lam``, ``readout``, ``forces`` and
@@ -466,12 +599,16 @@ def simulate_batch(networks: Sequence[Network], steps: int, *,
     lams = _per_network(lam, count, "lam", _is_table)
     rds = _per_network(readout, count, "readout", lambda v: isinstance(v, Readout))
     fl = list(forces)
-    fws = [fl] * count if (not fl or isinstance(fl[0], ForceWindow)) else \
-        _per_network(fl, count, "forces", lambda v: False)
+    fws = (
+        [fl] * count
+        if (not fl or isinstance(fl[0], ForceWindow))
+        else _per_network(fl, count, "forces", lambda v: False)
+    )
     inits = _per_network(initial, count, "initial", lambda v: isinstance(v, State))
     sigs = _per_network(input_signal, count, "input_signal", _is_table)
-    wins = _per_network(input_weights, count, "input_weights",
-                        lambda v: isinstance(v, np.ndarray) and v.ndim == 2)
+    wins = _per_network(
+        input_weights, count, "input_weights", lambda v: isinstance(v, np.ndarray) and v.ndim == 2
+    )
     if isinstance(seed, Sequence) and not isinstance(seed, str):
         seeds = _per_network(seed, count, "seed", lambda v: False)
     else:
@@ -480,9 +617,24 @@ def simulate_batch(networks: Sequence[Network], steps: int, *,
     preps = []
     for k in range(count):
         try:
-            preps.append(_prepare(nets[k], steps, config, vps[k], lams[k], rds[k], fws[k],
-                                  record_every, record_positions, sensor_noise, seeds[k],
-                                  inits[k], sigs[k], wins[k]))
+            preps.append(
+                _prepare(
+                    nets[k],
+                    steps,
+                    config,
+                    vps[k],
+                    lams[k],
+                    rds[k],
+                    fws[k],
+                    record_every,
+                    record_positions,
+                    sensor_noise,
+                    seeds[k],
+                    inits[k],
+                    sigs[k],
+                    wins[k],
+                )
+            )
         except SimulationError as exc:
             raise SimulationError(f"network {k}: {exc}") from None
 
@@ -495,8 +647,9 @@ def simulate_batch(networks: Sequence[Network], steps: int, *,
 class _BatchArgs:
     """The flat, concatenated kernel arguments of a batch, and the unpacking of its results."""
 
-    def __init__(self, preps: list[_Prep], record_positions: bool,
-                 buffers: RecordingBuffers | None) -> None:
+    def __init__(
+        self, preps: list[_Prep], record_positions: bool, buffers: RecordingBuffers | None
+    ) -> None:
         def offsets(sizes: list[int]) -> NDArray[np.int64]:
             return _i64(np.concatenate([[0], np.cumsum(sizes, dtype=np.int64)]))
 
@@ -531,24 +684,48 @@ class _BatchArgs:
         self.status = np.zeros((count, 5))
         total_n, total_s = int(moff[-1]), int(soff[-1])
         self.args = (
-            moff, soff, offsets([p.in_idx.size for p in preps]),
-            offsets([p.vpre.shape[0] for p in preps]), offsets([p.lam.shape[0] for p in preps]),
-            offsets([2 * p.s for p in preps]), self.st, self.qw, cat("invm"),
+            moff,
+            soff,
+            offsets([p.in_idx.size for p in preps]),
+            offsets([p.vpre.shape[0] for p in preps]),
+            offsets([p.lam.shape[0] for p in preps]),
+            offsets([2 * p.s for p in preps]),
+            self.st,
+            self.qw,
+            cat("invm"),
             _f64(np.concatenate([p.grav for p in preps]).reshape(-1, 2)),
-            cat("sidx", np.uint32), cat("spar"), cat("in_idx", np.int64),
-            cat("in_seg", np.int64), cat("in_al"), cat("in_off"),
-            _f64(np.concatenate([p.vpre for p in preps])), cat("lam"), cat("wout"),
-            _f64(np.stack([p.bout for p in preps])), win_rows,
+            cat("sidx", np.uint32),
+            cat("spar"),
+            cat("in_idx", np.int64),
+            cat("in_seg", np.int64),
+            cat("in_al"),
+            cat("in_off"),
+            _f64(np.concatenate([p.vpre for p in preps])),
+            cat("lam"),
+            cat("wout"),
+            _f64(np.stack([p.bout for p in preps])),
+            win_rows,
             _i64(np.concatenate([p.win_k for p in preps]).reshape(-1, 2)),
             _f64(np.concatenate([p.win_f for p in preps]).reshape(-1, 2)),
-            _i64(np.concatenate(ptr_parts)), _i64(np.concatenate([p.win_idx for p in preps])),
-            offsets([p.sig.shape[0] for p in preps]), offsets([p.sig_idx.shape[0] for p in preps]),
-            cat("sig"), cat("sig_idx", np.int64),
+            _i64(np.concatenate(ptr_parts)),
+            _i64(np.concatenate([p.win_idx for p in preps])),
+            offsets([p.sig.shape[0] for p in preps]),
+            offsets([p.sig_idx.shape[0] for p in preps]),
+            cat("sig"),
+            cat("sig_idx", np.int64),
             _f64(np.concatenate([p.sig_w for p in preps]).reshape(-1, 2)),
-            _f64(np.stack([p.fpar for p in preps])), _i64(np.stack([p.ipar for p in preps])),
-            np.array([p.key for p in preps], dtype=np.uint64), rl_off, ra_off, rp_off,
-            self.rec_len, self.rec_arm, self.rec_pos, np.empty((total_n, 2)),
-            np.empty(4 * total_s), self.status,
+            _f64(np.stack([p.fpar for p in preps])),
+            _i64(np.stack([p.ipar for p in preps])),
+            np.array([p.key for p in preps], dtype=np.uint64),
+            rl_off,
+            ra_off,
+            rp_off,
+            self.rec_len,
+            self.rec_arm,
+            self.rec_pos,
+            np.empty((total_n, 2)),
+            np.empty(4 * total_s),
+            self.status,
         )
 
     def recordings(self, config: PhysicsConfig, steps: int) -> list[Recording]:
@@ -556,15 +733,18 @@ class _BatchArgs:
         out = []
         rows, prow = self.rows, self.prow
         for k, p in enumerate(self.preps):
-            p.st = self.st[int(self.moff[k]):int(self.moff[k + 1])]
+            p.st = self.st[int(self.moff[k]) : int(self.moff[k + 1])]
             p.qw = self.qw[k]
             try:
                 _raise_status(p, self.status[k], config)
             except SimulationError as exc:
                 raise SimulationError(f"network {k}: {exc}") from None
-            rl = self.rec_len[self.rl_off[k]:self.rl_off[k + 1]].reshape(rows + 1, p.s)[:rows]
-            ra = self.rec_arm[self.ra_off[k]:self.ra_off[k + 1]].reshape(rows, kernel.ARM_COLS)
-            rp = (self.rec_pos[self.rp_off[k]:self.rp_off[k + 1]].reshape(prow, p.n, 2)
-                  if self.record_positions else None)
+            rl = self.rec_len[self.rl_off[k] : self.rl_off[k + 1]].reshape(rows + 1, p.s)[:rows]
+            ra = self.rec_arm[self.ra_off[k] : self.ra_off[k + 1]].reshape(rows, kernel.ARM_COLS)
+            rp = (
+                self.rec_pos[self.rp_off[k] : self.rp_off[k + 1]].reshape(prow, p.n, 2)
+                if self.record_positions
+                else None
+            )
             out.append(_recording(p, config, rl, ra, rp, steps))
         return out

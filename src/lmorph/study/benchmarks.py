@@ -41,8 +41,9 @@ BENCHMARKS: tuple[str, ...] = ("narma10", "volterra")
 def product_of_sines(steps: int, dt: float) -> FloatArray:
     """``s(t_k)``, (steps,)."""
     t = np.arange(steps) * dt
-    return (np.sin(2 * np.pi * 2.11 * t) * np.sin(2 * np.pi * 3.73 * t)
-            * np.sin(2 * np.pi * 4.33 * t))
+    return (
+        np.sin(2 * np.pi * 2.11 * t) * np.sin(2 * np.pi * 3.73 * t) * np.sin(2 * np.pi * 4.33 * t)
+    )
 
 
 def narma10(u: FloatArray) -> FloatArray:
@@ -54,8 +55,7 @@ def narma10(u: FloatArray) -> FloatArray:
     for k in range(n):
         j = k + 10
         prev = y[j - 1]
-        y[j] = (0.3 * prev + 0.05 * prev * np.sum(y[j - 10:j]) + 1.5 * up[j - 10] * up[j - 1]
-                + 0.1)
+        y[j] = 0.3 * prev + 0.05 * prev * np.sum(y[j - 10 : j]) + 1.5 * up[j - 10] * up[j - 1] + 0.1
     return y[10:]
 
 
@@ -150,8 +150,9 @@ def input_weights(network: Network, fraction: float, rng: np.random.Generator) -
 _LOCAL = threading.local()  # recording buffers per thread (Dask runs tasks in threads)
 
 
-def reservoir_benchmark(network: Network, name: str, schedule: Schedule, *, physics: Any,
-                        weights: FloatArray) -> dict[str, Any]:
+def reservoir_benchmark(
+    network: Network, name: str, schedule: Schedule, *, physics: Any, weights: FloatArray
+) -> dict[str, Any]:
     """Drive the still-held network with the benchmark's input and score a length readout.
 
     Returns ``{"nmse": test NMSE, "train_nmse": ..., "error": None}``; an unstable run gives
@@ -165,8 +166,15 @@ def reservoir_benchmark(network: Network, name: str, schedule: Schedule, *, phys
     dt = float(physics.dt)
     inp, target = task_signals(name, schedule.steps, dt)
     try:
-        rec = simulate(network, schedule.steps, config=physics, v_pre=(0.0, 0.0),
-                       input_signal=inp, input_weights=weights, buffers=buffers)
+        rec = simulate(
+            network,
+            schedule.steps,
+            config=physics,
+            v_pre=(0.0, 0.0),
+            input_signal=inp,
+            input_weights=weights,
+            buffers=buffers,
+        )
     except SimulationError as exc:
         return {"nmse": None, "train_nmse": None, "error": str(exc)}
     lengths = rec.lengths[: schedule.steps]

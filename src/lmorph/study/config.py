@@ -53,8 +53,11 @@ class StudySection(BaseModel):
     networks: int = Field(100, ge=1, le=1_000_000, description="grown networks per variant")
     families: tuple[Family, ...] = Field(FAMILIES, min_length=1)
     evaluations: tuple[Evaluation, ...] = Field(("closed_loop",), min_length=1)
-    experiment: str | None = Field(None, description="base experiment file, relative to the "
-                                   "study file (default: the embedded paper default)")
+    experiment: str | None = Field(
+        None,
+        description="base experiment file, relative to the "
+        "study file (default: the embedded paper default)",
+    )
 
     @field_validator("families", "evaluations")
     @classmethod
@@ -78,8 +81,9 @@ class VariantSection(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     name: str = Field(pattern=r"^[A-Za-z0-9_.-]+$", max_length=64)
     set: tuple[str, ...] = Field((), description="--set style overrides, 'key.path=value'")
-    experiment: dict[str, Any] = Field(default_factory=dict,
-                                       description="inline experiment tables over the base")
+    experiment: dict[str, Any] = Field(
+        default_factory=dict, description="inline experiment tables over the base"
+    )
 
 
 class ReservoirSection(BaseModel):
@@ -89,8 +93,12 @@ class ReservoirSection(BaseModel):
     washout: float = Field(10.0, ge=0, le=3600, allow_inf_nan=False, description="s dropped")
     train: float = Field(40.0, gt=0, le=3600, allow_inf_nan=False, description="s fitted")
     test: float = Field(20.0, gt=0, le=3600, allow_inf_nan=False, description="s scored")
-    input_fraction: float = Field(0.2, gt=0, le=1, description="share of the masses driven "
-                                  "(⌈fraction·masses⌉ random free masses)")
+    input_fraction: float = Field(
+        0.2,
+        gt=0,
+        le=1,
+        description="share of the masses driven (⌈fraction·masses⌉ random free masses)",
+    )
 
 
 class StudyFile(BaseModel):
@@ -135,14 +143,23 @@ class Study:
 
     def resolved(self) -> dict[str, Any]:
         """A JSON-ready description of the study: settings and each variant's experiment."""
-        return {"name": self.name, "source": self.source, "fingerprint": self.fingerprint,
-                "study": self.file.study.model_dump(mode="json"),
-                "reservoir": self.file.reservoir.model_dump(mode="json"),
-                "variants": self.variants}
+        return {
+            "name": self.name,
+            "source": self.source,
+            "fingerprint": self.fingerprint,
+            "study": self.file.study.model_dump(mode="json"),
+            "reservoir": self.file.reservoir.model_dump(mode="json"),
+            "variants": self.variants,
+        }
 
 
-def build_study(table: dict[str, Any], source: str, base_dir: Path | None = None, *,
-                overrides: tuple[str, ...] | list[str] = ()) -> Study:
+def build_study(
+    table: dict[str, Any],
+    source: str,
+    base_dir: Path | None = None,
+    *,
+    overrides: tuple[str, ...] | list[str] = (),
+) -> Study:
     """Validate a study table (``--set`` overrides applied first) and resolve its experiments.
 
     Raises:
@@ -176,12 +193,19 @@ def build_study(table: dict[str, Any], source: str, base_dir: Path | None = None
         resolved = json.loads(json.dumps(exp.raw))
         resolved.pop("seed", None)
         variants[v.name] = resolved
-    name = sf.study.name or (Path(source).stem if source and not source.startswith("<")
-                             else "study")
-    digest = hashlib.sha256(json.dumps(
-        {"study": sf.study.model_dump(mode="json", exclude={"name", "experiment"}),
-         "reservoir": sf.reservoir.model_dump(mode="json"), "variants": variants},
-        sort_keys=True).encode()).hexdigest()[:16]
+    name = sf.study.name or (
+        Path(source).stem if source and not source.startswith("<") else "study"
+    )
+    digest = hashlib.sha256(
+        json.dumps(
+            {
+                "study": sf.study.model_dump(mode="json", exclude={"name", "experiment"}),
+                "reservoir": sf.reservoir.model_dump(mode="json"),
+                "variants": variants,
+            },
+            sort_keys=True,
+        ).encode()
+    ).hexdigest()[:16]
     return Study(file=sf, source=source, name=name, variants=variants, fingerprint=digest)
 
 
@@ -189,4 +213,3 @@ def load_study(path: str | Path, *, overrides: tuple[str, ...] | list[str] = ())
     """Read and validate a study file; relative paths in it are relative to the file."""
     p = Path(path)
     return build_study(load_toml(p), str(p), p.parent, overrides=overrides)
-

@@ -26,8 +26,17 @@ from lmorph.errors import LmorphError
 from lmorph.study.config import RANDOM_FAMILIES
 
 #: keys of a row, in order (closed-loop and benchmark keys appear only when evaluated).
-ROW_KEYS: tuple[str, ...] = ("task", "variant", "family", "index", "seed", "network_seed",
-                             "masses", "springs", "error")
+ROW_KEYS: tuple[str, ...] = (
+    "task",
+    "variant",
+    "family",
+    "index",
+    "seed",
+    "network_seed",
+    "masses",
+    "springs",
+    "error",
+)
 
 
 @dataclass(frozen=True)
@@ -74,14 +83,29 @@ def _closed_loop(network: Any, experiment: Any, seed: int) -> dict[str, Any]:
 
     cfg = experiment.config
     try:
-        res = run_control(network, experiment.growth_file.arm.geometry(), cfg.trajectory,
-                          cfg.learning, cfg.exploitation, cfg.perturbation,
-                          physics=cfg.physics.to_config(), seed=seed)
+        res = run_control(
+            network,
+            experiment.growth_file.arm.geometry(),
+            cfg.trajectory,
+            cfg.learning,
+            cfg.exploitation,
+            cfg.perturbation,
+            physics=cfg.physics.to_config(),
+            seed=seed,
+        )
     except LmorphError as exc:
-        return {"trained": False, "success": False, "held_control": False,
-                "lost_control_reason": "training failed", "closed_loop_error": str(exc),
-                "train_nrmse": None, "free_rel_rmse": None, "max_drift": None,
-                "worst_recovery": None, "recovery_times": None}
+        return {
+            "trained": False,
+            "success": False,
+            "held_control": False,
+            "lost_control_reason": "training failed",
+            "closed_loop_error": str(exc),
+            "train_nrmse": None,
+            "free_rel_rmse": None,
+            "max_drift": None,
+            "worst_recovery": None,
+            "recovery_times": None,
+        }
     m = res.metrics
     rec = [b["recovery_time"] for b in m["blows"]]
     worst = None if any(r is None for r in rec) else (max(rec) if rec else 0.0)
@@ -111,10 +135,19 @@ def evaluate(spec: TaskSpec, seed: int) -> dict[str, Any]:
 
     from lmorph.baselines import random_network
     from lmorph.experiment import grow_network
+
     t0 = time.perf_counter()
-    row: dict[str, Any] = {"task": spec.task, "variant": spec.variant, "family": spec.family,
-                           "index": spec.index, "seed": int(seed), "network_seed": None,
-                           "masses": None, "springs": None, "error": None}
+    row: dict[str, Any] = {
+        "task": spec.task,
+        "variant": spec.variant,
+        "family": spec.family,
+        "index": spec.index,
+        "seed": int(seed),
+        "network_seed": None,
+        "masses": None,
+        "springs": None,
+        "error": None,
+    }
     seeds = derived_seeds(seed)
     experiment = _experiment(json.dumps(spec.experiment, sort_keys=True), int(seed))
     try:
@@ -122,8 +155,9 @@ def evaluate(spec: TaskSpec, seed: int) -> dict[str, Any]:
         if spec.family in RANDOM_FAMILIES:
             gf = experiment.growth_file
             row["network_seed"] = seeds[spec.family]
-            network = random_network(spec.family, gf.arm, gf.growth, seeds[spec.family],
-                                     like=network)
+            network = random_network(
+                spec.family, gf.arm, gf.growth, seeds[spec.family], like=network
+            )
     except LmorphError as exc:
         row["error"] = f"{type(exc).__name__}: {exc}"
         network = None
@@ -131,10 +165,20 @@ def evaluate(spec: TaskSpec, seed: int) -> dict[str, Any]:
         row["masses"], row["springs"] = int(network.n_masses), int(network.n_springs)
     if "closed_loop" in spec.evaluations:
         if network is None:
-            row.update({"trained": False, "success": False, "held_control": False,
-                        "lost_control_reason": "no network", "closed_loop_error": None,
-                        "train_nrmse": None, "free_rel_rmse": None, "max_drift": None,
-                        "worst_recovery": None, "recovery_times": None})
+            row.update(
+                {
+                    "trained": False,
+                    "success": False,
+                    "held_control": False,
+                    "lost_control_reason": "no network",
+                    "closed_loop_error": None,
+                    "train_nrmse": None,
+                    "free_rel_rmse": None,
+                    "max_drift": None,
+                    "worst_recovery": None,
+                    "recovery_times": None,
+                }
+            )
         else:
             row.update(_closed_loop(network, experiment, int(seed)))
     bench = [b for b in spec.evaluations if b != "closed_loop"]
@@ -143,24 +187,26 @@ def evaluate(spec: TaskSpec, seed: int) -> dict[str, Any]:
 
         opts = dict(spec.reservoir)
         physics = experiment.config.physics.to_config()
-        sched = Schedule.from_seconds(opts.get("washout", 10.0), opts.get("train", 40.0),
-                                      opts.get("test", 20.0), physics.dt)
+        sched = Schedule.from_seconds(
+            opts.get("washout", 10.0), opts.get("train", 40.0), opts.get("test", 20.0), physics.dt
+        )
         weights = None
         if network is not None:
             try:
-                weights = input_weights(network, opts.get("input_fraction", 0.2),
-                                        np.random.default_rng(seeds["inputs"]))
+                weights = input_weights(
+                    network, opts.get("input_fraction", 0.2), np.random.default_rng(seeds["inputs"])
+                )
             except LmorphError as exc:
                 row["error"] = row["error"] or str(exc)
         for name in bench:
             if weights is None:
                 out = {"nmse": None, "train_nmse": None, "error": "no network"}
             else:
-                out = reservoir_benchmark(network, name, sched, physics=physics,
-                                          weights=weights)
+                out = reservoir_benchmark(network, name, sched, physics=physics, weights=weights)
             row[f"{name}_nmse"] = _num(out["nmse"]) if out["nmse"] is not None else None
-            row[f"{name}_train_nmse"] = (_num(out["train_nmse"])
-                                         if out["train_nmse"] is not None else None)
+            row[f"{name}_train_nmse"] = (
+                _num(out["train_nmse"]) if out["train_nmse"] is not None else None
+            )
             row[f"{name}_error"] = out["error"]
     row["time_s"] = round(time.perf_counter() - t0, 4)
     return row

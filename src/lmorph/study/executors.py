@@ -20,11 +20,15 @@ from lmorph.errors import ConfigError
 
 #: environment of the worker processes: one thread per BLAS / OpenMP / Numba pool.
 WORKER_ENV: dict[str, str] = {
-    "OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+    "OPENBLAS_NUM_THREADS": "1",
+    "OMP_NUM_THREADS": "1",
+    "MKL_NUM_THREADS": "1",
     "NUMBA_NUM_THREADS": "1",
 }
-DASK_MISSING = ("--scheduler needs Dask's distributed scheduler, an optional extra of lmorph: "
-                "pip install 'lmorph[dask]'")
+DASK_MISSING = (
+    "--scheduler needs Dask's distributed scheduler, an optional extra of lmorph: "
+    "pip install 'lmorph[dask]'"
+)
 
 
 class SerialExecutor(Executor):
@@ -63,8 +67,9 @@ def _worker_environment() -> Iterator[None]:
 
 
 @contextlib.contextmanager
-def make_executor(workers: int | None = None, scheduler: str | None = None
-                  ) -> Iterator[tuple[Executor, str]]:
+def make_executor(
+    workers: int | None = None, scheduler: str | None = None
+) -> Iterator[tuple[Executor, str]]:
     """An executor and a one-line description of it, closed on exit.
 
     Args:

@@ -41,8 +41,10 @@ from lmorph.study.stats import (
 def network_seeds(seed: int, count: int) -> list[int]:
     """Per-network seeds: the first 32-bit word of each ``SeedSequence(seed).spawn(count)``
     child (so network i's seed depends on neither the workers nor the order of completion)."""
-    return [int(c.generate_state(1, dtype=np.uint32)[0])
-            for c in np.random.SeedSequence(seed).spawn(count)]
+    return [
+        int(c.generate_state(1, dtype=np.uint32)[0])
+        for c in np.random.SeedSequence(seed).spawn(count)
+    ]
 
 
 def plan(study: Study) -> list[tuple[TaskSpec, int]]:
@@ -58,9 +60,15 @@ def plan(study: Study) -> list[tuple[TaskSpec, int]]:
     for variant, table in study.variants.items():
         for i, seed in enumerate(seeds):
             for fam in s.families:
-                spec = TaskSpec(task=f"{variant}/{fam}/{i:05d}", variant=variant, family=fam,
-                                index=i, experiment=table, evaluations=s.evaluations,
-                                reservoir=res)
+                spec = TaskSpec(
+                    task=f"{variant}/{fam}/{i:05d}",
+                    variant=variant,
+                    family=fam,
+                    index=i,
+                    experiment=table,
+                    evaluations=s.evaluations,
+                    reservoir=res,
+                )
                 out.append((spec, seed))
     return out
 
@@ -91,8 +99,9 @@ class _Lock:
             fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
         except BlockingIOError:
             os.close(self.fd)
-            raise ConfigError(f"{self.path.parent}: another lmorph study is running there "
-                              "(its .lock is held)") from None
+            raise ConfigError(
+                f"{self.path.parent}: another lmorph study is running there (its .lock is held)"
+            ) from None
         return self
 
     def __exit__(self, *exc: object) -> None:
@@ -118,16 +127,23 @@ def _check_study_file(out: Path, study: Study) -> None:
             raise ConfigError(
                 f"{out}: holds results of a different study (fingerprint "
                 f"{old.get('fingerprint')}, this one {study.fingerprint}); use another -o or "
-                "remove the folder")
+                "remove the folder"
+            )
         return
     if (out / "results.jsonl").exists():
         raise ConfigError(f"{out}: has results.jsonl but no study.json; use another -o")
     _write_atomic(meta, json.dumps({**study.resolved(), "lmorph": __version__}, indent=1) + "\n")
 
 
-def run_study(study: Study, out: str | Path, *, executor: Executor | None = None,
-              progress: bool | None = None, report: bool = True,
-              on_row: Callable[[dict[str, Any]], None] | None = None) -> StudyResult:
+def run_study(
+    study: Study,
+    out: str | Path,
+    *,
+    executor: Executor | None = None,
+    progress: bool | None = None,
+    report: bool = True,
+    on_row: Callable[[dict[str, Any]], None] | None = None,
+) -> StudyResult:
     """Evaluate every task of ``study`` not yet in ``out/results.jsonl``, then summarise.
 
     Args:
@@ -157,9 +173,16 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
             pending = [(spec, seed) for spec, seed in tasks if spec.task not in log]
             resumed = len(tasks) - len(pending)
             ex = executor if executor is not None else SerialExecutor()
-            bar = tqdm(total=len(tasks), initial=resumed, desc=f"lmorph study {study.name}",
-                       unit="net", file=sys.stderr, smoothing=0.05, dynamic_ncols=True,
-                       disable=(not progress) if progress is not None else None)
+            bar = tqdm(
+                total=len(tasks),
+                initial=resumed,
+                desc=f"lmorph study {study.name}",
+                unit="net",
+                file=sys.stderr,
+                smoothing=0.05,
+                dynamic_ncols=True,
+                disable=(not progress) if progress is not None else None,
+            )
             futures: dict[Future, str] = {}
             try:
                 for spec, seed in pending:
@@ -184,8 +207,14 @@ def run_study(study: Study, out: str | Path, *, executor: Executor | None = None
     return StudyResult(path=out, ran=len(pending), resumed=resumed, rows=rows, summary=summary)
 
 
-def _drain(futures: dict[Future, str], log: ResultsLog, bar: Any,
-           on_row: Callable[[dict[str, Any]], None] | None, *, block: bool) -> None:
+def _drain(
+    futures: dict[Future, str],
+    log: ResultsLog,
+    bar: Any,
+    on_row: Callable[[dict[str, Any]], None] | None,
+    *,
+    block: bool,
+) -> None:
     done = [f for f in futures if f.done()]
     if not done and block:
         done = list(wait(list(futures), return_when=FIRST_COMPLETED).done)
@@ -200,9 +229,13 @@ def _drain(futures: dict[Future, str], log: ResultsLog, bar: Any,
             on_row(row)
 
 
-def _paired_tests(variant: str, grown: list[dict[str, Any]],
-                  by_fam: dict[str, list[dict[str, Any]]], metrics: list[Any],
-                  families: Sequence[str]) -> list[dict[str, Any]]:
+def _paired_tests(
+    variant: str,
+    grown: list[dict[str, Any]],
+    by_fam: dict[str, list[dict[str, Any]]],
+    metrics: list[Any],
+    families: Sequence[str],
+) -> list[dict[str, Any]]:
     """Grown network i against random network i (built ``like=`` it), per family and metric.
 
     Pairs are matched by ``index``; every index of the grown rows must have its partner.
@@ -213,8 +246,9 @@ def _paired_tests(variant: str, grown: list[dict[str, Any]],
     for fam in (f for f in families if f in RANDOM_FAMILIES):
         o_by = {r["index"]: r for r in by_fam[fam]}
         if set(o_by) != set(g_by):
-            raise ValueError(f"variant {variant!r}: {fam} rows do not pair one for one with "
-                             "the grown rows")
+            raise ValueError(
+                f"variant {variant!r}: {fam} rows do not pair one for one with the grown rows"
+            )
         for m in metrics:
             g = [g_by[i].get(m.key) for i in order]
             o = [o_by[i].get(m.key) for i in order]
@@ -222,11 +256,21 @@ def _paired_tests(variant: str, grown: list[dict[str, Any]],
                 test = {"test": "mcnemar_exact", **compare_paired_binary(g, o)}
                 better = test["difference"]
             else:
-                test = {"test": "wilcoxon_signed_rank",
-                        **compare_paired_continuous(g, o, higher_is_better=m.higher_is_better)}
+                test = {
+                    "test": "wilcoxon_signed_rank",
+                    **compare_paired_continuous(g, o, higher_is_better=m.higher_is_better),
+                }
                 better = test["r"] or 0.0
-            out.append({"variant": variant, "metric": m.key, "label": m.label,
-                        "grown_vs": fam, **test, "_better": better})
+            out.append(
+                {
+                    "variant": variant,
+                    "metric": m.key,
+                    "label": m.label,
+                    "grown_vs": fam,
+                    **test,
+                    "_better": better,
+                }
+            )
     return out
 
 
@@ -238,8 +282,13 @@ def _holm_and_favours(comparisons: list[dict[str, Any]]) -> None:
     for c in comparisons:
         better = c.pop("_better")
         ph = c.get("p_holm")
-        c["favours"] = ("neither" if ph is None or ph >= 0.05 or better == 0
-                        else "grown" if better > 0 else c["grown_vs"])
+        c["favours"] = (
+            "neither"
+            if ph is None or ph >= 0.05 or better == 0
+            else "grown"
+            if better > 0
+            else c["grown_vs"]
+        )
 
 
 def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
@@ -250,8 +299,9 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
     comparisons: list[dict[str, Any]] = []
     paired: list[dict[str, Any]] = []
     for variant in study.variants:
-        by_fam = {f: [r for r in rows if r["variant"] == variant and r["family"] == f]
-                  for f in s.families}
+        by_fam = {
+            f: [r for r in rows if r["variant"] == variant and r["family"] == f] for f in s.families
+        }
         fam_out: dict[str, Any] = {}
         for fam, rs in by_fam.items():
             entry: dict[str, Any] = {"n": len(rs)}
@@ -263,8 +313,12 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
                 if m.kind == "binary":
                     k = sum(bool(v) for v in vals)
                     lo, hi = wilson(k, len(vals))
-                    entry[m.key] = {"k": k, "n": len(vals),
-                                    "rate": k / len(vals) if vals else None, "ci": [lo, hi]}
+                    entry[m.key] = {
+                        "k": k,
+                        "n": len(vals),
+                        "rate": k / len(vals) if vals else None,
+                        "ci": [lo, hi],
+                    }
                 else:
                     entry[m.key] = describe(vals)
             fam_out[fam] = entry
@@ -277,17 +331,31 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
                 o = [r.get(m.key) for r in other]
                 if m.kind == "binary":
                     k1, k2 = sum(bool(v) for v in g), sum(bool(v) for v in o)
-                    test = {"test": "fisher_exact", **compare_binary(k1, len(g), k2, len(o)),
-                            "grown": k1 / len(g) if g else None,
-                            "other": k2 / len(o) if o else None}
+                    test = {
+                        "test": "fisher_exact",
+                        **compare_binary(k1, len(g), k2, len(o)),
+                        "grown": k1 / len(g) if g else None,
+                        "other": k2 / len(o) if o else None,
+                    }
                     better = test["difference"]
                 else:
-                    test = {"test": "mann_whitney_u",
-                            **compare_continuous(g, o, higher_is_better=m.higher_is_better),
-                            "grown": describe(g)["median"], "other": describe(o)["median"]}
+                    test = {
+                        "test": "mann_whitney_u",
+                        **compare_continuous(g, o, higher_is_better=m.higher_is_better),
+                        "grown": describe(g)["median"],
+                        "other": describe(o)["median"],
+                    }
                     better = test["delta"] or 0.0
-                comparisons.append({"variant": variant, "metric": m.key, "label": m.label,
-                                    "grown_vs": fam, **test, "_better": better})
+                comparisons.append(
+                    {
+                        "variant": variant,
+                        "metric": m.key,
+                        "label": m.label,
+                        "grown_vs": fam,
+                        **test,
+                        "_better": better,
+                    }
+                )
         paired.extend(_paired_tests(variant, grown, by_fam, metrics, s.families))
     for family in (comparisons, paired):
         _holm_and_favours(family)
@@ -305,11 +373,19 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
         for variant, table in study.variants.items():
             dt = float(table.get("physics", {}).get("dt", 1e-3))
             sched = Schedule.from_seconds(r.washout, r.train, r.test, dt)
-            baselines[variant] = {b: no_body(b, sched, dt) for b in ("narma10", "volterra")
-                                  if b in s.evaluations}
-    return {"study": study.name, "fingerprint": study.fingerprint,
-            "networks_per_family": s.networks, "variants": list(study.variants),
-            "families": families, "comparisons": comparisons, "paired_comparisons": paired,
-            "no_body_nmse": baselines, "rows": len(rows),
-            "seconds_per_network": describe([r.get("time_s") for r in rows])["mean"],
-            "written": time.strftime("%Y-%m-%dT%H:%M:%S%z")}
+            baselines[variant] = {
+                b: no_body(b, sched, dt) for b in ("narma10", "volterra") if b in s.evaluations
+            }
+    return {
+        "study": study.name,
+        "fingerprint": study.fingerprint,
+        "networks_per_family": s.networks,
+        "variants": list(study.variants),
+        "families": families,
+        "comparisons": comparisons,
+        "paired_comparisons": paired,
+        "no_body_nmse": baselines,
+        "rows": len(rows),
+        "seconds_per_network": describe([r.get("time_s") for r in rows])["mean"],
+        "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),
+    }

@@ -62,8 +62,9 @@ class Metric:
 
 
 METRICS: tuple[Metric, ...] = (
-    Metric("success", "success (held control, every blow recovered)", "binary", True,
-           "closed_loop"),
+    Metric(
+        "success", "success (held control, every blow recovered)", "binary", True, "closed_loop"
+    ),
     Metric("held_control", "held control (never lost)", "binary", True, "closed_loop"),
     Metric("trained", "trained (training run stable)", "binary", True, "closed_loop"),
     Metric("free_rel_rmse", "free-run shape RMSE / radius", "continuous", False, "closed_loop"),
@@ -92,8 +93,10 @@ def newcombe(k1: int, n1: int, k2: int, n2: int, z: float = Z95) -> tuple[float,
     l1, u1 = wilson(k1, n1, z)
     l2, u2 = wilson(k2, n2, z)
     d = p1 - p2
-    return (d - math.sqrt((p1 - l1) ** 2 + (u2 - p2) ** 2),
-            d + math.sqrt((u1 - p1) ** 2 + (p2 - l2) ** 2))
+    return (
+        d - math.sqrt((p1 - l1) ** 2 + (u2 - p2) ** 2),
+        d + math.sqrt((u1 - p1) ** 2 + (p2 - l2) ** 2),
+    )
 
 
 def cliffs_delta(x: ArrayLike, y: ArrayLike) -> float:
@@ -110,18 +113,24 @@ def cliffs_delta(x: ArrayLike, y: ArrayLike) -> float:
 def _prepare(values: Sequence[float | None], higher_is_better: bool) -> np.ndarray:
     """Values as "lower is better" floats, missing ones +inf (worst)."""
     sign = -1.0 if higher_is_better else 1.0
-    return np.array([math.inf if v is None else sign * float(v) for v in values],
-                    dtype=np.float64)
+    return np.array([math.inf if v is None else sign * float(v) for v in values], dtype=np.float64)
 
 
-def compare_continuous(grown: Sequence[float | None], other: Sequence[float | None], *,
-                       higher_is_better: bool = False, bootstrap: int = 2000,
-                       seed: int = 0) -> dict[str, float | int | list[float] | None]:
+def compare_continuous(
+    grown: Sequence[float | None],
+    other: Sequence[float | None],
+    *,
+    higher_is_better: bool = False,
+    bootstrap: int = 2000,
+    seed: int = 0,
+) -> dict[str, float | int | list[float] | None]:
     """Mann–Whitney U and Cliff's δ (positive favours grown) of two samples; see module doc."""
     g = _prepare(grown, higher_is_better)
     o = _prepare(other, higher_is_better)
-    out: dict[str, float | int | list[float] | None] = {"n_grown": int(g.size),
-                                                        "n_other": int(o.size)}
+    out: dict[str, float | int | list[float] | None] = {
+        "n_grown": int(g.size),
+        "n_other": int(o.size),
+    }
     if g.size == 0 or o.size == 0:
         return {**out, "u": None, "p": None, "delta": None, "delta_ci": None}
     # finite stand-in for +inf: ranks are all that matter, and they are unchanged
@@ -178,6 +187,7 @@ def describe(values: Sequence[float | None]) -> dict[str, float | int | None]:
 
 # ---- paired analysis (network i of a random family is matched to grown network i)
 
+
 def mcnemar_exact(b: int, c: int) -> float:
     """McNemar's exact (conditional binomial) two-sided p of b and c discordant pairs."""
     if b + c == 0:
@@ -206,15 +216,18 @@ def newcombe_paired(a: int, b: int, c: int, d: int, z: float = Z95) -> tuple[flo
         num = max(cross - n / 2, 0.0) if cross > 0 else float(cross)
         phi = num / math.sqrt(margins)
     diff = p1 - p2
-    lo = diff - math.sqrt(max(0.0, (p1 - l1) ** 2 - 2 * phi * (p1 - l1) * (u2 - p2)
-                              + (u2 - p2) ** 2))
-    hi = diff + math.sqrt(max(0.0, (u1 - p1) ** 2 - 2 * phi * (u1 - p1) * (p2 - l2)
-                              + (p2 - l2) ** 2))
+    lo = diff - math.sqrt(
+        max(0.0, (p1 - l1) ** 2 - 2 * phi * (p1 - l1) * (u2 - p2) + (u2 - p2) ** 2)
+    )
+    hi = diff + math.sqrt(
+        max(0.0, (u1 - p1) ** 2 - 2 * phi * (u1 - p1) * (p2 - l2) + (p2 - l2) ** 2)
+    )
     return max(-1.0, lo), min(1.0, hi)
 
 
-def compare_paired_binary(grown: Sequence[object], other: Sequence[object]
-                          ) -> dict[str, float | int | list[float]]:
+def compare_paired_binary(
+    grown: Sequence[object], other: Sequence[object]
+) -> dict[str, float | int | list[float]]:
     """McNemar's exact test and the paired rate difference (grown − other), Newcombe's CI.
 
     ``grown[i]`` and ``other[i]`` are the outcomes of pair i (truthy: yes; None: a failed run,
@@ -230,13 +243,21 @@ def compare_paired_binary(grown: Sequence[object], other: Sequence[object]
     c = sum(y and not x for x, y in zip(g, o, strict=True))
     n = len(g)
     d = n - a - b - c
-    return {"n_pairs": n, "both": a, "grown_only": b, "other_only": c, "neither": d,
-            "p": mcnemar_exact(b, c), "difference": (b - c) / n if n else 0.0,
-            "difference_ci": list(newcombe_paired(a, b, c, d))}
+    return {
+        "n_pairs": n,
+        "both": a,
+        "grown_only": b,
+        "other_only": c,
+        "neither": d,
+        "p": mcnemar_exact(b, c),
+        "difference": (b - c) / n if n else 0.0,
+        "difference_ci": list(newcombe_paired(a, b, c, d)),
+    }
 
 
-def paired_differences(grown: Sequence[float | None], other: Sequence[float | None], *,
-                       higher_is_better: bool = False) -> np.ndarray:
+def paired_differences(
+    grown: Sequence[float | None], other: Sequence[float | None], *, higher_is_better: bool = False
+) -> np.ndarray:
     """Pair differences, shape (pairs,), oriented so that > 0 favours grown; failures ±inf.
 
     d = other − grown for a lower-is-better metric (None, a failed run, is +inf, the worst
@@ -277,9 +298,14 @@ def rank_biserial_paired(d: ArrayLike) -> float:
     return float(_rank_biserial_rows(a[None, :])[0])
 
 
-def compare_paired_continuous(grown: Sequence[float | None], other: Sequence[float | None], *,
-                              higher_is_better: bool = False, bootstrap: int = 2000,
-                              seed: int = 0) -> dict[str, float | int | list[float] | None]:
+def compare_paired_continuous(
+    grown: Sequence[float | None],
+    other: Sequence[float | None],
+    *,
+    higher_is_better: bool = False,
+    bootstrap: int = 2000,
+    seed: int = 0,
+) -> dict[str, float | int | list[float] | None]:
     """Wilcoxon signed-rank test and rank-biserial r (> 0 favours grown) of matched pairs.
 
     ``grown[i]`` and ``other[i]`` are pair i; see the module doc for failures and zeros.
@@ -291,11 +317,22 @@ def compare_paired_continuous(grown: Sequence[float | None], other: Sequence[flo
     d = _finite_stand_in(paired_differences(grown, other, higher_is_better=higher_is_better))
     nz = d[d != 0]
     out: dict[str, float | int | list[float] | None] = {
-        "n_pairs": int(d.size), "grown_better": int((d > 0).sum()),
-        "other_better": int((d < 0).sum()), "ties": int((d == 0).sum())}
+        "n_pairs": int(d.size),
+        "grown_better": int((d > 0).sum()),
+        "other_better": int((d < 0).sum()),
+        "ties": int((d == 0).sum()),
+    }
     if d.size == 0:
-        return {**out, "w_plus": None, "w_minus": None, "p": None, "r": None, "r_ci": None,
-                "sign_p": None, "dominance": None}
+        return {
+            **out,
+            "w_plus": None,
+            "w_minus": None,
+            "p": None,
+            "r": None,
+            "r_ci": None,
+            "sign_p": None,
+            "dominance": None,
+        }
     out["sign_p"] = mcnemar_exact(out["grown_better"], out["other_better"])
     out["dominance"] = (out["grown_better"] - out["other_better"]) / d.size
     ranks = sst.rankdata(np.abs(nz))
@@ -303,8 +340,9 @@ def compare_paired_continuous(grown: Sequence[float | None], other: Sequence[flo
     if nz.size == 0:
         p = 1.0
     else:
-        p = float(sst.wilcoxon(nz, zero_method="wilcox", alternative="two-sided",
-                               method="auto").pvalue)
+        p = float(
+            sst.wilcoxon(nz, zero_method="wilcox", alternative="two-sided", method="auto").pvalue
+        )
     r = (w_plus - w_minus) / (w_plus + w_minus) if nz.size else 0.0
     if bootstrap:
         rng = np.random.default_rng(seed)

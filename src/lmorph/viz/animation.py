@@ -80,8 +80,9 @@ def animate_run(
     ax.plot(anchor_pos[:, 0], anchor_pos[:, 1], "s", color="black", ms=6, zorder=4)
     (arm_line,) = ax.plot([], [], "-", color="tab:orange", lw=4, solid_capstyle="round", zorder=5)
     (trail,) = ax.plot([], [], "-", color="tab:blue", lw=1.0, zorder=1)
-    arrow = ax.annotate("", xy=(0, 0), xytext=(0, 0), arrowprops={"arrowstyle": "->", "lw": 2,
-                                                               "color": "crimson"})
+    arrow = ax.annotate(
+        "", xy=(0, 0), xytext=(0, 0), arrowprops={"arrowstyle": "->", "lw": 2, "color": "crimson"}
+    )
     arrow.set_visible(False)
     title = ax.set_title("")
     inputs = network.kinds == INPUT
@@ -129,6 +130,13 @@ def animate_run(
             fig.draw_artist(artist)
         rgba = np.asarray(canvas.buffer_rgba())
         images.append(Image.fromarray(rgba[..., :3].copy()).quantize(colors=128, dither=0))
-    images[0].save(Path(path), format="GIF", save_all=True, append_images=images[1:],
-                   duration=round(1000 / fps), loop=0, optimize=False)
+    images[0].save(
+        Path(path),
+        format="GIF",
+        save_all=True,
+        append_images=images[1:],
+        duration=round(1000 / fps),
+        loop=0,
+        optimize=False,
+    )
     return len(images)

@@ -37,8 +37,9 @@ def trajectory_figure(result: Any, *, size: tuple[float, float] = (5.5, 5.5)) ->
     eff = _effector(result)
     guided = t < 0.0  # t = 0 starts the fade
     ax.plot(eff[guided, 0], eff[guided, 1], color="0.6", lw=1.0, label="guided")
-    ax.plot(eff[~guided, 0], eff[~guided, 1], color="tab:blue", lw=1.0,
-            label="network (fade, free)")
+    ax.plot(
+        eff[~guided, 0], eff[~guided, 1], color="tab:blue", lw=1.0, label="network (fade, free)"
+    )
     ax.plot(closed[:, 0], closed[:, 1], "k--", lw=1.2, label="target")
     span = float(np.ptp(closed, axis=0).max())
     for k, (p, d) in enumerate(blow_arrows(t, eff, _blows(result), span), start=1):
@@ -47,8 +48,9 @@ def trajectory_figure(result: Any, *, size: tuple[float, float] = (5.5, 5.5)) ->
         ax.plot(eff[sel, 0], eff[sel, 1], color="k", lw=4, solid_capstyle="butt")
         if p is None:
             continue
-        ax.annotate("", xy=p, xytext=p - d,
-                    arrowprops={"arrowstyle": "->", "lw": 1.5, "color": "k"})
+        ax.annotate(
+            "", xy=p, xytext=p - d, arrowprops={"arrowstyle": "->", "lw": 1.5, "color": "k"}
+        )
         ax.text(*(p - 1.15 * d), f"$F_{k}$", ha="center", va="center")
     ax.set_aspect("equal")
     ax.set_xlabel("x")
@@ -59,8 +61,9 @@ def trajectory_figure(result: Any, *, size: tuple[float, float] = (5.5, 5.5)) ->
     return fig
 
 
-def blow_arrows(t: np.ndarray, eff: np.ndarray, blows: list[dict], span: float
-                ) -> list[tuple[np.ndarray | None, np.ndarray | None]]:
+def blow_arrows(
+    t: np.ndarray, eff: np.ndarray, blows: list[dict], span: float
+) -> list[tuple[np.ndarray | None, np.ndarray | None]]:
     """Arrow head and vector (each (2,)) per blow, (None, None) for a blow outside the run.
 
     The head sits at the effector's position when the blow starts, the arrow (length
@@ -102,8 +105,15 @@ def _shade(ax: Any, result: Any) -> None:
     for a, b, ph in ((t[0], 0.0, "guided"), (0.0, t1, "fade"), (t1, t[-1], "free")):
         if b > a:
             ax.axvspan(a, b, color=_PHASE_COLORS[ph], zorder=0, lw=0)
-            ax.text((a + b) / 2, 1.0, ph, transform=ax.get_xaxis_transform(), ha="center",
-                    va="bottom", fontsize="x-small")
+            ax.text(
+                (a + b) / 2,
+                1.0,
+                ph,
+                transform=ax.get_xaxis_transform(),
+                ha="center",
+                va="bottom",
+                fontsize="x-small",
+            )
     for b in _blows(result):
         ax.axvspan(b["start"], b["start"] + b["duration"], color="k", alpha=0.6, lw=0)
 
@@ -124,8 +134,9 @@ def velocities_figure(result: Any, *, size: tuple[float, float] = (8.0, 5.0)) ->
             L = np.asarray(rec.lengths)[:n]
             v_morph = L @ np.asarray(result.readout.weights)[j] + result.readout.bias[j]
             ax.plot(t[:n], v_morph, color="tab:orange", lw=0.8, label="network $W l + b$")
-            ax.plot(t[:n], np.asarray(rec.command)[:n, j], color="tab:blue", lw=0.8,
-                    label="applied")
+            ax.plot(
+                t[:n], np.asarray(rec.command)[:n, j], color="tab:blue", lw=0.8, label="applied"
+            )
         ax.set_ylabel(f"$\\dot\\theta_{j + 1}$ (rad/s)")
     axes[0].legend(loc="upper right", fontsize="x-small", ncols=3)
     axes[-1].set_xlabel("t (s), 0 = start of the fade")
@@ -140,10 +151,21 @@ def error_figure(result: Any, *, size: tuple[float, float] = (8.0, 3.5)) -> Figu
     _shade(ax, result)
     t = np.asarray(result.time)
     eff = _effector(result)
-    ax.plot(t, result.trajectory.distance(eff), color="tab:red", lw=1.0,
-            label="shape error (to nearest path point)")
-    ax.plot(t, np.hypot(*(eff - np.asarray(result.target)).T), color="tab:purple", lw=0.8,
-            alpha=0.7, label="phase error (to time-aligned target)")
+    ax.plot(
+        t,
+        result.trajectory.distance(eff),
+        color="tab:red",
+        lw=1.0,
+        label="shape error (to nearest path point)",
+    )
+    ax.plot(
+        t,
+        np.hypot(*(eff - np.asarray(result.target)).T),
+        color="tab:purple",
+        lw=0.8,
+        alpha=0.7,
+        label="phase error (to time-aligned target)",
+    )
     ax.set_xlabel("t (s), 0 = start of the fade")
     ax.set_ylabel("error (length units)")
     ax.set_yscale("symlog", linthresh=1e-2)
@@ -156,8 +178,11 @@ def save_control_figures(result: Any, folder: str | Path, *, dpi: int = 110) -> 
     out = Path(folder)
     out.mkdir(parents=True, exist_ok=True)
     paths = []
-    for name, make in (("trajectory", trajectory_figure), ("velocities", velocities_figure),
-                       ("error", error_figure)):
+    for name, make in (
+        ("trajectory", trajectory_figure),
+        ("velocities", velocities_figure),
+        ("error", error_figure),
+    ):
         p = out / f"{name}.png"
         make(result).savefig(p, dpi=dpi)
         paths.append(p)

@@ -47,8 +47,9 @@ def plot_network(
 
     pos = network.positions if positions is None else np.asarray(positions, dtype=np.float64)
     if pos.shape != network.positions.shape:
-        raise GrowthError(f"plot_network: positions must have shape {network.positions.shape}, "
-                          f"got {pos.shape}")
+        raise GrowthError(
+            f"plot_network: positions must have shape {network.positions.shape}, got {pos.shape}"
+        )
     arm = network.arm
     q = None
     if arm is not None:
@@ -56,8 +57,9 @@ def plot_network(
         inp = network.indices(INPUT)
         if inp.size and angles is not None:
             pos = pos.copy()
-            pos[inp] = attachment_points(arm, q, network.segment[inp], network.at[inp],
-                                         network.offset[inp])
+            pos[inp] = attachment_points(
+                arm, q, network.segment[inp], network.at[inp], network.offset[inp]
+            )
     if ax is None:
         fig = Figure(figsize=(6.0, 7.0))
         ax = fig.add_subplot(1, 1, 1)
@@ -86,8 +88,9 @@ def plot_network(
 
     if arm is not None:
         j = joint_positions(arm, q)
-        ax.plot(j[:, 0], j[:, 1], "-", color="0.15", lw=6, solid_capstyle="round", zorder=3,
-                label="arm")
+        ax.plot(
+            j[:, 0], j[:, 1], "-", color="0.15", lw=6, solid_capstyle="round", zorder=3, label="arm"
+        )
         ax.plot(j[:2, 0], j[:2, 1], "o", color="0.15", ms=10, zorder=4)
         ax.plot(j[2, 0], j[2, 1], "s", color="0.15", ms=8, zorder=4)
     styles = (
@@ -101,8 +104,14 @@ def plot_network(
             ax.plot(pos[idx, 0], pos[idx, 1], ls="none", zorder=5, **st)
     if show_ids:
         for i in range(network.n_masses):
-            ax.annotate(str(int(network.ids[i])), pos[i], fontsize=7, xytext=(3, 3),
-                        textcoords="offset points", zorder=6)
+            ax.annotate(
+                str(int(network.ids[i])),
+                pos[i],
+                fontsize=7,
+                xytext=(3, 3),
+                textcoords="offset points",
+                zorder=6,
+            )
     pts = [pos] + ([joint_positions(arm, q)] if arm is not None else [])
     allp = np.concatenate(pts)
     lo, hi = allp.min(axis=0), allp.max(axis=0)
@@ -113,8 +122,9 @@ def plot_network(
     ax.set_xlabel("x (length units)")
     ax.set_ylabel("y (length units)")
     ax.grid(True, lw=0.3, alpha=0.5)
-    ax.set_title(title if title is not None else
-                 f"{network.n_masses} masses, {network.n_springs} springs")
+    ax.set_title(
+        title if title is not None else f"{network.n_masses} masses, {network.n_springs} springs"
+    )
     ax.legend(loc="best", fontsize=7, framealpha=0.8)
     if path is not None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
