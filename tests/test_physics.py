@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 from _physics_nets import one_spring, random_network, smooth_velocity
 
+from lmorph import seeds as seeds_mod
 from lmorph.errors import ConfigError, SimulationError
 from lmorph.network import ANCHOR, FREE, INPUT, Network
 from lmorph.physics import (
@@ -161,7 +162,7 @@ def test_batch_is_bit_identical_to_single_runs() -> None:
             seed=seeds[k],
         )
         _assert_equal(batch[k], single)
-    # one seed for the batch = SeedSequence(seed).spawn(N), network by network
+    # one seed for the batch: network k's noise seed is the seed's stream "physics.sensor", k
     batch2 = simulate_batch(
         nets[:2],
         steps,
@@ -180,7 +181,7 @@ def test_batch_is_bit_identical_to_single_runs() -> None:
         lam=lam,
         readout=readouts[1],
         sensor_noise=0.01,
-        seed=np.random.SeedSequence(7).spawn(2)[1],
+        seed=seeds_mod.sequence(7, "physics.sensor", 1),
     )
     _assert_equal(batch2[1], single)
 

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -62,10 +63,18 @@ def test_rows_and_outputs(serial_rows, tmp_path):
 
 def test_seeds_from_seedsequence_spawn():
     study = load_study(SMALL, overrides=TINY)
+    # 63-bit words of the stream "study.network", one index per network
     seeds = [
-        int(c.generate_state(1, dtype=np.uint32)[0]) for c in np.random.SeedSequence(11).spawn(2)
+        int(
+            np.random.SeedSequence(11, spawn_key=(zlib.crc32(b"study.network"), i)).generate_state(
+                1, dtype=np.uint64
+            )[0]
+        )
+        & (2**63 - 1)
+        for i in range(2)
     ]
     assert network_seeds(11, 2) == seeds
+    assert max(seeds) >= 2**32  # full width
     tasks = plan(study)
     assert len({t.task for t, _ in tasks}) == len(tasks) == 6
     assert sorted({s for _, s in tasks}) == sorted(seeds)

@@ -22,13 +22,12 @@ from typing import Literal
 
 import numpy as np
 
+from lmorph import seeds
 from lmorph.errors import GrowthError
 from lmorph.growth.config import ArmSection, BoxRegion, DiscRegion, GrowthSection
-from lmorph.growth.interpreter import pack_network, seed_streams
+from lmorph.growth.interpreter import pack_network
 from lmorph.network import ANCHOR, FREE, INPUT, Network
 
-#: spawn-key word of the baseline streams ("base").
-BASELINE_STREAM = 0x62617365
 KINDS: tuple[str, ...] = ("delaunay", "uniform")
 
 
@@ -146,7 +145,9 @@ def random_network(
             f"random network: n_springs = {n_springs} cannot connect all "
             f"{n_free} free masses (needs at least {n_free})"
         )
-    place_rng, spring_rng, param_rng = seed_streams(seed, BASELINE_STREAM, 3)
+    place_rng, spring_rng, param_rng = (
+        seeds.generator(seed, f"baseline.{name}") for name in ("place", "springs", "params")
+    )
     if region is None and like is not None and like.n_masses:
         lo, hi = like.positions.min(axis=0), like.positions.max(axis=0)
         region = BoxRegion(shape="box", min=tuple(lo - 1e-6), max=tuple(hi + 1e-6))

@@ -31,6 +31,7 @@ from lmorph.growth import ArmSection, GrowthFile, GrowthSection, parse_growth_ta
 from lmorph.growth.config import clean_validation_error
 from lmorph.lsystem import Grammar
 from lmorph.physics import PhysicsSection
+from lmorph.seeds import MAX_SEED
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
 
@@ -45,7 +46,7 @@ class ExperimentConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    seed: int = Field(default=1, ge=0, description="seed of every random stream of the run")
+    seed: int = Field(default=1, ge=0, le=MAX_SEED, description="seed of every random stream")
     lsystem: dict[str, Any]
     arm: ArmSection = ArmSection()
     growth: GrowthSection = GrowthSection()

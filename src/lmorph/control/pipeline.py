@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field
 
+from lmorph import seeds
 from lmorph.arm import ArmGeometry
 from lmorph.control.fade import FadeKind, fade
 from lmorph.control.guidance import Guidance, guidance
@@ -210,8 +211,7 @@ def run_control(
         raise ConfigError(f"trajectory.period = {T:g} s is under 4 steps of dt = {dt:g} s")
     if network.n_springs < 1:
         raise SimulationError("the network has no springs: nothing for a readout to read")
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    s_noise, s_drive, s_sensor = ss.spawn(3)
+    s_sensor = seeds.sequence(seed, "control.sensor")
     kw = {"elbow": topt.elbow, "approach": topt.approach, "singularity": topt.singularity}
 
     # ---- 1. training run
@@ -223,7 +223,11 @@ def run_control(
     if learning.drive_noise > 0:
         dev = np.zeros((n_train + 1, 2))
         dev[gt.approach_steps :] = _drive_perturbation(
-            n_cyc + 1, dt, learning.drive_noise, learning.drive_tau, np.random.default_rng(s_drive)
+            n_cyc + 1,
+            dt,
+            learning.drive_noise,
+            learning.drive_tau,
+            seeds.generator(seed, "control.drive"),
         )
         drive = np.diff(gt.angles + dev, axis=0) / dt
     rec_t = simulate(network, n_train, config=cfg, v_pre=drive)
@@ -249,7 +253,7 @@ def run_control(
         washout=learning.washout,
         ridge=learning.ridge,
         bias=learning.bias,
-        rng=np.random.default_rng(s_noise),
+        rng=seeds.generator(seed, "control.noise"),
     )
     readout = Readout(weights=np.array(fit.weights), bias=np.array(fit.bias))
 
@@ -284,16 +288,16 @@ def run_control(
         "record_positions": record_positions,
     }
     try:
-        first = np.random.SeedSequence(s_sensor.entropy, spawn_key=s_sensor.spawn_key)
-        rec_e = simulate(network, n_exp, v_pre=ge.v_pre, lam=lam, seed=first, **sim_kw)
+        rec_e = simulate(network, n_exp, v_pre=ge.v_pre, lam=lam, seed=s_sensor, **sim_kw)
     except SimulationError as exc:
         # the closed loop diverged: report it as lost control and rerun up to just before the
         # failing step (same inputs and noise stream, so the same trajectory), for the metrics
         fail = _failure_step(exc, n_exp)
         diverged = ((fail * dt) - t_offset, str(exc))
         keep = max(fail - 2, 1)
-        again = np.random.SeedSequence(s_sensor.entropy, spawn_key=s_sensor.spawn_key)
-        rec_e = simulate(network, keep, v_pre=ge.v_pre[:keep], lam=lam[:keep], seed=again, **sim_kw)
+        rec_e = simulate(
+            network, keep, v_pre=ge.v_pre[:keep], lam=lam[:keep], seed=s_sensor, **sim_kw
+        )
     time = np.asarray(rec_e.time) - t_offset
     eff = np.asarray(rec_e.effector)
     path_t0 = float(ge.path_t0) - t_offset

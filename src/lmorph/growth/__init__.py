@@ -18,7 +18,7 @@ from lmorph.growth.config import (
     parse_section,
 )
 from lmorph.growth.files import GrowthFile, grow_file, load_growth_file, parse_growth_tables
-from lmorph.growth.interpreter import check_compatible, grow, seed_streams
+from lmorph.growth.interpreter import check_compatible, grow
 
 __all__ = [
     "ArmSection",
@@ -35,5 +35,4 @@ __all__ = [
     "load_growth_file",
     "parse_growth_tables",
     "parse_section",
-    "seed_streams",
 ]

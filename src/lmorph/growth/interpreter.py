@@ -15,6 +15,7 @@ from typing import Any, Protocol
 import numpy as np
 from numpy.typing import NDArray
 
+from lmorph import seeds
 from lmorph.errors import ConfigError, GrowthError
 from lmorph.growth.config import (
     ArmSection,
@@ -27,29 +28,12 @@ from lmorph.growth.config import (
 from lmorph.growth.geometry import crosses, ring_radius
 from lmorph.network import ANCHOR, FREE, INPUT, Network
 
-#: spawn-key word that separates the growth streams from other users of the same seed ("grow").
-GROWTH_STREAM = 0x67726F77
-
 
 class ModuleLike(Protocol):
     """What the interpreter needs of a word's module (:class:`lmorph.lsystem.Module`)."""
 
     name: str
     params: tuple[float, ...]
-
-
-def seed_streams(seed: int | np.random.SeedSequence, key: int, n: int) -> list[np.random.Generator]:
-    """``n`` independent generators for consumer ``key`` of ``seed`` (pure: no spawn state)."""
-    if isinstance(seed, np.random.SeedSequence):
-        entropy, base = seed.entropy, tuple(seed.spawn_key)
-    else:
-        if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
-            raise GrowthError(f"the growth seed must be an integer >= 0, got {seed!r}")
-        entropy, base = int(seed), ()
-    return [
-        np.random.default_rng(np.random.SeedSequence(entropy, spawn_key=(*base, key, i)))
-        for i in range(n)
-    ]
 
 
 def _module_text(mod: ModuleLike) -> str:
@@ -292,7 +276,8 @@ def _grow(
     growth: GrowthSection,
     seed: int | np.random.SeedSequence,
 ) -> Network:
-    rng, param_rng = seed_streams(seed, GROWTH_STREAM, 2)
+    rng = seeds.generator(seed, "growth.place")
+    param_rng = seeds.generator(seed, "growth.params")
     b = _Builder(arm, growth)
     n_inputs, n_anchors = len(arm.inputs), len(arm.anchors)
 

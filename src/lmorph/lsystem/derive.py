@@ -8,11 +8,11 @@ Two engines give identical words:
   guards, 1L/2L bracket-aware contexts, random draws in expressions, the cut symbol ``%``.
 
 Randomness, per step ``t`` (1-based, the step that produces word ``t``):
-``Generator(PCG64(SeedSequence([seed, t, 0]))).random(len(word))`` gives one uniform number per
-position of the word being rewritten, used by the stochastic choice at that position;
-``SeedSequence([seed, t, 1])`` feeds the draws of ``uniform()``/``normal()`` in guards and
-successors, consumed in word order. Editing one rule therefore changes no other step's draws
-and no choice at a position whose module it does not rewrite.
+``lmorph.seeds.generator(seed, "derive.choice", t).random(len(word))`` gives one uniform
+number per position of the word being rewritten, used by the stochastic choice at that
+position; the stream ``"derive.draws"`` of step ``t`` feeds the draws of ``uniform()`` and
+``normal()`` in guards and successors, consumed in word order. Editing one rule therefore
+changes no other step's draws and no choice at a position whose module it does not rewrite.
 """
 
 from __future__ import annotations
@@ -23,6 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from lmorph import seeds
 from lmorph.errors import GrammarError
 from lmorph.lsystem.expr import safe_arith_message
 from lmorph.lsystem.rules import Compiled, NonFiniteError
@@ -47,8 +48,7 @@ class _Overflow(Exception):
 
 
 def _choice_uniforms(seed: int, step: int, n: int) -> np.ndarray:
-    gen = np.random.Generator(np.random.PCG64(np.random.SeedSequence([seed, step, 0])))
-    return gen.random(n)
+    return seeds.generator(seed, "derive.choice", step).random(n)
 
 
 class _Draws:
@@ -58,8 +58,7 @@ class _Draws:
     _BLOCK = 256
 
     def __init__(self, seed: int, step: int) -> None:
-        ss = np.random.SeedSequence([seed, step, 1])
-        self._gen = np.random.Generator(np.random.PCG64(ss))
+        self._gen = seeds.generator(seed, "derive.draws", step)
         self._u: list[float] = []
         self._ui = 0
         self._z: list[float] = []

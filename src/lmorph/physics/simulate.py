@@ -16,6 +16,7 @@ import numba
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from lmorph import seeds
 from lmorph.errors import SimulationError
 from lmorph.network import ANCHOR, FREE, INPUT, Network
 from lmorph.physics import kernel
@@ -98,10 +99,12 @@ def _i64(a: Any) -> NDArray[np.int64]:
     return np.array(a, dtype=np.int64, copy=True, order="C")
 
 
-def noise_key(seed: Seed) -> np.uint64:
-    """The 64-bit key of the sensor-noise stream for a seed (None: fresh OS entropy)."""
-    ss = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-    return np.uint64(ss.generate_state(1, dtype=np.uint64)[0])
+def noise_key(seed: Seed, index: int = 0) -> np.uint64:
+    """The 64-bit key of the sensor-noise stream of ``seed`` (None: fresh OS entropy) for
+    network ``index`` of a batch (0 for a single run)."""
+    if seed is None:
+        seed = np.random.SeedSequence()
+    return seeds.key64(seed, "physics.sensor", index)
 
 
 def arm_parameters(network: Network, config: PhysicsConfig) -> dict[str, float]:
@@ -582,11 +585,11 @@ def simulate_batch(
     Arguments are as for :func:`simulate`; ``v_pre``, ``lam``, ``readout``, ``forces`` and
     ``initial`` may be given once for all networks (an array or a flat sequence / a Readout /
     a sequence of ForceWindow) or as a list with one entry per network. ``seed`` is either one
-    seed per network or one seed whose ``SeedSequence(seed).spawn(len(networks))`` children seed the
-    networks' noise streams. Network k's recording equals ``simulate(networks[k], ...)`` with
-    the same per-network arguments, bit for bit. Threads: ``numba.set_num_threads``.
-    ``input_signal`` is one (steps,) array for all networks or a list of them;
-    ``input_weights`` one (masses, 2) array (networks of equal size) or a list, one per network.
+    seed per network or one seed, whose stream ``"physics.sensor"`` with index k
+    (:func:`lmorph.seeds.sequence`) seeds network k's noise. Network k's recording equals
+    ``simulate(networks[k], ...)`` with the same per-network arguments, bit for bit. Threads:
+    ``numba.set_num_threads``. ``input_signal`` is one (steps,) array for all networks or a
+    list of them; ``input_weights`` one (masses, 2) array (networks of equal size) or a list, one per network.
 
     Raises:
         SimulationError: as :func:`simulate`; an unstable run names the network's index.
@@ -610,10 +613,12 @@ def simulate_batch(
         input_weights, count, "input_weights", lambda v: isinstance(v, np.ndarray) and v.ndim == 2
     )
     if isinstance(seed, Sequence) and not isinstance(seed, str):
-        seeds = _per_network(seed, count, "seed", lambda v: False)
+        net_seeds = _per_network(seed, count, "seed", lambda v: False)
+    elif sensor_noise > 0:
+        root = np.random.SeedSequence() if seed is None else seed
+        net_seeds = [seeds.sequence(root, "physics.sensor", k) for k in range(count)]
     else:
-        root = seed if isinstance(seed, np.random.SeedSequence) else np.random.SeedSequence(seed)
-        seeds = root.spawn(count) if sensor_noise > 0 else [None] * count
+        net_seeds = [None] * count
     preps = []
     for k in range(count):
         try:
@@ -629,7 +634,7 @@ def simulate_batch(
                     record_every,
                     record_positions,
                     sensor_noise,
-                    seeds[k],
+                    net_seeds[k],
                     inits[k],
                     sigs[k],
                     wins[k],

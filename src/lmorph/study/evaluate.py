@@ -7,8 +7,8 @@ the evaluations. ``lmorph run --seed SEED`` with the variant's experiment reprod
 row's closed-loop numbers, and ``lmorph random --kind KIND --like grown.json --seed
 NETWORK_SEED`` its random counterpart's network.
 
-Seeds: the network's ``SeedSequence(seed)`` spawns three children, whose first 32-bit words
-are the Delaunay placement seed, the uniform placement seed and the reservoir-input seed.
+Seeds: the network's seed gives, through :func:`lmorph.seeds.child_seed`, the Delaunay
+placement seed, the uniform placement seed and the reservoir-input seed.
 The closed loop of a random network uses ``seed`` (its grown partner's noise streams).
 """
 
@@ -22,6 +22,7 @@ from typing import Any
 
 import numpy as np
 
+from lmorph import seeds
 from lmorph.errors import LmorphError
 from lmorph.study.config import RANDOM_FAMILIES
 
@@ -59,10 +60,11 @@ class TaskSpec:
 
 
 def derived_seeds(seed: int) -> dict[str, int]:
-    """The per-network seeds spawned from ``SeedSequence(seed)``: delaunay, uniform, inputs."""
-    kids = np.random.SeedSequence(seed).spawn(3)
-    words = [int(k.generate_state(1, dtype=np.uint32)[0]) for k in kids]
-    return {"delaunay": words[0], "uniform": words[1], "inputs": words[2]}
+    """The per-network seeds (:func:`lmorph.seeds.child_seed` of streams ``"study.delaunay"``,
+    ``"study.uniform"``, ``"study.inputs"``)."""
+    return {
+        name: seeds.child_seed(seed, f"study.{name}") for name in ("delaunay", "uniform", "inputs")
+    }
 
 
 @lru_cache(maxsize=16)

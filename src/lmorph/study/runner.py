@@ -19,9 +19,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from lmorph import __version__
+from lmorph import __version__, seeds
 from lmorph.errors import ConfigError
 from lmorph.study.config import RANDOM_FAMILIES, Study
 from lmorph.study.evaluate import TaskSpec, evaluate
@@ -39,12 +37,10 @@ from lmorph.study.stats import (
 
 
 def network_seeds(seed: int, count: int) -> list[int]:
-    """Per-network seeds: the first 32-bit word of each ``SeedSequence(seed).spawn(count)``
-    child (so network i's seed depends on neither the workers nor the order of completion)."""
-    return [
-        int(c.generate_state(1, dtype=np.uint32)[0])
-        for c in np.random.SeedSequence(seed).spawn(count)
-    ]
+    """Per-network seeds: :func:`lmorph.seeds.child_seed` of stream ``"study.network"`` with
+    index i, 63 bits wide (network i's seed depends on neither the workers nor the order of
+    completion)."""
+    return [seeds.child_seed(seed, "study.network", i) for i in range(count)]
 
 
 def plan(study: Study) -> list[tuple[TaskSpec, int]]:
