@@ -589,7 +589,8 @@ def simulate_batch(
     (:func:`lmorph.seeds.sequence`) seeds network k's noise. Network k's recording equals
     ``simulate(networks[k], ...)`` with the same per-network arguments, bit for bit. Threads:
     ``numba.set_num_threads``. ``input_signal`` is one (steps,) array for all networks or a
-    list of them; ``input_weights`` one (masses, 2) array (networks of equal size) or a list, one per network.
+    list of them; ``input_weights`` one (masses, 2) array (networks of equal size) or a list,
+    one per network.
 
     Raises:
         SimulationError: as :func:`simulate`; an unstable run names the network's index.
