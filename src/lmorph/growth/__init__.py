@@ -19,19 +19,23 @@ from lmorph.growth.config import (
 )
 from lmorph.growth.files import GrowthFile, grow_file, load_growth_file, parse_growth_tables
 from lmorph.growth.interpreter import check_compatible, grow
+from lmorph.growth.trace import GrowthEvent, GrowthTrace, grow_traced
 
 __all__ = [
     "ArmSection",
     "BoxRegion",
     "Constraints",
     "DiscRegion",
+    "GrowthEvent",
     "GrowthFile",
     "GrowthSection",
+    "GrowthTrace",
     "InputSpec",
     "SpringRanges",
     "check_compatible",
     "grow",
     "grow_file",
+    "grow_traced",
     "load_growth_file",
     "parse_growth_tables",
     "parse_section",

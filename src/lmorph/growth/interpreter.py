@@ -26,6 +26,7 @@ from lmorph.growth.config import (
     SpringOp,
 )
 from lmorph.growth.geometry import crosses, ring_radius
+from lmorph.growth.trace import Recorder
 from lmorph.network import ANCHOR, FREE, INPUT, Network
 
 
@@ -128,14 +129,15 @@ class _Builder:
         self.ends = np.zeros((64, 4))  # spring end points (xa, ya, xb, yb) for crossing checks
 
     # -------------------------------------------------------------- checks
-    def mass_ok(self, q: NDArray[np.float64]) -> bool:
+    def mass_problem(self, q: NDArray[np.float64]) -> str | None:
+        """Why a new mass may not go to ``q`` (None: it may)."""
         if not self.region.contains(q):
-            return False
+            return "outside the region"
         if self.dmin > 0 and self.n:
             d = self.pos[: self.n] - q
             if np.min(d[:, 0] ** 2 + d[:, 1] ** 2) < self.dmin * self.dmin:
-                return False
-        return True
+                return "closer than min_mass_distance to another mass"
+        return None
 
     def _angle_ok(self, i: int, pi: NDArray, other: NDArray) -> bool:
         nb = self.adj[i] if i < self.n else []
@@ -146,29 +148,29 @@ class _Builder:
         cos = (w @ u) / (np.hypot(w[:, 0], w[:, 1]) * math.hypot(u[0], u[1]))
         return bool(np.all(cos <= self.cos_min + 1e-12))
 
-    def spring_ok(
+    def spring_problem(
         self, a: int, b: int, pb: NDArray | None = None, fixed_ends: bool = False
-    ) -> bool:
-        """Whether a spring a–b may be added; ``pb`` is b's position when b is a candidate mass
-        not yet added (index ``self.n``); ``fixed_ends`` allows two fixed ends."""
+    ) -> str | None:
+        """Why a spring a–b may not be added (None: it may); ``pb`` is b's position when b is a
+        candidate mass not yet added (index ``self.n``); ``fixed_ends`` allows two fixed ends."""
         new_b = pb is not None
         if a == b:
-            return False
+            return "a spring from a mass to itself"
         if not new_b:
             if not fixed_ends and self.kinds[a] != FREE and self.kinds[b] != FREE:
-                return False
+                return "both ends fixed (set fixed_ends = true for a sensor spring)"
             if (min(a, b), max(a, b)) in self.pairs:
-                return False
+                return "the two masses already share a spring"
             pb = self.pos[b]
         pa = self.pos[a]
         length = math.hypot(pb[0] - pa[0], pb[1] - pa[1])
         if not (self.len_lo <= length <= self.len_hi):
-            return False
+            return "length outside spring_length"
         if self.max_deg:
             if len(self.adj[a]) >= self.max_deg or (not new_b and len(self.adj[b]) >= self.max_deg):
-                return False
+                return "an end already has max_springs_per_mass springs"
         if not self._angle_ok(a, pa, pb) or (not new_b and not self._angle_ok(b, pb, pa)):
-            return False
+            return "angle to another spring below min_angle_deg"
         if self.no_crossings and self.springs:
             s = len(self.springs)
             sp = np.asarray(self.springs)
@@ -177,8 +179,14 @@ class _Builder:
             if not new_b:
                 share |= (sp[:, 0] == b) | (sp[:, 1] == b)
             if np.any(hit & ~share):
-                return False
-        return True
+                return "crosses another spring (no_crossings)"
+        return None
+
+    def spring_ok(
+        self, a: int, b: int, pb: NDArray | None = None, fixed_ends: bool = False
+    ) -> bool:
+        """Whether a spring a–b may be added (see :meth:`spring_problem`)."""
+        return self.spring_problem(a, b, pb, fixed_ends) is None
 
     # ------------------------------------------------------------ mutation
     def add_mass(self, q: NDArray, m: float) -> int:
@@ -240,6 +248,7 @@ def grow(
     seed: int | np.random.SeedSequence | None = None,
     *,
     source: str | None = None,
+    trace: Recorder | None = None,
 ) -> Network:
     """Grow a network by interpreting ``word`` (a sequence of modules with ``name``, ``params``).
 
@@ -250,6 +259,8 @@ def grow(
         seed: growth seed (default ``growth.seed``). Placement and spring parameters use two
             separate streams derived from it; same inputs and seed give the same network.
         source: the file name that error messages start with.
+        trace: a :class:`lmorph.growth.trace.Recorder` to record every instruction into
+            (:func:`lmorph.growth.grow_traced` is the convenient form).
 
     Returns:
         the network; ``meta`` holds ``seed``, ``generator = "grown"``, ``skipped`` (instructions
@@ -263,7 +274,7 @@ def grow(
     src = source or "<growth>"
     check_compatible(arm, growth, src)
     try:
-        return _grow(word, arm, growth, growth.seed if seed is None else seed)
+        return _grow(word, arm, growth, growth.seed if seed is None else seed, trace)
     except GrowthError as exc:
         if source is None:
             raise
@@ -275,6 +286,7 @@ def _grow(
     arm: ArmSection,
     growth: GrowthSection,
     seed: int | np.random.SeedSequence,
+    trace: Recorder | None = None,
 ) -> Network:
     rng = seeds.generator(seed, "growth.place")
     param_rng = seeds.generator(seed, "growth.params")
@@ -291,6 +303,8 @@ def _grow(
         d = b.pos[: b.n] - start_pos
         start_mass = int(np.argmin(np.hypot(d[:, 0], d[:, 1])))
     st = _State(start_pos.copy(), math.radians(growth.heading_deg), start_mass)
+    if trace is not None:
+        trace.start(b)
     next_counter = {
         "input": (start_mass + 1) if start_mass < n_inputs else 0,
         "anchor": (start_mass - n_inputs + 1) if start_mass >= n_inputs else 0,
@@ -309,72 +323,98 @@ def _grow(
         if op is None:
             if growth.unmapped == "ignore":
                 ignored += 1
+                if trace is not None:
+                    trace.event(index, mod, "unmapped", st, st, b, None)
                 continue
             raise GrowthError(
                 f"growth.symbols: symbol {mod.name!r} (word module {index}) has no instruction; "
                 'map it (e.g. {op = "noop"}) or set growth.unmapped = "ignore"'
             )
         kind = op.op
+        before = st
+        problem: str | None = None
+        ring: tuple[float, float] | None = None
         if kind == "push":
             stack.append(_State(st.pos.copy(), st.heading, st.current))
-            continue
-        if kind == "pop":
+        elif kind == "pop":
             if stack:
                 st = stack.pop()
             else:
                 empty_pops += 1
-            continue
-        if kind == "noop":
-            continue
-        v = _effective(op, mod, index)
-        if kind == "mass":
-            attempted["mass"] += 1
-            r1, r2 = v["r1"], v["r2"]
-            spread = math.radians(v["spread_deg"])
-            placed = False
-            for _ in range(growth.max_tries):
-                u = rng.random(2)
-                r = float(ring_radius(u[0], r1, r2))
-                phi = st.heading + (u[1] - 0.5) * spread
-                q = st.pos + r * np.array([math.cos(phi), math.sin(phi)])
-                if b.mass_ok(q) and (not op.link or b.spring_ok(st.current, b.n, q)):
-                    new = b.add_mass(q, growth.mass if v["m"] is None else v["m"])
-                    if op.link:
-                        b.add_spring(st.current, new)
-                    st.current = new
-                    if op.follow:
-                        st.pos, st.heading = q, phi
-                    placed = True
-                    break
-            if not placed:
-                skipped["mass"] += 1
-        elif kind == "spring":
-            attempted["spring"] += 1
-            if op.to is not None:
-                other = _jump_target(
-                    op.to, None, mod, index, n_inputs, n_anchors, next_counter, start_mass
+                problem = "pop on an empty stack"
+        elif kind == "noop":
+            pass
+        else:
+            v = _effective(op, mod, index)
+            st = _State(st.pos, st.heading, st.current)
+            if kind == "mass":
+                attempted["mass"] += 1
+                r1, r2 = v["r1"], v["r2"]
+                ring = (r1, r2)
+                spread = math.radians(v["spread_deg"])
+                reasons: dict[str, int] = {}
+                for _ in range(growth.max_tries):
+                    u = rng.random(2)
+                    r = float(ring_radius(u[0], r1, r2))
+                    phi = st.heading + (u[1] - 0.5) * spread
+                    q = st.pos + r * np.array([math.cos(phi), math.sin(phi)])
+                    why = b.mass_problem(q)
+                    if why is None and op.link:
+                        why = b.spring_problem(st.current, b.n, q)
+                    if why is None:
+                        new = b.add_mass(q, growth.mass if v["m"] is None else v["m"])
+                        if op.link:
+                            b.add_spring(st.current, new)
+                        st.current = new
+                        if op.follow:
+                            st.pos, st.heading = q, phi
+                        break
+                    reasons[why] = reasons.get(why, 0) + 1
+                else:
+                    skipped["mass"] += 1
+                    problem = f"no placement in {growth.max_tries} tries: " + _tally(reasons)
+            elif kind == "spring":
+                attempted["spring"] += 1
+                if op.to is not None:
+                    other = _jump_target(
+                        op.to, None, mod, index, n_inputs, n_anchors, next_counter, start_mass
+                    )
+                    problem = b.spring_problem(st.current, other, fixed_ends=op.fixed_ends)
+                    if problem is None:
+                        b.add_spring(st.current, other)
+                    else:
+                        problem = f"spring to {op.to} refused: {problem}"
+                else:
+                    ring = (v["r1"], v["r2"])
+                    problem = _spring(b, st, op.mode, v["r1"], v["r2"], rng, op.fixed_ends)
+                if problem is not None and op.fallback == "nearest":
+                    if _spring(b, st, "nearest", 0.0, math.inf, rng, op.fixed_ends) is None:
+                        fallbacks += 1
+                        problem = None
+                if problem is not None:
+                    skipped["spring"] += 1
+            elif kind == "move":
+                st.pos = st.pos + v["distance"] * np.array(
+                    [math.cos(st.heading), math.sin(st.heading)]
                 )
-                made = b.spring_ok(st.current, other, fixed_ends=op.fixed_ends)
-                if made:
-                    b.add_spring(st.current, other)
-            else:
-                made = _spring(b, st, op.mode, v["r1"], v["r2"], rng, op.fixed_ends)
-            if not made and op.fallback == "nearest":
-                made = _spring(b, st, "nearest", 0.0, math.inf, rng, op.fixed_ends)
-                fallbacks += made
-            if not made:
-                skipped["spring"] += 1
-        elif kind == "move":
-            st.pos = st.pos + v["distance"] * np.array([math.cos(st.heading), math.sin(st.heading)])
-        elif kind == "turn":
-            jitter = v["jitter_deg"]
-            extra = rng.uniform(-jitter, jitter) if jitter > 0 else 0.0
-            st.heading += math.radians(v["angle_deg"] + extra)
-        elif kind == "jump":
-            st.current = _jump_target(
-                op.target, v.get("index"), mod, index, n_inputs, n_anchors, next_counter, start_mass
-            )
-            st.pos = b.pos[st.current].copy()
+            elif kind == "turn":
+                jitter = v["jitter_deg"]
+                extra = rng.uniform(-jitter, jitter) if jitter > 0 else 0.0
+                st.heading += math.radians(v["angle_deg"] + extra)
+            elif kind == "jump":
+                st.current = _jump_target(
+                    op.target,
+                    v.get("index"),
+                    mod,
+                    index,
+                    n_inputs,
+                    n_anchors,
+                    next_counter,
+                    start_mass,
+                )
+                st.pos = b.pos[st.current].copy()
+        if trace is not None:
+            trace.event(index, mod, kind, before, st, b, ring, problem)
 
     if attempted["mass"] and skipped["mass"] == attempted["mass"]:
         c = growth.constraints
@@ -385,7 +425,7 @@ def _grow(
             f"max_springs_per_mass {c.max_springs_per_mass}, min_angle_deg {c.min_angle_deg:g}, "
             f"region {b.region.describe()})"
         )
-    return _finish(
+    network = _finish(
         b,
         arm,
         growth,
@@ -399,7 +439,11 @@ def _grow(
             "ignored": ignored,
             "word_length": len(modules),
         },
+        trace,
     )
+    if trace is not None:
+        trace.finish(b, network)
+    return network
 
 
 def _jump_target(
@@ -440,35 +484,48 @@ def _spring(
     r2: float,
     rng: np.random.Generator,
     fixed_ends: bool = False,
-) -> bool:
-    """One spring instruction; True when a spring was made."""
+) -> str | None:
+    """One spring instruction; None when a spring was made, else why not."""
     pos = b.pos[: b.n]
+    reasons: dict[str, int] = {}
     if mode in ("current", "nearest"):
         c = st.current
         d = np.hypot(pos[:, 0] - pos[c, 0], pos[:, 1] - pos[c, 1])
         cand = np.flatnonzero((d >= r1) & (d <= r2))
         cand = cand[cand != c]
+        if cand.size == 0:
+            return f"no mass {r1:g}..{r2:g} from the current mass"
         order = (
             rng.permutation(len(cand)) if mode == "current" else np.argsort(d[cand], kind="stable")
         )
         for j in cand[order]:
-            if b.spring_ok(c, int(j), fixed_ends=fixed_ends):
+            why = b.spring_problem(c, int(j), fixed_ends=fixed_ends)
+            if why is None:
                 b.add_spring(c, int(j))
-                return True
-        return False
+                return None
+            reasons[why] = reasons.get(why, 0) + 1
+        return f"{cand.size} candidate(s), all refused: " + _tally(reasons)
     # "ring": two masses whose distances from the interpreter lie in r1..r2
     d = np.hypot(pos[:, 0] - st.pos[0], pos[:, 1] - st.pos[1])
     cand = np.flatnonzero((d >= r1) & (d <= r2))
     k = len(cand)
     if k < 2:
-        return False
+        return f"{k} mass(es) in the ring {r1:g}..{r2:g} around the interpreter (needs 2)"
     iu, ju = np.triu_indices(k, 1)
     for p in rng.permutation(len(iu)):
         a, c = int(cand[iu[p]]), int(cand[ju[p]])
-        if b.spring_ok(a, c, fixed_ends=fixed_ends):
+        why = b.spring_problem(a, c, fixed_ends=fixed_ends)
+        if why is None:
             b.add_spring(a, c)
-            return True
-    return False
+            return None
+        reasons[why] = reasons.get(why, 0) + 1
+    return f"{len(iu)} pair(s) in the ring, all refused: " + _tally(reasons)
+
+
+def _tally(reasons: dict[str, int]) -> str:
+    """``reason ×count`` items, most frequent first."""
+    items = sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0]))
+    return ", ".join(f"{why} ×{n}" for why, n in items)
 
 
 def _finish(
@@ -480,6 +537,7 @@ def _finish(
     skipped: dict,
     attempted: dict,
     extra: dict,
+    trace: Recorder | None = None,
 ) -> Network:
     """Prune free masses not connected to an input or anchor, draw spring parameters, pack."""
     n = b.n
@@ -498,6 +556,8 @@ def _finish(
     rooted = {find(i) for i in range(n) if b.kinds[i] != FREE}
     keep = np.array([b.kinds[i] != FREE or find(i) in rooted for i in range(n)], dtype=bool)
     new_index = np.cumsum(keep) - 1
+    if trace is not None:
+        trace.keep = keep
     springs = [(a, c) for a, c in b.springs if keep[a] and keep[c]]
     pruned = {"mass": int(n - keep.sum()), "spring": len(b.springs) - len(springs)}
     sp = np.array([(new_index[a], new_index[c]) for a, c in springs], dtype=np.int64).reshape(-1, 2)
