@@ -12,7 +12,6 @@ from lmorph.arm import forward, jacobian
 from lmorph.control import TrajectorySection, guidance, make_trajectory, run_control
 from lmorph.control.pipeline import attractor_targets
 
-pytest.importorskip("lmorph.physics")
 ROOT = Path(__file__).resolve().parents[1]
 
 
@@ -61,18 +60,8 @@ def _run(experiment: str | None, seed: int):
     from lmorph.growth import grow_file
 
     exp = load_experiment(experiment, seed=seed)
-    cfg = exp.config
     net = grow_file(exp.growth_file, seed)
-    return run_control(
-        net,
-        exp.growth_file.arm.geometry(),
-        cfg.trajectory,
-        cfg.learning,
-        cfg.exploitation,
-        cfg.perturbation,
-        physics=cfg.physics.to_config(),
-        seed=seed,
-    )
+    return run_control(net, exp.control, exp.physics, seed)
 
 
 def _holds(m: dict) -> bool:
@@ -94,7 +83,7 @@ def _holds(m: dict) -> bool:
 @pytest.mark.slow
 @pytest.mark.skip(reason="TEMPORARY (issues 10/11): pinned seeds, replaced after the stream change")
 def test_paper_seed_7_reproduces():
-    m = _run(None, 7).metrics
+    m = _run(None, 7).metrics.to_json()
     assert m["network"] == {"masses": 19, "springs": 43}
     assert _holds(m), m["lost_control_reason"]
     assert len(m["blows"]) == 2
@@ -108,23 +97,21 @@ def test_paper_seed_7_reproduces():
 def test_improved_configuration_holds_where_the_paper_fails(seed):
     # seeds where the paper's settings lose control in the free run (docs/control.md)
     improved = ROOT / "examples/improved/experiment.toml"
-    paper = _run(None, seed).metrics
+    paper = _run(None, seed).metrics.to_json()
     assert paper["lost_control"] and not _holds(paper)
-    m = _run(improved, seed).metrics
+    m = _run(improved, seed).metrics.to_json()
     assert _holds(m), m["lost_control_reason"]
     assert m["training"]["target"] == "attractor"
 
 
 def test_blow_arrows_at_the_same_place_are_offset():
+    from lmorph.control import BlowMetrics
     from lmorph.viz.control import blow_arrows
 
     t = np.arange(0, 30, 0.01)
     eff = np.column_stack([4 * np.cos(2 * np.pi * t / 10), 15 + 4 * np.sin(2 * np.pi * t / 10)])
     blows = [
-        {"start": 5.0, "duration": 0.5, "force": [5.0, 0.0]},
-        {"start": 15.0, "duration": 0.5, "force": [5.0, 0.0]},
-        {"start": 25.0, "duration": 0.5, "force": [5.0, 0.0]},
-        {"start": 99.0, "duration": 0.5, "force": [5.0, 0.0]},
+        BlowMetrics(start, 0.5, (5.0, 0.0), None, None, None) for start in (5.0, 15.0, 25.0, 99.0)
     ]
     arrows = blow_arrows(t, eff, blows, 8.0)
     heads = [p for p, _ in arrows[:3]]
@@ -182,21 +169,11 @@ def test_ring_sensor_springs_hold_a_small_cycle_where_improved_fails(seed):
     from lmorph.growth import grow_file
 
     exp = load_experiment(ROOT / "examples/improved/experiment.toml", seed=seed)
-    cfg = exp.config
     base = grow_file(exp.growth_file, seed)
-    kw = {
-        "trajectory": cfg.trajectory,
-        "learning": cfg.learning,
-        "exploitation": cfg.exploitation,
-        "perturbations": cfg.perturbation,
-        "physics": cfg.physics.to_config(),
-        "seed": seed,
-    }
-    arm = exp.growth_file.arm.geometry()
-    assert not _holds(run_control(base, arm, **kw).metrics)
+    assert not _holds(run_control(base, exp.control, exp.physics, seed).metrics.to_json())
     net = _with_ring_sensors(base)
     assert net.n_springs == base.n_springs + 8
-    m = run_control(net, arm, **kw).metrics
+    m = run_control(net, exp.control, exp.physics, seed).metrics.to_json()
     assert _holds(m), m["lost_control_reason"]
     assert m["free_run"]["shape_error"]["rel_rmse"] < 0.05
 

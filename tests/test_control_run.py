@@ -9,6 +9,7 @@ from scipy.spatial import Delaunay
 
 from lmorph.arm import ArmGeometry, attachment_points
 from lmorph.control import (
+    ControlConfig,
     ExploitationSection,
     LearningSection,
     PerturbationSection,
@@ -18,7 +19,6 @@ from lmorph.control import (
 from lmorph.errors import ConfigError, SimulationError
 from lmorph.network import ANCHOR, FREE, INPUT, Network
 
-pytest.importorskip("lmorph.physics")
 ARM = ArmGeometry()
 INPUTS = [(0, 0.1), (0, 0.9), (1, 0.1), (1, 0.9)]
 
@@ -62,18 +62,35 @@ def small_network(seed: int = 0, n_free: int = 15) -> Network:
 TRAJ = TrajectorySection(period=5.0, radius=3.0, center=(0.0, 14.0))
 
 
+def control(
+    trajectory: TrajectorySection = TRAJ,
+    learning: LearningSection | None = None,
+    exploitation: ExploitationSection | None = None,
+    perturbation: tuple[PerturbationSection, ...] = (),
+) -> ControlConfig:
+    return ControlConfig(
+        trajectory=trajectory,
+        learning=learning or LearningSection(),
+        exploitation=exploitation or ExploitationSection(),
+        perturbation=perturbation,
+    )
+
+
+BLOWN = control(
+    learning=LearningSection(cycles=3, noise=0.01),
+    exploitation=ExploitationSection(free_cycles=3),
+    perturbation=(PerturbationSection(start=6.0, duration=0.2, force=(2.0, 0.0)),),
+)
+
+
 def test_small_network_holds_its_trajectory():
     net = small_network(0)
-    res = run_control(
-        net,
-        ARM,
-        TRAJ,
-        LearningSection(cycles=3, noise=0.01),
-        ExploitationSection(free_cycles=3),
-        [PerturbationSection(start=6.0, duration=0.2, force=(2.0, 0.0))],
-        seed=1,
+    res = run_control(net, BLOWN, seed=1)
+    m = res.metrics.to_json()
+    assert res.metrics.tracking.blows[0].start == 6.0
+    assert (
+        res.metrics.success == m["success"] and res.metrics.training.rows == m["training"]["rows"]
     )
-    m = res.metrics
     assert set(m) >= {"network", "trajectory", "training", "cycles", "blows", "lost_control"}
     assert m["trajectory"] == {**m["trajectory"], "kind": "circle", "period": 5.0}
     assert m["trajectory"]["scale"] == pytest.approx(3.0)
@@ -89,15 +106,7 @@ def test_small_network_holds_its_trajectory():
     free = res.time >= m["schedule"]["fade_time"]
     assert m["free_run"]["shape_error"]["max"] == pytest.approx(err[free].max())
     # the run is reproducible bit for bit
-    again = run_control(
-        net,
-        ARM,
-        TRAJ,
-        LearningSection(cycles=3, noise=0.01),
-        ExploitationSection(free_cycles=3),
-        [PerturbationSection(start=6.0, duration=0.2, force=(2.0, 0.0))],
-        seed=1,
-    )
+    again = run_control(net, BLOWN, seed=1)
     np.testing.assert_array_equal(again.exploitation.effector, res.exploitation.effector)
     np.testing.assert_array_equal(again.fit.weights, res.fit.weights)
 
@@ -105,7 +114,11 @@ def test_small_network_holds_its_trajectory():
 def test_guided_phase_follows_v_pre_exactly():
     net = small_network(1)
     res = run_control(
-        net, ARM, TRAJ, LearningSection(cycles=1), ExploitationSection(free_cycles=0.5), seed=0
+        net,
+        control(
+            learning=LearningSection(cycles=1), exploitation=ExploitationSection(free_cycles=0.5)
+        ),
+        seed=0,
     )
     rec = res.exploitation
     n = res.guidance.approach_steps + round(5.0 / 1e-3)
@@ -116,9 +129,11 @@ def test_guided_phase_follows_v_pre_exactly():
 def test_bad_timing_and_networks():
     net = small_network(0)
     with pytest.raises(ConfigError, match=r"shorter than learning\.washout"):
-        run_control(net, ARM, TrajectorySection(period=0.2), seed=0)
+        run_control(net, control(TrajectorySection(period=0.2)), seed=0)
     with pytest.raises(SimulationError, match="rows after the washout"):
-        run_control(net, ARM, TRAJ, LearningSection(cycles=0.004, washout=0), seed=0)
+        run_control(net, control(learning=LearningSection(cycles=0.004, washout=0)), seed=0)
+    with pytest.raises(SimulationError, match="no arm"):
+        run_control(net.replace(kinds=np.where(net.kinds == INPUT, ANCHOR, net.kinds), arm=None))
 
 
 def test_diverging_free_run_is_reported_not_raised():
@@ -126,14 +141,14 @@ def test_diverging_free_run_is_reported_not_raised():
     # a wildly overdriven blow on a soft network: the loop cannot hold the path
     res = run_control(
         net,
-        ARM,
-        TRAJ,
-        LearningSection(cycles=1),
-        ExploitationSection(free_cycles=2),
-        [PerturbationSection(start=1.0, duration=2.0, force=(500.0, 0.0))],
+        control(
+            learning=LearningSection(cycles=1),
+            exploitation=ExploitationSection(free_cycles=2),
+            perturbation=(PerturbationSection(start=1.0, duration=2.0, force=(500.0, 0.0)),),
+        ),
         seed=0,
     )
-    m = res.metrics
+    m = res.metrics.to_json()
     assert m["lost_control"] is True
     assert isinstance(m["lost_control_reason"], str)
     assert m["success"] is False

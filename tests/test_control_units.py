@@ -298,7 +298,7 @@ def _run(shift=(0.0, 0.0), blow=None, stop_at=None, radius=4.0):
 
 def test_metrics_perfect_tracking():
     tr, t, p = _run()
-    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0)
+    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0).to_json()
     assert [c["phase"] for c in m["cycles"]][:3] == ["guided", "fade", "free"]
     assert len(m["cycles"]) == 7 and m["cycles"][-1]["complete"] is False
     assert all(
@@ -309,7 +309,7 @@ def test_metrics_perfect_tracking():
 
 def test_metrics_drift_and_relative_errors():
     tr, t, p = _run(shift=(1.0, 0.0))
-    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0)
+    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0).to_json()
     last = [c for c in m["cycles"] if c["complete"]][-1]
     assert last["drift"] == pytest.approx(1.0, abs=1e-6)
     assert last["rel_max_error"] == pytest.approx(last["max_error"] / 4.0)
@@ -320,17 +320,19 @@ def test_metrics_drift_and_relative_errors():
 
 def test_metrics_lost_control_by_error_and_by_stopping():
     tr, t, p = _run(radius=1.0)  # a small circle: error 3 = 0.75 × scale
-    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0)
+    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0).to_json()
     assert m["lost_control"] and "shape RMSE" in m["lost_control_reason"]
     tr, t, p = _run(stop_at=22.0)
-    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0)
+    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0).to_json()
     assert m["lost_control"] and "stopped" in m["lost_control_reason"]
     assert m["lost_control_time"] == 20.0 or m["lost_control_time"] == 30.0
 
 
 def test_metrics_recovery_time():
     tr, t, p = _run(blow=30.0)
-    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0, blows=[Blow(30.0, 0.5, (5.0, 0.0))])
+    m = control_metrics(
+        t, p, tr, fade_time=5.0, path_t0=-10.0, blows=[Blow(30.0, 0.5, (5.0, 0.0))]
+    ).to_json()
     b = m["blows"][0]
     band = 0.02 * 4.0
     # error = |sin(pi·s/3)|·|x-component of the radial direction| enters the band before 3 s
@@ -338,5 +340,7 @@ def test_metrics_recovery_time():
     assert 2.5 < b["recovery_time"] <= 3.0
     assert m["success"]
     tr, t, p = _run(stop_at=31.0)
-    m = control_metrics(t, p, tr, fade_time=5.0, path_t0=-10.0, blows=[Blow(30.0, 0.5, (5.0, 0.0))])
+    m = control_metrics(
+        t, p, tr, fade_time=5.0, path_t0=-10.0, blows=[Blow(30.0, 0.5, (5.0, 0.0))]
+    ).to_json()
     assert m["blows"][0]["recovery_time"] is None and not m["success"]

@@ -76,8 +76,8 @@ def test_seeds_from_seedsequence_spawn():
     assert network_seeds(11, 2) == seeds
     assert max(seeds) >= 2**32  # full width
     tasks = plan(study)
-    assert len({t.task for t, _ in tasks}) == len(tasks) == 6
-    assert sorted({s for _, s in tasks}) == sorted(seeds)
+    assert len({t.task for t in tasks}) == len(tasks) == 6
+    assert sorted({t.seed for t in tasks}) == sorted(seeds)
     # more networks keep the first ones' seeds
     assert network_seeds(11, 5)[:2] == seeds
 
@@ -268,7 +268,7 @@ def test_variants_and_base_file(tmp_path):
         assert table["learning"]["noise"] == 0.01
         assert table["exploitation"]["free_cycles"] == 2.0
     assert study.variants["it7"]["lsystem"]["iterations"] == 7
-    assert [t.task for t, _ in plan(study)][:3] == [
+    assert [t.task for t in plan(study)][:3] == [
         "paper/grown/00000",
         "paper/delaunay/00000",
         "paper/uniform/00000",

@@ -21,16 +21,20 @@ import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from lmorph.control import (
+    PAPER_BLOWS,
+    ControlConfig,
     ExploitationSection,
     LearningSection,
     PerturbationSection,
+    Trajectory,
     TrajectorySection,
+    make_trajectory,
 )
 from lmorph.errors import ConfigError
 from lmorph.growth import ArmSection, GrowthFile, GrowthSection, parse_growth_tables
 from lmorph.growth.config import clean_validation_error
 from lmorph.lsystem import Grammar
-from lmorph.physics import PhysicsSection
+from lmorph.physics import PhysicsConfig, PhysicsSection
 from lmorph.seeds import MAX_SEED
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
@@ -54,7 +58,7 @@ class ExperimentConfig(BaseModel):
     trajectory: TrajectorySection = TrajectorySection()
     learning: LearningSection = LearningSection()
     exploitation: ExploitationSection = ExploitationSection()
-    perturbation: list[PerturbationSection] = []
+    perturbation: tuple[PerturbationSection, ...] = PAPER_BLOWS
 
 
 @dataclass(frozen=True)
@@ -69,6 +73,27 @@ class Experiment:
     @property
     def grammar(self) -> Grammar:
         return self.growth_file.grammar
+
+    @property
+    def control(self) -> ControlConfig:
+        """The control tables (trajectory, learning, exploitation, perturbations)."""
+        c = self.config
+        return ControlConfig(
+            trajectory=c.trajectory,
+            learning=c.learning,
+            exploitation=c.exploitation,
+            perturbation=c.perturbation,
+        )
+
+    @property
+    def physics(self) -> PhysicsConfig:
+        """The ``[physics]`` settings."""
+        return self.config.physics.to_config()
+
+    def trajectory(self) -> Trajectory:
+        """The target path; a CSV file is resolved against the experiment file's folder."""
+        base = None if self.source.startswith("<") else Path(self.source).parent
+        return make_trajectory(self.config.trajectory, base)
 
     def to_toml(self) -> str:
         """The resolved configuration, every default filled in, as TOML text."""

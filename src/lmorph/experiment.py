@@ -27,7 +27,7 @@ from tqdm import tqdm
 
 from lmorph import __version__
 from lmorph.config import Experiment
-from lmorph.control import ControlResult, run_control
+from lmorph.control import ControlMetrics, ControlResult, run_control
 from lmorph.growth import grow_file
 from lmorph.network import Network
 from lmorph.rundir import RunDirectory
@@ -42,7 +42,7 @@ class RunResult:
 
     network: Network
     control: ControlResult
-    metrics: dict[str, Any]
+    metrics: dict[str, Any]  # metrics.json (``control.metrics`` is the typed form)
     path: Path | None
     timings: dict[str, float]
 
@@ -112,36 +112,36 @@ def _readout_json(result: ControlResult) -> dict[str, Any]:
     }
 
 
-def summary_lines(metrics: dict[str, Any]) -> list[tuple[str, str]]:
+def summary_lines(metrics: ControlMetrics) -> list[tuple[str, str]]:
     """The few lines a person reads first: size, fit, tracking, blows, verdict."""
-    net = metrics["network"]
-    traj = metrics["trajectory"]
+    net, track = metrics.network, metrics.tracking
+    traj = track.trajectory
     lines = [
-        ("network", f"{net['masses']} masses, {net['springs']} springs"),
-        ("trajectory", f"{traj['kind']}, scale {traj['scale']:g}, period {traj['period']:g} s"),
-        ("training NRMSE", ", ".join(f"{v:.3g}" for v in metrics["training"]["nrmse"])),
+        ("network", f"{net.masses} masses, {net.springs} springs"),
+        ("trajectory", f"{traj.kind}, scale {traj.scale:g}, period {traj.period:g} s"),
+        ("training NRMSE", ", ".join(f"{v:.3g}" for v in metrics.training.nrmse)),
     ]
-    free = [c for c in metrics["cycles"] if c["phase"] == "free"]
+    free = [c for c in track.cycles if c.phase == "free"]
     if free:
-        worst = max(free, key=lambda c: c["rmse"])
+        worst = max(free, key=lambda c: c.rmse)
         lines.append(
             (
                 "free cycles",
-                f"{len(free)}, worst RMSE {worst['rmse']:.3g} "
-                f"({worst['rmse'] / traj['scale']:.1%} of scale), "
-                f"largest drift {max(c['drift'] for c in free):.3g}",
+                f"{len(free)}, worst RMSE {worst.rmse:.3g} "
+                f"({worst.rmse / traj.scale:.1%} of scale), "
+                f"largest drift {max(c.drift for c in free):.3g}",
             )
         )
-    for i, b in enumerate(metrics["blows"]):
-        rec = b["recovery_time"]
+    for i, b in enumerate(track.blows):
+        rec = b.recovery_time
         outcome = "never recovered" if rec is None else f"recovered in {rec:.3g} s"
         lines.append(
             (
                 f"blow {i + 1}",
-                f"t = {b['start']:g} s, {b['force']} N for {b['duration']:g} s: {outcome}",
+                f"t = {b.start:g} s, {list(b.force)} N for {b.duration:g} s: {outcome}",
             )
         )
-    lines.append(("control", "LOST" if metrics["lost_control"] else "held"))
+    lines.append(("control", "LOST" if track.lost_control else "held"))
     return lines
 
 
@@ -191,17 +191,14 @@ def run_experiment(
             phases("learn and run")
             control = run_control(
                 network,
-                experiment.growth_file.arm.geometry(),
-                cfg.trajectory,
-                cfg.learning,
-                cfg.exploitation,
-                cfg.perturbation,
-                physics=cfg.physics.to_config(),
-                seed=cfg.seed,
+                experiment.control,
+                experiment.physics,
+                cfg.seed,
+                trajectory=experiment.trajectory(),
                 record_positions=animation and rd is not None,
             )
             phases("metrics")
-            metrics = {"seed": cfg.seed, **control.metrics}
+            metrics = {"seed": cfg.seed, **control.metrics.to_json()}
             if rd is not None:
                 _write_run(rd, experiment, network, control, metrics, animation, phases)
             durations = phases.durations()
@@ -289,12 +286,12 @@ def _write_run(
         from lmorph.viz.animation import animate_run
 
         ex = control.exploitation
-        blows = [(b["start"], b["duration"], tuple(b["force"])) for b in metrics["blows"]]
-        sched = metrics["schedule"]
+        blows = [(b.start, b.duration, b.force) for b in control.metrics.tracking.blows]
+        sched = control.metrics.schedule
         phases = [
-            (sched["guided_start"], 0.0, "guided"),
-            (0.0, sched["fade_time"], "fade"),
-            (sched["fade_time"], sched["end"] + 1.0, "free"),
+            (sched.guided_start, 0.0, "guided"),
+            (0.0, sched.fade_time, "fade"),
+            (sched.fade_time, sched.end + 1.0, "free"),
         ]
         with rd.atomic("animation.gif") as tmp:
             animate_run(
@@ -326,5 +323,5 @@ def _write_run(
             config_toml=config_toml,
             meta=rd.meta,
             figures=shown,
-            summary=summary_lines(metrics),
+            summary=summary_lines(control.metrics),
         )

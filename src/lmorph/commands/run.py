@@ -76,7 +76,7 @@ def run(args: argparse.Namespace) -> int:
     result = run_experiment(
         experiment, out, animation=not args.no_animation, command_line=["lmorph", *sys.argv[1:]]
     )
-    for label, value in summary_lines(result.metrics):
+    for label, value in summary_lines(result.control.metrics):
         print(f"{label:15s} {value}")
     print(f"report         {Path(out) / 'report.html'}")
     return 0

@@ -3,31 +3,54 @@ the experiment pipeline and its metrics. See ``docs/control.md``."""
 
 from lmorph.control.fade import FADES, fade
 from lmorph.control.guidance import Guidance, guidance, path_angles
-from lmorph.control.metrics import Blow, MetricOptions, control_metrics
+from lmorph.control.metrics import (
+    Blow,
+    BlowMetrics,
+    CycleMetrics,
+    ErrorSummary,
+    FreeRun,
+    MetricOptions,
+    PathInfo,
+    Tracking,
+    control_metrics,
+)
 from lmorph.control.pipeline import (
+    PAPER_BLOWS,
+    ControlConfig,
+    ControlMetrics,
     ControlResult,
     ExploitationSection,
+    NetworkSize,
     PerturbationSection,
-    SweepResult,
+    ScheduleInfo,
+    TrainingMetrics,
     run_control,
-    success_rate,
-    summarize,
-    sweep,
 )
 from lmorph.control.readout import Fit, LearningSection, fit_readout, nrmse
 from lmorph.control.trajectory import Trajectory, TrajectorySection, make_trajectory
 
 __all__ = [
     "FADES",
+    "PAPER_BLOWS",
     "Blow",
+    "BlowMetrics",
+    "ControlConfig",
+    "ControlMetrics",
     "ControlResult",
+    "CycleMetrics",
+    "ErrorSummary",
     "ExploitationSection",
     "Fit",
+    "FreeRun",
     "Guidance",
     "LearningSection",
     "MetricOptions",
+    "NetworkSize",
+    "PathInfo",
     "PerturbationSection",
-    "SweepResult",
+    "ScheduleInfo",
+    "Tracking",
+    "TrainingMetrics",
     "Trajectory",
     "TrajectorySection",
     "control_metrics",
@@ -38,7 +61,4 @@ __all__ = [
     "nrmse",
     "path_angles",
     "run_control",
-    "success_rate",
-    "summarize",
-    "sweep",
 ]

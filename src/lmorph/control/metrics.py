@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -55,8 +55,112 @@ class Blow:
     force: tuple[float, float]
 
 
-def _f(x: float) -> float | None:
-    return None if x is None or not math.isfinite(x) else float(x)
+class Jsonable:
+    """Mixin of the result dataclasses: ``to_json()`` gives the fields as a JSON-ready dict, in
+    declaration order (tuples become lists)."""
+
+    def to_json(self) -> dict[str, Any]:
+        return _plain(asdict(self))  # type: ignore[call-overload]
+
+
+def _plain(obj: Any) -> Any:
+    if isinstance(obj, dict):
+        return {k: _plain(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [_plain(v) for v in obj]
+    return obj
+
+
+@dataclass(frozen=True)
+class PathInfo(Jsonable):
+    """The target path: kind, scale (a circle's radius), period (s), centroid, perimeter."""
+
+    kind: str
+    scale: float
+    period: float
+    centroid: tuple[float, float]
+    perimeter: float
+
+
+@dataclass(frozen=True)
+class CycleMetrics(Jsonable):
+    """One cycle ``[k·T, (k+1)·T)`` of the exploitation clock (see the module docstring).
+
+    ``rmse``/``max_error``: shape error; ``phase_*``: time-aligned error; ``rel_*``: / scale;
+    ``drift``: centroid shift, ``drift_vector`` its (dx, dy); ``travelled``: path length
+    travelled / expected (None when nothing was expected).
+    """
+
+    index: int
+    phase: str
+    start: float
+    complete: bool
+    rmse: float
+    max_error: float
+    rel_rmse: float
+    rel_max_error: float
+    phase_rmse: float
+    phase_max_error: float
+    rel_phase_rmse: float
+    drift: float
+    drift_vector: tuple[float, float]
+    travelled: float | None
+
+
+@dataclass(frozen=True)
+class BlowMetrics(Jsonable):
+    """One blow and the recovery from it (recovery_time from the blow's start, s; None: never;
+    band: the pre-blow error band; peak_error: largest shape error within a cycle)."""
+
+    start: float
+    duration: float
+    force: tuple[float, float]
+    recovery_time: float | None
+    band: float | None
+    peak_error: float | None
+
+
+@dataclass(frozen=True)
+class ErrorSummary(Jsonable):
+    """An error over the free run: RMSE, maximum, RMSE / scale (None without a free run)."""
+
+    rmse: float | None
+    max: float | None
+    rel_rmse: float | None
+
+
+@dataclass(frozen=True)
+class FreeRun(Jsonable):
+    """The free run after the fade: shape and phase errors, largest and final drift of its
+    complete cycles, and how many complete cycles it had."""
+
+    shape_error: ErrorSummary
+    phase_error: ErrorSummary
+    max_drift: float | None
+    final_drift: float | None
+    cycles: int
+
+
+@dataclass(frozen=True)
+class Tracking(Jsonable):
+    """What :func:`control_metrics` measures of an exploitation run."""
+
+    trajectory: PathInfo
+    cycles: tuple[CycleMetrics, ...]
+    blows: tuple[BlowMetrics, ...]
+    lost_control: bool
+    lost_control_reason: str | None
+    lost_control_time: float | None
+    success: bool
+    free_run: FreeRun
+
+    @property
+    def worst_recovery(self) -> float | None:
+        """The longest recovery time (0 without blows; None when a blow never recovered)."""
+        times = [b.recovery_time for b in self.blows]
+        if any(t is None for t in times):
+            return None
+        return max((t for t in times if t is not None), default=0.0)
 
 
 def control_metrics(
@@ -69,7 +173,7 @@ def control_metrics(
     blows: Sequence[Blow] = (),
     options: MetricOptions = MetricOptions(),
     diverged: tuple[float, str] | None = None,
-) -> dict[str, Any]:
+) -> Tracking:
     """Metrics of an exploitation run.
 
     Args:
@@ -77,11 +181,11 @@ def control_metrics(
         effector: (rows, 2) end-effector positions.
         fade_time: t1, s.
         path_t0: time of the path's phase 0 (the guided cycle's start), s.
-        diverged: (time, message) when the simulation stopped early on an instability.
+        diverged: (time, message) when the simulation stopped early on an instability; the run
+            then counts as lost control and never as a success.
 
     Returns:
-        a JSON-ready dict: ``trajectory``, ``cycles``, ``blows``, ``lost_control`` (+ reason,
-        time), ``success``, ``shape_error`` / ``phase_error`` summaries of the free run.
+        the :class:`Tracking` metrics (``to_json()`` gives their JSON form).
     """
     t = np.asarray(time, dtype=np.float64)
     p = np.asarray(effector, dtype=np.float64)
@@ -92,7 +196,7 @@ def control_metrics(
     target = traj.at_time(t, t0=path_t0)
     e_phase = np.hypot(*(p - target).T)
     end = float(t[-1]) if t.size else 0.0
-    cycles = []
+    cycles: list[CycleMetrics] = []
     # cycles start with the path (the approach before it is not a cycle)
     k0 = math.floor((max(float(t[0]), path_t0) + 1e-9) / T) if t.size else 0
     lost_reason, lost_time = None, None
@@ -112,33 +216,34 @@ def control_metrics(
         travelled = float(np.sum(np.hypot(*np.diff(p[sel], axis=0).T)))
         expected = perim * (tt[-1] - tt[0]) / T
         rmse = float(np.sqrt(np.mean(es**2)))
-        cyc = {
-            "index": k - k0,
-            "phase": phase,
-            "start": float(a),
-            "complete": complete,
-            "rmse": rmse,
-            "max_error": float(es.max()),
-            "rel_rmse": rmse / scale,
-            "rel_max_error": float(es.max()) / scale,
-            "phase_rmse": float(np.sqrt(np.mean(ep**2))),
-            "phase_max_error": float(ep.max()),
-            "rel_phase_rmse": float(np.sqrt(np.mean(ep**2))) / scale,
-            "drift": float(np.hypot(*(centroid - tc))),
-            "drift_vector": [float(v) for v in centroid - tc],
-            "travelled": travelled / expected if expected > 0 else None,
-        }
+        prmse = float(np.sqrt(np.mean(ep**2)))
+        cyc = CycleMetrics(
+            index=k - k0,
+            phase=phase,
+            start=float(a),
+            complete=complete,
+            rmse=rmse,
+            max_error=float(es.max()),
+            rel_rmse=rmse / scale,
+            rel_max_error=float(es.max()) / scale,
+            phase_rmse=prmse,
+            phase_max_error=float(ep.max()),
+            rel_phase_rmse=prmse / scale,
+            drift=float(np.hypot(*(centroid - tc))),
+            drift_vector=(float(centroid[0] - tc[0]), float(centroid[1] - tc[1])),
+            travelled=travelled / expected if expected > 0 else None,
+        )
         cycles.append(cyc)
         if a >= fade_time - 1e-9 and lost_reason is None:
             if rmse > options.lost_threshold * scale:
                 lost_reason = (
-                    f"cycle {cyc['index']}: shape RMSE {rmse:.3g} > "
+                    f"cycle {cyc.index}: shape RMSE {rmse:.3g} > "
                     f"{options.lost_threshold:g} × scale {scale:.3g}"
                 )
                 lost_time = float(a)
             elif expected > 0 and travelled < options.stop_fraction * expected:
                 lost_reason = (
-                    f"cycle {cyc['index']}: the arm stopped off the path (travelled "
+                    f"cycle {cyc.index}: the arm stopped off the path (travelled "
                     f"{travelled / expected:.2f} of the path length)"
                 )
                 lost_time = float(a)
@@ -147,43 +252,45 @@ def control_metrics(
         lost_time, lost_reason = float(diverged[0]), f"simulation diverged: {diverged[1]}"
 
     starts = sorted(float(bw.start) for bw in blows)
-    blow_out = []
-    for bw in blows:
-        blow_out.append(_recovery(t, e_shape, bw, starts, fade_time, T, scale, options))
+    blow_out = tuple(
+        _recovery(t, e_shape, bw, starts, fade_time, T, scale, options) for bw in blows
+    )
     free = t >= fade_time
     recovered = all(
-        bw["recovery_time"] is not None and bw["recovery_time"] <= options.success_recovery * T
+        bw.recovery_time is not None and bw.recovery_time <= options.success_recovery * T
         for bw in blow_out
     )
     summary = {}
     for name, err in (("shape_error", e_shape), ("phase_error", e_phase)):
         if np.any(free):
             r = float(np.sqrt(np.mean(err[free] ** 2)))
-            summary[name] = {"rmse": r, "max": float(err[free].max()), "rel_rmse": r / scale}
+            summary[name] = ErrorSummary(rmse=r, max=float(err[free].max()), rel_rmse=r / scale)
         else:
-            summary[name] = {"rmse": None, "max": None, "rel_rmse": None}
-    free_cycles = [c for c in cycles if c["phase"] == "free" and c["complete"]]
-    return {
-        "trajectory": {
-            "kind": traj.kind,
-            "scale": scale,
-            "period": T,
-            "centroid": [float(v) for v in traj.centroid],
-            "perimeter": perim,
-        },
-        "cycles": cycles,
-        "blows": blow_out,
-        "lost_control": lost_reason is not None,
-        "lost_control_reason": lost_reason,
-        "lost_control_time": lost_time,
-        "success": lost_reason is None and recovered,
-        "free_run": {
-            **summary,
-            "max_drift": max((c["drift"] for c in free_cycles), default=None),
-            "final_drift": free_cycles[-1]["drift"] if free_cycles else None,
-            "cycles": len(free_cycles),
-        },
-    }
+            summary[name] = ErrorSummary(rmse=None, max=None, rel_rmse=None)
+    free_cycles = [c for c in cycles if c.phase == "free" and c.complete]
+    centroid = traj.centroid
+    return Tracking(
+        trajectory=PathInfo(
+            kind=traj.kind,
+            scale=scale,
+            period=T,
+            centroid=(float(centroid[0]), float(centroid[1])),
+            perimeter=perim,
+        ),
+        cycles=tuple(cycles),
+        blows=blow_out,
+        lost_control=lost_reason is not None,
+        lost_control_reason=lost_reason,
+        lost_control_time=lost_time,
+        success=lost_reason is None and recovered and diverged is None,
+        free_run=FreeRun(
+            shape_error=summary["shape_error"],
+            phase_error=summary["phase_error"],
+            max_drift=max((c.drift for c in free_cycles), default=None),
+            final_drift=free_cycles[-1].drift if free_cycles else None,
+            cycles=len(free_cycles),
+        ),
+    )
 
 
 def _recovery(
@@ -195,11 +302,11 @@ def _recovery(
     T: float,
     scale: float,
     opt: MetricOptions,
-) -> dict[str, Any]:
+) -> BlowMetrics:
     out: dict[str, Any] = {
         "start": float(bw.start),
         "duration": float(bw.duration),
-        "force": [float(v) for v in bw.force],
+        "force": (float(bw.force[0]), float(bw.force[1])),
         "recovery_time": None,
         "band": None,
         "peak_error": None,
@@ -208,7 +315,7 @@ def _recovery(
     pre = (t >= lo) & (t < bw.start)
     after = t >= bw.start
     if not np.any(pre) or not np.any(after):
-        return out
+        return BlowMetrics(**out)
     band = float(e[pre].max()) * (1 + opt.band_rel) + opt.band_abs * scale
     out["band"] = band
     nxt = min((s for s in starts if s > bw.start + 1e-12), default=math.inf)
@@ -226,4 +333,4 @@ def _recovery(
     good = cand[bad_cum[j_end[cand] + 1] - bad_cum[cand] == 0]
     if good.size:
         out["recovery_time"] = float(tw[good[0]] - bw.start)
-    return out
+    return BlowMetrics(**out)

@@ -18,10 +18,8 @@ Procedure (paper, sections 2.2, 2.3 and 3):
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Iterable, Sequence
-from concurrent.futures import Executor
-from dataclasses import dataclass, field
-from typing import Any
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -31,11 +29,15 @@ from lmorph import seeds
 from lmorph.arm import ArmGeometry
 from lmorph.control.fade import FadeKind, fade
 from lmorph.control.guidance import Guidance, guidance
-from lmorph.control.metrics import Blow, MetricOptions, control_metrics
+from lmorph.control.metrics import Blow, Jsonable, MetricOptions, Tracking, control_metrics
 from lmorph.control.readout import Fit, LearningSection, fit_readout
 from lmorph.control.trajectory import Trajectory, TrajectorySection, make_trajectory
 from lmorph.errors import ConfigError, SimulationError, TrajectoryError
 from lmorph.network import Network
+from lmorph.seeds import Seed
+
+if TYPE_CHECKING:
+    from lmorph.physics import PhysicsConfig, Readout, Recording
 
 FloatArray = NDArray[np.float64]
 
@@ -43,7 +45,7 @@ FloatArray = NDArray[np.float64]
 class ExploitationSection(BaseModel):
     """The ``[exploitation]`` table of an experiment file (every key has a default)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", frozen=True)
     guided_cycles: float = Field(
         1.0, ge=0, allow_inf_nan=False, description="guided cycles before the fade (paper: one)"
     )
@@ -81,7 +83,7 @@ class ExploitationSection(BaseModel):
 class PerturbationSection(BaseModel):
     """One ``[[perturbation]]`` table: a blow on masses (paper: 5 N along x on all masses)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", frozen=True)
     start: float = Field(
         15.0,
         ge=0,
@@ -93,6 +95,90 @@ class PerturbationSection(BaseModel):
     masses: list[int] | None = Field(None, description="mass indices; omitted = all free masses")
 
 
+#: The paper's two blows (Fig. 3): 5 N along x on every free mass for 0.5 s, 15 s and 35 s after
+#: the start of the fade; the default ``[[perturbation]]`` list.
+PAPER_BLOWS: tuple[PerturbationSection, ...] = (
+    PerturbationSection(start=15.0),
+    PerturbationSection(start=35.0),
+)
+
+
+class ControlConfig(BaseModel):
+    """The control experiment: the ``[trajectory]``, ``[learning]``, ``[exploitation]`` and
+    ``[[perturbation]]`` tables of an experiment file. Defaults are the paper's experiment."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    trajectory: TrajectorySection = TrajectorySection()
+    learning: LearningSection = LearningSection()
+    exploitation: ExploitationSection = ExploitationSection()
+    perturbation: tuple[PerturbationSection, ...] = PAPER_BLOWS
+
+
+@dataclass(frozen=True)
+class NetworkSize(Jsonable):
+    """Masses and springs of the network that was run."""
+
+    masses: int
+    springs: int
+
+
+@dataclass(frozen=True)
+class ScheduleInfo(Jsonable):
+    """The exploitation run's clock: guided start (s, < 0), fade time t1 (s), fade kind, end (s),
+    the approach's steps and dt (s)."""
+
+    guided_start: float
+    fade_time: float
+    fade: str
+    end: float
+    approach_steps: int
+    dt: float
+
+
+@dataclass(frozen=True)
+class TrainingMetrics(Jsonable):
+    """The readout fit: NRMSE per actuator on the fitted (noisy) and on the clean lengths, rows
+    used, and the learning settings that made it."""
+
+    nrmse: tuple[float, float]
+    nrmse_clean: tuple[float, float]
+    rows: int
+    noise: float
+    ridge: float
+    bias: bool
+    washout: int
+    target: str
+
+
+@dataclass(frozen=True)
+class ControlMetrics:
+    """Everything measured of a control run; :meth:`to_json` is ``metrics.json`` without the
+    seed (docs/experiment.md)."""
+
+    network: NetworkSize
+    schedule: ScheduleInfo
+    training: TrainingMetrics
+    tracking: Tracking
+
+    @property
+    def success(self) -> bool:
+        return self.tracking.success
+
+    @property
+    def lost_control(self) -> bool:
+        return self.tracking.lost_control
+
+    def to_json(self) -> dict[str, Any]:
+        track = self.tracking.to_json()
+        return {
+            "network": self.network.to_json(),
+            "trajectory": track.pop("trajectory"),
+            "schedule": self.schedule.to_json(),
+            "training": self.training.to_json(),
+            **track,
+        }
+
+
 @dataclass(frozen=True, eq=False)
 class ControlResult:
     """Everything a control run produced.
@@ -101,26 +187,25 @@ class ControlResult:
         trajectory: the target path.
         training: the training run's Recording; train_guidance: its guided motion.
         fit: the fitted readout and its NRMSE; readout: the physics Readout.
-        exploitation: the exploitation run's Recording (None when it diverged);
+        exploitation: the exploitation run's Recording (up to the failure when it diverged);
             time = ``exploitation.time − t_offset`` is the exploitation clock (t = 0 at the fade).
         guidance: the exploitation's guided motion; lam: (steps,) the fade table.
         target: (rows, 2) time-aligned target positions of the exploitation rows.
-        metrics: the JSON-ready metrics (``training``, ``trajectory``, ``cycles``, ``blows``,
-            ``lost_control``, ...).
+        metrics: the :class:`ControlMetrics`.
     """
 
     trajectory: Trajectory
-    training: Any
+    training: Recording
     train_guidance: Guidance
     fit: Fit
-    readout: Any
-    exploitation: Any
+    readout: Readout
+    exploitation: Recording
     guidance: Guidance
     lam: FloatArray
     t_offset: float
     time: FloatArray
     target: FloatArray
-    metrics: dict[str, Any] = field(default_factory=dict)
+    metrics: ControlMetrics
 
 
 def _drive_perturbation(
@@ -166,40 +251,42 @@ def attractor_targets(
 
 def run_control(
     network: Network,
-    arm: ArmGeometry,
-    trajectory: TrajectorySection | Trajectory,
-    learning: LearningSection | None = None,
-    exploitation: ExploitationSection | None = None,
-    perturbations: Sequence[PerturbationSection] = (),
-    physics: Any = None,
-    seed: int | np.random.SeedSequence = 0,
+    control: ControlConfig | None = None,
+    physics: PhysicsConfig | None = None,
+    seed: Seed = 0,
     *,
-    traj_options: TrajectorySection | None = None,
+    trajectory: Trajectory | None = None,
     record_positions: bool = False,
 ) -> ControlResult:
-    """Learn a readout on ``network`` and let it drive the arm; see the module docstring.
+    """Learn a readout on ``network`` and let it drive the network's arm (module docstring).
 
     Args:
-        trajectory: a ``[trajectory]`` section or a ready :class:`Trajectory` (then
-            ``traj_options`` gives elbow, approach and singularity; default: the section defaults).
-        physics: a ``lmorph.physics.PhysicsConfig`` (default: its defaults).
+        network: the network and its arm (``network.arm``).
+        control: the trajectory, learning, exploitation and blows (default: the paper's).
+        physics: how to integrate (default: :class:`lmorph.physics.PhysicsConfig`'s defaults).
         seed: seeds the noise streams (training lengths, drive noise, run-time sensor noise).
+        trajectory: a ready path to use instead of ``control.trajectory``'s (whose elbow,
+            approach and singularity settings still apply), e.g. a CSV path resolved against
+            its file's folder (:meth:`lmorph.config.Experiment.trajectory`).
+        record_positions: record the masses' positions in the exploitation run (animation).
 
     Raises:
         TrajectoryError: unreachable path or singularity; ConfigError: inconsistent timing;
-        SimulationError: too few springs, or the *training* run diverged. A diverging
+        SimulationError: no arm or no springs, or the *training* run diverged. A diverging
         exploitation run is reported as lost control, not raised.
     """
     from lmorph.physics import ForceWindow, PhysicsConfig, Readout, simulate
 
+    control = ControlConfig() if control is None else control
     cfg = PhysicsConfig() if physics is None else physics
-    learning = LearningSection() if learning is None else learning
-    exploitation = ExploitationSection() if exploitation is None else exploitation
+    learning, exploitation = control.learning, control.exploitation
+    perturbations = control.perturbation
+    topt = control.trajectory
+    traj = make_trajectory(topt) if trajectory is None else trajectory
+    arm = network.arm
+    if arm is None:
+        raise SimulationError("the network has no arm: nothing for the readout to drive")
     dt = float(cfg.dt)
-    if isinstance(trajectory, Trajectory):
-        traj, topt = trajectory, traj_options or TrajectorySection()
-    else:
-        traj, topt = make_trajectory(trajectory), trajectory
     T = traj.period
     if T < learning.washout * dt:
         raise ConfigError(
@@ -307,34 +394,31 @@ def run_control(
         hold=exploitation.recovery_hold,
         success_recovery=exploitation.recovery_limit,
     )
-    m = control_metrics(
+    tracking = control_metrics(
         time, eff, traj, fade_time=t1, path_t0=path_t0, blows=blows, options=opts, diverged=diverged
     )
-    if diverged is not None:
-        m["success"] = False
-    metrics = {
-        "network": {"masses": network.n_masses, "springs": network.n_springs},
-        "trajectory": m.pop("trajectory"),
-        "schedule": {
-            "guided_start": -exploitation.guided_cycles * T,
-            "fade_time": t1,
-            "fade": exploitation.fade,
-            "end": float(n_exp * dt - t_offset),
-            "approach_steps": int(ge.approach_steps),
-            "dt": dt,
-        },
-        "training": {
-            "nrmse": [float(v) for v in fit.nrmse],
-            "nrmse_clean": [float(v) for v in fit.nrmse_clean],
-            "rows": fit.rows,
-            "noise": learning.noise,
-            "ridge": learning.ridge,
-            "bias": learning.bias,
-            "washout": learning.washout,
-            "target": learning.target,
-        },
-        **m,
-    }
+    metrics = ControlMetrics(
+        network=NetworkSize(masses=network.n_masses, springs=network.n_springs),
+        schedule=ScheduleInfo(
+            guided_start=-exploitation.guided_cycles * T,
+            fade_time=t1,
+            fade=exploitation.fade,
+            end=float(n_exp * dt - t_offset),
+            approach_steps=int(ge.approach_steps),
+            dt=dt,
+        ),
+        training=TrainingMetrics(
+            nrmse=(float(fit.nrmse[0]), float(fit.nrmse[1])),
+            nrmse_clean=(float(fit.nrmse_clean[0]), float(fit.nrmse_clean[1])),
+            rows=fit.rows,
+            noise=learning.noise,
+            ridge=learning.ridge,
+            bias=learning.bias,
+            washout=learning.washout,
+            target=learning.target,
+        ),
+        tracking=tracking,
+    )
     target = traj.at_time(time, t0=path_t0)
     for a in (time, target):
         a.setflags(write=False)
@@ -362,91 +446,17 @@ def _failure_step(exc: Exception, n: int) -> int:
     return min(int(mt.group(1)), n) if mt else n
 
 
-@dataclass(frozen=True)
-class SweepResult:
-    """Per-seed outcomes of :func:`sweep` and the success rate.
-
-    Attributes:
-        seeds: the seeds; rows: one summary dict per seed (``seed``, ``success``,
-            ``lost_control``, ``free_rmse``, ``max_drift``, ``recoveries``, ``error`` when
-            growing or training failed).
-        success_rate: successes / seeds.
-    """
-
-    seeds: tuple[int, ...]
-    rows: tuple[dict[str, Any], ...]
-    success_rate: float
-
-
-def summarize(seed: int, result: ControlResult | None, error: str | None = None) -> dict:
-    """The one-line summary of one seed's run used by :func:`sweep`."""
-    if result is None:
-        return {"seed": seed, "success": False, "lost_control": True, "error": error}
-    m = result.metrics
-    return {
-        "seed": seed,
-        "success": bool(m["success"]),
-        "lost_control": bool(m["lost_control"]),
-        "reason": m["lost_control_reason"],
-        "nrmse": m["training"]["nrmse"],
-        "free_rmse": m["free_run"]["shape_error"]["rmse"],
-        "free_rel_rmse": m["free_run"]["shape_error"]["rel_rmse"],
-        "max_drift": m["free_run"]["max_drift"],
-        "final_drift": m["free_run"]["final_drift"],
-        "recoveries": [b["recovery_time"] for b in m["blows"]],
-        "springs": m["network"]["springs"],
-    }
-
-
-def _one(args: tuple) -> dict:
-    seed, make_network, kwargs = args
-    from lmorph.errors import LmorphError
-
-    try:
-        net = make_network(seed)
-        res = run_control(net, seed=seed, **kwargs)
-    except LmorphError as exc:
-        return summarize(seed, None, f"{type(exc).__name__}: {exc}")
-    return summarize(seed, res)
-
-
-def sweep(
-    seeds: Iterable[int],
-    make_network: Callable[[int], Network],
-    *,
-    executor: Executor | None = None,
-    **run_kwargs: Any,
-) -> SweepResult:
-    """Run :func:`run_control` for each seed on ``make_network(seed)``; report the success rate.
-
-    ``run_kwargs`` are :func:`run_control`'s (``arm``, ``trajectory``, ``learning``, ...).
-    A seed whose network cannot be grown or trained counts as a failure (with its ``error``).
-    With an ``executor`` (any ``concurrent.futures.Executor``) the seeds run in parallel;
-    ``make_network`` must then be picklable.
-    """
-    seeds = tuple(int(s) for s in seeds)
-    jobs = [(s, make_network, run_kwargs) for s in seeds]
-    rows = list(executor.map(_one, jobs)) if executor is not None else [_one(j) for j in jobs]
-    rate = sum(r["success"] for r in rows) / len(rows) if rows else 0.0
-    return SweepResult(seeds=seeds, rows=tuple(rows), success_rate=rate)
-
-
-def success_rate(
-    seeds: Iterable[int], make_network: Callable[[int], Network], **run_kwargs: Any
-) -> float:
-    """Share of seeds whose run succeeds (see :func:`sweep`)."""
-    return sweep(seeds, make_network, **run_kwargs).success_rate
-
-
 __all__ = [
+    "PAPER_BLOWS",
+    "ControlConfig",
+    "ControlMetrics",
     "ControlResult",
     "ExploitationSection",
+    "NetworkSize",
     "PerturbationSection",
-    "SweepResult",
+    "ScheduleInfo",
+    "TrainingMetrics",
     "TrajectoryError",
     "attractor_targets",
     "run_control",
-    "success_rate",
-    "summarize",
-    "sweep",
 ]

@@ -24,7 +24,7 @@ FloatArray = NDArray[np.float64]
 class LearningSection(BaseModel):
     """The ``[learning]`` table of an experiment file (every key has a default)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", frozen=True)
     cycles: float = Field(
         5.0,
         gt=0,

@@ -54,7 +54,7 @@ _COMMON = {"kind", "period", "elbow", "approach", "singularity"}
 class TrajectorySection(BaseModel):
     """The ``[trajectory]`` table of an experiment file (every key has a default)."""
 
-    model_config = ConfigDict(extra="forbid")
+    model_config = ConfigDict(extra="forbid", frozen=True)
     kind: Kind = "circle"
     period: float = Field(10.0, gt=0, allow_inf_nan=False, description="s per cycle")
     center: tuple[float, float] = (0.0, 15.0)

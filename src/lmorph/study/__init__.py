@@ -6,15 +6,18 @@
 ...     result = run_study(study, "runs/study", executor=executor)
 """
 
-from lmorph.study.config import (
+from lmorph.study.config import Study, StudyFile, build_study, load_study
+from lmorph.study.evaluate import (
     EVALUATIONS,
     FAMILIES,
-    Study,
-    StudyFile,
-    build_study,
-    load_study,
+    BenchmarkScore,
+    ClosedLoop,
+    Evaluation,
+    EvaluationSpec,
+    ReservoirSection,
+    derived_seeds,
+    evaluate,
 )
-from lmorph.study.evaluate import TaskSpec, derived_seeds, evaluate
 from lmorph.study.executors import SerialExecutor, make_executor
 from lmorph.study.results import ResultsLog, read_rows
 from lmorph.study.runner import StudyResult, network_seeds, plan, run_study, summarize
@@ -22,12 +25,16 @@ from lmorph.study.runner import StudyResult, network_seeds, plan, run_study, sum
 __all__ = [
     "EVALUATIONS",
     "FAMILIES",
+    "BenchmarkScore",
+    "ClosedLoop",
+    "Evaluation",
+    "EvaluationSpec",
+    "ReservoirSection",
     "ResultsLog",
     "SerialExecutor",
     "Study",
     "StudyFile",
     "StudyResult",
-    "TaskSpec",
     "build_study",
     "derived_seeds",
     "evaluate",

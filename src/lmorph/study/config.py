@@ -34,14 +34,12 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from lmorph.config import apply_override, build_experiment, merge
 from lmorph.errors import ConfigError, LmorphError
+from lmorph.study.evaluate import FAMILIES, ReservoirSection
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
 
 Family = Literal["grown", "delaunay", "uniform"]
-Evaluation = Literal["closed_loop", "narma10", "volterra"]
-FAMILIES: tuple[str, ...] = ("grown", "delaunay", "uniform")
-RANDOM_FAMILIES: tuple[str, ...] = ("delaunay", "uniform")
-EVALUATIONS: tuple[str, ...] = ("closed_loop", "narma10", "volterra")
+EvaluationName = Literal["closed_loop", "narma10", "volterra"]
 
 
 class StudySection(BaseModel):
@@ -52,7 +50,7 @@ class StudySection(BaseModel):
     seed: int = Field(2026, ge=0, description="root seed of every network's seeds")
     networks: int = Field(100, ge=1, le=1_000_000, description="grown networks per variant")
     families: tuple[Family, ...] = Field(FAMILIES, min_length=1)
-    evaluations: tuple[Evaluation, ...] = Field(("closed_loop",), min_length=1)
+    evaluations: tuple[EvaluationName, ...] = Field(("closed_loop",), min_length=1)
     experiment: str | None = Field(
         None,
         description="base experiment file, relative to the "
@@ -83,21 +81,6 @@ class VariantSection(BaseModel):
     set: tuple[str, ...] = Field((), description="--set style overrides, 'key.path=value'")
     experiment: dict[str, Any] = Field(
         default_factory=dict, description="inline experiment tables over the base"
-    )
-
-
-class ReservoirSection(BaseModel):
-    """The ``[reservoir]`` table: schedule of the NARMA-10 and Volterra benchmarks."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    washout: float = Field(10.0, ge=0, le=3600, allow_inf_nan=False, description="s dropped")
-    train: float = Field(40.0, gt=0, le=3600, allow_inf_nan=False, description="s fitted")
-    test: float = Field(20.0, gt=0, le=3600, allow_inf_nan=False, description="s scored")
-    input_fraction: float = Field(
-        0.2,
-        gt=0,
-        le=1,
-        description="share of the masses driven (⌈fraction·masses⌉ random free masses)",
     )
 
 

@@ -1,214 +1,305 @@
-"""The evaluator: one network of a study, from its task spec and seed to one result row.
+"""The evaluator: one network, from an :class:`EvaluationSpec` to an :class:`Evaluation`.
 
-:func:`evaluate` is a pure function of ``(spec, seed)`` (apart from the ``time_s`` field): it
-builds the variant's experiment with ``seed``, grows the grown network, makes the random one
-matched to it (same numbers of masses and springs, same extent) for a random family, and runs
-the evaluations. ``lmorph run --seed SEED`` with the variant's experiment reproduces a grown
-row's closed-loop numbers, and ``lmorph random --kind KIND --like grown.json --seed
+This is the seam every population runs through (``lmorph study``, and any search over grammars):
+:func:`evaluate` is a pure function of its spec (apart from ``time_s``). It builds the spec's
+experiment with the spec's seed, grows the network, makes the random network matched to it
+(same numbers of masses and springs, same extent) for a random family, and runs the named
+evaluations. ``lmorph run --seed SEED`` with the same experiment reproduces a grown
+evaluation's closed-loop numbers, and ``lmorph random --kind KIND --like grown.json --seed
 NETWORK_SEED`` its random counterpart's network.
 
-Seeds: the network's seed gives, through :func:`lmorph.seeds.child_seed`, the Delaunay
-placement seed, the uniform placement seed and the reservoir-input seed.
-The closed loop of a random network uses ``seed`` (its grown partner's noise streams).
+Seeds: the spec's seed gives, through :func:`lmorph.seeds.child_seed`, the Delaunay and the
+uniform placement seeds (``network_seed``), and the stream ``"study.inputs"`` the reservoir
+benchmarks' input masses and weights. The closed loop of a random network uses ``seed`` (its
+grown partner's noise streams).
 """
 
 from __future__ import annotations
 
+import json
 import math
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-import numpy as np
+from pydantic import BaseModel, ConfigDict, Field
 
 from lmorph import seeds
+from lmorph.control.metrics import Jsonable
 from lmorph.errors import LmorphError
-from lmorph.study.config import RANDOM_FAMILIES
 
-#: keys of a row, in order (closed-loop and benchmark keys appear only when evaluated).
-ROW_KEYS: tuple[str, ...] = (
-    "task",
-    "variant",
-    "family",
-    "index",
-    "seed",
-    "network_seed",
-    "masses",
-    "springs",
-    "error",
-)
+if TYPE_CHECKING:
+    from lmorph.config import Experiment
+    from lmorph.network import Network
+
+FAMILIES: tuple[str, ...] = ("grown", "delaunay", "uniform")
+RANDOM_FAMILIES: tuple[str, ...] = ("delaunay", "uniform")
+EVALUATIONS: tuple[str, ...] = ("closed_loop", "narma10", "volterra")
+
+
+class ReservoirSection(BaseModel):
+    """The ``[reservoir]`` table: schedule of the NARMA-10 and Volterra benchmarks."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    washout: float = Field(10.0, ge=0, le=3600, allow_inf_nan=False, description="s dropped")
+    train: float = Field(40.0, gt=0, le=3600, allow_inf_nan=False, description="s fitted")
+    test: float = Field(20.0, gt=0, le=3600, allow_inf_nan=False, description="s scored")
+    input_fraction: float = Field(
+        0.2,
+        gt=0,
+        le=1,
+        description="share of the masses driven (⌈fraction·masses⌉ random free masses)",
+    )
 
 
 @dataclass(frozen=True)
-class TaskSpec:
-    """What to evaluate: one network of one family of one variant.
+class EvaluationSpec:
+    """What to evaluate: one network of one family of one experiment, and its seed.
 
     Attributes:
-        task: the task id, ``variant/family/index``; experiment: the variant's raw experiment
-            table (see :class:`lmorph.study.config.Study`); evaluations: names from
-            :data:`lmorph.study.config.EVALUATIONS`; reservoir: the ``[reservoir]`` settings.
+        experiment: a raw experiment table (as :func:`lmorph.config.build_experiment` takes
+            it: merged over the embedded default; JSON-ready, no ``seed``).
+        seed: the network's seed (the experiment's top-level seed).
+        family: ``"grown"`` or a random family matched to the grown network.
+        evaluations: names from :data:`EVALUATIONS`.
+        reservoir: the benchmarks' schedule.
+        task, variant, index: the population's labels (a study's task id
+            ``variant/family/index``); they are copied into the result.
+    """
+
+    experiment: Mapping[str, Any] = field(hash=False, compare=False)
+    seed: int
+    family: str = "grown"
+    evaluations: tuple[str, ...] = ("closed_loop",)
+    reservoir: ReservoirSection = field(default_factory=ReservoirSection)
+    task: str = ""
+    variant: str = "default"
+    index: int = 0
+
+
+@dataclass(frozen=True)
+class ClosedLoop(Jsonable):
+    """The closed-loop control result of one network (the paper's experiment).
+
+    ``trained`` is False when the network could not be trained (no network, a training run
+    that diverged, an unreachable trajectory: ``stage`` and ``closed_loop_error`` say which);
+    ``success``: held control and every blow recovered in time; ``held_control``: never lost
+    control; ``train_nrmse``: mean training NRMSE; ``free_rel_rmse``: free-run shape RMSE /
+    scale; ``max_drift``; ``worst_recovery`` (s; None when a blow never recovered);
+    ``recovery_times`` per blow.
+    """
+
+    trained: bool
+    success: bool
+    held_control: bool
+    lost_control_reason: str | None
+    closed_loop_error: str | None
+    train_nrmse: float | None
+    free_rel_rmse: float | None
+    max_drift: float | None
+    worst_recovery: float | None
+    recovery_times: tuple[float | None, ...] | None
+
+    @classmethod
+    def failed(cls, stage: str, error: str | None) -> ClosedLoop:
+        """A network that never reached the closed loop (``stage``: what failed)."""
+        return cls(
+            trained=False,
+            success=False,
+            held_control=False,
+            lost_control_reason=stage,
+            closed_loop_error=error,
+            train_nrmse=None,
+            free_rel_rmse=None,
+            max_drift=None,
+            worst_recovery=None,
+            recovery_times=None,
+        )
+
+
+@dataclass(frozen=True)
+class BenchmarkScore(Jsonable):
+    """A reservoir benchmark's test and train NMSE (None when the run failed, with ``error``)."""
+
+    nmse: float | None
+    train_nmse: float | None
+    error: str | None
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The result of :func:`evaluate`; :meth:`to_row` is its ``results.jsonl`` row.
+
+    Attributes:
+        task, variant, family, index, seed: from the spec.
+        network_seed: the random network's placement seed (None for grown networks).
+        masses, springs: the network's size (None when it could not be made).
+        error: why the network could not be made (or its benchmark inputs), else None.
+        closed_loop: the closed-loop result, when evaluated.
+        benchmarks: benchmark name -> score, in the spec's order.
+        time_s: seconds the evaluation took (the only field that is not reproducible).
     """
 
     task: str
     variant: str
     family: str
     index: int
-    experiment: dict[str, Any] = field(hash=False, compare=False)
-    evaluations: tuple[str, ...] = ("closed_loop",)
-    reservoir: tuple[tuple[str, float], ...] = ()
+    seed: int
+    network_seed: int | None
+    masses: int | None
+    springs: int | None
+    error: str | None
+    closed_loop: ClosedLoop | None
+    benchmarks: tuple[tuple[str, BenchmarkScore], ...]
+    time_s: float
+
+    def to_row(self) -> dict[str, Any]:
+        """The flat JSON row (docs/study.md): identity, size, error, the closed-loop fields,
+        ``NAME_nmse``, ``NAME_train_nmse``, ``NAME_error`` per benchmark, ``time_s``."""
+        row: dict[str, Any] = {
+            "task": self.task,
+            "variant": self.variant,
+            "family": self.family,
+            "index": self.index,
+            "seed": self.seed,
+            "network_seed": self.network_seed,
+            "masses": self.masses,
+            "springs": self.springs,
+            "error": self.error,
+        }
+        if self.closed_loop is not None:
+            row.update(self.closed_loop.to_json())
+        for name, score in self.benchmarks:
+            row[f"{name}_nmse"] = score.nmse
+            row[f"{name}_train_nmse"] = score.train_nmse
+            row[f"{name}_error"] = score.error
+        row["time_s"] = self.time_s
+        return row
 
 
 def derived_seeds(seed: int) -> dict[str, int]:
-    """The per-network seeds (:func:`lmorph.seeds.child_seed` of streams ``"study.delaunay"``,
-    ``"study.uniform"``, ``"study.inputs"``)."""
-    return {
-        name: seeds.child_seed(seed, f"study.{name}") for name in ("delaunay", "uniform", "inputs")
-    }
+    """The placement seeds of a network's random partners (:func:`lmorph.seeds.child_seed` of
+    streams ``"study.delaunay"`` and ``"study.uniform"``)."""
+    return {name: seeds.child_seed(seed, f"study.{name}") for name in RANDOM_FAMILIES}
 
 
 @lru_cache(maxsize=16)
-def _experiment(table_json: str, seed: int) -> Any:
-    import json
-
+def _experiment(table_json: str, seed: int) -> Experiment:
     from lmorph.config import build_experiment
 
-    return build_experiment(json.loads(table_json), "<study variant>", seed=seed)
+    return build_experiment(json.loads(table_json), "<evaluation>", seed=seed)
 
 
 def _num(x: Any) -> float | None:
     return None if x is None or not math.isfinite(float(x)) else float(x)
 
 
-def _closed_loop(network: Any, experiment: Any, seed: int) -> dict[str, Any]:
+def closed_loop(network: Network, experiment: Experiment) -> ClosedLoop:
+    """The experiment's control run on ``network`` (the experiment's seed seeds its noise)."""
     from lmorph.control import run_control
 
-    cfg = experiment.config
+    try:
+        trajectory = experiment.trajectory()
+    except LmorphError as exc:
+        return ClosedLoop.failed("trajectory failed", str(exc))
     try:
         res = run_control(
             network,
-            experiment.growth_file.arm.geometry(),
-            cfg.trajectory,
-            cfg.learning,
-            cfg.exploitation,
-            cfg.perturbation,
-            physics=cfg.physics.to_config(),
-            seed=seed,
+            experiment.control,
+            experiment.physics,
+            experiment.config.seed,
+            trajectory=trajectory,
         )
     except LmorphError as exc:
-        return {
-            "trained": False,
-            "success": False,
-            "held_control": False,
-            "lost_control_reason": "training failed",
-            "closed_loop_error": str(exc),
-            "train_nrmse": None,
-            "free_rel_rmse": None,
-            "max_drift": None,
-            "worst_recovery": None,
-            "recovery_times": None,
-        }
+        return ClosedLoop.failed("training failed", str(exc))
     m = res.metrics
-    rec = [b["recovery_time"] for b in m["blows"]]
-    worst = None if any(r is None for r in rec) else (max(rec) if rec else 0.0)
-    return {
-        "trained": True,
-        "success": bool(m["success"]),
-        "held_control": not bool(m["lost_control"]),
-        "lost_control_reason": m["lost_control_reason"],
-        "closed_loop_error": None,
-        "train_nrmse": _num(float(np.mean(m["training"]["nrmse"]))),
-        "free_rel_rmse": _num(m["free_run"]["shape_error"]["rel_rmse"]),
-        "max_drift": _num(m["free_run"]["max_drift"]),
-        "worst_recovery": _num(worst) if worst is not None else None,
-        "recovery_times": [_num(r) if r is not None else None for r in rec],
-    }
+    track = m.tracking
+    rec = tuple(b.recovery_time for b in track.blows)
+    return ClosedLoop(
+        trained=True,
+        success=track.success,
+        held_control=not track.lost_control,
+        lost_control_reason=track.lost_control_reason,
+        closed_loop_error=None,
+        train_nrmse=_num(sum(m.training.nrmse) / 2),
+        free_rel_rmse=_num(track.free_run.shape_error.rel_rmse),
+        max_drift=_num(track.free_run.max_drift),
+        worst_recovery=_num(track.worst_recovery),
+        recovery_times=tuple(_num(r) for r in rec),
+    )
 
 
-def evaluate(spec: TaskSpec, seed: int) -> dict[str, Any]:
-    """Evaluate one network; returns its row (JSON-ready; undefined numbers are null).
+def evaluate(spec: EvaluationSpec) -> Evaluation:
+    """Evaluate one network (see the module docstring).
 
-    A network that cannot be grown, or whose training run diverges, is a result (a row with
-    ``error`` or ``trained: false``), not an exception. Bugs raise. Every least-squares fit
-    runs on one BLAS thread (:func:`lmorph.control.fit_readout`), so a row does not depend on
-    the executor or the machine's core count.
+    A network that cannot be grown, or whose training run diverges, is a result (``error`` or
+    ``closed_loop.trained = False``), not an exception. Bugs raise. Every least-squares fit runs
+    on one BLAS thread (:func:`lmorph.control.fit_readout`), so a result does not depend on the
+    executor or the machine's core count.
     """
-    import json
-
     from lmorph.baselines import random_network
     from lmorph.experiment import grow_network
 
     t0 = time.perf_counter()
-    row: dict[str, Any] = {
-        "task": spec.task,
-        "variant": spec.variant,
-        "family": spec.family,
-        "index": spec.index,
-        "seed": int(seed),
-        "network_seed": None,
-        "masses": None,
-        "springs": None,
-        "error": None,
-    }
-    seeds = derived_seeds(seed)
-    experiment = _experiment(json.dumps(spec.experiment, sort_keys=True), int(seed))
+    seed = int(spec.seed)
+    experiment = _experiment(json.dumps(spec.experiment, sort_keys=True), seed)
+    error: str | None = None
+    network_seed: int | None = None
+    network: Network | None
     try:
         network = grow_network(experiment)
         if spec.family in RANDOM_FAMILIES:
             gf = experiment.growth_file
-            row["network_seed"] = seeds[spec.family]
-            network = random_network(
-                spec.family, gf.arm, gf.growth, seeds[spec.family], like=network
-            )
+            network_seed = derived_seeds(seed)[spec.family]
+            network = random_network(spec.family, gf.arm, gf.growth, network_seed, like=network)
     except LmorphError as exc:
-        row["error"] = f"{type(exc).__name__}: {exc}"
+        error = f"{type(exc).__name__}: {exc}"
         network = None
-    if network is not None:
-        row["masses"], row["springs"] = int(network.n_masses), int(network.n_springs)
+    loop = None
     if "closed_loop" in spec.evaluations:
-        if network is None:
-            row.update(
-                {
-                    "trained": False,
-                    "success": False,
-                    "held_control": False,
-                    "lost_control_reason": "no network",
-                    "closed_loop_error": None,
-                    "train_nrmse": None,
-                    "free_rel_rmse": None,
-                    "max_drift": None,
-                    "worst_recovery": None,
-                    "recovery_times": None,
-                }
-            )
-        else:
-            row.update(_closed_loop(network, experiment, int(seed)))
-    bench = [b for b in spec.evaluations if b != "closed_loop"]
-    if bench:
+        loop = (
+            ClosedLoop.failed("no network", None)
+            if network is None
+            else closed_loop(network, experiment)
+        )
+    benchmarks: list[tuple[str, BenchmarkScore]] = []
+    names = [b for b in spec.evaluations if b != "closed_loop"]
+    if names:
         from lmorph.study.benchmarks import Schedule, input_weights, reservoir_benchmark
 
-        opts = dict(spec.reservoir)
-        physics = experiment.config.physics.to_config()
-        sched = Schedule.from_seconds(
-            opts.get("washout", 10.0), opts.get("train", 40.0), opts.get("test", 20.0), physics.dt
-        )
+        r = spec.reservoir
+        physics = experiment.physics
+        sched = Schedule.from_seconds(r.washout, r.train, r.test, physics.dt)
         weights = None
         if network is not None:
             try:
                 weights = input_weights(
-                    network, opts.get("input_fraction", 0.2), np.random.default_rng(seeds["inputs"])
+                    network, r.input_fraction, seeds.generator(seed, "study.inputs")
                 )
             except LmorphError as exc:
-                row["error"] = row["error"] or str(exc)
-        for name in bench:
-            if weights is None:
-                out = {"nmse": None, "train_nmse": None, "error": "no network"}
+                error = error or str(exc)
+        for name in names:
+            if network is None or weights is None:
+                score = BenchmarkScore(nmse=None, train_nmse=None, error="no network")
             else:
                 out = reservoir_benchmark(network, name, sched, physics=physics, weights=weights)
-            row[f"{name}_nmse"] = _num(out["nmse"]) if out["nmse"] is not None else None
-            row[f"{name}_train_nmse"] = (
-                _num(out["train_nmse"]) if out["train_nmse"] is not None else None
-            )
-            row[f"{name}_error"] = out["error"]
-    row["time_s"] = round(time.perf_counter() - t0, 4)
-    return row
+                score = BenchmarkScore(
+                    nmse=_num(out["nmse"]), train_nmse=_num(out["train_nmse"]), error=out["error"]
+                )
+            benchmarks.append((name, score))
+    return Evaluation(
+        task=spec.task,
+        variant=spec.variant,
+        family=spec.family,
+        index=spec.index,
+        seed=seed,
+        network_seed=network_seed,
+        masses=None if network is None else int(network.n_masses),
+        springs=None if network is None else int(network.n_springs),
+        error=error,
+        closed_loop=loop,
+        benchmarks=tuple(benchmarks),
+        time_s=round(time.perf_counter() - t0, 4),
+    )

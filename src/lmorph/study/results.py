@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterable
 from pathlib import Path
 from typing import Any
 
@@ -81,10 +80,6 @@ class ResultsLog:
         self._file.flush()
         os.fsync(self._file.fileno())
         self.rows[task] = row
-
-    def extend(self, rows: Iterable[dict[str, Any]]) -> None:
-        for row in rows:
-            self.append(row)
 
     def close(self) -> None:
         self._file.close()

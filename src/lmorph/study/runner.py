@@ -21,8 +21,8 @@ from typing import Any
 
 from lmorph import __version__, seeds
 from lmorph.errors import ConfigError
-from lmorph.study.config import RANDOM_FAMILIES, Study
-from lmorph.study.evaluate import TaskSpec, evaluate
+from lmorph.study.config import Study
+from lmorph.study.evaluate import RANDOM_FAMILIES, EvaluationSpec, evaluate
 from lmorph.study.results import ResultsLog
 from lmorph.study.stats import (
     METRICS,
@@ -43,34 +43,34 @@ def network_seeds(seed: int, count: int) -> list[int]:
     return [seeds.child_seed(seed, "study.network", i) for i in range(count)]
 
 
-def plan(study: Study) -> list[tuple[TaskSpec, int]]:
-    """Every task of the study with its seed, in the canonical order (variant, index, family).
+def plan(study: Study) -> list[EvaluationSpec]:
+    """Every task of the study, in the canonical order (variant, index, family).
 
     Task ids are ``variant/family/index`` (index zero-padded to 5 digits). Variants share the
     network seeds (common random numbers).
     """
     s = study.settings
-    seeds = network_seeds(s.seed, s.networks)
-    res = tuple(sorted(study.file.reservoir.model_dump().items()))
     out = []
     for variant, table in study.variants.items():
-        for i, seed in enumerate(seeds):
+        for i, seed in enumerate(network_seeds(s.seed, s.networks)):
             for fam in s.families:
-                spec = TaskSpec(
-                    task=f"{variant}/{fam}/{i:05d}",
-                    variant=variant,
-                    family=fam,
-                    index=i,
-                    experiment=table,
-                    evaluations=s.evaluations,
-                    reservoir=res,
+                out.append(
+                    EvaluationSpec(
+                        experiment=table,
+                        seed=seed,
+                        family=fam,
+                        evaluations=s.evaluations,
+                        reservoir=study.file.reservoir,
+                        task=f"{variant}/{fam}/{i:05d}",
+                        variant=variant,
+                        index=i,
+                    )
                 )
-                out.append((spec, seed))
     return out
 
 
-def _run_task(spec: TaskSpec, seed: int) -> dict[str, Any]:
-    return evaluate(spec, seed)
+def _run_task(spec: EvaluationSpec) -> dict[str, Any]:
+    return evaluate(spec).to_row()
 
 
 @dataclass(frozen=True)
@@ -159,14 +159,14 @@ def run_study(
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
     tasks = plan(study)
-    known = {spec.task for spec, _ in tasks}
+    known = {spec.task for spec in tasks}
     with _Lock(out / ".lock"):
         _check_study_file(out, study)
         with ResultsLog(out / "results.jsonl") as log:
             stray = [t for t in log.rows if t not in known]
             if stray:
                 raise ConfigError(f"{log.path}: row {stray[0]!r} is not a task of this study")
-            pending = [(spec, seed) for spec, seed in tasks if spec.task not in log]
+            pending = [spec for spec in tasks if spec.task not in log]
             resumed = len(tasks) - len(pending)
             ex = executor if executor is not None else SerialExecutor()
             bar = tqdm(
@@ -181,8 +181,8 @@ def run_study(
             )
             futures: dict[Future, str] = {}
             try:
-                for spec, seed in pending:
-                    futures[ex.submit(_run_task, spec, seed)] = spec.task
+                for spec in pending:
+                    futures[ex.submit(_run_task, spec)] = spec.task
                     if isinstance(ex, SerialExecutor):
                         _drain(futures, log, bar, on_row, block=False)
                 while futures:
@@ -193,7 +193,7 @@ def run_study(
                 raise
             finally:
                 bar.close()
-            rows = [log.rows[spec.task] for spec, _ in tasks]
+            rows = [log.rows[spec.task] for spec in tasks]
     summary = summarize(study, rows)
     if report:
         _write_atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")

@@ -7,26 +7,29 @@
 - :func:`error_figure`: shape and phase error over time, the guided / fade / free phases shaded,
   the blows marked.
 
-Matplotlib's object API (no pyplot state), Agg; :func:`save_control_figures` writes PNGs.
+Matplotlib's object API (no pyplot state), Agg.
 """
 
 from __future__ import annotations
 
-from pathlib import Path
-from typing import Any
+from collections.abc import Sequence
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+if TYPE_CHECKING:
+    from lmorph.control import BlowMetrics, ControlResult
+
 _PHASE_COLORS = {"guided": "#dddddd", "fade": "#ffe9b3", "free": "#ffffff"}
 
 
-def _blows(result: Any) -> list[dict]:
-    return list(result.metrics.get("blows", []))
+def _blows(result: ControlResult) -> tuple[BlowMetrics, ...]:
+    return result.metrics.tracking.blows
 
 
-def trajectory_figure(result: Any, *, size: tuple[float, float] = (5.5, 5.5)) -> Figure:
+def trajectory_figure(result: ControlResult, *, size: tuple[float, float] = (5.5, 5.5)) -> Figure:
     """The paper's Figure 3 for ``result``."""
     fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
@@ -44,7 +47,7 @@ def trajectory_figure(result: Any, *, size: tuple[float, float] = (5.5, 5.5)) ->
     span = float(np.ptp(closed, axis=0).max())
     for k, (p, d) in enumerate(blow_arrows(t, eff, _blows(result), span), start=1):
         b = _blows(result)[k - 1]
-        sel = (t >= b["start"]) & (t < b["start"] + b["duration"])
+        sel = (t >= b.start) & (t < b.start + b.duration)
         ax.plot(eff[sel, 0], eff[sel, 1], color="k", lw=4, solid_capstyle="butt")
         if p is None:
             continue
@@ -55,14 +58,14 @@ def trajectory_figure(result: Any, *, size: tuple[float, float] = (5.5, 5.5)) ->
     ax.set_aspect("equal")
     ax.set_xlabel("x")
     ax.set_ylabel("y")
-    lost = result.metrics.get("lost_control")
+    lost = result.metrics.lost_control
     ax.set_title("end-effector path" + (" (control lost)" if lost else ""))
     ax.legend(loc="upper right", fontsize="small")
     return fig
 
 
 def blow_arrows(
-    t: np.ndarray, eff: np.ndarray, blows: list[dict], span: float
+    t: np.ndarray, eff: np.ndarray, blows: Sequence[BlowMetrics], span: float
 ) -> list[tuple[np.ndarray | None, np.ndarray | None]]:
     """Arrow head and vector (each (2,)) per blow, (None, None) for a blow outside the run.
 
@@ -75,12 +78,12 @@ def blow_arrows(
     out: list[tuple[np.ndarray | None, np.ndarray | None]] = []
     placed: list[np.ndarray] = []
     for b in blows:
-        sel = (t >= b["start"]) & (t < b["start"] + b["duration"])
+        sel = (t >= b.start) & (t < b.start + b.duration)
         if not np.any(sel):
             out.append((None, None))
             continue
         p0 = eff[sel][0]
-        f = np.asarray(b["force"], dtype=float)
+        f = np.asarray(b.force, dtype=float)
         u = f / (np.hypot(*f) or 1.0)
         d = u * 0.25 * span
         near = sum(1 for q in placed if np.hypot(*(q - p0)) < 0.1 * span)
@@ -91,17 +94,15 @@ def blow_arrows(
     return out
 
 
-def _effector(result: Any) -> np.ndarray:
-    if result.exploitation is not None:
-        return np.asarray(result.exploitation.effector)
-    return np.asarray(result.guidance.target[: len(result.time)])
+def _effector(result: ControlResult) -> np.ndarray:
+    return np.asarray(result.exploitation.effector)
 
 
-def _shade(ax: Any, result: Any) -> None:
+def _shade(ax: Any, result: ControlResult) -> None:
     t = np.asarray(result.time)
     if t.size == 0:
         return
-    t1 = result.metrics["schedule"]["fade_time"]
+    t1 = result.metrics.schedule.fade_time
     for a, b, ph in ((t[0], 0.0, "guided"), (0.0, t1, "fade"), (t1, t[-1], "free")):
         if b > a:
             ax.axvspan(a, b, color=_PHASE_COLORS[ph], zorder=0, lw=0)
@@ -115,10 +116,10 @@ def _shade(ax: Any, result: Any) -> None:
                 fontsize="x-small",
             )
     for b in _blows(result):
-        ax.axvspan(b["start"], b["start"] + b["duration"], color="k", alpha=0.6, lw=0)
+        ax.axvspan(b.start, b.start + b.duration, color="k", alpha=0.6, lw=0)
 
 
-def velocities_figure(result: Any, *, size: tuple[float, float] = (8.0, 5.0)) -> Figure:
+def velocities_figure(result: ControlResult, *, size: tuple[float, float] = (8.0, 5.0)) -> Figure:
     """Guided joint velocities against the network's output, per joint."""
     fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
@@ -130,20 +131,17 @@ def velocities_figure(result: Any, *, size: tuple[float, float] = (8.0, 5.0)) ->
     for j, ax in enumerate(axes):
         _shade(ax, result)
         ax.plot(t[:n], v_pre[:, j], "k--", lw=1.0, label="guided $v^{pre}$")
-        if rec is not None:
-            L = np.asarray(rec.lengths)[:n]
-            v_morph = L @ np.asarray(result.readout.weights)[j] + result.readout.bias[j]
-            ax.plot(t[:n], v_morph, color="tab:orange", lw=0.8, label="network $W l + b$")
-            ax.plot(
-                t[:n], np.asarray(rec.command)[:n, j], color="tab:blue", lw=0.8, label="applied"
-            )
+        L = np.asarray(rec.lengths)[:n]
+        v_morph = L @ np.asarray(result.readout.weights)[j] + result.readout.bias[j]
+        ax.plot(t[:n], v_morph, color="tab:orange", lw=0.8, label="network $W l + b$")
+        ax.plot(t[:n], np.asarray(rec.command)[:n, j], color="tab:blue", lw=0.8, label="applied")
         ax.set_ylabel(f"$\\dot\\theta_{j + 1}$ (rad/s)")
     axes[0].legend(loc="upper right", fontsize="x-small", ncols=3)
     axes[-1].set_xlabel("t (s), 0 = start of the fade")
     return fig
 
 
-def error_figure(result: Any, *, size: tuple[float, float] = (8.0, 3.5)) -> Figure:
+def error_figure(result: ControlResult, *, size: tuple[float, float] = (8.0, 3.5)) -> Figure:
     """Shape and phase error over time, phases shaded, blows marked."""
     fig = Figure(figsize=size, layout="constrained")
     FigureCanvasAgg(fig)
@@ -171,19 +169,3 @@ def error_figure(result: Any, *, size: tuple[float, float] = (8.0, 3.5)) -> Figu
     ax.set_yscale("symlog", linthresh=1e-2)
     ax.legend(loc="upper left", fontsize="x-small")
     return fig
-
-
-def save_control_figures(result: Any, folder: str | Path, *, dpi: int = 110) -> list[Path]:
-    """Write trajectory.png, velocities.png and error.png into ``folder``; returns the paths."""
-    out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
-    paths = []
-    for name, make in (
-        ("trajectory", trajectory_figure),
-        ("velocities", velocities_figure),
-        ("error", error_figure),
-    ):
-        p = out / f"{name}.png"
-        make(result).savefig(p, dpi=dpi)
-        paths.append(p)
-    return paths
