@@ -28,3 +28,19 @@ def test_python_block_runs(block: str, monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.chdir(ROOT)
     exec(compile(block, "<docs>", "exec"), {"__name__": "docs_example"})
     assert os.getcwd() == str(ROOT)
+
+
+TOML_BLOCKS = [
+    pytest.param(block, id=f"{path.name}:{i}")
+    for path in DOCS
+    for i, block in enumerate(
+        re.findall(r"```toml\n(.*?)```", path.read_text(encoding="utf-8"), flags=re.S)
+    )
+]
+
+
+@pytest.mark.parametrize("block", TOML_BLOCKS)
+def test_toml_block_parses(block: str) -> None:
+    import tomllib
+
+    assert isinstance(tomllib.loads(block), dict)

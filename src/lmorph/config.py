@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from lmorph.control import (
     PAPER_BLOWS,
+    TRAJECTORY_KINDS,
     ControlConfig,
     ExploitationSection,
     LearningSection,
@@ -180,9 +181,11 @@ def build_experiment(
     Raises:
         ConfigError: with the file and the key path of every problem found.
     """
-    raw = merge(default_table(), table or {})
+    default = default_table()
+    raw = merge(default, table or {})
     for text in overrides:
         apply_override(raw, text)
+    _drop_inherited_trajectory_keys(raw, default)
     if seed is not None:
         raw["seed"] = seed
     try:
@@ -193,6 +196,21 @@ def build_experiment(
     # the grammar, and the checks across [lsystem], [arm] and [growth] (symbols, inputs in region)
     growth_file = parse_growth_tables(raw, source)
     return Experiment(config=config, growth_file=growth_file, source=source, raw=raw)
+
+
+def _drop_inherited_trajectory_keys(raw: dict[str, Any], default: dict[str, Any]) -> None:
+    """When the file or ``--set`` changes the trajectory's kind, the default's keys that the new
+    kind does not use (a circle's ``radius`` for an ellipse) are dropped; a key the user set
+    that the kind does not use (a value other than the default's) stays, and is an error."""
+    traj, base = raw.get("trajectory"), default.get("trajectory", {})
+    if not isinstance(traj, dict) or traj.get("kind", base.get("kind")) == base.get("kind"):
+        return
+    kind = traj.get("kind")
+    if not isinstance(kind, str) or kind not in TRAJECTORY_KINDS:
+        return  # validation names the bad kind
+    used = TrajectorySection.used_keys(kind)
+    for key in [k for k in traj if k not in used and k in base and traj[k] == base[k]]:
+        del traj[key]
 
 
 def load_experiment(

@@ -29,5 +29,9 @@ class SimulationError(LmorphError):
     """A simulation cannot run or became unstable (NaN, infinity, runaway extension)."""
 
 
+class OutputError(LmorphError):
+    """An output cannot be written: an unwritable folder, a folder in use, a file in the way."""
+
+
 class TrajectoryError(LmorphError):
     """A trajectory is out of reach, passes through a singularity or is otherwise unusable."""

@@ -27,11 +27,17 @@ from lmorph.control.pipeline import (
     run_control,
 )
 from lmorph.control.readout import Fit, LearningSection, fit_readout, nrmse
-from lmorph.control.trajectory import Trajectory, TrajectorySection, make_trajectory
+from lmorph.control.trajectory import (
+    TRAJECTORY_KINDS,
+    Trajectory,
+    TrajectorySection,
+    make_trajectory,
+)
 
 __all__ = [
     "FADES",
     "PAPER_BLOWS",
+    "TRAJECTORY_KINDS",
     "Blow",
     "BlowMetrics",
     "ControlConfig",

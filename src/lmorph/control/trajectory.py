@@ -21,11 +21,11 @@ import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Literal
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from pydantic import BaseModel, ConfigDict, Field, model_validator
+from pydantic import BaseModel, ConfigDict, Field, model_serializer, model_validator
 
 from lmorph.errors import TrajectoryError
 
@@ -49,6 +49,7 @@ _KIND_KEYS: dict[str, set[str]] = {
     "csv": {"file", "resample"},
 }
 _COMMON = {"kind", "period", "elbow", "approach", "singularity"}
+TRAJECTORY_KINDS: tuple[str, ...] = tuple(_KIND_KEYS)
 
 
 class TrajectorySection(BaseModel):
@@ -75,6 +76,17 @@ class TrajectorySection(BaseModel):
         description="s to move from the arm's initial pose to the path start",
     )
     singularity: float = Field(0.05, gt=0, lt=1, description="smallest |sin theta2| allowed")
+
+    @staticmethod
+    def used_keys(kind: str) -> frozenset[str]:
+        """The keys a trajectory of ``kind`` uses (the common ones included)."""
+        return frozenset(_KIND_KEYS[kind] | _COMMON)
+
+    @model_serializer(mode="wrap")
+    def _only_used_keys(self, handler: Any) -> dict[str, Any]:
+        # a resolved configuration lists only the keys its kind uses, so it reads back
+        data = handler(self)
+        return {k: v for k, v in data.items() if k in _KIND_KEYS[self.kind] | _COMMON}
 
     @model_validator(mode="after")
     def _keys_for_kind(self) -> TrajectorySection:

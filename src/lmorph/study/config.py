@@ -3,7 +3,7 @@
 A study file is TOML::
 
     [study]
-    seed = 2026                 # root of SeedSequence(seed).spawn(networks)
+    seed = 2026                 # root of the per-network seeds (lmorph.seeds, "study.network")
     networks = 100              # grown networks per variant
     families = ["grown", "delaunay", "uniform"]
     evaluations = ["closed_loop", "narma10", "volterra"]
@@ -18,6 +18,9 @@ A study file is TOML::
 
     [reservoir]                 # the benchmarks' schedule
     washout = 10.0
+
+    [random]                    # optional: how the random families are made
+    region = { shape = "box", min = [-10.0, 0.0], max = [10.0, 22.0] }
 
 Everything is validated with unknown keys forbidden; errors name the file and the key.
 """
@@ -34,7 +37,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from lmorph.config import apply_override, build_experiment, merge
 from lmorph.errors import ConfigError, LmorphError
-from lmorph.study.evaluate import FAMILIES, ReservoirSection
+from lmorph.study.evaluate import FAMILIES, RandomSection, ReservoirSection
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
 
@@ -92,6 +95,7 @@ class StudyFile(BaseModel):
     experiment: dict[str, Any] = Field(default_factory=dict)
     variant: tuple[VariantSection, ...] = ()
     reservoir: ReservoirSection = ReservoirSection()
+    random: RandomSection = RandomSection()
 
     @field_validator("variant")
     @classmethod
@@ -132,6 +136,7 @@ class Study:
             "fingerprint": self.fingerprint,
             "study": self.file.study.model_dump(mode="json"),
             "reservoir": self.file.reservoir.model_dump(mode="json"),
+            "random": self.file.random.model_dump(mode="json", exclude_none=True),
             "variants": self.variants,
         }
 
@@ -184,6 +189,7 @@ def build_study(
             {
                 "study": sf.study.model_dump(mode="json", exclude={"name", "experiment"}),
                 "reservoir": sf.reservoir.model_dump(mode="json"),
+                "random": sf.random.model_dump(mode="json", exclude_none=True),
                 "variants": variants,
             },
             sort_keys=True,

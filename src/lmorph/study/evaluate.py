@@ -29,6 +29,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from lmorph import seeds
 from lmorph.control.metrics import Jsonable
 from lmorph.errors import LmorphError
+from lmorph.growth.config import Region, SpringRanges
 
 if TYPE_CHECKING:
     from lmorph.config import Experiment
@@ -54,6 +55,22 @@ class ReservoirSection(BaseModel):
     )
 
 
+class RandomSection(BaseModel):
+    """The ``[random]`` table: how the random families are made (default: matched to the grown
+    network, inside its bounding box, with the experiment's ``[growth.springs]`` ranges).
+
+    Attributes:
+        region: where the free masses go (a ``{shape = "box", min, max}`` or ``{shape =
+            "disc", center, radius}`` table); default: the grown network's bounding box.
+        springs: spring-parameter ranges (the ``[growth.springs]`` keys) of the random
+            networks only; default: the experiment's ``[growth.springs]``.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    region: Region | None = None
+    springs: SpringRanges | None = None
+
+
 @dataclass(frozen=True)
 class EvaluationSpec:
     """What to evaluate: one network of one family of one experiment, and its seed.
@@ -65,6 +82,10 @@ class EvaluationSpec:
         family: ``"grown"`` or a random family matched to the grown network.
         evaluations: names from :data:`EVALUATIONS`.
         reservoir: the benchmarks' schedule.
+        random: how a random family's network is made (``[random]``).
+        masses: an allowed range (lo, hi) of the network's masses, inputs and anchors included;
+            a network outside it is an ``error`` and is not evaluated (a search keeps sizes
+            comparable with it). None: any size.
         task, variant, index: the population's labels (a study's task id
             ``variant/family/index``); they are copied into the result.
     """
@@ -74,6 +95,8 @@ class EvaluationSpec:
     family: str = "grown"
     evaluations: tuple[str, ...] = ("closed_loop",)
     reservoir: ReservoirSection = field(default_factory=ReservoirSection)
+    random: RandomSection = field(default_factory=RandomSection)
+    masses: tuple[int, int] | None = None
     task: str = ""
     variant: str = "default"
     index: int = 0
@@ -252,11 +275,22 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
         network = grow_network(experiment)
         if spec.family in RANDOM_FAMILIES:
             gf = experiment.growth_file
+            growth = gf.growth
+            if spec.random.springs is not None:
+                growth = growth.model_copy(update={"springs": spec.random.springs})
             network_seed = derived_seeds(seed)[spec.family]
-            network = random_network(spec.family, gf.arm, gf.growth, network_seed, like=network)
+            network = random_network(
+                spec.family, gf.arm, growth, network_seed, like=network, region=spec.random.region
+            )
     except LmorphError as exc:
         error = f"{type(exc).__name__}: {exc}"
         network = None
+    size = None if network is None else (int(network.n_masses), int(network.n_springs))
+    if network is not None and spec.masses is not None:
+        lo, hi = spec.masses
+        if not lo <= network.n_masses <= hi:
+            error = f"the network has {network.n_masses} masses, outside the range {lo}..{hi}"
+            network = None
     loop = None
     if "closed_loop" in spec.evaluations:
         loop = (
@@ -296,8 +330,8 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
         index=spec.index,
         seed=seed,
         network_seed=network_seed,
-        masses=None if network is None else int(network.n_masses),
-        springs=None if network is None else int(network.n_springs),
+        masses=None if size is None else size[0],
+        springs=None if size is None else size[1],
         error=error,
         closed_loop=loop,
         benchmarks=tuple(benchmarks),

@@ -8,9 +8,7 @@ Rerunning the same study into the same ``DIR`` resumes it; a different study is 
 
 from __future__ import annotations
 
-import fcntl
 import json
-import os
 import sys
 import time
 from collections.abc import Callable, Sequence
@@ -21,6 +19,7 @@ from typing import Any
 
 from lmorph import __version__, seeds
 from lmorph.errors import ConfigError
+from lmorph.fileio import FolderLock, write_atomic
 from lmorph.study.config import Study
 from lmorph.study.evaluate import RANDOM_FAMILIES, EvaluationSpec, evaluate
 from lmorph.study.results import ResultsLog
@@ -61,6 +60,7 @@ def plan(study: Study) -> list[EvaluationSpec]:
                         family=fam,
                         evaluations=s.evaluations,
                         reservoir=study.file.reservoir,
+                        random=study.file.random,
                         task=f"{variant}/{fam}/{i:05d}",
                         variant=variant,
                         index=i,
@@ -84,34 +84,6 @@ class StudyResult:
     summary: dict[str, Any]
 
 
-class _Lock:
-    def __init__(self, path: Path) -> None:
-        self.path = path
-        self.fd: int | None = None
-
-    def __enter__(self) -> _Lock:
-        self.fd = os.open(self.path, os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            os.close(self.fd)
-            raise ConfigError(
-                f"{self.path.parent}: another lmorph study is running there (its .lock is held)"
-            ) from None
-        return self
-
-    def __exit__(self, *exc: object) -> None:
-        if self.fd is not None:
-            fcntl.flock(self.fd, fcntl.LOCK_UN)
-            os.close(self.fd)
-
-
-def _write_atomic(path: Path, text: str) -> None:
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-
-
 def _check_study_file(out: Path, study: Study) -> None:
     meta = out / "study.json"
     if meta.exists():
@@ -128,7 +100,7 @@ def _check_study_file(out: Path, study: Study) -> None:
         return
     if (out / "results.jsonl").exists():
         raise ConfigError(f"{out}: has results.jsonl but no study.json; use another -o")
-    _write_atomic(meta, json.dumps({**study.resolved(), "lmorph": __version__}, indent=1) + "\n")
+    write_atomic(meta, json.dumps({**study.resolved(), "lmorph": __version__}, indent=1) + "\n")
 
 
 def run_study(
@@ -160,7 +132,7 @@ def run_study(
     out.mkdir(parents=True, exist_ok=True)
     tasks = plan(study)
     known = {spec.task for spec in tasks}
-    with _Lock(out / ".lock"):
+    with FolderLock(out, "lmorph study"):
         _check_study_file(out, study)
         with ResultsLog(out / "results.jsonl") as log:
             stray = [t for t in log.rows if t not in known]
@@ -196,7 +168,7 @@ def run_study(
             rows = [log.rows[spec.task] for spec in tasks]
     summary = summarize(study, rows)
     if report:
-        _write_atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")
+        write_atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")
         from lmorph.study.report import write_study_report
 
         write_study_report(out / "report.html", study, rows, summary)

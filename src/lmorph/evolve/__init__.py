@@ -1,0 +1,32 @@
+"""Evolving grammars (and, as the baseline, random generators) for morphological control.
+
+>>> from lmorph.evolve import load_evolution, run_evolution
+>>> evo = load_evolution("examples/evolve/small.toml")  # doctest: +SKIP
+>>> result = run_evolution(evo, "runs/evolve-small")  # doctest: +SKIP
+
+See docs/evolution.md: the genome, the operators, the fitness, the algorithms, the outputs.
+"""
+
+from lmorph.evolve.config import Evolution, EvolveFile, build_evolution, load_evolution
+from lmorph.evolve.fitness import Fitness, generation_seeds
+from lmorph.evolve.generator import GeneratorGenome
+from lmorph.evolve.genome import Arm, Genome, Rule, crossover, mutate, random_genome
+from lmorph.evolve.search import EvolutionResult, run_evolution
+
+__all__ = [
+    "Arm",
+    "Evolution",
+    "EvolutionResult",
+    "EvolveFile",
+    "Fitness",
+    "GeneratorGenome",
+    "Genome",
+    "Rule",
+    "build_evolution",
+    "crossover",
+    "generation_seeds",
+    "load_evolution",
+    "mutate",
+    "random_genome",
+    "run_evolution",
+]

@@ -1,0 +1,228 @@
+"""Evolution files: what to search, how, on which experiment (docs/evolution.md).
+
+An evolution file is TOML::
+
+    [evolve]
+    seed = 1                  # every random choice of the run (operators, network seeds)
+    algorithm = "ga"          # "ga" (DEAP), "cmaes" (pycma) or "random" (the control)
+    space = "grammar"         # "grammar" or "generator" (a random family's own parameters)
+    generations = 20
+    population = 24
+    networks = 8              # networks grown per genome and generation (K)
+    masses = [14, 26]         # network size range, inputs and anchors included
+    experiment = "../paper/experiment.toml"   # base experiment (default: the paper's)
+
+    [experiment]              # optional inline tables over the base
+    learning = { noise = 0.0 }
+
+    [holdout]                 # the held-out answer written to DIR/best/study.toml
+    networks = 100
+
+Every key is validated (unknown keys forbidden); errors name the file and the key.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Literal
+
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+
+from lmorph.config import apply_override, build_experiment, merge
+from lmorph.errors import ConfigError, LmorphError
+from lmorph.seeds import MAX_SEED
+from lmorph.study.evaluate import FAMILIES, RANDOM_FAMILIES
+from lmorph.tomlio import load_toml
+from lmorph.validation import format_validation_error
+
+Algorithm = Literal["ga", "cmaes", "random"]
+Space = Literal["grammar", "generator"]
+
+
+class EvolveSection(BaseModel):
+    """The ``[evolve]`` table."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    name: str | None = Field(None, description="name in the report (default: the file's stem)")
+    seed: int = Field(1, ge=0, le=MAX_SEED, description="seed of every random choice")
+    algorithm: Algorithm = "ga"
+    space: Space = "grammar"
+    generations: int = Field(20, ge=1, le=10_000)
+    population: int = Field(24, ge=2, le=10_000)
+    networks: int = Field(8, ge=1, le=1000, description="networks per genome and generation")
+    masses: tuple[int, int] = Field((14, 26), description="allowed network size (all masses)")
+    max_symbols: int = Field(2000, ge=1, le=1_000_000, description="derived word cap")
+    experiment: str | None = Field(
+        None, description="base experiment file, relative to this file (default: the paper's)"
+    )
+    init: Literal["base", "random"] = Field(
+        "base", description="generation 0: the base grammar and its mutants, or random genomes"
+    )
+    random_share: float = Field(
+        0.25, ge=0, le=1, description="share of random genomes in generation 0 (init = base)"
+    )
+    elite: int = Field(2, ge=0, description="best genomes kept (and re-evaluated) each generation")
+    tournament: int = Field(3, ge=1, description="tournament size of the selection")
+    crossover: float = Field(0.3, ge=0, le=1, description="probability of a crossover child")
+    mutations: int = Field(2, ge=1, le=20, description="at most this many operators per child")
+    sigma: float = Field(0.15, gt=0, le=1, description="cmaes: initial step in the unit box")
+    family: Literal["delaunay", "uniform"] = Field(
+        "delaunay", description="space = generator: the random family whose parameters evolve"
+    )
+    structure: str | None = Field(
+        None,
+        description="cmaes over a grammar: a genome or experiment file whose structure stays "
+        "(default: the base experiment's grammar)",
+    )
+
+    @model_validator(mode="after")
+    def _consistent(self) -> EvolveSection:
+        lo, hi = self.masses
+        if not 1 <= lo <= hi:
+            raise ValueError(f"masses must be [lo, hi] with 1 <= lo <= hi, got {list(self.masses)}")
+        if self.elite >= self.population:
+            raise ValueError(f"elite = {self.elite} must be below population = {self.population}")
+        if self.space == "generator" and self.algorithm == "ga":
+            raise ValueError(
+                "space = 'generator' has only numbers to search: use 'cmaes' or 'random'"
+            )
+        return self
+
+
+class HoldoutSection(BaseModel):
+    """The ``[holdout]`` table: the held-out study written to ``DIR/best/study.toml``."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    networks: int = Field(100, ge=1, le=1_000_000)
+    families: tuple[Literal["grown", "delaunay", "uniform"], ...] = FAMILIES  # type: ignore[assignment]
+    evaluations: tuple[Literal["closed_loop", "narma10", "volterra"], ...] = ("closed_loop",)
+
+
+class EvolveFile(BaseModel):
+    """A whole evolution file, validated."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    evolve: EvolveSection = EvolveSection()
+    experiment: dict[str, Any] = Field(default_factory=dict)
+    holdout: HoldoutSection = HoldoutSection()
+
+
+@dataclass(frozen=True)
+class Evolution:
+    """A validated evolution: its settings, the base experiment table and where it came from.
+
+    Attributes:
+        file: the validated file; source: its path (or ``<...>``); name: the run's name.
+        base: the raw base experiment table (default, base file and inline tables merged; no
+            seed); ``lmorph.config.build_experiment(base)`` makes it whole.
+        structure: the raw tables of ``evolve.structure`` (cmaes), or None.
+        fingerprint: a hash of everything that decides the history.
+    """
+
+    file: EvolveFile
+    source: str
+    name: str
+    base: dict[str, Any]
+    structure: dict[str, Any] | None
+    fingerprint: str
+
+    @property
+    def settings(self) -> EvolveSection:
+        return self.file.evolve
+
+    def resolved(self) -> dict[str, Any]:
+        """A JSON-ready description (``DIR/evolve.json``)."""
+        return {
+            "name": self.name,
+            "source": self.source,
+            "fingerprint": self.fingerprint,
+            "evolve": self.file.evolve.model_dump(mode="json"),
+            "holdout": self.file.holdout.model_dump(mode="json"),
+            "base": self.base,
+            "structure": self.structure,
+        }
+
+
+def _load_relative(path_text: str, base_dir: Path | None, source: str, key: str) -> dict[str, Any]:
+    path = Path(path_text)
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    try:
+        return load_toml(path)
+    except ConfigError as exc:
+        raise ConfigError(f"{source}: {key}: {exc}") from None
+
+
+def build_evolution(
+    table: dict[str, Any],
+    source: str,
+    base_dir: Path | None = None,
+    *,
+    overrides: tuple[str, ...] | list[str] = (),
+    seed: int | None = None,
+) -> Evolution:
+    """Validate an evolution table (``--set`` overrides and ``--seed`` applied first).
+
+    Raises:
+        ConfigError: naming ``source`` and the key of every problem; also when the base
+            experiment is invalid.
+    """
+    raw = json.loads(json.dumps(table))
+    for text in overrides:
+        apply_override(raw, text)
+    if seed is not None:
+        raw.setdefault("evolve", {})["seed"] = seed
+    try:
+        ef = EvolveFile.model_validate(raw)
+    except ValidationError as exc:
+        raise ConfigError(format_validation_error(exc, source)) from None
+    s = ef.evolve
+    base: dict[str, Any] = {}
+    if s.experiment is not None:
+        base = _load_relative(s.experiment, base_dir, source, "evolve.experiment")
+    base = merge(base, ef.experiment)
+    try:
+        exp = build_experiment(base, f"{source}: base experiment")
+    except LmorphError as exc:
+        raise ConfigError(str(exc)) from None
+    resolved = json.loads(json.dumps(exp.raw))
+    resolved.pop("seed", None)
+    structure = None
+    if s.structure is not None:
+        structure = _load_relative(s.structure, base_dir, source, "evolve.structure")
+        for key in ("lsystem", "growth"):
+            if key not in structure:
+                raise ConfigError(f"{source}: evolve.structure: {s.structure} has no [{key}]")
+    if s.space == "generator" and s.family not in RANDOM_FAMILIES:  # pragma: no cover
+        raise ConfigError(f"{source}: evolve.family: {s.family!r} is not a random family")
+    name = s.name or (Path(source).stem if not source.startswith("<") else "evolve")
+    digest = hashlib.sha256(
+        json.dumps(
+            {
+                "evolve": s.model_dump(mode="json", exclude={"name", "experiment", "structure"}),
+                "base": resolved,
+                "structure": structure,
+            },
+            sort_keys=True,
+        ).encode()
+    ).hexdigest()[:16]
+    return Evolution(
+        file=ef, source=source, name=name, base=resolved, structure=structure, fingerprint=digest
+    )
+
+
+def load_evolution(
+    path: str | Path,
+    *,
+    overrides: tuple[str, ...] | list[str] = (),
+    seed: int | None = None,
+) -> Evolution:
+    """Read and validate an evolution file; relative paths in it are relative to the file."""
+    p = Path(path)
+    table = load_toml(p)
+    if not table:
+        raise ConfigError(f"{p}: the file is empty (it needs at least an [evolve] table)")
+    return build_evolution(table, str(p), p.parent, overrides=overrides, seed=seed)

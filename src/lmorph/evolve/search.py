@@ -1,0 +1,568 @@
+"""Running an evolution: generations of genomes, evaluated through the study seam, resumable.
+
+Output folder ``DIR``:
+
+- ``evolve.json``: the resolved evolution and its fingerprint (a different evolution is refused);
+- ``evaluations.jsonl``: one row per network evaluation (task ``gGGGG/iIIII/KK``), appended as
+  each finishes (so a killed run loses at most the evaluations in flight);
+- ``history.jsonl``: one row per evaluated genome and generation (``gGGGG/iIIII``): generation,
+  index, key, origin, parents, the genome (JSON and TOML text), the network seeds, the
+  generation's and the pooled fitness, the diagnostics (medians over its networks) and the
+  network rows;
+- ``checkpoint.json``: after every generation, the population with its pooled fitness (and the
+  CMA-ES state): rerunning the same command resumes after the last complete generation and
+  ends exactly like an unbroken run;
+- ``summary.json``, ``report.html``, ``best/`` (written at the end; see :mod:`.results`).
+
+Generation g draws its operators from ``lmorph.seeds.generator(seed, "evolve.search", g)`` and
+its networks from :func:`lmorph.evolve.fitness.generation_seeds`, so nothing depends on the
+number of workers or the order in which evaluations finish.
+
+Algorithms:
+
+- ``ga``: generational with elitism; tournament selection (DEAP's ``selTournament``), a child
+  is a crossover of two winners (probability ``crossover``) or a copy of one, then 1 to
+  ``mutations`` operators of :func:`lmorph.evolve.genome.mutate`. Elites are evaluated again on
+  every generation's networks and pool their results.
+- ``random``: every generation ``population`` fresh random genomes (the control).
+- ``cmaes``: CMA-ES (pycma) over the continuous parameters in [0, 1] of a fixed grammar
+  structure (space ``grammar``) or of a random generator (space ``generator``); the
+  generation's score is its fitness.
+"""
+
+from __future__ import annotations
+
+import base64
+import json
+import math
+import pickle
+import random as pyrandom
+import sys
+from collections.abc import Callable, Sequence
+from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from lmorph import __version__, seeds
+from lmorph.errors import ConfigError
+from lmorph.evolve.config import Evolution
+from lmorph.evolve.fitness import Fitness, diagnostics, generation_seeds, specs
+from lmorph.evolve.generator import (
+    GeneratorGenome,
+    default_generator,
+    generator_from_vector,
+    generator_vector,
+)
+from lmorph.evolve.genome import (
+    Arm,
+    Genome,
+    crossover,
+    get_vector,
+    mutate,
+    numeric_genes,
+    random_genome,
+    set_vector,
+)
+from lmorph.fileio import FolderLock, write_atomic
+from lmorph.study.evaluate import EvaluationSpec, evaluate
+from lmorph.study.results import ResultsLog
+
+AnyGenome = Genome | GeneratorGenome
+
+
+@dataclass
+class Individual:
+    """A genome in a population: its pooled fitness and where it came from."""
+
+    genome: AnyGenome
+    fitness: Fitness = field(default_factory=Fitness)
+    origin: str = "seed"
+    parents: tuple[str, ...] = ()
+    born: int = 0
+    last: Fitness = field(default_factory=Fitness)  # this generation's fitness alone
+
+    def to_json(self) -> dict[str, Any]:
+        f = self.fitness
+        return {
+            "genome": self.genome.to_json(),
+            "kind": "generator" if isinstance(self.genome, GeneratorGenome) else "grammar",
+            "fitness": {
+                "networks": f.networks,
+                "feasible": f.feasible,
+                "success": f.success,
+                "held": f.held,
+                "errors": list(f.errors),
+            },
+            "origin": self.origin,
+            "parents": list(self.parents),
+            "born": self.born,
+        }
+
+    @classmethod
+    def from_json(cls, data: dict[str, Any]) -> Individual:
+        g = data["genome"]
+        genome: AnyGenome = (
+            GeneratorGenome.from_json(g) if data["kind"] == "generator" else Genome.from_json(g)
+        )
+        f = data["fitness"]
+        return cls(
+            genome=genome,
+            fitness=Fitness(
+                networks=f["networks"],
+                feasible=f["feasible"],
+                success=f["success"],
+                held=f["held"],
+                errors=tuple(f["errors"]),
+            ),
+            origin=data["origin"],
+            parents=tuple(data["parents"]),
+            born=data["born"],
+        )
+
+
+@dataclass(frozen=True)
+class EvolutionResult:
+    """What :func:`run_evolution` did: where, the generations and evaluations, the best."""
+
+    path: Path
+    generations: int
+    evaluations: int
+    ran: int
+    best: dict[str, Any]
+    summary: dict[str, Any]
+
+
+class _Randn:
+    """CMA-ES's normal numbers from a Generator (picklable, so a checkpoint holds its state)."""
+
+    def __init__(self, rng: np.random.Generator) -> None:
+        self.rng = rng
+
+    def __call__(self, *shape: int) -> np.ndarray:
+        return self.rng.standard_normal(shape)
+
+
+class _Search:
+    """The state of one run: settings, the base genome, the CMA-ES state."""
+
+    def __init__(self, evo: Evolution) -> None:
+        from lmorph.config import build_experiment
+
+        self._xs: list[Any] = []
+        self.evo = evo
+        self.s = evo.settings
+        exp = build_experiment(evo.base, f"{evo.source}: base experiment")
+        gf = exp.growth_file
+        self.arm = Arm(inputs=len(gf.arm.inputs), anchors=len(gf.arm.anchors))
+        base_tables = evo.structure if evo.structure is not None else evo.base
+        self.base_genome: Genome | None = None
+        if self.s.space == "grammar":
+            try:
+                self.base_genome = Genome.from_tables(
+                    base_tables["lsystem"], base_tables.get("growth", {})
+                )
+            except (ValueError, KeyError) as exc:
+                if self.s.init == "base" or self.s.algorithm == "cmaes":
+                    raise ConfigError(
+                        f"{evo.source}: the base grammar cannot be a genome ({exc}); set "
+                        "evolve.init = 'random' or give evolve.structure"
+                    ) from None
+        springs = dict(evo.base.get("growth", {}).get("springs", {}))
+        for k, v in (
+            ("k1", (1.0, 10.0)),
+            ("k3", (100.0, 200.0)),
+            ("d1", (1.0, 10.0)),
+            ("d3", (100.0, 200.0)),
+        ):
+            springs.setdefault(k, v)
+        self.base_generator = default_generator(self.s.family, springs)
+        self.template_box = _template_box(exp)
+        self.genes = numeric_genes(self.base_genome) if self.base_genome is not None else []
+        self.es: Any = None
+
+    # ------------------------------------------------------------- generations
+    def rng(self, generation: int) -> np.random.Generator:
+        return seeds.generator(self.s.seed, "evolve.search", generation)
+
+    def initial(self) -> list[Individual]:
+        rng = self.rng(0)
+        n = self.s.population
+        if self.s.algorithm == "cmaes":
+            self._start_cmaes()
+            return self._ask()
+        if self.s.space == "generator":  # random search over generators
+            return [
+                Individual(generator_from_vector(self.s.family, rng.random(12)), origin="random")
+                for _ in range(n)
+            ]
+        out: list[Individual] = []
+        if self.s.init == "base" and self.s.algorithm == "ga":
+            assert self.base_genome is not None
+            out.append(Individual(self.base_genome, origin="seed"))
+            n_random = round(self.s.random_share * (n - 1))
+            while len(out) < n - n_random:
+                g = self.base_genome
+                for _ in range(int(rng.integers(1, self.s.mutations + 1))):
+                    g = mutate(g, rng, self.arm)
+                out.append(Individual(g, origin="mutant", parents=(self.base_genome.key,)))
+        while len(out) < n:
+            out.append(Individual(random_genome(rng, self.arm), origin="random"))
+        return out
+
+    def next(self, generation: int, pop: list[Individual]) -> list[Individual]:
+        """The population of ``generation`` from the evaluated previous one."""
+        if self.s.algorithm == "cmaes":
+            return self._ask()
+        rng = self.rng(generation)
+        if self.s.algorithm == "random":
+            if self.s.space == "generator":
+                return [
+                    Individual(
+                        generator_from_vector(self.s.family, rng.random(12)),
+                        origin="random",
+                        born=generation,
+                    )
+                    for _ in range(self.s.population)
+                ]
+            return [
+                Individual(random_genome(rng, self.arm), origin="random", born=generation)
+                for _ in range(self.s.population)
+            ]
+        return self._breed(generation, pop, rng)
+
+    def _breed(
+        self, generation: int, pop: list[Individual], rng: np.random.Generator
+    ) -> list[Individual]:
+        from deap import base, creator, tools
+
+        if not hasattr(creator, "LmorphFitness"):
+            creator.create("LmorphFitness", base.Fitness, weights=(1.0,))
+        ranked = sorted(pop, key=_rank, reverse=True)
+        out = [
+            Individual(i.genome, i.fitness, i.origin, i.parents, i.born)
+            for i in ranked[: self.s.elite]
+        ]
+        seen = {i.genome.key for i in out}
+        wrapped = []
+        for k, ind in enumerate(pop):
+            w = _Wrapped(k)
+            w.fitness = creator.LmorphFitness((ind.fitness.score,))
+            wrapped.append(w)
+        state = pyrandom.getstate()
+        pyrandom.seed(int(rng.integers(2**63)))
+        try:
+            tries = 0
+            while len(out) < self.s.population:
+                tries += 1
+                if rng.random() < self.s.crossover:
+                    a, b = (pop[w.k] for w in tools.selTournament(wrapped, 2, self.s.tournament))
+                    child = crossover(a.genome, b.genome, rng, self.arm)  # type: ignore[arg-type]
+                    parents, origin = (a.genome.key, b.genome.key), "crossover"
+                else:
+                    (w,) = tools.selTournament(wrapped, 1, self.s.tournament)
+                    child, parents, origin = pop[w.k].genome, (pop[w.k].genome.key,), "mutant"
+                for _ in range(int(rng.integers(1, self.s.mutations + 1))):
+                    child = mutate(child, rng, self.arm)  # type: ignore[arg-type]
+                if child.key in seen and tries < 20 * self.s.population:
+                    continue
+                seen.add(child.key)
+                out.append(Individual(child, origin=origin, parents=parents, born=generation))
+        finally:
+            pyrandom.setstate(state)
+        return out
+
+    # --------------------------------------------------------------- CMA-ES
+    def _start_cmaes(self) -> None:
+        import cma
+
+        if self.s.space == "generator":
+            x0 = generator_vector(self.base_generator, self.template_box)
+        else:
+            assert self.base_genome is not None
+            x0 = get_vector(self.base_genome, self.genes)
+        self.es = cma.CMAEvolutionStrategy(
+            list(x0),
+            self.s.sigma,
+            {
+                "bounds": [0.0, 1.0],
+                "popsize": self.s.population,
+                "seed": int(seeds.child_seed(self.s.seed, "evolve.search", 0) % (2**31 - 1)) + 1,
+                "verbose": -9,
+                "randn": _Randn(self.rng(0)),
+            },
+        )
+
+    def _ask(self) -> list[Individual]:
+        xs = self.es.ask()
+        self._xs = xs
+        out = []
+        for x in xs:
+            if self.s.space == "generator":
+                g: AnyGenome = generator_from_vector(self.s.family, x)
+            else:
+                assert self.base_genome is not None
+                g = set_vector(self.base_genome, self.genes, x)
+            out.append(Individual(g, origin="cmaes"))
+        return out
+
+    def tell(self, scores: Sequence[float]) -> None:
+        if self.es is not None:
+            self.es.tell(self._xs, [-s if math.isfinite(s) else 10.0 for s in scores])
+
+    def state(self) -> str | None:
+        """The CMA-ES state (after its last ``tell``) for the checkpoint, or None."""
+        if self.es is None:
+            return None
+        return base64.b64encode(pickle.dumps(self.es)).decode("ascii")
+
+    def restore(self, text: str | None) -> None:
+        if text is not None:
+            self.es = pickle.loads(base64.b64decode(text))  # our own checkpoint file
+
+
+class _Wrapped:
+    """A population slot for DEAP's selection (DEAP reads ``.fitness``)."""
+
+    def __init__(self, k: int) -> None:
+        self.k = k
+        self.fitness: Any = None
+
+
+def _rank(ind: Individual) -> tuple[float, float]:
+    """Ranking of genomes: the Wilson lower bound of the success rate (more evidence ranks a
+    rate higher), then the score."""
+    from lmorph.study.stats import wilson
+
+    f = ind.fitness
+    return (wilson(f.success, f.networks)[0] if f.networks else -1.0, f.score)
+
+
+def _template_box(experiment: Any) -> tuple[float, float, float, float]:
+    """The bounding box of the base experiment's grown network (seed 0)."""
+    from lmorph.errors import LmorphError
+    from lmorph.experiment import grow_network
+
+    try:
+        net = grow_network(experiment)
+    except LmorphError:  # a base that cannot grow has no template: a box around the arm
+        return (-10.0, 0.0, 10.0, 22.0)
+    lo, hi = net.positions.min(axis=0), net.positions.max(axis=0)
+    return (float(lo[0]), float(lo[1]), float(hi[0]), float(hi[1]))
+
+
+def _eval_row(spec: EvaluationSpec) -> dict[str, Any]:
+    return evaluate(spec).to_row()
+
+
+# ------------------------------------------------------------------------- the loop
+def run_evolution(
+    evo: Evolution,
+    out: str | Path,
+    *,
+    executor: Executor | None = None,
+    progress: bool | None = None,
+    report: bool = True,
+    on_generation: Callable[[int], None] | None = None,
+) -> EvolutionResult:
+    """Run (or resume) an evolution into ``out``; see the module docstring.
+
+    Args:
+        executor: where evaluations run (default: serially here); see
+            :func:`lmorph.study.executors.make_executor`.
+        progress: a progress bar with generation, best fitness, rate and time left (None: on
+            a terminal only).
+        report: write ``summary.json``, ``report.html`` and ``best/`` at the end.
+        on_generation: called with each generation's index once it is checkpointed.
+
+    Raises:
+        ConfigError: ``out`` holds another evolution, or is in use.
+    """
+    from tqdm import tqdm
+
+    from lmorph.study.executors import SerialExecutor
+
+    out = Path(out)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"{out}: cannot create the output folder: {exc.strerror}") from None
+    s = evo.settings
+    search = _Search(evo)
+    ex = executor if executor is not None else SerialExecutor()
+    with FolderLock(out, "lmorph evolve"):
+        _check_meta(out, evo)
+        start, pop = 0, None
+        ckpt = out / "checkpoint.json"
+        if ckpt.exists():
+            data = json.loads(ckpt.read_text(encoding="utf-8"))
+            start = int(data["generation"]) + 1
+            pop = [Individual.from_json(d) for d in data["population"]]
+            search.restore(data.get("cmaes"))
+        total = s.generations * s.population * s.networks
+        with (
+            ResultsLog(out / "evaluations.jsonl") as evals,
+            ResultsLog(out / "history.jsonl") as history,
+        ):
+            ran = 0
+            bar = tqdm(
+                total=total,
+                initial=min(len(evals.rows), total),
+                desc=f"lmorph evolve {evo.name}",
+                unit="eval",
+                file=sys.stderr,
+                smoothing=0.05,
+                dynamic_ncols=True,
+                disable=(not progress) if progress is not None else None,
+            )
+            try:
+                for g in range(start, s.generations):
+                    pop = search.initial() if g == 0 or pop is None else search.next(g, pop)
+                    ran += _evaluate_generation(g, pop, evo, ex, evals, history, bar)
+                    search.tell([i.last.score for i in pop])
+                    write_atomic(
+                        ckpt,
+                        json.dumps(
+                            {
+                                "generation": g,
+                                "population": [i.to_json() for i in pop],
+                                "cmaes": search.state(),
+                                "lmorph": __version__,
+                            }
+                        )
+                        + "\n",
+                    )
+                    best = max(pop, key=_rank)
+                    bar.set_postfix_str(
+                        f"gen {g + 1}/{s.generations} best {best.fitness.success}/"
+                        f"{best.fitness.networks}"
+                    )
+                    if on_generation is not None:
+                        on_generation(g)
+            finally:
+                bar.close()
+            rows = list(history.rows.values())
+    from lmorph.evolve.results import summarize, write_results
+
+    summary = summarize(evo, rows)
+    if report:
+        write_results(evo, out, rows, summary)
+    return EvolutionResult(
+        path=out,
+        generations=s.generations,
+        evaluations=summary["evaluations"],
+        ran=ran,
+        best=summary["best"],
+        summary=summary,
+    )
+
+
+def _evaluate_generation(
+    g: int,
+    pop: list[Individual],
+    evo: Evolution,
+    ex: Executor,
+    evals: ResultsLog,
+    history: ResultsLog,
+    bar: Any,
+) -> int:
+    """Evaluate generation ``g`` (reusing the evaluations already on disk), pool the fitness
+    into the individuals (and ``generation_score``), append the history rows. Returns the
+    number of network evaluations run now."""
+    from lmorph.study.executors import SerialExecutor
+
+    s = evo.settings
+    net_seeds = generation_seeds(s.seed, g, s.networks)
+    plans = [
+        specs(
+            ind.genome,
+            evo.base,
+            net_seeds,
+            masses=s.masses,
+            max_symbols=s.max_symbols,
+            task=f"g{g:04d}/i{i:04d}",
+        )
+        for i, ind in enumerate(pop)
+    ]
+    pending = [sp for plan in plans for sp in plan if sp.task not in evals]
+    futures: dict[Future, str] = {}
+    try:
+        for sp in pending:
+            futures[ex.submit(_eval_row, sp)] = sp.task
+            if isinstance(ex, SerialExecutor):
+                _drain(futures, evals, bar, block=False)
+        while futures:
+            _drain(futures, evals, bar, block=True)
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        raise
+    for i, (ind, plan) in enumerate(zip(pop, plans, strict=True)):
+        rows = [_strip(evals.rows[sp.task]) for sp in plan]
+        now = Fitness.of(rows)
+        ind.fitness = ind.fitness + now
+        ind.last = now
+        task = f"g{g:04d}/i{i:04d}"
+        if task in history:
+            continue
+        genome = ind.genome
+        history.append(
+            {
+                "task": task,
+                "generation": g,
+                "index": i,
+                "key": genome.key,
+                "kind": "generator" if isinstance(genome, GeneratorGenome) else "grammar",
+                "origin": ind.origin,
+                "parents": list(ind.parents),
+                "born": ind.born,
+                "genome": genome.to_json(),
+                "text": genome.text(),
+                "seeds": net_seeds,
+                "fitness": now.to_json(),
+                "pooled": ind.fitness.to_json(),
+                "score": ind.fitness.score,
+                "diagnostics": diagnostics(rows),
+                "networks": rows,
+            }
+        )
+    return len(pending)
+
+
+def _strip(row: dict[str, Any]) -> dict[str, Any]:
+    """A network row without what is not reproducible (``time_s``) or redundant."""
+    return {k: v for k, v in row.items() if k not in ("time_s", "variant")}
+
+
+def _drain(futures: dict[Future, str], log: ResultsLog, bar: Any, *, block: bool) -> None:
+    done = [f for f in futures if f.done()]
+    if not done and block:
+        done = list(wait(list(futures), return_when=FIRST_COMPLETED).done)
+    for f in done:
+        task = futures.pop(f)
+        row = f.result()
+        if row.get("task") != task:
+            raise RuntimeError(f"evaluation of {task} returned a row for {row.get('task')}")
+        log.append(row)
+        bar.update(1)
+
+
+def _check_meta(out: Path, evo: Evolution) -> None:
+    meta = out / "evolve.json"
+    if meta.exists():
+        try:
+            old = json.loads(meta.read_text(encoding="utf-8"))
+        except (OSError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"{meta}: unreadable ({exc}); use another -o") from None
+        if old.get("fingerprint") != evo.fingerprint:
+            raise ConfigError(
+                f"{out}: holds another evolution (fingerprint {old.get('fingerprint')}, this one "
+                f"{evo.fingerprint}); use another -o or remove the folder"
+            )
+        return
+    for name in ("history.jsonl", "evaluations.jsonl", "checkpoint.json"):
+        if (out / name).exists():
+            raise ConfigError(f"{out}: has {name} but no evolve.json; use another -o")
+    write_atomic(meta, json.dumps({**evo.resolved(), "lmorph": __version__}, indent=1) + "\n")
