@@ -124,7 +124,7 @@ def generator_from_vector(family: str, x: Sequence[float]) -> GeneratorGenome:
     for j, name in enumerate(SPRING_FIELDS):
         lo, hi = (math.log10(v) for v in HAUSER_BOUNDS[name])
         a, b = sorted(lo + x[2 * j : 2 * j + 2] * (hi - lo))
-        springs.append((name, (round(10**a, 5), round(10**b, 5))))
+        springs.append((name, (round(float(10**a), 5), round(float(10**b), 5))))
     (bx0, by0), (bx1, by1) = REGION_BOUNDS
     xs = sorted(bx0 + x[[8, 10]] * (bx1 - bx0))
     ys = sorted(by0 + x[[9, 11]] * (by1 - by0))
@@ -134,5 +134,5 @@ def generator_from_vector(family: str, x: Sequence[float]) -> GeneratorGenome:
     if ys[1] - ys[0] < 1.0:
         ys[1] = min(ys[0] + 1.0, by1)
         ys[0] = ys[1] - 1.0
-    region = (round(xs[0], 4), round(ys[0], 4), round(xs[1], 4), round(ys[1], 4))
-    return GeneratorGenome(family=family, springs=tuple(springs), region=region)
+    region = tuple(round(float(v), 4) for v in (xs[0], ys[0], xs[1], ys[1]))
+    return GeneratorGenome(family=family, springs=tuple(springs), region=region)  # type: ignore[arg-type]

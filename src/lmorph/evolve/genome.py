@@ -46,6 +46,7 @@ HAUSER_BOUNDS: dict[str, tuple[float, float]] = {
 SPRING_FIELDS = ("k1", "k3", "d1", "d3")
 
 RADIUS_MAX = 20.0  # ring radii (length units); the paper's spring_length tops out at 20
+RADIUS_MIN = 1.0  # smallest outer ring radius (the paper's masses keep 0.5 apart)
 MAX_SUCCESSOR = 12  # symbols of one successor or of the axiom
 MAX_RULES = 10
 MAX_ITERATIONS = 10
@@ -301,7 +302,7 @@ def random_piece(rng: np.random.Generator, symbols: str, max_len: int = 3) -> st
 # ----------------------------------------------------------------------- instructions
 def _ring(rng: np.random.Generator) -> tuple[float, float]:
     r1 = float(rng.uniform(0.0, 10.0))
-    r2 = float(min(RADIUS_MAX, r1 + rng.uniform(0.5, 8.0)))
+    r2 = float(np.clip(r1 + rng.uniform(0.5, 8.0), RADIUS_MIN, RADIUS_MAX))
     return round(r1, 3), round(r2, 3)
 
 
@@ -366,7 +367,7 @@ def mutate_instruction(ins: Mapping[str, Any], rng: np.random.Generator, arm: Ar
             if key == "r1":
                 r1 = float(np.clip(r1 + rng.normal(0, 1.0), 0.0, RADIUS_MAX - 0.1))
             else:
-                r2 = float(np.clip(r2 + rng.normal(0, 1.5), 0.1, RADIUS_MAX))
+                r2 = float(np.clip(r2 + rng.normal(0, 1.5), RADIUS_MIN, RADIUS_MAX))
             if not math.isfinite(r2):
                 r2 = RADIUS_MAX
             out["r1"], out["r2"] = round(min(r1, r2 - 0.1), 3), round(max(r2, r1 + 0.1), 3)
@@ -602,7 +603,7 @@ def numeric_genes(g: Genome) -> list[Gene]:
         op = ins["op"]
         if op in ("mass", "spring") and "to" not in ins:
             genes.append(Gene(("symbols", s, "r1"), 0.0, RADIUS_MAX - 0.1))
-            genes.append(Gene(("symbols", s, "r2"), 0.1, RADIUS_MAX))
+            genes.append(Gene(("symbols", s, "r2"), RADIUS_MIN, RADIUS_MAX))
         if op == "mass":
             genes.append(Gene(("symbols", s, "spread_deg"), 10.0, 360.0))
         if op == "turn":
@@ -666,8 +667,8 @@ def set_vector(g: Genome, genes: Sequence[Gene], x: Sequence[float]) -> Genome:
     for ins in syms.values():
         if "r1" in ins and "r2" in ins and ins["r1"] > ins["r2"]:
             ins["r1"], ins["r2"] = ins["r2"], ins["r1"]
-        if "r2" in ins and ins["r2"] <= 0:
-            ins["r2"] = 0.1
+        if "r2" in ins and ins["r2"] < RADIUS_MIN:
+            ins["r2"] = RADIUS_MIN
     for k in springs:
         springs[k] = sorted(springs[k])
     return replace(

@@ -219,6 +219,30 @@ def _num(x: Any) -> float | None:
     return None if x is None or not math.isfinite(float(x)) else float(x)
 
 
+def _unmade(spec: EvaluationSpec, error: str, seconds: float) -> Evaluation:
+    """The result of a spec whose experiment is invalid: nothing could be made."""
+    return Evaluation(
+        task=spec.task,
+        variant=spec.variant,
+        family=spec.family,
+        index=spec.index,
+        seed=int(spec.seed),
+        network_seed=None,
+        masses=None,
+        springs=None,
+        error=error,
+        closed_loop=ClosedLoop.failed("no network", None)
+        if "closed_loop" in spec.evaluations
+        else None,
+        benchmarks=tuple(
+            (name, BenchmarkScore(nmse=None, train_nmse=None, error="no network"))
+            for name in spec.evaluations
+            if name != "closed_loop"
+        ),
+        time_s=round(seconds, 4),
+    )
+
+
 def closed_loop(network: Network, experiment: Experiment) -> ClosedLoop:
     """The experiment's control run on ``network`` (the experiment's seed seeds its noise)."""
     from lmorph.control import run_control
@@ -267,10 +291,13 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
 
     t0 = time.perf_counter()
     seed = int(spec.seed)
-    experiment = _experiment(json.dumps(spec.experiment, sort_keys=True), seed)
     error: str | None = None
     network_seed: int | None = None
     network: Network | None
+    try:
+        experiment = _experiment(json.dumps(spec.experiment, sort_keys=True), seed)
+    except LmorphError as exc:  # an experiment a search made up may not validate
+        return _unmade(spec, f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
     try:
         network = grow_network(experiment)
         if spec.family in RANDOM_FAMILIES:
