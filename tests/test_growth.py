@@ -219,8 +219,41 @@ def test_parametric_module_overrides_ring():
     assert r2.min() >= 2.0 and r2.max() <= 2.5  # r1 keeps its default 2, r2 set to 2.5
     from lmorph.errors import GrowthError
 
-    with pytest.raises(GrowthError, match=r"r1 = 5.*r2 = 3"):
+    with pytest.raises(GrowthError, match=r"^word module 0 a\(5.0, 3.0\): r2: must be >= r1 \(5\)"):
         grow((Module("a", (5.0, 3.0)),), ArmSection(), growth, 1)
+
+
+@pytest.mark.parametrize(
+    ("module", "expect"),
+    [
+        (Module("a", (-1.0, 2.0)), "a(-1.0, 2.0): r1: Input should be greater than or equal to 0"),
+        (Module("a", (1.0, 2.0, 400.0)), "a(1.0, 2.0, 400.0): spread_deg: Input should be less"),
+        (Module("a", (1.0, 2.0, 90.0, 0.0)), "a(1.0, 2.0, 90.0, 0.0): m: Input should be greater"),
+        (Module("a", (1.0, math.nan)), "a(1.0, nan): r2: Input should be greater than 0"),
+        (Module("t", (math.inf,)), "t(inf): angle_deg: Input should be a finite number"),
+        (Module("t", (1.0, -2.0)), "t(1.0, -2.0): jitter_deg: Input should be greater than or"),
+        (Module("J", (1.5,)), "J(1.5): index: Input should be a valid integer"),
+        (Module("J", (-1.0,)), "J(-1.0): index: Input should be greater than or equal to 0"),
+        (Module("J", (4.0,)), "J(4.0): there is no input 4 (the arm has 4)"),
+    ],
+)
+def test_bad_module_parameters_name_the_module_and_the_key(module, expect):
+    """Module parameters are checked by the instruction's own schema; the error names both."""
+    from lmorph.errors import GrowthError
+
+    growth = GrowthSection.model_validate(
+        {
+            "symbols": {
+                "a": {"op": "mass"},
+                "t": {"op": "turn"},
+                "J": {"op": "jump", "target": "input:0"},
+            }
+        }
+    )
+    word = (Module("a", (2.0, 3.0)), module)
+    with pytest.raises(GrowthError) as info:
+        grow(word, ArmSection(), growth, 1, source="g.toml")
+    assert str(info.value).startswith(f"g.toml: word module 1 {expect}"), str(info.value)
 
 
 def test_interpreter_moves_to_new_mass_and_jumps():

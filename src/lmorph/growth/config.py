@@ -9,23 +9,19 @@ from __future__ import annotations
 
 import math
 import re
-from typing import Annotated, Any, ClassVar, Literal
+from typing import Annotated, Any, ClassVar, Literal, get_args
 
 import numpy as np
 from numpy.typing import NDArray
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 from pydantic_core import PydanticCustomError
 
 from lmorph import validation
 from lmorph.arm import ArmGeometry, attachment_points, default_inputs
-
-_STRICT = ConfigDict(extra="forbid", frozen=True)
-Finite = Annotated[float, Field(allow_inf_nan=False)]
-
-
-def _pair(v: Any) -> Any:
-    """Accept a TOML array of two numbers as a tuple."""
-    return tuple(v) if isinstance(v, list) else v
+from lmorph.growth.fields import STRICT as _STRICT
+from lmorph.growth.fields import Finite
+from lmorph.growth.fields import pair as _pair
+from lmorph.growth.instructions import OP_NAMES, Instruction
 
 
 # ------------------------------------------------------------------------------------------ arm
@@ -234,133 +230,6 @@ class SpringRanges(BaseModel):
         return out
 
 
-# ----------------------------------------------------------------------------- instructions
-class _Op(BaseModel):
-    """Common base: ``params`` names the instruction parameters that module parameters set."""
-
-    model_config = _STRICT
-    PARAMS: ClassVar[tuple[str, ...]] = ()
-    params: tuple[str, ...] | None = None
-
-    @field_validator("params")
-    @classmethod
-    def _check_params(cls, v: tuple[str, ...] | None) -> tuple[str, ...] | None:
-        for name in v or ():
-            if name not in cls.PARAMS:
-                allowed = ", ".join(cls.PARAMS) or "none"
-                raise ValueError(f"{name!r} is not a settable parameter here (settable: {allowed})")
-        return v
-
-    def param_order(self) -> tuple[str, ...]:
-        """Which instruction parameter each module parameter sets, in order."""
-        return self.PARAMS if self.params is None else self.params
-
-
-class _RingOp(_Op):
-    r1: Finite = Field(default=2.0, ge=0.0)
-    r2: float = Field(default=4.0, gt=0.0)  # may be inf
-
-    @model_validator(mode="after")
-    def _ring(self) -> _RingOp:
-        if self.r2 < self.r1:
-            raise ValueError(f"r2 = {self.r2:g} is below r1 = {self.r1:g}")
-        return self
-
-
-class MassOp(_RingOp):
-    """A new mass in the ring r1..r2 around the interpreter (uniform by area); see docs."""
-
-    op: Literal["mass"]
-    PARAMS: ClassVar[tuple[str, ...]] = ("r1", "r2", "spread_deg", "m")
-    link: bool = True
-    follow: bool = True
-    spread_deg: Finite = Field(default=360.0, gt=0.0, le=360.0)
-    m: Finite | None = Field(default=None, gt=0.0)
-
-
-class SpringOp(_RingOp):
-    """A new spring; ``mode`` picks the reading of the paper's "spring creation [r1, r2]"."""
-
-    op: Literal["spring"]
-    PARAMS: ClassVar[tuple[str, ...]] = ("r1", "r2")
-    mode: Literal["current", "ring", "nearest"] = "current"
-    fallback: Literal["none", "nearest"] = "none"
-    #: a spring from the current mass to this input or anchor (``input:K``, ``anchor:K``,
-    #: ``next_input``, ``next_anchor``, ``start``); ``mode``, ``r1`` and ``r2`` are then unused
-    to: str | None = None
-    #: allow a spring whose both ends are fixed (an anchor and an input, two inputs): it does
-    #: not move but its length measures the arm's pose in the world (a distance sensor)
-    fixed_ends: bool = False
-
-    @field_validator("to")
-    @classmethod
-    def _to(cls, v: str | None) -> str | None:
-        return None if v is None else _check_target(v)
-
-
-class MoveOp(_Op):
-    """Move the interpreter ``distance`` along its heading (no mass is created)."""
-
-    op: Literal["move"]
-    PARAMS: ClassVar[tuple[str, ...]] = ("distance",)
-    distance: Finite = 1.0
-
-
-class TurnOp(_Op):
-    """Turn the heading by ``angle_deg`` (counter-clockwise) plus U(-jitter_deg, jitter_deg)."""
-
-    op: Literal["turn"]
-    PARAMS: ClassVar[tuple[str, ...]] = ("angle_deg", "jitter_deg")
-    angle_deg: Finite = 90.0
-    jitter_deg: Finite = Field(default=0.0, ge=0.0)
-
-
-_TARGET = re.compile(r"^(input|anchor):(\d+)$|^(next_input|next_anchor|start)$")
-
-
-def _check_target(v: str) -> str:
-    if not _TARGET.match(v):
-        raise ValueError(
-            f"{v!r} is not a target: use 'input:K', 'anchor:K', 'next_input', 'next_anchor' "
-            "or 'start'"
-        )
-    return v
-
-
-class JumpOp(_Op):
-    """Jump to an input or anchor: it becomes the current mass, the interpreter moves there."""
-
-    op: Literal["jump"]
-    PARAMS: ClassVar[tuple[str, ...]] = ("index",)
-    target: str = "next_input"
-    _t = field_validator("target")(_check_target)
-
-
-class PushOp(_Op):
-    """Push (position, heading, current mass) on the stack."""
-
-    op: Literal["push"]
-
-
-class PopOp(_Op):
-    """Pop the state pushed last; a pop on an empty stack does nothing (counted in meta)."""
-
-    op: Literal["pop"]
-
-
-class NoopOp(_Op):
-    """Do nothing (a nonterminal such as the paper's A and B)."""
-
-    op: Literal["noop"]
-
-
-Instruction = Annotated[
-    MassOp | SpringOp | MoveOp | TurnOp | JumpOp | PushOp | PopOp | NoopOp,
-    Field(discriminator="op"),
-]
-OP_NAMES: tuple[str, ...] = ("mass", "spring", "move", "turn", "jump", "push", "pop", "noop")
-
-
 def _check_start(v: Any) -> Any:
     if isinstance(v, str):
         if not re.match(r"^(input|anchor):\d+$", v):
@@ -399,7 +268,10 @@ class GrowthSection(BaseModel):
     _start = field_validator("start", mode="before")(_check_start)
 
 
-_TAGS = {"symbols": set(OP_NAMES), "region": {"disc", "box"}}
+_TAGS = {
+    "symbols": set(OP_NAMES),
+    "region": {get_args(m.model_fields["shape"].annotation)[0] for m in (DiscRegion, BoxRegion)},
+}
 
 
 def _clean_loc(loc: tuple) -> tuple:
@@ -425,8 +297,6 @@ def clean_validation_error(exc: ValidationError) -> ValidationError:
             loc, msg = (*loc, "op"), f"unknown op {err['ctx']['tag']!r} (one of {ops})"
         elif kind == "union_tag_not_found":
             loc, msg = (*loc, "op" if "region" not in loc[-1:] else "shape"), "missing key"
-        elif kind == "value_error" and msg.startswith("Value error, r2 ="):
-            loc = (*loc, "r2")
         elif kind != "extra_forbidden":
             pass
         else:

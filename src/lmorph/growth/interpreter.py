@@ -1,8 +1,10 @@
 """The growth interpreter: reads a word module by module and builds a :class:`Network`.
 
-State: a position, a heading, the current mass and a stack for push/pop. The network starts with
-the arm's input nodes (indices 0..k-1) and anchors (k..k+a-1); free masses follow in creation
-order. See ``docs/growth.md`` for the instruction set and where the interpreter moves.
+State (:class:`Growth`): a position, a heading, the current mass, a stack for push/pop, the
+network under construction (:class:`Builder`, which holds the constraint checks) and the placement
+stream. Each module's instruction acts on it (:mod:`lmorph.growth.instructions`). The network
+starts with the arm's input nodes (indices 0..k-1) and anchors (k..k+a-1); free masses follow in
+creation order. See ``docs/growth.md`` for the instruction set and where the interpreter moves.
 """
 
 from __future__ import annotations
@@ -14,20 +16,16 @@ from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
+from pydantic import ValidationError
 
 from lmorph import seeds
 from lmorph.errors import ConfigError, GrowthError
-from lmorph.growth.config import (
-    ArmSection,
-    GrowthSection,
-    JumpOp,
-    MassOp,
-    MoveOp,
-    SpringOp,
-)
-from lmorph.growth.geometry import crosses, ring_radius
+from lmorph.growth.config import ArmSection, GrowthSection
+from lmorph.growth.geometry import crosses
+from lmorph.growth.instructions import COUNTED, Op
 from lmorph.growth.trace import Recorder
 from lmorph.network import ANCHOR, FREE, INPUT, Network
+from lmorph.validation import key_path
 
 
 class ModuleLike(Protocol):
@@ -37,21 +35,56 @@ class ModuleLike(Protocol):
     params: tuple[float, ...]
 
 
-def _module_text(mod: ModuleLike) -> str:
+def module_text(mod: ModuleLike) -> str:
+    """A module as error messages and traces show it: ``a`` or ``a(2.0, 5.0)``."""
     if not mod.params:
         return mod.name
     return f"{mod.name}({', '.join(repr(float(p)) for p in mod.params)})"
 
 
+class Compat:
+    """What :meth:`Op.check` may ask before growth: do targets exist, can a ring make a spring.
+
+    ``displaced``: some instruction moves the interpreter off the current mass.
+    """
+
+    def __init__(self, arm: ArmSection, growth: GrowthSection, source: str) -> None:
+        self.source = source
+        self.counts = {"input": len(arm.inputs), "anchor": len(arm.anchors)}
+        self.spring_length = growth.constraints.spring_length
+        self.displaced = any(type(op).DISPLACES for op in growth.symbols.values())
+
+    def target(self, target: str, key: str) -> None:
+        """Raise ConfigError naming ``key`` unless the input or anchor ``target`` exists."""
+        counts = self.counts
+        kind, _, idx = target.partition(":")
+        if idx and int(idx) >= counts[kind]:
+            raise ConfigError(
+                f"{self.source}: {key}: {target!r} does not exist (the arm has {counts[kind]} "
+                f"{kind}{'s' if counts[kind] != 1 else ''})"
+            )
+        if target in ("next_input", "next_anchor") and counts[target[5:]] == 0:
+            raise ConfigError(f"{self.source}: {key}: {target!r} but the arm has no {target[5:]}s")
+
+    def ring(self, r1: float, r2: float, key: str) -> None:
+        """Raise ConfigError naming ``key`` if the ring r1..r2 misses the spring lengths."""
+        lo, hi = self.spring_length
+        if r2 < lo or r1 > hi:
+            raise ConfigError(
+                f"{self.source}: {key}: the ring {r1:g}..{r2:g} lies outside "
+                f"growth.constraints.spring_length {lo:g}..{hi:g}: no spring can be made"
+            )
+
+
 def check_compatible(arm: ArmSection, growth: GrowthSection, source: str = "<growth>") -> None:
     """Checks that need both tables: the region holds the inputs and anchors, start and jump
-    targets exist, and no instruction's ring misses the allowed spring lengths entirely.
+    targets exist, and no instruction's ring misses the allowed spring lengths entirely
+    (each instruction's :meth:`~lmorph.growth.instructions.Op.check`).
 
     Raises:
         ConfigError: naming ``source`` and the key.
     """
-    c = growth.constraints
-    region = c.region_for(arm)
+    region = growth.constraints.region_for(arm)
     for name, pts in (("input", arm.input_positions()), ("anchor", arm.anchor_positions())):
         inside = region.contains(pts)
         for i in np.flatnonzero(~inside):
@@ -60,51 +93,42 @@ def check_compatible(arm: ArmSection, growth: GrowthSection, source: str = "<gro
                 f"{source}: growth.constraints.region: {name} {i} at ({x:.4g}, {y:.4g}) lies "
                 f"outside the region ({region.describe()})"
             )
-    counts = {"input": len(arm.inputs), "anchor": len(arm.anchors)}
-
-    def target_ok(target: str, key: str) -> None:
-        kind, _, idx = target.partition(":")
-        if idx and int(idx) >= counts[kind]:
-            raise ConfigError(
-                f"{source}: {key}: {target!r} does not exist (the arm has {counts[kind]} "
-                f"{kind}{'s' if counts[kind] != 1 else ''})"
-            )
-        if target in ("next_input", "next_anchor") and counts[target[5:]] == 0:
-            raise ConfigError(f"{source}: {key}: {target!r} but the arm has no {target[5:]}s")
-
+    compat = Compat(arm, growth, source)
     if isinstance(growth.start, str):
-        target_ok(growth.start, "growth.start")
+        compat.target(growth.start, "growth.start")
     elif not bool(region.contains(np.asarray(growth.start))):
         raise ConfigError(
             f"{source}: growth.start: the point {list(growth.start)} lies outside "
             f"the region ({region.describe()})"
         )
-    lo, hi = c.spring_length
-    has_move = any(isinstance(op, MoveOp) for op in growth.symbols.values())
     for sym, op in growth.symbols.items():
-        key = f"growth.symbols.{sym}"
-        if isinstance(op, JumpOp):
-            target_ok(op.target, f"{key}.target")
-        if isinstance(op, SpringOp) and op.to is not None:
-            target_ok(op.to, f"{key}.to")
-            continue
-        ring_fixed = isinstance(op, SpringOp) and op.mode in ("current", "nearest")
-        ring_fixed |= isinstance(op, MassOp) and op.link and not has_move
-        if ring_fixed and (op.r2 < lo or op.r1 > hi):  # type: ignore[union-attr]
-            raise ConfigError(
-                f"{source}: {key}: the ring {op.r1:g}..{op.r2:g} lies outside "  # type: ignore[union-attr]
-                f"growth.constraints.spring_length {lo:g}..{hi:g}: no spring can be made"
-            )
+        op.check(f"growth.symbols.{sym}", compat)
 
 
-@dataclass
-class _State:
+@dataclass(frozen=True)
+class State:
+    """The interpreter's position (2,), heading (radians from +x) and current mass (builder
+    index). Immutable: an instruction replaces it (:meth:`at`)."""
+
     pos: NDArray[np.float64]
     heading: float
     current: int
 
+    def at(
+        self,
+        pos: NDArray[np.float64] | None = None,
+        heading: float | None = None,
+        current: int | None = None,
+    ) -> State:
+        """This state with some fields replaced."""
+        return State(
+            self.pos if pos is None else pos,
+            self.heading if heading is None else heading,
+            self.current if current is None else current,
+        )
 
-class _Builder:
+
+class Builder:
     """Mutable network under construction, with the constraint checks."""
 
     def __init__(self, arm: ArmSection, growth: GrowthSection) -> None:
@@ -214,31 +238,76 @@ class _Builder:
         self.adj[b].append(a)
 
 
-def _effective(op: Any, mod: ModuleLike, index: int) -> dict[str, Any]:
-    """The instruction's parameters with the module's parameters applied, validated."""
-    vals = {name: getattr(op, name, None) for name in type(op).PARAMS}
-    for name, value in zip(op.param_order(), mod.params, strict=False):
-        vals[name] = float(value)
-    if not all(v is None or math.isfinite(v) or (k == "r2" and v > 0) for k, v in vals.items()):
-        raise GrowthError(f"word module {index} {_module_text(mod)}: parameters must be finite")
-    where = f"word module {index} {_module_text(mod)}"
-    if "r1" in vals:
-        if vals["r1"] < 0 or vals["r2"] <= 0 or vals["r2"] < vals["r1"]:
-            raise GrowthError(
-                f"{where}: needs 0 <= r1 <= r2 and r2 > 0, got r1 = {vals['r1']:g}, "
-                f"r2 = {vals['r2']:g}"
-            )
-    if "spread_deg" in vals and not 0 < vals["spread_deg"] <= 360:
-        raise GrowthError(f"{where}: spread_deg must lie in (0, 360], got {vals['spread_deg']:g}")
-    if vals.get("m") is not None and vals["m"] <= 0:
-        raise GrowthError(f"{where}: m must be > 0, got {vals['m']:g}")
-    if vals.get("jitter_deg", 0.0) < 0:
-        raise GrowthError(f"{where}: jitter_deg must be >= 0")
-    if "index" in vals and vals["index"] is not None:
-        idx = vals["index"]
-        if idx < 0 or idx != int(idx):
-            raise GrowthError(f"{where}: a jump index must be an integer >= 0, got {idx:g}")
-    return vals
+class Growth:
+    """One growth in progress: what an instruction's ``apply`` acts on.
+
+    Attributes:
+        growth: the ``[growth]`` table.
+        builder: the network under construction.
+        rng: the placement stream (``"growth.place"``); every random draw of an instruction.
+        state: the interpreter's :class:`State`; ``stack``: states pushed.
+        counters: ``fallbacks`` and ``empty_pops``, reported in the network's meta.
+        start_mass: the mass the growth starts from (builder index).
+    """
+
+    def __init__(self, arm: ArmSection, growth: GrowthSection, rng: np.random.Generator) -> None:
+        self.growth = growth
+        self.rng = rng
+        self.builder = b = Builder(arm, growth)
+        self.n_inputs, self.n_anchors = len(arm.inputs), len(arm.anchors)
+        if isinstance(growth.start, str):
+            kind, _, idx = growth.start.partition(":")
+            start_mass = int(idx) + (self.n_inputs if kind == "anchor" else 0)
+            start_pos = b.pos[start_mass].copy()
+        else:
+            start_pos = np.asarray(growth.start, dtype=np.float64)
+            d = b.pos[: b.n] - start_pos
+            start_mass = int(np.argmin(np.hypot(d[:, 0], d[:, 1])))
+        self.start_mass = start_mass
+        self.state = State(start_pos.copy(), math.radians(growth.heading_deg), start_mass)
+        self.stack: list[State] = []
+        self.counters = {"fallbacks": 0, "empty_pops": 0}
+        self._next = {
+            "input": (start_mass + 1) if start_mass < self.n_inputs else 0,
+            "anchor": (start_mass - self.n_inputs + 1) if start_mass >= self.n_inputs else 0,
+        }
+
+    def target_mass(self, target: str, index: int | None = None) -> int:
+        """The builder index of an input or anchor target (``input:K``, ``anchor:K``,
+        ``next_input``, ``next_anchor``, ``start``); ``index`` replaces K. ``next_*`` advance
+        their cycle.
+
+        Raises:
+            GrowthError: ``index`` names an input or anchor the arm does not have.
+        """
+        if target == "start":
+            return self.start_mass
+        if target.startswith("next_"):
+            kind = target[5:]
+            count = self.n_inputs if kind == "input" else self.n_anchors
+            k = self._next[kind] % count
+            self._next[kind] = k + 1
+        else:
+            kind, _, idx = target.partition(":")
+            count = self.n_inputs if kind == "input" else self.n_anchors
+            k = int(idx)
+        if index is not None:
+            k = int(index)
+            if k >= count:
+                raise GrowthError(f"there is no {kind} {k} (the arm has {count})")
+        return k + (self.n_inputs if kind == "anchor" else 0)
+
+
+def _with_params(op: Op, mod: ModuleLike, index: int) -> Op:
+    """``op`` with the module's parameters applied; errors name the module."""
+    try:
+        return op.with_params(mod.params)
+    except ValidationError as exc:
+        problems = "; ".join(
+            f"{key_path(tuple(e['loc']))}: {e['msg'].removeprefix('Value error, ')}"
+            for e in exc.errors(include_url=False)
+        )
+        raise GrowthError(f"word module {index} {module_text(mod)}: {problems}") from None
 
 
 def grow(
@@ -288,34 +357,14 @@ def _grow(
     seed: int | np.random.SeedSequence,
     trace: Recorder | None = None,
 ) -> Network:
-    rng = seeds.generator(seed, "growth.place")
+    g = Growth(arm, growth, seeds.generator(seed, "growth.place"))
     param_rng = seeds.generator(seed, "growth.params")
-    b = _Builder(arm, growth)
-    n_inputs, n_anchors = len(arm.inputs), len(arm.anchors)
-
-    # the start
-    if isinstance(growth.start, str):
-        kind, _, idx = growth.start.partition(":")
-        start_mass = int(idx) + (n_inputs if kind == "anchor" else 0)
-        start_pos = b.pos[start_mass].copy()
-    else:
-        start_pos = np.asarray(growth.start, dtype=np.float64)
-        d = b.pos[: b.n] - start_pos
-        start_mass = int(np.argmin(np.hypot(d[:, 0], d[:, 1])))
-    st = _State(start_pos.copy(), math.radians(growth.heading_deg), start_mass)
+    b = g.builder
     if trace is not None:
         trace.start(b)
-    next_counter = {
-        "input": (start_mass + 1) if start_mass < n_inputs else 0,
-        "anchor": (start_mass - n_inputs + 1) if start_mass >= n_inputs else 0,
-    }
-    stack: list[_State] = []
-    skipped = {"mass": 0, "spring": 0}
-    attempted = {"mass": 0, "spring": 0}
-    empty_pops = 0
-    fallbacks = 0
+    skipped = dict.fromkeys(COUNTED, 0)
+    attempted = dict.fromkeys(COUNTED, 0)
     ignored = 0
-    lo_len, hi_len = growth.constraints.spring_length
 
     modules: Sequence[ModuleLike] = list(word)
     for index, mod in enumerate(modules):
@@ -324,100 +373,29 @@ def _grow(
             if growth.unmapped == "ignore":
                 ignored += 1
                 if trace is not None:
-                    trace.event(index, mod, "unmapped", st, st, b, None)
+                    trace.event(index, mod, "unmapped", g.state, g.state, b, None)
                 continue
             raise GrowthError(
                 f"growth.symbols: symbol {mod.name!r} (word module {index}) has no instruction; "
                 'map it (e.g. {op = "noop"}) or set growth.unmapped = "ignore"'
             )
-        kind = op.op
-        before = st
-        problem: str | None = None
-        ring: tuple[float, float] | None = None
-        if kind == "push":
-            stack.append(_State(st.pos.copy(), st.heading, st.current))
-        elif kind == "pop":
-            if stack:
-                st = stack.pop()
-            else:
-                empty_pops += 1
-                problem = "pop on an empty stack"
-        elif kind == "noop":
-            pass
-        else:
-            v = _effective(op, mod, index)
-            st = _State(st.pos, st.heading, st.current)
-            if kind == "mass":
-                attempted["mass"] += 1
-                r1, r2 = v["r1"], v["r2"]
-                ring = (r1, r2)
-                spread = math.radians(v["spread_deg"])
-                reasons: dict[str, int] = {}
-                for _ in range(growth.max_tries):
-                    u = rng.random(2)
-                    r = float(ring_radius(u[0], r1, r2))
-                    phi = st.heading + (u[1] - 0.5) * spread
-                    q = st.pos + r * np.array([math.cos(phi), math.sin(phi)])
-                    why = b.mass_problem(q)
-                    if why is None and op.link:
-                        why = b.spring_problem(st.current, b.n, q)
-                    if why is None:
-                        new = b.add_mass(q, growth.mass if v["m"] is None else v["m"])
-                        if op.link:
-                            b.add_spring(st.current, new)
-                        st.current = new
-                        if op.follow:
-                            st.pos, st.heading = q, phi
-                        break
-                    reasons[why] = reasons.get(why, 0) + 1
-                else:
-                    skipped["mass"] += 1
-                    problem = f"no placement in {growth.max_tries} tries: " + _tally(reasons)
-            elif kind == "spring":
-                attempted["spring"] += 1
-                if op.to is not None:
-                    other = _jump_target(
-                        op.to, None, mod, index, n_inputs, n_anchors, next_counter, start_mass
-                    )
-                    problem = b.spring_problem(st.current, other, fixed_ends=op.fixed_ends)
-                    if problem is None:
-                        b.add_spring(st.current, other)
-                    else:
-                        problem = f"spring to {op.to} refused: {problem}"
-                else:
-                    ring = (v["r1"], v["r2"])
-                    problem = _spring(b, st, op.mode, v["r1"], v["r2"], rng, op.fixed_ends)
-                if problem is not None and op.fallback == "nearest":
-                    if _spring(b, st, "nearest", 0.0, math.inf, rng, op.fixed_ends) is None:
-                        fallbacks += 1
-                        problem = None
-                if problem is not None:
-                    skipped["spring"] += 1
-            elif kind == "move":
-                st.pos = st.pos + v["distance"] * np.array(
-                    [math.cos(st.heading), math.sin(st.heading)]
-                )
-            elif kind == "turn":
-                jitter = v["jitter_deg"]
-                extra = rng.uniform(-jitter, jitter) if jitter > 0 else 0.0
-                st.heading += math.radians(v["angle_deg"] + extra)
-            elif kind == "jump":
-                st.current = _jump_target(
-                    op.target,
-                    v.get("index"),
-                    mod,
-                    index,
-                    n_inputs,
-                    n_anchors,
-                    next_counter,
-                    start_mass,
-                )
-                st.pos = b.pos[st.current].copy()
+        if mod.params:
+            op = _with_params(op, mod, index)
+        before = g.state
+        try:
+            done = op.apply(g)
+        except GrowthError as exc:
+            raise GrowthError(f"word module {index} {module_text(mod)}: {exc}") from None
+        if op.COUNTED:
+            attempted[op.NAME] += 1
+            if done.skipped is not None:
+                skipped[op.NAME] += 1
         if trace is not None:
-            trace.event(index, mod, kind, before, st, b, ring, problem)
+            trace.event(index, mod, op.NAME, before, g.state, b, done.ring, done.skipped)
 
     if attempted["mass"] and skipped["mass"] == attempted["mass"]:
         c = growth.constraints
+        lo_len, hi_len = c.spring_length
         raise GrowthError(
             f"growth.constraints: all {attempted['mass']} mass instructions were skipped "
             f"({growth.max_tries} tries each): the constraints exclude every placement "
@@ -434,8 +412,8 @@ def _grow(
         skipped,
         attempted,
         {
-            "fallbacks": int(fallbacks),
-            "empty_pops": empty_pops,
+            "fallbacks": int(g.counters["fallbacks"]),
+            "empty_pops": g.counters["empty_pops"],
             "ignored": ignored,
             "word_length": len(modules),
         },
@@ -446,90 +424,8 @@ def _grow(
     return network
 
 
-def _jump_target(
-    target: str,
-    index: float | None,
-    mod: ModuleLike,
-    i: int,
-    n_inputs: int,
-    n_anchors: int,
-    counter: dict[str, int],
-    start_mass: int,
-) -> int:
-    if target == "start":
-        return start_mass
-    if target.startswith("next_"):
-        kind = target[5:]
-        count = n_inputs if kind == "input" else n_anchors
-        k = counter[kind] % count
-        counter[kind] = k + 1
-    else:
-        kind, _, idx = target.partition(":")
-        count = n_inputs if kind == "input" else n_anchors
-        k = int(idx)
-    if index is not None:
-        k = int(index)
-        if k >= count:
-            raise GrowthError(
-                f"word module {i} {_module_text(mod)}: there is no {kind} {k} (the arm has {count})"
-            )
-    return k + (n_inputs if kind == "anchor" else 0)
-
-
-def _spring(
-    b: _Builder,
-    st: _State,
-    mode: str,
-    r1: float,
-    r2: float,
-    rng: np.random.Generator,
-    fixed_ends: bool = False,
-) -> str | None:
-    """One spring instruction; None when a spring was made, else why not."""
-    pos = b.pos[: b.n]
-    reasons: dict[str, int] = {}
-    if mode in ("current", "nearest"):
-        c = st.current
-        d = np.hypot(pos[:, 0] - pos[c, 0], pos[:, 1] - pos[c, 1])
-        cand = np.flatnonzero((d >= r1) & (d <= r2))
-        cand = cand[cand != c]
-        if cand.size == 0:
-            return f"no mass {r1:g}..{r2:g} from the current mass"
-        order = (
-            rng.permutation(len(cand)) if mode == "current" else np.argsort(d[cand], kind="stable")
-        )
-        for j in cand[order]:
-            why = b.spring_problem(c, int(j), fixed_ends=fixed_ends)
-            if why is None:
-                b.add_spring(c, int(j))
-                return None
-            reasons[why] = reasons.get(why, 0) + 1
-        return f"{cand.size} candidate(s), all refused: " + _tally(reasons)
-    # "ring": two masses whose distances from the interpreter lie in r1..r2
-    d = np.hypot(pos[:, 0] - st.pos[0], pos[:, 1] - st.pos[1])
-    cand = np.flatnonzero((d >= r1) & (d <= r2))
-    k = len(cand)
-    if k < 2:
-        return f"{k} mass(es) in the ring {r1:g}..{r2:g} around the interpreter (needs 2)"
-    iu, ju = np.triu_indices(k, 1)
-    for p in rng.permutation(len(iu)):
-        a, c = int(cand[iu[p]]), int(cand[ju[p]])
-        why = b.spring_problem(a, c, fixed_ends=fixed_ends)
-        if why is None:
-            b.add_spring(a, c)
-            return None
-        reasons[why] = reasons.get(why, 0) + 1
-    return f"{len(iu)} pair(s) in the ring, all refused: " + _tally(reasons)
-
-
-def _tally(reasons: dict[str, int]) -> str:
-    """``reason ×count`` items, most frequent first."""
-    items = sorted(reasons.items(), key=lambda kv: (-kv[1], kv[0]))
-    return ", ".join(f"{why} ×{n}" for why, n in items)
-
-
 def _finish(
-    b: _Builder,
+    b: Builder,
     arm: ArmSection,
     growth: GrowthSection,
     seed: Any,

@@ -26,7 +26,7 @@ from numpy.typing import NDArray
 
 if TYPE_CHECKING:
     from lmorph.growth.config import ArmSection, GrowthSection
-    from lmorph.growth.interpreter import ModuleLike, _Builder, _State
+    from lmorph.growth.interpreter import Builder, ModuleLike, State
     from lmorph.network import Network
 
 
@@ -131,7 +131,7 @@ class Recorder:
     _masses: int = 0
     _springs: int = 0
 
-    def start(self, b: _Builder) -> None:
+    def start(self, b: Builder) -> None:
         self._masses, self._springs = b.n, len(b.springs)
 
     def event(
@@ -139,13 +139,13 @@ class Recorder:
         index: int,
         mod: ModuleLike,
         op: str,
-        before: _State,
-        after: _State,
-        b: _Builder,
+        before: State,
+        after: State,
+        b: Builder,
         ring: tuple[float, float] | None,
         skipped: str | None = None,
     ) -> None:
-        from lmorph.growth.interpreter import _module_text
+        from lmorph.growth.interpreter import module_text
 
         new_mass = self._masses if b.n > self._masses else None
         new_springs = tuple((int(a), int(c)) for a, c in b.springs[self._springs :])
@@ -153,7 +153,7 @@ class Recorder:
         self.events.append(
             GrowthEvent(
                 index=index,
-                module=_module_text(mod),
+                module=module_text(mod),
                 op=op,
                 before=(float(before.pos[0]), float(before.pos[1])),
                 after=(float(after.pos[0]), float(after.pos[1])),
@@ -167,7 +167,7 @@ class Recorder:
             )
         )
 
-    def finish(self, b: _Builder, network: Network) -> None:
+    def finish(self, b: Builder, network: Network) -> None:
         """Store the :class:`GrowthTrace` in :attr:`result`."""
         keep = np.ones(b.n, dtype=bool) if self.keep is None else self.keep
         net_index = np.where(keep, np.cumsum(keep) - 1, -1).astype(np.int64)
