@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
 from typing import Any, TypeVar
 
 from pydantic import BaseModel, ValidationError
 
-from lmorph.errors import ConfigError
+from lmorph.errors import ConfigError, LmorphError
 
 M = TypeVar("M", bound=BaseModel)
 
@@ -45,19 +45,19 @@ def parse_section(
     prefix: str,
     *,
     clean: Callable[[ValidationError], ValidationError] | None = None,
+    error: type[LmorphError] = ConfigError,
 ) -> M:
     """Validate one table of a file as ``model``; errors read ``source: prefix.key: what``.
 
     ``None`` is an empty table (every default). ``clean`` may rewrite the errors first (the
-    growth tables drop pydantic's union tags from key paths).
+    growth tables drop pydantic's union tags from key paths). ``error`` is the exception type
+    raised (a :class:`ConfigError` subclass such as ``GrammarError``).
     """
     if table is None:
         table = {}
-    if not isinstance(table, dict):
-        raise ConfigError(f"{source}: {prefix}: must be a table")
+    if not isinstance(table, Mapping):
+        raise error(f"{source}: {prefix or '(top level)'}: must be a table")
     try:
         return model.model_validate(table)
     except ValidationError as exc:
-        raise ConfigError(
-            format_validation_error(clean(exc) if clean else exc, source, prefix)
-        ) from None
+        raise error(format_validation_error(clean(exc) if clean else exc, source, prefix)) from None

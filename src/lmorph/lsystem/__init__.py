@@ -10,13 +10,14 @@ module names and the cut symbol ``%``; see docs/grammar.md for the file format.
 """
 
 from lmorph.lsystem.derive import derive, derive_text, predicted_lengths
-from lmorph.lsystem.grammar import DEFAULT_MAX_SYMBOLS, Grammar, load_grammar
+from lmorph.lsystem.grammar import DEFAULT_MAX_SYMBOLS, Grammar, LSystemSection, load_grammar
 from lmorph.lsystem.rules import Pattern, Rule
 from lmorph.lsystem.word import Module, Word, format_number, parse_word, word_to_text
 
 __all__ = [
     "DEFAULT_MAX_SYMBOLS",
     "Grammar",
+    "LSystemSection",
     "Module",
     "Pattern",
     "Rule",

@@ -7,6 +7,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from pydantic import BaseModel, ConfigDict, Field, StrictStr, field_validator
+from pydantic_core import PydanticCustomError
+
 from lmorph.errors import GrammarError
 from lmorph.lsystem.expr import ExprError, compile_expr
 from lmorph.lsystem.rules import Rule, RuleError, arities, parse_rule
@@ -18,12 +21,53 @@ from lmorph.lsystem.word import (
     build_word,
 )
 from lmorph.tomlio import load_toml
+from lmorph.validation import parse_section
 
-__all__ = ["DEFAULT_MAX_SYMBOLS", "Grammar", "load_grammar"]
+__all__ = ["DEFAULT_MAX_SYMBOLS", "Grammar", "LSystemSection", "load_grammar"]
 
 DEFAULT_MAX_SYMBOLS = 10_000_000
-_KEYS = ("axiom", "rules", "iterations", "seed", "max_symbols", "ignore", "modules")
-_REQUIRED = ("axiom", "rules", "iterations")
+
+
+def _string_list(v: Any) -> Any:
+    if isinstance(v, list | tuple):
+        return tuple(v)
+    raise PydanticCustomError(
+        "list_type", "must be a list of strings, not {kind}", {"kind": type(v).__name__}
+    )
+
+
+class LSystemSection(BaseModel):
+    """The ``[lsystem]`` table: its keys, their types and ranges (``docs/grammar.md``).
+
+    Unknown keys are errors. What the strings mean (the axiom, the rules, the names in ``ignore``
+    and ``modules``) is parsed by :meth:`Grammar.from_section`.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    axiom: StrictStr = Field(description="the start word; parameters are constant numbers")
+    iterations: int = Field(ge=0, strict=True, description="number of derivation steps")
+    seed: int = Field(default=0, ge=0, strict=True, description="seed of the derivation")
+    rules: tuple[StrictStr, ...] = Field(description="the productions, in file order")
+    max_symbols: int = Field(
+        default=DEFAULT_MAX_SYMBOLS, ge=1, strict=True, description="longest word allowed"
+    )
+    ignore: str | tuple[str, ...] = Field(
+        default="", description="modules skipped when matching contexts"
+    )
+    modules: tuple[StrictStr, ...] = Field(default=(), description="multi-character names")
+
+    _lists = field_validator("rules", "modules", mode="before")(_string_list)
+
+    @field_validator("ignore", mode="before")
+    @classmethod
+    def _ignore(cls, v: Any) -> Any:
+        if isinstance(v, str):
+            return v
+        if isinstance(v, list | tuple) and all(isinstance(x, str) and x for x in v):
+            return tuple(v)
+        raise PydanticCustomError(
+            "ignore_type", "must be a string of symbols or a list of module names"
+        )
 
 
 def _shorten(text: str, limit: int = 60) -> str:
@@ -72,82 +116,54 @@ class Grammar:
     ) -> Grammar:
         """Parse the contents of an ``[lsystem]`` table (a dict as :mod:`tomllib` returns it).
 
-        Raises :class:`~lmorph.errors.GrammarError` naming ``source``, the key path and, for a rule,
-        its 0-based index and text: ``g.toml: lsystem.rules[2] "A -> B(x": ...``.
+        The table is validated as an :class:`LSystemSection` (keys, types, ranges), then parsed
+        (:meth:`from_section`). Raises :class:`~lmorph.errors.GrammarError` naming ``source``,
+        the key path and, for a rule, its 0-based index and text:
+        ``g.toml: lsystem.rules[2] "A -> B(x": ...``.
+        """
+        section = parse_section(LSystemSection, table, source, key_prefix, error=GrammarError)
+        return cls.from_section(section, source, key_prefix)
+
+    @classmethod
+    def from_section(
+        cls, section: LSystemSection, source: str = "<grammar>", key_prefix: str = "lsystem"
+    ) -> Grammar:
+        """Parse a validated ``[lsystem]`` table: the module names, ``ignore``, the axiom, the
+        rules and the number of parameters of every module name.
+
+        Raises:
+            GrammarError: naming ``source``, the key path and, for a rule, its index and text.
         """
 
         def where(key: str) -> str:
             return f"{source}: {key_prefix}.{key}" if key_prefix else f"{source}: {key}"
 
-        if not isinstance(table, Mapping):
-            raise GrammarError(f"{source}: {key_prefix} must be a table")
-        for key in table:
-            if key not in _KEYS:
-                raise GrammarError(f"{where(key)}: unknown key (known: {', '.join(_KEYS)})")
-        for key in _REQUIRED:
-            if key not in table:
-                raise GrammarError(f"{where(key)}: missing (required: {', '.join(_REQUIRED)})")
-
-        def integer(key: str, default: int, lo: int) -> int:
-            v = table.get(key, default)
-            if isinstance(v, bool) or not isinstance(v, int):
-                raise GrammarError(
-                    f"{where(key)}: must be an integer, not {type(v).__name__} {v!r}"
-                )
-            if v < lo:
-                raise GrammarError(f"{where(key)}: must be >= {lo}, not {v}")
-            return v
-
-        iterations = integer("iterations", 0, 0)
-        seed = integer("seed", 0, 0)
-        max_symbols = integer("max_symbols", DEFAULT_MAX_SYMBOLS, 1)
-
-        modules = table.get("modules", [])
-        if not isinstance(modules, list) or not all(isinstance(x, str) for x in modules):
-            raise GrammarError(f"{where('modules')}: must be a list of strings")
         try:
-            tok = Tokenizer(modules)
+            tok = Tokenizer(section.modules)
         except ValueError as exc:
             raise GrammarError(f"{where('modules')}: {exc}") from None
 
-        ignore_v = table.get("ignore", "")
-        if isinstance(ignore_v, str):
+        if isinstance(section.ignore, str):
             try:
-                items = tok.split(ignore_v)
+                items = tok.split(section.ignore)
             except ValueError as exc:
                 raise GrammarError(f"{where('ignore')}: {exc}") from None
             if any(args is not None for _n, args, _c in items):
                 raise GrammarError(f"{where('ignore')}: list module names without parameters")
             ignore = tuple(dict.fromkeys(name for name, _a, _c in items))
-        elif isinstance(ignore_v, list) and all(isinstance(x, str) and x for x in ignore_v):
-            ignore = tuple(dict.fromkeys(ignore_v))
         else:
-            raise GrammarError(
-                f"{where('ignore')}: must be a string of symbols or a list of module names"
-            )
+            ignore = tuple(dict.fromkeys(section.ignore))
         for name in ignore:
             if name in (OPEN, CLOSE):
                 raise GrammarError(f"{where('ignore')}: brackets cannot be ignored")
 
-        axiom_v = table["axiom"]
-        if not isinstance(axiom_v, str):
-            raise GrammarError(f"{where('axiom')}: must be a string, not {type(axiom_v).__name__}")
         try:
-            axiom = _parse_axiom(axiom_v, tok)
+            axiom = _parse_axiom(section.axiom, tok)
         except ValueError as exc:
-            raise GrammarError(f'{where("axiom")} "{_shorten(axiom_v)}": {exc}') from None
+            raise GrammarError(f'{where("axiom")} "{_shorten(section.axiom)}": {exc}') from None
 
-        rules_v = table["rules"]
-        if not isinstance(rules_v, list):
-            raise GrammarError(
-                f"{where('rules')}: must be a list of strings, not {type(rules_v).__name__}"
-            )
         rules = []
-        for i, text in enumerate(rules_v):
-            if not isinstance(text, str):
-                raise GrammarError(
-                    f"{where(f'rules[{i}]')}: must be a string, not {type(text).__name__} {text!r}"
-                )
+        for i, text in enumerate(section.rules):
             try:
                 rules.append(parse_rule(text, i, tok))
             except RuleError as exc:
@@ -179,9 +195,9 @@ class Grammar:
         return cls(
             axiom=axiom,
             rules=tuple(rules),
-            iterations=iterations,
-            seed=seed,
-            max_symbols=max_symbols,
+            iterations=section.iterations,
+            seed=section.seed,
+            max_symbols=section.max_symbols,
             ignore=ignore,
             modules=tok.modules,
             arity=arity,
