@@ -124,3 +124,58 @@ def test_bad_seed_and_bad_network_file(tmp_path, capsys):
     )
     assert main(["show", str(bad)]) == 2
     assert "masses[0].kind" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    ("text", "expect"),
+    [
+        ("[lsystem]\naxiom = 'A'\niterations = -1\nrules = []\n", "lsystem.iterations: Input"),
+        (
+            "[lsystem]\naxiom = 'A'\niterations = 1\nrules = []\nrulez = 1\n",
+            "lsystem.rulez: unknown",
+        ),
+        (
+            '[lsystem]\naxiom = "A"\niterations = 1\nrules = ["A -> B(x"]\n',
+            'lsystem.rules[0] "A -> B(x',
+        ),
+        (
+            "[growth]\nmax_tries = 0\n",
+            "growth.max_tries: Input should be greater than or equal to 1",
+        ),
+        ("[growth.symbols]\na = {op = 'mass', r1 = 5.0, r2 = 4.0}\n", "growth.symbols.a.r2: "),
+        ("[growth.symbols]\nq = {op = 'noop'}\n", "growth.symbols.q: the grammar has no symbol"),
+        (
+            "[arm]\nanchors = []\n[growth]\nstart = 'anchor:0'\n",
+            "growth.start: 'anchor:0' does not",
+        ),
+    ],
+)
+def test_experiment_file_errors_name_the_file_and_the_key(tmp_path, text, expect):
+    """[lsystem], [arm] and [growth] of an experiment are validated once, inside the experiment's
+    schema; the grammar and the checks across tables come from those validated tables."""
+    from lmorph.config import load_experiment
+    from lmorph.errors import ConfigError
+
+    f = tmp_path / "exp.toml"
+    f.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_experiment(f)
+    assert str(info.value).startswith(f"{f}: "), str(info.value)
+    assert expect in str(info.value), str(info.value)
+
+
+def test_an_experiment_validates_its_growth_tables_once(monkeypatch):
+    """The experiment's GrowthFile holds the very sections ExperimentConfig validated."""
+    import lmorph.growth.files as files
+    from lmorph.config import load_experiment
+    from lmorph.lsystem import Grammar
+
+    def again(*args, **kwargs):
+        raise AssertionError("a table validated a second time")
+
+    monkeypatch.setattr(files, "parse_section", again)
+    monkeypatch.setattr(Grammar, "from_table", again)
+    exp = load_experiment(ROOT / "examples" / "anchored" / "experiment.toml")
+    assert exp.growth_file.arm is exp.config.arm
+    assert exp.growth_file.growth is exp.config.growth
+    assert exp.grammar.iterations == exp.config.lsystem.iterations

@@ -31,9 +31,9 @@ from lmorph.control import (
     make_trajectory,
 )
 from lmorph.errors import ConfigError
-from lmorph.growth import ArmSection, GrowthFile, GrowthSection, parse_growth_tables
+from lmorph.growth import ArmSection, GrowthFile, GrowthSection, make_growth_file
 from lmorph.growth.config import clean_validation_error
-from lmorph.lsystem import Grammar
+from lmorph.lsystem import Grammar, LSystemSection
 from lmorph.physics import PhysicsConfig, PhysicsSection
 from lmorph.seeds import MAX_SEED
 from lmorph.tomlio import load_toml
@@ -51,7 +51,7 @@ class ExperimentConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     seed: int = Field(default=1, ge=0, le=MAX_SEED, description="seed of every random stream")
-    lsystem: dict[str, Any]
+    lsystem: LSystemSection
     arm: ArmSection = ArmSection()
     growth: GrowthSection = GrowthSection()
     physics: PhysicsSection = PhysicsSection()
@@ -190,8 +190,10 @@ def build_experiment(
     except ValidationError as exc:
         # clean_validation_error drops pydantic's union tags from key paths (symbols, region)
         raise ConfigError(format_validation_error(clean_validation_error(exc), source)) from None
-    # the grammar, and the checks across [lsystem], [arm] and [growth] (symbols, inputs in region)
-    growth_file = parse_growth_tables(raw, source)
+    # the grammar parsed from the validated table, and the checks across [lsystem], [arm] and
+    # [growth] (symbols, inputs in region); the tables are not validated again
+    grammar = Grammar.from_section(config.lsystem, source, "lsystem")
+    growth_file = make_growth_file(grammar, config.arm, config.growth, source)
     return Experiment(config=config, growth_file=growth_file, source=source, raw=raw)
 
 

@@ -17,7 +17,13 @@ from lmorph.growth.config import (
     SpringRanges,
     parse_section,
 )
-from lmorph.growth.files import GrowthFile, grow_file, load_growth_file, parse_growth_tables
+from lmorph.growth.files import (
+    GrowthFile,
+    grow_file,
+    load_growth_file,
+    make_growth_file,
+    parse_growth_tables,
+)
 from lmorph.growth.interpreter import check_compatible, grow
 from lmorph.growth.trace import GrowthEvent, GrowthTrace, grow_traced
 
@@ -37,6 +43,7 @@ __all__ = [
     "grow_file",
     "grow_traced",
     "load_growth_file",
+    "make_growth_file",
     "parse_growth_tables",
     "parse_section",
 ]

@@ -10,6 +10,7 @@ import numpy as np
 from lmorph.errors import ConfigError
 from lmorph.growth.config import ArmSection, GrowthSection, parse_section
 from lmorph.growth.interpreter import check_compatible, grow
+from lmorph.lsystem import Grammar, derive
 from lmorph.network import Network
 from lmorph.tomlio import load_toml
 
@@ -17,24 +18,31 @@ from lmorph.tomlio import load_toml
 class GrowthFile(NamedTuple):
     """What a growth file holds (unpacks as ``grammar, arm, growth``)."""
 
-    grammar: Any
+    grammar: Grammar
     arm: ArmSection
     growth: GrowthSection
 
 
-def grammar_symbols(grammar: Any) -> set[str] | None:
-    """Module names a grammar can produce (axiom, predecessors, successors), or None if unknown."""
-    names: set[str] = set()
-    try:
-        for mod in grammar.axiom:
-            names.add(mod.name)
-        for rule in grammar.rules:
-            names.add(rule.predecessor.name)
-            for item in rule.successor:
-                names.add(item[0] if isinstance(item, tuple) else item.name)
-    except (AttributeError, TypeError, IndexError):
-        return None
-    return names
+def make_growth_file(
+    grammar: Grammar, arm: ArmSection, growth: GrowthSection, source: str = "<growth>"
+) -> GrowthFile:
+    """A :class:`GrowthFile` of tables already validated, after the checks across them: the
+    region holds the inputs and anchors, targets exist (:func:`check_compatible`), and every
+    key of ``growth.symbols`` is a symbol of the grammar.
+
+    Raises:
+        ConfigError: naming ``source`` and the key.
+    """
+    check_compatible(arm, growth, source)
+    names = grammar.symbols()
+    for sym in growth.symbols:
+        if sym not in names:
+            known = ", ".join(sorted(names))
+            raise ConfigError(
+                f"{source}: growth.symbols.{sym}: the grammar has no symbol {sym!r} "
+                f"(its symbols: {known})"
+            )
+    return GrowthFile(grammar, arm, growth)
 
 
 def parse_growth_tables(data: dict[str, Any], source: str = "<growth>") -> GrowthFile:
@@ -42,26 +50,17 @@ def parse_growth_tables(data: dict[str, Any], source: str = "<growth>") -> Growt
 
     Other top-level tables are ignored (an experiment file may hold more). ``[arm]`` may be
     absent (the paper's arm); ``[lsystem]`` and ``[growth]`` are required.
-    """
-    from lmorph.lsystem import Grammar
 
+    Raises:
+        ConfigError: (``GrammarError`` for the grammar) naming ``source`` and the key.
+    """
     for key in ("lsystem", "growth"):
         if key not in data:
             raise ConfigError(f"{source}: missing table [{key}]")
     grammar = Grammar.from_table(data["lsystem"], source=source, key_prefix="lsystem")
     arm = parse_section(ArmSection, data.get("arm"), source, "arm")
     growth = parse_section(GrowthSection, data["growth"], source, "growth")
-    check_compatible(arm, growth, source)
-    names = grammar_symbols(grammar)
-    if names is not None:
-        for sym in growth.symbols:
-            if sym not in names:
-                known = ", ".join(sorted(names))
-                raise ConfigError(
-                    f"{source}: growth.symbols.{sym}: the grammar has no symbol {sym!r} "
-                    f"(its symbols: {known})"
-                )
-    return GrowthFile(grammar, arm, growth)
+    return make_growth_file(grammar, arm, growth, source)
 
 
 def load_growth_file(path: str | Path) -> GrowthFile:
@@ -82,8 +81,6 @@ def grow_file(
     derivation uses ``[lsystem] seed`` and the growth ``[growth] seed``. The two use separate
     random streams.
     """
-    from lmorph.lsystem import derive
-
     gf = path if isinstance(path, GrowthFile) else load_growth_file(path)
     dseed = None if seed is None or isinstance(seed, np.random.SeedSequence) else int(seed)
     words = derive(gf.grammar, seed=dseed)

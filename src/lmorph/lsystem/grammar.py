@@ -110,6 +110,15 @@ class Grammar:
     def rule_where(self, index: int) -> str:
         return f'{self.where(f"rules[{index}]")} "{_shorten(self.rules[index].text)}"'
 
+    def symbols(self) -> frozenset[str]:
+        """Module names a word of this grammar can hold: those of the axiom, the predecessors
+        and the successors (brackets included)."""
+        names = {m.name for m in self.axiom}
+        for rule in self.rules:
+            names.add(rule.predecessor.name)
+            names.update(name for name, _args in rule.successor)
+        return frozenset(names)
+
     @classmethod
     def from_table(
         cls, table: Mapping[str, Any], source: str = "<grammar>", key_prefix: str = "lsystem"
