@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 from pathlib import Path
 
 import numpy as np
@@ -92,6 +93,13 @@ def test_json_round_trip_of_grown_network(tmp_path):
     assert doc["meta"]["skipped"] == net.meta["skipped"]
 
 
+def _far_apart(doc: dict) -> None:
+    """Put the two ends of spring 0 at x = ±1e308: finite positions, an infinite length."""
+    ends = {m["id"]: m for m in doc["masses"]}
+    ends[doc["springs"][0]["a"]]["x"] = 1e308
+    ends[doc["springs"][0]["b"]]["x"] = -1e308
+
+
 @pytest.mark.parametrize(
     ("mutate", "expect"),
     [
@@ -99,6 +107,9 @@ def test_json_round_trip_of_grown_network(tmp_path):
         (lambda d: d["springs"][0].update(k1=-1.0), "springs.0.k1"),
         (lambda d: d["masses"][0].pop("segment"), "masses[0]: an input needs"),
         (lambda d: d.update(version=2), "version"),
+        (lambda d: d["arm"].update(shoulder=[math.nan, 0.0]), "arm.shoulder[0]: Input should be"),
+        (lambda d: d["arm"].update(angles_deg=[math.inf, 0.0]), "arm.angles_deg[0]"),
+        (_far_apart, "spring lengths overflow"),
     ],
 )
 def test_network_load_errors(tmp_path, mutate, expect):
@@ -136,3 +147,31 @@ def test_grow_and_show_commands(tmp_path, capsys):
     stats = json.loads(capsys.readouterr().out)
     assert stats["masses"]["total"] == 19 and stats["springs"]["total"] == 43
     assert main(["show", str(tmp_path / "missing.json")]) == 2
+
+
+def test_pack_network_and_arm_geometry_raise_project_errors():
+    """Bad input to the constructors is a user error of the project's types, not a bare one."""
+    from lmorph.arm import ArmGeometry
+    from lmorph.errors import ConfigError
+    from lmorph.growth import ArmSection
+    from lmorph.network import ANCHOR, FREE, INPUT, pack_network
+
+    arm = ArmSection()
+    pos = np.array([[0.0, 2.0], [0.0, 10.0], [0.0, 12.0], [0.0, 20.0], [-6.0, 1.0], [1.0, 1.0]])
+    kinds = np.array([INPUT] * 4 + [ANCHOR, FREE], dtype=np.int8)
+    springs = np.array([[0, 5], [4, 5]])
+    params = {k: np.ones(2) for k in ("k1", "k3", "d1", "d3")}
+    net = pack_network(arm.geometry(), arm.inputs, pos, kinds, np.ones(6), springs, params, {})
+    np.testing.assert_allclose(net.rest_length, [np.hypot(1.0, 1.0), 7.0])
+    assert net.at[:4].tolist() == [0.1, 0.9, 0.1, 0.9] and net.segment[4:].tolist() == [-1, -1]
+    swapped = kinds[[4, 1, 2, 3, 0, 5]]
+    with pytest.raises(GrowthError, match="the 4 input masses must be the network's first"):
+        pack_network(arm.geometry(), arm.inputs, pos, swapped, np.ones(6), springs, params, {})
+    for bad in (
+        {"segments": (10.0, 0.0)},
+        {"segments": (10.0,)},
+        {"shoulder": (math.nan, 1.0)},
+        {"angles_deg": "up"},
+    ):
+        with pytest.raises(ConfigError, match=r"^arm: "):
+            ArmGeometry(**bad)

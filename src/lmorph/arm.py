@@ -14,13 +14,14 @@ Conventions (all lengths in length units, angles in radians unless a name ends i
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from lmorph.errors import TrajectoryError
+from lmorph.errors import ConfigError, TrajectoryError
 
 FloatArray = NDArray[np.float64]
 
@@ -33,6 +34,9 @@ class ArmGeometry:
         segments: lengths of the upper and lower arm, length units, both > 0.
         shoulder: shoulder position (x, y), length units.
         angles_deg: initial joint angles (theta1, theta2), degrees.
+
+    Raises:
+        ConfigError: a value that is not two finite numbers, or a segment length <= 0.
     """
 
     segments: tuple[float, float] = (10.0, 10.0)
@@ -40,15 +44,17 @@ class ArmGeometry:
     angles_deg: tuple[float, float] = (90.0, 0.0)
 
     def __post_init__(self) -> None:
-        object.__setattr__(self, "segments", tuple(float(v) for v in self.segments))
-        object.__setattr__(self, "shoulder", tuple(float(v) for v in self.shoulder))
-        object.__setattr__(self, "angles_deg", tuple(float(v) for v in self.angles_deg))
-        if len(self.segments) != 2 or len(self.shoulder) != 2 or len(self.angles_deg) != 2:
-            raise ValueError("segments, shoulder and angles_deg must each have two values")
-        if not all(np.isfinite(v) and v > 0 for v in self.segments):
-            raise ValueError(f"segment lengths must be finite and > 0, got {self.segments}")
-        if not all(np.isfinite(v) for v in (*self.shoulder, *self.angles_deg)):
-            raise ValueError("shoulder and angles_deg must be finite")
+        for name in ("segments", "shoulder", "angles_deg"):
+            value = getattr(self, name)
+            try:
+                pair = tuple(float(v) for v in value)
+            except (TypeError, ValueError):
+                pair = ()
+            if len(pair) != 2 or not all(math.isfinite(v) for v in pair):
+                raise ConfigError(f"arm: {name} must be two finite numbers, got {value!r}")
+            object.__setattr__(self, name, pair)
+        if min(self.segments) <= 0:
+            raise ConfigError(f"arm: segment lengths must be > 0, got {self.segments}")
 
     @property
     def angles(self) -> FloatArray:
@@ -133,6 +139,8 @@ def inverse(
     Raises:
         TrajectoryError: a point lies outside the reachable annulus.
     """
+    if elbow not in ("up", "down"):
+        raise ValueError(f"elbow must be 'up' or 'down', got {elbow!r}")
     p = np.asarray(points, dtype=np.float64)
     l1, l2 = geom.segments
     dx = p[..., 0] - geom.shoulder[0]
@@ -152,8 +160,6 @@ def inverse(
     s2 = np.sqrt(1.0 - c2 * c2)
     if elbow == "up":
         s2 = -s2
-    elif elbow != "down":
-        raise ValueError(f"elbow must be 'up' or 'down', got {elbow!r}")
     t2 = np.arctan2(s2, c2)
     t1 = np.arctan2(dy, dx) - np.arctan2(l2 * s2, l1 + l2 * c2)
     t1 = (t1 + np.pi) % (2 * np.pi) - np.pi

@@ -25,8 +25,7 @@ import numpy as np
 from lmorph import seeds
 from lmorph.errors import GrowthError
 from lmorph.growth.config import ArmSection, BoxRegion, DiscRegion, GrowthSection
-from lmorph.growth.interpreter import pack_network
-from lmorph.network import ANCHOR, FREE, INPUT, Network
+from lmorph.network import ANCHOR, FREE, INPUT, Network, pack_network
 
 KINDS: tuple[str, ...] = ("delaunay", "uniform")
 
@@ -170,7 +169,8 @@ def random_network(
         "generator": kind,
     }
     return pack_network(
-        arm,
+        arm.geometry(),
+        arm.inputs,
         pos,
         kinds,
         np.full(n_masses, growth.mass),

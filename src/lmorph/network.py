@@ -21,12 +21,11 @@ The JSON format ``lmorph.network`` version 1 is a public contract, see ``docs/ne
 from __future__ import annotations
 
 import json
-import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Annotated, Any, Literal, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -118,6 +117,10 @@ class Network:
                 raise GrowthError(f"spring {name} values must be finite and >= 0")
         if np.any(self.rest_length <= 0):
             raise GrowthError("spring rest lengths must be > 0 (two masses at the same place?)")
+        with np.errstate(over="ignore", invalid="ignore"):
+            overflow = self.n_springs and not np.all(np.isfinite(self.lengths()))
+        if overflow:
+            raise GrowthError("spring lengths overflow at the given positions (too large)")
         inp = self.kinds == INPUT
         if np.any(inp):
             if self.arm is None:
@@ -316,17 +319,20 @@ class Network:
         return g
 
 
+_Finite = Annotated[float, Field(allow_inf_nan=False)]
+
+
 class _ArmDoc(BaseModel):
     model_config = ConfigDict(extra="forbid")
-    segments: list[float] = Field(min_length=2, max_length=2)
-    shoulder: list[float] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
-    angles_deg: list[float] = Field(default=[90.0, 0.0], min_length=2, max_length=2)
+    segments: list[_Finite] = Field(min_length=2, max_length=2)
+    shoulder: list[_Finite] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
+    angles_deg: list[_Finite] = Field(default=[90.0, 0.0], min_length=2, max_length=2)
 
     @field_validator("segments")
     @classmethod
     def _positive(cls, v: list[float]) -> list[float]:
-        if not all(math.isfinite(x) and x > 0 for x in v):
-            raise ValueError("segment lengths must be finite and > 0")
+        if not all(x > 0 for x in v):
+            raise ValueError("segment lengths must be > 0")
         return v
 
 
@@ -387,3 +393,66 @@ def write_text_atomic(path: str | Path, text: str) -> None:
     except OSError as exc:
         tmp.unlink(missing_ok=True)
         raise GrowthError(f"{p}: cannot write: {exc.strerror}") from None
+
+
+class Attachment(Protocol):
+    """Where an input mass sits on the arm (:class:`lmorph.growth.InputSpec` is one)."""
+
+    @property
+    def segment(self) -> int: ...
+    @property
+    def at(self) -> float: ...
+    @property
+    def offset(self) -> float: ...
+
+
+def pack_network(
+    arm: ArmGeometry,
+    inputs: Sequence[Attachment],
+    positions: NDArray[np.float64],
+    kinds: NDArray[np.int8],
+    masses: NDArray[np.float64],
+    springs: NDArray[np.int64],
+    params: Mapping[str, NDArray[np.float64]],
+    meta: Mapping[str, Any],
+) -> Network:
+    """The Network of grown or random masses on ``arm``: the first ``len(inputs)`` masses are
+    the inputs, attached as ``inputs`` say (segment, fraction along it, offset); rest lengths
+    are the spring lengths at ``positions``.
+
+    Shapes: positions (n, 2), kinds and masses (n,), springs (s, 2) mass indices; ``params``
+    ``k1``, ``k3``, ``d1``, ``d3`` (s,).
+
+    Raises:
+        GrowthError: the inputs are not exactly the first ``len(inputs)`` masses, or the arrays
+            do not make a valid network.
+    """
+    kinds = np.asarray(kinds)
+    n = len(positions)
+    n_in = len(inputs)
+    if n_in != int(np.count_nonzero(kinds == INPUT)) or np.any(kinds[:n_in] != INPUT):
+        raise GrowthError(
+            f"the {n_in} input masses must be the network's first masses, and no other mass an "
+            f"input (kinds: {np.bincount(kinds.astype(np.int64), minlength=3).tolist()} "
+            "free, input, anchor)"
+        )
+    segment = np.full(n, -1)
+    at = np.zeros(n)
+    offset = np.zeros(n)
+    for i, spec in enumerate(inputs):
+        segment[i], at[i], offset[i] = spec.segment, spec.at, spec.offset
+    springs = np.asarray(springs, dtype=np.int64).reshape(-1, 2)
+    d = positions[springs[:, 1]] - positions[springs[:, 0]]
+    return Network(
+        positions=positions,
+        masses=masses,
+        kinds=kinds,
+        springs=springs,
+        rest_length=np.hypot(d[:, 0], d[:, 1]),
+        segment=segment,
+        at=at,
+        offset=offset,
+        arm=arm,
+        meta=meta,
+        **params,
+    )

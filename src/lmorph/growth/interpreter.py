@@ -24,7 +24,7 @@ from lmorph.growth.config import ArmSection, GrowthSection
 from lmorph.growth.geometry import crosses
 from lmorph.growth.instructions import COUNTED, Op
 from lmorph.growth.trace import Recorder
-from lmorph.network import ANCHOR, FREE, INPUT, Network
+from lmorph.network import ANCHOR, FREE, INPUT, Network, pack_network
 from lmorph.validation import key_path
 
 
@@ -467,45 +467,7 @@ def _finish(
         "pruned": pruned,
         **extra,
     }
+    kinds = np.array(b.kinds, dtype=np.int8)[keep]
     return pack_network(
-        arm, pos, np.array(b.kinds, dtype=np.int8)[keep], np.array(b.m)[keep], sp, params, meta
-    )
-
-
-def pack_network(
-    arm: ArmSection,
-    positions: NDArray[np.float64],
-    kinds: NDArray[np.int8],
-    masses: NDArray[np.float64],
-    springs: NDArray[np.int64],
-    params: dict[str, NDArray[np.float64]],
-    meta: dict[str, Any],
-) -> Network:
-    """The Network of grown or random masses on ``arm``: the first ``len(arm.inputs)`` masses
-    are its inputs (attached as the table says), rest lengths are the lengths at creation.
-
-    Shapes: positions (n, 2), kinds and masses (n,), springs (s, 2); params k1, k3, d1, d3 (s,).
-    """
-    n = len(positions)
-    n_in = len(arm.inputs)
-    if n_in != int(np.count_nonzero(kinds == INPUT)) or np.any(kinds[:n_in] != INPUT):
-        raise AssertionError("the inputs must be the first masses")
-    segment = np.full(n, -1)
-    at = np.zeros(n)
-    offset = np.zeros(n)
-    for i, spec in enumerate(arm.inputs):
-        segment[i], at[i], offset[i] = spec.segment, spec.at, spec.offset
-    d = positions[springs[:, 1]] - positions[springs[:, 0]]
-    return Network(
-        positions=positions,
-        masses=masses,
-        kinds=kinds,
-        springs=springs,
-        rest_length=np.hypot(d[:, 0], d[:, 1]),
-        segment=segment,
-        at=at,
-        offset=offset,
-        arm=arm.geometry(),
-        meta=meta,
-        **params,
+        arm.geometry(), arm.inputs, pos, kinds, np.array(b.m)[keep], sp, params, meta
     )
