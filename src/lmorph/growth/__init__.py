@@ -3,7 +3,9 @@
 >>> from lmorph.growth import ArmSection, GrowthSection, grow, load_growth_file
 
 The ``[arm]`` and ``[growth]`` tables are pydantic models (:class:`ArmSection`,
-:class:`GrowthSection`); :func:`grow` interprets a word into a :class:`lmorph.network.Network`.
+:class:`GrowthSection`); the instructions of ``[growth.symbols]`` are one registry
+(:mod:`lmorph.growth.instructions`: each op its schema and its action); :func:`grow` interprets a
+word into a :class:`lmorph.network.Network`, :func:`grow_traced` records every instruction.
 The file format is documented in ``docs/growth.md``.
 """
 

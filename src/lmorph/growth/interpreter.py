@@ -206,14 +206,9 @@ class Builder:
                 return "crosses another spring (no_crossings)"
         return None
 
-    def spring_ok(
-        self, a: int, b: int, pb: NDArray | None = None, fixed_ends: bool = False
-    ) -> bool:
-        """Whether a spring a–b may be added (see :meth:`spring_problem`)."""
-        return self.spring_problem(a, b, pb, fixed_ends) is None
-
     # ------------------------------------------------------------ mutation
     def add_mass(self, q: NDArray, m: float) -> int:
+        """Add a free mass of mass ``m`` at ``q`` (2,); returns its builder index."""
         if self.n == self.cap:
             self.cap *= 2
             grown = np.zeros((self.cap, 2))
@@ -227,6 +222,7 @@ class Builder:
         return self.n - 1
 
     def add_spring(self, a: int, b: int) -> None:
+        """Add a spring between builder masses ``a`` and ``b`` (checked by the caller)."""
         s = len(self.springs)
         if s == len(self.ends):
             self.ends = np.concatenate([self.ends, np.zeros_like(self.ends)])

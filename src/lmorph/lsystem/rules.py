@@ -77,15 +77,6 @@ class Rule:
     weight: float | None
     compiled: Compiled = field(repr=False, compare=False)
 
-    @property
-    def stochastic(self) -> bool:
-        """A rule with an explicit weight is stochastic."""
-        return self.weight is not None
-
-    @property
-    def context_sensitive(self) -> bool:
-        return bool(self.left or self.right)
-
     def __str__(self) -> str:
         return self.text
 
