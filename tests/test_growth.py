@@ -330,3 +330,35 @@ def test_spring_to_a_fixed_mass_and_fixed_ends():
     a, b = sorted(int(i) for i in net.springs[0])
     assert {net.kinds[a], net.kinds[b]} == {INPUT, ANCHOR}
     assert net.rest_length[0] == pytest.approx(np.hypot(*(net.positions[a] - net.positions[b])))
+
+
+def test_the_instruction_registry_is_the_one_source():
+    """Op names, the symbols' union, settable parameters and counters all come from OPS."""
+    from lmorph.errors import ConfigError
+    from lmorph.growth import parse_section
+    from lmorph.growth.instructions import COUNTED, OP_NAMES, OPS, Op, register
+
+    assert (
+        OP_NAMES
+        == tuple(OPS)
+        == (
+            "mass",
+            "spring",
+            "move",
+            "turn",
+            "jump",
+            "push",
+            "pop",
+            "noop",
+        )
+    )
+    assert COUNTED == ("mass", "spring")
+    for name, cls in OPS.items():
+        assert cls.NAME == name and cls.apply is not Op.apply
+        op = GrowthSection.model_validate({"symbols": {"x": {"op": name}}}).symbols["x"]
+        assert type(op) is cls
+        assert all(p in cls.model_fields for p in cls.PARAMS), name
+    with pytest.raises(RuntimeError, match="registered twice"):
+        register(OPS["noop"])
+    with pytest.raises(ConfigError, match=r"x\.op: unknown op 'grow' \(one of mass, spring, move"):
+        parse_section(GrowthSection, {"symbols": {"x": {"op": "grow"}}}, "g.toml", "growth")
