@@ -3,7 +3,9 @@
 >>> from lmorph.growth import ArmSection, GrowthSection, grow, load_growth_file
 
 The ``[arm]`` and ``[growth]`` tables are pydantic models (:class:`ArmSection`,
-:class:`GrowthSection`); :func:`grow` interprets a word into a :class:`lmorph.network.Network`.
+:class:`GrowthSection`); the instructions of ``[growth.symbols]`` are one registry
+(:mod:`lmorph.growth.instructions`: each op its schema and its action); :func:`grow` interprets a
+word into a :class:`lmorph.network.Network`, :func:`grow_traced` records every instruction.
 The file format is documented in ``docs/growth.md``.
 """
 
@@ -17,7 +19,13 @@ from lmorph.growth.config import (
     SpringRanges,
     parse_section,
 )
-from lmorph.growth.files import GrowthFile, grow_file, load_growth_file, parse_growth_tables
+from lmorph.growth.files import (
+    GrowthFile,
+    grow_file,
+    load_growth_file,
+    make_growth_file,
+    parse_growth_tables,
+)
 from lmorph.growth.interpreter import check_compatible, grow
 from lmorph.growth.trace import GrowthEvent, GrowthTrace, grow_traced
 
@@ -37,6 +45,7 @@ __all__ = [
     "grow_file",
     "grow_traced",
     "load_growth_file",
+    "make_growth_file",
     "parse_growth_tables",
     "parse_section",
 ]
