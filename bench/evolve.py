@@ -1,0 +1,96 @@
+"""Evolution throughput: network evaluations per minute of ``lmorph evolve`` on the default
+experiment (the paper's, both blows), against the same evaluations run one by one in a plain
+loop (``lmorph.study.evaluate``, serial), and the extrapolated time of a 3,000-evaluation run.
+
+    .venv/bin/python bench/evolve.py [--generations 2] [--population 12] [--networks 4]
+                                     [--workers 2] [--json]
+
+An *evaluation* is one network's closed-loop run (a genome of K networks costs K). The GA's
+own work (operators, selection, bookkeeping, the history on disk) and the workers' start-up are
+inside the measured wall time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def evolve_rate(
+    generations: int, population: int, networks: int, workers: int
+) -> tuple[float, int]:
+    """(evaluations per minute, evaluations) of a GA run on the default experiment."""
+    from lmorph.evolve import build_evolution, run_evolution
+    from lmorph.study import make_executor
+
+    evo = build_evolution(
+        {
+            "evolve": {
+                "name": "bench",
+                "seed": 1,
+                "generations": generations,
+                "population": population,
+                "networks": networks,
+            }
+        },
+        "<bench>",
+    )
+    with tempfile.TemporaryDirectory() as tmp:
+        t = time.perf_counter()
+        with make_executor(workers) as (ex, _):
+            res = run_evolution(evo, Path(tmp) / "run", executor=ex, progress=False, report=False)
+        wall = time.perf_counter() - t
+    return 60.0 * res.evaluations / wall, res.evaluations
+
+
+def loop_rate(count: int) -> float:
+    """Evaluations per minute of a serial loop over :func:`lmorph.study.evaluate` (warm)."""
+    from lmorph.config import default_table
+    from lmorph.study import EvaluationSpec, evaluate
+
+    table = default_table()
+    table.pop("seed", None)
+    evaluate(EvaluationSpec(experiment=table, seed=10_000))  # warm-up (compilation, caches)
+    t = time.perf_counter()
+    for s in range(count):
+        evaluate(EvaluationSpec(experiment=table, seed=s))
+    return 60.0 * count / (time.perf_counter() - t)
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--generations", type=int, default=2)
+    ap.add_argument("--population", type=int, default=12)
+    ap.add_argument("--networks", type=int, default=4)
+    ap.add_argument("--workers", type=int, default=2)
+    ap.add_argument("--loop", type=int, default=10, help="evaluations of the serial loop")
+    ap.add_argument("--json", action="store_true", help="print one JSON object")
+    args = ap.parse_args()
+    loop = loop_rate(args.loop)
+    rate, n = evolve_rate(args.generations, args.population, args.networks, args.workers)
+    out = {
+        "serial_loop_per_min": loop,
+        "evolve_per_min": rate,
+        "workers": args.workers,
+        "evaluations": n,
+        "minutes_for_3000": 3000 / rate,
+    }
+    if args.json:
+        print(json.dumps(out))
+        return
+    print(f"serial loop of evaluate()      : {loop:7.1f} evaluations per minute (1 core)")
+    print(
+        f"lmorph evolve, {args.workers} workers        : {rate:7.1f} evaluations per minute "
+        f"({n} evaluations, start-up included)"
+    )
+    print(f"parallel efficiency            : {rate / (args.workers * loop):7.2f}")
+    print(f"3,000 evaluations (extrapolated): {3000 / rate:5.1f} min (goal: within 30 min)")
+
+
+if __name__ == "__main__":
+    main()
