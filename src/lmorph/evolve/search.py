@@ -25,6 +25,10 @@ Algorithms:
   ``mutations`` operators of :func:`lmorph.evolve.genome.mutate`. Elites are evaluated again on
   every generation's networks and pool their results.
 - ``random``: every generation ``population`` fresh random genomes (the control).
+
+In both, a child or random genome whose network for the generation's first seed cannot be
+grown within ``masses`` is drawn again (up to :data:`REDRAWS` times; :data:`REDRAWS_RANDOM`
+for random genomes), so evaluations are spent on genomes of the size the comparison needs.
 - ``cmaes``: CMA-ES (pycma) over the continuous parameters in [0, 1] of a fixed grammar
   structure (space ``grammar``) or of a random generator (space ``generator``); the
   generation's score is its fitness.
@@ -71,6 +75,9 @@ from lmorph.study.evaluate import EvaluationSpec, evaluate
 from lmorph.study.results import ResultsLog
 
 AnyGenome = Genome | GeneratorGenome
+#: Draws of a child (or random genome) until one grows within the size range.
+REDRAWS = 10
+REDRAWS_RANDOM = 50
 
 
 @dataclass
@@ -200,17 +207,50 @@ class _Search:
             ]
         out: list[Individual] = []
         if self.s.init == "base" and self.s.algorithm == "ga":
-            assert self.base_genome is not None
-            out.append(Individual(self.base_genome, origin="seed"))
+            base = self.base_genome
+            assert base is not None
+            out.append(Individual(base, origin="seed"))
             n_random = round(self.s.random_share * (n - 1))
             while len(out) < n - n_random:
-                g = self.base_genome
-                for _ in range(int(rng.integers(1, self.s.mutations + 1))):
-                    g = mutate(g, rng, self.arm)
-                out.append(Individual(g, origin="mutant", parents=(self.base_genome.key,)))
+                g = self._viable(0, lambda: self._mutant(base, rng))
+                out.append(Individual(g, origin="mutant", parents=(base.key,)))
         while len(out) < n:
-            out.append(Individual(random_genome(rng, self.arm), origin="random"))
+            g = self._viable(0, lambda: random_genome(rng, self.arm), tries=REDRAWS_RANDOM)
+            out.append(Individual(g, origin="random"))
         return out
+
+    def _mutant(self, g: Genome, rng: np.random.Generator) -> Genome:
+        for _ in range(int(rng.integers(1, self.s.mutations + 1))):
+            g = mutate(g, rng, self.arm)
+        return g
+
+    def _viable(self, generation: int, make: Callable[[], Genome], tries: int = REDRAWS) -> Genome:
+        """The first of up to ``tries`` genomes from ``make`` whose network for the
+        generation's first seed grows within the size range (else the last one drawn)."""
+        g = make()
+        for _ in range(tries - 1):
+            if self._grows(g, generation):
+                break
+            g = make()
+        return g
+
+    def _grows(self, g: Genome, generation: int) -> bool:
+        """Whether ``g`` grows a network of the allowed size for the generation's first seed
+        (derivation and growth only: milliseconds)."""
+        from lmorph.config import build_experiment, merge
+        from lmorph.errors import LmorphError
+        from lmorph.experiment import grow_network
+
+        seed = generation_seeds(self.s.seed, generation, 1)[0]
+        try:
+            exp = build_experiment(
+                merge(dict(self.evo.base), g.tables(self.s.max_symbols)), "<genome>", seed=seed
+            )
+            n = grow_network(exp).n_masses
+        except LmorphError:
+            return False
+        lo, hi = self.s.masses
+        return lo <= n <= hi
 
     def next(self, generation: int, pop: list[Individual]) -> list[Individual]:
         """The population of ``generation`` from the evaluated previous one."""
@@ -228,7 +268,13 @@ class _Search:
                     for _ in range(self.s.population)
                 ]
             return [
-                Individual(random_genome(rng, self.arm), origin="random", born=generation)
+                Individual(
+                    self._viable(
+                        generation, lambda: random_genome(rng, self.arm), tries=REDRAWS_RANDOM
+                    ),
+                    origin="random",
+                    born=generation,
+                )
                 for _ in range(self.s.population)
             ]
         return self._breed(generation, pop, rng)
@@ -264,8 +310,11 @@ class _Search:
                 else:
                     (w,) = tools.selTournament(wrapped, 1, self.s.tournament)
                     child, parents, origin = pop[w.k].genome, (pop[w.k].genome.key,), "mutant"
-                for _ in range(int(rng.integers(1, self.s.mutations + 1))):
-                    child = mutate(child, rng, self.arm)  # type: ignore[arg-type]
+                parent = child
+                child = self._viable(
+                    generation,
+                    lambda p=parent: self._mutant(p, rng),  # type: ignore[misc]
+                )
                 if child.key in seen and tries < 20 * self.s.population:
                     continue
                 seen.add(child.key)
