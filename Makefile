@@ -1,6 +1,7 @@
 # lmorph: two commands set everything up.
 #   make demo   create .venv if missing, install lmorph, run the paper's experiment
 #   make test   create .venv if missing, install lmorph with test tools, run the linters and the whole suite
+#               (the browser tests of lmorph studio need Debian's chromium: apt-get install -y chromium)
 
 PYTHON ?= python3
 VENV   := .venv
@@ -12,7 +13,7 @@ STAMP  := $(VENV)/.installed-stamp
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,dask]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,dask,studio]'
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -23,6 +23,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "simulate",
     "run",
     "study",
+    "studio",
 )
 
 

@@ -1,0 +1,1021 @@
+/* lmorph studio: the page. Plain JavaScript, no build step; uPlot (vendored) draws time series.
+ * Everything is computed by the server (the same Python as the CLI); this file edits, asks and
+ * draws. State that makes a view shareable lives in the URL hash (compressed JSON). */
+"use strict";
+
+const $ = (sel) => document.querySelector(sel);
+const SVGNS = "http://www.w3.org/2000/svg";
+const S = {
+  path: null, source: "untitled.toml", saved: null, kind: null, tab: "derive",
+  validation: null, derive: null, grow: null, run: null, dstep: 0, gstep: 0,
+  sel: null, runFrame: 0, resultsPath: "", pendingView: false,
+};
+window.studio = S;
+
+// ------------------------------------------------------------------------------------ utils
+function el(tag, attrs = {}, ...kids) {
+  const e = document.createElement(tag);
+  for (const [k, v] of Object.entries(attrs)) {
+    if (k === "class") e.className = v;
+    else if (k === "text") e.textContent = v;
+    else if (k.startsWith("on")) e.addEventListener(k.slice(2), v);
+    else if (v !== null && v !== undefined && v !== false) e.setAttribute(k, v === true ? "" : v);
+  }
+  for (const kid of kids) if (kid !== null && kid !== undefined) e.append(kid);
+  return e;
+}
+function sv(tag, attrs = {}, parent = null) {
+  const e = document.createElementNS(SVGNS, tag);
+  for (const [k, v] of Object.entries(attrs)) if (v !== null && v !== undefined) e.setAttribute(k, v);
+  if (parent) parent.appendChild(e);
+  return e;
+}
+const fmt = (v, d = 3) => (v === null || v === undefined ? "–" : typeof v === "number" ? (Number.isInteger(v) ? String(v) : v.toPrecision(d)) : String(v));
+function esc(s) { return s.replace(/&/g, "&amp;").replace(/</g, "&lt;").replace(/>/g, "&gt;"); }
+function debounce(fn, ms) { let t = null; return (...a) => { clearTimeout(t); t = setTimeout(() => fn(...a), ms); }; }
+function toast(msg, bad = false) {
+  const t = $("#toast"); t.textContent = msg; t.className = "show" + (bad ? " bad" : "");
+  clearTimeout(toast.t); toast.t = setTimeout(() => { t.className = ""; }, bad ? 6000 : 2500);
+}
+function download(name, data, type) {
+  const url = URL.createObjectURL(data instanceof Blob ? data : new Blob([data], { type }));
+  const a = el("a", { href: url, download: name }); document.body.append(a); a.click(); a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 2000);
+}
+function baseName(p) { return (p || "untitled.toml").split("/").pop(); }
+
+// ------------------------------------------------------------------------------------ API
+async function api(path, body, opts = {}) {
+  const init = body === undefined ? {} : { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) };
+  let r;
+  try { r = await fetch(path, { ...init, signal: opts.signal }); }
+  catch (e) { if (e.name === "AbortError") return { ok: false, status: 0, cancelled: true, data: {} }; return { ok: false, status: 0, data: { errors: [{ message: "the studio server is not reachable" }] } }; }
+  let data = {};
+  try { data = await r.json(); } catch (e) { data = { errors: [{ message: `bad answer (${r.status})` }] }; }
+  return { ok: r.ok, status: r.status, cancelled: r.status === 409 && data.cancelled, data };
+}
+const busy = { n: 0, channel: null, timer: null };
+function setBusy(label, channel) {
+  busy.n += 1; busy.channel = channel; $("#busy").textContent = label + "…";
+  clearTimeout(busy.timer); busy.timer = setTimeout(() => { $("#btn-cancel").hidden = false; }, 300);
+}
+function clearBusy() {
+  busy.n = Math.max(0, busy.n - 1);
+  if (busy.n === 0) { $("#busy").textContent = ""; $("#btn-cancel").hidden = true; clearTimeout(busy.timer); }
+}
+$("#btn-cancel").addEventListener("click", () => { if (busy.channel) api("/api/cancel", { channel: busy.channel }); });
+function docBody(extra = {}) { return { text: code.value, source: S.source, seed: seedValue(), ...extra }; }
+function seedValue() { const v = $("#seed").value.trim(); return v === "" ? null : Math.max(0, parseInt(v, 10)); }
+function showErrors(target, errors) {
+  target.innerHTML = "";
+  for (const e of errors || []) target.append(el("div", { class: "errtext", text: (e.line ? `line ${e.line}: ` : "") + e.message }));
+}
+
+// ------------------------------------------------------------------------------------ editor
+const code = $("#code"), hl = $("#highlight"), gutter = $("#gutter");
+function highlightLine(line) {
+  let out = "", rest = line;
+  const m = /^(\s*)(\[\[?[^\]]*\]\]?)(.*)$/.exec(line);
+  if (m) return esc(m[1]) + `<span class="h">${esc(m[2])}</span>` + highlightValue(m[3]);
+  const k = /^(\s*)([A-Za-z0-9_."'+\-\[\]]+?)(\s*=)(.*)$/.exec(line);
+  if (k && !/^\s*#/.test(line)) { out = esc(k[1]) + `<span class="k">${esc(k[2])}</span>` + esc(k[3]); rest = k[4]; }
+  return out + highlightValue(rest);
+}
+function highlightValue(s) {
+  let out = "", i = 0;
+  while (i < s.length) {
+    const c = s[i];
+    if (c === "#") { out += `<span class="c">${esc(s.slice(i))}</span>`; break; }
+    if (c === '"' || c === "'") {
+      let j = i + 1; while (j < s.length && s[j] !== c) { if (s[j] === "\\" && c === '"') j++; j++; }
+      out += `<span class="s">${esc(s.slice(i, j + 1))}</span>`; i = j + 1; continue;
+    }
+    const n = /^(-?\d[\d_]*(\.\d+)?([eE][+-]?\d+)?|true|false|inf|nan)/.exec(s.slice(i));
+    if (n && (i === 0 || /[\s=\[,{(]/.test(s[i - 1]))) { out += `<span class="n">${esc(n[0])}</span>`; i += n[0].length; continue; }
+    out += esc(c); i++;
+  }
+  return out;
+}
+function errorLines() {
+  const m = new Map();
+  for (const e of (S.validation && S.validation.errors) || []) if (e.line) m.set(e.line, (m.get(e.line) ? m.get(e.line) + "\n" : "") + e.message);
+  return m;
+}
+function renderEditor() {
+  const lines = code.value.split("\n"), errs = errorLines();
+  hl.innerHTML = lines.map((l, i) => (errs.has(i + 1) ? `<span class="el">${highlightLine(l) || " "}</span>` : highlightLine(l))).join("\n") + "\n";
+  const g = document.createDocumentFragment();
+  lines.forEach((_, i) => {
+    const d = el("div", { text: String(i + 1), "data-line": i + 1 });
+    if (errs.has(i + 1)) { d.className = "err"; d.title = errs.get(i + 1); d.addEventListener("click", () => gotoLine(i + 1)); }
+    g.append(d);
+  });
+  gutter.innerHTML = ""; gutter.append(g);
+  syncScroll();
+}
+function syncScroll() { hl.scrollTop = code.scrollTop; hl.scrollLeft = code.scrollLeft; gutter.scrollTop = code.scrollTop; }
+code.addEventListener("scroll", syncScroll);
+function gotoLine(n) {
+  const lines = code.value.split("\n"); let a = 0;
+  for (let i = 0; i < n - 1 && i < lines.length; i++) a += lines[i].length + 1;
+  code.focus(); code.setSelectionRange(a, a + (lines[n - 1] || "").length);
+  code.scrollTop = Math.max(0, (n - 5) * 18);
+  syncScroll();
+}
+code.addEventListener("keydown", (e) => {
+  if (e.key === "Tab") { e.preventDefault(); document.execCommand("insertText", false, "  "); }
+  if ((e.ctrlKey || e.metaKey) && e.key === "s") { e.preventDefault(); save(false); }
+});
+code.addEventListener("input", () => { renderEditor(); changed(); });
+function setText(text, { keepUndo = false } = {}) {
+  if (keepUndo && document.activeElement !== null) {
+    const old = code.value; let a = 0, b = 0;
+    while (a < old.length && a < text.length && old[a] === text[a]) a++;
+    while (b < old.length - a && b < text.length - a && old[old.length - 1 - b] === text[text.length - 1 - b]) b++;
+    const focused = document.activeElement;
+    code.focus(); code.setSelectionRange(a, old.length - b);
+    if (!document.execCommand("insertText", false, text.slice(a, text.length - b))) code.setRangeText(text.slice(a, text.length - b));
+    if (focused && focused !== code) focused.focus();
+  } else code.value = text;
+  renderEditor();
+}
+function markSaved() { $("#docname").classList.toggle("modified", S.saved !== code.value); }
+
+// validation as you type
+let valSeq = 0;
+const validate = debounce(async () => {
+  const seq = ++valSeq;
+  const r = await api("/api/validate", { text: code.value, source: S.source });
+  if (seq !== valSeq || !r.ok) return;
+  S.validation = r.data; S.kind = r.data.kind;
+  $("#dockind").textContent = r.data.kind || "";
+  renderProblems(); renderEditor(); renderSliders();
+  if (S.pendingView) { S.pendingView = false; if ($("#autorun").checked) refreshView(); }
+}, 120);
+function renderProblems() {
+  const box = $("#problems"); box.innerHTML = "";
+  const v = S.validation; if (!v) return;
+  if (v.ok) { box.append(el("div", { class: "ok", text: `✓ valid ${v.kind} file (${S.source})` })); return; }
+  for (const e of v.errors) box.append(el("div", { class: "p", "data-line": e.line || "", text: (e.line ? `line ${e.line}: ` : "") + e.message, onclick: () => e.line && gotoLine(e.line) }));
+}
+function changed() {
+  markSaved(); validate(); saveHash();
+  S.pendingView = true; S.stale = { derive: true, grow: true };
+}
+// sliders: numbers of the text; a move edits the text through the server (comments kept)
+let sliderKeys = "";
+const slidersBusy = { inflight: false, next: null };
+function renderSliders() {
+  const list = (S.validation && S.validation.sliders) || [];
+  const keys = list.map((s) => s.key).join("|");
+  const box = $("#sliders");
+  if (keys === sliderKeys) {
+    for (const s of list) {
+      const row = box.querySelector(`[data-key="${CSS.escape(s.key)}"]`);
+      if (row && !row.contains(document.activeElement)) { row.querySelector("input[type=range]").value = s.value; row.querySelector("input[type=number]").value = s.value; }
+    }
+    return;
+  }
+  sliderKeys = keys; box.innerHTML = "";
+  if (!list.length) box.append(el("em", { text: "no numbers to slide in this text" }));
+  for (const s of list) {
+    const range = el("input", { type: "range", min: s.min, max: s.max, step: s.step, value: s.value });
+    const num = el("input", { type: "number", min: s.min, step: s.step, value: s.value });
+    const apply = (v) => { num.value = v; range.value = v; setValue(s.key, s.int ? parseInt(v, 10) : parseFloat(v)); };
+    range.addEventListener("input", () => apply(range.value));
+    num.addEventListener("change", () => apply(num.value));
+    box.append(el("div", { class: "sl", "data-key": s.key, title: `line ${s.line}` }, el("span", { class: "k", text: s.key, onclick: () => gotoLine(s.line) }), range, num));
+  }
+}
+async function setValue(key, value) {
+  if (!Number.isFinite(value)) return;
+  if (slidersBusy.inflight) { slidersBusy.next = [key, value]; return; }
+  slidersBusy.inflight = true;
+  const r = await api("/api/set", { text: code.value, key, value });
+  slidersBusy.inflight = false;
+  if (r.ok) { setText(r.data.text, { keepUndo: true }); changed(); }
+  else toast(r.data.errors.map((e) => e.message).join("\n"), true);
+  if (slidersBusy.next) { const [k, v] = slidersBusy.next; slidersBusy.next = null; setValue(k, v); }
+}
+
+// ------------------------------------------------------------------------------------ files
+async function openFile(path) {
+  const r = await api(`/api/file?path=${encodeURIComponent(path)}`);
+  if (!r.ok) { toast(r.data.errors.map((e) => e.message).join("\n"), true); return false; }
+  loadDoc(r.data.text, r.data.path, r.data.text);
+  return true;
+}
+function loadDoc(text, path, saved) {
+  S.path = path; S.source = path || "untitled.toml"; S.saved = saved;
+  $("#docname").textContent = S.source; setText(text); S.derive = S.grow = null;
+  $("#r-out").value = defaultOut();
+  changed();
+}
+async function openDefault() {
+  const r = await api("/api/default");
+  loadDoc(r.data.text, null, null); S.source = "paper.toml"; $("#docname").textContent = "paper.toml (embedded default)"; changed();
+}
+async function save(as) {
+  let path = S.path;
+  if (as || !path) { path = await pickPath("Save as", path || "untitled.toml", true); if (!path) return; }
+  let r = await api("/api/file", { path, text: code.value, overwrite: !as || path === S.path });
+  if (r.status === 409 && confirm(`${path} exists. Replace it?`)) r = await api("/api/file", { path, text: code.value, overwrite: true });
+  if (!r.ok) { toast(r.data.errors.map((e) => e.message).join("\n"), true); return; }
+  S.path = r.data.path; S.source = r.data.path; S.saved = code.value;
+  $("#docname").textContent = S.source; markSaved(); toast(`saved ${S.path}`); validate(); saveHash();
+}
+$("#btn-save").addEventListener("click", () => save(false));
+$("#btn-saveas").addEventListener("click", () => save(true));
+$("#btn-open").addEventListener("click", async () => {
+  const p = await pickPath("Open", "", false); if (!p) return;
+  if (p.kind) { setTab("results"); openResult(p.path); } else openFile(p.path);
+});
+$("#examples").addEventListener("change", (e) => { if (e.target.value) openFile(e.target.value); e.target.value = ""; });
+
+// the file dialog (open and save as)
+function pickPath(title, initial, saving) {
+  const dlg = $("#dlg");
+  $("#dlg-title").textContent = title; $("#dlg-save-row").hidden = !saving; $("#dlg-ok").hidden = !saving;
+  $("#dlg-name").value = saving ? initial : ""; $("#dlg-msg").textContent = "";
+  const start = saving && initial.includes("/") ? initial.slice(0, initial.lastIndexOf("/")) : "";
+  return new Promise((resolve) => {
+    let done = false;
+    const finish = (v) => { if (!done) { done = true; dlg.close(); resolve(v); } };
+    const list = async (dir) => {
+      const r = await api(`/api/files?path=${encodeURIComponent(dir)}`);
+      if (!r.ok) { $("#dlg-msg").textContent = r.data.errors[0].message; return; }
+      $("#dlg-path").textContent = "/" + r.data.path;
+      const box = $("#dlg-list"); box.innerHTML = "";
+      if (r.data.parent !== null) box.append(el("div", { class: "dir", text: "..", onclick: () => list(r.data.parent) }));
+      for (const e of r.data.entries) {
+        const row = el("div", { class: e.type, text: e.name }, e.kind ? el("span", { class: "kind", text: e.kind }) : null);
+        row.addEventListener("click", () => {
+          if (e.type === "dir" && e.kind && !saving) finish({ path: e.path, kind: e.kind });
+          else if (e.type === "dir") list(e.path);
+          else if (saving) $("#dlg-name").value = e.path;
+          else finish({ path: e.path, kind: null });
+        });
+        box.append(row);
+      }
+      if (saving) { const n = $("#dlg-name"); const base = n.value.split("/").pop(); n.value = (r.data.path ? r.data.path + "/" : "") + base; }
+    };
+    $("#dlg-ok").onclick = (ev) => { ev.preventDefault(); finish($("#dlg-name").value.trim() || null); };
+    $("#dlg-cancel").onclick = (ev) => { ev.preventDefault(); finish(null); };
+    dlg.onclose = () => finish(null);
+    list(start); dlg.showModal();
+  });
+}
+
+// ------------------------------------------------------------------------------------ tabs
+function setTab(t) {
+  S.tab = t;
+  for (const b of document.querySelectorAll("#tabs button")) b.classList.toggle("active", b.dataset.tab === t);
+  for (const v of document.querySelectorAll(".view")) v.classList.toggle("active", v.id === `view-${t}`);
+  if (t === "results" && !$("#f-list").childElementCount) listResults(S.resultsPath);
+  if ((t === "derive" || t === "grow") && (!S[t] || (S.stale && S.stale[t]))) refreshView();
+  if (t === "run" && S.run) drawRunFrame();
+  saveHash();
+}
+for (const b of document.querySelectorAll("#tabs button")) b.addEventListener("click", () => { if (S.tab === b.dataset.tab && b.dataset.tab !== "results") refreshView(); else setTab(b.dataset.tab); });
+function refreshView() {
+  if (S.stale) S.stale[S.tab] = false;
+  if (S.tab === "derive") runDerive();
+  else if (S.tab === "grow") runGrow();
+  else if (S.tab === "run" && $("#autorun").checked && S.run && S.run.live) startRun();
+}
+$("#seed").addEventListener("change", () => { S.derive = S.grow = null; saveHash(); refreshView(); });
+$("#autorun").addEventListener("change", () => { if ($("#autorun").checked) refreshView(); });
+
+// ------------------------------------------------------------------------------------ derive
+let deriveSeq = 0;
+async function runDerive() {
+  const seq = ++deriveSeq; setBusy("deriving", "derive");
+  const r = await api("/api/derive", docBody({ channel: "derive" }));
+  clearBusy();
+  if (seq !== deriveSeq || r.cancelled) return;
+  if (!r.ok) { S.derive = null; showErrors($("#d-info"), r.data.errors); $("#d-before").textContent = $("#d-after").textContent = ""; return; }
+  S.derive = r.data;
+  const n = r.data.iterations;
+  $("#d-step").max = n; S.dstep = Math.min(S.dstep, n);
+  if (S.dstep === 0 && n > 0 && !S.restoring) S.dstep = n;
+  drawDerive();
+}
+function moduleSpans(text, ops, modules) {
+  const frag = document.createDocumentFragment();
+  const names = [...modules].sort((a, b) => b.length - a.length);
+  let i = 0, k = 0;
+  while (i < text.length && k < 4000) {
+    let name = names.find((m) => text.startsWith(m, i)) || text[i];
+    let j = i + name.length;
+    if (text[j] === "(") { const c = text.indexOf(")", j); j = c < 0 ? text.length : c + 1; }
+    frag.append(el("span", { class: `op-${ops[name] || (/[\[\]]/.test(name) ? "push" : "noop")}`, text: text.slice(i, j) }));
+    i = j; k++;
+  }
+  if (i < text.length) frag.append(document.createTextNode(text.slice(i)));
+  return frag;
+}
+function drawDerive() {
+  const d = S.derive; if (!d) return;
+  const i = S.dstep, st = d.steps[i], prev = d.steps[Math.max(0, i - 1)];
+  $("#d-step").value = i;
+  $("#d-label").textContent = `iteration ${i} / ${d.iterations}`;
+  const pred = d.predicted_lengths ? ` · predicted length ${d.predicted_lengths[i].toLocaleString()}` : " · lengths not predictable (context, guards or stochastic rules)";
+  let size = "";
+  if (d.network_size && i === d.iterations) size = ` · network at most ${d.network_size.masses_at_most} masses (${d.network_size.fixed} inputs and anchors), ${d.network_size.springs_at_most} springs`;
+  $("#d-info").textContent = `seed ${d.seed} · length ${st.length.toLocaleString()}${pred}${size}`;
+  $("#d-before-h").textContent = i === 0 ? "axiom" : `word ${i - 1} (before step ${i}), ${prev.length.toLocaleString()} modules`;
+  $("#d-after-h").textContent = `word ${i}, ${st.length.toLocaleString()} modules${st.truncated ? " (shown in part)" : ""}`;
+  const b = $("#d-before"), a = $("#d-after");
+  b.innerHTML = ""; a.innerHTML = "";
+  b.append(moduleSpans(i === 0 ? st.text : prev.text, d.symbols, d.modules));
+  a.append(moduleSpans(st.text, d.symbols, d.modules));
+  if (st.truncated) a.append(el("span", { class: "info", text: " …" }));
+  // counts per iteration
+  const syms = [...new Set(d.steps.flatMap((s) => Object.keys(s.counts)))].sort();
+  const head = el("tr", {}, el("th", { text: "iter." }), el("th", { text: "length" }), d.predicted_lengths ? el("th", { text: "predicted" }) : null, ...syms.map((s) => el("th", { class: `op-${d.symbols[s] || ""}`, text: s })));
+  const rows = d.steps.map((s, j) => el("tr", { class: j === i ? "cur" : "", onclick: () => { S.dstep = j; drawDerive(); saveHash(); } },
+    el("td", { text: j }), el("td", { text: s.length.toLocaleString() }), d.predicted_lengths ? el("td", { text: d.predicted_lengths[j].toLocaleString() }) : null,
+    ...syms.map((x) => el("td", { text: (s.counts[x] || 0).toLocaleString() }))));
+  const t = el("table", { id: "d-table" }, head, ...rows);
+  $("#d-counts").innerHTML = ""; $("#d-counts").append(t);
+  drawLengthChart(d, i);
+}
+function drawLengthChart(d, cur) {
+  const box = $("#d-chart"); box.innerHTML = "";
+  const W = 360, H = 200, n = d.steps.length, maxL = Math.max(...d.steps.map((s) => s.length), 1);
+  const log = maxL > 1000;
+  const y = (v) => H - 24 - (H - 40) * (log ? Math.log10(Math.max(v, 1)) / Math.log10(maxL) : v / maxL);
+  const svg = sv("svg", { viewBox: `0 0 ${W} ${H}`, class: "viewsvg", "data-title": "derivation" }, box);
+  sv("rect", { x: 0, y: 0, width: W, height: H, fill: "#fff" }, svg);
+  const bw = (W - 50) / n;
+  d.steps.forEach((s, j) => {
+    const r = sv("rect", { x: 40 + j * bw + 1, y: y(s.length), width: Math.max(1, bw - 2), height: H - 24 - y(s.length), fill: j === cur ? "#1b6ac9" : "#90caf9" }, svg);
+    r.addEventListener("click", () => { S.dstep = j; drawDerive(); });
+    if (n <= 20) sv("text", { x: 40 + (j + 0.5) * bw, y: H - 10, "text-anchor": "middle" }, svg).textContent = j;
+  });
+  sv("text", { x: 4, y: 14 }, svg).textContent = `word length${log ? " (log)" : ""}, max ${maxL.toLocaleString()}`;
+}
+$("#d-step").addEventListener("input", (e) => { S.dstep = +e.target.value; drawDerive(); saveHash(); });
+$("#d-first").addEventListener("click", () => { S.dstep = 0; drawDerive(); saveHash(); });
+$("#d-prev").addEventListener("click", () => { S.dstep = Math.max(0, S.dstep - 1); drawDerive(); saveHash(); });
+$("#d-next").addEventListener("click", () => { if (S.derive) { S.dstep = Math.min(S.derive.iterations, S.dstep + 1); drawDerive(); saveHash(); } });
+let dTimer = null;
+$("#d-play").addEventListener("click", () => {
+  if (dTimer) { clearInterval(dTimer); dTimer = null; $("#d-play").textContent = "play"; return; }
+  if (!S.derive) return;
+  if (S.dstep >= S.derive.iterations) S.dstep = 0;
+  $("#d-play").textContent = "pause";
+  dTimer = setInterval(() => {
+    if (!S.derive || S.dstep >= S.derive.iterations) { clearInterval(dTimer); dTimer = null; $("#d-play").textContent = "play"; return; }
+    S.dstep++; drawDerive();
+  }, 700);
+});
+
+// ------------------------------------------------------------------------------------ grow
+let growSeq = 0;
+async function runGrow() {
+  const seq = ++growSeq; setBusy("growing", "grow");
+  const bseed = $("#g-bseed").value.trim();
+  const r = await api("/api/grow", docBody({ channel: "grow", baselines: $("#g-baselines").checked, baseline_seed: bseed === "" ? null : parseInt(bseed, 10) }));
+  clearBusy();
+  if (seq !== growSeq || r.cancelled) return;
+  if (!r.ok) { S.grow = null; $("#g-figure").innerHTML = ""; showErrors($("#g-figure"), r.data.errors); $("#g-stats").textContent = ""; $("#g-events").innerHTML = ""; return; }
+  const g = r.data; S.grow = g;
+  g.nFixed = g.trace.kinds.filter((k) => k !== 0).length;
+  const E = g.events ? g.events.length : 0;
+  $("#g-step").max = E;
+  S.gstep = S.restoring ? Math.min(S.gstep, E) : E;
+  renderEvents(); drawGrow(); renderBaselines(); saveHash();
+}
+function worldBox(points, region, pad = 1.5) {
+  let xs = points.map((p) => p[0]), ys = points.map((p) => p[1]);
+  if (region) {
+    if (region.shape === "disc") { xs.push(region.center[0] - region.radius, region.center[0] + region.radius); ys.push(region.center[1] - region.radius, region.center[1] + region.radius); }
+    else { xs.push(region.min[0], region.max[0]); ys.push(region.min[1], region.max[1]); }
+  }
+  const x0 = Math.min(...xs) - pad, x1 = Math.max(...xs) + pad, y0 = Math.min(...ys) - pad, y1 = Math.max(...ys) + pad;
+  return { x0, y0, w: x1 - x0, h: y1 - y0 };
+}
+function makeWorldSvg(box, b, title) {
+  box.innerHTML = "";
+  const svg = sv("svg", { viewBox: `${b.x0} ${-(b.y0 + b.h)} ${b.w} ${b.h}`, preserveAspectRatio: "xMidYMid meet", class: "viewsvg", "data-title": title }, box);
+  sv("rect", { x: b.x0, y: -(b.y0 + b.h), width: b.w, height: b.h, fill: "#fff" }, svg);
+  const g = sv("g", { transform: "scale(1,-1)" }, svg);
+  return { svg, g, scale: b.w };
+}
+function armPoints(arm, angles) {
+  const [l1, l2] = arm.segments, [sx, sy] = arm.shoulder, t1 = angles[0], t12 = angles[0] + angles[1];
+  const ex = sx + l1 * Math.cos(t1), ey = sy + l1 * Math.sin(t1);
+  return [[sx, sy], [ex, ey], [ex + l2 * Math.cos(t12), ey + l2 * Math.sin(t12)]];
+}
+function drawArm(g, arm, angles) {
+  const p = armPoints(arm, angles);
+  return sv("polyline", { class: "arm", points: p.map((q) => q.join(",")).join(" ") }, g);
+}
+function drawRegion(g, region) {
+  if (!region) return;
+  if (region.shape === "disc") sv("circle", { class: "region", cx: region.center[0], cy: region.center[1], r: region.radius }, g);
+  else sv("rect", { class: "region", x: region.min[0], y: region.min[1], width: region.max[0] - region.min[0], height: region.max[1] - region.min[1] }, g);
+}
+function massShape(g, kind, x, y, r) {
+  if (kind === 0) return sv("circle", { class: "mass free", cx: x, cy: y, r }, g);
+  if (kind === 1) return sv("rect", { class: "mass input", x: x - r, y: y - r, width: 2 * r, height: 2 * r }, g);
+  return sv("path", { class: "mass anchor", d: `M${x - r * 1.2},${y - r} L${x + r * 1.2},${y - r} L${x},${y + r * 1.3} Z` }, g);
+}
+const KIND = { free: 0, input: 1, anchor: 2 };
+function currentBefore(g, k) { // the current mass before event k
+  if (k > 0) return g.events[k - 1].current;
+  const ev = g.events[0]; if (!ev) return 0;
+  let best = 0, bd = Infinity;
+  g.trace.positions.slice(0, g.nFixed).forEach((p, i) => { const d = Math.hypot(p[0] - ev.before[0], p[1] - ev.before[1]); if (d < bd) { bd = d; best = i; } });
+  return best;
+}
+function drawGrow() {
+  const g = S.grow; if (!g) return;
+  const box = $("#g-figure"), k = S.gstep, E = g.events ? g.events.length : 0;
+  const finished = k >= E;
+  const pos = g.trace.positions;
+  const arm0 = g.grown.network.arm ? armPoints(g.grown.network.arm, g.grown.network.arm.angles_deg.map((a) => (a * Math.PI) / 180)) : [];
+  const b = worldBox(pos.concat(arm0), null, 2);
+  const { g: w, scale } = makeWorldSvg(box, b, "growth");
+  const r = Math.max(0.12, scale / 90);
+  drawRegion(w, g.region);
+  const net = g.grown.network;
+  if (net.arm) drawArm(w, net.arm, net.arm.angles_deg.map((a) => (a * Math.PI) / 180));
+  // masses and springs present after k events (builder indices)
+  let nm = g.nFixed; const springs = [];
+  const last = finished ? null : g.events[k - 1] || null;
+  if (g.events) for (let i = 0; i < k; i++) { const ev = g.events[i]; if (ev.new_mass !== null) nm = Math.max(nm, ev.new_mass + 1); for (const s of ev.new_springs) springs.push([s, i]); }
+  else { nm = pos.length; g.trace.springs.forEach((s) => springs.push([s, -1])); }
+  const springIndex = new Map(g.trace.springs.map((s, i) => [s[0] + "," + s[1], i]));
+  for (const [s, i] of springs) {
+    const a = pos[s[0]], c = pos[s[1]], bi = springIndex.get(s[0] + "," + s[1]);
+    const pruned = g.trace.spring_index[bi] < 0;
+    const line = sv("line", { class: "spring" + (last && i === k - 1 ? " new" : ""), x1: a[0], y1: a[1], x2: c[0], y2: c[1], "data-spring": bi, "stroke-dasharray": pruned ? "4 3" : null }, w);
+    hookInspect(line, () => springInfo(g.grown, g.trace.spring_index[bi], bi, g));
+  }
+  for (let m = 0; m < nm; m++) {
+    const p = pos[m];
+    const shape = massShape(w, g.trace.kinds[m], p[0], p[1], r);
+    if (last && last.new_mass === m) shape.classList.add("new");
+    if (g.trace.network_index[m] < 0) shape.setAttribute("opacity", "0.4");
+    shape.setAttribute("data-mass", m);
+    hookInspect(shape, () => massInfo(g.grown, g.trace.network_index[m], m, g));
+  }
+  // interpreter: ring of the last instruction, position and heading after it
+  if (g.events && E > 0) {
+    const ev = finished ? g.events[E - 1] : g.events[Math.max(0, k - 1)];
+    const shown = k > 0 ? ev : null;
+    if (shown && shown.ring) {
+      const sym = shown.module.split("(")[0], ins = (g.instructions || {})[sym] || {};
+      let c = shown.before;
+      if (shown.op === "spring" && ins.mode !== "ring") c = pos[currentBefore(g, k - 1)] || c;
+      const [r1, r2] = [shown.ring[0], shown.ring[1] === null ? Math.max(b.w, b.h) : shown.ring[1]];
+      if (!finished) sv("path", { class: "ring", d: ringPath(c[0], c[1], r1, r2) }, w);
+    }
+    const at = k > 0 ? ev.after : g.events[0].before, hd = ((k > 0 ? ev.heading_after : g.events[0].heading_before) * Math.PI) / 180;
+    if (!finished) {
+      const L = r * 4.2, W = r * 2;
+      const tip = [at[0] + L * Math.cos(hd), at[1] + L * Math.sin(hd)];
+      const l = [at[0] - W * Math.sin(hd), at[1] + W * Math.cos(hd)], rr = [at[0] + W * Math.sin(hd), at[1] - W * Math.cos(hd)];
+      sv("path", { class: "turtle", d: `M${tip} L${l} L${rr} Z` }, w).setAttribute("data-testid", "turtle");
+      if (shown && shown.skipped) {
+        const q = r * 2.5;
+        sv("path", { class: "skipmark", d: `M${at[0] - q},${at[1] - q} L${at[0] + q},${at[1] + q} M${at[0] - q},${at[1] + q} L${at[0] + q},${at[1] - q}` }, w);
+      }
+    }
+  }
+  const skipped = g.events ? g.events.slice(0, k).filter((e) => e.skipped).length : 0;
+  $("#g-step").value = k;
+  const ev = g.events && k > 0 ? g.events[k - 1] : null;
+  $("#g-label").textContent = g.events ? `instruction ${k} / ${E}${ev ? ` · ${ev.module} (${ev.op})${ev.skipped ? " skipped" : ""}` : ""}${skipped ? ` · ${skipped} skipped` : ""}` : `${g.n_events} instructions: too many to animate, finished network shown`;
+  for (const row of document.querySelectorAll("#g-events div")) {
+    const i = +row.dataset.i; row.classList.toggle("cur", i === k - 1); row.classList.toggle("future", i >= k);
+  }
+  const cur = document.querySelector("#g-events div.cur"); if (cur) cur.scrollIntoView({ block: "nearest" });
+  $("#g-stats").textContent = finished ? `finished network (seed ${g.seed})\n${g.grown.stats_text}` : "";
+  if (S.sel) reselect();
+}
+function ringPath(cx, cy, r1, r2) {
+  const c = (r) => `M${cx + r},${cy} A${r},${r} 0 1,0 ${cx - r},${cy} A${r},${r} 0 1,0 ${cx + r},${cy} Z`;
+  return c(r2) + (r1 > 0 ? " " + c(r1) : "");
+}
+function renderEvents() {
+  const g = S.grow, box = $("#g-events"); box.innerHTML = "";
+  if (!g.events) { box.append(el("div", { text: `${g.n_events} instructions (not listed)` })); return; }
+  const frag = document.createDocumentFragment();
+  g.events.forEach((ev, i) => {
+    let what = ev.op;
+    if (ev.skipped) what = `skipped: ${ev.skipped}`;
+    else if (ev.new_mass !== null) what = `mass ${ev.new_mass}` + (ev.new_springs.length ? `, spring ${ev.new_springs.map((s) => s.join("–")).join(", ")}` : "");
+    else if (ev.new_springs.length) what = `spring ${ev.new_springs.map((s) => s.join("–")).join(", ")}`;
+    else if (ev.op === "jump") what = `jump to mass ${ev.current}`;
+    frag.append(el("div", { "data-i": i, class: ev.skipped ? "skip" : "", title: ev.skipped || "", text: `${String(i).padStart(4)} ${ev.module.padEnd(4)} ${what}`, onclick: () => { S.gstep = i + 1; stopGrowPlay(); drawGrow(); saveHash(); } }));
+  });
+  box.append(frag);
+}
+// hover / select a mass or spring
+function hookInspect(node, info) {
+  node.addEventListener("mouseenter", () => { if (!S.sel) showInspect(info()); node.classList.add("hot"); });
+  node.addEventListener("mouseleave", () => { if (!S.sel) $("#g-inspect").innerHTML = "<em>Hover or click a mass or spring.</em>"; if (!S.sel || S.sel.node !== node) node.classList.remove("hot"); });
+  node.addEventListener("click", (e) => {
+    e.stopPropagation();
+    if (S.sel && S.sel.node) S.sel.node.classList.remove("hot");
+    S.sel = { node, info, key: node.getAttribute("data-spring") !== null ? "s" + node.getAttribute("data-spring") : "m" + node.getAttribute("data-mass"), svg: node.ownerSVGElement };
+    node.classList.add("hot"); showInspect(info());
+  });
+}
+function reselect() {
+  const sel = S.sel, fig = $("#g-figure");
+  const attr = sel.key[0] === "s" ? `[data-spring="${sel.key.slice(1)}"]` : `[data-mass="${sel.key.slice(1)}"]`;
+  const node = fig.querySelector(attr);
+  if (node && sel.svg && !fig.contains(sel.svg)) { S.sel.node = node; S.sel.svg = node.ownerSVGElement; node.classList.add("hot"); }
+}
+document.addEventListener("click", (e) => { if (S.sel && e.target.closest && e.target.closest("svg") && !e.target.closest(".spring,.mass")) { S.sel.node.classList.remove("hot"); S.sel = null; } });
+function showInspect(rows) {
+  const box = $("#g-inspect"); box.innerHTML = "";
+  box.append(el("strong", { text: rows.title }));
+  box.append(el("table", {}, ...rows.rows.map(([k, v]) => el("tr", {}, el("td", { class: "l", text: k }), el("td", { text: v })))));
+}
+function springInfo(payload, netIndex, builderIndex, g) {
+  const net = payload.network;
+  if (netIndex === undefined || netIndex === null || netIndex < 0) return { title: `spring ${builderIndex} (pruned)`, rows: [] };
+  const s = net.springs[netIndex], a = net.masses[s.a], b = net.masses[s.b];
+  const len = Math.hypot(a.x - b.x, a.y - b.y);
+  const rows = [["masses", `${s.a} – ${s.b}`], ["rest_length", fmt(s.rest_length, 4)], ["k1", fmt(s.k1, 4)], ["k3", fmt(s.k3, 4)], ["d1", fmt(s.d1, 4)], ["d3", fmt(s.d3, 4)], ["length", fmt(len, 4)]];
+  if (g && builderIndex !== null) { const ev = g.events && g.events.find((e) => e.new_springs.some((p) => p[0] === g.trace.springs[builderIndex][0] && p[1] === g.trace.springs[builderIndex][1])); if (ev) rows.push(["made by", `#${ev.index} ${ev.module}`]); }
+  return { title: `spring ${netIndex}`, rows };
+}
+function massInfo(payload, netIndex, builderIndex, g) {
+  const net = payload.network;
+  if (netIndex === undefined || netIndex === null || netIndex < 0) return { title: `mass ${builderIndex} (pruned: never attached)`, rows: [] };
+  const m = net.masses[netIndex];
+  const degree = net.springs.filter((s) => s.a === netIndex || s.b === netIndex).length;
+  const rows = [["id", m.id], ["kind", m.kind], ["x", fmt(m.x, 4)], ["y", fmt(m.y, 4)], ["m", fmt(m.m)], ["springs", degree]];
+  if (m.kind === "input") rows.push(["segment", m.segment], ["at", m.at], ["offset", m.offset]);
+  if (g && builderIndex !== null && g.events) { const ev = g.events.find((e) => e.new_mass === builderIndex); if (ev) rows.push(["made by", `#${ev.index} ${ev.module}`]); }
+  return { title: `mass ${netIndex}`, rows };
+}
+function drawNetwork(box, payload, title, region) {
+  const net = payload.network;
+  const pts = net.masses.map((m) => [m.x, m.y]);
+  const b = worldBox(pts.concat(net.arm ? armPoints(net.arm, net.arm.angles_deg.map((a) => (a * Math.PI) / 180)) : []), null, 2);
+  const { g: w, scale } = makeWorldSvg(box, b, title);
+  const r = Math.max(0.12, scale / 90);
+  drawRegion(w, region);
+  if (net.arm) drawArm(w, net.arm, net.arm.angles_deg.map((a) => (a * Math.PI) / 180));
+  net.springs.forEach((s, i) => { const a = net.masses[s.a], c = net.masses[s.b]; hookInspect(sv("line", { class: "spring", x1: a.x, y1: a.y, x2: c.x, y2: c.y, "data-spring": i }, w), () => springInfo(payload, i, null, null)); });
+  net.masses.forEach((m, i) => { const sh = massShape(w, KIND[m.kind], m.x, m.y, r); sh.setAttribute("data-mass", i); hookInspect(sh, () => massInfo(payload, i, null, null)); });
+  return w;
+}
+function statLine(st) {
+  return `${st.masses.total} masses, ${st.springs.total} springs · median length ${fmt(st.length.median)} · mean degree ${fmt(st.degree.all.mean)} · crossings ${st.crossings}`;
+}
+function renderBaselines() {
+  const row = $("#g-baseline-row"), g = S.grow;
+  row.hidden = !(g && g.baselines);
+  row.innerHTML = "";
+  if (!g || !g.baselines) return;
+  const items = [["grown", g.grown], ["delaunay", g.baselines.delaunay], ["uniform", g.baselines.uniform]];
+  for (const [name, p] of items) {
+    const fig = el("div", { class: "figure", "data-baseline": name });
+    const col = el("div", {}, el("h4", { text: name === "grown" ? `grown (seed ${g.seed})` : `${name} --like grown (seed ${g.baselines.seed})` }), fig);
+    row.append(col);
+    if (p.error) { fig.append(el("div", { class: "errtext", text: p.error })); continue; }
+    drawNetwork(fig, p, name, g.region);
+    col.append(el("div", { class: "info", text: statLine(p.stats) }));
+  }
+}
+$("#g-step").addEventListener("input", (e) => { S.gstep = +e.target.value; stopGrowPlay(); drawGrow(); saveHash(); });
+$("#g-first").addEventListener("click", () => { S.gstep = 0; drawGrow(); saveHash(); });
+$("#g-prev").addEventListener("click", () => { S.gstep = Math.max(0, S.gstep - 1); stopGrowPlay(); drawGrow(); saveHash(); });
+$("#g-next").addEventListener("click", () => { if (S.grow && S.grow.events) { S.gstep = Math.min(S.grow.events.length, S.gstep + 1); drawGrow(); saveHash(); } });
+$("#g-last").addEventListener("click", () => { if (S.grow && S.grow.events) { S.gstep = S.grow.events.length; stopGrowPlay(); drawGrow(); saveHash(); } });
+$("#g-baselines").addEventListener("change", () => runGrow());
+$("#g-bseed").addEventListener("change", () => { if ($("#g-baselines").checked) runGrow(); });
+let gTimer = null;
+function stopGrowPlay() { if (gTimer) { clearInterval(gTimer); gTimer = null; } $("#g-play").textContent = "play"; }
+$("#g-play").addEventListener("click", () => {
+  if (gTimer) { stopGrowPlay(); return; }
+  const g = S.grow; if (!g || !g.events) return;
+  if (S.gstep >= g.events.length) S.gstep = 0;
+  $("#g-play").textContent = "pause";
+  gTimer = setInterval(() => {
+    if (!S.grow || S.gstep >= S.grow.events.length) { stopGrowPlay(); return; }
+    S.gstep++; drawGrow();
+  }, 1000 / +$("#g-speed").value);
+});
+$("#g-speed").addEventListener("change", () => { if (gTimer) { stopGrowPlay(); $("#g-play").click(); } });
+
+// ------------------------------------------------------------------------------------ run
+const PHASES = ["grow", "learn and run", "metrics", "figures", "animation", "report", "positions"];
+let runJob = null, runPlay = null, runPlot = null;
+function defaultOut() {
+  const d = new Date(), p = (n) => String(n).padStart(2, "0");
+  const stem = baseName(S.source).replace(/\.toml$/, "");
+  return `runs/studio-${stem}-${d.getFullYear()}${p(d.getMonth() + 1)}${p(d.getDate())}-${p(d.getHours())}${p(d.getMinutes())}${p(d.getSeconds())}`;
+}
+async function startRun() {
+  if (runJob) { api(`/api/jobs/${runJob}/cancel`, {}); return; }
+  const body = docBody({ out: $("#r-save").checked ? $("#r-out").value.trim() : null, gif: $("#r-gif").checked });
+  const prog = $("#r-progress"); prog.innerHTML = ""; $("#r-note").textContent = "";
+  const r = await api("/api/run", body);
+  if (!r.ok) { showErrors(prog, r.data.errors); return; }
+  runJob = r.data.job; setRunButton(true);
+  const started = performance.now();
+  const seen = [];
+  const es = new EventSource(`/api/jobs/${runJob}/events`);
+  es.onmessage = async (m) => {
+    const ev = JSON.parse(m.data);
+    if (ev.type === "progress") {
+      seen.push(ev);
+      prog.innerHTML = "";
+      seen.forEach((p, i) => prog.append(el("span", { class: "ph " + (i === seen.length - 1 && p.phase !== "done" ? "now" : "done"), text: `${p.phase === "done" ? "✓ done" : p.phase} ${p.t.toFixed(2)} s` })));
+    } else if (ev.type === "state") {
+      prog.append(el("span", { class: "ph now", text: "starting" }));
+    } else if (ev.type === "end") {
+      es.close(); const id = runJob; runJob = null; setRunButton(false);
+      if (ev.state === "done") {
+        const res = await api(`/api/jobs/${id}/result`);
+        if (res.ok) { res.data.live = true; showRun(res.data); $("#r-out").value = defaultOut(); }
+        prog.append(el("span", { class: "ph done", text: `(${((performance.now() - started) / 1000).toFixed(1)} s)` }));
+      } else if (ev.state === "cancelled") prog.append(el("span", { class: "ph err", text: "cancelled" }));
+      else { prog.append(...(ev.errors || []).map((e) => el("div", { class: "errtext", text: (e.line ? `line ${e.line}: ` : "") + e.message }))); }
+    }
+  };
+  es.onerror = () => { if (runJob === null) es.close(); };
+}
+function setRunButton(running) { const b = $("#r-run"); b.textContent = running ? "Cancel run" : "Run experiment"; b.classList.toggle("running", running); }
+$("#r-run").addEventListener("click", startRun);
+$("#r-save").addEventListener("change", () => { $("#r-out").disabled = !$("#r-save").checked; });
+function showRun(data) {
+  stopRunPlay();
+  S.run = data; S.runFrame = 0;
+  const n = data.frames.time.length;
+  $("#r-frame").max = Math.max(0, n - 1); $("#r-frame").value = 0;
+  $("#r-note").textContent = [data.path ? `run directory: ${data.path}` : "not saved", data.note].filter(Boolean).join(" · ");
+  renderMetrics(data); drawErrorPlot(data); buildRunScene(data); drawRunFrame(); setTab("run");
+}
+function buildRunScene(d) {
+  const box = $("#r-figure");
+  const net = d.network, pos0 = net.masses.map((m) => [m.x, m.y]);
+  const eff = d.frames.effector || [];
+  const b = worldBox(pos0.concat(d.target_path, eff.filter((_, i) => i % 10 === 0), [d.arm.shoulder]), null, 2);
+  const { svg, g: w, scale } = makeWorldSvg(box, b, "run");
+  const r = Math.max(0.12, scale / 90);
+  sv("polygon", { class: "target", points: d.target_path.map((p) => p.join(",")).join(" ") }, w);
+  const trail = sv("polyline", { class: "trail", points: "" }, w);
+  const arm = sv("polyline", { class: "arm", points: "" }, w);
+  const springs = net.springs.map((s) => sv("line", { class: "spring" }, w));
+  const masses = net.masses.map((m) => sv("circle", { class: `mass ${m.kind}`, r }, w));
+  const blow = sv("g", {}, w);
+  const fs = `font-size:${(b.h / 32).toFixed(3)}px`;
+  const label = sv("text", { x: b.x0 + b.w * 0.02, y: -(b.y0 + b.h) + b.h * 0.05, style: fs, "data-testid": "run-time" }, svg);
+  const blowLabel = sv("text", { class: "blow", x: b.x0 + b.w * 0.02, y: -(b.y0 + b.h) + b.h * 0.1, style: fs }, svg);
+  const rest = net.springs.map((s) => s.rest_length);
+  const inputs = net.masses.map((m, i) => [m, i]).filter(([m]) => m.kind === "input");
+  S.scene = { svg, trail, arm, springs, masses, blow, label, blowLabel, rest, inputs, r, pos0 };
+}
+function strainColor(e) {
+  const t = Math.max(-1, Math.min(1, e / 0.15));
+  if (t >= 0) return `rgb(${Math.round(140 + 115 * t)},${Math.round(140 - 110 * t)},${Math.round(140 - 110 * t)})`;
+  return `rgb(${Math.round(140 + 110 * t)},${Math.round(140 + 20 * t)},${Math.round(140 - 100 * t)})`;
+}
+function attach(arm, angles, m) {
+  const [sx, sy] = arm.shoulder, [l1, l2] = arm.segments;
+  const phi = m.segment === 0 ? angles[0] : angles[0] + angles[1];
+  const base = m.segment === 0 ? [sx, sy] : [sx + l1 * Math.cos(angles[0]), sy + l1 * Math.sin(angles[0])];
+  const L = (m.segment === 0 ? l1 : l2) * m.at;
+  return [base[0] + L * Math.cos(phi) - m.offset * Math.sin(phi), base[1] + L * Math.sin(phi) + m.offset * Math.cos(phi)];
+}
+function phaseAt(d, t) { const t1 = d.schedule.fade_time || 0; return t < 0 ? "guided" : t < t1 ? "fade" : "free"; }
+function drawRunFrame() {
+  const d = S.run, sc = S.scene; if (!d || !sc) return;
+  const i = Math.min(S.runFrame, d.frames.time.length - 1); if (i < 0) return;
+  const t = d.frames.time[i];
+  const angles = d.frames.angles ? d.frames.angles[i] : d.arm.angles_deg.map((a) => (a * Math.PI) / 180);
+  sc.arm.setAttribute("points", armPoints(d.arm, angles).map((q) => q.join(",")).join(" "));
+  let pos;
+  if (d.frames.positions) pos = d.frames.positions[i];
+  else { pos = sc.pos0.slice(); for (const [m, k] of sc.inputs) pos[k] = attach(d.arm, angles, m); }
+  d.network.springs.forEach((s, k) => {
+    const a = pos[s.a], b = pos[s.b], L = Math.hypot(a[0] - b[0], a[1] - b[1]), ln = sc.springs[k];
+    ln.setAttribute("x1", a[0]); ln.setAttribute("y1", a[1]); ln.setAttribute("x2", b[0]); ln.setAttribute("y2", b[1]);
+    ln.style.stroke = strainColor((L - sc.rest[k]) / sc.rest[k]);
+  });
+  pos.forEach((p, k) => { sc.masses[k].setAttribute("cx", p[0]); sc.masses[k].setAttribute("cy", p[1]); });
+  if (d.frames.effector) {
+    const lo = Math.max(0, i - 600);
+    sc.trail.setAttribute("points", d.frames.effector.slice(lo, i + 1).map((p) => p.join(",")).join(" "));
+  }
+  sc.blow.innerHTML = "";
+  const active = (d.blows || []).find((bl) => t >= bl.start && t <= bl.start + bl.duration);
+  if (active) {
+    const f = active.force, n = Math.hypot(f[0], f[1]) || 1, L = sc.r * 6;
+    d.network.masses.forEach((m, k) => { if (m.kind === "free") { const p = pos[k]; sv("line", { class: "blowarrow", x1: p[0] - (L * f[0]) / n, y1: p[1] - (L * f[1]) / n, x2: p[0], y2: p[1] }, sc.blow); } });
+  }
+  sc.label.textContent = `t = ${t.toFixed(2)} s (${phaseAt(d, t)})`;
+  sc.blowLabel.textContent = active ? `blow: ${active.force.join(", ")} N for ${active.duration} s` : "";
+  $("#r-frame").value = i;
+  $("#r-time").textContent = `t = ${t.toFixed(2)} s · ${phaseAt(d, t)} · frame ${i + 1}/${d.frames.time.length}`;
+  moveCursor(t);
+}
+function stopRunPlay() { if (runPlay) { cancelAnimationFrame(runPlay.raf); runPlay = null; } $("#r-play").textContent = "play"; }
+$("#r-play").addEventListener("click", () => {
+  const d = S.run; if (!d) return;
+  if (runPlay) { stopRunPlay(); return; }
+  if (S.runFrame >= d.frames.time.length - 1) S.runFrame = 0;
+  $("#r-play").textContent = "pause";
+  const t0 = d.frames.time[S.runFrame];
+  runPlay = { wall: performance.now(), t0, raf: 0 };
+  const step = (now) => {
+    if (!runPlay) return;
+    const simT = runPlay.t0 + ((now - runPlay.wall) / 1000) * +$("#r-speed").value;
+    const times = d.frames.time;
+    let i = S.runFrame; while (i < times.length - 1 && times[i + 1] <= simT) i++;
+    S.runFrame = i; drawRunFrame();
+    if (i >= times.length - 1) { stopRunPlay(); return; }
+    runPlay.raf = requestAnimationFrame(step);
+  };
+  runPlay.raf = requestAnimationFrame(step);
+});
+$("#r-speed").addEventListener("change", () => { if (runPlay) { runPlay.wall = performance.now(); runPlay.t0 = S.run.frames.time[S.runFrame]; } });
+$("#r-frame").addEventListener("input", (e) => { S.runFrame = +e.target.value; if (runPlay) { runPlay.wall = performance.now(); runPlay.t0 = S.run.frames.time[S.runFrame]; } drawRunFrame(); });
+function drawErrorPlot(d) {
+  const box = $("#r-error"); box.innerHTML = ""; runPlot = null;
+  if (!d.error || !d.error.time || !window.uPlot) return;
+  const sched = d.schedule || {}, blows = d.blows || [];
+  const shade = (u) => {
+    const ctx = u.ctx, top = u.bbox.top, h = u.bbox.height;
+    const band = (a, b, color) => { const x0 = u.valToPos(a, "x", true), x1 = u.valToPos(b, "x", true); ctx.fillStyle = color; ctx.fillRect(x0, top, x1 - x0, h); };
+    ctx.save();
+    band(u.scales.x.min, 0, "rgba(120,144,156,.10)");
+    band(0, sched.fade_time || 0, "rgba(255,193,7,.15)");
+    for (const b of blows) band(b.start, b.start + Math.max(b.duration, 0.05), "rgba(198,40,40,.45)");
+    ctx.restore();
+  };
+  const width = Math.max(300, box.clientWidth - 4);
+  runPlot = new uPlot({
+    width, height: 190, title: "error over time (guided | fade | free; blows in red)",
+    scales: { x: { time: false }, y: { distr: 3 } },
+    axes: [{ label: "t (s), 0 = start of the fade" }, { label: "error", size: 60, values: (u, vals) => vals.map((v) => (v === null ? "" : v >= 0.01 && v < 1e4 ? String(+v.toPrecision(2)) : v.toExponential(0))) }],
+    series: [{}, { label: "shape error", stroke: "#c62828", width: 1 }, { label: "phase error", stroke: "#7e57c2", width: 1 }],
+    hooks: { drawClear: [shade] },
+  }, [d.error.time, d.error.shape.map((v) => Math.max(v, 1e-6)), d.error.phase.map((v) => Math.max(v, 1e-6))], box);
+  const line = el("div", { class: "cursorline" }); box.append(line); S.cursorLine = line;
+}
+function moveCursor(t) {
+  if (!runPlot || !S.cursorLine) return;
+  const x = runPlot.valToPos(t, "x") + runPlot.over.offsetLeft;
+  S.cursorLine.style.left = `${x}px`; S.cursorLine.style.top = `${runPlot.over.offsetTop}px`; S.cursorLine.style.height = `${runPlot.over.clientHeight}px`;
+}
+function renderMetrics(d) {
+  const box = $("#r-metrics"); box.innerHTML = "";
+  const m = d.metrics || {};
+  const lost = m.lost_control;
+  box.append(el("div", { class: "verdict " + (lost ? "lost" : "held"), text: lost ? "control LOST" : m.success === false ? "control held, a blow not recovered in time" : "control held" }));
+  const rows = [];
+  if (d.summary) for (const [k, v] of d.summary) rows.push([k, v]);
+  else {
+    if (m.network) rows.push(["network", `${m.network.masses} masses, ${m.network.springs} springs`]);
+    if (m.trajectory) rows.push(["trajectory", `${m.trajectory.kind}, scale ${m.trajectory.scale}, period ${m.trajectory.period} s`]);
+    if (m.training) rows.push(["training NRMSE", (m.training.nrmse || []).map((v) => fmt(v)).join(", ")]);
+    if (m.lost_control_reason) rows.push(["lost", m.lost_control_reason]);
+  }
+  if (m.seed !== undefined) rows.push(["seed", String(m.seed)]);
+  box.append(el("table", {}, ...rows.map(([k, v]) => el("tr", {}, el("td", { class: "l", text: k }), el("td", { class: "l", text: v })))));
+  if (m.cycles && m.cycles.length) {
+    box.append(el("h4", { text: "cycles" }));
+    box.append(el("table", {}, el("tr", {}, ...["#", "phase", "rmse", "max err", "drift"].map((h) => el("th", { text: h }))),
+      ...m.cycles.map((c) => el("tr", {}, el("td", { text: c.index }), el("td", { class: "l", text: c.phase }), el("td", { text: fmt(c.rmse) }), el("td", { text: fmt(c.max_error) }), el("td", { text: fmt(c.drift) })))));
+  }
+  if (m.blows && m.blows.length) {
+    box.append(el("h4", { text: "blows" }));
+    box.append(el("table", {}, el("tr", {}, ...["t (s)", "force (N)", "for (s)", "recovery (s)"].map((h) => el("th", { text: h }))),
+      ...m.blows.map((b) => el("tr", {}, el("td", { text: fmt(b.start) }), el("td", { text: b.force.join(", ") }), el("td", { text: fmt(b.duration) }), el("td", { text: b.recovery_time === null ? "never" : fmt(b.recovery_time) })))));
+  }
+}
+
+// ------------------------------------------------------------------------------------ results
+async function listResults(path) {
+  const r = await api(`/api/files?path=${encodeURIComponent(path)}`);
+  if (!r.ok) { toast(r.data.errors[0].message, true); return; }
+  S.resultsPath = r.data.path; $("#f-path").textContent = "/" + r.data.path;
+  const box = $("#f-list"); box.innerHTML = "";
+  for (const e of r.data.entries) {
+    const row = el("div", { class: e.type, "data-path": e.path, text: e.name }, e.kind ? el("span", { class: "kind", text: e.kind }) : null);
+    row.addEventListener("click", () => { if (e.kind) openResult(e.path); else if (e.type === "dir") listResults(e.path); else if (/\.toml$/.test(e.name)) openFile(e.path); });
+    box.append(row);
+  }
+  $("#f-up").disabled = r.data.parent === null; $("#f-up").onclick = () => r.data.parent !== null && listResults(r.data.parent);
+}
+$("#f-refresh").addEventListener("click", () => listResults(S.resultsPath));
+async function openResult(path) {
+  const r = await api(`/api/open?path=${encodeURIComponent(path)}`);
+  const box = $("#f-detail");
+  if (!r.ok) { showErrors(box, r.data.errors); return; }
+  S.opened = path; saveHash();
+  if (r.data.kind === "run") { showRunDir(r.data); return; }
+  if (r.data.kind === "study") showStudy(r.data);
+  else showEvolution(r.data);
+}
+async function showRunDir(data) {
+  data.live = false; showRun(data);
+  $("#r-note").textContent = `run directory ${data.path} (${(data.meta && data.meta.status) || "?"}) · replaying the masses' positions…`;
+  const r = await api("/api/replay", { path: data.path });
+  if (!r.ok) { $("#r-note").textContent = r.data.errors[0].message; return; }
+  const es = new EventSource(`/api/jobs/${r.data.job}/events`);
+  es.onmessage = async (m) => {
+    const ev = JSON.parse(m.data); if (ev.type !== "end") return;
+    es.close();
+    if (ev.state !== "done") { $("#r-note").textContent = `run directory ${data.path} · replay ${ev.state}`; return; }
+    const res = await api(`/api/jobs/${r.data.job}/result`);
+    if (res.ok && S.run === data) {
+      if (res.data.positions) data.frames.positions = res.data.positions;
+      $("#r-note").textContent = `run directory ${data.path} (${(data.meta && data.meta.status) || "?"})` + (res.data.note ? ` · ${res.data.note}` : " · masses replayed (same end-effector path bit for bit)");
+      drawRunFrame();
+    }
+  };
+}
+function rateCell(x) { return x && x.n !== undefined && x.rate !== undefined ? `${fmt(x.rate, 2)} (${x.k}/${x.n}) [${fmt(x.ci[0], 2)}, ${fmt(x.ci[1], 2)}]` : "–"; }
+function showStudy(d) {
+  const box = $("#f-detail"); box.innerHTML = "";
+  box.append(el("h3", { text: `study ${d.study.name || d.path}` }));
+  box.append(el("div", { class: "info", text: `${d.rows.length} rows${d.bad_rows ? `, ${d.bad_rows} unreadable` : ""} · ${d.path}` }));
+  const sum = d.summary;
+  if (sum && sum.families) {
+    const metrics = ["success", "held_control", "trained"];
+    const t = el("table", {}, el("tr", {}, el("th", { class: "l", text: "variant / family" }), ...metrics.map((m) => el("th", { text: m })), el("th", { text: "free_rel_rmse median" })));
+    for (const [v, fams] of Object.entries(sum.families)) for (const [f, s] of Object.entries(fams)) t.append(el("tr", {}, el("td", { class: "l", text: `${v} / ${f}` }), ...metrics.map((m) => el("td", { text: rateCell(s[m]) })), el("td", { text: fmt(s.free_rel_rmse && s.free_rel_rmse.median) })));
+    box.append(el("h4", { text: "rates (95 % Wilson intervals)" }), t);
+  } else box.append(el("div", { class: "errtext", text: "no summary.json (the study has not finished)" }));
+  if (sum && sum.comparisons && sum.comparisons.length) {
+    const t = el("table", {}, el("tr", {}, ...["variant", "metric", "grown vs", "test", "p", "p_holm", "difference", "favours"].map((h) => el("th", { text: h }))));
+    for (const c of sum.comparisons) t.append(el("tr", {}, el("td", { class: "l", text: c.variant }), el("td", { class: "l", text: c.metric }), el("td", { class: "l", text: c.grown_vs }), el("td", { class: "l", text: c.test }), el("td", { text: fmt(c.p) }), el("td", { text: fmt(c.p_holm) }), el("td", { text: fmt(c.difference ?? c.delta) }), el("td", { class: "l", text: c.favours })));
+    box.append(el("h4", { text: "grown against random" }), t);
+  }
+  // strip plot of one metric per family
+  const metric = "free_rel_rmse";
+  const fams = [...new Set(d.rows.map((r) => `${r.variant}/${r.family}`))];
+  if (fams.length) {
+    const W = 520, H = 40 + 28 * fams.length, vals = d.rows.map((r) => r[metric]).filter((v) => typeof v === "number" && v > 0);
+    if (vals.length) {
+      const lo = Math.log10(Math.min(...vals)), hi = Math.log10(Math.max(...vals)) + 1e-9;
+      const x = (v) => 130 + ((Math.log10(v) - lo) / (hi - lo)) * (W - 150);
+      const fig = el("div", { class: "figure" });
+      const svg = sv("svg", { viewBox: `0 0 ${W} ${H}`, class: "viewsvg", "data-title": "study" }, fig);
+      sv("rect", { width: W, height: H, fill: "#fff" }, svg);
+      sv("text", { x: 6, y: 16 }, svg).textContent = `${metric} (log scale; ✕ = failed run)`;
+      fams.forEach((f, j) => {
+        const y = 40 + j * 28;
+        sv("text", { x: 6, y: y + 4 }, svg).textContent = f;
+        d.rows.filter((r) => `${r.variant}/${r.family}` === f).forEach((r) => {
+          const v = r[metric];
+          if (typeof v === "number" && v > 0) sv("circle", { cx: x(v), cy: y + (Math.random() - 0.5) * 10, r: 3, fill: r.success ? "#2e7d32" : "#e53935", opacity: 0.7 }, svg).append(Object.assign(document.createElementNS(SVGNS, "title"), { textContent: `${r.task}: ${v}` }));
+          else sv("text", { x: W - 14, y: y + 4, fill: "#e53935" }, svg).textContent = "✕";
+        });
+      });
+      box.append(el("h4", { text: "per network" }), fig);
+    }
+  }
+  const t = el("table", {}, el("tr", {}, ...["task", "seed", "masses", "springs", "success", "free_rel_rmse", "worst_recovery", ""].map((h) => el("th", { text: h }))));
+  for (const r of d.rows.slice(0, 300)) {
+    const btn = r.family === "grown" ? el("button", { text: "edit", title: "open this network's experiment (the variant with this seed) in the editor", onclick: () => openStudyRow(d.path, r) }) : null;
+    t.append(el("tr", {}, el("td", { class: "l", text: r.task }), el("td", { text: String(r.seed) }), el("td", { text: fmt(r.masses) }), el("td", { text: fmt(r.springs) }), el("td", { text: String(r.success) }), el("td", { text: fmt(r.free_rel_rmse) }), el("td", { text: fmt(r.worst_recovery) }), el("td", {}, btn)));
+  }
+  box.append(el("h4", { text: `rows${d.rows.length > 300 ? " (first 300)" : ""}` }), t);
+}
+async function openStudyRow(path, row) {
+  const r = await api("/api/study/experiment", { path, variant: row.variant, seed: row.seed });
+  if (!r.ok) { toast(r.data.errors[0].message, true); return; }
+  loadDoc(r.data.text, null, null); S.source = r.data.source; $("#docname").textContent = r.data.source + " (unsaved)"; changed(); setTab("grow");
+}
+function showEvolution(d) {
+  const box = $("#f-detail"); box.innerHTML = "";
+  box.append(el("h3", { text: `evolution ${d.path}` }));
+  if (d.missing.length) box.append(el("div", { class: "info", text: `not (yet) in the folder: ${d.missing.join(", ")}` }));
+  const s = d.summary;
+  if (s && typeof s === "object") {
+    const rows = [["generations", s.generations], ["evaluations", s.evaluations ?? d.evaluations]];
+    if (s.best && typeof s.best === "object") for (const [k, v] of Object.entries(s.best)) if (typeof v !== "object" || v === null) rows.push([`best ${k}`, v]); else if (k === "fitness") rows.push(["best fitness", JSON.stringify(v)]);
+    box.append(el("table", {}, ...rows.map(([k, v]) => el("tr", {}, el("td", { class: "l", text: k }), el("td", { class: "l", text: fmt(v) })))));
+  }
+  if (d.best_experiment) box.append(el("p", {}, el("button", { class: "primary", text: "open best/experiment.toml in the editor", onclick: () => openFile(d.best_experiment) })));
+  if (d.curve.length && window.uPlot) {
+    const fig = el("div", { class: "plot" }); box.append(el("h4", { text: "fitness over generations" }), fig);
+    new uPlot({ width: 560, height: 220, scales: { x: { time: false } }, series: [{ label: "generation" }, { label: "best", stroke: "#2e7d32" }, { label: "median", stroke: "#1b6ac9" }, { label: "worst", stroke: "#bbb" }] },
+      [d.curve.map((c) => c.generation), d.curve.map((c) => c.best), d.curve.map((c) => c.median), d.curve.map((c) => c.worst)], fig);
+  }
+  if (d.best_rows.length) {
+    const keys = ["generation", "fitness", "genome"];
+    const t = el("table", {}, el("tr", {}, ...keys.map((k) => el("th", { text: k }))));
+    for (const r of d.best_rows) t.append(el("tr", {}, el("td", { text: fmt(r.generation) }), el("td", { class: "l", text: typeof r.fitness === "object" ? JSON.stringify(r.fitness) : fmt(r.fitness) }), el("td", { class: "l mono", text: String(r.genome ?? r.genome_text ?? "").slice(0, 160) })));
+    box.append(el("h4", { text: "best evaluations" }), t);
+  }
+}
+
+// ------------------------------------------------------------------------------------ export
+function currentSvg() {
+  const v = document.querySelector(".view.active");
+  return v ? v.querySelector("svg.viewsvg") : null;
+}
+function svgText(svg) {
+  const clone = svg.cloneNode(true);
+  clone.setAttribute("xmlns", SVGNS);
+  const vb = svg.viewBox.baseVal, r = svg.getBoundingClientRect();
+  clone.setAttribute("width", Math.round(r.width)); clone.setAttribute("height", Math.round(r.height));
+  const css = [...document.styleSheets].flatMap((s) => { try { return [...s.cssRules].map((x) => x.cssText).filter((t) => t.startsWith("svg")); } catch (e) { return []; } }).join("\n");
+  const style = document.createElementNS(SVGNS, "style"); style.textContent = css; clone.insertBefore(style, clone.firstChild);
+  if (!vb) clone.setAttribute("viewBox", `0 0 ${r.width} ${r.height}`);
+  return new XMLSerializer().serializeToString(clone);
+}
+function viewName() { return `${baseName(S.source).replace(/\.toml$/, "")}-${S.tab}`; }
+$("#x-svg").addEventListener("click", () => { const s = currentSvg(); if (!s) return toast("this view has no drawing", true); download(`${viewName()}.svg`, svgText(s), "image/svg+xml"); });
+$("#x-png").addEventListener("click", () => {
+  const s = currentSvg(); if (!s) return toast("this view has no drawing", true);
+  const r = s.getBoundingClientRect(), img = new Image(), k = 2;
+  img.onload = () => {
+    const c = el("canvas", { width: Math.round(r.width * k), height: Math.round(r.height * k) }), ctx = c.getContext("2d");
+    ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, c.width, c.height); ctx.drawImage(img, 0, 0, c.width, c.height);
+    c.toBlob((b) => download(`${viewName()}.png`, b, "image/png"), "image/png");
+  };
+  img.src = URL.createObjectURL(new Blob([svgText(s)], { type: "image/svg+xml" }));
+});
+$("#x-net").addEventListener("click", async () => {
+  if (!S.grow) { await runGrow(); }
+  if (!S.grow) return toast("nothing grown (see the Grow view)", true);
+  download("network.json", S.grow.grown.file, "application/json");
+});
+$("#x-toml").addEventListener("click", () => download(baseName(S.source), code.value, "application/toml"));
+$("#x-resolved").addEventListener("click", async () => {
+  const r = await api("/api/resolved", docBody());
+  if (!r.ok) return toast(r.data.errors.map((e) => e.message).join("\n"), true);
+  download(baseName(S.source).replace(/\.toml$/, "") + "-resolved.toml", r.data.text, "application/toml");
+});
+$("#x-link").addEventListener("click", async () => {
+  await saveHashNow();
+  const url = location.href;
+  try { await navigator.clipboard.writeText(url); toast("link copied"); } catch (e) { prompt("the link to this view", url); }
+});
+
+// ------------------------------------------------------------------------------------ URL state
+async function deflate(text) {
+  const s = new Blob([text]).stream().pipeThrough(new CompressionStream("deflate-raw"));
+  const buf = new Uint8Array(await new Response(s).arrayBuffer());
+  let bin = ""; for (const b of buf) bin += String.fromCharCode(b);
+  return btoa(bin).replace(/\+/g, "-").replace(/\//g, "_").replace(/=+$/, "");
+}
+async function inflate(b64) {
+  const bin = atob(b64.replace(/-/g, "+").replace(/_/g, "/"));
+  const buf = Uint8Array.from(bin, (c) => c.charCodeAt(0));
+  const s = new Blob([buf]).stream().pipeThrough(new DecompressionStream("deflate-raw"));
+  return await new Response(s).text();
+}
+async function saveHashNow() {
+  if (S.restoring) return;
+  const state = { v: 1, path: S.path, source: S.source, text: code.value, seed: seedValue(), tab: S.tab, dstep: S.dstep, gstep: S.gstep, base: $("#g-baselines").checked, opened: S.opened || null };
+  history.replaceState(null, "", "#s=" + (await deflate(JSON.stringify(state))));
+}
+const saveHash = debounce(saveHashNow, 400);
+async function restoreHash() {
+  const m = /#s=([A-Za-z0-9_-]+)/.exec(location.hash); if (!m) return false;
+  let st; try { st = JSON.parse(await inflate(m[1])); } catch (e) { toast("the link's state cannot be read", true); return false; }
+  S.restoring = true;
+  S.path = st.path || null; S.source = st.source || st.path || "untitled.toml";
+  S.saved = null;
+  if (st.path) { const r = await api(`/api/file?path=${encodeURIComponent(st.path)}`); if (r.ok) S.saved = r.data.text; }
+  $("#docname").textContent = S.source; setText(st.text || "");
+  $("#seed").value = st.seed ?? ""; $("#g-baselines").checked = !!st.base;
+  S.dstep = st.dstep || 0; S.gstep = st.gstep || 0;
+  markSaved(); $("#r-out").value = defaultOut();
+  validate();
+  setTab(st.tab || "derive");
+  if (st.tab === "derive") await runDerive(); else if (st.tab === "grow") await runGrow();
+  if (st.opened) { if (st.tab !== "run") setTab("results"); await openResult(st.opened); }
+  S.restoring = false;
+  return true;
+}
+
+// ------------------------------------------------------------------------------------ start
+(async function start() {
+  const info = await api("/api/info");
+  if (info.ok) {
+    for (const p of info.data.examples) $("#examples").append(el("option", { value: p, text: p }));
+  }
+  S.info = info.data;
+  if (await restoreHash()) return;
+  const initial = info.ok ? info.data.initial : null;
+  let opened = false;
+  if (initial) {
+    const r = await api(`/api/open?path=${encodeURIComponent(initial)}`);
+    if (r.ok) { await openDefaultOrExample(info.data); setTab("results"); openResult(initial); return; }
+    opened = await openFile(initial);
+  }
+  if (!opened) await openDefaultOrExample(info.data);
+  setTab("derive");
+})();
+async function openDefaultOrExample(info) {
+  const paper = (info.examples || []).find((p) => p === "examples/paper/experiment.toml");
+  if (paper) await openFile(paper); else await openDefault();
+}
+window.addEventListener("resize", debounce(() => { if (S.run) drawErrorPlot(S.run), drawRunFrame(); }, 200));
