@@ -384,8 +384,14 @@ def grow_view(
     trace = grow_traced(words[-1], gf.arm, gf.growth, gseed, source=source)
     data = trace.to_json()
     events = data.pop("events")
+    label = (
+        f"seed {gseed}"
+        if gseed is not None
+        else f"lsystem.seed {gf.grammar.seed}, growth.seed {gf.growth.seed}"
+    )
     out: dict[str, Any] = {
         "seed": gseed,
+        "seed_label": label,
         "events": events if len(events) <= MAX_EVENTS else None,
         "n_events": len(events),
         "trace": {k: v for k, v in data.items() if k != "network"},

@@ -207,7 +207,7 @@ async function openFile(path) {
 }
 function loadDoc(text, path, saved) {
   S.path = path; S.source = path || "untitled.toml"; S.saved = saved;
-  $("#docname").textContent = S.source; setText(text); S.derive = S.grow = null;
+  $("#docname").textContent = S.source; setText(text); S.derive = S.grow = null; S.dstepInit = true;
   $("#r-out").value = defaultOut();
   changed();
 }
@@ -297,7 +297,8 @@ async function runDerive() {
   S.derive = r.data;
   const n = r.data.iterations;
   $("#d-step").max = n; S.dstep = Math.min(S.dstep, n);
-  if (S.dstep === 0 && n > 0 && !S.restoring) S.dstep = n;
+  if (S.dstepInit && !S.restoring) S.dstep = n;
+  S.dstepInit = false;
   drawDerive();
 }
 function moduleSpans(text, ops, modules) {
@@ -493,7 +494,7 @@ function drawGrow() {
     const i = +row.dataset.i; row.classList.toggle("cur", i === k - 1); row.classList.toggle("future", i >= k);
   }
   const cur = document.querySelector("#g-events div.cur"); if (cur) cur.scrollIntoView({ block: "nearest" });
-  $("#g-stats").textContent = finished ? `finished network (seed ${g.seed})\n${g.grown.stats_text}` : "";
+  $("#g-stats").textContent = finished ? `finished network (${g.seed_label})\n${g.grown.stats_text}` : "";
   if (S.sel) reselect();
 }
 function ringPath(cx, cy, r1, r2) {
@@ -579,7 +580,7 @@ function renderBaselines() {
   const items = [["grown", g.grown], ["delaunay", g.baselines.delaunay], ["uniform", g.baselines.uniform]];
   for (const [name, p] of items) {
     const fig = el("div", { class: "figure", "data-baseline": name });
-    const col = el("div", {}, el("h4", { text: name === "grown" ? `grown (seed ${g.seed})` : `${name} --like grown (seed ${g.baselines.seed})` }), fig);
+    const col = el("div", {}, el("h4", { text: name === "grown" ? `grown (${g.seed_label})` : `${name} --like grown (seed ${g.baselines.seed})` }), fig);
     row.append(col);
     if (p.error) { fig.append(el("div", { class: "errtext", text: p.error })); continue; }
     drawNetwork(fig, p, name, g.region);
@@ -907,9 +908,14 @@ function showEvolution(d) {
       [d.curve.map((c) => c.generation), d.curve.map((c) => c.best), d.curve.map((c) => c.median), d.curve.map((c) => c.worst)], fig);
   }
   if (d.best_rows.length) {
-    const keys = ["generation", "fitness", "genome"];
-    const t = el("table", {}, el("tr", {}, ...keys.map((k) => el("th", { text: k }))));
-    for (const r of d.best_rows) t.append(el("tr", {}, el("td", { text: fmt(r.generation) }), el("td", { class: "l", text: typeof r.fitness === "object" ? JSON.stringify(r.fitness) : fmt(r.fitness) }), el("td", { class: "l mono", text: String(r.genome ?? r.genome_text ?? "").slice(0, 160) })));
+    const t = el("table", {}, el("tr", {}, ...["generation", "score", "fitness", "genome", ""].map((k) => el("th", { text: k }))));
+    for (const r of d.best_rows) {
+      const g = r.genome && typeof r.genome === "object" ? r.genome : null;
+      const rules = g && Array.isArray(g.rules) ? `${g.axiom ?? ""} : ` + g.rules.map((x) => (Array.isArray(x) ? `${x[0]} -> ${x[1]}` : String(x))).join("; ") : String(r.genome ?? "");
+      const fit = r.fitness && typeof r.fitness === "object" ? Object.entries(r.fitness).map(([k, v]) => `${k} ${fmt(v)}`).join(", ") : fmt(r.fitness);
+      const edit = typeof r.text === "string" ? el("button", { text: "edit", title: "open this genome (a growth file) in the editor", onclick: () => { loadDoc(r.text, null, null); S.source = `${d.path}/${r.key || "genome"}.toml`; $("#docname").textContent = S.source + " (unsaved)"; changed(); setTab("grow"); } }) : null;
+      t.append(el("tr", {}, el("td", { text: fmt(r.generation) }), el("td", { text: fmt(r.score ?? null) }), el("td", { class: "l", text: fit }), el("td", { class: "l mono", text: rules.slice(0, 160) }), el("td", {}, edit)));
+    }
     box.append(el("h4", { text: "best evaluations" }), t);
   }
 }

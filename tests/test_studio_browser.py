@@ -1,0 +1,343 @@
+"""lmorph studio in a real browser: headless Chromium (Debian's package) driven by Playwright.
+
+The page is loaded from a studio started for this module on 127.0.0.1; every request the browser
+makes is checked, and the module fails if one goes anywhere else. Without Chromium (or Playwright)
+the module is skipped with one line saying so; CI installs it first (.ci/run).
+
+Set LMORPH_STUDIO_SCREENSHOTS=DIR to also write the screenshots of docs/studio.md into DIR.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+from urllib.parse import urlparse
+
+import pytest
+
+pytest.importorskip("starlette")
+CHROMIUM = shutil.which("chromium") or next(
+    (p for p in ("/usr/bin/chromium", "/usr/bin/chromium-browser") if Path(p).exists()), None
+)
+try:
+    from playwright.sync_api import expect, sync_playwright
+except ImportError:  # pragma: no cover
+    sync_playwright = None
+if CHROMIUM is None or sync_playwright is None:
+    pytest.skip(
+        "no Chromium found: the browser tests of lmorph studio are skipped "
+        "(apt-get install -y chromium chromium-driver; playwright is in the dev extra)",
+        allow_module_level=True,
+    )
+
+from lmorph.studio.testing import studio_process  # noqa: E402
+
+REPO = Path(__file__).resolve().parents[1]
+SHOTS = os.environ.get("LMORPH_STUDIO_SCREENSHOTS")
+
+SHORT = """# a short experiment for the studio's tests: 4 s circle, one training cycle, one blow
+seed = 3
+
+[trajectory]
+period = 4.0
+radius = 2.0
+
+[learning]
+cycles = 1.0
+
+[exploitation]
+free_cycles = 2.0
+
+[[perturbation]]
+start = 3.0
+duration = 0.3
+force = [3.0, 0.0]
+"""
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    root = tmp_path_factory.mktemp("studio-browser")
+    shutil.copytree(REPO / "examples" / "paper", root / "examples" / "paper")
+    shutil.copytree(REPO / "examples" / "lsystem", root / "examples" / "lsystem")
+    (root / "examples" / "short.toml").write_text(SHORT)
+    return root
+
+
+@pytest.fixture(scope="module")
+def studio(root: Path):
+    with studio_process(root) as s:
+        yield s
+
+
+@pytest.fixture(scope="module")
+def browser():
+    with sync_playwright() as p:
+        b = p.chromium.launch(executable_path=CHROMIUM, args=["--no-sandbox"])
+        yield b
+        b.close()
+
+
+@pytest.fixture(scope="module")
+def outside() -> list[str]:
+    """Requests that tried to leave 127.0.0.1 (checked after every test)."""
+    return []
+
+
+@pytest.fixture
+def page(browser, studio, outside):
+    ctx = browser.new_context(viewport={"width": 1400, "height": 900}, accept_downloads=True)
+
+    def guard(route, request) -> None:
+        u = urlparse(request.url)
+        if u.scheme in ("http", "https", "ws", "wss") and u.hostname != "127.0.0.1":
+            outside.append(request.url)
+            route.abort()
+        else:
+            route.continue_()
+
+    ctx.route("**/*", guard)
+    pg = ctx.new_page()
+    problems: list[str] = []
+    pg.on("pageerror", lambda e: problems.append(f"page error: {e}"))
+    # (answers 400 for a user error and 409 for a superseded request are expected: Chromium logs
+    # them as "Failed to load resource"; anything else on the console is a fault of the page)
+    pg.on(
+        "console",
+        lambda m: (
+            problems.append(f"console: {m.text}")
+            if m.type == "error" and not m.text.startswith("Failed to load resource")
+            else None
+        ),
+    )
+    pg.on(
+        "request",
+        lambda r: (
+            outside.append(r.url)
+            if urlparse(r.url).scheme in ("http", "https", "ws", "wss")
+            and urlparse(r.url).hostname != "127.0.0.1"
+            else None
+        ),
+    )
+    pg.goto(studio.url)
+    expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
+    yield pg
+    ctx.close()
+    assert not outside, f"requests left 127.0.0.1: {outside}"
+    assert not problems, problems
+
+
+def shot(pg, name: str) -> None:
+    if SHOTS:
+        Path(SHOTS).mkdir(parents=True, exist_ok=True)
+        pg.screenshot(path=str(Path(SHOTS) / f"studio-{name}.png"))
+
+
+def open_example(pg, path: str) -> None:
+    pg.select_option("#examples", path)
+    expect(pg.locator("#docname")).to_have_text(path)
+    expect(pg.locator("#problems .ok")).to_contain_text(path)
+
+
+def cli(*args: str, cwd: Path) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "lmorph", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=120,
+        check=False,
+    )
+
+
+def test_break_a_rule_see_the_error_at_its_line_fix_it(page, root: Path) -> None:
+    pg = page
+    expect(pg.locator("#docname")).to_have_text("examples/paper/experiment.toml")
+    open_example(pg, "examples/paper/growth.toml")
+    text = pg.input_value("#code")
+    line = text.splitlines().index('  "B -> abb",') + 1
+    pg.fill("#code", text.replace('"B -> abb"', '"B -> ab(b"'))
+    mark = pg.locator(f'#gutter div[data-line="{line}"]')
+    expect(mark).to_have_class("err")
+    bad = root / "bad.toml"
+    bad.write_text(text.replace('"B -> abb"', '"B -> ab(b"'))
+    err = cli("grow", "bad.toml", cwd=root).stderr.strip().removeprefix("lmorph: error: ")
+    want = err.replace("bad.toml", "examples/paper/growth.toml")
+    expect(pg.locator("#problems .p")).to_have_text(f"line {line}: {want}")
+    expect(mark).to_have_attribute("title", want)
+    shot(pg, "edit")
+    pg.fill("#code", text)
+    expect(pg.locator("#problems .ok")).to_be_visible()
+    expect(pg.locator("#gutter div.err")).to_have_count(0)
+
+
+def test_step_the_derivation(page) -> None:
+    pg = page
+    pg.click("#tabs button[data-tab=derive]")
+    expect(pg.locator("#d-label")).to_have_text("iteration 8 / 8")
+    pg.click("#d-first")
+    expect(pg.locator("#d-label")).to_have_text("iteration 0 / 8")
+    pg.click("#d-next")
+    expect(pg.locator("#d-label")).to_have_text("iteration 1 / 8")
+    expect(pg.locator("#d-after")).to_have_text("BAB")
+    pg.click("#d-next")
+    expect(pg.locator("#d-before")).to_have_text("BAB")
+    expect(pg.locator("#d-after")).to_have_text("abbBABabb")
+    expect(pg.locator("#d-table tr.cur td").nth(1)).to_have_text("9")
+    pg.fill("#d-step", "8")
+    pg.dispatch_event("#d-step", "input")
+    expect(pg.locator("#d-info")).to_contain_text("network at most 19 masses")
+    shot(pg, "derive")
+
+
+def test_play_the_growth_and_read_a_spring(page, root: Path) -> None:
+    pg = page
+    open_example(pg, "examples/paper/growth.toml")
+    pg.click("#tabs button[data-tab=grow]")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 45 / 45")
+    pg.click("#g-first")
+    expect(pg.locator("#g-label")).to_have_text("instruction 0 / 45")
+    pg.select_option("#g-speed", "100")
+    pg.click("#g-play")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 45 / 45", timeout=15_000)
+    expect(pg.locator("#g-play")).to_have_text("play")
+    expect(pg.locator("#g-stats")).to_contain_text("lsystem.seed 1, growth.seed 1")
+    expect(pg.locator("#g-stats")).to_contain_text("masses   19")
+    # mid-growth: the interpreter, its ring and the instruction list
+    pg.fill("#g-step", "7")
+    pg.dispatch_event("#g-step", "input")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 7 / 45")
+    expect(pg.locator("[data-testid=turtle]")).to_have_count(1)
+    expect(pg.locator("#g-figure path.ring")).to_have_count(1)
+    expect(pg.locator("#g-events div.cur")).to_contain_text("6 a")
+    shot(pg, "grow")
+    pg.click("#g-last")
+    spring = pg.locator("#g-figure line.spring").nth(20)
+    spring.click()
+    title = pg.locator("#g-inspect strong").inner_text()
+    k = int(re.fullmatch(r"spring (\d+)", title).group(1))
+    rows = dict(
+        (r.locator("td").nth(0).inner_text(), r.locator("td").nth(1).inner_text())
+        for r in pg.locator("#g-inspect tr").all()
+    )
+    out = root / "grown.json"
+    assert cli("grow", "examples/paper/growth.toml", "-o", str(out), cwd=root).returncode == 0
+    want = json.loads(out.read_text())["springs"][k]
+    for name in ("k1", "k3", "d1", "d3", "rest_length"):
+        assert float(rows[name]) == pytest.approx(want[name], rel=1e-3), name
+    assert rows["masses"] == f"{want['a']} – {want['b']}"
+
+
+def test_baselines_side_by_side(page) -> None:
+    pg = page
+    open_example(pg, "examples/paper/growth.toml")
+    pg.click("#tabs button[data-tab=grow]")
+    pg.check("#g-baselines")
+    row = pg.locator("#g-baseline-row")
+    expect(row.locator(".figure")).to_have_count(3)
+    for i in range(3):
+        expect(row.locator(".info").nth(i)).to_contain_text("19 masses, 43 springs")
+    row.locator("[data-baseline=delaunay] line.spring").first.hover()
+    expect(pg.locator("#g-inspect strong")).to_have_text("spring 0")
+    shot(pg, "baselines")
+
+
+def test_export_the_network_equals_lmorph_grow(page, root: Path) -> None:
+    pg = page
+    open_example(pg, "examples/paper/experiment.toml")
+    pg.click("#tabs button[data-tab=grow]")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 45 / 45")
+    with pg.expect_download() as dl:
+        pg.click("#x-net")
+    got = Path(dl.value.path()).read_bytes()
+    out = root / "cli-exp.json"
+    assert cli("grow", "examples/paper/experiment.toml", "-o", str(out), cwd=root).returncode == 0
+    assert got == out.read_bytes()
+    with pg.expect_download() as dl:
+        pg.click("#x-svg")
+    svg = Path(dl.value.path()).read_text()
+    assert svg.startswith("<svg") and "<line" in svg
+    with pg.expect_download() as dl:
+        pg.click("#x-png")
+    assert Path(dl.value.path()).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    with pg.expect_download() as dl:
+        pg.click("#x-toml")
+    edited = (root / "examples/paper/experiment.toml").read_text()
+    assert Path(dl.value.path()).read_text() == edited
+
+
+def test_slider_edits_the_text_and_reruns(page) -> None:
+    pg = page
+    open_example(pg, "examples/paper/growth.toml")
+    pg.click("#tabs button[data-tab=derive]")
+    expect(pg.locator("#d-label")).to_have_text("iteration 8 / 8")
+    num = pg.locator('#sliders [data-key="lsystem.iterations"] input[type=number]')
+    num.fill("5")
+    num.dispatch_event("change")
+    expect(pg.locator("#d-label")).to_have_text("iteration 5 / 5")
+    assert "iterations = 5          # A after 8 steps" in pg.input_value("#code")
+    expect(pg.locator("#docname")).to_have_class("modified")
+
+
+def test_the_url_restores_the_view(page, browser, studio) -> None:
+    pg = page
+    open_example(pg, "examples/paper/grammar.toml")
+    text = pg.input_value("#code").replace('"B -> abb"', '"B -> aabb"')
+    pg.fill("#code", text)
+    pg.click("#tabs button[data-tab=derive]")
+    expect(pg.locator("#d-after")).to_contain_text("aabbBABaabb")
+    pg.click("#d-first")
+    pg.click("#d-next")
+    pg.click("#d-next")
+    expect(pg.locator("#d-after")).to_have_text("aabbBABaabb")
+    pg.wait_for_timeout(800)  # the hash is written 0.4 s after the last change
+    assert "#s=" in pg.url
+    url = pg.url
+    other = browser.new_context().new_page()
+    other.goto(url)
+    expect(other.locator("#d-label")).to_have_text("iteration 2 / 8", timeout=20_000)
+    expect(other.locator("#d-after")).to_have_text("aabbBABaabb")
+    assert other.input_value("#code") == text
+    other.context.close()
+
+
+@pytest.mark.slow
+def test_run_a_short_experiment_and_watch_it(page, root: Path) -> None:
+    pg = page
+    open_example(pg, "examples/short.toml")
+    pg.click("#tabs button[data-tab=run]")
+    pg.fill("#r-out", "runs/short")
+    pg.click("#r-run")
+    expect(pg.locator("#r-metrics .verdict")).to_be_visible(timeout=90_000)
+    expect(pg.locator("#r-progress")).to_contain_text("learn and run")
+    expect(pg.locator("#r-note")).to_contain_text("runs/short")
+    assert json.loads((root / "runs/short/meta.json").read_text())["status"] == "complete"
+    expect(pg.locator("#r-error canvas").first).to_be_visible()
+    expect(pg.locator("#r-metrics")).to_contain_text("blows")
+    before = int(pg.input_value("#r-frame"))
+    t0 = pg.locator("[data-testid=run-time]").text_content()
+    pg.select_option("#r-speed", "2")
+    pg.click("#r-play")
+    pg.wait_for_timeout(1500)
+    after = int(pg.input_value("#r-frame"))
+    assert after > before + 10
+    assert pg.locator("[data-testid=run-time]").text_content() != t0
+    pg.click("#r-play")  # pause
+    # scrub into the blow: its arrows are drawn
+    times = pg.evaluate("studio.run.frames.time")
+    i = next(j for j, t in enumerate(times) if t >= 3.1)
+    pg.fill("#r-frame", str(i))
+    pg.dispatch_event("#r-frame", "input")
+    expect(pg.locator("#r-figure line.blowarrow").first).to_be_attached()
+    shot(pg, "run")
+    # the run directory opens again from the Results view, masses replayed
+    pg.click("#tabs button[data-tab=results]")
+    pg.locator('#f-list div[data-path="runs"]').click()
+    pg.locator('#f-list div[data-path="runs/short"]').click()
+    expect(pg.locator("#r-note")).to_contain_text("masses replayed", timeout=60_000)
+    assert pg.evaluate("studio.run.frames.positions !== null")

@@ -1,0 +1,447 @@
+"""lmorph studio without a browser: the command, security checks, error mapping, cancellation.
+
+One server (a child process on 127.0.0.1, port 0) serves the whole module; requests are made with
+http.client so that the Host and Origin headers can be set freely.
+"""
+
+from __future__ import annotations
+
+import http.client
+import json
+import shutil
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import pytest
+
+pytest.importorskip("starlette")
+pytest.importorskip("uvicorn")
+pytest.importorskip("tomlkit")
+
+from lmorph.studio import core
+from lmorph.studio.server import is_loopback, own_names
+from lmorph.studio.testing import studio_process
+from lmorph.studio.tomlmap import key_lines, locate
+
+REPO = Path(__file__).resolve().parents[1]
+PAPER = REPO / "examples" / "paper"
+
+
+@pytest.fixture(scope="module")
+def root(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    base = tmp_path_factory.mktemp("studio")
+    root = base / "root"
+    shutil.copytree(PAPER, root / "examples" / "paper")
+    (base / "outside.txt").write_text("secret\n")
+    (base / "outside").mkdir()
+    (root / "link-out.txt").symlink_to(base / "outside.txt")
+    (root / "link-dir").symlink_to(base / "outside", target_is_directory=True)
+    (root / "link-in.toml").symlink_to(root / "examples" / "paper" / "grammar.toml")
+    return root
+
+
+@pytest.fixture(scope="module")
+def studio(root: Path):
+    with studio_process(root) as s:
+        yield s
+
+
+def request(
+    studio,
+    method: str,
+    path: str,
+    body: object = None,
+    *,
+    host: str | None = None,
+    headers: dict[str, str] | None = None,
+    timeout: float = 60.0,
+) -> tuple[int, dict]:
+    conn = http.client.HTTPConnection("127.0.0.1", studio.port, timeout=timeout)
+    hdrs = {"Host": host or f"127.0.0.1:{studio.port}"}
+    data = None
+    if body is not None:
+        data = json.dumps(body).encode()
+        hdrs["Content-Type"] = "application/json"
+    hdrs.update(headers or {})
+    conn.request(method, path, body=data, headers=hdrs)
+    r = conn.getresponse()
+    raw = r.read()
+    conn.close()
+    try:
+        return r.status, json.loads(raw)
+    except ValueError:
+        return r.status, {"raw": raw.decode("utf-8", "replace")}
+
+
+# ------------------------------------------------------------------------------ the command
+def test_first_line_is_the_url_and_binds_loopback(studio) -> None:
+    assert studio.stdout[0].startswith("lmorph studio: http://127.0.0.1:")
+    assert studio.stdout[0].rstrip().endswith("/")
+    # nothing listens on another address of this machine: the socket is bound to 127.0.0.1
+    out = subprocess.run(["ss", "-ltnH"], capture_output=True, text=True, check=False).stdout
+    if out:
+        lines = [ln for ln in out.splitlines() if f":{studio.port} " in ln + " "]
+        assert lines and all("127.0.0.1:" in ln for ln in lines), lines
+
+
+def test_loopback_and_own_names() -> None:
+    assert is_loopback("127.0.0.1") and is_loopback("localhost") and is_loopback("::1")
+    assert not is_loopback("0.0.0.0") and not is_loopback("192.0.2.1")
+    assert own_names("127.0.0.1") >= {"127.0.0.1", "localhost", "[::1]"}
+    assert "evil.example" not in own_names("127.0.0.1")
+
+
+def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "lmorph", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=60,
+        check=False,
+    )
+
+
+def test_help_does_not_import_the_server_stack() -> None:
+    code = (
+        "import sys\n"
+        "from lmorph.cli import main\n"
+        "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
+        "mods = ('starlette', 'uvicorn', 'tomlkit', 'lmorph.studio')\n"
+        "bad = [m for m in mods if m in sys.modules]\n"
+        "print('LOADED', bad)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert "studio" in out.stdout
+    assert "LOADED []" in out.stdout
+
+
+def test_without_the_extra_it_says_how_to_install(monkeypatch, capsys) -> None:
+    from lmorph import cli
+    from lmorph.commands import studio as cmd
+
+    monkeypatch.setattr(cmd, "missing_modules", lambda: ["starlette"])
+    assert cli.main(["studio", "--no-browser"]) == 2
+    err = capsys.readouterr().err
+    assert "pip install 'lmorph[studio]'" in err and err.startswith("lmorph: error:")
+
+
+def test_file_outside_the_root_and_busy_port_exit_2(studio, root: Path, tmp_path: Path) -> None:
+    outside = tmp_path / "x.toml"
+    outside.write_text("")
+    r = run_cli("studio", "--no-browser", "--root", str(root), str(outside))
+    assert r.returncode == 2 and "outside the root" in r.stderr
+    r = run_cli("studio", "--no-browser", "--root", str(root), "--port", str(studio.port))
+    assert r.returncode == 2 and "cannot listen" in r.stderr and r.stdout == ""
+
+
+# ------------------------------------------------------------------------------ Host, origin
+def test_host_header_must_name_this_server(studio) -> None:
+    assert request(studio, "GET", "/api/info")[0] == 200
+    assert request(studio, "GET", "/api/info", host=f"localhost:{studio.port}")[0] == 200
+    for bad in ("evil.example", f"evil.example:{studio.port}", "127.0.0.1:1", "127.0.0.1"):
+        status, body = request(studio, "GET", "/", host=bad)
+        assert status == 403, bad
+        assert "DNS rebinding" in body["errors"][0]["message"]
+
+
+def test_posts_must_be_json_from_the_page_origin(studio) -> None:
+    body = {"text": "", "source": "x.toml"}
+    status, _ = request(
+        studio, "POST", "/api/validate", body, headers={"Origin": "http://evil.example"}
+    )
+    assert status == 403
+    ok = {"Origin": f"http://127.0.0.1:{studio.port}"}
+    assert request(studio, "POST", "/api/validate", body, headers=ok)[0] == 200
+    status, _ = request(
+        studio, "POST", "/api/validate", body, headers={"Content-Type": "text/plain"}
+    )
+    assert status == 415
+
+
+def test_security_headers_and_page(studio) -> None:
+    conn = http.client.HTTPConnection("127.0.0.1", studio.port, timeout=10)
+    conn.request("GET", "/", headers={"Host": f"127.0.0.1:{studio.port}"})
+    r = conn.getresponse()
+    page = r.read().decode()
+    assert r.status == 200 and "lmorph studio" in page
+    assert "default-src 'self'" in r.getheader("content-security-policy")
+    assert "http://" not in page and "https://" not in page  # nothing fetched from elsewhere
+
+
+# ------------------------------------------------------------------------------ files
+@pytest.mark.parametrize(
+    "path",
+    ["../outside.txt", "/etc/passwd", "examples/../../outside.txt", "link-out.txt", "link-dir/x"],
+)
+def test_reads_stay_under_the_root(studio, path: str) -> None:
+    status, body = request(studio, "GET", f"/api/file?path={path}")
+    assert status == 403, body
+    assert "secret" not in json.dumps(body)
+
+
+def test_writes_stay_under_the_root(studio, root: Path) -> None:
+    for path in ("../evil.toml", "/tmp/evil.toml", "link-dir/evil.toml", "link-out.txt"):
+        body = {"path": path, "text": "x", "overwrite": True}
+        status, _ = request(studio, "POST", "/api/file", body)
+        assert status == 403, path
+    assert not (root.parent / "evil.toml").exists()
+    assert (root.parent / "outside.txt").read_text() == "secret\n"
+    assert not (root.parent / "outside" / "evil.toml").exists()
+
+
+def test_listing_hides_links_out_and_save_as_never_replaces(studio, root: Path) -> None:
+    status, listing = request(studio, "GET", "/api/files?path=")
+    names = {e["name"] for e in listing["entries"]}
+    assert status == 200 and "examples" in names and "link-in.toml" in names
+    assert "link-out.txt" not in names and "link-dir" not in names
+    assert request(studio, "GET", "/api/file?path=link-in.toml")[0] == 200
+    new = {"path": "mine/new.toml", "text": "[lsystem]\n", "overwrite": False}
+    assert request(studio, "POST", "/api/file", new) == (200, {"path": "mine/new.toml"})
+    assert (root / "mine" / "new.toml").read_text() == "[lsystem]\n"
+    status, body = request(studio, "POST", "/api/file", {**new, "text": "changed"})
+    assert status == 409 and "exists" in body["errors"][0]["message"]
+    assert request(studio, "POST", "/api/file", {**new, "text": "y", "overwrite": True})[0] == 200
+    assert (root / "mine" / "new.toml").read_text() == "y"
+
+
+# ------------------------------------------------------------------------------ errors
+def cli_error(path: Path, command: str = "grow") -> str:
+    r = run_cli(command, path.name, cwd=path.parent)
+    assert r.returncode == 2
+    return r.stderr.strip().removeprefix("lmorph: error: ")
+
+
+def test_errors_are_the_clis_at_their_line(studio, root: Path) -> None:
+    text = (PAPER / "growth.toml").read_text()
+    bad = text.replace('"B -> abb"', '"B -> ab(b"')
+    path = root / "bad.toml"
+    path.write_text(bad)
+    status, v = request(studio, "POST", "/api/validate", {"text": bad, "source": "bad.toml"})
+    assert status == 200 and not v["ok"]
+    (err,) = v["errors"]
+    assert err["message"] == cli_error(path)
+    assert err["line"] == bad.splitlines().index('  "B -> ab(b",') + 1
+    assert err["key"] == "lsystem.rules[1]"
+    # the same message from the grow and derive endpoints, never a traceback
+    for ep in ("/api/grow", "/api/derive"):
+        status, body = request(studio, "POST", ep, {"text": bad, "source": "bad.toml"})
+        assert status == 400 and body["errors"][0]["message"] == err["message"]
+        assert "Traceback" not in json.dumps(body)
+
+
+def test_unknown_key_and_bad_toml_lines(studio) -> None:
+    text = (PAPER / "experiment.toml").read_text().replace("noise = 0.0", "nosie = 0.0")
+    _, v = request(studio, "POST", "/api/validate", {"text": text, "source": "e.toml"})
+    (err,) = v["errors"]
+    assert err["message"] == "e.toml: learning.nosie: unknown key"
+    assert text.splitlines()[err["line"] - 1].startswith("nosie")
+    _, v = request(studio, "POST", "/api/validate", {"text": "[a\nb = 1\n", "source": "t.toml"})
+    assert v["errors"][0]["line"] == 1 and "invalid TOML" in v["errors"][0]["message"]
+
+
+def test_bad_requests_answer_plainly(studio) -> None:
+    conn = http.client.HTTPConnection("127.0.0.1", studio.port, timeout=10)
+    conn.request(
+        "POST",
+        "/api/derive",
+        body=b"{not json",
+        headers={"Host": f"127.0.0.1:{studio.port}", "Content-Type": "application/json"},
+    )
+    r = conn.getresponse()
+    body = json.loads(r.read())
+    assert r.status == 400 and "not JSON" in body["errors"][0]["message"]
+    status, body = request(studio, "POST", "/api/derive", {"text": 3})
+    assert status == 400 and "text" in body["errors"][0]["message"]
+    status, body = request(studio, "POST", "/api/set", {"text": "a = 1\n", "key": "b", "value": 2})
+    assert status == 400 and "not in the text" in body["errors"][0]["message"]
+
+
+def test_key_lines_and_locate() -> None:
+    text = (PAPER / "experiment.toml").read_text()
+    lines = key_lines(text)
+    src = text.splitlines()
+    assert src[lines["growth.symbols.a.r1"] - 1].startswith("a = {op")
+    assert src[lines["perturbation[1].force"] - 1].startswith("force")
+    assert src[lines["lsystem.rules[0]"] - 1].strip() == '"A -> BAB",'
+    assert locate("f: growth.symbols.b.r2: too big", "f", lines)[0] == "growth.symbols.b.r2"
+    assert locate("f: learning.bogus: unknown key", "f", lines)[0] == "learning"
+    assert locate("point (0, 27) is out of reach", "f", lines) == (None, None)
+
+
+def test_slider_edit_keeps_comments(studio) -> None:
+    text = (PAPER / "growth.toml").read_text()
+    status, body = request(
+        studio, "POST", "/api/set", {"text": text, "key": "growth.symbols.a.r2", "value": 5.5}
+    )
+    assert status == 200
+    new = body["text"]
+    assert "r2 = 5.5}" in new and "# linked to the current mass: 14 springs" in new
+    assert len(new.splitlines()) == len(text.splitlines())
+
+
+# ------------------------------------------------------------------------------ results
+def test_grow_equals_lmorph_grow(studio, root: Path) -> None:
+    path = root / "examples" / "paper" / "growth.toml"
+    body = {"text": path.read_text(), "source": "examples/paper/growth.toml", "baselines": True}
+    status, g = request(studio, "POST", "/api/grow", body)
+    assert status == 200
+    out = root / "cli-net.json"
+    r = run_cli("grow", "examples/paper/growth.toml", "-o", str(out), cwd=root)
+    assert r.returncode == 0
+    assert g["grown"]["file"] == out.read_text()
+    assert len(g["events"]) == 45 and g["trace"]["network_index"][:5] == [0, 1, 2, 3, 4]
+    like = g["grown"]["network"]
+    for kind in ("delaunay", "uniform"):
+        net = g["baselines"][kind]["network"]
+        assert len(net["masses"]) == len(like["masses"])
+        assert len(net["springs"]) == len(like["springs"])
+
+
+def test_derive_counts_and_prediction(studio) -> None:
+    text = (PAPER / "grammar.toml").read_text()
+    status, d = request(studio, "POST", "/api/derive", {"text": text, "source": "g.toml"})
+    assert status == 200
+    expected = [1] + [6 * n - 3 for n in range(1, 9)]  # docs/grammar.md: length 6n - 3
+    assert [s["length"] for s in d["steps"]] == d["predicted_lengths"] == expected
+    assert d["steps"][8]["counts"] == {"A": 1, "B": 2, "a": 14, "b": 28}
+    assert d["steps"][1]["text"] == "BAB"
+
+
+# ------------------------------------------------------------------------------ cancellation
+# 2^22 modules through the guarded (general) engine: half a minute of work if not cancelled
+HEAVY = """[lsystem]
+axiom = "A(0)"
+iterations = 22
+rules = ["A(x) : x < 100 -> A(x+1)A(x+1)"]
+max_symbols = 100000000
+"""
+
+
+def test_a_long_derivation_can_be_cancelled(studio) -> None:
+    result: dict = {}
+
+    def heavy() -> None:
+        result["r"] = request(studio, "POST", "/api/derive", {"text": HEAVY, "source": "h.toml"})
+
+    t = threading.Thread(target=heavy)
+    t0 = time.monotonic()
+    t.start()
+    time.sleep(1.0)
+    # the server stays responsive while the worker derives
+    assert request(studio, "GET", "/api/info", timeout=5)[0] == 200
+    assert request(studio, "POST", "/api/cancel", {"channel": "derive"})[0] == 200
+    t.join(30)
+    assert result["r"] == (409, {"cancelled": True})
+    assert time.monotonic() - t0 < 15
+    # a fresh worker answers the next request
+    text = (PAPER / "grammar.toml").read_text()
+    status, d = request(studio, "POST", "/api/derive", {"text": text, "source": "g.toml"})
+    assert status == 200 and d["iterations"] == 8
+
+
+SHORT = """perturbation = [{start = 1.0, duration = 0.2, force = [2.0, 0.0]}]
+[trajectory]
+period = 4.0
+radius = 2.0
+[learning]
+cycles = 1.0
+[exploitation]
+free_cycles = 1.0
+"""
+
+
+def events(studio, job: str, timeout: float = 120.0) -> list[dict]:
+    conn = http.client.HTTPConnection("127.0.0.1", studio.port, timeout=timeout)
+    conn.request("GET", f"/api/jobs/{job}/events", headers={"Host": f"127.0.0.1:{studio.port}"})
+    r = conn.getresponse()
+    out = []
+    for raw in r:
+        line = raw.decode().strip()
+        if line.startswith("data: "):
+            out.append(json.loads(line[6:]))
+            if out[-1]["type"] == "end":
+                break
+    conn.close()
+    return out
+
+
+@pytest.mark.slow
+def test_run_streams_progress_and_opens_as_a_run_directory(studio, root: Path) -> None:
+    body = {"text": SHORT, "source": "short.toml", "out": "runs/short"}
+    status, r = request(studio, "POST", "/api/run", body)
+    assert status == 200
+    evs = events(studio, r["job"])
+    phases = [e["phase"] for e in evs if e["type"] == "progress"]
+    assert phases[:3] == ["grow", "learn and run", "metrics"] and phases[-1] == "done"
+    assert evs[-1] == {"type": "end", "state": "done", "errors": None}
+    status, res = request(studio, "GET", f"/api/jobs/{r['job']}/result")
+    assert status == 200 and res["frames"]["positions"] is not None and res["note"] is None
+    assert json.loads((root / "runs" / "short" / "meta.json").read_text())["status"] == "complete"
+    status, opened = request(studio, "GET", "/api/open?path=runs/short")
+    assert status == 200 and opened["kind"] == "run"
+    assert opened["frames"]["time"] == res["frames"]["time"]
+    assert opened["metrics"] == res["metrics"]
+    status, job = request(studio, "POST", "/api/replay", {"path": "runs/short"})
+    assert events(studio, job["job"])[-1]["state"] == "done"
+    _, replay = request(studio, "GET", f"/api/jobs/{job['job']}/result")
+    assert replay["note"] is None and replay["positions"] == res["frames"]["positions"]
+    # an ordinary folder is never a run directory to write into
+    status, body = request(studio, "POST", "/api/run", {**body, "out": "examples"})
+    assert status == 409
+
+
+@pytest.mark.slow
+def test_a_run_can_be_cancelled(studio, root: Path) -> None:
+    long = SHORT.replace("free_cycles = 1.0", "free_cycles = 60.0")
+    body = {"text": long, "source": "l.toml", "out": "runs/cut"}
+    status, r = request(studio, "POST", "/api/run", body)
+    assert status == 200
+    conn = http.client.HTTPConnection("127.0.0.1", studio.port, timeout=60)
+    host = {"Host": f"127.0.0.1:{studio.port}"}
+    conn.request("GET", f"/api/jobs/{r['job']}/events", headers=host)
+    stream = conn.getresponse()
+    for raw in stream:
+        if b"learn and run" in raw:
+            break
+    assert request(studio, "POST", f"/api/jobs/{r['job']}/cancel", {})[0] == 200
+    end = None
+    for raw in stream:
+        if raw.startswith(b"data: ") and b'"end"' in raw:
+            end = json.loads(raw[6:])
+            break
+    conn.close()
+    assert end is not None and end["state"] == "cancelled"
+    meta = json.loads((root / "runs" / "cut" / "meta.json").read_text())
+    assert meta["status"] == "incomplete" and meta["error"] == "interrupted"
+
+
+def test_study_and_evolution_folders(studio, root: Path) -> None:
+    study = root / "st"
+    study.mkdir()
+    variant = {"lsystem": {"axiom": "A", "iterations": 8, "rules": ["A -> BAB", "B -> abb"]}}
+    (study / "study.json").write_text(json.dumps({"name": "st", "variants": {"default": variant}}))
+    row = {"task": "default/grown/00000", "variant": "default", "family": "grown", "seed": 5}
+    (study / "results.jsonl").write_text(json.dumps(row) + "\n{broken\n")
+    status, d = request(studio, "GET", "/api/open?path=st")
+    assert status == 200 and d["kind"] == "study" and d["rows"] == [row] and d["bad_rows"] == 1
+    assert d["summary"] is None
+    body = {"path": "st", "variant": "default", "seed": 5}
+    status, e = request(studio, "POST", "/api/study/experiment", body)
+    assert status == 200 and "seed = 5" in e["text"]
+    assert core.validate(e["text"], e["source"])["ok"]
+    evo = root / "evo"
+    (evo / "best").mkdir(parents=True)
+    (evo / "best" / "experiment.toml").write_text("seed = 3\n")
+    (evo / "history.jsonl").write_text(
+        "\n".join(json.dumps({"generation": g, "fitness": {"success": g / 10}}) for g in range(3))
+    )
+    status, d = request(studio, "GET", "/api/open?path=evo")
+    assert status == 200 and d["kind"] == "evolution"
+    assert [c["best"] for c in d["curve"]] == [0.0, 0.1, 0.2]
+    assert d["best_experiment"] == "evo/best/experiment.toml" and d["missing"] == ["summary.json"]
+    status, _ = request(studio, "GET", "/api/open?path=examples")
+    assert status == 404
