@@ -170,6 +170,9 @@ def test_break_a_rule_see_the_error_at_its_line_fix_it(page, root: Path) -> None
     want = err.replace("bad.toml", "examples/paper/growth.toml")
     expect(pg.locator("#problems .p")).to_have_text(f"line {line}: {want}")
     expect(mark).to_have_attribute("title", want)
+    pg.click("#problems .p")  # jumps to the line: the caret is on it
+    caret = pg.evaluate("document.querySelector('#code').selectionStart")
+    assert pg.input_value("#code")[:caret].count("\n") == line - 1
     shot(pg, "edit")
     pg.fill("#code", text)
     expect(pg.locator("#problems .ok")).to_be_visible()
@@ -189,10 +192,10 @@ def test_step_the_derivation(page) -> None:
     expect(pg.locator("#d-before")).to_have_text("BAB")
     expect(pg.locator("#d-after")).to_have_text("abbBABabb")
     expect(pg.locator("#d-table tr.cur td").nth(1)).to_have_text("9")
+    shot(pg, "derive")
     pg.fill("#d-step", "8")
     pg.dispatch_event("#d-step", "input")
     expect(pg.locator("#d-info")).to_contain_text("network at most 19 masses")
-    shot(pg, "derive")
 
 
 def test_play_the_growth_and_read_a_spring(page, root: Path) -> None:
@@ -341,3 +344,65 @@ def test_run_a_short_experiment_and_watch_it(page, root: Path) -> None:
     pg.locator('#f-list div[data-path="runs/short"]').click()
     expect(pg.locator("#r-note")).to_contain_text("masses replayed", timeout=60_000)
     assert pg.evaluate("studio.run.frames.positions !== null")
+
+
+def test_open_study_and_evolution_folders(page, root: Path) -> None:
+    pg = page
+    study = root / "results" / "st"
+    study.mkdir(parents=True)
+    variant = {"lsystem": {"axiom": "A", "iterations": 8, "rules": ["A -> BAB", "B -> abb"]}}
+    (study / "study.json").write_text(json.dumps({"name": "st", "variants": {"default": variant}}))
+    rate = {"k": 1, "n": 2, "rate": 0.5, "ci": [0.09, 0.91]}
+    fam = {"success": rate, "held_control": rate, "trained": rate, "free_rel_rmse": {"median": 0.1}}
+    summary = {"families": {"default": {"grown": fam, "delaunay": fam}}, "comparisons": []}
+    (study / "summary.json").write_text(json.dumps(summary))
+    rows = [
+        {
+            "task": f"default/{f}/0000{i}",
+            "variant": "default",
+            "family": f,
+            "seed": 10 + i,
+            "success": i == 0,
+            "free_rel_rmse": 0.05 * (i + 1),
+            "masses": 19,
+            "springs": 43,
+        }
+        for f in ("grown", "delaunay")
+        for i in range(2)
+    ]
+    (study / "results.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    evo = root / "results" / "evo"
+    (evo / "best").mkdir(parents=True)
+    (evo / "best" / "experiment.toml").write_text(
+        (REPO / "examples/paper/experiment.toml").read_text()
+    )
+    hist = [
+        {
+            "generation": g,
+            "fitness": {"score": g / 4},
+            "genome": {"axiom": "A", "rules": [["A", "BAB", 1.0]]},
+        }
+        for g in range(4)
+    ]
+    (evo / "history.jsonl").write_text("".join(json.dumps(h) + "\n" for h in hist))
+    (evo / "summary.json").write_text(
+        json.dumps({"generations": 4, "evaluations": 4, "best": {"score": 0.75}})
+    )
+    pg.click("#tabs button[data-tab=results]")
+    pg.locator('#f-list div[data-path="results"]').click()
+    pg.locator('#f-list div[data-path="results/st"]').click()
+    detail = pg.locator("#f-detail")
+    expect(detail.locator("h3")).to_have_text("study st")
+    expect(detail).to_contain_text("0.5 (1/2) [0.09, 0.91]")
+    expect(detail.locator("svg circle")).to_have_count(4)
+    detail.locator("button", has_text="edit").first.click()
+    expect(pg.locator("#docname")).to_contain_text("results/st/default-10.toml")
+    assert "seed = 10" in pg.input_value("#code")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 45 / 45")
+    pg.click("#tabs button[data-tab=results]")
+    pg.locator('#f-list div[data-path="results/evo"]').click()
+    expect(detail.locator("h3")).to_have_text("evolution results/evo")
+    expect(detail).to_contain_text("A : A -> BAB")
+    expect(detail.locator("canvas").first).to_be_visible()
+    detail.locator("button", has_text="best/experiment.toml").click()
+    expect(pg.locator("#docname")).to_have_text("results/evo/best/experiment.toml")

@@ -50,6 +50,7 @@ def studio_process(
 ) -> Iterator[StudioProcess]:
     """Start ``lmorph studio`` on a free port of 127.0.0.1 and yield it once it answers."""
     cmd = [sys.executable, "-m", "lmorph", "studio", "--no-browser", "--port", "0"]
+    root = Path(root).resolve()
     cmd += ["--root", str(root), *args]
     if file is not None:
         cmd.append(file)

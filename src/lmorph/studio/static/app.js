@@ -30,7 +30,7 @@ function sv(tag, attrs = {}, parent = null) {
   if (parent) parent.appendChild(e);
   return e;
 }
-const fmt = (v, d = 3) => (v === null || v === undefined ? "–" : typeof v === "number" ? (Number.isInteger(v) ? String(v) : v.toPrecision(d)) : String(v));
+const fmt = (v, d = 3) => (v === null || v === undefined ? "–" : typeof v === "number" ? (Number.isInteger(v) ? String(v) : String(+v.toPrecision(d))) : String(v));
 function esc(s) { return s.replace(/&/g, "&amp;").replace(/</g, "&lt;").replace(/>/g, "&gt;"); }
 function debounce(fn, ms) { let t = null; return (...a) => { clearTimeout(t); t = setTimeout(() => fn(...a), ms); }; }
 function toast(msg, bad = false) {
@@ -496,6 +496,17 @@ function drawGrow() {
   const cur = document.querySelector("#g-events div.cur"); if (cur) cur.scrollIntoView({ block: "nearest" });
   $("#g-stats").textContent = finished ? `finished network (${g.seed_label})\n${g.grown.stats_text}` : "";
   if (S.sel) reselect();
+  else if (ev) showInspect(instructionInfo(ev));
+  else $("#g-inspect").innerHTML = "<em>Hover or click a mass or spring.</em>";
+}
+function instructionInfo(ev) {
+  const p = (q) => `(${fmt(q[0], 4)}, ${fmt(q[1], 4)})`;
+  const rows = [["position", `${p(ev.before)} → ${p(ev.after)}`], ["heading", `${fmt(ev.heading_before, 4)}° → ${fmt(ev.heading_after, 4)}°`], ["current mass", ev.current]];
+  if (ev.ring) rows.push(["ring", `${fmt(ev.ring[0])} .. ${ev.ring[1] === null ? "∞" : fmt(ev.ring[1])}`]);
+  if (ev.new_mass !== null) rows.push(["made mass", ev.new_mass]);
+  if (ev.new_springs.length) rows.push(["made springs", ev.new_springs.map((s) => s.join("–")).join(", ")]);
+  if (ev.skipped) rows.push(["skipped", ev.skipped]);
+  return { title: `instruction ${ev.index}: ${ev.module} (${ev.op})`, rows, skipped: !!ev.skipped };
 }
 function ringPath(cx, cy, r1, r2) {
   const c = (r) => `M${cx + r},${cy} A${r},${r} 0 1,0 ${cx - r},${cy} A${r},${r} 0 1,0 ${cx + r},${cy} Z`;
@@ -518,7 +529,10 @@ function renderEvents() {
 // hover / select a mass or spring
 function hookInspect(node, info) {
   node.addEventListener("mouseenter", () => { if (!S.sel) showInspect(info()); node.classList.add("hot"); });
-  node.addEventListener("mouseleave", () => { if (!S.sel) $("#g-inspect").innerHTML = "<em>Hover or click a mass or spring.</em>"; if (!S.sel || S.sel.node !== node) node.classList.remove("hot"); });
+  node.addEventListener("mouseleave", () => {
+    if (!S.sel) { const g = S.grow, ev = g && g.events && S.gstep > 0 && S.gstep <= g.events.length ? g.events[S.gstep - 1] : null; if (ev) showInspect(instructionInfo(ev)); else $("#g-inspect").innerHTML = "<em>Hover or click a mass or spring.</em>"; }
+    if (!S.sel || S.sel.node !== node) node.classList.remove("hot");
+  });
   node.addEventListener("click", (e) => {
     e.stopPropagation();
     if (S.sel && S.sel.node) S.sel.node.classList.remove("hot");
@@ -536,7 +550,7 @@ document.addEventListener("click", (e) => { if (S.sel && e.target.closest && e.t
 function showInspect(rows) {
   const box = $("#g-inspect"); box.innerHTML = "";
   box.append(el("strong", { text: rows.title }));
-  box.append(el("table", {}, ...rows.rows.map(([k, v]) => el("tr", {}, el("td", { class: "l", text: k }), el("td", { text: v })))));
+  box.append(el("table", {}, ...rows.rows.map(([k, v]) => el("tr", { class: k === "skipped" ? "skiprow" : "" }, el("td", { class: "l", text: k }), el("td", { text: v })))));
 }
 function springInfo(payload, netIndex, builderIndex, g) {
   const net = payload.network;
