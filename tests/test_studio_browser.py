@@ -179,6 +179,25 @@ def test_break_a_rule_see_the_error_at_its_line_fix_it(page, root: Path) -> None
     expect(pg.locator("#gutter div.err")).to_have_count(0)
 
 
+def test_save_as_writes_under_the_root(page, root: Path) -> None:
+    pg = page
+    open_example(pg, "examples/paper/grammar.toml")
+    text = pg.input_value("#code").replace("iterations = 8", "iterations = 6")
+    pg.fill("#code", text)
+    expect(pg.locator("#docname")).to_have_class("modified")
+    pg.click("#btn-saveas")
+    expect(pg.locator("#dlg-list")).to_contain_text("grammar.toml")  # the file's folder
+    pg.fill("#dlg-name", "mine/six.toml")
+    pg.click("#dlg-ok")
+    expect(pg.locator("#docname")).to_have_text("mine/six.toml")
+    expect(pg.locator("#docname")).not_to_have_class("modified")
+    assert (root / "mine" / "six.toml").read_text() == text
+    pg.fill("#code", text + "# more\n")
+    pg.keyboard.press("Control+s")
+    expect(pg.locator("#docname")).not_to_have_class("modified")
+    assert (root / "mine" / "six.toml").read_text() == text + "# more\n"
+
+
 def test_step_the_derivation(page) -> None:
     pg = page
     pg.click("#tabs button[data-tab=derive]")
@@ -318,7 +337,7 @@ def test_run_a_short_experiment_and_watch_it(page, root: Path) -> None:
     pg.click("#r-run")
     expect(pg.locator("#r-metrics .verdict")).to_be_visible(timeout=90_000)
     expect(pg.locator("#r-progress")).to_contain_text("learn and run")
-    expect(pg.locator("#r-note")).to_contain_text("runs/short")
+    expect(pg.locator("#r-note")).to_contain_text("run directory: runs/short")
     assert json.loads((root / "runs/short/meta.json").read_text())["status"] == "complete"
     expect(pg.locator("#r-error canvas").first).to_be_visible()
     expect(pg.locator("#r-metrics")).to_contain_text("blows")

@@ -441,11 +441,13 @@ def run_view(
     out: str | None = None,
     gif: bool = False,
     progress: Progress | None = None,
+    out_label: str | None = None,
 ) -> dict[str, Any]:
     """Run the experiment (``run_experiment``), reporting each phase, and return the animation.
 
     ``out`` is the run directory (an absolute path the server has checked) or None to compute
-    only. Without the GIF the masses' positions come from :func:`replay_positions`.
+    only; ``out_label`` the name to show for it. Without the GIF the masses' positions come from
+    :func:`replay_positions`.
     """
     import time
 
@@ -485,7 +487,7 @@ def run_view(
         result.network, experiment, rec, positions, result.metrics, control.trajectory
     )
     payload["summary"] = summary_lines(control.metrics)
-    payload["path"] = None if result.path is None else str(result.path)
+    payload["path"] = None if result.path is None else (out_label or str(result.path))
     payload["note"] = note
     payload["timings"] = result.timings
     return payload

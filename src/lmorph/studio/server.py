@@ -45,7 +45,7 @@ from starlette.staticfiles import StaticFiles
 
 from lmorph.errors import LmorphError
 from lmorph.studio import core
-from lmorph.studio.files import PathError, Root
+from lmorph.studio.files import MAX_TEXT_BYTES, PathError, Root
 from lmorph.studio.worker import Cancelled, InternalError, Job, UserError, Worker
 
 STATIC = Path(__file__).parent / "static"
@@ -195,6 +195,8 @@ class Studio:
         source = data.get("source") or "untitled.toml"
         if not isinstance(text, str):
             raise PathError("text: must be a string", 400)
+        if len(text) > MAX_TEXT_BYTES:
+            raise PathError(f"text: longer than {MAX_TEXT_BYTES // 2**20} MiB", 413)
         if not isinstance(source, str) or len(source) > 500:
             raise PathError("source: must be a short string", 400)
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
@@ -330,6 +332,7 @@ class Studio:
             "source": source,
             "seed": seed,
             "out": None if out_path is None else str(out_path),
+            "out_label": None if out_path is None else self.root.rel(out_path),
             "gif": bool(data.get("gif")),
         }
         return self.start(self.runner, Job("run", kwargs, channel="run"), supersede=True)
