@@ -80,11 +80,17 @@ def request(
 def test_first_line_is_the_url_and_binds_loopback(studio) -> None:
     assert studio.stdout[0].startswith("lmorph studio: http://127.0.0.1:")
     assert studio.stdout[0].rstrip().endswith("/")
-    # nothing listens on another address of this machine: the socket is bound to 127.0.0.1
-    out = subprocess.run(["ss", "-ltnH"], capture_output=True, text=True, check=False).stdout
-    if out:
-        lines = [ln for ln in out.splitlines() if f":{studio.port} " in ln + " "]
-        assert lines and all("127.0.0.1:" in ln for ln in lines), lines
+    # the listening socket is bound to 127.0.0.1 only (/proc/net/tcp: address:port in hex)
+    listening = []
+    for table in ("/proc/net/tcp", "/proc/net/tcp6"):
+        if Path(table).exists():
+            for row in Path(table).read_text().splitlines()[1:]:
+                local, state = row.split()[1], row.split()[3]
+                addr, port = local.rsplit(":", 1)
+                if state == "0A" and int(port, 16) == studio.port:
+                    listening.append(addr)
+    if Path("/proc/net/tcp").exists():
+        assert listening == ["0100007F"], listening  # 127.0.0.1, little-endian hex
 
 
 def test_loopback_and_own_names() -> None:
