@@ -22,6 +22,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError
 
 from lmorph.control import (
     PAPER_BLOWS,
+    TRAJECTORY_KINDS,
     ControlConfig,
     ExploitationSection,
     LearningSection,
@@ -31,9 +32,9 @@ from lmorph.control import (
     make_trajectory,
 )
 from lmorph.errors import ConfigError
-from lmorph.growth import ArmSection, GrowthFile, GrowthSection, parse_growth_tables
+from lmorph.growth import ArmSection, GrowthFile, GrowthSection, make_growth_file
 from lmorph.growth.config import clean_validation_error
-from lmorph.lsystem import Grammar
+from lmorph.lsystem import Grammar, LSystemSection
 from lmorph.physics import PhysicsConfig, PhysicsSection
 from lmorph.seeds import MAX_SEED
 from lmorph.tomlio import load_toml
@@ -51,7 +52,7 @@ class ExperimentConfig(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     seed: int = Field(default=1, ge=0, le=MAX_SEED, description="seed of every random stream")
-    lsystem: dict[str, Any]
+    lsystem: LSystemSection
     arm: ArmSection = ArmSection()
     growth: GrowthSection = GrowthSection()
     physics: PhysicsSection = PhysicsSection()
@@ -180,9 +181,11 @@ def build_experiment(
     Raises:
         ConfigError: with the file and the key path of every problem found.
     """
-    raw = merge(default_table(), table or {})
+    default = default_table()
+    raw = merge(default, table or {})
     for text in overrides:
         apply_override(raw, text)
+    _drop_inherited_trajectory_keys(raw, default)
     if seed is not None:
         raw["seed"] = seed
     try:
@@ -190,9 +193,26 @@ def build_experiment(
     except ValidationError as exc:
         # clean_validation_error drops pydantic's union tags from key paths (symbols, region)
         raise ConfigError(format_validation_error(clean_validation_error(exc), source)) from None
-    # the grammar, and the checks across [lsystem], [arm] and [growth] (symbols, inputs in region)
-    growth_file = parse_growth_tables(raw, source)
+    # the grammar parsed from the validated table, and the checks across [lsystem], [arm] and
+    # [growth] (symbols, inputs in region); the tables are not validated again
+    grammar = Grammar.from_section(config.lsystem, source, "lsystem")
+    growth_file = make_growth_file(grammar, config.arm, config.growth, source)
     return Experiment(config=config, growth_file=growth_file, source=source, raw=raw)
+
+
+def _drop_inherited_trajectory_keys(raw: dict[str, Any], default: dict[str, Any]) -> None:
+    """When the file or ``--set`` changes the trajectory's kind, the default's keys that the new
+    kind does not use (a circle's ``radius`` for an ellipse) are dropped; a key the user set
+    that the kind does not use (a value other than the default's) stays, and is an error."""
+    traj, base = raw.get("trajectory"), default.get("trajectory", {})
+    if not isinstance(traj, dict) or traj.get("kind", base.get("kind")) == base.get("kind"):
+        return
+    kind = traj.get("kind")
+    if not isinstance(kind, str) or kind not in TRAJECTORY_KINDS:
+        return  # validation names the bad kind
+    used = TrajectorySection.used_keys(kind)
+    for key in [k for k in traj if k not in used and k in base and traj[k] == base[k]]:
+        del traj[key]
 
 
 def load_experiment(
