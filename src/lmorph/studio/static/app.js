@@ -912,13 +912,19 @@ function showEvolution(d) {
   const s = d.summary;
   if (s && typeof s === "object") {
     const rows = [["generations", s.generations], ["evaluations", s.evaluations ?? d.evaluations]];
-    if (s.best && typeof s.best === "object") for (const [k, v] of Object.entries(s.best)) if (typeof v !== "object" || v === null) rows.push([`best ${k}`, v]); else if (k === "fitness") rows.push(["best fitness", JSON.stringify(v)]);
+    if (s.best && typeof s.best === "object") {
+      for (const [k, v] of Object.entries(s.best)) {
+        if (k === "text" || k === "genome") continue;
+        if (v && typeof v === "object" && !Array.isArray(v)) rows.push([`best ${k}`, Object.entries(v).map(([a, b]) => `${a} ${fmt(b)}`).join(", ")]);
+        else if (typeof v !== "object" || v === null) rows.push([`best ${k}`, v]);
+      }
+    }
     box.append(el("table", {}, ...rows.map(([k, v]) => el("tr", {}, el("td", { class: "l", text: k }), el("td", { class: "l", text: fmt(v) })))));
   }
   if (d.best_experiment) box.append(el("p", {}, el("button", { class: "primary", text: "open best/experiment.toml in the editor", onclick: () => openFile(d.best_experiment) })));
   if (d.curve.length && window.uPlot) {
     const fig = el("div", { class: "plot" }); box.append(el("h4", { text: "fitness over generations" }), fig);
-    new uPlot({ width: 560, height: 220, scales: { x: { time: false } }, series: [{ label: "generation" }, { label: "best", stroke: "#2e7d32" }, { label: "median", stroke: "#1b6ac9" }, { label: "worst", stroke: "#bbb" }] },
+    new uPlot({ width: Math.max(320, Math.min(720, box.clientWidth - 10)), height: 220, scales: { x: { time: false } }, series: [{ label: "generation" }, { label: "best", stroke: "#2e7d32" }, { label: "median", stroke: "#1b6ac9" }, { label: "worst", stroke: "#bbb" }] },
       [d.curve.map((c) => c.generation), d.curve.map((c) => c.best), d.curve.map((c) => c.median), d.curve.map((c) => c.worst)], fig);
   }
   if (d.best_rows.length) {
