@@ -89,8 +89,8 @@ def outside() -> list[str]:
     return []
 
 
-@pytest.fixture
-def page(browser, studio, outside):
+def guarded_context(browser, outside: list[str]):
+    """A browser context that aborts, and records, every request that leaves 127.0.0.1."""
     ctx = browser.new_context(viewport={"width": 1400, "height": 900}, accept_downloads=True)
 
     def guard(route, request) -> None:
@@ -102,6 +102,12 @@ def page(browser, studio, outside):
             route.continue_()
 
     ctx.route("**/*", guard)
+    return ctx
+
+
+@pytest.fixture
+def page(browser, studio, outside):
+    ctx = guarded_context(browser, outside)
     pg = ctx.new_page()
     problems: list[str] = []
     pg.on("pageerror", lambda e: problems.append(f"page error: {e}"))
@@ -306,7 +312,7 @@ def test_slider_edits_the_text_and_reruns(page) -> None:
     expect(pg.locator("#docname")).to_have_class("modified")
 
 
-def test_the_url_restores_the_view(page, browser, studio) -> None:
+def test_the_url_restores_the_view(page, browser, outside) -> None:
     pg = page
     open_example(pg, "examples/paper/grammar.toml")
     text = pg.input_value("#code").replace('"B -> abb"', '"B -> aabb"')
@@ -320,7 +326,7 @@ def test_the_url_restores_the_view(page, browser, studio) -> None:
     pg.wait_for_timeout(800)  # the hash is written 0.4 s after the last change
     assert "#s=" in pg.url
     url = pg.url
-    other = browser.new_context().new_page()
+    other = guarded_context(browser, outside).new_page()
     other.goto(url)
     expect(other.locator("#d-label")).to_have_text("iteration 2 / 8", timeout=20_000)
     expect(other.locator("#d-after")).to_have_text("aabbBABaabb")
