@@ -24,6 +24,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "run",
     "study",
     "evolve",
+    "studio",
 )
 
 
