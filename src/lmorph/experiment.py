@@ -153,6 +153,7 @@ def run_experiment(
     progress: bool | None = None,
     command_line: Sequence[str] | None = None,
     on_phase: Callable[[str], None] | None = None,
+    record_positions: bool | None = None,
 ) -> RunResult:
     """Run one experiment and, with ``out``, write its run directory.
 
@@ -162,6 +163,9 @@ def run_experiment(
         animation: write ``animation.gif`` (the slowest part).
         progress: show a progress bar (None: only on a terminal).
         on_phase: called with each phase's name as it starts (tests use it to interrupt).
+        record_positions: keep the masses' positions of the exploitation run in
+            ``result.control.exploitation.positions`` (default: only when the animation needs
+            them).
 
     Raises:
         LmorphError: bad configuration, an unreachable trajectory, an unstable training run.
@@ -195,7 +199,9 @@ def run_experiment(
                 experiment.physics,
                 cfg.seed,
                 trajectory=experiment.trajectory(),
-                record_positions=animation and rd is not None,
+                record_positions=(animation and rd is not None)
+                if record_positions is None
+                else record_positions,
             )
             phases("metrics")
             metrics = {"seed": cfg.seed, **control.metrics.to_json()}

@@ -9,11 +9,10 @@ Every function takes plain data (the editor's TOML text, a source name, a seed) 
 JSON-ready dict; user errors raise :class:`lmorph.errors.LmorphError` with the CLI's message,
 which :func:`error_list` maps to lines of the text.
 
-Beyond the API listed in docs/studio.md this module needs one thing the core does not offer:
-the masses' positions of an experiment's exploitation run without writing a GIF
-(``run_experiment`` records them only for its animation). :func:`replay_positions` re-runs the
-control phase with ``run_control(..., record_positions=True)``, which is deterministic, and
-checks that its end-effector path equals the recorded one bit for bit.
+A live run keeps the masses' positions (``run_experiment(..., record_positions=True)``); a run
+directory does not store them (``recording.npz`` would triple), so :func:`replay_positions`
+re-runs its control phase with ``run_control(..., record_positions=True)``, which is
+deterministic, and checks that its end-effector path equals the recorded one bit for bit.
 """
 
 from __future__ import annotations
@@ -446,8 +445,7 @@ def run_view(
     """Run the experiment (``run_experiment``), reporting each phase, and return the animation.
 
     ``out`` is the run directory (an absolute path the server has checked) or None to compute
-    only; ``out_label`` the name to show for it. Without the GIF the masses' positions come from
-    :func:`replay_positions`.
+    only; ``out_label`` the name to show for it.
     """
     import time
 
@@ -467,14 +465,12 @@ def run_view(
         progress=False,
         command_line=["lmorph", "studio"],
         on_phase=on_phase,
+        record_positions=True,
     )
     control = result.control
     ex = control.exploitation
     positions = None if ex is None else getattr(ex, "positions", None)
     note = None
-    if ex is not None and positions is None:
-        on_phase("positions")
-        positions, note = replay_positions(experiment, np.asarray(ex.effector))
     if progress is not None:
         progress({"phase": "done", "t": time.perf_counter() - started})
     rec = {
@@ -670,44 +666,10 @@ def open_run(path: Path, rel: str) -> dict[str, Any]:
 
 
 def load_run_config(path: Path, rel: str) -> Any:
-    """A run directory's ``config.toml`` as an experiment.
+    """A run directory's ``config.toml`` as an experiment (``lmorph run RUN/config.toml``)."""
+    from lmorph.config import load_experiment
 
-    ``config.toml`` holds every key with its value, and the trajectory table refuses keys its
-    kind does not use even at their default values (so ``lmorph run RUN/config.toml`` fails
-    today); if that refusal is the only problem, the trajectory keys that equal their defaults
-    are left out and the file is read again (the same experiment).
-    """
-    from lmorph.config import build_experiment, load_experiment
-    from lmorph.control import TrajectorySection
-    from lmorph.tomlio import load_toml
-
-    source = f"{rel}/config.toml"
-    try:
-        return load_experiment(path / "config.toml")
-    except ConfigError as first:
-        table = load_toml(path / "config.toml")
-        traj = table.get("trajectory")
-        if not isinstance(traj, dict):
-            raise
-        kind = traj.get("kind", "circle")
-        slim = {}
-        for key, value in traj.items():
-            field = TrajectorySection.model_fields.get(key)
-            default = None if field is None else field.default
-            if key != "kind" and field is not None and _same(value, default):
-                continue
-            slim[key] = value
-        slim["kind"] = kind
-        try:
-            return build_experiment({**table, "trajectory": slim}, source)
-        except ConfigError:
-            raise first from None
-
-
-def _same(a: Any, b: Any) -> bool:
-    if isinstance(a, list | tuple) and isinstance(b, list | tuple):
-        return len(a) == len(b) and all(_same(x, y) for x, y in zip(a, b, strict=True))
-    return a == b
+    return load_experiment(path / "config.toml")
 
 
 def replay_run(path: Path, rel: str, progress: Progress | None = None) -> dict[str, Any]:
