@@ -25,7 +25,7 @@ def quick_start_commands() -> list[list[str]]:
 
 def test_the_quick_start_has_the_commands():
     names = [c[0] for c in quick_start_commands()]
-    assert {"run", "derive", "grow", "show", "simulate", "study"} <= set(names)
+    assert {"run", "derive", "grow", "show", "simulate", "study", "evolve", "studio"} <= set(names)
 
 
 @pytest.mark.slow
@@ -37,8 +37,14 @@ def test_the_quick_start_runs(tmp_path, monkeypatch, capsys):
             args = [*args, "--no-animation"]
         if args[0] == "study":
             args = [*args, "--set", "study.networks=2", "--workers", "1"]
+        if args[0] == "evolve":
+            args = [*args, "--workers", "1", "--no-progress"]
+            args += ["--set", "evolve.generations=1", "--set", "evolve.population=3"]
+        if args[0] == "studio":
+            continue  # serves until stopped: tests/test_studio_server.py starts it as written
         assert main(args) == 0, args
     out = capsys.readouterr().out
     assert "control         held" in out
     assert (tmp_path / "net.json").exists() and (tmp_path / "sim.npz").exists()
     assert (tmp_path / "runs" / "study-small" / "summary.json").exists()
+    assert (tmp_path / "runs" / "evolve-small" / "best" / "experiment.toml").exists()
