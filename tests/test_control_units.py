@@ -344,3 +344,20 @@ def test_metrics_recovery_time():
         t, p, tr, fade_time=5.0, path_t0=-10.0, blows=[Blow(30.0, 0.5, (5.0, 0.0))]
     ).to_json()
     assert m["blows"][0]["recovery_time"] is None and not m["success"]
+
+
+def test_least_squares_equals_the_svd_solution_and_falls_back_on_dependent_columns():
+    from lmorph.control.readout import least_squares
+
+    rng = np.random.default_rng(5)
+    # lengths-like regressors: large means, small variations (condition number ~1e4-1e5)
+    X = 5.0 + 0.01 * rng.normal(size=(20_000, 30)).cumsum(axis=0) / 100
+    y = rng.normal(size=(20_000, 2))
+    ref, *_ = np.linalg.lstsq(X, y, rcond=None)
+    got = least_squares(X, y)
+    np.testing.assert_allclose(X @ got, X @ ref, rtol=0, atol=1e-9 * np.abs(X @ ref).max())
+    np.testing.assert_allclose(got, ref, rtol=1e-7, atol=1e-9 * np.abs(ref).max())
+    # two identical columns: the SVD's minimum-norm solution, exactly
+    Xd = np.column_stack([X[:, :5], X[:, 4]])
+    ref_d, *_ = np.linalg.lstsq(Xd, y, rcond=None)
+    np.testing.assert_array_equal(least_squares(Xd, y), ref_d)

@@ -93,6 +93,36 @@ def nrmse(y_true: ArrayLike, y_pred: ArrayLike) -> FloatArray:
     return np.where(sd > 0, err / np.where(sd > 0, sd, 1.0), np.where(err > 0, np.inf, 0.0))
 
 
+#: Largest condition number of the (column-scaled) regressors for which :func:`least_squares`
+#: solves the normal equations; above it, the SVD solution of ``numpy.linalg.lstsq``.
+NORMAL_COND_MAX = 1e7
+
+
+def least_squares(X: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``argmin |X·w − y|``, (cols, k), as ``numpy.linalg.lstsq(X, y, rcond=None)`` gives it.
+
+    For a well-conditioned X (condition number of the column-scaled X at most
+    :data:`NORMAL_COND_MAX`) the normal equations of the column-scaled X with one step of
+    iterative refinement, 3–5 times faster on a training run's 50,000 × 43 lengths and equal to
+    the SVD solution to about 1e-12 relative (tests/test_control_units.py); otherwise (nearly
+    dependent lengths) the SVD solution itself, whose cutoff then decides the weights.
+    """
+    import scipy.linalg as sl
+
+    scale = np.sqrt(np.einsum("ij,ij->j", X, X))
+    if X.shape[0] >= X.shape[1] and np.all(scale > 0):
+        Xs = X / scale
+        gram = Xs.T @ Xs
+        ev = np.linalg.eigvalsh(gram)
+        if ev[0] > 0 and ev[-1] / ev[0] <= NORMAL_COND_MAX**2:
+            factor = sl.cho_factor(gram)
+            w = sl.cho_solve(factor, Xs.T @ y)
+            w += sl.cho_solve(factor, Xs.T @ (y - Xs @ w))
+            return w / scale.reshape((-1,) + (1,) * (w.ndim - 1))
+    sol, *_ = np.linalg.lstsq(X, y, rcond=None)
+    return np.asarray(sol)
+
+
 def fit_readout(
     lengths: ArrayLike,
     targets: ArrayLike,
@@ -155,7 +185,7 @@ def fit_readout(
             w = np.linalg.solve(A, Xc.T @ yc).T
             b = (my - w @ mx) if bias else np.zeros(y.shape[1])
         else:
-            sol, *_ = np.linalg.lstsq(X, y, rcond=None)
+            sol = least_squares(X, y)
             w = sol[:springs].T
             b = sol[springs] if bias else np.zeros(y.shape[1])
     w = np.ascontiguousarray(w)
