@@ -173,6 +173,7 @@ def control_metrics(
     blows: Sequence[Blow] = (),
     options: MetricOptions = MetricOptions(),
     diverged: tuple[float, str] | None = None,
+    shape_error: ArrayLike | None = None,
 ) -> Tracking:
     """Metrics of an exploitation run.
 
@@ -183,6 +184,7 @@ def control_metrics(
         path_t0: time of the path's phase 0 (the guided cycle's start), s.
         diverged: (time, message) when the simulation stopped early on an instability; the run
             then counts as lost control and never as a success.
+        shape_error: (rows,) ``traj.distance(effector)`` when the caller has it already.
 
     Returns:
         the :class:`Tracking` metrics (``to_json()`` gives their JSON form).
@@ -192,7 +194,7 @@ def control_metrics(
     T = traj.period
     scale = traj.scale
     perim = traj.perimeter
-    e_shape = traj.distance(p)
+    e_shape = traj.distance(p) if shape_error is None else np.asarray(shape_error)
     target = traj.at_time(t, t0=path_t0)
     e_phase = np.hypot(*(p - target).T)
     end = float(t[-1]) if t.size else 0.0

@@ -191,6 +191,7 @@ class ControlResult:
             time = ``exploitation.time − t_offset`` is the exploitation clock (t = 0 at the fade).
         guidance: the exploitation's guided motion; lam: (steps,) the fade table.
         target: (rows, 2) time-aligned target positions of the exploitation rows.
+        shape_error: (rows,) distance of the effector to the path (the metrics' shape error).
         metrics: the :class:`ControlMetrics`.
     """
 
@@ -205,6 +206,7 @@ class ControlResult:
     t_offset: float
     time: FloatArray
     target: FloatArray
+    shape_error: FloatArray
     metrics: ControlMetrics
 
 
@@ -394,8 +396,17 @@ def run_control(
         hold=exploitation.recovery_hold,
         success_recovery=exploitation.recovery_limit,
     )
+    shape_error = traj.distance(eff)
     tracking = control_metrics(
-        time, eff, traj, fade_time=t1, path_t0=path_t0, blows=blows, options=opts, diverged=diverged
+        time,
+        eff,
+        traj,
+        fade_time=t1,
+        path_t0=path_t0,
+        blows=blows,
+        options=opts,
+        diverged=diverged,
+        shape_error=shape_error,
     )
     metrics = ControlMetrics(
         network=NetworkSize(masses=network.n_masses, springs=network.n_springs),
@@ -420,7 +431,7 @@ def run_control(
         tracking=tracking,
     )
     target = traj.at_time(time, t0=path_t0)
-    for a in (time, target):
+    for a in (time, target, shape_error):
         a.setflags(write=False)
     return ControlResult(
         trajectory=traj,
@@ -434,6 +445,7 @@ def run_control(
         t_offset=t_offset,
         time=time,
         target=target,
+        shape_error=shape_error,
         metrics=metrics,
     )
 

@@ -29,9 +29,33 @@ def _blows(result: ControlResult) -> tuple[BlowMetrics, ...]:
     return result.metrics.tracking.blows
 
 
+def envelope(x: np.ndarray, y: np.ndarray, buckets: int = 2000) -> tuple[np.ndarray, np.ndarray]:
+    """A curve thinned for drawing: per bucket of consecutive points its lowest and highest
+    point, in order (so spikes stay), when the curve has more than ``2·buckets`` points; the
+    last point is always kept."""
+    n = len(x)
+    if n <= 2 * buckets:
+        return x, y
+    b = n // buckets
+    blocks = np.asarray(y[: b * buckets]).reshape(buckets, b)
+    base = np.arange(buckets) * b
+    idx = np.unique(
+        np.concatenate(
+            [
+                base + blocks.argmin(axis=1),
+                base + blocks.argmax(axis=1),
+                np.arange(b * buckets, n),
+                [n - 1],
+            ]
+        )
+    )
+    return x[idx], y[idx]
+
+
 def trajectory_figure(result: ControlResult, *, size: tuple[float, float] = (5.5, 5.5)) -> Figure:
     """The paper's Figure 3 for ``result``."""
-    fig = Figure(figsize=size, layout="constrained")
+    fig = Figure(figsize=size)
+    fig.subplots_adjust(left=0.13, right=0.97, bottom=0.1, top=0.93)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     path = result.trajectory.dense(1024)
@@ -39,10 +63,17 @@ def trajectory_figure(result: ControlResult, *, size: tuple[float, float] = (5.5
     t = np.asarray(result.time)
     eff = _effector(result)
     guided = t < 0.0  # t = 0 starts the fade
-    ax.plot(eff[guided, 0], eff[guided, 1], color="0.6", lw=1.0, label="guided")
-    ax.plot(
-        eff[~guided, 0], eff[~guided, 1], color="tab:blue", lw=1.0, label="network (fade, free)"
-    )
+    for sel, color, label in (
+        (guided, "0.6", "guided"),
+        (~guided, "tab:blue", "network (fade, free)"),
+    ):
+        pts = eff[sel]
+        pts = (
+            pts[np.unique(np.r_[np.arange(0, len(pts), max(1, len(pts) // 8000)), len(pts) - 1])]
+            if len(pts)
+            else pts
+        )
+        ax.plot(pts[:, 0], pts[:, 1], color=color, lw=1.0, label=label)
     ax.plot(closed[:, 0], closed[:, 1], "k--", lw=1.2, label="target")
     span = float(np.ptp(closed, axis=0).max())
     for k, (p, d) in enumerate(blow_arrows(t, eff, _blows(result), span), start=1):
@@ -121,7 +152,8 @@ def _shade(ax: Any, result: ControlResult) -> None:
 
 def velocities_figure(result: ControlResult, *, size: tuple[float, float] = (8.0, 5.0)) -> Figure:
     """Guided joint velocities against the network's output, per joint."""
-    fig = Figure(figsize=size, layout="constrained")
+    fig = Figure(figsize=size)
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.1, top=0.95, hspace=0.12)
     FigureCanvasAgg(fig)
     axes = fig.subplots(2, 1, sharex=True)
     t = np.asarray(result.time)
@@ -130,11 +162,16 @@ def velocities_figure(result: ControlResult, *, size: tuple[float, float] = (8.0
     rec = result.exploitation
     for j, ax in enumerate(axes):
         _shade(ax, result)
-        ax.plot(t[:n], v_pre[:, j], "k--", lw=1.0, label="guided $v^{pre}$")
+        ax.plot(*envelope(t[:n], v_pre[:, j]), "k--", lw=1.0, label="guided $v^{pre}$")
         L = np.asarray(rec.lengths)[:n]
         v_morph = L @ np.asarray(result.readout.weights)[j] + result.readout.bias[j]
-        ax.plot(t[:n], v_morph, color="tab:orange", lw=0.8, label="network $W l + b$")
-        ax.plot(t[:n], np.asarray(rec.command)[:n, j], color="tab:blue", lw=0.8, label="applied")
+        ax.plot(*envelope(t[:n], v_morph), color="tab:orange", lw=0.8, label="network $W l + b$")
+        ax.plot(
+            *envelope(t[:n], np.asarray(rec.command)[:n, j]),
+            color="tab:blue",
+            lw=0.8,
+            label="applied",
+        )
         ax.set_ylabel(f"$\\dot\\theta_{j + 1}$ (rad/s)")
     axes[0].legend(loc="upper right", fontsize="x-small", ncols=3)
     axes[-1].set_xlabel("t (s), 0 = start of the fade")
@@ -143,22 +180,21 @@ def velocities_figure(result: ControlResult, *, size: tuple[float, float] = (8.0
 
 def error_figure(result: ControlResult, *, size: tuple[float, float] = (8.0, 3.5)) -> Figure:
     """Shape and phase error over time, phases shaded, blows marked."""
-    fig = Figure(figsize=size, layout="constrained")
+    fig = Figure(figsize=size)
+    fig.subplots_adjust(left=0.1, right=0.98, bottom=0.15, top=0.9)
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
     _shade(ax, result)
     t = np.asarray(result.time)
     eff = _effector(result)
     ax.plot(
-        t,
-        result.trajectory.distance(eff),
+        *envelope(t, np.asarray(result.shape_error)),
         color="tab:red",
         lw=1.0,
         label="shape error (to nearest path point)",
     )
     ax.plot(
-        t,
-        np.hypot(*(eff - np.asarray(result.target)).T),
+        *envelope(t, np.hypot(*(eff - np.asarray(result.target)).T)),
         color="tab:purple",
         lw=0.8,
         alpha=0.7,
