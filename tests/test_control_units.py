@@ -361,3 +361,16 @@ def test_least_squares_equals_the_svd_solution_and_falls_back_on_dependent_colum
     Xd = np.column_stack([X[:, :5], X[:, 4]])
     ref_d, *_ = np.linalg.lstsq(Xd, y, rcond=None)
     np.testing.assert_array_equal(least_squares(Xd, y), ref_d)
+
+
+def test_guidance_head_is_the_shorter_guidance():
+    from lmorph.arm import ArmGeometry
+    from lmorph.control import TrajectorySection, guidance, make_trajectory
+
+    arm, traj = ArmGeometry(), make_trajectory(TrajectorySection(period=3.0))
+    long = guidance(arm, traj, 9000, 1e-3)
+    for n in (1, 1500, 2000, 5001, 9000):
+        short, head = guidance(arm, traj, n, 1e-3), long.head(n)
+        for name in ("time", "angles", "v_pre", "target"):
+            np.testing.assert_array_equal(getattr(head, name), getattr(short, name))
+        assert (head.approach_steps, head.path_t0) == (short.approach_steps, short.path_t0)

@@ -43,6 +43,20 @@ class Guidance:
     approach_steps: int
     path_t0: float
 
+    def head(self, steps: int) -> Guidance:
+        """The first ``steps`` steps: exactly :func:`guidance` with ``steps`` (the motion does
+        not depend on how long it goes on)."""
+        if not 1 <= steps <= len(self.v_pre):
+            raise ValueError(f"head({steps}) of a guidance of {len(self.v_pre)} steps")
+        return Guidance(
+            time=self.time[: steps + 1],
+            angles=self.angles[: steps + 1],
+            v_pre=self.v_pre[:steps],
+            target=self.target[: steps + 1],
+            approach_steps=self.approach_steps,
+            path_t0=self.path_t0,
+        )
+
 
 def path_angles(
     arm: ArmGeometry, traj: Trajectory, phases: FloatArray, elbow: str, singularity: float

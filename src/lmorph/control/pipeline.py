@@ -307,7 +307,12 @@ def run_control(
     n_cyc = round(learning.cycles * steps_per_cycle)
     g0 = guidance(arm, traj, 1, dt, **kw)
     n_train = g0.approach_steps + n_cyc
-    gt = guidance(arm, traj, n_train, dt, **kw)
+    n_guided = round(exploitation.guided_cycles * steps_per_cycle)
+    n_after = round((exploitation.fade_cycles + exploitation.free_cycles) * steps_per_cycle)
+    n_exp = g0.approach_steps + n_guided + n_after
+    # one guided motion for both runs: each is a prefix of the longer one (Guidance.head)
+    g_all = guidance(arm, traj, max(n_train, n_exp), dt, **kw)
+    gt = g_all.head(n_train)
     drive = gt.v_pre
     if learning.drive_noise > 0:
         dev = np.zeros((n_train + 1, 2))
@@ -347,10 +352,7 @@ def run_control(
     readout = Readout(weights=np.array(fit.weights), bias=np.array(fit.bias))
 
     # ---- 2. exploitation run
-    n_guided = round(exploitation.guided_cycles * steps_per_cycle)
-    n_after = round((exploitation.fade_cycles + exploitation.free_cycles) * steps_per_cycle)
-    n_exp = g0.approach_steps + n_guided + n_after
-    ge = guidance(arm, traj, n_exp, dt, **kw)
+    ge = g_all.head(n_exp)
     i_fade = ge.approach_steps + n_guided
     t_offset = float(ge.time[i_fade])
     t1 = exploitation.fade_cycles * T
