@@ -1,0 +1,545 @@
+"""Why a closed loop holds or fails: quasi-static diagnostics of a network and its readout.
+
+Computed from a finished control run (:class:`~lmorph.control.pipeline.ControlResult`), the
+network it ran on and the experiment's settings; ``lmorph study`` rows and ``lmorph evolve``
+histories carry them (docs/study.md, "Diagnostics"). Definitions, with θ = (θ1, θ2) the joint
+angles (rad), L(θ) the spring lengths (length units) of the network in **quasi-static
+equilibrium** with its input masses at the arm's pose θ (free masses where the spring forces,
+and gravity, balance; anchors fixed), W (2, springs) and b the fitted readout:
+
+- ``pose_sensitivity`` = (‖∂L/∂θ1‖, ‖∂L/∂θ2‖): the Euclidean norms over the springs of the
+  columns of the Jacobian J(θ) = ∂L/∂θ (springs, 2), length units per rad, averaged over
+  ``poses`` poses equally spaced in time over one guided cycle. J comes from the implicit
+  function theorem at each equilibrium: ``∂x_free/∂θ = −K_ff⁻¹·K_fi·∂x_in/∂θ`` with K the
+  tangent stiffness (cubic terms and tension included), ``∂L_s/∂θ = u_sᵀ·(∂x_b − ∂x_a)``.
+- ``readout_norm`` = ‖W‖, the Frobenius norm of the readout weights, rad/s per length unit.
+- ``blow_gain`` = max over both joints of |W·ΔL| divided by rms(v_pre), the root mean square
+  of the guided joint velocities over one cycle (both joints together): how large a command
+  the blow makes, relative to the motion. ΔL is the quasi-static length change that the force
+  of the experiment's first blow (default: the paper's, 5 N along x on every free mass) causes
+  at the pose of the cycle where that blow comes (loaded minus unloaded equilibrium).
+- ``field_divergence``: the mean over the same poses of the divergence of the learned
+  quasi-static velocity field f(θ) = W·L(θ) + b, ``div f = ∂f1/∂θ1 + ∂f2/∂θ2 = tr(W·J(θ))``
+  (1/s). Negative: the field contracts areas of the joint plane around the cycle (a necessary
+  condition for an attracting cycle); positive: it spreads them.
+
+Equilibria are found by Newton's method from the training run's final state (the network on
+the cycle, phase 0) and continued pose by pose along the cycle, so the branch is the one the
+moving network is on. A pose whose equilibrium does not converge is left out of the means;
+``poses_used`` says how many counted.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import TYPE_CHECKING
+
+import numpy as np
+import scipy.linalg as sla
+from numba import njit
+from numpy.typing import NDArray
+
+from lmorph.arm import attachment_points, attachment_velocities
+from lmorph.control.metrics import Jsonable
+from lmorph.network import FREE, INPUT, Network
+
+if TYPE_CHECKING:
+    from lmorph.control.pipeline import ControlConfig, ControlResult
+    from lmorph.physics import PhysicsConfig
+
+FloatArray = NDArray[np.float64]
+
+#: The blow of the blow gain when the experiment has none: the paper's first (5 N along x on
+#: every free mass, 15 s after the start of the fade).
+DEFAULT_BLOW = {"force": (5.0, 0.0), "start": 15.0}
+
+
+@dataclass(frozen=True)
+class Diagnostics(Jsonable):
+    """The diagnostics of one closed-loop run (module docstring); None where undefined.
+
+    Attributes:
+        pose_sensitivity: (‖∂L/∂θ1‖, ‖∂L/∂θ2‖), length units per rad, mean over the cycle.
+        readout_norm: ‖W‖ (Frobenius), rad/s per length unit.
+        blow_gain: max |W·ΔL| / rms(v_pre) of the experiment's first blow (quasi-static ΔL),
+            dimensionless.
+        field_divergence: mean tr(W·∂L/∂θ) over the cycle, 1/s (negative = contracting).
+        poses_used: poses of the cycle whose equilibrium converged.
+    """
+
+    pose_sensitivity: tuple[float, float] | None
+    readout_norm: float | None
+    blow_gain: float | None
+    field_divergence: float | None
+    poses_used: int
+
+    @classmethod
+    def empty(cls) -> Diagnostics:
+        return cls(None, None, None, None, 0)
+
+
+class Statics:
+    """Quasi-static equilibria of a network whose input masses follow the arm's pose.
+
+    Spring tension ``F = k1·Δ + k3·Δ³`` (Δ = length − rest length) pulls the ends together;
+    free masses feel ``mass·gravity`` and an optional extra force; input masses sit at the
+    arm's attachment points; anchors stay where they are.
+    """
+
+    def __init__(self, network: Network, gravity: tuple[float, float] = (0.0, 0.0)) -> None:
+        if network.arm is None:
+            raise ValueError("quasi-static diagnostics need a network with an arm")
+        self.net = network
+        n = network.n_masses
+        self.n = n
+        self.a = network.springs[:, 0]
+        self.b = network.springs[:, 1]
+        self.rest = network.rest_length
+        self.k1 = network.k1
+        self.k3 = network.k3
+        self.free = np.flatnonzero(network.kinds == FREE)
+        self.inp = network.indices(INPUT)
+        self.fdof = np.sort(np.concatenate([2 * self.free, 2 * self.free + 1]))
+        self.idof = np.sort(np.concatenate([2 * self.inp, 2 * self.inp + 1]))
+        self.gravity = np.zeros((n, 2))
+        self.gravity[self.free] = network.masses[self.free, None] * np.asarray(gravity)
+        # flat indices of the 16 entries each spring adds to the (2n, 2n) stiffness matrix
+        da = 2 * self.a[:, None] + np.arange(2)[None, :]  # (s, 2) dofs of end a
+        db = 2 * self.b[:, None] + np.arange(2)[None, :]
+        size = 2 * n
+
+        def flat(r: NDArray, c: NDArray) -> NDArray:
+            return (r[:, :, None] * size + c[:, None, :]).reshape(len(self.a), 4)
+
+        self._idx = np.concatenate([flat(da, da), flat(db, db), flat(da, db), flat(db, da)], 1)
+        self._sign = np.array([1.0] * 8 + [-1.0] * 8)
+        # the same entries in the free-dof block K_ff only (others dropped)
+        pos = np.full(size, -1)
+        pos[self.fdof] = np.arange(self.fdof.size)
+        rows, cols = np.divmod(self._idx.reshape(-1), size)
+        keep = (pos[rows] >= 0) & (pos[cols] >= 0)
+        m = self.fdof.size
+        self._ff_keep = keep
+        self._ff_idx = pos[rows[keep]] * m + pos[cols[keep]]
+        self._nf = m
+        self._shift = 0.0
+
+    def input_positions(self, angles: FloatArray) -> FloatArray:
+        """(inputs, 2): where the arm puts the input masses at ``angles`` (2,)."""
+        net = self.net
+        i = self.inp
+        return attachment_points(net.arm, angles, net.segment[i], net.at[i], net.offset[i])
+
+    def _state(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+        d = x[self.b] - x[self.a]
+        length = np.hypot(d[:, 0], d[:, 1])
+        u = d / length[:, None]
+        delta = length - self.rest
+        tension = self.k1 * delta + self.k3 * delta**3
+        return length, u, delta, tension
+
+    def _net_force(self, state: tuple, load: FloatArray) -> FloatArray:
+        _, u, _, tension = state
+        fu = tension[:, None] * u
+        n = self.n
+        f = np.empty((n, 2))
+        for c in range(2):
+            f[:, c] = np.bincount(self.a, fu[:, c], n) - np.bincount(self.b, fu[:, c], n)
+        return f + load
+
+    def forces(self, x: FloatArray, extra: FloatArray | None = None) -> FloatArray:
+        """Net force on every mass (n, 2) at positions ``x`` (n, 2)."""
+        load = self.gravity if extra is None else self.gravity + extra
+        return self._net_force(self._state(x), load)
+
+    def _blocks(self, state: tuple) -> FloatArray:
+        """Per-spring entries (s, 16) of the tangent stiffness."""
+        length, u, delta, tension = state
+        kt = self.k1 + 3.0 * self.k3 * delta**2
+        geo = tension / length
+        uu = u[:, :, None] * u[:, None, :]
+        ks = kt[:, None, None] * uu + geo[:, None, None] * (np.eye(2)[None] - uu)  # (s, 2, 2)
+        return (ks.reshape(-1, 4)[:, None, :] * self._sign.reshape(4, 4)[None]).reshape(-1)
+
+    def stiffness(self, x: FloatArray) -> FloatArray:
+        """Tangent stiffness K = −∂f/∂x, (2n, 2n), at positions ``x``."""
+        size = 2 * self.n
+        vals = self._blocks(self._state(x))
+        k = np.bincount(self._idx.reshape(-1), weights=vals, minlength=size * size)
+        return k.reshape(size, size)
+
+    def _kff(self, state: tuple) -> FloatArray:
+        m = self._nf
+        vals = self._blocks(state)[self._ff_keep]
+        return np.bincount(self._ff_idx, weights=vals, minlength=m * m).reshape(m, m)
+
+    def energy(self, x: FloatArray, extra: FloatArray | None = None) -> float:
+        """Potential energy at positions ``x`` (n, 2): springs minus the work of the loads."""
+        load = self.gravity if extra is None else self.gravity + extra
+        return self._energy(self._state(x), x, load)
+
+    def _energy(self, state: tuple, x: FloatArray, load: FloatArray) -> float:
+        delta = state[2]
+        e = float(np.sum(delta * delta * (0.5 * self.k1 + 0.25 * self.k3 * delta * delta)))
+        return e - float(np.sum(load[self.free] * x[self.free]))
+
+    def _step(self, kff: FloatArray, f: FloatArray) -> FloatArray:
+        """A descent step H⁻¹·f, H = K_ff + shift·I with the smallest shift (of a doubling
+        sequence, warm-started from the last one) that makes H positive definite."""
+        scale = float(np.max(np.abs(np.diag(kff)))) or 1.0
+        shift = 0.25 * self._shift
+        if shift < 1e-10 * scale:
+            shift = 0.0
+        diag = np.diag_indices_from(kff)
+        base = kff[diag].copy()
+        for _ in range(80):
+            kff[diag] = base + shift
+            try:
+                c = np.linalg.cholesky(kff)
+            except np.linalg.LinAlgError:
+                shift = max(4.0 * shift, 1e-10 * scale)
+                continue
+            self._shift = shift
+            return sla.cho_solve((c, True), f, check_finite=False)
+        raise np.linalg.LinAlgError("no positive definite shift")
+
+    @staticmethod
+    def _solve(kff: FloatArray, rhs: FloatArray) -> FloatArray:
+        """K_ff⁻¹·rhs at a stable equilibrium (least squares where K_ff is singular: a free
+        mass that can swing without stretching a spring)."""
+        scale = float(np.max(np.abs(np.diag(kff)))) or 1.0
+        try:
+            c = np.linalg.cholesky(kff + 1e-12 * scale * np.eye(kff.shape[0]))
+        except np.linalg.LinAlgError:
+            return np.linalg.lstsq(kff, rhs, rcond=None)[0]
+        return sla.cho_solve((c, True), rhs, check_finite=False)
+
+    def equilibrium(
+        self,
+        angles: FloatArray,
+        x0: FloatArray,
+        extra: FloatArray | None = None,
+        *,
+        max_iter: int = 60,
+        tol: float = 1e-9,
+    ) -> FloatArray | None:
+        """Positions (n, 2) in stable equilibrium at ``angles`` (2,): a minimum of the
+        potential energy, by Newton's method with a shifted Hessian and an energy line search
+        from ``x0`` (n, 2, the input masses moved to the pose). None when it does not converge
+        (largest net force on a free mass above ``tol``·(1 + largest load))."""
+        x = np.array(x0, dtype=np.float64, copy=True)
+        x[self.inp] = self.input_positions(np.asarray(angles, dtype=np.float64))
+        if self.free.size == 0:
+            return x
+        load = self.gravity if extra is None else self.gravity + extra
+        limit = tol * (1.0 + float(np.max(np.abs(load))))
+        code = _newton(
+            x,
+            self.a,
+            self.b,
+            self.rest,
+            self.k1,
+            self.k3,
+            np.ascontiguousarray(load),
+            self.free,
+            limit,
+            int(max_iter),
+        )
+        return x if code == 0 else None
+
+    def jacobian(
+        self, x: FloatArray, angles: FloatArray, *, positions: bool = False
+    ) -> FloatArray | tuple[FloatArray, FloatArray]:
+        """∂L/∂θ (springs, 2) at the equilibrium ``x`` (n, 2) for pose ``angles`` (2,);
+        with ``positions``, also ∂x/∂θ (2, n, 2)."""
+        net = self.net
+        i = self.inp
+        k = self.stiffness(x)
+        dx = np.zeros((2, self.n, 2))
+        for j in range(2):
+            e = np.zeros(2)
+            e[j] = 1.0
+            dx[j, i] = attachment_velocities(
+                net.arm, angles, e, net.segment[i], net.at[i], net.offset[i]
+            )
+        if self.free.size:
+            rhs = -k[np.ix_(self.fdof, self.idof)] @ dx[:, i].reshape(2, -1).T  # (free dofs, 2)
+            sol = self._solve(k[np.ix_(self.fdof, self.fdof)], rhs)
+            dx[:, self.free] = sol.T.reshape(2, -1, 2)
+        _, u, _, _ = self._state(x)
+        rel = dx[:, self.b] - dx[:, self.a]  # (2, s, 2)
+        jac = np.einsum("sk,jsk->sj", u, rel)
+        return (jac, dx) if positions else jac
+
+
+def control_diagnostics(
+    network: Network,
+    result: ControlResult,
+    control: ControlConfig,
+    physics: PhysicsConfig,
+    *,
+    poses: int = 24,
+) -> Diagnostics:
+    """The :class:`Diagnostics` of a control run (module docstring).
+
+    Args:
+        network: the network the run used (with its arm).
+        result: what :func:`lmorph.control.run_control` returned for it.
+        control, physics: the run's settings (the blow and the guided cycle come from them).
+        poses: poses over one cycle for the sensitivities and the divergence.
+    """
+    W = np.asarray(result.fit.weights, dtype=np.float64)
+    norm = float(np.linalg.norm(W))
+    dt = float(physics.dt)
+    gt = result.train_guidance
+    period = result.trajectory.period
+    spc = round(period / dt)
+    start = gt.approach_steps
+    v_cycle = np.asarray(gt.v_pre)[start : start + spc]
+    if v_cycle.shape[0] < spc:  # fewer than one training cycle: repeat what there is
+        v_cycle = np.resize(np.asarray(gt.v_pre)[start:], (spc, 2))
+    rms_v = float(np.sqrt(np.mean(v_cycle**2)))
+    final = result.training.final
+    # the training run ends at this phase of the cycle; the guided path continues from there
+    n_train = np.asarray(gt.v_pre).shape[0]
+    phase0 = (n_train - start) % spc
+
+    statics = Statics(network, physics.gravity)
+    angles = np.asarray(gt.angles)[start : start + spc]
+    if angles.shape[0] < spc:
+        angles = np.asarray(gt.angles)[start:]
+    idx = (phase0 + np.round(np.arange(poses) * spc / poses).astype(np.int64)) % angles.shape[0]
+    x = np.asarray(final.positions, dtype=np.float64)
+    sens, divs = [], []
+    eq: dict[int, tuple[FloatArray, FloatArray]] = {}  # pose index -> (equilibrium, ∂x/∂θ)
+    q_prev, dxdq = None, None
+    for k in idx:
+        q = angles[k]
+        guess = x
+        if dxdq is not None:  # tangent predictor: x(q) ≈ x(q_prev) + ∂x/∂θ·(q − q_prev)
+            guess = x + np.einsum("jnk,j->nk", dxdq, q - q_prev)
+        xe = statics.equilibrium(q, guess)
+        if xe is None and dxdq is not None:
+            xe = statics.equilibrium(q, x)
+        if xe is None:
+            dxdq = None
+            continue
+        x, q_prev = xe, q
+        J, dxdq = statics.jacobian(xe, q, positions=True)
+        eq[int(k)] = (xe, dxdq)
+        sens.append(np.linalg.norm(J, axis=0))
+        divs.append(float(np.trace(W @ J)))
+    sensitivity = None
+    divergence = None
+    if sens:
+        m = np.mean(sens, axis=0)
+        sensitivity = (float(m[0]), float(m[1]))
+        divergence = float(np.mean(divs))
+
+    blow = control.perturbation[0] if control.perturbation else None
+    force = np.asarray(blow.force if blow is not None else DEFAULT_BLOW["force"], dtype=float)
+    b_start = float(blow.start if blow is not None else DEFAULT_BLOW["start"])
+    gain = None
+    if rms_v > 0 and eq:
+        # the exploitation clock's t = 0 is guided_cycles after the path's phase 0
+        k_blow = round(((b_start / period + control.exploitation.guided_cycles) % 1.0) * spc)
+        k_blow %= angles.shape[0]
+        near = min(eq, key=lambda k: min(abs(k - k_blow), angles.shape[0] - abs(k - k_blow)))
+        x0, dx0 = eq[near]
+        q = angles[k_blow]
+        guess = x0 + np.einsum("jnk,j->nk", dx0, q - angles[near])
+        x_eq = statics.equilibrium(q, guess)
+        extra = np.zeros((network.n_masses, 2))
+        hit = (
+            statics.free
+            if blow is None or blow.masses is None
+            else np.intersect1d(statics.free, np.asarray(blow.masses, dtype=np.int64))
+        )
+        extra[hit] = force
+        x_hit = None
+        if x_eq is not None:
+            x_hit = statics.equilibrium(q, x_eq, 0.5 * extra)
+            if x_hit is not None:
+                x_hit = statics.equilibrium(q, x_hit, extra)
+        if x_hit is not None:
+            dl = network.lengths(x_hit) - network.lengths(x_eq)
+            gain = float(np.max(np.abs(W @ dl)) / rms_v)
+    return Diagnostics(
+        pose_sensitivity=sensitivity,
+        readout_norm=norm if math.isfinite(norm) else None,
+        blow_gain=gain if gain is None or math.isfinite(gain) else None,
+        field_divergence=divergence,
+        poses_used=len(sens),
+    )
+
+
+# ---- compiled statics: the Newton loop of Statics.equilibrium (flat arrays, no Python objects)
+
+
+@njit(cache=True, error_model="numpy")
+def _energy_force(x, a, b, rest, k1, k3, load, free, f):  # pragma: no cover - compiled
+    """Potential energy at x (n, 2); the net force on the free masses into f (2·free,)."""
+    n = x.shape[0]
+    fa = np.zeros((n, 2))
+    e = 0.0
+    for s in range(a.shape[0]):
+        i, j = a[s], b[s]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        length = np.sqrt(dx * dx + dy * dy)
+        d = length - rest[s]
+        t = k1[s] * d + k3[s] * d * d * d
+        e += d * d * (0.5 * k1[s] + 0.25 * k3[s] * d * d)
+        ux = dx / length
+        uy = dy / length
+        fa[i, 0] += t * ux
+        fa[i, 1] += t * uy
+        fa[j, 0] -= t * ux
+        fa[j, 1] -= t * uy
+    for p in range(free.shape[0]):
+        m = free[p]
+        f[2 * p] = fa[m, 0] + load[m, 0]
+        f[2 * p + 1] = fa[m, 1] + load[m, 1]
+        e -= load[m, 0] * x[m, 0] + load[m, 1] * x[m, 1]
+    return e
+
+
+@njit(cache=True, error_model="numpy")
+def _stiffness(x, a, b, rest, k1, k3, K):  # pragma: no cover - compiled
+    """The tangent stiffness −∂f/∂x of all masses into K (2n, 2n)."""
+    K[:, :] = 0.0
+    for s in range(a.shape[0]):
+        i, j = a[s], b[s]
+        dx = x[j, 0] - x[i, 0]
+        dy = x[j, 1] - x[i, 1]
+        length = np.sqrt(dx * dx + dy * dy)
+        d = length - rest[s]
+        t = k1[s] * d + k3[s] * d * d * d
+        kt = k1[s] + 3.0 * k3[s] * d * d
+        geo = t / length
+        u0 = dx / length
+        u1 = dy / length
+        uu = np.empty((2, 2))
+        uu[0, 0] = u0 * u0
+        uu[0, 1] = u0 * u1
+        uu[1, 0] = u0 * u1
+        uu[1, 1] = u1 * u1
+        for r in range(2):
+            for c in range(2):
+                v = kt * uu[r, c] + geo * ((1.0 if r == c else 0.0) - uu[r, c])
+                K[2 * i + r, 2 * i + c] += v
+                K[2 * j + r, 2 * j + c] += v
+                K[2 * i + r, 2 * j + c] -= v
+                K[2 * j + r, 2 * i + c] -= v
+
+
+@njit(cache=True, error_model="numpy")
+def _cholesky(A, L):  # pragma: no cover - compiled
+    """Lower Cholesky factor of A into L; False when A is not positive definite."""
+    m = A.shape[0]
+    for j in range(m):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not s > 0.0:
+            return False
+        d = np.sqrt(s)
+        L[j, j] = d
+        for i in range(j + 1, m):
+            v = A[i, j]
+            for k in range(j):
+                v -= L[i, k] * L[j, k]
+            L[i, j] = v / d
+        for i in range(j):
+            L[i, j] = 0.0
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _cho_solve(L, rhs, out):  # pragma: no cover - compiled
+    m = L.shape[0]
+    for i in range(m):
+        v = rhs[i]
+        for k in range(i):
+            v -= L[i, k] * out[k]
+        out[i] = v / L[i, i]
+    for i in range(m - 1, -1, -1):
+        v = out[i]
+        for k in range(i + 1, m):
+            v -= L[k, i] * out[k]
+        out[i] = v / L[i, i]
+
+
+@njit(cache=True, error_model="numpy")
+def _newton(x, a, b, rest, k1, k3, load, free, limit, max_iter):  # pragma: no cover
+    """Minimise the potential energy over the free masses of x (n, 2), in place: Newton steps
+    on K_ff shifted until positive definite, backtracking on the energy. Returns 0 when the
+    largest net force is at most ``limit``, 1 when not converged, 2 on non-finite values."""
+    n = x.shape[0]
+    m = 2 * free.shape[0]
+    f = np.empty(m)
+    ft = np.empty(m)
+    K = np.empty((2 * n, 2 * n))
+    H = np.empty((m, m))
+    L = np.zeros((m, m))
+    step = np.empty(m)
+    trial = x.copy()
+    e = _energy_force(x, a, b, rest, k1, k3, load, free, f)
+    shift = 0.0
+    for _ in range(max_iter):
+        res = np.max(np.abs(f)) if m else 0.0
+        if not np.isfinite(res) or not np.isfinite(e):
+            return 2
+        if res <= limit:
+            return 0
+        _stiffness(x, a, b, rest, k1, k3, K)
+        scale = 0.0
+        for p in range(m):
+            mp = free[p // 2]
+            for q in range(m):
+                H[p, q] = K[2 * mp + p % 2, 2 * free[q // 2] + q % 2]
+            scale = max(scale, abs(H[p, p]))
+        if scale == 0.0:
+            scale = 1.0
+        shift = 0.25 * shift
+        if shift < 1e-10 * scale:
+            shift = 0.0
+        ok = False
+        for _try in range(80):
+            for p in range(m):
+                H[p, p] += shift
+            ok = _cholesky(H, L)
+            for p in range(m):
+                H[p, p] -= shift
+            if ok:
+                break
+            shift = max(4.0 * shift, 1e-10 * scale)
+        if not ok:
+            return 2
+        _cho_solve(L, f, step)
+        slope = 0.0
+        for p in range(m):
+            slope -= f[p] * step[p]
+        t = 1.0
+        accepted = False
+        for _ls in range(40):
+            trial[:, :] = x
+            for p in range(free.shape[0]):
+                trial[free[p], 0] += t * step[2 * p]
+                trial[free[p], 1] += t * step[2 * p + 1]
+            et = _energy_force(trial, a, b, rest, k1, k3, load, free, ft)
+            if np.isfinite(et):
+                # sufficient decrease, or (near convergence, where energies differ in their
+                # last bits) a full step that halves the largest force
+                if et <= e + 1e-4 * t * slope or (t == 1.0 and np.max(np.abs(ft)) < 0.5 * res):
+                    accepted = True
+                    break
+            t *= 0.5
+        if not accepted:
+            return 1
+        x[:, :] = trial
+        e = et
+        f[:] = ft
+    res = np.max(np.abs(f)) if m else 0.0
+    return 0 if res <= limit else 1
