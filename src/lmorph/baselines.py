@@ -14,6 +14,10 @@ Both start with the arm's inputs and anchors (in that order), keep ``min_mass_di
 masses, and draw k1, k3, d1, d3 log-uniformly from ``growth.springs``; unlike grown networks they
 ignore the other growth constraints. Counts: ``n_masses`` counts inputs and anchors too. With
 ``like=`` and no ``region``, the free masses go into like's bounding box (same extent).
+
+``fixed="extremes"`` makes Hauser et al.'s networks instead: no arm; all ``n_masses`` (default
+30) masses are placed uniformly in the region (default the 10 × 10 square from the origin), and
+the leftmost and the rightmost become anchors (the springs between them, if any, dropped).
 """
 
 from __future__ import annotations
@@ -28,6 +32,9 @@ from lmorph.growth.config import ArmSection, BoxRegion, DiscRegion, GrowthSectio
 from lmorph.network import ANCHOR, FREE, INPUT, Network, pack_network
 
 KINDS: tuple[str, ...] = ("delaunay", "uniform")
+FIXED: tuple[str, ...] = ("arm", "extremes")
+#: Where ``fixed="extremes"`` networks go by default (Hauser et al.'s square).
+HAUSER_SQUARE = BoxRegion(shape="box", min=(0.0, 0.0), max=(10.0, 10.0))
 
 
 def _place(
@@ -104,6 +111,9 @@ def random_network(
     n_springs: int | None = None,
     like: Network | None = None,
     region: DiscRegion | BoxRegion | None = None,
+    *,
+    fixed: Literal["arm", "extremes"] = "arm",
+    min_distance: float | None = None,
 ) -> Network:
     """A random baseline network attached to the arm's inputs and anchors.
 
@@ -116,7 +126,12 @@ def random_network(
         n_springs: springs (default: like's; else all Delaunay edges, or round(2.25·n_masses)).
         like: a network whose numbers of masses and springs to match.
         region: where the free masses go (default: like's bounding box when ``like`` is given,
-            else the ``growth.constraints`` region).
+            else the ``growth.constraints`` region; with ``fixed="extremes"``, 10 × 10 from
+            the origin).
+        fixed: ``"arm"`` (the arm's inputs and anchors) or ``"extremes"`` (no arm; the
+            leftmost and rightmost masses anchored; see the module docstring).
+        min_distance: least distance between masses (default
+            ``growth.constraints.min_mass_distance``).
 
     Raises:
         GrowthError: impossible counts (fewer masses than fixed nodes, more springs than the
@@ -124,6 +139,13 @@ def random_network(
     """
     if kind not in KINDS:
         raise GrowthError(f"random network: unknown kind {kind!r} (one of {', '.join(KINDS)})")
+    if fixed not in FIXED:
+        raise GrowthError(f"random network: unknown fixed {fixed!r} (one of {', '.join(FIXED)})")
+    dmin = growth.constraints.min_mass_distance if min_distance is None else float(min_distance)
+    if fixed == "extremes":
+        return _extremes_network(
+            kind, growth, seed, 30 if n_masses is None else int(n_masses), n_springs, region, dmin
+        )
     fixed_pos = np.concatenate([arm.input_positions(), arm.anchor_positions()]).reshape(-1, 2)
     n_fixed = len(fixed_pos)
     if like is not None:
@@ -151,9 +173,7 @@ def random_network(
         lo, hi = like.positions.min(axis=0), like.positions.max(axis=0)
         region = BoxRegion(shape="box", min=tuple(lo - 1e-6), max=tuple(hi + 1e-6))
     reg = region or growth.constraints.region_for(arm)
-    free_pos = _place(
-        reg, fixed_pos, n_free, growth.constraints.min_mass_distance, place_rng, growth.max_tries
-    )
+    free_pos = _place(reg, fixed_pos, n_free, dmin, place_rng, growth.max_tries)
     pos = np.concatenate([fixed_pos, free_pos])
     is_fixed = np.arange(n_masses) < n_fixed
     if kind == "delaunay":
@@ -177,6 +197,62 @@ def random_network(
         sp,
         growth.springs.draw(param_rng, len(sp)),
         meta,
+    )
+
+
+def _extremes_network(
+    kind: str,
+    growth: GrowthSection,
+    seed: int | np.random.SeedSequence,
+    n: int,
+    n_springs: int | None,
+    region: DiscRegion | BoxRegion | None,
+    dmin: float,
+) -> Network:
+    """Hauser et al.'s random network: no arm, the leftmost and rightmost masses anchored."""
+    if n < 3:
+        raise GrowthError(f"random network: fixed = 'extremes' needs at least 3 masses, got {n}")
+    place_rng, spring_rng, param_rng = (
+        seeds.generator(seed, f"baseline.{name}") for name in ("place", "springs", "params")
+    )
+    reg = region or HAUSER_SQUARE
+    pos = _place(reg, np.zeros((0, 2)), n, dmin, place_rng, growth.max_tries)
+    is_fixed = np.zeros(n, dtype=bool)
+    is_fixed[int(np.argmin(pos[:, 0]))] = True
+    is_fixed[int(np.argmax(pos[:, 0]))] = True
+    if n_springs is None:
+        n_springs = -1 if kind == "delaunay" else round(2.25 * n)
+    n_springs = int(n_springs)
+    if 0 <= n_springs < n - 2:
+        raise GrowthError(
+            f"random network: n_springs = {n_springs} cannot connect all {n - 2} free masses "
+            f"(needs at least {n - 2})"
+        )
+    if kind == "delaunay":
+        edges = _delaunay(pos, is_fixed, n_springs, spring_rng)
+    else:
+        # the anchors first for the uniform builder, then back to placement order
+        order = np.concatenate([np.flatnonzero(is_fixed), np.flatnonzero(~is_fixed)])
+        raw = _uniform(n, 2, n_springs, spring_rng)
+        edges = [
+            (min(int(order[a]), int(order[b])), max(int(order[a]), int(order[b]))) for a, b in raw
+        ]
+    sp = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    kinds = np.where(is_fixed, ANCHOR, FREE).astype(np.int8)
+    d = pos[sp[:, 1]] - pos[sp[:, 0]]
+    meta = {
+        "seed": None if isinstance(seed, np.random.SeedSequence) else int(seed),
+        "generator": kind,
+        "fixed": "extremes",
+    }
+    return Network(
+        positions=pos,
+        masses=np.full(n, growth.mass),
+        kinds=kinds,
+        springs=sp,
+        rest_length=np.hypot(d[:, 0], d[:, 1]),
+        meta=meta,
+        **growth.springs.draw(param_rng, len(sp)),
     )
 
 

@@ -47,6 +47,7 @@ STREAMS: dict[str, str] = {
     "study.delaunay": "placement seed of a network's Delaunay partner",
     "study.uniform": "placement seed of a network's uniform partner",
     "study.inputs": "reservoir-benchmark input masses and weights",
+    "study.springs": "a benchmark's own spring parameters (index: the benchmark)",
     "evolve.search": "an evolution's operators and selection (index: the generation)",
     "evolve.genome": "per-genome network seeds of an evolution (index: the genome)",
     "evolve.holdout": "held-out network seeds of an evolution's answer",

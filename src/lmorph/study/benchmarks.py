@@ -1,13 +1,34 @@
 """Reservoir benchmarks with force inputs (Hauser et al. 2011): NARMA-10 and a second-order
-Volterra filter, scored as test NMSE beside the "no body" linear baseline.
+Volterra filter, scored as test NMSE beside the "no body" linear baseline, over sensor noise.
 
 Setting: the arm is held still (zero joint velocity, so its input nodes act as anchors); the
 input is a horizontal force ``w_m·u(t)`` on ⌈fraction·masses⌉ random free masses,
-``w_m ~ U[−1, 1]``; the readout is all spring lengths, fitted by plain least squares (no bias,
-no ridge) on the training span after the washout and scored on the test span that follows.
-``NMSE = mean((ŷ − y)²) / var(y)`` on the test span. The "no body" baseline is the same least
-squares fit on the raw input alone (one column): ≈ 1 for NARMA-10 (zero-mean target),
-≈ 2 for the Volterra filter (its target has a mean ≈ its standard deviation).
+``w_m ~ U[−1, 1]``; the readout is all spring lengths, fitted on the training span after the
+washout and scored on the test span that follows, ``NMSE = mean((ŷ − y)²) / var(y)``.
+
+Readouts (docs/study.md, "What the scores mean"):
+
+- ``"centred"`` (the default): the lengths centred on their training means and scaled to unit
+  standard deviation, with a bias; least squares by a QR factorisation of the training rows
+  (singular values below ``eps·rows`` of the largest are dropped). The same linear model as
+  the plain one plus a bias, but well conditioned: the lengths are a rest length of ≈ 2 plus
+  variations, and the plain fit loses the small ones in rounding.
+- ``"plain"``: Hauser's (and the published numbers'): plain least squares on the raw lengths,
+  no bias, ``numpy.linalg.lstsq`` with its default cutoff. Every row also carries this score
+  (``NAME_plain_nmse``).
+
+Sensor noise: white noise of standard deviation σ = level × the network's median rest length
+on every length, in training and test. The curve is the **expected** test NMSE under that
+noise, computed exactly for the ridge equivalent of training with noise (Bishop 1995): the
+readout ``w_σ = argmin |X·w − y|² + n·σ²·|w|²`` on the centred (for ``"plain"``: raw)
+training lengths X of n rows, scored as ``(mean((ŷ − y)²) + σ²·|w_σ|²) / var(y)`` on the test
+span. (Against realised noise draws on Hauser's networks it agrees within 1 %.) The noise
+limit is where the curve crosses ``beat_ratio`` × the no-body NMSE (docs/study.md).
+
+The "no body" baseline is the same readout fitted on the raw input alone (one column, and the
+bias for ``"centred"``): ≈ 1 for both tasks with a bias; with ``"plain"`` ≈ 1 for NARMA-10
+(zero-mean target) and ≈ 1.8 for the Volterra filter (its target has a mean ≈ its standard
+deviation, which a fit without a bias cannot reach).
 
 Signals (dt = the physics step, 1 ms by default; ``t_k = k·dt``):
 
@@ -99,11 +120,115 @@ def nmse(y: FloatArray, y_hat: FloatArray) -> float:
     return float(np.mean((y_hat - y) ** 2) / var) if var > 0 else math.inf
 
 
+READOUTS: tuple[str, ...] = ("centred", "plain")
+#: Sensor-noise levels of the curve, relative to the network's median rest length.
+NOISE_LEVELS: tuple[float, ...] = (0.0, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3)
+
+
 def _fit_score(x: FloatArray, y: FloatArray, train: slice, test: slice) -> tuple[float, float]:
-    """Least squares on the train rows (one BLAS thread, see fit_readout); (train, test NMSE)."""
+    """Plain least squares on the train rows (one BLAS thread, see fit_readout), no bias;
+    (train, test NMSE). Hauser's readout and the published numbers'."""
     with threadpool_limits(limits=1, user_api="blas"):
         w, *_ = np.linalg.lstsq(x[train], y[train], rcond=None)
     return nmse(y[train], x[train] @ w), nmse(y[test], x[test] @ w)
+
+
+@dataclass(frozen=True)
+class Score:
+    """A benchmark's scores (NMSE: mean squared error / variance of the target).
+
+    Attributes:
+        nmse, train_nmse: test and train NMSE of the chosen readout, without noise.
+        plain_nmse: test NMSE of the plain least-squares readout (the published setting).
+        noise_nmse: (levels,) expected test NMSE of the chosen readout at each noise level.
+    """
+
+    nmse: float
+    train_nmse: float
+    plain_nmse: float
+    noise_nmse: tuple[float, ...]
+
+
+def fit_readouts(
+    x: FloatArray,
+    y: FloatArray,
+    train: slice,
+    test: slice,
+    *,
+    readout: str = "centred",
+    noise: tuple[float, ...] = NOISE_LEVELS,
+    scale: float = 1.0,
+) -> Score:
+    """Fit the readout of regressors ``x`` (rows, k) to ``y`` (rows,) on ``train``, score on
+    ``test`` (module docstring): without noise, plain, and over ``noise`` (levels × ``scale``,
+    absolute σ in the units of x). One BLAS thread throughout (bit-reproducible)."""
+    if readout not in READOUTS:
+        raise ValueError(f"unknown readout {readout!r} (one of {', '.join(READOUTS)})")
+    plain_train, plain_test = _fit_score(x, y, train, test)
+    xt, yt = x[train], y[train]
+    n, k = xt.shape
+    with threadpool_limits(limits=1, user_api="blas"):
+        if readout == "centred":
+            mx, my = xt.mean(axis=0), float(yt.mean())
+        else:
+            mx, my = np.zeros(k), 0.0
+        xc = xt - mx
+        r = np.linalg.qr(np.column_stack([xc, yt - my]), mode="r")
+        if r.shape[0] < k + 1:  # fewer rows than unknowns: R padded with zero rows
+            r = np.vstack([r, np.zeros((k + 1 - r.shape[0], k + 1))])
+        rx, z = r[:k, :k], r[:k, k]
+        x_test = x[test] - mx
+        y_test = y[test]
+        if readout == "centred":
+            d = np.sqrt(np.mean(xc * xc, axis=0))
+            d[~(d > 0)] = 1.0
+            ws, *_ = np.linalg.lstsq(rx / d, z, rcond=np.finfo(np.float64).eps * max(n, k))
+            w0 = ws / d
+            train_e = nmse(yt, xc @ w0 + my)
+            test_e = nmse(y_test, x_test @ w0 + my)
+        else:
+            train_e, test_e = plain_train, plain_test
+        u, sv, vt = np.linalg.svd(rx)
+        uz = u.T @ z
+        var = float(np.var(y_test))
+        curve = []
+        for level in noise:
+            if level == 0:
+                curve.append(test_e)
+                continue
+            sigma = float(level) * scale
+            lam = n * sigma * sigma
+            w = vt.T @ (sv / (sv * sv + lam) * uz)
+            err = float(np.mean((y_test - (x_test @ w + my)) ** 2)) + sigma * sigma * float(w @ w)
+            curve.append(err / var if var > 0 else math.inf)
+    return Score(nmse=test_e, train_nmse=train_e, plain_nmse=plain_test, noise_nmse=tuple(curve))
+
+
+def noise_limit(
+    levels: tuple[float, ...], curve: tuple[float, ...], baseline: float, ratio: float
+) -> float:
+    """The noise level at which a curve stops beating ``ratio`` × ``baseline``.
+
+    Levels ascend (the first may be 0); the crossing of ``ratio·baseline`` is interpolated
+    linearly in log10(level) between the last level that beats it and the first that does
+    not. 0: not even the first level beats it; the first positive level when the first level
+    (0) beats it and that one does not; ``levels[-1]``: it beats it at every level (a lower
+    bound).
+    """
+    thr = ratio * baseline
+    beats = [math.isfinite(c) and c < thr for c in curve]
+    if not beats or not beats[0]:
+        return 0.0
+    for j in range(1, len(levels)):
+        if not beats[j]:
+            lo, hi = float(levels[j - 1]), float(levels[j])
+            if lo <= 0:
+                return hi
+            c0, c1 = curve[j - 1], curve[j]
+            frac = 1.0 if not math.isfinite(c1) or c1 == c0 else (thr - c0) / (c1 - c0)
+            frac = min(max(frac, 0.0), 1.0)
+            return float(10 ** (math.log10(lo) + frac * (math.log10(hi) - math.log10(lo))))
+    return float(levels[-1])
 
 
 @dataclass(frozen=True)
@@ -129,10 +254,12 @@ class Schedule:
         return slice(a, b), slice(b, b + self.test)
 
 
-def no_body(name: str, schedule: Schedule, dt: float) -> float:
-    """Test NMSE of the linear model on the raw input alone (the "no body" baseline)."""
+@lru_cache(maxsize=32)
+def no_body(name: str, schedule: Schedule, dt: float, readout: str = "plain") -> float:
+    """Test NMSE of the readout on the raw input alone (the "no body" baseline)."""
     inp, target = task_signals(name, schedule.steps, dt)
-    return _fit_score(inp[:, None], target, *schedule.spans)[1]
+    score = fit_readouts(inp[:, None], target, *schedule.spans, readout=readout, noise=())
+    return score.nmse
 
 
 def input_weights(network: Network, fraction: float, rng: np.random.Generator) -> FloatArray:
@@ -151,12 +278,20 @@ _LOCAL = threading.local()  # recording buffers per thread (Dask runs tasks in t
 
 
 def reservoir_benchmark(
-    network: Network, name: str, schedule: Schedule, *, physics: Any, weights: FloatArray
+    network: Network,
+    name: str,
+    schedule: Schedule,
+    *,
+    physics: Any,
+    weights: FloatArray,
+    readout: str = "centred",
+    noise: tuple[float, ...] = NOISE_LEVELS,
 ) -> dict[str, Any]:
     """Drive the still-held network with the benchmark's input and score a length readout.
 
-    Returns ``{"nmse": test NMSE, "train_nmse": ..., "error": None}``; an unstable run gives
-    ``nmse = None`` and the error message.
+    Returns ``{"nmse", "train_nmse", "plain_nmse", "noise_nmse" (a list over ``noise``),
+    "error": None}`` (:func:`fit_readouts`; noise relative to the median rest length); an
+    unstable run gives None for each score and the error message.
     """
     from lmorph.physics import RecordingBuffers, simulate
 
@@ -176,7 +311,22 @@ def reservoir_benchmark(
             buffers=buffers,
         )
     except SimulationError as exc:
-        return {"nmse": None, "train_nmse": None, "error": str(exc)}
+        return {
+            "nmse": None,
+            "train_nmse": None,
+            "plain_nmse": None,
+            "noise_nmse": None,
+            "error": str(exc),
+        }
     lengths = rec.lengths[: schedule.steps]
-    train_e, test_e = _fit_score(lengths, target, *schedule.spans)
-    return {"nmse": test_e, "train_nmse": train_e, "error": None}
+    scale = float(np.median(network.rest_length)) if network.n_springs else 1.0
+    score = fit_readouts(
+        lengths, target, *schedule.spans, readout=readout, noise=noise, scale=scale
+    )
+    return {
+        "nmse": score.nmse,
+        "train_nmse": score.train_nmse,
+        "plain_nmse": score.plain_nmse,
+        "noise_nmse": list(score.noise_nmse),
+        "error": None,
+    }

@@ -21,6 +21,8 @@ A study file is TOML::
 
     [random]                    # optional: how the random families are made
     region = { shape = "box", min = [-10.0, 0.0], max = [10.0, 22.0] }
+    masses = 30                 # optional: unmatched networks of this size ("grown" optional)
+    fixed = "extremes"          # Hauser's: no arm, leftmost and rightmost masses anchored
 
 Everything is validated with unknown keys forbidden; errors name the file and the key.
 """
@@ -65,13 +67,6 @@ class StudySection(BaseModel):
     def _unique(cls, v: tuple[str, ...]) -> tuple[str, ...]:
         if len(set(v)) != len(v):
             raise ValueError("entries must be unique")
-        return v
-
-    @field_validator("families")
-    @classmethod
-    def _grown_first(cls, v: tuple[str, ...]) -> tuple[str, ...]:
-        if "grown" not in v:
-            raise ValueError("must include 'grown' (the random families are matched to it)")
         return v
 
 
@@ -141,6 +136,28 @@ class Study:
         }
 
 
+def _check_random(sf: StudyFile, source: str) -> None:
+    """What the sections must agree on: matched random families need grown networks; Hauser's
+    armless networks need a size and have no closed loop."""
+    rnd = sf.random
+    if "grown" not in sf.study.families and rnd.masses is None:
+        raise ConfigError(
+            f"{source}: study.families: must include 'grown' (the random families are matched "
+            "to it), or set random.masses for random networks of a fixed size"
+        )
+    if rnd.fixed == "extremes":
+        if rnd.masses is None:
+            raise ConfigError(
+                f"{source}: random.masses: needed with random.fixed = 'extremes' (there is no "
+                "arm to match a grown network on)"
+            )
+        if "closed_loop" in sf.study.evaluations and any(f != "grown" for f in sf.study.families):
+            raise ConfigError(
+                f"{source}: study.evaluations: 'closed_loop' needs an arm; random.fixed = "
+                "'extremes' networks have none (use the benchmarks only)"
+            )
+
+
 def build_study(
     table: dict[str, Any],
     source: str,
@@ -160,6 +177,7 @@ def build_study(
         sf = StudyFile.model_validate(raw)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, source)) from None
+    _check_random(sf, source)
     base: dict[str, Any] = {}
     if sf.study.experiment is not None:
         path = Path(sf.study.experiment)

@@ -16,20 +16,22 @@ grown partner's noise streams).
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from functools import lru_cache
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from lmorph import seeds
 from lmorph.control.metrics import Jsonable
 from lmorph.errors import LmorphError
 from lmorph.growth.config import Region, SpringRanges
+from lmorph.study.benchmarks import NOISE_LEVELS
 
 if TYPE_CHECKING:
     from lmorph.config import Experiment
@@ -40,8 +42,24 @@ RANDOM_FAMILIES: tuple[str, ...] = ("delaunay", "uniform")
 EVALUATIONS: tuple[str, ...] = ("closed_loop", "narma10", "volterra")
 
 
+class BenchmarkSection(BaseModel):
+    """``[reservoir.narma10]`` / ``[reservoir.volterra]``: one benchmark's own schedule and
+    spring ranges, over the ``[reservoir]`` defaults (Hauser used task-specific ones)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    washout: float | None = Field(None, ge=0, le=3600, allow_inf_nan=False, description="s")
+    train: float | None = Field(None, gt=0, le=3600, allow_inf_nan=False, description="s")
+    test: float | None = Field(None, gt=0, le=3600, allow_inf_nan=False, description="s")
+    springs: SpringRanges | None = Field(
+        None,
+        description="spring-parameter ranges of the network for this benchmark only: its "
+        "springs' k1, k3, d1, d3 are drawn again from them (stream 'study.springs')",
+    )
+
+
 class ReservoirSection(BaseModel):
-    """The ``[reservoir]`` table: schedule of the NARMA-10 and Volterra benchmarks."""
+    """The ``[reservoir]`` table: schedule, readout and noise curve of the NARMA-10 and
+    Volterra benchmarks (docs/study.md)."""
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     washout: float = Field(10.0, ge=0, le=3600, allow_inf_nan=False, description="s dropped")
@@ -53,6 +71,45 @@ class ReservoirSection(BaseModel):
         le=1,
         description="share of the masses driven (⌈fraction·masses⌉ random free masses)",
     )
+    readout: Literal["centred", "plain"] = Field(
+        "centred",
+        description="'centred': centred, scaled lengths with a bias (well conditioned); "
+        "'plain': Hauser's plain least squares on the raw lengths (always reported too)",
+    )
+    noise: tuple[float, ...] = Field(
+        NOISE_LEVELS,
+        min_length=1,
+        max_length=32,
+        description="sensor-noise levels of the curve, relative to the median rest length",
+    )
+    beat_ratio: float = Field(
+        0.9,
+        gt=0,
+        le=1,
+        allow_inf_nan=False,
+        description="a network beats the no-body baseline at a noise level when its test "
+        "NMSE is below beat_ratio × the baseline's",
+    )
+    narma10: BenchmarkSection = BenchmarkSection()
+    volterra: BenchmarkSection = BenchmarkSection()
+
+    @field_validator("noise")
+    @classmethod
+    def _levels(cls, v: tuple[float, ...]) -> tuple[float, ...]:
+        if any(not (math.isfinite(x) and 0 <= x <= 1) for x in v):
+            raise ValueError("noise levels must be finite, in [0, 1]")
+        if any(b <= a for a, b in itertools.pairwise(v)):
+            raise ValueError("noise levels must be strictly ascending")
+        return v
+
+    def schedule(self, name: str) -> tuple[float, float, float]:
+        """(washout, train, test) s of benchmark ``name``: its own table over the defaults."""
+        own: BenchmarkSection = getattr(self, name)
+        return (
+            self.washout if own.washout is None else own.washout,
+            self.train if own.train is None else own.train,
+            self.test if own.test is None else own.test,
+        )
 
 
 class RandomSection(BaseModel):
@@ -61,14 +118,28 @@ class RandomSection(BaseModel):
 
     Attributes:
         region: where the free masses go (a ``{shape = "box", min, max}`` or ``{shape =
-            "disc", center, radius}`` table); default: the grown network's bounding box.
+            "disc", center, radius}`` table); default: the grown network's bounding box
+            (matched), the growth region (``masses`` set), the 10 × 10 square from the origin
+            (``fixed = "extremes"``).
         springs: spring-parameter ranges (the ``[growth.springs]`` keys) of the random
             networks only; default: the experiment's ``[growth.springs]``.
+        masses: unmatched random networks with this many masses (inputs and anchors
+            included) and, for Delaunay, every triangulation edge (uniform: round(2.25·masses)
+            springs); no grown network is grown for them, and ``grown`` may be left out of
+            ``study.families``. Default: matched to the grown network (its masses and springs).
+        fixed: ``"arm"``: on the experiment's arm (its inputs and anchors first); ``"extremes"``
+            (Hauser et al.): no arm, the leftmost and rightmost masses fixed (needs
+            ``masses``; benchmarks only, no closed loop).
+        min_distance: least distance between masses; default the experiment's
+            ``growth.constraints.min_mass_distance``.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     region: Region | None = None
     springs: SpringRanges | None = None
+    masses: int | None = Field(None, ge=3, le=100_000)
+    fixed: Literal["arm", "extremes"] = "arm"
+    min_distance: float | None = Field(None, ge=0, allow_inf_nan=False)
 
 
 @dataclass(frozen=True)
@@ -111,7 +182,9 @@ class ClosedLoop(Jsonable):
     ``success``: held control and every blow recovered in time; ``held_control``: never lost
     control; ``train_nrmse``: mean training NRMSE; ``free_rel_rmse``: free-run shape RMSE /
     scale; ``max_drift``; ``worst_recovery`` (s; None when a blow never recovered);
-    ``recovery_times`` per blow.
+    ``recovery_times`` per blow. Diagnostics (:mod:`lmorph.control.diagnostics`, None when
+    untrained): ``pose_sensitivity`` (‖∂L/∂θ1‖, ‖∂L/∂θ2‖), ``readout_norm`` ‖W‖,
+    ``blow_gain``, ``field_divergence``.
     """
 
     trained: bool
@@ -124,6 +197,10 @@ class ClosedLoop(Jsonable):
     max_drift: float | None
     worst_recovery: float | None
     recovery_times: tuple[float | None, ...] | None
+    pose_sensitivity: tuple[float, float] | None = None
+    readout_norm: float | None = None
+    blow_gain: float | None = None
+    field_divergence: float | None = None
 
     @classmethod
     def failed(cls, stage: str, error: str | None) -> ClosedLoop:
@@ -144,11 +221,25 @@ class ClosedLoop(Jsonable):
 
 @dataclass(frozen=True)
 class BenchmarkScore(Jsonable):
-    """A reservoir benchmark's test and train NMSE (None when the run failed, with ``error``)."""
+    """A reservoir benchmark's scores (None when the run failed, with ``error``).
+
+    Attributes:
+        nmse, train_nmse: test and train NMSE of the study's readout (``[reservoir] readout``)
+            without noise.
+        error: why the benchmark has no score, else None.
+        plain_nmse: test NMSE of plain least squares on the raw lengths (the published one).
+        noise_nmse: expected test NMSE at each ``[reservoir] noise`` level.
+        noise_limit: the noise level (relative to the median rest length) where the network
+            stops beating ``beat_ratio`` × the no-body NMSE
+            (:func:`lmorph.study.benchmarks.noise_limit`).
+    """
 
     nmse: float | None
     train_nmse: float | None
     error: str | None
+    plain_nmse: float | None = None
+    noise_nmse: tuple[float | None, ...] | None = None
+    noise_limit: float | None = None
 
 
 @dataclass(frozen=True)
@@ -179,8 +270,10 @@ class Evaluation:
     time_s: float
 
     def to_row(self) -> dict[str, Any]:
-        """The flat JSON row (docs/study.md): identity, size, error, the closed-loop fields,
-        ``NAME_nmse``, ``NAME_train_nmse``, ``NAME_error`` per benchmark, ``time_s``."""
+        """The flat JSON row (docs/study.md): identity, size, error, the closed-loop fields
+        (diagnostics included), ``NAME_nmse``, ``NAME_train_nmse``, ``NAME_error``,
+        ``NAME_plain_nmse``, ``NAME_noise_nmse``, ``NAME_noise_limit`` per benchmark,
+        ``time_s``."""
         row: dict[str, Any] = {
             "task": self.task,
             "variant": self.variant,
@@ -198,6 +291,9 @@ class Evaluation:
             row[f"{name}_nmse"] = score.nmse
             row[f"{name}_train_nmse"] = score.train_nmse
             row[f"{name}_error"] = score.error
+            row[f"{name}_plain_nmse"] = score.plain_nmse
+            row[f"{name}_noise_nmse"] = None if score.noise_nmse is None else list(score.noise_nmse)
+            row[f"{name}_noise_limit"] = score.noise_limit
         row["time_s"] = self.time_s
         return row
 
@@ -244,8 +340,10 @@ def _unmade(spec: EvaluationSpec, error: str, seconds: float) -> Evaluation:
 
 
 def closed_loop(network: Network, experiment: Experiment) -> ClosedLoop:
-    """The experiment's control run on ``network`` (the experiment's seed seeds its noise)."""
+    """The experiment's control run on ``network`` (the experiment's seed seeds its noise),
+    with the run's diagnostics (:func:`lmorph.control.diagnostics.control_diagnostics`)."""
     from lmorph.control import run_control
+    from lmorph.control.diagnostics import control_diagnostics
 
     try:
         trajectory = experiment.trajectory()
@@ -264,6 +362,7 @@ def closed_loop(network: Network, experiment: Experiment) -> ClosedLoop:
     m = res.metrics
     track = m.tracking
     rec = tuple(b.recovery_time for b in track.blows)
+    d = control_diagnostics(network, res, experiment.control, experiment.physics)
     return ClosedLoop(
         trained=True,
         success=track.success,
@@ -275,7 +374,24 @@ def closed_loop(network: Network, experiment: Experiment) -> ClosedLoop:
         max_drift=_num(track.free_run.max_drift),
         worst_recovery=_num(track.worst_recovery),
         recovery_times=tuple(_num(r) for r in rec),
+        pose_sensitivity=None
+        if d.pose_sensitivity is None
+        else (_num(d.pose_sensitivity[0]), _num(d.pose_sensitivity[1])),
+        readout_norm=_num(d.readout_norm),
+        blow_gain=_num(d.blow_gain),
+        field_divergence=_num(d.field_divergence),
     )
+
+
+def _benchmark_network(
+    network: Network, springs: SpringRanges | None, seed: int, index: int
+) -> Network:
+    """``network`` with its spring parameters drawn again from ``springs`` (stream
+    ``"study.springs"``, index: the benchmark's position in BENCHMARKS); unchanged if None."""
+    if springs is None:
+        return network
+    params = springs.draw(seeds.generator(seed, "study.springs", index), network.n_springs)
+    return network.replace(**params)
 
 
 def evaluate(spec: EvaluationSpec) -> Evaluation:
@@ -298,17 +414,28 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
         experiment = _experiment(json.dumps(spec.experiment, sort_keys=True), seed)
     except LmorphError as exc:  # an experiment a search made up may not validate
         return _unmade(spec, f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
+    rnd = spec.random
     try:
-        network = grow_network(experiment)
         if spec.family in RANDOM_FAMILIES:
             gf = experiment.growth_file
             growth = gf.growth
-            if spec.random.springs is not None:
-                growth = growth.model_copy(update={"springs": spec.random.springs})
+            if rnd.springs is not None:
+                growth = growth.model_copy(update={"springs": rnd.springs})
             network_seed = derived_seeds(seed)[spec.family]
+            like = None if rnd.masses is not None else grow_network(experiment)
             network = random_network(
-                spec.family, gf.arm, growth, network_seed, like=network, region=spec.random.region
+                spec.family,
+                gf.arm,
+                growth,
+                network_seed,
+                n_masses=rnd.masses,
+                like=like,
+                region=rnd.region,
+                fixed=rnd.fixed,
+                min_distance=rnd.min_distance,
             )
+        else:
+            network = grow_network(experiment)
     except LmorphError as exc:
         error = f"{type(exc).__name__}: {exc}"
         network = None
@@ -328,11 +455,17 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
     benchmarks: list[tuple[str, BenchmarkScore]] = []
     names = [b for b in spec.evaluations if b != "closed_loop"]
     if names:
-        from lmorph.study.benchmarks import Schedule, input_weights, reservoir_benchmark
+        from lmorph.study.benchmarks import (
+            BENCHMARKS,
+            Schedule,
+            input_weights,
+            no_body,
+            noise_limit,
+            reservoir_benchmark,
+        )
 
         r = spec.reservoir
         physics = experiment.physics
-        sched = Schedule.from_seconds(r.washout, r.train, r.test, physics.dt)
         weights = None
         if network is not None:
             try:
@@ -344,11 +477,37 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
         for name in names:
             if network is None or weights is None:
                 score = BenchmarkScore(nmse=None, train_nmse=None, error="no network")
-            else:
-                out = reservoir_benchmark(network, name, sched, physics=physics, weights=weights)
-                score = BenchmarkScore(
-                    nmse=_num(out["nmse"]), train_nmse=_num(out["train_nmse"]), error=out["error"]
-                )
+                benchmarks.append((name, score))
+                continue
+            sched = Schedule.from_seconds(*r.schedule(name), physics.dt)
+            own = _benchmark_network(
+                network,
+                getattr(r, name).springs,
+                seed if network_seed is None else network_seed,
+                BENCHMARKS.index(name),
+            )
+            out = reservoir_benchmark(
+                own,
+                name,
+                sched,
+                physics=physics,
+                weights=weights,
+                readout=r.readout,
+                noise=r.noise,
+            )
+            curve = out["noise_nmse"]
+            limit = None
+            if curve is not None:
+                base = no_body(name, sched, float(physics.dt), r.readout)
+                limit = noise_limit(r.noise, tuple(curve), base, r.beat_ratio)
+            score = BenchmarkScore(
+                nmse=_num(out["nmse"]),
+                train_nmse=_num(out["train_nmse"]),
+                error=out["error"],
+                plain_nmse=_num(out["plain_nmse"]),
+                noise_nmse=None if curve is None else tuple(_num(c) for c in curve),
+                noise_limit=_num(limit),
+            )
             benchmarks.append((name, score))
     return Evaluation(
         task=spec.task,

@@ -1,4 +1,9 @@
-"""``report.html`` of a study: one self-contained page, figures inlined as PNG."""
+"""``report.html`` of a study: one self-contained page, figures inlined as PNG.
+
+A figure that cannot be drawn does not lose the page: its place says why, the page is written,
+and then :class:`ReportError` names every figure that failed (``summary.json`` and
+``results.jsonl`` are on disk before the report is drawn).
+"""
 
 from __future__ import annotations
 
@@ -10,8 +15,14 @@ import math
 from pathlib import Path
 from typing import Any
 
+from lmorph.errors import OutputError
 from lmorph.report import STYLE
-from lmorph.study.stats import METRICS
+from lmorph.study.stats import DESCRIBED, DIAGNOSTIC_BINS, METRICS
+
+
+class ReportError(OutputError):
+    """Figures of a study report could not be drawn (the page and the data files were written)."""
+
 
 _STYLE = (
     STYLE
@@ -53,8 +64,9 @@ def _rates_figure(summary: dict[str, Any], variant: str, keys: list[str]) -> str
     for j, fam in enumerate(fams):
         e = summary["families"][variant][fam]
         rates = [e[k]["rate"] or 0.0 for k in keys]
-        lo = [r - e[k]["ci"][0] for r, k in zip(rates, keys, strict=True)]
-        hi = [e[k]["ci"][1] - r for r, k in zip(rates, keys, strict=True)]
+        # error bars are clamped at 0: a Wilson bound may round to just inside the rate
+        lo = [max(0.0, r - e[k]["ci"][0]) for r, k in zip(rates, keys, strict=True)]
+        hi = [max(0.0, e[k]["ci"][1] - r) for r, k in zip(rates, keys, strict=True)]
         x = np.arange(len(keys)) + (j - (len(fams) - 1) / 2) * width
         ax.bar(
             x,
@@ -152,12 +164,107 @@ def _paired_table(summary: dict[str, Any], variant: str) -> list[str]:
     return out
 
 
+def _noise_figure(summary: dict[str, Any], variant: str, names: list[str]) -> str:
+    """Median test NMSE (quartile band) over sensor noise, per family and benchmark."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    levels = np.asarray(summary["noise_levels"], dtype=float)
+    pos = levels[levels > 0]
+    x = np.where(levels > 0, levels, (pos.min() / 10) if pos.size else 1e-10)
+    fams = summary["families"][variant]
+    fig, axes = plt.subplots(1, len(names), figsize=(5.0 * len(names), 3.4), squeeze=False)
+    for ax, name in zip(axes[0], names, strict=True):
+        for fam, e in fams.items():
+            c = e.get(f"{name}_noise_nmse") or {}
+            if not c.get("median"):
+                continue
+            col = _COLOURS.get(fam, "grey")
+            ax.plot(x, c["median"], "o-", color=col, label=f"{fam} (n = {c['n']})", ms=3)
+            ax.fill_between(x, c["q1"], c["q3"], color=col, alpha=0.15)
+        base = summary.get("no_body_nmse", {}).get(variant, {}).get(name)
+        if base is not None:
+            ax.axhline(base, color="k", ls="--", lw=1, label="no body")
+            ax.axhline(summary["beat_ratio"] * base, color="k", ls=":", lw=1, label="beat line")
+        ax.set_xscale("log")
+        ax.set_yscale("log")
+        ax.set_xlabel("sensor noise σ / median rest length (leftmost point: none)")
+        ax.set_ylabel("test NMSE")
+        ax.set_title(f"{variant}: {name}", fontsize=10)
+        ax.legend(fontsize=7)
+    return _png(fig)
+
+
+def _diagnostics_table(summary: dict[str, Any], variant: str) -> list[str]:
+    """Per family: each diagnostic's median, Spearman ρ with success, success rate per bin."""
+    diag = summary.get("diagnostics", {}).get(variant)
+    if not diag:
+        return []
+    out = [
+        "<h3>Diagnostics and success (trained networks)</h3>",
+        "<table><tr><th class='l'>diagnostic</th><th>family</th><th>median [quartiles]</th>"
+        "<th>ρ with success (p)</th><th>AUC</th><th class='l'>success by bin: k/n</th></tr>",
+    ]
+    for key in DIAGNOSTIC_BINS:
+        for fam, e in diag.items():
+            d = e[key]
+            q = d["describe"]
+            c = d["vs_success"]
+            bins = "; ".join(
+                f"{_edge(b['lo'])}..{_edge(b['hi'])}: {b['k']}/{b['n']}" for b in d["bins"]
+            )
+            out.append(
+                f"<tr><td class='l'>{html.escape(key)}</td><td>{html.escape(fam)}</td>"
+                f"<td>{_f(q['median'])} [{_f(q['q1'])}, {_f(q['q3'])}]</td>"
+                f"<td>{_f(c['rho'])} ({_f(c['p'])})</td><td>{_f(c['auc'])}</td>"
+                f"<td class='l'>{bins}</td></tr>"
+            )
+    out.append(
+        "</table><p>AUC: probability that a successful network has a lower value than a "
+        "failed one (0.5: no relation). Definitions: docs/study.md, “Diagnostics”.</p>"
+    )
+    return out
+
+
+def _edge(v: float | None) -> str:
+    return "" if v is None else f"{v:g}"
+
+
+class _Figures:
+    """Draws figures into the page, keeping each failure (name, error) instead of raising."""
+
+    def __init__(self) -> None:
+        self.failed: list[str] = []
+
+    def __call__(self, name: str, draw: Any, *args: Any) -> str:
+        try:
+            return f"<figure>{draw(*args)}</figure>"
+        except Exception as exc:  # any drawing failure: the page is still written
+            import matplotlib.pyplot as plt
+
+            plt.close("all")
+            self.failed.append(f"{name}: {type(exc).__name__}: {exc}")
+            return (
+                f"<p class='r'>Figure {html.escape(name)} could not be drawn: "
+                f"{html.escape(type(exc).__name__)}: {html.escape(str(exc))}</p>"
+            )
+
+
 def write_study_report(
     path: str | Path, study: Any, rows: list[dict[str, Any]], summary: dict[str, Any]
 ) -> None:
-    """Write the study's report page (rates, comparisons, distributions, settings)."""
+    """Write the study's report page (rates, comparisons, distributions, settings).
+
+    Raises:
+        ReportError: after the page is written, when figures could not be drawn (named).
+    """
     s = study.settings
     metrics = [m for m in METRICS if m.evaluation in s.evaluations]
+    described = [m for m in DESCRIBED if m.evaluation in s.evaluations]
+    figure = _Figures()
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
         f"<title>lmorph study {html.escape(study.name)}</title><style>{_STYLE}</style>"
@@ -168,13 +275,22 @@ def write_study_report(
         f"fingerprint {study.fingerprint}.</p>",
     ]
     if summary.get("no_body_nmse"):
+        plain = summary.get("no_body_plain_nmse", {})
         parts.append(
-            "<p>“No body” baselines (linear model on the raw input), test NMSE: "
+            f"<p>Benchmark readout: <b>{html.escape(str(summary.get('readout')))}</b> "
+            "(docs/study.md). “No body” baselines (the same readout on the raw input), test "
+            "NMSE: "
             + "; ".join(
                 f"{html.escape(v)}: " + ", ".join(f"{k} {_f(x)}" for k, x in b.items())
                 for v, b in summary["no_body_nmse"].items()
             )
-            + ".</p>"
+            + "; with the plain readout: "
+            + "; ".join(
+                f"{html.escape(v)}: " + ", ".join(f"{k} {_f(x)}" for k, x in b.items())
+                for v, b in plain.items()
+            )
+            + f". Noise levels: {', '.join(f'{x:g}' for x in summary.get('noise_levels', []))}"
+            f" × median rest length; beat line {_f(summary.get('beat_ratio'))} × no body.</p>"
         )
     binary = [m.key for m in metrics if m.kind == "binary"]
     for variant in study.variants:
@@ -197,9 +313,19 @@ def write_study_report(
                         f"<td>{_f(e['median'])} [{_f(e['q1'])}, {_f(e['q3'])}]{failed}</td>"
                     )
             parts.append(f"<tr><td class='l'>{html.escape(m.label)}</td>{''.join(cells)}</tr>")
+        for m in described:
+            cells = []
+            for f in fams:
+                e = fams[f].get(m.key) or {}
+                cells.append(
+                    f"<td>{_f(e.get('median'))} [{_f(e.get('q1'))}, {_f(e.get('q3'))}]</td>"
+                )
+            parts.append(
+                f"<tr><td class='l'><i>{html.escape(m.label)}</i></td>{''.join(cells)}</tr>"
+            )
         parts.append(
             "</table><p>Rates with 95 % Wilson intervals; continuous metrics: median "
-            "[quartiles] of the finite values.</p>"
+            "[quartiles] of the finite values; in italics: described, not tested.</p>"
         )
         parts.append(
             "<table><tr><th class='l'>metric</th><th>grown vs</th><th>grown</th>"
@@ -230,12 +356,24 @@ def write_study_report(
             "count as the worst value of a continuous metric.</p>"
         )
         parts.extend(_paired_table(summary, variant))
+        parts.extend(_diagnostics_table(summary, variant))
         if binary:
-            parts.append(f"<figure>{_rates_figure(summary, variant, binary)}</figure>")
+            parts.append(figure(f"{variant}: rates", _rates_figure, summary, variant, binary))
+        names = [b for b in ("narma10", "volterra") if b in s.evaluations]
+        if names:
+            parts.append(figure(f"{variant}: noise curves", _noise_figure, summary, variant, names))
         for m in metrics:
             if m.kind == "continuous":
                 parts.append(
-                    f"<figure>{_box_figure(rows, variant, list(fams), m.key, m.label)}</figure>"
+                    figure(
+                        f"{variant}: {m.key}",
+                        _box_figure,
+                        rows,
+                        variant,
+                        list(fams),
+                        m.key,
+                        m.label,
+                    )
                 )
     parts.append(
         "<h2>Study</h2><pre>"
@@ -243,3 +381,8 @@ def write_study_report(
         + "</pre></body></html>\n"
     )
     Path(path).write_text("".join(parts), encoding="utf-8")
+    if figure.failed:
+        raise ReportError(
+            f"{path}: written, but {len(figure.failed)} figure(s) could not be drawn "
+            "(summary.json and results.jsonl are complete): " + "; ".join(figure.failed)
+        )

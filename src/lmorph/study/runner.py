@@ -24,13 +24,18 @@ from lmorph.study.config import Study
 from lmorph.study.evaluate import RANDOM_FAMILIES, EvaluationSpec, evaluate
 from lmorph.study.results import ResultsLog
 from lmorph.study.stats import (
+    DESCRIBED,
+    DIAGNOSTIC_BINS,
     METRICS,
+    binned_rates,
     compare_binary,
     compare_continuous,
     compare_paired_binary,
     compare_paired_continuous,
     describe,
     holm,
+    rank_correlation,
+    row_value,
     wilson,
 )
 
@@ -259,11 +264,47 @@ def _holm_and_favours(comparisons: list[dict[str, Any]]) -> None:
         )
 
 
+def _curve_summary(curves: list[Any]) -> dict[str, Any]:
+    """Median and quartiles, level by level, of the rows' noise curves (failed runs left out)."""
+    good = [c for c in curves if isinstance(c, list) and c and None not in c]
+    if not good or len({len(c) for c in good}) != 1:
+        return {"n": len(good), "median": None, "q1": None, "q3": None}
+    import numpy as np
+
+    arr = np.asarray(good, dtype=float)
+    q1, med, q3 = np.quantile(arr, [0.25, 0.5, 0.75], axis=0)
+    return {"n": len(good), "median": med.tolist(), "q1": q1.tolist(), "q3": q3.tolist()}
+
+
+def _diagnostics_summary(by_fam: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
+    """Per family (and all families pooled, ``"all"``): over the trained networks, Spearman's ρ
+    (and the AUC) of each diagnostic with success, and success rates in bins of it
+    (:data:`lmorph.study.stats.DIAGNOSTIC_BINS`)."""
+    out: dict[str, Any] = {}
+    groups = dict(by_fam)
+    if len(by_fam) > 1:
+        groups["all"] = [r for rs in by_fam.values() for r in rs]
+    for fam, rs in groups.items():
+        trained = [r for r in rs if r.get("trained")]
+        ok = [bool(r.get("success")) for r in trained]
+        entry: dict[str, Any] = {"trained": len(trained), "success": sum(ok)}
+        for key, edges in DIAGNOSTIC_BINS.items():
+            vals = [row_value(r, key) for r in trained]
+            entry[key] = {
+                "describe": describe(vals),
+                "vs_success": rank_correlation(vals, ok),
+                "bins": binned_rates(vals, ok, edges),
+            }
+        out[fam] = entry
+    return out
+
+
 def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
     """The statistics of a study's rows (``summary.json``); see :mod:`lmorph.study.stats`."""
     s = study.settings
     metrics = [m for m in METRICS if m.evaluation in s.evaluations]
     families: dict[str, Any] = {}
+    diagnostics: dict[str, Any] = {}
     comparisons: list[dict[str, Any]] = []
     paired: list[dict[str, Any]] = []
     for variant in study.variants:
@@ -276,6 +317,10 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
             sizes = [r["springs"] for r in rs if r["springs"] is not None]
             entry["springs"] = describe(sizes)
             entry["masses"] = describe([r["masses"] for r in rs if r["masses"] is not None])
+            for m in [m for m in DESCRIBED if m.evaluation in s.evaluations]:
+                entry[m.key] = describe([row_value(r, m.key) for r in rs])
+            for b in (e for e in ("narma10", "volterra") if e in s.evaluations):
+                entry[f"{b}_noise_nmse"] = _curve_summary([r.get(f"{b}_noise_nmse") for r in rs])
             for m in metrics:
                 vals = [r.get(m.key) for r in rs]
                 if m.kind == "binary":
@@ -291,6 +336,10 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
                     entry[m.key] = describe(vals)
             fam_out[fam] = entry
         families[variant] = fam_out
+        if "closed_loop" in s.evaluations:
+            diagnostics[variant] = _diagnostics_summary(by_fam)
+        if "grown" not in by_fam:
+            continue  # unmatched random networks only (random.masses): nothing to compare
         grown = by_fam["grown"]
         for fam in (f for f in s.families if f in RANDOM_FAMILIES):
             other = by_fam[fam]
@@ -333,17 +382,18 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
     for c, ph in zip(alt, holm(alt_p), strict=True):
         if c["test"] == "wilcoxon_signed_rank":
             c["sign_p_holm"] = ph
-    baselines = {}
+    baselines: dict[str, Any] = {}
+    plain_baselines: dict[str, Any] = {}
+    r = study.file.reservoir
     if any(e in s.evaluations for e in ("narma10", "volterra")):
         from lmorph.study.benchmarks import Schedule, no_body
 
-        r = study.file.reservoir
         for variant, table in study.variants.items():
             dt = float(table.get("physics", {}).get("dt", 1e-3))
-            sched = Schedule.from_seconds(r.washout, r.train, r.test, dt)
-            baselines[variant] = {
-                b: no_body(b, sched, dt) for b in ("narma10", "volterra") if b in s.evaluations
-            }
+            names = [b for b in ("narma10", "volterra") if b in s.evaluations]
+            scheds = {b: Schedule.from_seconds(*r.schedule(b), dt) for b in names}
+            baselines[variant] = {b: no_body(b, scheds[b], dt, r.readout) for b in names}
+            plain_baselines[variant] = {b: no_body(b, scheds[b], dt, "plain") for b in names}
     return {
         "study": study.name,
         "fingerprint": study.fingerprint,
@@ -353,6 +403,11 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "comparisons": comparisons,
         "paired_comparisons": paired,
         "no_body_nmse": baselines,
+        "no_body_plain_nmse": plain_baselines,
+        "readout": r.readout,
+        "noise_levels": list(r.noise),
+        "beat_ratio": r.beat_ratio,
+        "diagnostics": diagnostics,
         "rows": len(rows),
         "seconds_per_network": describe([r.get("time_s") for r in rows])["mean"],
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

@@ -39,6 +39,7 @@ matched pairs, not independent):
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -72,8 +73,111 @@ METRICS: tuple[Metric, ...] = (
     Metric("worst_recovery", "slowest blow recovery, s", "continuous", False, "closed_loop"),
     Metric("train_nrmse", "training NRMSE", "continuous", False, "closed_loop"),
     Metric("narma10_nmse", "NARMA-10 test NMSE", "continuous", False, "narma10"),
+    Metric(
+        "narma10_noise_limit",
+        "NARMA-10 noise limit (× median rest length)",
+        "continuous",
+        True,
+        "narma10",
+    ),
     Metric("volterra_nmse", "Volterra test NMSE", "continuous", False, "volterra"),
+    Metric(
+        "volterra_noise_limit",
+        "Volterra noise limit (× median rest length)",
+        "continuous",
+        True,
+        "volterra",
+    ),
 )
+
+#: Row fields described per family (median, quartiles) but not tested: the published plain
+#: readout's scores and the closed-loop diagnostics (``pose_sensitivity`` is split in two).
+DESCRIBED: tuple[Metric, ...] = (
+    Metric(
+        "narma10_plain_nmse", "NARMA-10 test NMSE, plain readout", "continuous", False, "narma10"
+    ),
+    Metric(
+        "volterra_plain_nmse", "Volterra test NMSE, plain readout", "continuous", False, "volterra"
+    ),
+    Metric("pose_sensitivity_1", "pose sensitivity ‖∂L/∂θ1‖", "continuous", True, "closed_loop"),
+    Metric("pose_sensitivity_2", "pose sensitivity ‖∂L/∂θ2‖", "continuous", True, "closed_loop"),
+    Metric("readout_norm", "readout norm ‖W‖", "continuous", False, "closed_loop"),
+    Metric("blow_gain", "blow gain max|W·ΔL| / rms(v_pre)", "continuous", False, "closed_loop"),
+    Metric("field_divergence", "learned-field divergence, 1/s", "continuous", False, "closed_loop"),
+)
+
+#: Diagnostics related to success in the summary, with the bin edges of their success rates.
+DIAGNOSTIC_BINS: dict[str, tuple[float, ...]] = {
+    "blow_gain": (0.25, 0.5, 1.0, 2.0),
+    "field_divergence": (-0.1, 0.0, 0.1, 0.2),
+    "pose_sensitivity_min": (1.0, 2.0, 4.0, 8.0),
+    "readout_norm": (2.0, 4.0, 8.0, 16.0),
+}
+
+
+def row_value(row: dict, key: str) -> float | None:
+    """A row's value of a metric key, derived keys included (``pose_sensitivity_1``/``_2``:
+    the two numbers of ``pose_sensitivity``; ``pose_sensitivity_min``: the smaller)."""
+    if key.startswith("pose_sensitivity_"):
+        pair = row.get("pose_sensitivity")
+        if not isinstance(pair, list | tuple) or len(pair) != 2 or None in pair:
+            return None
+        tail = key.rsplit("_", 1)[1]
+        return float(min(pair)) if tail == "min" else float(pair[int(tail) - 1])
+    v = row.get(key)
+    return None if v is None else v
+
+
+def binned_rates(
+    values: Sequence[float | None], outcomes: Sequence[object], edges: Sequence[float]
+) -> list[dict[str, object]]:
+    """Rates of a binary outcome in bins of a value: (−inf, e0), [e0, e1), ..., [e_last, inf).
+
+    Pairs with a missing value are left out. Each bin: ``lo``, ``hi`` (None for ±inf), ``k``,
+    ``n``, ``rate`` (None when empty) and its Wilson ``ci``.
+    """
+    bounds = [-math.inf, *edges, math.inf]
+    out: list[dict[str, object]] = []
+    pairs = [(float(v), bool(o)) for v, o in zip(values, outcomes, strict=True) if v is not None]
+    for lo, hi in itertools.pairwise(bounds):
+        sel = [o for v, o in pairs if lo <= v < hi]
+        k, n = sum(sel), len(sel)
+        out.append(
+            {
+                "lo": None if math.isinf(lo) else lo,
+                "hi": None if math.isinf(hi) else hi,
+                "k": k,
+                "n": n,
+                "rate": k / n if n else None,
+                "ci": list(wilson(k, n)),
+            }
+        )
+    return out
+
+
+def rank_correlation(
+    values: Sequence[float | None], outcomes: Sequence[object]
+) -> dict[str, float | int | None]:
+    """Spearman's ρ between a value and a (binary) outcome, with its p, and the AUC: the
+    probability that a network with the outcome has a *lower* value than one without (ties
+    half; 0.5 = no relation). Pairs with a missing value are left out."""
+    pairs = [
+        (float(v), float(bool(o))) for v, o in zip(values, outcomes, strict=True) if v is not None
+    ]
+    n = len(pairs)
+    out: dict[str, float | int | None] = {"n": n, "rho": None, "p": None, "auc": None}
+    if n < 3:
+        return out
+    x = np.array([p[0] for p in pairs])
+    y = np.array([p[1] for p in pairs])
+    if np.all(x == x[0]) or np.all(y == y[0]):
+        return out
+    res = sst.spearmanr(x, y)
+    pos, neg = x[y > 0], x[y == 0]
+    # AUC of "lower value → outcome": P(pos < neg) + ½ P(tie) = (1 − δ)/2 with δ = Cliff's δ
+    auc = (1.0 - cliffs_delta(pos, neg)) / 2.0
+    out.update(rho=float(res.statistic), p=float(res.pvalue), auc=float(auc))
+    return out
 
 
 def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
@@ -84,7 +188,8 @@ def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
     den = 1 + z * z / n
     centre = (p + z * z / (2 * n)) / den
     half = z / den * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
-    return max(0.0, centre - half), min(1.0, centre + half)
+    # clamped so that lo <= p <= hi exactly (rounding put 1 − ε above k/n = 1 before)
+    return max(0.0, min(p, centre - half)), min(1.0, max(p, centre + half))
 
 
 def newcombe(k1: int, n1: int, k2: int, n2: int, z: float = Z95) -> tuple[float, float]:
