@@ -107,5 +107,37 @@ def run(args: argparse.Namespace) -> int:
             if p is not None
             else f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} no data (paired)"
         )
+    _print_families(result.summary)
     print(f"report         {out / 'report.html'}")
     return 0
+
+
+def _print_families(summary: dict[str, Any]) -> None:
+    """Per variant and family: benchmark medians (study readout, plain, noise limit) and the
+    diagnostics' medians with their rank correlation with success."""
+
+    def med(entry: dict[str, Any], key: str) -> str:
+        v = (entry.get(key) or {}).get("median")
+        return "-" if v is None else f"{v:.3g}"
+
+    for variant, fams in summary["families"].items():
+        for fam, e in fams.items():
+            bench = [
+                f"{b} {med(e, f'{b}_nmse')} (plain {med(e, f'{b}_plain_nmse')}, noise limit "
+                f"{med(e, f'{b}_noise_limit')})"
+                for b in ("narma10", "volterra")
+                if f"{b}_nmse" in e
+            ]
+            if bench:
+                print(f"{variant}: {fam:8s} median NMSE " + "; ".join(bench))
+        diag = summary.get("diagnostics", {}).get(variant, {})
+        for fam, d in diag.items():
+            cells = []
+            for key in ("blow_gain", "field_divergence", "pose_sensitivity_min", "readout_norm"):
+                m = d[key]["describe"]["median"]
+                rho = d[key]["vs_success"]["rho"]
+                cells.append(
+                    f"{key} {'-' if m is None else f'{m:.3g}'}"
+                    f" (rho {'-' if rho is None else f'{rho:+.2f}'})"
+                )
+            print(f"{variant}: {fam:8s} diagnostics " + ", ".join(cells))

@@ -26,7 +26,9 @@ from lmorph import seeds
 from lmorph.config import merge
 from lmorph.study.evaluate import EvaluationSpec, RandomSection
 
-#: Row fields summarised (median over the networks) in each genome's diagnostics.
+#: Row fields summarised (median over the networks) in each genome's diagnostics
+#: (docs/study.md, "Diagnostics"): ``pose_sensitivity`` gives the two medians of its two
+#: numbers, ``pose_sensitivity_min`` the median of the smaller of each row's two.
 DIAGNOSTICS: tuple[str, ...] = (
     "masses",
     "springs",
@@ -34,6 +36,7 @@ DIAGNOSTICS: tuple[str, ...] = (
     "free_rel_rmse",
     "max_drift",
     "worst_recovery",
+    "pose_sensitivity",
     "pose_sensitivity_min",
     "readout_norm",
     "blow_gain",
@@ -164,12 +167,27 @@ class Fitness:
         }
 
 
-def diagnostics(rows: Sequence[Mapping[str, Any]]) -> dict[str, float | None]:
-    """Median over the rows of every :data:`DIAGNOSTICS` field they have."""
-    out: dict[str, float | None] = {}
+def _median(vals: Sequence[Any]) -> float | None:
+    finite = [float(v) for v in vals if isinstance(v, int | float) and math.isfinite(float(v))]
+    return statistics.median(finite) if finite else None
+
+
+def diagnostics(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+    """Median over the rows of every :data:`DIAGNOSTICS` field they have (a list of two
+    medians for ``pose_sensitivity``)."""
+    from lmorph.study.stats import row_value
+
+    out: dict[str, Any] = {}
     for name in DIAGNOSTICS:
-        vals = [float(r[name]) for r in rows if isinstance(r.get(name), int | float)]
-        vals = [v for v in vals if math.isfinite(v)]
-        if any(name in r for r in rows):
-            out[name] = statistics.median(vals) if vals else None
+        if name == "pose_sensitivity_min":
+            if any("pose_sensitivity" in r for r in rows):
+                out[name] = _median([row_value(dict(r), name) for r in rows])
+            continue
+        if not any(name in r for r in rows):
+            continue
+        if name == "pose_sensitivity":
+            meds = [_median([row_value(dict(r), f"{name}_{j}") for r in rows]) for j in (1, 2)]
+            out[name] = None if None in meds else meds
+        else:
+            out[name] = _median([r.get(name) for r in rows])
     return out

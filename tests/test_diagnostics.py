@@ -1,0 +1,157 @@
+"""Closed-loop diagnostics (lmorph.control.diagnostics) against a hand-built network whose
+quasi-static sensitivities are known in closed form: a chain anchor – free mass – input,
+stretched along one line on every pose of the paper's circle."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import brentq, fsolve
+
+from lmorph.config import load_experiment
+from lmorph.control import run_control
+from lmorph.control.diagnostics import Statics, control_diagnostics
+from lmorph.network import ANCHOR, FREE, INPUT, pack_network
+
+ANCHOR_AT = np.array([0.0, 40.0])  # above the arm: the chain is stretched on the whole cycle
+L1, AL = 10.0, 9.0  # upper arm; input 3 sits 0.9 along the 10-long forearm
+SHOULDER = np.array([0.0, 1.0])
+
+
+def chain(k1=(2.0, 6.0), k3=(0.0, 0.0)):
+    """The paper's arm (4 inputs, its anchor), one more anchor at (0, 40), a free mass at
+    (0, 30) and the springs anchor–free (k1[0], k3[0]) and free–input 3 (k1[1], k3[1])."""
+    exp = load_experiment()
+    arm = exp.growth_file.arm
+    inputs = arm.input_positions()
+    pos = np.vstack([inputs, arm.anchor_positions(), ANCHOR_AT, [0.0, 30.0]])
+    n = len(pos)
+    kinds = np.full(n, FREE, dtype=np.int8)
+    kinds[: len(inputs)] = INPUT
+    kinds[len(inputs) : n - 1] = ANCHOR
+    a, f = n - 2, n - 1
+    springs = np.array([[a, f], [f, 3]])
+    params = {
+        "k1": np.array(k1),
+        "k3": np.array(k3),
+        "d1": np.array([3.0, 3.0]),
+        "d3": np.array([1.0, 1.0]),
+    }
+    net = pack_network(arm.geometry(), arm.inputs, pos, kinds, np.ones(n), springs, params, {})
+    return net, exp
+
+
+def input3(q):
+    t1, t12 = q[0], q[0] + q[1]
+    p = SHOULDER + L1 * np.array([math.cos(t1), math.sin(t1)])
+    p = p + AL * np.array([math.cos(t12), math.sin(t12)])
+    d1 = L1 * np.array([-math.sin(t1), math.cos(t1)]) + AL * np.array(
+        [-math.sin(t12), math.cos(t12)]
+    )
+    d2 = AL * np.array([-math.sin(t12), math.cos(t12)])
+    return p, np.stack([d1, d2], axis=1)  # (2,), (2, 2): ∂p/∂θj in column j
+
+
+def closed_form(q, net):
+    """Lengths and ∂L/∂θ (2, 2) of the stretched straight chain at pose q: equal tensions
+    T_a(Δa) = T_b(Δb), Δa + Δb = D − rest_a − rest_b; dΔa/dD = T_b'/(T_a' + T_b')."""
+    p, dp = input3(q)
+    d = float(np.hypot(*(p - ANCHOR_AT)))
+    u = (p - ANCHOR_AT) / d
+    ra, rb = net.rest_length
+    ka, kb = net.k1
+    ca, cb = net.k3
+    total = d - ra - rb
+
+    def gap(x):
+        return (ka * x + ca * x**3) - (kb * (total - x) + cb * (total - x) ** 3)
+
+    da = brentq(gap, 0.0, total, xtol=1e-14)
+    db = total - da
+    ta, tb = ka + 3 * ca * da**2, kb + 3 * cb * db**2
+    dd = u @ dp  # ∂D/∂θ, (2,)
+    jac = np.stack([tb / (ta + tb) * dd, ta / (ta + tb) * dd])  # springs × θ
+    return np.array([ra + da, rb + db]), jac
+
+
+@pytest.mark.parametrize("k3", [(0.0, 0.0), (40.0, 5.0)])
+def test_statics_equilibrium_and_jacobian_are_the_closed_form(k3):
+    net, _ = chain(k3=k3)
+    st = Statics(net)
+    x = np.asarray(net.positions)
+    for q in ([1.9, -0.6], [1.6, -1.2], [2.2, -1.0], [1.3, -0.9]):
+        q = np.array(q)
+        xe = st.equilibrium(q, x)
+        assert xe is not None
+        lengths, jac = closed_form(q, net)
+        assert np.allclose(net.lengths(xe), lengths, rtol=0, atol=1e-9)
+        assert np.allclose(st.jacobian(xe, q), jac, rtol=1e-7, atol=1e-9)
+        x = xe
+
+
+def test_control_diagnostics_of_the_chain():
+    net, exp = chain(k3=(40.0, 5.0))
+    res = run_control(net, exp.control, exp.physics, 3, trajectory=exp.trajectory())
+    d = control_diagnostics(net, res, exp.control, exp.physics, poses=24)
+    assert d.poses_used == 24
+    gt = res.train_guidance
+    spc = round(exp.control.trajectory.period / exp.physics.dt)
+    angles = np.asarray(gt.angles)[gt.approach_steps :]
+    W = np.asarray(res.fit.weights)
+    jacs = [closed_form(angles[round(k * spc / 24)], net)[1] for k in range(24)]
+    sens = np.mean([np.linalg.norm(j, axis=0) for j in jacs], axis=0)
+    assert d.pose_sensitivity == pytest.approx(tuple(sens), rel=1e-7)
+    assert d.field_divergence == pytest.approx(np.mean([np.trace(W @ j) for j in jacs]), rel=1e-6)
+    assert d.readout_norm == pytest.approx(float(np.linalg.norm(W)))
+
+    # blow gain: the experiment's first blow (5 N along x on every free mass) at the pose of
+    # the cycle where it comes (15 s after the fade, which is one cycle after phase 0: phase
+    # 0.5), against an independent solution of the free mass's force balance
+    q = angles[spc // 2]
+    p, _ = input3(q)
+    ra, rb = net.rest_length
+
+    def net_force(xf, load):
+        out = np.asarray(load, dtype=float).copy()
+        for end, rest, k1, k3 in (
+            (ANCHOR_AT, ra, net.k1[0], net.k3[0]),
+            (p, rb, net.k1[1], net.k3[1]),
+        ):
+            length = np.hypot(*(xf - end))
+            delta = length - rest
+            out -= (k1 * delta + k3 * delta**3) * (xf - end) / length  # tension pulls to `end`
+        return out
+
+    def relaxed(load):
+        start = ANCHOR_AT + (p - ANCHOR_AT) * 0.5
+        xf = fsolve(net_force, start, args=(load,), xtol=1e-13)
+        assert np.max(np.abs(net_force(xf, load))) < 1e-10
+        return np.array([np.hypot(*(xf - ANCHOR_AT)), np.hypot(*(p - xf))])
+
+    dl = relaxed([5.0, 0.0]) - relaxed([0.0, 0.0])
+    v = np.asarray(gt.v_pre)[gt.approach_steps : gt.approach_steps + spc]
+    want = np.max(np.abs(W @ dl)) / math.sqrt(np.mean(v**2))
+    assert d.blow_gain == pytest.approx(want, rel=1e-5)
+
+
+def test_diagnostics_in_study_rows_and_cost():
+    """A grown network's closed-loop row carries the four diagnostics; evaluate() stays
+    reproducible."""
+    from lmorph.study.evaluate import EvaluationSpec, evaluate
+
+    exp = load_experiment()
+    table = dict(exp.raw)
+    table.pop("seed", None)
+    spec = EvaluationSpec(experiment=table, seed=11, family="grown", evaluations=("closed_loop",))
+    row = evaluate(spec).to_row()
+    assert row["trained"]
+    assert len(row["pose_sensitivity"]) == 2 and all(v > 0 for v in row["pose_sensitivity"])
+    for key in ("readout_norm", "blow_gain"):
+        assert row[key] > 0
+    assert math.isfinite(row["field_divergence"])
+    again = evaluate(spec).to_row()
+    assert {k: v for k, v in row.items() if k != "time_s"} == {
+        k: v for k, v in again.items() if k != "time_s"
+    }
