@@ -331,3 +331,17 @@ def test_lmorph_random_hauser_options(tmp_path, capsys):
         )
         assert rc == 2
         assert msg in capsys.readouterr().err
+
+
+def test_shipped_study_files_are_valid():
+    from lmorph.study import load_study
+
+    h = load_study(ROOT / "examples/study/hauser.toml")
+    assert h.settings.families == ("delaunay",) and h.file.random.fixed == "extremes"
+    assert h.file.reservoir.schedule("narma10") == (60.0, 150.0, 15.0)
+    assert h.file.reservoir.schedule("volterra") == (60.0, 140.0, 15.0)
+    a = load_study(ROOT / "examples/study/answer.toml")
+    assert list(a.variants) == ["paper", "long_b"]
+    b = a.variants["long_b"]["growth"]["symbols"]["b"]
+    assert (b["r1"], b["r2"]) == (5.0, 12.0)
+    assert a.variants["paper"]["growth"]["symbols"]["b"]["r2"] == 4.0
