@@ -39,6 +39,7 @@ import numpy as np
 import scipy.linalg as sla
 from numba import njit
 from numpy.typing import NDArray
+from threadpoolctl import threadpool_limits
 
 from lmorph.arm import attachment_points, attachment_velocities
 from lmorph.control.metrics import Jsonable
@@ -114,16 +115,6 @@ class Statics:
 
         self._idx = np.concatenate([flat(da, da), flat(db, db), flat(da, db), flat(db, da)], 1)
         self._sign = np.array([1.0] * 8 + [-1.0] * 8)
-        # the same entries in the free-dof block K_ff only (others dropped)
-        pos = np.full(size, -1)
-        pos[self.fdof] = np.arange(self.fdof.size)
-        rows, cols = np.divmod(self._idx.reshape(-1), size)
-        keep = (pos[rows] >= 0) & (pos[cols] >= 0)
-        m = self.fdof.size
-        self._ff_keep = keep
-        self._ff_idx = pos[rows[keep]] * m + pos[cols[keep]]
-        self._nf = m
-        self._shift = 0.0
 
     def input_positions(self, angles: FloatArray) -> FloatArray:
         """(inputs, 2): where the arm puts the input masses at ``angles`` (2,)."""
@@ -169,40 +160,12 @@ class Statics:
         k = np.bincount(self._idx.reshape(-1), weights=vals, minlength=size * size)
         return k.reshape(size, size)
 
-    def _kff(self, state: tuple) -> FloatArray:
-        m = self._nf
-        vals = self._blocks(state)[self._ff_keep]
-        return np.bincount(self._ff_idx, weights=vals, minlength=m * m).reshape(m, m)
-
     def energy(self, x: FloatArray, extra: FloatArray | None = None) -> float:
         """Potential energy at positions ``x`` (n, 2): springs minus the work of the loads."""
         load = self.gravity if extra is None else self.gravity + extra
-        return self._energy(self._state(x), x, load)
-
-    def _energy(self, state: tuple, x: FloatArray, load: FloatArray) -> float:
-        delta = state[2]
+        delta = self._state(x)[2]
         e = float(np.sum(delta * delta * (0.5 * self.k1 + 0.25 * self.k3 * delta * delta)))
         return e - float(np.sum(load[self.free] * x[self.free]))
-
-    def _step(self, kff: FloatArray, f: FloatArray) -> FloatArray:
-        """A descent step H⁻¹·f, H = K_ff + shift·I with the smallest shift (of a doubling
-        sequence, warm-started from the last one) that makes H positive definite."""
-        scale = float(np.max(np.abs(np.diag(kff)))) or 1.0
-        shift = 0.25 * self._shift
-        if shift < 1e-10 * scale:
-            shift = 0.0
-        diag = np.diag_indices_from(kff)
-        base = kff[diag].copy()
-        for _ in range(80):
-            kff[diag] = base + shift
-            try:
-                c = np.linalg.cholesky(kff)
-            except np.linalg.LinAlgError:
-                shift = max(4.0 * shift, 1e-10 * scale)
-                continue
-            self._shift = shift
-            return sla.cho_solve((c, True), f, check_finite=False)
-        raise np.linalg.LinAlgError("no positive definite shift")
 
     @staticmethod
     def _solve(kff: FloatArray, rhs: FloatArray) -> FloatArray:
@@ -288,7 +251,21 @@ def control_diagnostics(
         result: what :func:`lmorph.control.run_control` returned for it.
         control, physics: the run's settings (the blow and the guided cycle come from them).
         poses: poses over one cycle for the sensitivities and the divergence.
+
+    One BLAS thread throughout (as the readout fit), so the numbers do not depend on the
+    machine's core count.
     """
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _diagnose(network, result, control, physics, poses)
+
+
+def _diagnose(
+    network: Network,
+    result: ControlResult,
+    control: ControlConfig,
+    physics: PhysicsConfig,
+    poses: int,
+) -> Diagnostics:
     W = np.asarray(result.fit.weights, dtype=np.float64)
     norm = float(np.linalg.norm(W))
     dt = float(physics.dt)
