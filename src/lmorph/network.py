@@ -21,7 +21,6 @@ The JSON format ``lmorph.network`` version 1 is a public contract, see ``docs/ne
 from __future__ import annotations
 
 import json
-import os
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -270,8 +269,14 @@ class Network:
             raise GrowthError(f"{source}: {exc}") from None
 
     def save(self, path: str | Path) -> None:
-        """Write the JSON file atomically (a temporary name, then a rename)."""
-        write_text_atomic(path, json.dumps(self.to_json(), indent=1) + "\n")
+        """Write the JSON file atomically (a temporary name, then a rename).
+
+        Raises:
+            OutputError: the file cannot be written (naming the path).
+        """
+        from lmorph.fileio import write_atomic
+
+        write_atomic(path, json.dumps(self.to_json(), indent=1) + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> Network:
@@ -381,18 +386,6 @@ def _jsonable(obj: Any) -> Any:
     if isinstance(obj, np.ndarray):
         return obj.tolist()
     return obj
-
-
-def write_text_atomic(path: str | Path, text: str) -> None:
-    """Write ``text`` to ``path`` through a temporary file in the same folder and a rename."""
-    p = Path(path)
-    tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}")
-    try:
-        tmp.write_text(text, encoding="utf-8")
-        os.replace(tmp, p)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise GrowthError(f"{p}: cannot write: {exc.strerror}") from None
 
 
 class Attachment(Protocol):

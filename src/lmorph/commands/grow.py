@@ -9,6 +9,8 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from lmorph.fileio import output_path
+
 
 def add_output_args(p: argparse.ArgumentParser) -> None:
     """``-o`` and ``--png``, shared by ``grow`` and ``random``."""
@@ -49,15 +51,20 @@ def emit(net: Any, args: argparse.Namespace) -> int:
     from lmorph.network_stats import format_stats, network_stats
 
     print(format_stats(network_stats(net)))
-    if args.output:
-        net.save(args.output)
+    if args.output is not None:
+        net.save(output_path(args.output, "-o"))
         print(f"wrote {args.output}")
-    if args.png:
-        from lmorph.viz import plot_network
-
-        plot_network(net, args.png)
+    if args.png is not None:
+        write_png(net, args.png)
         print(f"wrote {args.png}")
     return 0
+
+
+def write_png(net: Any, path: str, **kw: Any) -> None:
+    """Draw ``net`` with its arm into the PNG ``path`` (atomically, OutputError if it cannot)."""
+    from lmorph.viz import plot_network
+
+    plot_network(net, output_path(path, "--png"), **kw)
 
 
 EXPERIMENT_KEYS = frozenset(

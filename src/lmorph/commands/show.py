@@ -36,9 +36,9 @@ def run(args: argparse.Namespace) -> int:
     net = Network.load(args.network)
     stats = network_stats(net)
     print(json.dumps(stats, indent=1) if args.json else format_stats(stats))
-    if args.png:
-        from lmorph.viz import plot_network
+    if args.png is not None:
+        from lmorph.commands.grow import write_png
 
-        plot_network(net, args.png, color_by=args.color_by)
+        write_png(net, args.png, color_by=args.color_by)
         print(f"wrote {args.png}")
     return 0

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
 from lmorph.errors import SimulationError
+from lmorph.fileio import open_atomic
 from lmorph.network import Network
 from lmorph.physics import PhysicsConfig, simulate
 
@@ -143,22 +143,16 @@ def run(args: argparse.Namespace) -> int:
         raise
     out = args.output if args.output is not None else args.network.with_suffix(".npz")
     assert rec.positions is not None
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez(
-                fh,
-                time=rec.time,
-                lengths=rec.lengths,
-                positions=rec.positions,
-                effector=rec.effector,
-                angles=rec.angles,
-                omega=rec.omega,
-            )
-        os.replace(tmp, out)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise SimulationError(f"{out}: cannot write: {exc.strerror}") from None
+    with open_atomic(out, "wb") as fh:
+        np.savez(
+            fh,
+            time=rec.time,
+            lengths=rec.lengths,
+            positions=rec.positions,
+            effector=rec.effector,
+            angles=rec.angles,
+            omega=rec.omega,
+        )
     print(
         f"simulated {args.steps} steps ({args.steps * args.dt:g} s) of {network.n_masses} "
         f"masses and {network.n_springs} springs ({args.arm} arm): {out} "

@@ -66,7 +66,7 @@ from lmorph.evolve.genome import (
     random_genome,
     set_vector,
 )
-from lmorph.fileio import FolderLock, write_atomic
+from lmorph.fileio import FolderLock, check_own_folder, make_dir, write_atomic
 from lmorph.study.evaluate import EvaluationSpec, evaluate
 from lmorph.study.results import ResultsLog
 
@@ -384,15 +384,12 @@ def run_evolution(
 
     from lmorph.study.executors import SerialExecutor
 
-    out = Path(out)
-    try:
-        out.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise ConfigError(f"{out}: cannot create the output folder: {exc.strerror}") from None
+    out = make_dir(out, "evolution folder")
     s = evo.settings
     search = _Search(evo)
     ex = executor if executor is not None else SerialExecutor()
     with FolderLock(out, "lmorph evolve"):
+        check_own_folder(out, "evolve.json", "lmorph evolve")
         _check_meta(out, evo)
         start, pop = 0, None
         ckpt = out / "checkpoint.json"

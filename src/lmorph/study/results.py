@@ -15,7 +15,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from lmorph.errors import ConfigError
+from lmorph.errors import ConfigError, OutputError
 
 
 def read_rows(path: str | Path, *, repair: bool = False) -> dict[str, dict[str, Any]]:
@@ -30,13 +30,16 @@ def read_rows(path: str | Path, *, repair: bool = False) -> dict[str, dict[str, 
     p = Path(path)
     if not p.exists():
         return {}
-    data = p.read_bytes()
-    end = data.rfind(b"\n") + 1  # bytes up to and including the last newline
-    if repair and end < len(data):
-        with open(p, "r+b") as f:
-            f.truncate(end)
-            f.flush()
-            os.fsync(f.fileno())
+    try:
+        data = p.read_bytes()
+        end = data.rfind(b"\n") + 1  # bytes up to and including the last newline
+        if repair and end < len(data):
+            with open(p, "r+b") as f:
+                f.truncate(end)
+                f.flush()
+                os.fsync(f.fileno())
+    except OSError as exc:
+        raise OutputError(f"{p}: cannot read or repair: {exc.strerror}") from None
     rows: dict[str, dict[str, Any]] = {}
     for number, line in enumerate(data[:end].split(b"\n")[:-1], start=1):
         if not line.strip():
@@ -62,10 +65,15 @@ class ResultsLog:
     """
 
     def __init__(self, path: str | Path) -> None:
+        from lmorph.fileio import make_dir
+
         self.path = Path(path)
-        self.path.parent.mkdir(parents=True, exist_ok=True)
+        make_dir(self.path.parent)
         self.rows = read_rows(self.path, repair=True)
-        self._file = open(self.path, "ab")
+        try:
+            self._file = open(self.path, "ab")
+        except OSError as exc:
+            raise OutputError(f"{self.path}: cannot write: {exc.strerror}") from None
 
     def __contains__(self, task: str) -> bool:
         return task in self.rows
@@ -76,9 +84,12 @@ class ResultsLog:
         if task in self.rows:
             raise ValueError(f"task {task!r} is already in {self.path}")
         line = (json.dumps(row, allow_nan=False, separators=(",", ":")) + "\n").encode()
-        self._file.write(line)
-        self._file.flush()
-        os.fsync(self._file.fileno())
+        try:
+            self._file.write(line)
+            self._file.flush()
+            os.fsync(self._file.fileno())
+        except OSError as exc:
+            raise OutputError(f"{self.path}: cannot append a row: {exc.strerror}") from None
         self.rows[task] = row
 
     def close(self) -> None:

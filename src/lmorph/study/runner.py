@@ -19,7 +19,7 @@ from typing import Any
 
 from lmorph import __version__, seeds
 from lmorph.errors import ConfigError
-from lmorph.fileio import FolderLock, write_atomic
+from lmorph.fileio import FolderLock, atomic_path, check_own_folder, make_dir, write_atomic
 from lmorph.study.config import Study
 from lmorph.study.evaluate import RANDOM_FAMILIES, EvaluationSpec, evaluate
 from lmorph.study.results import ResultsLog
@@ -128,11 +128,11 @@ def run_study(
 
     from lmorph.study.executors import SerialExecutor
 
-    out = Path(out)
-    out.mkdir(parents=True, exist_ok=True)
+    out = make_dir(out, "study folder")
     tasks = plan(study)
     known = {spec.task for spec in tasks}
     with FolderLock(out, "lmorph study"):
+        check_own_folder(out, "study.json", "lmorph study")
         _check_study_file(out, study)
         with ResultsLog(out / "results.jsonl") as log:
             stray = [t for t in log.rows if t not in known]
@@ -171,7 +171,8 @@ def run_study(
         write_atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")
         from lmorph.study.report import write_study_report
 
-        write_study_report(out / "report.html", study, rows, summary)
+        with atomic_path(out / "report.html") as tmp:
+            write_study_report(tmp, study, rows, summary)
     return StudyResult(path=out, ran=len(pending), resumed=resumed, rows=rows, summary=summary)
 
 

@@ -129,9 +129,9 @@ def plot_network(
     if path is not None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
+        from lmorph.fileio import atomic_path
+
         FigureCanvasAgg(fig)
-        try:
-            fig.savefig(str(path), dpi=dpi, format="png", bbox_inches="tight")
-        except OSError as exc:
-            raise GrowthError(f"{path}: cannot write the figure: {exc.strerror}") from None
+        with atomic_path(path) as tmp:  # OutputError naming the path when it cannot be written
+            fig.savefig(str(tmp), dpi=dpi, format="png", bbox_inches="tight")
     return fig
