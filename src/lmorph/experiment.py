@@ -153,18 +153,22 @@ def run_experiment(
     progress: bool | None = None,
     command_line: Sequence[str] | None = None,
     on_phase: Callable[[str], None] | None = None,
+    force: bool = False,
 ) -> RunResult:
     """Run one experiment and, with ``out``, write its run directory.
 
     Args:
-        out: the run directory (created; known outputs of an earlier run there are removed),
-            or None to only compute.
+        out: the run directory, or None to only compute. An earlier run there is replaced only
+            when this one completes; a folder that is not a run directory is refused unless
+            ``force`` (see :mod:`lmorph.rundir`).
         animation: write ``animation.gif`` (the slowest part).
         progress: show a progress bar (None: only on a terminal).
         on_phase: called with each phase's name as it starts (tests use it to interrupt).
+        force: replace ``out`` even when it is not a run directory of lmorph.
 
     Raises:
-        LmorphError: bad configuration, an unreachable trajectory, an unstable training run.
+        LmorphError: bad configuration, an unreachable trajectory, an unstable training run,
+            an output that cannot be written (:class:`~lmorph.errors.OutputError`).
         A diverging free run is not an error: it is reported as lost control.
     """
     cfg = experiment.config
@@ -183,7 +187,9 @@ def run_experiment(
         "command_line": list(command_line) if command_line is not None else None,
         "libraries": library_versions(),
     }
-    directory = RunDirectory(out, meta) if out is not None else contextlib.nullcontext()
+    directory = (
+        RunDirectory(out, meta, force=force) if out is not None else contextlib.nullcontext()
+    )
     try:
         with directory as rd:
             phases("grow")

@@ -37,7 +37,14 @@ def register(subparsers: Any) -> None:
         "--output",
         metavar="RUN_DIR",
         default=None,
-        help="run directory (default: runs/<name>-<date>-<time>)",
+        help="run directory (default: a new runs/<name>-<date>-<time>); an earlier run there "
+        "is replaced only when the new one completes",
+    )
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="replace RUN_DIR even if it is not an lmorph run directory (everything in it is "
+        "removed once the new run completes)",
     )
     p.add_argument(
         "--seed",
@@ -62,19 +69,29 @@ def register(subparsers: Any) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from lmorph.commands import warn_incomplete
     from lmorph.config import load_experiment
     from lmorph.errors import ConfigError
     from lmorph.experiment import run_experiment, summary_lines
+    from lmorph.fileio import output_path
+    from lmorph.rundir import unique_run_path
 
     if args.seed is not None and args.seed < 0:
         raise ConfigError(f"--seed {args.seed}: must be >= 0")
+    if args.experiment is not None:
+        warn_incomplete(args.experiment)
     experiment = load_experiment(args.experiment, overrides=args.overrides, seed=args.seed)
-    out = args.output
-    if out is None:
+    if args.output is not None:
+        out = output_path(args.output, "-o RUN_DIR")
+    else:
         name = Path(args.experiment).stem if args.experiment else "paper"
-        out = Path("runs") / f"{name}-{time.strftime('%Y%m%d-%H%M%S')}"
+        out = unique_run_path("runs", name, time.time())
     result = run_experiment(
-        experiment, out, animation=not args.no_animation, command_line=["lmorph", *sys.argv[1:]]
+        experiment,
+        out,
+        animation=not args.no_animation,
+        command_line=["lmorph", *sys.argv[1:]],
+        force=args.force,
     )
     for label, value in summary_lines(result.control.metrics):
         print(f"{label:15s} {value}")
