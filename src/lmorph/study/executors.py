@@ -3,7 +3,11 @@
 - :class:`SerialExecutor`: in this process, one at a time (``--workers 1``).
 - local processes (the default, ``--workers N``, N = all cores when not given): a
   ``ProcessPoolExecutor`` with the ``spawn`` start method, its workers limited to one BLAS and
-  one Numba thread each (several threads per process only fight over the same cores).
+  one Numba thread each (several threads per process only fight over the same cores). A worker
+  ends itself when its parent dies (a watchdog thread sees the parent process change), so a
+  killed ``lmorph study`` or ``lmorph evolve`` leaves no worker and no resource tracker behind;
+  when the parent stops on an exception (Ctrl-C, SIGTERM, an error) it terminates its workers
+  instead of waiting for the evaluations in flight.
 - Dask distributed (``--scheduler tcp://host:port``): ``Client(address).get_executor()``, the
   same code on a cluster. Dask is an optional extra: ``pip install 'lmorph[dask]'``.
 """
@@ -12,6 +16,8 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
+import time
 from collections.abc import Callable, Iterator
 from concurrent.futures import Executor, Future, ProcessPoolExecutor
 from typing import Any
@@ -66,6 +72,23 @@ def _worker_environment() -> Iterator[None]:
             os.environ.pop(k, None)
 
 
+def _watch_parent(parent: int, every: float = 0.2) -> None:
+    while os.getppid() == parent:
+        time.sleep(every)
+    os._exit(3)  # the parent is gone: nobody will read this worker's results
+
+
+def _worker_init(parent: int) -> None:
+    """Initializer of every local worker process: end it when ``parent`` dies."""
+    threading.Thread(target=_watch_parent, args=(parent,), daemon=True).start()
+
+
+def _terminate_workers(pool: ProcessPoolExecutor) -> None:
+    for proc in list(getattr(pool, "_processes", {}).values()):
+        with contextlib.suppress(Exception):
+            proc.terminate()
+
+
 @contextlib.contextmanager
 def make_executor(
     workers: int | None = None, scheduler: str | None = None
@@ -104,8 +127,16 @@ def make_executor(
     import multiprocessing
 
     with _worker_environment():
-        pool = ProcessPoolExecutor(max_workers=n, mp_context=multiprocessing.get_context("spawn"))
+        pool = ProcessPoolExecutor(
+            max_workers=n,
+            mp_context=multiprocessing.get_context("spawn"),
+            initializer=_worker_init,
+            initargs=(os.getpid(),),
+        )
         try:
             yield pool, f"{n} local processes"
-        finally:
+        except BaseException:
+            _terminate_workers(pool)
             pool.shutdown(wait=True, cancel_futures=True)
+            raise
+        pool.shutdown(wait=True, cancel_futures=True)
