@@ -1,13 +1,16 @@
 """The ``lmorph`` command line: parses arguments, calls the API, prints, exits with a code.
 
 User errors (:class:`lmorph.errors.LmorphError`) are printed in one or a few lines without a
-traceback and give exit code 2; Ctrl-C gives 130.
+traceback and give exit code 2; so are an ``OSError`` (a file system that refuses) and a
+``MemoryError`` that no limit foresaw. Ctrl-C gives 130, SIGTERM 143 (both end the command's
+work cleanly: a run directory is marked incomplete, worker processes are stopped).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 from collections.abc import Sequence
 
@@ -38,6 +41,13 @@ def build_parser() -> argparse.ArgumentParser:
         epilog="Run 'lmorph COMMAND --help' for the options of one command.",
     )
     parser.add_argument("--version", action="version", version=f"lmorph {__version__}")
+    parser.add_argument(
+        "--max-memory",
+        metavar="SIZE",
+        default=None,
+        help="memory a job may plan to use, e.g. 512M, 8G (default 2GiB or $LMORPH_MAX_MEMORY); "
+        "larger jobs are refused before they start (docs/limits.md)",
+    )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
     for name in _COMMAND_MODULES:
@@ -45,20 +55,64 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread so that the command stops like on Ctrl-C."""
+
+
+def _on_sigterm(signum: int, frame: object) -> None:
+    raise _Terminated
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the console script; returns the exit code."""
     parser = build_parser()
     args = parser.parse_args(argv)
+    import os
+
+    previous = None
+    memory_env = os.environ.get("LMORPH_MAX_MEMORY")
     try:
+        previous = signal.signal(signal.SIGTERM, _on_sigterm)
+    except ValueError:  # not the main thread (an embedding program): leave SIGTERM alone
+        pass
+    try:
+        if args.max_memory is not None:
+            from lmorph.limits import set_max_memory
+
+            try:
+                set_max_memory(args.max_memory)
+            except LmorphError as exc:
+                raise LmorphError(f"--max-memory: {exc}") from None
         return int(args.func(args) or 0)
     except LmorphError as exc:
         print(f"lmorph: error: {exc}", file=sys.stderr)
         return 2
+    except _Terminated:
+        print("lmorph: terminated", file=sys.stderr)
+        return 143
     except KeyboardInterrupt:
         print("lmorph: interrupted", file=sys.stderr)
         return 130
     except BrokenPipeError:
         return 0
+    except MemoryError:
+        print(
+            "lmorph: error: out of memory (the job needed more than this machine could give; "
+            "make it smaller, or lower --max-memory so that lmorph refuses such jobs at once)",
+            file=sys.stderr,
+        )
+        return 2
+    except OSError as exc:
+        where = f"{exc.filename}: " if exc.filename else ""
+        print(f"lmorph: error: {where}{exc.strerror or exc}", file=sys.stderr)
+        return 2
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
+        if memory_env is None:
+            os.environ.pop("LMORPH_MAX_MEMORY", None)
+        else:
+            os.environ["LMORPH_MAX_MEMORY"] = memory_env
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -35,3 +35,7 @@ class OutputError(LmorphError):
 
 class TrajectoryError(LmorphError):
     """A trajectory is out of reach, passes through a singularity or is otherwise unusable."""
+
+
+class LimitError(LmorphError):
+    """A job would exceed a documented limit (memory, steps, masses, ...; see lmorph.limits)."""

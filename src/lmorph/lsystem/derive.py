@@ -23,7 +23,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from lmorph import seeds
+from lmorph import limits, seeds
 from lmorph.errors import GrammarError
 from lmorph.lsystem.expr import safe_arith_message
 from lmorph.lsystem.rules import Compiled, NonFiniteError
@@ -41,6 +41,13 @@ if TYPE_CHECKING:
     from lmorph.lsystem.grammar import Grammar
 
 __all__ = ["derive", "derive_text", "predicted_lengths"]
+
+
+#: estimated memory of one symbol of a kept word: the engine's array or tuple slot and the
+#: returned word's; a module with parameters adds its own tuple of floats
+BYTES_PER_SYMBOL = 16
+BYTES_PER_PARAMETRIC = 120
+_UNBOUNDED = 2**62
 
 
 class _Overflow(Exception):
@@ -130,9 +137,13 @@ def _lengths_from_growth(
     growth: tuple[list[str], list[list[tuple[int, int]]], list[int]],
     n: int,
     stop_above: int | None = None,
+    stop_total: int | None = None,
 ) -> list[int]:
+    """Word lengths from the growth matrix; stops after a word longer than ``stop_above`` or
+    once the words after the axiom hold more than ``stop_total`` symbols together."""
     _alpha, succ, counts = growth
     lengths = [sum(counts)]
+    total = 0
     for _ in range(n):
         new = [0] * len(counts)
         for k, c in enumerate(counts):
@@ -141,7 +152,10 @@ def _lengths_from_growth(
                     new[k2] += c * mult
         counts = new
         lengths.append(sum(counts))
+        total += lengths[-1]
         if stop_above is not None and lengths[-1] > stop_above:
+            break
+        if stop_total is not None and total > stop_total:
             break
     return lengths
 
@@ -204,13 +218,20 @@ class _FastEngine:
         idx += np.arange(total, dtype=np.intp)
         return self.flat[idx]
 
-    def run(self, n: int, seed: int, limit: int | None) -> list[np.ndarray]:
+    def run(
+        self, n: int, seed: int, limit: int | None, budget: int | None = None
+    ) -> list[np.ndarray]:
+        """``n`` steps; words longer than ``limit`` or more than ``budget`` symbols after
+        the axiom together raise :class:`_StepOverflow`."""
+        budget = _UNBOUNDED if budget is None else budget
         words = [self.axiom]
         for t in range(1, n + 1):
+            cap = budget if limit is None else min(limit, budget)
             try:
-                words.append(self.step(words[-1], t, seed, limit))
+                words.append(self.step(words[-1], t, seed, cap))
             except _Overflow as exc:
-                raise _StepOverflow(t, int(exc.args[0])) from None
+                raise _StepOverflow(t, int(exc.args[0]), budget) from None
+            budget -= len(words[-1])
         return words
 
     def to_word(self, codes: np.ndarray) -> Word:
@@ -223,9 +244,12 @@ class _FastEngine:
 
 
 class _StepOverflow(Exception):
-    def __init__(self, step: int, length: int) -> None:
+    """Step ``step`` would make a word of ``length`` symbols (None: not counted), while
+    ``budget`` symbols were left for the derivation."""
+
+    def __init__(self, step: int, length: int | None, budget: int) -> None:
         super().__init__(step, length)
-        self.step, self.length = step, length
+        self.step, self.length, self.budget = step, length, budget
 
 
 class _Counter:
@@ -527,15 +551,23 @@ class _GeneralEngine:
             raise _Overflow()
         return out
 
-    def run(self, n: int, seed: int, limit: int | None) -> list[Word]:
+    def run(self, n: int, seed: int, limit: int | None, budget: int | None = None) -> list[Word]:
+        """``n`` steps; words longer than ``limit`` or more than ``budget`` symbols after
+        the axiom together raise :class:`_StepOverflow`."""
+        budget = _UNBOUNDED if budget is None else budget
         words: list[Word] = [self.grammar.axiom]
         for t in range(1, n + 1):
+            cap = budget if limit is None else min(limit, budget)
             try:
-                words.append(tuple(self.step(words[-1], t, seed, limit)))
+                words.append(tuple(self.step(words[-1], t, seed, cap)))
             except _Overflow:
-                counter = _Counter()
-                self.step(words[-1], t, seed, None, out=counter)
-                raise _StepOverflow(t, counter.n) from None
+                length = None
+                if limit is not None and cap == limit and len(words[-1]) * self.max_len <= 4 * cap:
+                    counter = _Counter()  # the length it would reach, for the message
+                    self.step(words[-1], t, seed, None, out=counter)
+                    length = counter.n
+                raise _StepOverflow(t, length, budget) from None
+            budget -= len(words[-1])
         return words
 
 
@@ -557,11 +589,17 @@ def build_engine(grammar: Any) -> _FastEngine | _GeneralEngine:
 
 
 def _check_args(grammar: Any, n: int | None, seed: int | None) -> tuple[int, int]:
+    where = grammar.where("iterations") if n is None else f"{grammar.source}: iterations"
     n = grammar.iterations if n is None else n
     seed = grammar.seed if seed is None else seed
     if isinstance(n, bool) or not isinstance(n, int) or n < 0:
         raise GrammarError(
             f"{grammar.source}: the number of iterations must be an integer >= 0, not {n!r}"
+        )
+    if n > limits.MAX_ITERATIONS:
+        raise GrammarError(
+            f"{where}: {n:,} derivation steps, more than lmorph.limits.MAX_ITERATIONS = "
+            f"{limits.MAX_ITERATIONS:,}"
         )
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise GrammarError(f"{grammar.source}: the seed must be an integer >= 0, not {seed!r}")
@@ -575,20 +613,58 @@ def _too_long(grammar: Any, step: int, length: int) -> GrammarError:
     )
 
 
+def symbol_budget(grammar: Grammar) -> tuple[int, str]:
+    """How many symbols one derivation of ``grammar`` may produce, all words together (every
+    word is kept), and the limit that decides it: :func:`lmorph.limits.max_memory` over the
+    estimated bytes per symbol, and for the general engine
+    :data:`lmorph.limits.MAX_GENERAL_SYMBOLS` (its time)."""
+    engine = grammar._engine
+    if isinstance(engine, _FastEngine):
+        per = BYTES_PER_SYMBOL
+    else:
+        per = BYTES_PER_SYMBOL + (BYTES_PER_PARAMETRIC if any(grammar.arity.values()) else 0)
+    budget = limits.max_memory() // per
+    why = f"{limits.memory_hint()}, at about {per} bytes per symbol"
+    if not isinstance(engine, _FastEngine) and limits.MAX_GENERAL_SYMBOLS < budget:
+        budget = limits.MAX_GENERAL_SYMBOLS
+        why = (
+            f"lmorph.limits.MAX_GENERAL_SYMBOLS = {budget:,} for a grammar with parameters, "
+            "contexts, guards or cuts (its engine rewrites in Python)"
+        )
+    return budget, why
+
+
+def _too_much(grammar: Any, step: int, budget: int, why: str) -> GrammarError:
+    return GrammarError(
+        f"{grammar.where('iterations')}: by iteration {step} the derivation would produce more "
+        f"than {budget:,} symbols (all words together), more than {why}"
+    )
+
+
 def _run(grammar: Grammar, n: int | None, seed: int | None) -> tuple[Any, list[Any]]:
     n, seed = _check_args(grammar, n, seed)
     engine = grammar._engine
     limit = grammar.max_symbols
     if len(grammar.axiom) > limit:
         raise _too_long(grammar, 0, len(grammar.axiom))
+    budget, why = symbol_budget(grammar)
     if engine.growth is not None:  # D0L-like: predict the lengths before deriving
-        lengths = _lengths_from_growth(engine.growth, n, stop_above=limit)
+        lengths = _lengths_from_growth(engine.growth, n, stop_above=limit, stop_total=budget)
         if lengths[-1] > limit:
             raise _too_long(grammar, len(lengths) - 1, lengths[-1])
+        if sum(lengths[1:]) > budget:
+            raise _too_much(grammar, len(lengths) - 1, budget, why)
     try:
-        return engine, engine.run(n, seed, limit)
+        return engine, engine.run(n, seed, limit, budget)
     except _StepOverflow as exc:
-        raise _too_long(grammar, exc.step, exc.length) from None
+        if exc.length is not None and exc.length > limit:
+            raise _too_long(grammar, exc.step, exc.length) from None
+        if exc.length is None and exc.budget >= limit:
+            raise GrammarError(
+                f"{grammar.where('max_symbols')}: iteration {exc.step} would reach more than "
+                f"{limit:,} symbols, more than max_symbols = {limit:,}"
+            ) from None
+        raise _too_much(grammar, exc.step, budget, why) from None
 
 
 def derive(grammar: Grammar, n: int | None = None, seed: int | None = None) -> list[Word]:
