@@ -21,6 +21,7 @@ The JSON format ``lmorph.network`` version 1 is a public contract, see ``docs/ne
 from __future__ import annotations
 
 import json
+import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -31,7 +32,8 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from lmorph.arm import ArmGeometry, attachment_points
-from lmorph.errors import GrowthError
+from lmorph.errors import GrowthError, LmorphError
+from lmorph.limits import MAX_MASSES, MAX_NETWORK_FILE_BYTES, MAX_SPRINGS, check_count
 from lmorph.validation import format_validation_error
 
 FREE, INPUT, ANCHOR = 0, 1, 2
@@ -39,6 +41,15 @@ KIND_NAMES: tuple[str, str, str] = ("free", "input", "anchor")
 FORMAT_NAME = "lmorph.network"
 FORMAT_VERSION = 1
 SPRING_FIELDS: tuple[str, ...] = ("rest_length", "k1", "k3", "d1", "d3")
+
+
+def _check_size(masses: int, springs: int) -> None:
+    """Refuse networks above :data:`lmorph.limits.MAX_MASSES` / ``MAX_SPRINGS``."""
+    try:
+        check_count(masses, MAX_MASSES, "masses", "MAX_MASSES")
+        check_count(springs, MAX_SPRINGS, "springs", "MAX_SPRINGS")
+    except LmorphError as exc:
+        raise GrowthError(f"the network is too large: {exc}") from None
 
 
 def _ro(a: Any, dtype: Any, shape: tuple | None = None) -> NDArray:
@@ -96,6 +107,8 @@ class Network:
         self._check()
 
     def _check(self) -> None:
+        """The structural checks every network passes, however it was made (messages name
+        masses and springs by their index, as ``masses[i]`` and ``springs[j]`` of the file)."""
         n = self.n_masses
         if not np.all(np.isfinite(self.positions)) or not np.all(np.isfinite(self.velocities)):
             raise GrowthError("network positions and velocities must be finite")
@@ -105,11 +118,14 @@ class Network:
             raise GrowthError("network kinds must be 0 (free), 1 (input) or 2 (anchor)")
         if len(np.unique(self.ids)) != n:
             raise GrowthError("network mass ids must be unique")
+        _check_size(n, self.n_springs)
+        self._check_coincident()
         if self.n_springs:
             if np.any((self.springs < 0) | (self.springs >= n)):
                 raise GrowthError("a spring refers to a mass index out of range")
             if np.any(self.springs[:, 0] == self.springs[:, 1]):
                 raise GrowthError("a spring joins a mass to itself")
+            self._check_duplicate_springs()
         for name in SPRING_FIELDS:
             v = getattr(self, name)
             if np.any(~np.isfinite(v) | (v < 0)):
@@ -122,12 +138,58 @@ class Network:
             raise GrowthError("spring lengths overflow at the given positions (too large)")
         inp = self.kinds == INPUT
         if np.any(inp):
-            if self.arm is None:
-                raise GrowthError("the network has input masses but no arm")
-            if np.any((self.segment[inp] < 0) | (self.segment[inp] > 1)):
-                raise GrowthError("input masses must be attached to segment 0 or 1")
-            if np.any(~np.isfinite(self.at[inp]) | ~np.isfinite(self.offset[inp])):
-                raise GrowthError("input attachments must be finite")
+            self._check_inputs(inp)
+
+    def _check_coincident(self) -> None:
+        if self.n_masses < 2:
+            return
+        order = np.lexsort((self.positions[:, 1], self.positions[:, 0]))
+        p = self.positions[order]
+        same = np.flatnonzero(np.all(p[1:] == p[:-1], axis=1))
+        if same.size:
+            i, j = sorted((int(order[same[0]]), int(order[same[0] + 1])))
+            x, y = self.positions[i]
+            raise GrowthError(
+                f"masses[{i}] (id {int(self.ids[i])}) and masses[{j}] (id {int(self.ids[j])}) "
+                f"are at the same position ({x:.6g}, {y:.6g}): coincident masses"
+            )
+
+    def _check_duplicate_springs(self) -> None:
+        pairs = np.sort(self.springs, axis=1)
+        order = np.lexsort((pairs[:, 1], pairs[:, 0]))
+        p = pairs[order]
+        dup = np.flatnonzero(np.all(p[1:] == p[:-1], axis=1))
+        if dup.size:
+            j, k = sorted((int(order[dup[0]]), int(order[dup[0] + 1])))
+            a, b = (int(self.ids[v]) for v in self.springs[k])
+            raise GrowthError(
+                f"springs[{k}] joins masses {a} and {b} like springs[{j}]: duplicate spring"
+            )
+
+    def _check_inputs(self, inp: NDArray[np.bool_]) -> None:
+        if self.arm is None:
+            raise GrowthError("the network has input masses but no arm")
+        for i in np.flatnonzero(inp):
+            if self.segment[i] not in (0, 1):
+                raise GrowthError(f"masses[{i}].segment: input masses hang on segment 0 or 1")
+            if not (math.isfinite(self.at[i]) and math.isfinite(self.offset[i])):
+                raise GrowthError(f"masses[{i}]: input attachments must be finite")
+            if not 0.0 <= self.at[i] <= 1.0:
+                raise GrowthError(
+                    f"masses[{i}].at: {self.at[i]:g} is off its segment (0 <= at <= 1)"
+                )
+        want = self.input_positions()
+        have = self.positions[inp]
+        tol = 1e-6 * (1.0 + max(self.arm.segments))
+        off = np.flatnonzero(np.hypot(*(have - want).T) > tol)
+        if off.size:
+            k = int(off[0])
+            i = int(np.flatnonzero(inp)[k])
+            raise GrowthError(
+                f"masses[{i}]: the input is at ({have[k, 0]:.6g}, {have[k, 1]:.6g}) but its "
+                f"attachment (segment {int(self.segment[i])}, at {self.at[i]:g}, offset "
+                f"{self.offset[i]:g}) puts it at ({want[k, 0]:.6g}, {want[k, 1]:.6g})"
+            )
 
     # ----------------------------------------------------------------- views
     @property
@@ -208,11 +270,24 @@ class Network:
 
     @classmethod
     def from_json(cls, data: Any, source: str = "<network>") -> Network:
-        """Validate a ``lmorph.network`` JSON object; errors name ``source`` and the key."""
+        """Validate a ``lmorph.network`` JSON object; errors name ``source`` and the key.
+
+        Besides the schema (types are strict: ``"k1": "5"`` is refused), a network must have
+        masses, no two of them at the same place, no spring twice, and every input on its
+        segment (``0 <= at <= 1``) where its attachment puts it.
+        """
+        if not isinstance(data, dict):
+            raise GrowthError(
+                f"{source}: not a network: the file holds a JSON {_json_kind(data)}, not an object"
+            )
+        if isinstance(data.get("masses"), list):
+            _check_size(len(data["masses"]), len(data.get("springs") or ()))
         try:
             doc = _NetworkDoc.model_validate(data)
         except ValidationError as exc:
             raise GrowthError(format_validation_error(exc, source)) from None
+        if not doc.masses:
+            raise GrowthError(f"{source}: masses: the network has no masses (an empty network)")
         index = {}
         for i, m in enumerate(doc.masses):
             if m.id in index:
@@ -283,11 +358,27 @@ class Network:
         """Read and validate a network JSON file; errors name the file and the key."""
         p = Path(path)
         try:
+            size = p.stat().st_size
+        except FileNotFoundError:
+            raise GrowthError(f"{p}: no such file") from None
+        except OSError as exc:
+            raise GrowthError(f"{p}: cannot read: {exc.strerror}") from None
+        if p.is_dir():
+            raise GrowthError(f"{p}: is a folder, not a network file")
+        try:
+            check_count(
+                size, MAX_NETWORK_FILE_BYTES, f"{p}: file size in bytes", "MAX_NETWORK_FILE_BYTES"
+            )
+        except LmorphError as exc:
+            raise GrowthError(str(exc)) from None
+        try:
             text = p.read_text(encoding="utf-8")
         except FileNotFoundError:
             raise GrowthError(f"{p}: no such file") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise GrowthError(f"{p}: cannot read: {exc}") from None
+        except UnicodeDecodeError as exc:
+            raise GrowthError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        except OSError as exc:
+            raise GrowthError(f"{p}: cannot read: {exc.strerror}") from None
         try:
             data = json.loads(text)
         except json.JSONDecodeError as exc:
@@ -327,8 +418,11 @@ class Network:
 _Finite = Annotated[float, Field(allow_inf_nan=False)]
 
 
+_DOC = ConfigDict(extra="forbid", strict=True)
+
+
 class _ArmDoc(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = _DOC
     segments: list[_Finite] = Field(min_length=2, max_length=2)
     shoulder: list[_Finite] = Field(default=[0.0, 0.0], min_length=2, max_length=2)
     angles_deg: list[_Finite] = Field(default=[90.0, 0.0], min_length=2, max_length=2)
@@ -342,21 +436,21 @@ class _ArmDoc(BaseModel):
 
 
 class _MassDoc(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = _DOC
     id: int = Field(ge=0)
     x: float = Field(allow_inf_nan=False)
     y: float = Field(allow_inf_nan=False)
     m: float = Field(default=1.0, gt=0, allow_inf_nan=False)
     kind: Literal["free", "input", "anchor"]
     segment: int | None = Field(default=None, ge=0, le=1)
-    at: float | None = Field(default=None, allow_inf_nan=False)
+    at: float | None = Field(default=None, ge=0, le=1, allow_inf_nan=False)
     offset: float | None = Field(default=None, allow_inf_nan=False)
     vx: float = Field(default=0.0, allow_inf_nan=False)
     vy: float = Field(default=0.0, allow_inf_nan=False)
 
 
 class _SpringDoc(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = _DOC
     a: int
     b: int
     rest_length: float = Field(gt=0, allow_inf_nan=False)
@@ -367,13 +461,20 @@ class _SpringDoc(BaseModel):
 
 
 class _NetworkDoc(BaseModel):
-    model_config = ConfigDict(extra="forbid")
+    model_config = _DOC
     format: Literal["lmorph.network"]
     version: Literal[1]
     arm: _ArmDoc | None = None
     masses: list[_MassDoc]
     springs: list[_SpringDoc] = []
     meta: dict[str, Any] = {}
+
+
+def _json_kind(obj: Any) -> str:
+    for t, name in ((list, "array"), (str, "string"), (bool, "boolean"), (type(None), "null")):
+        if isinstance(obj, t):
+            return name
+    return "number"
 
 
 def _jsonable(obj: Any) -> Any:

@@ -12,6 +12,21 @@ from lmorph.errors import ConfigError, LmorphError
 M = TypeVar("M", bound=BaseModel)
 
 
+_TABLE_TYPES = frozenset({"model_type", "model_attributes_type", "dataclass_type", "dict_type"})
+
+
+def _kind(value: Any) -> str:
+    if isinstance(value, bool):
+        return "a boolean"
+    if isinstance(value, int | float):
+        return "a number"
+    if isinstance(value, str):
+        return "a string"
+    if isinstance(value, list | tuple):
+        return "a list"
+    return "null" if value is None else type(value).__name__
+
+
 def key_path(loc: tuple, prefix: str = "") -> str:
     """Render a pydantic location tuple as ``table.key[3].field``."""
     out = prefix
@@ -31,6 +46,9 @@ def format_validation_error(exc: ValidationError, source: str, prefix: str = "")
         msg = err["msg"]
         if err["type"] == "extra_forbidden":
             msg = "unknown key"
+        elif err["type"] in _TABLE_TYPES:
+            # pydantic names the model class here ("... instance of _NetworkDoc")
+            msg = f"must be a table of keys (an object), not {_kind(err.get('input'))}"
         loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
         lines.append(f"{source}: {key_path(loc, prefix)}: {msg}")
     if len(errors) > 8:
