@@ -240,29 +240,79 @@ def make_trajectory(
 def _csv_path(path: Path, resample: str, m: int) -> FloatArray:
     from scipy.interpolate import CubicSpline
 
+    from lmorph.limits import MAX_CSV_ROWS, MAX_TEXT_FILE_BYTES
+
+    what = "trajectory file (trajectory.file)"
     try:
+        if path.is_dir():
+            raise TrajectoryError(f"{path}: the {what} is a folder")
+        size = path.stat().st_size
+        if size > MAX_TEXT_FILE_BYTES:
+            raise TrajectoryError(
+                f"{path}: the {what} has {size:,} bytes, more than "
+                f"lmorph.limits.MAX_TEXT_FILE_BYTES = {MAX_TEXT_FILE_BYTES:,}"
+            )
         text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise TrajectoryError(f"{path}: no such {what}") from None
+    except UnicodeDecodeError as exc:
+        raise TrajectoryError(
+            f"{path}: the {what} is not UTF-8 text ({exc.reason} at byte {exc.start})"
+        ) from None
     except OSError as exc:
-        raise TrajectoryError(f"{path}: cannot read trajectory file: {exc.strerror}") from None
-    rows = [r for r in csv.reader(text.splitlines()) if r and not r[0].lstrip().startswith("#")]
+        raise TrajectoryError(f"{path}: cannot read the {what}: {exc.strerror}") from None
+    try:
+        rows = [
+            [v.strip() for v in r]
+            for r in csv.reader(text.splitlines())
+            if r and "".join(r).strip() and not r[0].lstrip().startswith("#")
+        ]
+    except csv.Error as exc:
+        raise TrajectoryError(f"{path}: not a CSV table: {exc}") from None
+    if len(rows) > MAX_CSV_ROWS + 1:
+        raise TrajectoryError(
+            f"{path}: {len(rows):,} rows, more than lmorph.limits.MAX_CSV_ROWS = {MAX_CSV_ROWS:,}"
+        )
     header = None
     if rows and not _is_number(rows[0][0]):
-        header = [h.strip().lower() for h in rows[0]]
+        header = [h.lower() for h in rows[0]]
         rows = rows[1:]
-    try:
-        data = np.array([[float(v) for v in r] for r in rows], dtype=np.float64)
-    except ValueError as exc:
-        raise TrajectoryError(f"{path}: not a table of numbers: {exc}") from None
-    if data.ndim != 2 or data.shape[1] not in (2, 3) or data.shape[0] < 4:
-        raise TrajectoryError(f"{path}: need at least 4 rows of 'x, y' or 't, x, y'")
+    widths = {len(r) for r in rows}
+    if len(widths) > 1:
+        first = next(i for i, r in enumerate(rows) if len(r) != len(rows[0]))
+        raise TrajectoryError(
+            f"{path}: row {first + 1 + (header is not None)} has {len(rows[first])} values, the "
+            f"first row {len(rows[0])}"
+        )
+    data = np.zeros((len(rows), widths.pop() if widths else 0))
+    for i, r in enumerate(rows):
+        for k, v in enumerate(r):
+            try:
+                data[i, k] = float(v)
+            except ValueError:
+                raise TrajectoryError(
+                    f"{path}: row {i + 1 + (header is not None)}, column {k + 1}: {v!r} is not "
+                    "a number"
+                ) from None
+    if data.shape[1] not in (2, 3) or data.shape[0] < 4:
+        raise TrajectoryError(
+            f"{path}: need at least 4 rows of 'x, y' or 't, x, y' (got {data.shape[0]} rows of "
+            f"{data.shape[1]} values)"
+        )
     if not np.all(np.isfinite(data)):
         raise TrajectoryError(f"{path}: values must be finite")
     if header is not None and data.shape[1] == 3 and header[0] not in ("t", "time"):
         raise TrajectoryError(f"{path}: with three columns the first must be 't'")
+    if header is not None and len(header) != data.shape[1]:
+        raise TrajectoryError(
+            f"{path}: the header has {len(header)} names, the rows {data.shape[1]} values"
+        )
     pts = data[:, -2:]
     if np.hypot(*(pts[-1] - pts[0])) < 1e-12:
         pts = pts[:-1]  # the file repeated its first point to close the path
         data = data[:-1]
+    if pts.shape[0] < 4:
+        raise TrajectoryError(f"{path}: need at least 4 different points")
     closed = np.vstack([pts, pts[:1]])
     if resample == "time":
         if data.shape[1] != 3:
