@@ -10,7 +10,8 @@ from typing import Any
 
 import numpy as np
 
-from lmorph.growth.geometry import angles_at_masses, count_crossings
+from lmorph.growth.geometry import angles_at_masses, count_crossings, crossing_tests
+from lmorph.limits import MAX_CROSSING_TESTS
 from lmorph.network import ANCHOR, FREE, INPUT, KIND_NAMES, Network
 
 #: "long" springs: longer than 0.7 of an arm segment (the paper's "airy" network).
@@ -28,7 +29,9 @@ def _summary(v: np.ndarray) -> dict[str, float | None]:
     }
 
 
-def network_stats(net: Network, long_threshold: float = DEFAULT_LONG) -> dict[str, Any]:
+def network_stats(
+    net: Network, long_threshold: float = DEFAULT_LONG, max_crossing_tests: int | None = None
+) -> dict[str, Any]:
     """Statistics of a network at its creation positions.
 
     Returns a dict with ``masses`` (total and per kind), ``springs`` (total and per pair of end
@@ -37,15 +40,18 @@ def network_stats(net: Network, long_threshold: float = DEFAULT_LONG) -> dict[st
     ``histogram`` {degree: count}, ``share_above_3``), ``angles`` (smallest angle between
     springs meeting at each mass: overall ``min`` and per-mass summary, degrees), ``extent``
     (bounding box and size), ``connected`` (free masses without a path to an input or anchor)
-    and ``crossings`` (pairs of springs that cross).
+    and ``crossings`` (pairs of springs that cross; None when that would test more than
+    ``max_crossing_tests`` pairs, by default :data:`lmorph.limits.MAX_CROSSING_TESTS`).
     """
+    limit = MAX_CROSSING_TESTS if max_crossing_tests is None else max_crossing_tests
     kinds = net.kinds
     masses = {"total": net.n_masses, **{KIND_NAMES[k]: net.count(k) for k in (FREE, INPUT, ANCHOR)}}
-    pair_counts: dict[str, int] = {}
-    for a, b in net.springs:
-        ka, kb = sorted((int(kinds[a]), int(kinds[b])))
-        key = f"{KIND_NAMES[ka]}-{KIND_NAMES[kb]}"
-        pair_counts[key] = pair_counts.get(key, 0) + 1
+    ends = np.sort(kinds[net.springs].astype(np.int64), axis=1).reshape(-1, 2)
+    codes, counts_ = np.unique(ends[:, 0] * 3 + ends[:, 1], return_counts=True)
+    pair_counts = {
+        f"{KIND_NAMES[int(c) // 3]}-{KIND_NAMES[int(c) % 3]}": int(k)
+        for c, k in zip(codes, counts_, strict=True)
+    }
     lengths = net.lengths()
     if lengths.size:
         hist, edges = np.histogram(lengths, bins=10)
@@ -59,14 +65,7 @@ def network_stats(net: Network, long_threshold: float = DEFAULT_LONG) -> dict[st
     min_gap = np.array([g.min() for g in gaps if g.size])
     pos = net.positions
     lo, hi = (pos.min(axis=0), pos.max(axis=0)) if net.n_masses else (np.zeros(2), np.zeros(2))
-    g = net.to_networkx()
-    import networkx as nx
-
-    fixed = set(np.flatnonzero(kinds != FREE).tolist())
-    unattached = 0
-    for comp in nx.connected_components(g):
-        if not comp & fixed:
-            unattached += sum(1 for i in comp if kinds[i] == FREE)
+    unattached = _unattached_free(net)
     return {
         "generator": net.meta.get("generator"),
         "seed": net.meta.get("seed"),
@@ -90,9 +89,29 @@ def network_stats(net: Network, long_threshold: float = DEFAULT_LONG) -> dict[st
         },
         "extent": {"min": lo.tolist(), "max": hi.tolist(), "size": (hi - lo).tolist()},
         "unattached_free": int(unattached),
-        "crossings": count_crossings(net.positions, net.springs),
+        "crossings": (
+            count_crossings(net.positions, net.springs)
+            if crossing_tests(net.n_springs) <= limit
+            else None
+        ),
         "skipped": net.meta.get("skipped"),
     }
+
+
+def _unattached_free(net: Network) -> int:
+    """Free masses with no path of springs to an input or anchor."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    n = net.n_masses
+    if n == 0:
+        return 0
+    a, b = net.springs[:, 0], net.springs[:, 1]
+    graph = coo_matrix((np.ones(len(a)), (a, b)), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    anchored = np.zeros(label.max() + 1, dtype=bool)
+    anchored[label[net.kinds != FREE]] = True
+    return int(np.count_nonzero((net.kinds == FREE) & ~anchored[label]))
 
 
 def _f(x: float | None, fmt: str = ".3g") -> str:
@@ -122,8 +141,13 @@ def format_stats(stats: dict[str, Any]) -> str:
         f"extent   x {ex['min'][0]:.3g}..{ex['max'][0]:.3g}, "
         f"y {ex['min'][1]:.3g}..{ex['max'][1]:.3g}"
         f"  ({ex['size'][0]:.3g} x {ex['size'][1]:.3g})",
-        f"checks   unattached free masses {stats['unattached_free']}, "
-        f"crossing spring pairs {stats['crossings']}",
+        f"checks   unattached free masses {stats['unattached_free']}, crossing spring pairs "
+        + (
+            str(stats["crossings"])
+            if stats["crossings"] is not None
+            else f"not counted (more than lmorph.limits.MAX_CROSSING_TESTS = "
+            f"{MAX_CROSSING_TESTS:,} pairs to test)"
+        ),
     ]
     if stats.get("skipped"):
         sk = stats["skipped"]

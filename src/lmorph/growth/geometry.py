@@ -40,8 +40,14 @@ def crosses(p: NDArray, q: NDArray, a: NDArray, b: NDArray) -> NDArray[np.bool_]
     return (o1 * o2 < 0) & (o3 * o4 < 0)
 
 
+def crossing_tests(springs: int) -> int:
+    """Pairs of springs :func:`count_crossings` tests: ``s·(s − 1)/2``."""
+    return springs * (springs - 1) // 2
+
+
 def count_crossings(positions: NDArray, springs: NDArray) -> int:
-    """Number of pairs of springs (s, 2 indices) that cross, excluding pairs sharing a mass."""
+    """Number of pairs of springs (s, 2 indices) that cross, excluding pairs sharing a mass
+    (every pair is tested: :func:`crossing_tests`)."""
     pos = np.asarray(positions, dtype=np.float64)
     sp = np.asarray(springs, dtype=np.int64).reshape(-1, 2)
     total = 0
@@ -57,17 +63,24 @@ def angles_at_masses(positions: NDArray, springs: NDArray) -> list[NDArray[np.fl
     """For each mass, the angular gaps (degrees) between consecutive springs around it.
 
     A mass with k >= 2 springs has k gaps summing to 360; with fewer, an empty array.
+    O(s log s): the spring ends are sorted once by mass and angle.
     """
     pos = np.asarray(positions, dtype=np.float64)
     sp = np.asarray(springs, dtype=np.int64).reshape(-1, 2)
+    n = len(pos)
+    centre = np.concatenate([sp[:, 0], sp[:, 1]])
+    other = np.concatenate([sp[:, 1], sp[:, 0]])
+    d = pos[other] - pos[centre]
+    th = np.degrees(np.arctan2(d[:, 1], d[:, 0]))
+    order = np.lexsort((th, centre))
+    centre, th = centre[order], th[order]
+    starts = np.searchsorted(centre, np.arange(n + 1))
     out: list[NDArray[np.float64]] = []
-    for i in range(len(pos)):
-        nb = np.concatenate([sp[sp[:, 0] == i, 1], sp[sp[:, 1] == i, 0]])
-        if len(nb) < 2:
+    for i in range(n):
+        a, b = starts[i], starts[i + 1]
+        if b - a < 2:
             out.append(np.zeros(0))
             continue
-        d = pos[nb] - pos[i]
-        th = np.sort(np.degrees(np.arctan2(d[:, 1], d[:, 0])))
-        gaps = np.diff(np.concatenate([th, [th[0] + 360.0]]))
-        out.append(gaps)
+        t = th[a:b]
+        out.append(np.diff(np.concatenate([t, [t[0] + 360.0]])))
     return out
