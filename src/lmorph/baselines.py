@@ -18,6 +18,7 @@ ignore the other growth constraints. Counts: ``n_masses`` counts inputs and anch
 
 from __future__ import annotations
 
+import math
 from typing import Literal
 
 import numpy as np
@@ -136,6 +137,8 @@ def random_network(
             "and anchors it must include"
         )
     n_free = n_masses - n_fixed
+    if n_springs is not None and int(n_springs) < 0:
+        raise GrowthError(f"random network: n_springs = {n_springs} must be >= 0")
     if n_springs is None:
         n_springs = -1 if kind == "delaunay" else round(2.25 * n_masses)
     n_springs = int(n_springs)
@@ -151,6 +154,7 @@ def random_network(
         lo, hi = like.positions.min(axis=0), like.positions.max(axis=0)
         region = BoxRegion(shape="box", min=tuple(lo - 1e-6), max=tuple(hi + 1e-6))
     reg = region or growth.constraints.region_for(arm)
+    _check_size(n_masses, n_free, n_springs, reg, growth.constraints.min_mass_distance)
     free_pos = _place(
         reg, fixed_pos, n_free, growth.constraints.min_mass_distance, place_rng, growth.max_tries
     )
@@ -180,6 +184,33 @@ def random_network(
     )
 
 
+#: the densest random sequential placement of discs (the jamming limit): free masses at
+#: least d apart cover at most this share of the region with discs of diameter d
+JAMMING = 0.547
+
+
+def _check_size(
+    n_masses: int, n_free: int, n_springs: int, region: DiscRegion | BoxRegion, dmin: float
+) -> None:
+    """Refuse, before placing anything, a random network above the limits of
+    :mod:`lmorph.limits` or with more free masses than the region holds at ``dmin``."""
+    from lmorph import limits
+    from lmorph.errors import LmorphError
+
+    try:
+        limits.check_count(n_masses, limits.MAX_RANDOM_MASSES, "masses", "MAX_RANDOM_MASSES")
+        limits.check_count(n_springs, limits.MAX_SPRINGS, "springs", "MAX_SPRINGS")
+    except LmorphError as exc:
+        raise GrowthError(f"random network: too large: {exc}") from None
+    most = JAMMING * region.area / (math.pi * dmin * dmin / 4) if dmin > 0 else math.inf
+    if n_free > most:
+        raise GrowthError(
+            f"random network: {n_free:,} free masses at least min_mass_distance {dmin:g} apart "
+            f"do not fit in the region ({region.describe()}, area {region.area:.4g}): random "
+            f"placement fits at most about {int(most):,}"
+        )
+
+
 def _delaunay(
     pos: np.ndarray, is_fixed: np.ndarray, n_springs: int, rng: np.random.Generator
 ) -> list[tuple[int, int]]:
@@ -189,8 +220,17 @@ def _delaunay(
     edges = [e for e in _delaunay_edges(pos) if not (is_fixed[e[0]] and is_fixed[e[1]])]
     if n_springs < 0:
         return edges
+    from lmorph import limits
+
     if n_springs > len(edges):
         # too few triangulation edges: add the shortest other pairs with a free end
+        limits.check_count(
+            n * (n - 1) // 2,
+            limits.MAX_RANDOM_WORK,
+            f"random network: n_springs = {n_springs} is more than the {len(edges)} Delaunay "
+            f"edges, and the search for more looks at every pair of the {n} masses: pairs",
+            "MAX_RANDOM_WORK",
+        )
         have = set(edges)
         extra = [
             (a, b)
@@ -207,6 +247,14 @@ def _delaunay(
         add = [extra[i] for i in np.argsort(ln, kind="stable")[: n_springs - len(edges)]]
         return edges + add
     # remove random edges whose removal keeps every free mass attached
+    limits.check_count(
+        (len(edges) - n_springs) * len(edges),
+        limits.MAX_RANDOM_WORK,
+        f"random network: n_springs = {n_springs}, {len(edges) - n_springs} of the "
+        f"{len(edges)} Delaunay edges to remove, each a connectivity check of every edge: "
+        "edges looked at",
+        "MAX_RANDOM_WORK",
+    )
     order = list(rng.permutation(len(edges)))
     keep = list(edges)
     for idx in order:

@@ -45,7 +45,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--max-memory",
         metavar="SIZE",
         default=None,
-        help="memory a job may plan to use, e.g. 512M, 8G (default 2GiB or $LMORPH_MAX_MEMORY); "
+        help="memory a job may plan to use, e.g. 512M, 8G (default 4GiB or $LMORPH_MAX_MEMORY); "
         "larger jobs are refused before they start (docs/limits.md)",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")

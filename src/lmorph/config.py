@@ -31,7 +31,8 @@ from lmorph.control import (
     TrajectorySection,
     make_trajectory,
 )
-from lmorph.errors import ConfigError
+from lmorph.control.pipeline import check_run_size
+from lmorph.errors import ConfigError, LimitError
 from lmorph.growth import ArmSection, GrowthFile, GrowthSection, make_growth_file
 from lmorph.growth.config import clean_validation_error
 from lmorph.lsystem import Grammar, LSystemSection
@@ -197,7 +198,12 @@ def build_experiment(
     # [growth] (symbols, inputs in region); the tables are not validated again
     grammar = Grammar.from_section(config.lsystem, source, "lsystem")
     growth_file = make_growth_file(grammar, config.arm, config.growth, source)
-    return Experiment(config=config, growth_file=growth_file, source=source, raw=raw)
+    experiment = Experiment(config=config, growth_file=growth_file, source=source, raw=raw)
+    try:
+        check_run_size(experiment.control, config.physics.dt, config.physics.substeps)
+    except LimitError as exc:
+        raise LimitError(f"{source}: {exc}") from None
+    return experiment
 
 
 def _drop_inherited_trajectory_keys(raw: dict[str, Any], default: dict[str, Any]) -> None:

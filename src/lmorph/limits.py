@@ -21,7 +21,7 @@ import re
 from lmorph.errors import LimitError
 
 #: memory one job may plan to hold (a derivation's words, a recording, a control run), bytes
-DEFAULT_MAX_MEMORY = 2 * 2**30
+DEFAULT_MAX_MEMORY = 4 * 2**30
 MEMORY_ENV = "LMORPH_MAX_MEMORY"
 
 #: derivation steps (``lsystem.iterations``, ``lmorph derive -n``)
@@ -32,8 +32,14 @@ MAX_GENERAL_SYMBOLS = 2_000_000
 #: masses and springs of one network (a file, a growth, a random network)
 MAX_MASSES = 100_000
 MAX_SPRINGS = 1_000_000
-#: masses of a random network (placement and spring removal grow with the square)
+#: masses a growth may look at, summed over the word's instructions (each looks at every mass
+#: at least once): bounds the time of a growth, some 10 s
+MAX_GROWTH_WORK = 5_000_000_000
+#: masses of a random network (placement grows with the square)
 MAX_RANDOM_MASSES = 20_000
+#: steps of a Delaunay network's spring removal (removals × edges) or of its search for extra
+#: springs (pairs of masses), in Python: some 10 s
+MAX_RANDOM_WORK = 20_000_000
 #: spring pairs ``lmorph show`` tests for crossings (more: the count is skipped, not refused)
 MAX_CROSSING_TESTS = 50_000_000
 #: steps of one simulation (``--steps``, or a control run's training or exploitation run)

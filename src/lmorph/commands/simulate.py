@@ -128,11 +128,36 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def check_size(args: argparse.Namespace, network: Network) -> None:
+    """Refuse a simulation over the limits of :mod:`lmorph.limits` before allocating it."""
+    from lmorph import limits
+
+    limits.check_count(args.substeps, limits.MAX_SUBSTEPS, "--substeps", "MAX_SUBSTEPS")
+    limits.check_count(args.steps, limits.MAX_STEPS, "--steps", "MAX_STEPS")
+    limits.check_count(
+        args.steps * args.substeps,
+        limits.MAX_TOTAL_SUBSTEPS,
+        f"--steps {args.steps} x --substeps {args.substeps}: integration substeps",
+        "MAX_TOTAL_SUBSTEPS",
+    )
+    # recorded rows: lengths, positions, effector, angles, omega, time; the velocity table
+    row = network.n_springs + 2 * network.n_masses + 7
+    limits.check_memory(
+        8.0 * ((args.steps + 1) * row + 8 * args.steps),
+        f"--steps {args.steps}: the recording ({args.steps + 1:,} rows of "
+        f"{network.n_springs} spring lengths and {network.n_masses} positions)",
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
+    from lmorph.commands import warn_incomplete
+
     if args.substeps < 1:
         raise SimulationError("--substeps must be >= 1")
+    warn_incomplete(args.network)
     network = Network.load(args.network)
+    check_size(args, network)
     config = PhysicsConfig(dt=args.dt, substeps=args.substeps, arm=args.arm)
     v_pre = velocity_table(args.arm_velocity, args.steps, args.dt, args.ramp)
     try:

@@ -249,6 +249,67 @@ def attractor_targets(
     return np.linalg.solve(jacobian(arm, angles), u[..., None])[..., 0]
 
 
+def run_size(control: ControlConfig, dt: float, substeps: int = 1) -> dict[str, tuple[int, str]]:
+    """Upper bounds of the steps of a control run's two simulations, before anything is made:
+    ``{"training": (steps, why), "exploitation": (steps, why)}`` (the approach counted in full;
+    ``why`` names the keys that decide it)."""
+    t, lr, ex = control.trajectory, control.learning, control.exploitation
+    spc = t.period / dt
+    app = t.approach / dt
+    common = f"trajectory.period = {t.period:g} s at physics.dt = {dt:g} s"
+    return {
+        "training": (
+            math.ceil(app + lr.cycles * spc),
+            f"learning.cycles = {lr.cycles:g} of {common}",
+        ),
+        "exploitation": (
+            math.ceil(app + (ex.guided_cycles + ex.fade_cycles + ex.free_cycles) * spc),
+            f"exploitation.guided_cycles + fade_cycles + free_cycles = "
+            f"{ex.guided_cycles + ex.fade_cycles + ex.free_cycles:g} of {common}",
+        ),
+    }
+
+
+def check_run_size(
+    control: ControlConfig,
+    dt: float,
+    substeps: int = 1,
+    *,
+    springs: int | None = None,
+    masses: int = 0,
+    record_positions: bool = False,
+) -> None:
+    """Refuse a control run over :data:`lmorph.limits.MAX_STEPS` steps or
+    ``MAX_TOTAL_SUBSTEPS`` substeps per simulation, or (``springs`` given) one whose
+    recordings, tables and fit would need more than :func:`lmorph.limits.max_memory`.
+
+    Raises:
+        LimitError: naming the keys that decide the size.
+    """
+    from lmorph import limits
+
+    sizes = run_size(control, dt, substeps)
+    for name, (steps, why) in sizes.items():
+        limits.check_count(steps, limits.MAX_STEPS, f"the {name} run ({why}): steps", "MAX_STEPS")
+        limits.check_count(
+            steps * substeps,
+            limits.MAX_TOTAL_SUBSTEPS,
+            f"the {name} run ({why}, physics.substeps = {substeps}): integration substeps",
+            "MAX_TOTAL_SUBSTEPS",
+        )
+    if springs is not None:
+        n_train, n_exp = sizes["training"][0], sizes["exploitation"][0]
+        # lengths recorded, noisy copies and the fit (training); lengths and commands, the
+        # guided tables, target and metrics (exploitation); positions for the animation
+        per_exp = 2 * springs + 40 + (2 * masses if record_positions else 0)
+        need = 8.0 * (n_train * (3 * springs + 40) + n_exp * per_exp)
+        limits.check_memory(
+            need,
+            f"the control run ({n_train:,} training and {n_exp:,} exploitation steps of "
+            f"{springs} springs)",
+        )
+
+
 def run_control(
     network: Network,
     control: ControlConfig | None = None,
@@ -298,6 +359,14 @@ def run_control(
         raise ConfigError(f"trajectory.period = {T:g} s is under 4 steps of dt = {dt:g} s")
     if network.n_springs < 1:
         raise SimulationError("the network has no springs: nothing for a readout to read")
+    check_run_size(
+        control,
+        dt,
+        cfg.substeps,
+        springs=network.n_springs,
+        masses=network.n_masses,
+        record_positions=record_positions,
+    )
     s_sensor = seeds.sequence(seed, "control.sensor")
     kw = {"elbow": topt.elbow, "approach": topt.approach, "singularity": topt.singularity}
 
@@ -458,5 +527,7 @@ __all__ = [
     "TrainingMetrics",
     "TrajectoryError",
     "attractor_targets",
+    "check_run_size",
     "run_control",
+    "run_size",
 ]

@@ -33,6 +33,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from lmorph.config import apply_override, build_experiment, merge
 from lmorph.errors import ConfigError, LmorphError
+from lmorph.limits import MAX_EVOLVE_EVALUATIONS, check_count
 from lmorph.seeds import MAX_SEED
 from lmorph.study.evaluate import FAMILIES, RANDOM_FAMILIES
 from lmorph.tomlio import load_toml
@@ -180,6 +181,13 @@ def build_evolution(
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, source)) from None
     s = ef.evolve
+    check_count(
+        s.generations * s.population * s.networks,
+        MAX_EVOLVE_EVALUATIONS,
+        f"{source}: evolve.generations x population x networks = {s.generations} x "
+        f"{s.population} x {s.networks}: network evaluations",
+        "MAX_EVOLVE_EVALUATIONS",
+    )
     base: dict[str, Any] = {}
     if s.experiment is not None:
         base = _load_relative(s.experiment, base_dir, source, "evolve.experiment")

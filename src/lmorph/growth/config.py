@@ -116,6 +116,10 @@ class DiscRegion(BaseModel):
     def describe(self) -> str:
         return f"disc of radius {self.radius:g} around ({self.center[0]:g}, {self.center[1]:g})"
 
+    @property
+    def area(self) -> float:
+        return math.pi * self.radius * self.radius
+
 
 class BoxRegion(BaseModel):
     """An axis-aligned box ``min <= (x, y) <= max`` (boundary included)."""
@@ -144,6 +148,10 @@ class BoxRegion(BaseModel):
 
     def describe(self) -> str:
         return f"box ({self.min[0]:g}, {self.min[1]:g})..({self.max[0]:g}, {self.max[1]:g})"
+
+    @property
+    def area(self) -> float:
+        return (self.max[0] - self.min[0]) * (self.max[1] - self.min[1])
 
 
 Region = Annotated[DiscRegion | BoxRegion, Field(discriminator="shape")]

@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 from pydantic import ValidationError
 
-from lmorph import seeds
+from lmorph import limits, seeds
 from lmorph.errors import ConfigError, GrowthError
 from lmorph.growth.config import ArmSection, GrowthSection
 from lmorph.growth.geometry import crosses
@@ -208,7 +208,16 @@ class Builder:
 
     # ------------------------------------------------------------ mutation
     def add_mass(self, q: NDArray, m: float) -> int:
-        """Add a free mass of mass ``m`` at ``q`` (2,); returns its builder index."""
+        """Add a free mass of mass ``m`` at ``q`` (2,); returns its builder index.
+
+        Raises:
+            GrowthError: the network would exceed :data:`lmorph.limits.MAX_MASSES`.
+        """
+        if self.n >= limits.MAX_MASSES:
+            raise GrowthError(
+                f"the network would get more than lmorph.limits.MAX_MASSES = "
+                f"{limits.MAX_MASSES:,} masses"
+            )
         if self.n == self.cap:
             self.cap *= 2
             grown = np.zeros((self.cap, 2))
@@ -222,8 +231,17 @@ class Builder:
         return self.n - 1
 
     def add_spring(self, a: int, b: int) -> None:
-        """Add a spring between builder masses ``a`` and ``b`` (checked by the caller)."""
+        """Add a spring between builder masses ``a`` and ``b`` (checked by the caller).
+
+        Raises:
+            GrowthError: the network would exceed :data:`lmorph.limits.MAX_SPRINGS`.
+        """
         s = len(self.springs)
+        if s >= limits.MAX_SPRINGS:
+            raise GrowthError(
+                f"the network would get more than lmorph.limits.MAX_SPRINGS = "
+                f"{limits.MAX_SPRINGS:,} springs"
+            )
         if s == len(self.ends):
             self.ends = np.concatenate([self.ends, np.zeros_like(self.ends)])
         self.ends[s, :2] = self.pos[a]
@@ -363,7 +381,15 @@ def _grow(
     ignored = 0
 
     modules: Sequence[ModuleLike] = list(word)
+    work = 0  # masses (and springs, for crossing checks) the instructions so far had to look at
     for index, mod in enumerate(modules):
+        work += b.n + (len(b.springs) if b.no_crossings else 0)
+        if work > limits.MAX_GROWTH_WORK:
+            raise GrowthError(
+                f"word module {index} of {len(modules):,}: the growth would look at more than "
+                f"lmorph.limits.MAX_GROWTH_WORK = {limits.MAX_GROWTH_WORK:,} masses in all "
+                f"(it has {b.n:,} masses now): use a shorter word (fewer lsystem.iterations)"
+            )
         op = growth.symbols.get(mod.name)
         if op is None:
             if growth.unmapped == "ignore":

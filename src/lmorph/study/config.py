@@ -37,6 +37,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from lmorph.config import apply_override, build_experiment, merge
 from lmorph.errors import ConfigError, LmorphError
+from lmorph.limits import MAX_STUDY_TASKS, check_count
 from lmorph.study.evaluate import FAMILIES, RandomSection, ReservoirSection
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
@@ -160,6 +161,14 @@ def build_study(
         sf = StudyFile.model_validate(raw)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, source)) from None
+    tasks = max(1, len(sf.variant)) * sf.study.networks * len(sf.study.families)
+    check_count(
+        tasks,
+        MAX_STUDY_TASKS,
+        f"{source}: study.networks x families x variants = {sf.study.networks} x "
+        f"{len(sf.study.families)} x {max(1, len(sf.variant))}: evaluations",
+        "MAX_STUDY_TASKS",
+    )
     base: dict[str, Any] = {}
     if sf.study.experiment is not None:
         path = Path(sf.study.experiment)
@@ -201,4 +210,10 @@ def build_study(
 def load_study(path: str | Path, *, overrides: tuple[str, ...] | list[str] = ()) -> Study:
     """Read and validate a study file; relative paths in it are relative to the file."""
     p = Path(path)
-    return build_study(load_toml(p), str(p), p.parent, overrides=overrides)
+    table = load_toml(p)
+    if not table:
+        raise ConfigError(
+            f"{p}: the file is empty (it needs at least a [study] table; an empty file would "
+            "start the full default study)"
+        )
+    return build_study(table, str(p), p.parent, overrides=overrides)
