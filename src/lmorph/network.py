@@ -381,7 +381,9 @@ class Network:
             raise GrowthError(f"{p}: cannot read: {exc.strerror}") from None
         try:
             data = json.loads(text)
-        except json.JSONDecodeError as exc:
+        except RecursionError:
+            raise GrowthError(f"{p}: invalid network JSON: nested too deeply") from None
+        except ValueError as exc:  # JSONDecodeError, or an integer of thousands of digits
             raise GrowthError(f"{p}: invalid JSON: {exc}") from None
         return cls.from_json(data, source=str(p))
 
@@ -419,6 +421,7 @@ _Finite = Annotated[float, Field(allow_inf_nan=False)]
 
 
 _DOC = ConfigDict(extra="forbid", strict=True)
+_MAX_ID = 2**63 - 1  # ids are stored as int64
 
 
 class _ArmDoc(BaseModel):
@@ -437,7 +440,7 @@ class _ArmDoc(BaseModel):
 
 class _MassDoc(BaseModel):
     model_config = _DOC
-    id: int = Field(ge=0)
+    id: int = Field(ge=0, le=_MAX_ID)
     x: float = Field(allow_inf_nan=False)
     y: float = Field(allow_inf_nan=False)
     m: float = Field(default=1.0, gt=0, allow_inf_nan=False)
@@ -451,8 +454,8 @@ class _MassDoc(BaseModel):
 
 class _SpringDoc(BaseModel):
     model_config = _DOC
-    a: int
-    b: int
+    a: int = Field(ge=0, le=_MAX_ID)
+    b: int = Field(ge=0, le=_MAX_ID)
     rest_length: float = Field(gt=0, allow_inf_nan=False)
     k1: float = Field(ge=0, allow_inf_nan=False)
     k3: float = Field(ge=0, allow_inf_nan=False)

@@ -149,7 +149,7 @@ def format_stats(stats: dict[str, Any]) -> str:
             f"{MAX_CROSSING_TESTS:,} pairs to test)"
         ),
     ]
-    if stats.get("skipped"):
+    if isinstance(stats.get("skipped"), dict) and stats["skipped"]:  # meta is free-form
         sk = stats["skipped"]
         lines.append(f"skipped  mass {sk.get('mass', 0)}, spring {sk.get('spring', 0)}")
     return "\n".join(lines)

@@ -367,6 +367,13 @@ def run_control(
         masses=network.n_masses,
         record_positions=record_positions,
     )
+    for k, p in enumerate(perturbations):
+        bad = [i for i in p.masses or () if not 0 <= i < network.n_masses]
+        if bad:
+            raise ConfigError(
+                f"perturbation[{k}].masses: no mass {bad[0]} (the network has "
+                f"{network.n_masses} masses, indices 0..{network.n_masses - 1})"
+            )
     s_sensor = seeds.sequence(seed, "control.sensor")
     kw = {"elbow": topt.elbow, "approach": topt.approach, "singularity": topt.singularity}
 
