@@ -280,8 +280,9 @@ class Network:
             raise GrowthError(
                 f"{source}: not a network: the file holds a JSON {_json_kind(data)}, not an object"
             )
-        if isinstance(data.get("masses"), list):
-            _check_size(len(data["masses"]), len(data.get("springs") or ()))
+        springs = data.get("springs")
+        if isinstance(data.get("masses"), list) and isinstance(springs, list | None):
+            _check_size(len(data["masses"]), len(springs or ()))
         try:
             doc = _NetworkDoc.model_validate(data)
         except ValidationError as exc:

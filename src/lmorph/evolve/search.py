@@ -388,8 +388,8 @@ def run_evolution(
     s = evo.settings
     search = _Search(evo)
     ex = executor if executor is not None else SerialExecutor()
+    check_own_folder(out, "evolve.json", "lmorph evolve")  # before the lock file is made there
     with FolderLock(out, "lmorph evolve"):
-        check_own_folder(out, "evolve.json", "lmorph evolve")
         _check_meta(out, evo)
         start, pop = 0, None
         ckpt = out / "checkpoint.json"

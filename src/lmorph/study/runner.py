@@ -131,8 +131,8 @@ def run_study(
     out = make_dir(out, "study folder")
     tasks = plan(study)
     known = {spec.task for spec in tasks}
+    check_own_folder(out, "study.json", "lmorph study")  # before the lock file is made there
     with FolderLock(out, "lmorph study"):
-        check_own_folder(out, "study.json", "lmorph study")
         _check_study_file(out, study)
         with ResultsLog(out / "results.jsonl") as log:
             stray = [t for t in log.rows if t not in known]
