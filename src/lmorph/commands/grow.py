@@ -86,8 +86,11 @@ def load_tables(path: str, seed: int | None) -> tuple[Any, int | None]:
     from lmorph.growth import parse_growth_tables
     from lmorph.tomlio import load_toml
 
+    from lmorph.commands import warn_incomplete
+
     if seed is not None and seed < 0:
         raise ConfigError(f"--seed must be >= 0, got {seed}")
+    warn_incomplete(path)
     table = load_toml(path)
     if not EXPERIMENT_KEYS & set(table):
         return parse_growth_tables(table, path), seed

@@ -50,6 +50,10 @@ def run(args: argparse.Namespace) -> int:
     from lmorph.network import Network
 
     (_, arm, growth), seed = load_tables(args.file, args.seed)
+    from lmorph.commands import warn_incomplete
+
+    if args.like:
+        warn_incomplete(args.like)
     like = Network.load(args.like) if args.like else None
     seed = growth.seed if seed is None else seed
     net = random_network(

@@ -30,9 +30,11 @@ def run(args: argparse.Namespace) -> int:
     """Load, print, draw."""
     import json
 
+    from lmorph.commands import warn_incomplete
     from lmorph.network import Network
     from lmorph.network_stats import format_stats, network_stats
 
+    warn_incomplete(args.network)
     net = Network.load(args.network)
     stats = network_stats(net)
     print(json.dumps(stats, indent=1) if args.json else format_stats(stats))
