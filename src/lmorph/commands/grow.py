@@ -81,12 +81,11 @@ def load_tables(path: str, seed: int | None) -> tuple[Any, int | None]:
     EXPERIMENT.toml`` grows the network ``lmorph run EXPERIMENT.toml`` would. Other tables are
     not looked at.
     """
+    from lmorph.commands import warn_incomplete
     from lmorph.config import default_table, merge
     from lmorph.errors import ConfigError
     from lmorph.growth import parse_growth_tables
     from lmorph.tomlio import load_toml
-
-    from lmorph.commands import warn_incomplete
 
     if seed is not None and seed < 0:
         raise ConfigError(f"--seed must be >= 0, got {seed}")

@@ -624,12 +624,12 @@ def symbol_budget(grammar: Grammar) -> tuple[int, str]:
     else:
         per = BYTES_PER_SYMBOL + (BYTES_PER_PARAMETRIC if any(grammar.arity.values()) else 0)
     budget = limits.max_memory() // per
-    why = f"{limits.memory_hint()}, at about {per} bytes per symbol"
+    why = f"what {limits.memory_hint()} holds at about {per} bytes per symbol"
     if not isinstance(engine, _FastEngine) and limits.MAX_GENERAL_SYMBOLS < budget:
         budget = limits.MAX_GENERAL_SYMBOLS
         why = (
-            f"lmorph.limits.MAX_GENERAL_SYMBOLS = {budget:,} for a grammar with parameters, "
-            "contexts, guards or cuts (its engine rewrites in Python)"
+            "lmorph.limits.MAX_GENERAL_SYMBOLS for a grammar with parameters, contexts, guards "
+            "or cuts (its engine rewrites in Python)"
         )
     return budget, why
 
@@ -637,7 +637,7 @@ def symbol_budget(grammar: Grammar) -> tuple[int, str]:
 def _too_much(grammar: Any, step: int, budget: int, why: str) -> GrammarError:
     return GrammarError(
         f"{grammar.where('iterations')}: by iteration {step} the derivation would produce more "
-        f"than {budget:,} symbols (all words together), more than {why}"
+        f"than {budget:,} symbols (all words together), {why}"
     )
 
 
