@@ -572,6 +572,15 @@ CASES: list[tuple[str, list[str], dict, str]] = [
         {"s.toml": "[study]\nnetworks=1\n[experiment]\nexploitation={free_cycles=1e9}\n"},
         "free_cycles",
     ),
+    (
+        "study-reservoir-steps",
+        ["study", "s.toml", "-o", "out"],
+        {
+            "s.toml": "[study]\nnetworks=1\nevaluations=['narma10']\n[experiment]\n"
+            "physics={dt=1e-4}\n[reservoir]\ntrain=3600.0\n"
+        },
+        "reservoir.washout + train + test",
+    ),
     # ---------------------------------------------------------------- evolve
     (
         "evolve-empty",

@@ -205,7 +205,10 @@ def test_a_killed_run_is_recognisable(tmp_path, sig):
         assert state.status == "incomplete" and state.meta["error"] == "interrupted"
     else:
         assert state.status == "killed"
-    assert not [p for p in out.rglob(".*") if p.name != ".lock"]
+    # a rerun into it replaces it (temporary files a SIGKILL left behind included)
+    assert main(["run", str(SMALL), "--no-animation", "-o", str(out)]) == 0
+    assert run_state(out).complete
+    assert not [p for p in out.rglob(".*")]
 
 
 def test_unwritable_parent_is_an_output_error(tmp_path):

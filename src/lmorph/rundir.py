@@ -24,6 +24,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import secrets
 import shutil
 import socket
@@ -78,15 +79,23 @@ def is_run_directory(folder: str | Path) -> bool:
     return Path(folder).is_dir() and _read_meta(Path(folder)) is not None
 
 
+_TEMPORARY = re.compile(r"\..+\.tmp-\d+-[0-9a-f]+(\.\w+)?")  # lmorph.fileio.temporary_name
+
+
 def foreign_files(folder: str | Path) -> list[Path]:
-    """The entries of a run directory that lmorph did not write (sorted; empty if none)."""
+    """The entries of a run directory that lmorph did not write (sorted; empty if none);
+    temporary files a killed run left are lmorph's."""
     folder = Path(folder)
     out = []
     for entry in sorted(folder.iterdir()):
-        if entry.name not in _OWN:
+        if entry.name not in _OWN and not _TEMPORARY.fullmatch(entry.name):
             out.append(entry)
         elif entry.name == "figures" and entry.is_dir():
-            out.extend(e for e in sorted(entry.iterdir()) if e.name not in FIGURES)
+            out.extend(
+                e
+                for e in sorted(entry.iterdir())
+                if e.name not in FIGURES and not _TEMPORARY.fullmatch(e.name)
+            )
     return out
 
 
@@ -172,7 +181,9 @@ class RunDirectory:
         if p.exists() and not p.is_dir():
             raise OutputError(f"{p}: is a file, not a folder; name a folder for the run directory")
         make_dir(p.parent, "folder of the run directory")
-        if p.is_dir() and any(e.name != ".lock" for e in p.iterdir()):
+        if p.is_dir() and any(
+            e.name != ".lock" and not _TEMPORARY.fullmatch(e.name) for e in p.iterdir()
+        ):
             self._check_replaceable()
             self._replace = True
         else:

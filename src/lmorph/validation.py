@@ -43,7 +43,7 @@ def format_validation_error(exc: ValidationError, source: str, prefix: str = "")
     lines = []
     errors = exc.errors(include_url=False)
     for err in errors[:8]:
-        msg = err["msg"]
+        msg = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":
             msg = "unknown key"
         elif err["type"] in _TABLE_TYPES:

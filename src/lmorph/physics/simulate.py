@@ -480,8 +480,15 @@ def simulate(
 
     Raises:
         SimulationError: bad arguments, or the run became unstable (the message names the
-            step, the time and the spring).
+            step, the time and the spring). LimitError: the recording would need more than
+            :func:`lmorph.limits.max_memory`.
     """
+    if isinstance(network, Network) and isinstance(steps, int | np.integer) and steps > 0:
+        from lmorph.limits import check_memory  # before anything of the run's size is made
+
+        rows = int(steps) // max(int(record_every), 1) + 1
+        per = network.n_springs + kernel.ARM_COLS + 2 * network.n_masses * bool(record_positions)
+        check_memory(8.0 * (rows * per + 4 * int(steps)), f"the recording ({rows:,} rows)")
     p = _prepare(
         network,
         steps,

@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -37,7 +38,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from lmorph.config import apply_override, build_experiment, merge
 from lmorph.errors import ConfigError, LmorphError
-from lmorph.limits import MAX_STUDY_TASKS, check_count
+from lmorph.limits import MAX_STEPS, MAX_STUDY_TASKS, check_count
 from lmorph.study.evaluate import FAMILIES, RandomSection, ReservoirSection
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
@@ -187,6 +188,15 @@ def build_study(
             exp = build_experiment(table_v, where, overrides=list(v.set))
         except LmorphError as exc:
             raise ConfigError(str(exc)) from None
+        if {"narma10", "volterra"} & set(sf.study.evaluations):
+            r, dt = sf.reservoir, exp.config.physics.dt
+            check_count(
+                math.ceil((r.washout + r.train + r.test) / dt),
+                MAX_STEPS,
+                f"{where}: reservoir.washout + train + test = {r.washout + r.train + r.test:g} s "
+                f"at physics.dt = {dt:g} s: steps",
+                "MAX_STEPS",
+            )
         resolved = json.loads(json.dumps(exp.raw))
         resolved.pop("seed", None)
         variants[v.name] = resolved
