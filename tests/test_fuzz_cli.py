@@ -581,6 +581,12 @@ CASES: list[tuple[str, list[str], dict, str]] = [
         },
         "reservoir.washout + train + test",
     ),
+    (
+        "study-variant-set-bad",
+        ["study", "s.toml", "-o", "out"],
+        {"s.toml": "[study]\nnetworks=1\n[[variant]]\nname='a'\nset=['=']\n"},
+        "variant 'a': set",
+    ),
     # ---------------------------------------------------------------- evolve
     (
         "evolve-empty",

@@ -124,19 +124,22 @@ def merge(base: dict[str, Any], top: dict[str, Any], path: tuple[str, ...] = ())
     return out
 
 
-def parse_override(text: str) -> tuple[list[str | int], Any]:
+def parse_override(text: str, where: str = "--set") -> tuple[list[str | int], Any]:
     """Split ``key.path=value``; the value is read as a TOML value, else taken as a string.
 
-    List items are addressed by index: ``perturbation.0.start=12``.
+    List items are addressed by index: ``perturbation.0.start=12``. ``where`` names the
+    override in errors (``--set``, or a study variant's ``set``).
     """
+    if not isinstance(text, str):
+        raise ConfigError(f"{where} {text!r}: expected a string key.path=value")
     key, sep, value = text.partition("=")
     key = key.strip()
     if not sep or not key:
-        raise ConfigError(f"--set {text!r}: expected key.path=value")
+        raise ConfigError(f"{where} {text!r}: expected key.path=value")
     parts: list[str | int] = []
     for part in key.split("."):
         if not part:
-            raise ConfigError(f"--set {text!r}: empty key in {key!r}")
+            raise ConfigError(f"{where} {text!r}: empty key in {key!r}")
         parts.append(int(part) if part.isdigit() else part)
     try:
         parsed = tomllib.loads(f"v = {value.strip()}")["v"]
@@ -145,29 +148,30 @@ def parse_override(text: str) -> tuple[list[str | int], Any]:
     return parts, parsed
 
 
-def apply_override(table: dict[str, Any], text: str) -> None:
-    """Apply one ``--set key.path=value`` to a raw table in place."""
-    parts, value = parse_override(text)
+def apply_override(table: dict[str, Any], text: str, where: str = "--set") -> None:
+    """Apply one ``--set key.path=value`` to a raw table in place (``where`` names it in
+    errors)."""
+    parts, value = parse_override(text, where)
     node: Any = table
     for i, part in enumerate(parts[:-1]):
-        where = ".".join(map(str, parts[: i + 1]))
+        here = ".".join(map(str, parts[: i + 1]))
         if isinstance(node, list):
             if not isinstance(part, int) or part >= len(node):
-                raise ConfigError(f"--set {text!r}: {where}: no such list item")
+                raise ConfigError(f"{where} {text!r}: {here}: no such list item")
             node = node[part]
         elif isinstance(node, dict):
             node = node.setdefault(part, {})
         else:
-            raise ConfigError(f"--set {text!r}: {where}: is a value, not a table")
+            raise ConfigError(f"{where} {text!r}: {here}: is a value, not a table")
     last = parts[-1]
     if isinstance(node, list):
         if not isinstance(last, int) or last >= len(node):
-            raise ConfigError(f"--set {text!r}: no such list item {last}")
+            raise ConfigError(f"{where} {text!r}: no such list item {last}")
         node[last] = value
     elif isinstance(node, dict):
         node[str(last)] = value
     else:
-        raise ConfigError(f"--set {text!r}: {'.'.join(map(str, parts[:-1]))}: is not a table")
+        raise ConfigError(f"{where} {text!r}: {'.'.join(map(str, parts[:-1]))}: is not a table")
 
 
 def build_experiment(
@@ -176,8 +180,11 @@ def build_experiment(
     *,
     overrides: tuple[str, ...] | list[str] = (),
     seed: int | None = None,
+    overrides_where: str = "--set",
 ) -> Experiment:
     """Merge ``table`` over the default, apply overrides and the seed, validate everything.
+
+    ``overrides_where`` names the overrides in errors (a study variant's ``set``).
 
     Raises:
         ConfigError: with the file and the key path of every problem found.
@@ -185,7 +192,7 @@ def build_experiment(
     default = default_table()
     raw = merge(default, table or {})
     for text in overrides:
-        apply_override(raw, text)
+        apply_override(raw, text, overrides_where)
     _drop_inherited_trajectory_keys(raw, default)
     if seed is not None:
         raw["seed"] = seed

@@ -46,6 +46,8 @@ def format_validation_error(exc: ValidationError, source: str, prefix: str = "")
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":
             msg = "unknown key"
+        elif err["type"] in ("tuple_type", "list_type"):
+            msg = f"must be a list, not {_kind(err.get('input'))}"
         elif err["type"] in _TABLE_TYPES:
             # pydantic names the model class here ("... instance of _NetworkDoc")
             msg = f"must be a table of keys (an object), not {_kind(err.get('input'))}"

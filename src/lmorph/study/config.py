@@ -185,7 +185,9 @@ def build_study(
         where = f"{source}: variant {v.name!r}" if sf.variant else source
         table_v = merge(base, v.experiment)
         try:
-            exp = build_experiment(table_v, where, overrides=list(v.set))
+            exp = build_experiment(
+                table_v, where, overrides=list(v.set), overrides_where=f"{where}: set"
+            )
         except LmorphError as exc:
             raise ConfigError(str(exc)) from None
         if {"narma10", "volterra"} & set(sf.study.evaluations):
