@@ -63,10 +63,9 @@ def test_csv_relative_to_the_experiment_file(tmp_path, monkeypatch):
     assert main(["run", str(f), "-o", str(out), "--no-animation"]) == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["trajectory"]["kind"] == "csv"
-    rerun = load_experiment(out / "config.toml")
-    assert rerun.config.trajectory == exp.config.trajectory.model_copy(
-        update={"file": rerun.config.trajectory.file}
-    )
+    rerun = load_experiment(out / "config.toml")  # the CSV is found from the run directory too
+    assert np.array_equal(rerun.trajectory().knots, traj.knots)
+    assert Path(rerun.config.trajectory.file).is_absolute()
 
 
 def test_csv_from_set(tmp_path, monkeypatch):

@@ -98,8 +98,18 @@ class Experiment:
         return make_trajectory(self.config.trajectory, base)
 
     def to_toml(self) -> str:
-        """The resolved configuration, every default filled in, as TOML text."""
-        return dump_toml(self.config)
+        """The resolved configuration, every default filled in, as TOML text; a CSV
+        trajectory's relative ``file`` is written resolved against the experiment file's
+        folder, so that the text reruns from anywhere (``lmorph run RUN_DIR/config.toml``)."""
+        config = self.config
+        t = config.trajectory
+        if t.kind == "csv" and t.file is not None and not self.source.startswith("<"):
+            path = Path(t.file)
+            if not path.is_absolute():
+                path = (Path(self.source).parent / path).resolve()
+                trajectory = t.model_copy(update={"file": str(path)})
+                config = config.model_copy(update={"trajectory": trajectory})
+        return dump_toml(config)
 
 
 def default_table() -> dict[str, Any]:
