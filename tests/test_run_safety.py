@@ -283,3 +283,15 @@ def test_a_killed_study_or_evolution_leaves_no_process_behind(tmp_path, command,
     assert not left, f"processes left behind after {sig.name}: {left}"
     if sig == signal.SIGTERM:
         assert proc.returncode == 143
+
+
+def test_a_rerun_into_the_current_folder_is_refused(complete_run, tmp_path, capsys, monkeypatch):
+    import shutil
+
+    copy = tmp_path / "here"
+    shutil.copytree(complete_run, copy)
+    before = tree(copy)
+    monkeypatch.chdir(copy)
+    rc, err = run(["-o", "."], capsys)
+    assert rc == 2 and "current folder" in err
+    assert tree(copy) == before

@@ -175,16 +175,28 @@ class RunDirectory:
         self._replace = False
         self._lock: FolderLock | None = None
 
+    @property
+    def _abs(self) -> Path:
+        """The run directory as an absolute path (``.`` and ``..`` have no name to sibling)."""
+        return Path(os.path.abspath(self.path))
+
     # ---------------------------------------------------------------- life cycle
     def __enter__(self) -> RunDirectory:
         p = self.path
         if p.exists() and not p.is_dir():
             raise OutputError(f"{p}: is a file, not a folder; name a folder for the run directory")
-        make_dir(p.parent, "folder of the run directory")
+        a = self._abs
+        make_dir(a.parent, "folder of the run directory")
         if p.is_dir() and any(
             e.name != ".lock" and not _TEMPORARY.fullmatch(e.name) for e in p.iterdir()
         ):
             self._check_replaceable()
+            cwd = Path.cwd()
+            if a == cwd or a in cwd.parents:
+                raise OutputError(
+                    f"{p}: is the current folder (or holds it), and a rerun replaces the whole "
+                    "folder; run it from another folder"
+                )
             self._replace = True
         else:
             make_dir(p, "run directory")
@@ -192,7 +204,7 @@ class RunDirectory:
         try:
             if self._replace:
                 self._remove_stale_partials()
-                self.work = p.parent / f".{p.name}.partial-{os.getpid()}-{secrets.token_hex(3)}"
+                self.work = a.parent / f".{a.name}.partial-{os.getpid()}-{secrets.token_hex(3)}"
                 make_dir(self.work, "run directory")
             self._clear(self.work)
             make_dir(self.work / "figures", "run directory")
@@ -232,9 +244,10 @@ class RunDirectory:
 
     def _remove_stale_partials(self) -> None:
         # we hold the lock of self.path, so no live run writes a partial folder of it
-        for old in self.path.parent.glob(f".{self.path.name}.partial-*"):
+        a = self._abs
+        for old in a.parent.glob(f".{a.name}.partial-*"):
             shutil.rmtree(old, ignore_errors=True)
-        for old in self.path.parent.glob(f".{self.path.name}.old-*"):
+        for old in a.parent.glob(f".{a.name}.old-*"):
             shutil.rmtree(old, ignore_errors=True)
 
     @staticmethod
@@ -277,7 +290,7 @@ class RunDirectory:
 
     def _swap(self) -> None:
         """Put the complete new run in place of the old folder, then remove the old one."""
-        p = self.path
+        p = self._abs
         old = p.parent / f".{p.name}.old-{os.getpid()}-{secrets.token_hex(3)}"
         try:
             os.rename(p, old)
@@ -289,7 +302,7 @@ class RunDirectory:
                 f"{p}: cannot replace the run directory: {exc.strerror}; the new run is in "
                 f"{self.work}"
             ) from None
-        self.work = p
+        self.work = self.path
         # release the lock held on the old folder's .lock before removing it
         if self._lock is not None:
             self._lock.remove = False
