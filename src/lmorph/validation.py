@@ -46,9 +46,9 @@ def format_validation_error(exc: ValidationError, source: str, prefix: str = "")
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":
             msg = "unknown key"
-        elif err["type"] in ("tuple_type", "list_type"):
+        elif err["type"] in ("tuple_type", "list_type") and msg.startswith("Input should be"):
             msg = f"must be a list, not {_kind(err.get('input'))}"
-        elif err["type"] in _TABLE_TYPES:
+        elif err["type"] in _TABLE_TYPES and msg.startswith("Input should be"):
             # pydantic names the model class here ("... instance of _NetworkDoc")
             msg = f"must be a table of keys (an object), not {_kind(err.get('input'))}"
         loc = tuple(p for p in err["loc"] if not (isinstance(p, str) and p.startswith("function-")))
