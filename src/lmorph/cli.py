@@ -27,6 +27,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "run",
     "study",
     "evolve",
+    "studio",
 )
 
 

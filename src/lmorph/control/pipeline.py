@@ -191,6 +191,7 @@ class ControlResult:
             time = ``exploitation.time − t_offset`` is the exploitation clock (t = 0 at the fade).
         guidance: the exploitation's guided motion; lam: (steps,) the fade table.
         target: (rows, 2) time-aligned target positions of the exploitation rows.
+        shape_error: (rows,) distance of the effector to the path (the metrics' shape error).
         metrics: the :class:`ControlMetrics`.
     """
 
@@ -205,6 +206,7 @@ class ControlResult:
     t_offset: float
     time: FloatArray
     target: FloatArray
+    shape_error: FloatArray
     metrics: ControlMetrics
 
 
@@ -381,7 +383,12 @@ def run_control(
     n_cyc = round(learning.cycles * steps_per_cycle)
     g0 = guidance(arm, traj, 1, dt, **kw)
     n_train = g0.approach_steps + n_cyc
-    gt = guidance(arm, traj, n_train, dt, **kw)
+    n_guided = round(exploitation.guided_cycles * steps_per_cycle)
+    n_after = round((exploitation.fade_cycles + exploitation.free_cycles) * steps_per_cycle)
+    n_exp = g0.approach_steps + n_guided + n_after
+    # one guided motion for both runs: each is a prefix of the longer one (Guidance.head)
+    g_all = guidance(arm, traj, max(n_train, n_exp), dt, **kw)
+    gt = g_all.head(n_train)
     drive = gt.v_pre
     if learning.drive_noise > 0:
         dev = np.zeros((n_train + 1, 2))
@@ -421,10 +428,7 @@ def run_control(
     readout = Readout(weights=np.array(fit.weights), bias=np.array(fit.bias))
 
     # ---- 2. exploitation run
-    n_guided = round(exploitation.guided_cycles * steps_per_cycle)
-    n_after = round((exploitation.fade_cycles + exploitation.free_cycles) * steps_per_cycle)
-    n_exp = g0.approach_steps + n_guided + n_after
-    ge = guidance(arm, traj, n_exp, dt, **kw)
+    ge = g_all.head(n_exp)
     i_fade = ge.approach_steps + n_guided
     t_offset = float(ge.time[i_fade])
     t1 = exploitation.fade_cycles * T
@@ -470,8 +474,17 @@ def run_control(
         hold=exploitation.recovery_hold,
         success_recovery=exploitation.recovery_limit,
     )
+    shape_error = traj.distance(eff)
     tracking = control_metrics(
-        time, eff, traj, fade_time=t1, path_t0=path_t0, blows=blows, options=opts, diverged=diverged
+        time,
+        eff,
+        traj,
+        fade_time=t1,
+        path_t0=path_t0,
+        blows=blows,
+        options=opts,
+        diverged=diverged,
+        shape_error=shape_error,
     )
     metrics = ControlMetrics(
         network=NetworkSize(masses=network.n_masses, springs=network.n_springs),
@@ -496,7 +509,7 @@ def run_control(
         tracking=tracking,
     )
     target = traj.at_time(time, t0=path_t0)
-    for a in (time, target):
+    for a in (time, target, shape_error):
         a.setflags(write=False)
     return ControlResult(
         trajectory=traj,
@@ -510,6 +523,7 @@ def run_control(
         t_offset=t_offset,
         time=time,
         target=target,
+        shape_error=shape_error,
         metrics=metrics,
     )
 
