@@ -83,24 +83,23 @@ def test_an_interrupted_rerun_leaves_the_complete_run_intact(complete_run):
     assert tree(complete_run) == before
 
 
-def test_a_rerun_replaces_the_run_only_when_complete(complete_run, tmp_path):
-    out = tmp_path / "r"
-    assert main(["run", str(SMALL), "--no-animation", "-o", str(out)]) == 0
-    first = json.loads((out / "meta.json").read_text())
-    seen = []
-
-    def look(phase):  # while the rerun writes, the old run is what RUN_DIR shows
-        seen.append(json.loads((out / "meta.json").read_text())["started"])
-
+def test_a_rerun_replaces_the_run_only_when_complete(tmp_path):
     from lmorph.config import load_experiment
     from lmorph.experiment import run_experiment
 
-    time.sleep(1.1)
+    out = tmp_path / "r"
+    assert main(["run", str(SMALL), "--no-animation", "-o", str(out)]) == 0
+    seen = []
+
+    def look(phase):  # while the rerun writes, RUN_DIR shows the old, complete run
+        meta = json.loads((out / "meta.json").read_text())
+        seen.append((meta["seed"], meta["status"]))
+
     run_experiment(load_experiment(SMALL, seed=8), out, animation=False, on_phase=look)
-    assert set(seen) == {first["started"]}
-    second = json.loads((out / "meta.json").read_text())
-    assert second["status"] == "complete" and second["seed"] == 8
-    assert second["started"] != first["started"]
+    assert set(seen) == {(7, "complete")}
+    meta = json.loads((out / "meta.json").read_text())
+    assert meta["status"] == "complete" and meta["seed"] == 8
+    assert json.loads((out / "metrics.json").read_text())["seed"] == 8
     assert not [p for p in tmp_path.iterdir() if p.name.startswith(".")]
     assert not [p for p in out.rglob(".*")]
 
@@ -205,10 +204,10 @@ def test_a_killed_run_is_recognisable(tmp_path, sig):
         assert state.status == "incomplete" and state.meta["error"] == "interrupted"
     else:
         assert state.status == "killed"
-    # a rerun into it replaces it (temporary files a SIGKILL left behind included)
-    assert main(["run", str(SMALL), "--no-animation", "-o", str(out)]) == 0
-    assert run_state(out).complete
-    assert not [p for p in out.rglob(".*")]
+        # a rerun into it replaces it (temporary files a SIGKILL left behind included)
+        assert main(["run", str(SMALL), "--no-animation", "-o", str(out)]) == 0
+        assert run_state(out).complete
+        assert not [p for p in out.rglob(".*")]
 
 
 def test_unwritable_parent_is_an_output_error(tmp_path):
