@@ -371,6 +371,12 @@ CASES: list[tuple[str, list[str], dict, str]] = [
     ),
     ("simulate-dt-zero", ["simulate", "n.json", "--dt", "0"], {"n.json": json.dumps(NET)}, "--dt"),
     (
+        "simulate-dt-huge",
+        ["simulate", "n.json", "--dt", "1e300"],
+        {"n.json": json.dumps(NET)},
+        "--dt",
+    ),
+    (
         "simulate-velocity-nan",
         ["simulate", "n.json", "--arm-velocity", "nan,0"],
         {"n.json": json.dumps(NET)},

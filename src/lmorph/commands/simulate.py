@@ -132,6 +132,8 @@ def check_size(args: argparse.Namespace, network: Network) -> None:
     """Refuse a simulation over the limits of :mod:`lmorph.limits` before allocating it."""
     from lmorph import limits
 
+    if args.dt > 1.0:  # as physics.dt of an experiment file
+        raise SimulationError(f"--dt {args.dt:g}: must be <= 1 s, like physics.dt")
     limits.check_count(args.substeps, limits.MAX_SUBSTEPS, "--substeps", "MAX_SUBSTEPS")
     limits.check_count(args.steps, limits.MAX_STEPS, "--steps", "MAX_STEPS")
     limits.check_count(
