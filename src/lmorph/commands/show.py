@@ -30,15 +30,17 @@ def run(args: argparse.Namespace) -> int:
     """Load, print, draw."""
     import json
 
+    from lmorph.commands import warn_incomplete
     from lmorph.network import Network
     from lmorph.network_stats import format_stats, network_stats
 
+    warn_incomplete(args.network)
     net = Network.load(args.network)
     stats = network_stats(net)
     print(json.dumps(stats, indent=1) if args.json else format_stats(stats))
-    if args.png:
-        from lmorph.viz import plot_network
+    if args.png is not None:
+        from lmorph.commands.grow import write_png
 
-        plot_network(net, args.png, color_by=args.color_by)
+        write_png(net, args.png, color_by=args.color_by)
         print(f"wrote {args.png}")
     return 0

@@ -4,12 +4,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
 from pathlib import Path
 
 import numpy as np
 
 from lmorph.errors import SimulationError
+from lmorph.fileio import open_atomic
 from lmorph.network import Network
 from lmorph.physics import PhysicsConfig, simulate
 
@@ -128,11 +128,38 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
+def check_size(args: argparse.Namespace, network: Network) -> None:
+    """Refuse a simulation over the limits of :mod:`lmorph.limits` before allocating it."""
+    from lmorph import limits
+
+    if args.dt > 1.0:  # as physics.dt of an experiment file
+        raise SimulationError(f"--dt {args.dt:g}: must be <= 1 s, like physics.dt")
+    limits.check_count(args.substeps, limits.MAX_SUBSTEPS, "--substeps", "MAX_SUBSTEPS")
+    limits.check_count(args.steps, limits.MAX_STEPS, "--steps", "MAX_STEPS")
+    limits.check_count(
+        args.steps * args.substeps,
+        limits.MAX_TOTAL_SUBSTEPS,
+        f"--steps {args.steps} x --substeps {args.substeps}: integration substeps",
+        "MAX_TOTAL_SUBSTEPS",
+    )
+    # recorded rows: lengths, positions, effector, angles, omega, time; the velocity table
+    row = network.n_springs + 2 * network.n_masses + 7
+    limits.check_memory(
+        8.0 * ((args.steps + 1) * row + 8 * args.steps),
+        f"--steps {args.steps}: the recording ({args.steps + 1:,} rows of "
+        f"{network.n_springs} spring lengths and {network.n_masses} positions)",
+    )
+
+
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
+    from lmorph.commands import warn_incomplete
+
     if args.substeps < 1:
         raise SimulationError("--substeps must be >= 1")
+    warn_incomplete(args.network)
     network = Network.load(args.network)
+    check_size(args, network)
     config = PhysicsConfig(dt=args.dt, substeps=args.substeps, arm=args.arm)
     v_pre = velocity_table(args.arm_velocity, args.steps, args.dt, args.ramp)
     try:
@@ -143,22 +170,16 @@ def run(args: argparse.Namespace) -> int:
         raise
     out = args.output if args.output is not None else args.network.with_suffix(".npz")
     assert rec.positions is not None
-    tmp = out.with_name(f".{out.name}.tmp-{os.getpid()}")
-    try:
-        with open(tmp, "wb") as fh:
-            np.savez(
-                fh,
-                time=rec.time,
-                lengths=rec.lengths,
-                positions=rec.positions,
-                effector=rec.effector,
-                angles=rec.angles,
-                omega=rec.omega,
-            )
-        os.replace(tmp, out)
-    except OSError as exc:
-        tmp.unlink(missing_ok=True)
-        raise SimulationError(f"{out}: cannot write: {exc.strerror}") from None
+    with open_atomic(out, "wb") as fh:
+        np.savez(
+            fh,
+            time=rec.time,
+            lengths=rec.lengths,
+            positions=rec.positions,
+            effector=rec.effector,
+            angles=rec.angles,
+            omega=rec.omega,
+        )
     print(
         f"simulated {args.steps} steps ({args.steps * args.dt:g} s) of {network.n_masses} "
         f"masses and {network.n_springs} springs ({args.arm} arm): {out} "

@@ -143,13 +143,13 @@ class Root:
             raise PathError(f"{rel}: cannot create its folder: {exc.strerror}", 400) from None
         if not self.inside(p.parent):  # pragma: no cover (resolve checked it)
             raise PathError(f"{rel}: leads outside the root")
-        tmp = p.with_name(f".{p.name}.studio-{os.getpid()}.tmp")
+        from lmorph.errors import OutputError
+        from lmorph.fileio import write_atomic
+
         try:
-            tmp.write_text(text, encoding="utf-8")
-            os.replace(tmp, p)
-        except OSError as exc:
-            tmp.unlink(missing_ok=True)
-            raise PathError(f"{rel}: cannot write: {exc.strerror}", 400) from None
+            write_atomic(p, text)  # the project's one atomic writer
+        except OutputError as exc:
+            raise PathError(f"{rel}: {str(exc).split(': ', 1)[-1]}", 400) from None
         return self.rel(p)
 
     def output_dir(self, rel: str) -> Path:

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -39,6 +40,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from lmorph.config import apply_override, build_experiment, merge
 from lmorph.errors import ConfigError, LmorphError
+from lmorph.limits import MAX_STEPS, MAX_STUDY_TASKS, check_count
 from lmorph.study.evaluate import FAMILIES, RandomSection, ReservoirSection
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
@@ -178,6 +180,14 @@ def build_study(
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, source)) from None
     _check_random(sf, source)
+    tasks = max(1, len(sf.variant)) * sf.study.networks * len(sf.study.families)
+    check_count(
+        tasks,
+        MAX_STUDY_TASKS,
+        f"{source}: study.networks x families x variants = {sf.study.networks} x "
+        f"{len(sf.study.families)} x {max(1, len(sf.variant))}: evaluations",
+        "MAX_STUDY_TASKS",
+    )
     base: dict[str, Any] = {}
     if sf.study.experiment is not None:
         path = Path(sf.study.experiment)
@@ -193,9 +203,20 @@ def build_study(
         where = f"{source}: variant {v.name!r}" if sf.variant else source
         table_v = merge(base, v.experiment)
         try:
-            exp = build_experiment(table_v, where, overrides=list(v.set))
+            exp = build_experiment(
+                table_v, where, overrides=list(v.set), overrides_where=f"{where}: set"
+            )
         except LmorphError as exc:
             raise ConfigError(str(exc)) from None
+        if {"narma10", "volterra"} & set(sf.study.evaluations):
+            r, dt = sf.reservoir, exp.config.physics.dt
+            check_count(
+                math.ceil((r.washout + r.train + r.test) / dt),
+                MAX_STEPS,
+                f"{where}: reservoir.washout + train + test = {r.washout + r.train + r.test:g} s "
+                f"at physics.dt = {dt:g} s: steps",
+                "MAX_STEPS",
+            )
         resolved = json.loads(json.dumps(exp.raw))
         resolved.pop("seed", None)
         variants[v.name] = resolved
@@ -219,4 +240,10 @@ def build_study(
 def load_study(path: str | Path, *, overrides: tuple[str, ...] | list[str] = ()) -> Study:
     """Read and validate a study file; relative paths in it are relative to the file."""
     p = Path(path)
-    return build_study(load_toml(p), str(p), p.parent, overrides=overrides)
+    table = load_toml(p)
+    if not table:
+        raise ConfigError(
+            f"{p}: the file is empty (it needs at least a [study] table; an empty file would "
+            "start the full default study)"
+        )
+    return build_study(table, str(p), p.parent, overrides=overrides)
