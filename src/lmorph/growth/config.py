@@ -188,10 +188,11 @@ class Constraints(BaseModel):
     """
 
     model_config = _STRICT
-    spring_length: tuple[float, float] = (0.1, math.inf)
-    min_mass_distance: Finite = Field(default=0.1, ge=0.0)
+    # the defaults are the paper experiment's (the embedded default file)
+    spring_length: tuple[float, float] = (0.5, 20.0)
+    min_mass_distance: Finite = Field(default=0.5, ge=0.0)
     max_springs_per_mass: int = Field(default=0, ge=0)
-    min_angle_deg: Finite = Field(default=0.0, ge=0.0, lt=180.0)
+    min_angle_deg: Finite = Field(default=5.0, ge=0.0, lt=180.0)
     region: Region | None = None
     no_crossings: bool = False
 
