@@ -17,8 +17,21 @@ steps per second and the ratio to the floor, for
 The test networks are random Delaunay triangulations built here (free masses in a box beside
 the arm, the four default input nodes, the leftmost and rightmost masses anchored), with the
 toolbox's default parameter ranges, the arm guided by slow sinusoidal joint velocities.
+``kernel`` rows are given for the default integrator (``"adaptive"``) and for
+``"semi-implicit"`` at one substep (the kernel's floor ratio is that of its spring pass).
+
+The ``experiment`` rows time the default experiment's training and exploitation runs (the
+``simulate`` calls of :func:`lmorph.control.run_control` on the paper network, seed 7, replayed
+with each integrator; the readout is the one learnt with the default integrator):
+``substeps_mean`` (substeps per step over both runs), ``s_per_simulated_s`` (wall seconds per
+simulated second) and ``max_error``, the largest mass position error over the first
+:data:`ERROR_SECONDS` s of the training run against a tight reference solution of the same
+guided motion (Richardson extrapolation of two adaptive runs at dt/16 and dt/32 with the
+guidance sampled at their step). ``implicit`` is the prototype of ``bench/implicit.py``.
+
 ``--json`` prints ``{"rows": [{"impl", "springs", "threads", "ns_per_spring_update",
-"steps_per_s", "ratio_to_floor"}, ...]}`` instead of the table. Timings are the best of a few
+"steps_per_s", "ratio_to_floor"}, ..., {"impl": "experiment", "integrator", "substeps_mean",
+"s_per_simulated_s", "max_error"}, ...]}`` instead of the table. Timings are the best of a few
 repetitions; the machine is shared, so compare ratios.
 """
 
@@ -37,6 +50,7 @@ from numba import njit
 from scipy.spatial import Delaunay
 
 from lmorph.arm import ArmGeometry, attachment_points, attachment_velocities, default_inputs
+from lmorph.errors import SimulationError
 from lmorph.network import ANCHOR, FREE, INPUT, Network
 from lmorph.physics import PhysicsConfig, RecordingBuffers, kernel, simulate
 from lmorph.physics.reference import simulate_reference
@@ -44,6 +58,8 @@ from lmorph.physics.simulate import _BatchArgs, _prepare
 
 SIZES = (20, 50, 100, 200)
 DT = 1e-3
+ERROR_SECONDS = 5.0
+SEMI1 = PhysicsConfig(integrator="semi-implicit")
 
 
 def test_network(springs: int, rng: np.random.Generator) -> Network:
@@ -123,10 +139,10 @@ def time_floor(net: Network, steps: int, reps: int) -> float:
     return best_of(lambda: _floor(x, y, sa, sb, out, steps), reps) / steps
 
 
-def time_kernel(net: Network, steps: int, reps: int) -> float:
+def time_kernel(net: Network, steps: int, reps: int, config: PhysicsConfig) -> float:
     buf = RecordingBuffers()
     vp = guided(steps)
-    return best_of(lambda: simulate(net, steps, v_pre=vp, buffers=buf), reps) / steps
+    return best_of(lambda: simulate(net, steps, config=config, v_pre=vp, buffers=buf), reps) / steps
 
 
 def time_batch(nets: list[Network], steps: int, threads: int, reps: int) -> float:
@@ -252,7 +268,8 @@ def measure(quick: bool = False) -> list[dict]:
         nets = [test_network(springs, rng) for _ in range(256)]
         per_step = {
             ("floor", 1): time_floor(net, int(100_000 * scale), 5),
-            ("kernel", 1): time_kernel(net, int(60_000 * scale), 5),
+            ("kernel", 1): time_kernel(net, int(60_000 * scale), 5, PhysicsConfig()),
+            ("kernel-semi", 1): time_kernel(net, int(60_000 * scale), 5, SEMI1),
             ("batch", 1): time_batch(nets, int(200 * scale) or 20, 1, 5) / len(nets),
             ("batch", 2): time_batch(nets, int(200 * scale) or 20, 2, 5) / len(nets),
             ("numpy", 1): time_numpy(net, int(300 * scale) or 30, 2),
@@ -263,9 +280,14 @@ def measure(quick: bool = False) -> list[dict]:
         floor_ns = per_step[("floor", 1)] / springs * 1e9
         for (impl, threads), sec in per_step.items():
             ns = sec / springs * 1e9
+            extra = {}
+            if impl.startswith("kernel"):
+                extra = {"integrator": "semi-implicit" if impl == "kernel-semi" else "adaptive"}
+                impl = "kernel"
             rows.append(
                 {
                     "impl": impl,
+                    **extra,
                     "springs": springs,
                     "threads": threads,
                     "ns_per_spring_update": round(ns, 3),
@@ -273,11 +295,174 @@ def measure(quick: bool = False) -> list[dict]:
                     "ratio_to_floor": round(ns / floor_ns, 3),
                 }
             )
+    return rows + experiment_rows(quick)
+
+
+def _experiment_calls() -> tuple[Network, list[tuple[int, dict]], object]:
+    """The paper network and the (steps, keyword arguments) of the training and exploitation
+    ``simulate`` calls of the default experiment (seed 7), and the experiment."""
+    import lmorph.physics as physics
+    from lmorph.config import load_experiment
+    from lmorph.control import run_control
+    from lmorph.experiment import grow_network
+
+    exp = load_experiment()
+    net = grow_network(exp)
+    cfg = exp.config
+    calls: list[tuple[int, dict]] = []
+    real = physics.simulate
+
+    def spy(network: Network, steps: int, **kw: object) -> object:
+        calls.append((steps, {k: v for k, v in kw.items() if k not in ("config", "buffers")}))
+        return real(network, steps, **kw)
+
+    physics.simulate = spy
+    try:
+        run_control(
+            net,
+            exp.growth_file.arm.geometry(),
+            cfg.trajectory,
+            cfg.learning,
+            cfg.exploitation,
+            cfg.perturbation,
+            physics=cfg.physics,
+            seed=cfg.seed,
+        )
+    finally:
+        physics.simulate = real
+    return net, calls, exp
+
+
+def _reference_positions(net: Network, exp: object, steps: int) -> np.ndarray:
+    """Mass positions (steps + 1, n, 2) of the training run's first ``steps`` steps, solved
+    tightly: Richardson extrapolation 2·x(dt/32) − x(dt/16) of adaptive runs whose guidance is
+    sampled at their own step."""
+    from lmorph.control.guidance import guidance
+    from lmorph.control.trajectory import make_trajectory
+
+    cfg = exp.config  # type: ignore[attr-defined]
+    traj = make_trajectory(cfg.trajectory)
+    arm = exp.growth_file.arm.geometry()  # type: ignore[attr-defined]
+    kw = {"elbow": cfg.trajectory.elbow, "approach": cfg.trajectory.approach}
+    out = []
+    for k in (16, 32):
+        dt = DT / k
+        g = guidance(arm, traj, steps * k, dt, singularity=cfg.trajectory.singularity, **kw)
+        rec = simulate(
+            net,
+            steps * k,
+            config=PhysicsConfig(dt=dt),
+            v_pre=g.v_pre,
+            record_every=k,
+            record_positions=True,
+        )
+        out.append(np.asarray(rec.positions))
+    return 2.0 * out[1] - out[0]
+
+
+def experiment_rows(quick: bool = False) -> list[dict]:
+    """The ``experiment`` rows (see the module docstring)."""
+    from implicit import run_implicit  # bench/implicit.py, next to this script
+
+    net, calls, exp = _experiment_calls()
+    if quick:
+        calls = [(s // 10, _head(kw, s // 10)) for s, kw in calls]
+    n_err = round(ERROR_SECONDS / DT)
+    ref = _reference_positions(net, exp, n_err)
+    train_kw = _head(calls[0][1], n_err)
+    rows = []
+    buf = RecordingBuffers()
+
+    def replay(config: PhysicsConfig, steps: int, kw: dict) -> tuple[int, int, float | None]:
+        """(steps done, substeps taken, time it stopped or None)."""
+        try:
+            rec = simulate(net, steps, config=config, buffers=buf, **kw)
+        except SimulationError as exc:
+            assert exc.partial is not None and exc.step is not None
+            return exc.step, exc.partial.substeps_total, exc.time
+        return steps, rec.substeps_total, None
+
+    for name, config in (
+        ("adaptive", PhysicsConfig()),
+        ("semi-implicit", PhysicsConfig(integrator="semi-implicit", substeps=4)),
+        ("semi-implicit", SEMI1),
+    ):
+        done = substeps = 0
+        walls, stopped = [], None
+        for steps, kw in calls:
+            walls.append(best_of(lambda c=config, steps=steps, kw=kw: replay(c, steps, kw), 3))
+            d, sub, stop = replay(config, steps, kw)
+            done, substeps = done + d, substeps + sub
+            stopped = stopped if stop is None else stop
+        rec = simulate(net, n_err, config=config, record_positions=True, **train_kw)
+        rows.append(
+            {
+                "impl": "experiment",
+                "integrator": name,
+                "substeps": config.substeps,
+                "substeps_mean": round(substeps / done, 4),
+                "s_per_simulated_s": round(sum(walls) / (done * DT), 7),
+                "training_s_per_simulated_s": round(walls[0] / (calls[0][0] * DT), 7),
+                "max_error": float(np.max(np.abs(np.asarray(rec.positions) - ref))),
+                "exploitation_stopped_at_s": stopped,
+            }
+        )
+    done = 0
+    walls, stopped = [], None
+    for steps, kw in calls:
+        args = _implicit_args(steps, kw)
+        walls.append(
+            best_of(lambda steps=steps, args=args: run_implicit(net, steps, DT, **args), 3)
+        )
+        fail = run_implicit(net, steps, DT, **args)[0]
+        done += steps if fail < 0 else fail
+        stopped = stopped if fail < 0 else fail * DT
+    fail, _, pos, _ = run_implicit(net, n_err, DT, **_implicit_args(n_err, train_kw))
+    rows.append(
+        {
+            "impl": "experiment",
+            "integrator": "implicit",
+            "substeps": 1,
+            "substeps_mean": 1.0,
+            "s_per_simulated_s": round(sum(walls) / (done * DT), 7),
+            "training_s_per_simulated_s": round(walls[0] / (calls[0][0] * DT), 7),
+            "max_error": float(np.max(np.abs(pos - ref))) if fail < 0 else None,
+            "exploitation_stopped_at_s": stopped,
+        }
+    )
     return rows
 
 
+def _head(kw: dict, steps: int) -> dict:
+    """``simulate`` keyword arguments for the first ``steps`` steps of a run."""
+    out = dict(kw)
+    for key in ("v_pre", "lam"):
+        if key in out and np.ndim(out[key]) >= 1:
+            out[key] = np.asarray(out[key])[:steps]
+    return out
+
+
+def _implicit_args(steps: int, kw: dict) -> dict:
+    """The prototype's arguments for a ``simulate`` call's keyword arguments."""
+    readout = kw.get("readout")
+    return {
+        "v_pre": np.asarray(kw["v_pre"])[:steps],
+        "lam": None if kw.get("lam") is None else np.asarray(kw["lam"])[:steps],
+        "readout": None if readout is None else (readout.weights, readout.bias),
+        "forces": [(f.start, f.start + f.duration, f.force) for f in kw.get("forces", ())],
+    }
+
+
 def table(rows: list[dict]) -> str:
-    impls = [("kernel", 1), ("batch", 1), ("batch", 2), ("numpy", 1), ("pybullet", 1), ("floor", 1)]
+    impls = [
+        ("kernel", 1, "adaptive"),
+        ("kernel", 1, "semi-implicit"),
+        ("batch", 1, None),
+        ("batch", 2, None),
+        ("numpy", 1, None),
+        ("pybullet", 1, None),
+        ("floor", 1, None),
+    ]
     head = f"{'impl':<10}{'threads':>8}" + "".join(f"{s:>26}" for s in SIZES)
     sub = " " * 18 + "".join(f"{'ns/upd  steps/s  x floor':>26}" for _ in SIZES)
     lines = [
@@ -285,11 +470,17 @@ def table(rows: list[dict]) -> str:
         head,
         sub,
     ]
-    for impl, th in impls:
+    for impl, th, integ in impls:
         cells = []
         for s in SIZES:
             r = next(
-                (r for r in rows if (r["impl"], r["threads"], r["springs"]) == (impl, th, s)), None
+                (
+                    r
+                    for r in rows
+                    if (r["impl"], r.get("threads"), r.get("springs"), r.get("integrator"))
+                    == (impl, th, s, integ)
+                ),
+                None,
             )
             cells.append(
                 " " * 26
@@ -297,14 +488,48 @@ def table(rows: list[dict]) -> str:
                 else f"{r['ns_per_spring_update']:>8.2f}{r['steps_per_s']:>10.3g}"
                 f"{r['ratio_to_floor']:>8.2f}"
             )
-        lines.append(f"{impl:<10}{th:>8}" + "".join(cells))
+        label = impl if integ is None else f"{impl} ({'adapt' if integ == 'adaptive' else 'semi'})"
+        lines.append(f"{label:<18}{th:>8}"[:26].ljust(18) + "".join(cells))
     for s in SIZES:
-        b1 = next(r for r in rows if (r["impl"], r["threads"], r["springs"]) == ("batch", 1, s))
-        b2 = next(r for r in rows if (r["impl"], r["threads"], r["springs"]) == ("batch", 2, s))
+        b1 = next(
+            r for r in rows if (r["impl"], r.get("threads"), r.get("springs")) == ("batch", 1, s)
+        )
+        b2 = next(
+            r for r in rows if (r["impl"], r.get("threads"), r.get("springs")) == ("batch", 2, s)
+        )
         lines.append(
             f"batch speed-up 2 vs 1 thread at {s} springs: "
             f"{b1['ns_per_spring_update'] / b2['ns_per_spring_update']:.2f}x"
         )
+    lines.append("default experiment (paper network, training + exploitation):")
+    lines.append(
+        f"{'integrator':<20}{'substeps/step':>14}{'s per sim. s':>14}{'training only':>15}"
+        f"{'max error':>12}{'stopped at s':>14}"
+    )
+    exp_rows = [r for r in rows if r["impl"] == "experiment"]
+    for r in exp_rows:
+        name = r["integrator"] + (
+            f" x{r['substeps']}" if r["integrator"] == "semi-implicit" else ""
+        )
+        err = "failed" if r["max_error"] is None else f"{r['max_error']:.3g}"
+        stop = r["exploitation_stopped_at_s"]
+        lines.append(
+            f"{name:<20}{r['substeps_mean']:>14.4f}{r['s_per_simulated_s']:>14.3g}"
+            f"{r['training_s_per_simulated_s']:>15.3g}{err:>12}"
+            f"{'-' if stop is None else f'{stop:.4g}':>14}"
+        )
+    base = next(
+        (r for r in exp_rows if r["integrator"] == "semi-implicit" and r["substeps"] == 4), None
+    )
+    for r in exp_rows:
+        if base is not None and r is not base:
+            lines.append(
+                f"{r['integrator']} x{r['substeps']}: "
+                f"{base['s_per_simulated_s'] / r['s_per_simulated_s']:.2f}x cheaper than "
+                "semi-implicit x4 per simulated second "
+                f"({base['training_s_per_simulated_s'] / r['training_s_per_simulated_s']:.2f}x "
+                "on the training run)"
+            )
     return "\n".join(lines)
 
 

@@ -1,10 +1,16 @@
-"""The compiled kernel against the NumPy reference, the batch kernel, determinism, errors."""
+"""The compiled kernel against the NumPy reference, the batch kernel, determinism, errors,
+the [physics] schema."""
 
 from __future__ import annotations
+
+import pickle
+import re
+from pathlib import Path
 
 import numpy as np
 import pytest
 from _physics_nets import one_spring, random_network, smooth_velocity
+from pydantic import ValidationError
 
 from lmorph import seeds as seeds_mod
 from lmorph.errors import ConfigError, SimulationError
@@ -21,6 +27,8 @@ from lmorph.physics import (
 from lmorph.physics.reference import simulate_reference
 
 FIELDS = ("time", "lengths", "effector", "angles", "omega", "command")
+ROOT = Path(__file__).resolve().parents[1]
+SEMI = PhysicsConfig(integrator="semi-implicit")
 
 
 def _readout(net: Network, seed: int, scale: float = 2e-3) -> Readout:
@@ -83,14 +91,15 @@ CASES = {
 }
 
 
+@pytest.mark.parametrize("integrator", ["semi-implicit", "adaptive"])
 @pytest.mark.parametrize("case", sorted(CASES))
 @pytest.mark.parametrize("seed", [1, 2])
-def test_kernel_matches_numpy_reference(case: str, seed: int) -> None:
+def test_kernel_matches_numpy_reference(case: str, seed: int, integrator: str) -> None:
     spec = CASES[case]
     net = random_network(seed, n_free=20)
     steps = 2000
     kwargs = dict(
-        config=spec["config"],
+        config=spec["config"].model_copy(update={"integrator": integrator}),
         v_pre=smooth_velocity(steps, amp=0.08),
         forces=spec.get("forces", ()),
         record_positions=True,
@@ -106,6 +115,27 @@ def test_kernel_matches_numpy_reference(case: str, seed: int) -> None:
     # the run must actually move: masses, arm and (where faded) the readout
     assert np.ptp(fast.lengths, axis=0).max() > 1e-3
     assert np.ptp(fast.angles, axis=0).max() > 1e-3
+    _assert_close(fast, slow, atol=1e-10)
+    assert np.array_equal(fast.substeps, slow.substeps)
+    assert fast.substeps_total == slow.substeps_total == int(np.sum(fast.substeps))
+
+
+@pytest.mark.parametrize("arm", ["kinematic", "dynamic"])
+def test_kernel_matches_reference_while_the_adaptive_substeps_vary(arm: str) -> None:
+    # a sudden start at 0.6 rad/s, then slowing down: the bound asks for many substeps at
+    # first, then fewer; a force window starts and ends inside steps of different counts
+    net = random_network(3, n_free=15)
+    steps = 400
+    kwargs = dict(
+        config=PhysicsConfig(arm=arm),
+        v_pre=np.linspace(1.0, 0.0, steps)[:, None] * (0.6, -0.4),
+        forces=(ForceWindow(0.0017, 0.0061, (40.0, -20.0)), ForceWindow(0.2, 0.1, (5.0, 0.0))),
+        record_positions=True,
+    )
+    fast = simulate(net, steps, **kwargs)
+    slow = simulate_reference(net, steps, **kwargs)
+    assert fast.substeps.max() >= 8 and fast.substeps[:-1].min() <= 3
+    assert np.array_equal(fast.substeps, slow.substeps)
     _assert_close(fast, slow, atol=1e-10)
 
 
@@ -127,7 +157,9 @@ def test_batch_is_bit_identical_to_single_runs() -> None:
     )  # no springs
     steps = 300
     config = PhysicsConfig(arm="dynamic", substeps=2, gravity=(0.0, -0.5))
+    # the first network starts suddenly: its substeps vary, the others' do not
     v_pres = [smooth_velocity(steps, amp=0.05 + 0.01 * k) for k in range(len(nets))]
+    v_pres[0] = np.full((steps, 2), (0.8, -0.5))
     lam = np.linspace(1.0, 0.0, steps)
     readouts = [_readout(n, k) for k, n in enumerate(nets)]
     forces = [ForceWindow(0.1, 0.05, (5.0, 0.0))]
@@ -162,6 +194,8 @@ def test_batch_is_bit_identical_to_single_runs() -> None:
             seed=seeds[k],
         )
         _assert_equal(batch[k], single)
+        assert np.array_equal(batch[k].substeps, single.substeps)
+    assert batch[0].substeps.max() > 2
     # one seed for the batch: network k's noise seed is the seed's stream "physics.sensor", k
     batch2 = simulate_batch(
         nets[:2],
@@ -188,8 +222,77 @@ def test_batch_is_bit_identical_to_single_runs() -> None:
 
 def test_batch_reports_the_unstable_network() -> None:
     nets = [random_network(1), random_network(2)]
-    with pytest.raises(SimulationError, match=r"^network 1: simulation unstable at step"):
+    with pytest.raises(SimulationError, match=r"^network 1: simulation unstable at step") as err:
         simulate_batch(nets, 50, forces=[[], [ForceWindow(0.0, 1.0, (1e5, 0.0))]])
+    with pytest.raises(SimulationError) as single:
+        simulate(nets[1], 50, forces=[ForceWindow(0.0, 1.0, (1e5, 0.0))])
+    e, s = err.value, single.value
+    assert e.network == 1 and s.network is None
+    assert (e.kind, e.step, e.time, e.spring) == (s.kind, s.step, s.time, s.spring)
+    _assert_equal(e.partial, s.partial)
+
+
+def test_adaptive_runs_are_bit_identical_and_continue_exactly() -> None:
+    net = random_network(13)
+    kw = dict(
+        v_pre=np.full((1500, 2), (0.7, -0.4)),
+        lam=np.clip(2.0 - np.arange(1500) / 500, 0.0, 1.0),
+        readout=_readout(net, 13),
+        sensor_noise=0.01,
+        seed=3,
+        forces=[ForceWindow(0.3, 0.5, (5.0, 0.0))],
+        record_positions=True,
+    )
+    a = simulate(net, 1500, **kw)
+    b = simulate(net, 1500, **kw)
+    _assert_equal(a, b)
+    assert np.array_equal(a.substeps, b.substeps) and a.substeps.max() > 4
+    # the substep count is a function of the state only: a run split in two is the same run
+    # (without sensor noise, whose counter restarts with each run)
+    kw.update(sensor_noise=0.0)
+    a = simulate(net, 1500, **kw)
+    first = simulate(net, 700, **{**kw, "v_pre": kw["v_pre"][:700], "lam": kw["lam"][:700]})
+    rest = simulate(
+        net,
+        800,
+        **{**kw, "v_pre": kw["v_pre"][700:], "lam": kw["lam"][700:]},
+        initial=first.final,
+    )
+    assert np.array_equal(rest.lengths, a.lengths[700:])
+    assert np.array_equal(rest.substeps[:-1], a.substeps[700:-1])
+    assert np.array_equal(rest.final.positions, a.final.positions)
+
+
+def test_adaptive_equals_semi_implicit_where_one_substep_is_enough() -> None:
+    net = random_network(14)
+    kw = dict(v_pre=smooth_velocity(800), record_positions=True)
+    adaptive = simulate(net, 800, **kw)
+    assert np.all(adaptive.substeps[:-1] == 1) and adaptive.substeps_total == 800
+    _assert_equal(adaptive, simulate(net, 800, config=SEMI, **kw))
+
+
+def test_force_window_impulse_with_varying_substeps() -> None:
+    # two free masses, nothing fixed: momentum changes only by the window's impulse
+    net = Network(
+        positions=[(0.0, 0.0), (2.0, 0.0)],
+        velocities=[(-3.0, 0.0), (3.0, 0.0)],
+        masses=[1.0, 2.0],
+        kinds=[FREE, FREE],
+        springs=[(0, 1)],
+        rest_length=[2.0],
+        k1=[5.0],
+        k3=[100.0],
+        d1=[2.0],
+        d3=[150.0],
+    )
+    force, start, duration = 7.0, 0.00137, 0.0123
+    rec = simulate(net, 40, forces=[ForceWindow(start, duration, (force, 0.0), masses=(1,))])
+    assert rec.substeps[0] > 10 and rec.substeps[-2] < rec.substeps[0] / 2
+    p0 = np.sum(net.masses[:, None] * net.velocities, axis=0)
+    p1 = np.sum(net.masses[:, None] * rec.final.velocities, axis=0)
+    h_max = 1e-3 / rec.substeps[:-1].min()
+    assert abs(p1[0] - p0[0] - force * duration) <= force * h_max
+    assert p1[1] == pytest.approx(p0[1], abs=1e-12)
 
 
 def test_determinism_and_seeds() -> None:
@@ -254,45 +357,93 @@ def test_network_without_arm_or_inputs() -> None:
 
 
 # ------------------------------------------------------------------ instability and errors
-def test_runaway_extension_names_step_time_and_spring() -> None:
+def _stopped(fn, *args, **kwargs) -> SimulationError:
+    with pytest.raises(SimulationError) as err:
+        fn(*args, **kwargs)
+    return err.value
+
+
+def _check_partial(err: SimulationError) -> None:
+    """The partial recording holds the rows before the failure: all of step < err.step, and
+    the failing step's own row when its state passed the checks (a failure in a later substep
+    or of the bound)."""
+    rec = err.partial
+    passed = err.kind == "bound" or err.time > err.step * 1e-3 + 1e-12
+    assert rec is not None and rec.final.time == err.time
+    assert rec.rows == err.step + int(passed)
+    assert np.all(np.isfinite(rec.lengths)) and np.all(np.isfinite(rec.angles))
+    np.testing.assert_allclose(rec.time, np.arange(rec.rows) * 1e-3)
+    assert not rec.lengths.flags.writeable
+
+
+@pytest.mark.parametrize("integrator", ["semi-implicit", "adaptive"])
+def test_runaway_extension_names_step_time_and_spring(integrator: str) -> None:
     net = one_spring(k1=1.0, x0=2.0)
     blow = [ForceWindow(0.0, 10.0, (50.0, 0.0))]
-    with pytest.raises(SimulationError) as err:
-        simulate(net, 5000, config=PhysicsConfig(max_stretch=3.0), forces=blow)
-    msg = str(err.value)
+    config = PhysicsConfig(max_stretch=3.0, integrator=integrator)
+    err = _stopped(simulate, net, 5000, config=config, forces=blow, record_positions=True)
+    msg = str(err)
     assert "step" in msg and "t = " in msg and "spring 0 (masses 0-1)" in msg
     assert "runaway extension" in msg and "\n" not in msg
-    # the reported step is the first with length > 3 * rest: compare with the reference
-    with pytest.raises(SimulationError, match="runaway"):
-        simulate_reference(net, 5000, config=PhysicsConfig(max_stretch=3.0), forces=blow)
+    assert err.kind == "runaway" and err.spring == 0 and err.network is None
+    assert err.time == pytest.approx(err.step * 1e-3)
+    _check_partial(err)
+    # the last recorded length is within the limit, the next one is not
+    assert err.partial.lengths[-1, 0] <= 6.0
+    # the reported step is the first with length > 3 * rest: the reference agrees
+    ref = _stopped(simulate_reference, net, 5000, config=config, forces=blow)
+    assert (ref.kind, ref.step, ref.spring) == (err.kind, err.step, err.spring)
+    assert ref.time == pytest.approx(err.time) and ref.partial.rows == err.partial.rows
+    np.testing.assert_allclose(ref.partial.lengths, err.partial.lengths, atol=1e-10)
 
 
 def test_non_finite_state_raises() -> None:
     net = random_network(8)
-    with pytest.raises(SimulationError, match=r"non-finite state"):
-        simulate(
-            net,
-            100,
-            forces=[ForceWindow(0.0, 1.0, (1e308, 1e308))],
-            config=PhysicsConfig(max_stretch=1e300),
-        )
+    err = _stopped(
+        simulate,
+        net,
+        100,
+        forces=[ForceWindow(0.0, 1.0, (1e308, 1e308))],
+        config=PhysicsConfig(max_stretch=1e300),
+    )
+    assert "non-finite state" in str(err) and err.kind == "non-finite"
+    assert err.step == 1 and err.spring is not None and err.partial.rows == 1
 
 
 def test_cubic_damper_blow_up_is_detected() -> None:
     # an abrupt 1 rad/s start drives the explicit cubic damper unstable at dt = 1 ms
     net = random_network(9)
-    with pytest.raises(SimulationError, match=r"unstable at step \d+ \(t = "):
-        simulate(net, 2000, v_pre=(0.0, 1.0))
+    err = _stopped(simulate, net, 2000, v_pre=(0.0, 1.0), config=SEMI)
+    assert re.match(r"simulation unstable at step \d+ \(t = ", str(err))
+    assert 'use integrator = "adaptive"' in str(err)
     # smaller substeps cure the same run where the speed is moderate
-    simulate(net, 200, v_pre=(0.0, 0.3), config=PhysicsConfig(substeps=4))
+    simulate(net, 200, v_pre=(0.0, 0.3), config=SEMI.model_copy(update={"substeps": 4}))
+    # and the adaptive integrator takes the 1 rad/s start in as many substeps as it needs
+    rec = simulate(net, 2000, v_pre=(0.0, 1.0))
+    assert rec.substeps[0] > rec.substeps[1] > 4
+
+
+def test_adaptive_cap_is_the_instability_error() -> None:
+    net = random_network(9)
+    config = PhysicsConfig(max_substeps=3)
+    err = _stopped(simulate, net, 2000, v_pre=(0.0, 1.0), config=config)
+    msg = str(err)
+    assert err.kind == "bound" and err.step == 0 and err.spring is not None
+    assert "stability bound asks for" in msg and "max_substeps = 3" in msg
+    assert f"spring {err.spring} (masses" in msg and "length/s" in msg
+    # the state of the failing step passed its checks: its row is in the partial recording
+    assert err.partial.rows == 1 and err.partial.substeps[0] == 0
+    ref = _stopped(simulate_reference, net, 2000, v_pre=(0.0, 1.0), config=config)
+    assert (ref.kind, ref.step, ref.spring) == (err.kind, err.step, err.spring)
 
 
 def test_arm_blow_up_raises() -> None:
     arm_only = random_network(1, n_free=0, anchors=0)
     assert arm_only.n_springs == 0 and arm_only.count(INPUT) == 4
     config = PhysicsConfig(arm="dynamic", motor_gain=(1e9, 1e9), torque_limit=(1e300, 1e300))
-    with pytest.raises(SimulationError, match="arm's angles or joint velocities"):
-        simulate(arm_only, 3000, config=config, v_pre=(1.0, 1.0))
+    err = _stopped(simulate, arm_only, 3000, config=config, v_pre=(1.0, 1.0))
+    assert "arm's angles or joint velocities" in str(err)
+    assert err.kind == "arm" and err.spring is None and err.partial.rows == err.step
 
 
 def test_isolated_mass_blow_up_raises_at_the_end() -> None:
@@ -307,8 +458,28 @@ def test_isolated_mass_blow_up_raises_at_the_end() -> None:
         d1=[],
         d3=[],
     )
-    with pytest.raises(SimulationError, match=r"mass 0 .* non-finite"):
-        simulate(net, 10, forces=[ForceWindow(0.0, 1.0, (1e308, 0.0))])
+    err = _stopped(simulate, net, 10, forces=[ForceWindow(0.0, 1.0, (1e308, 0.0))])
+    assert re.search(r"mass 0 .* non-finite", str(err))
+    assert err.kind == "non-finite" and err.step == 10 and err.spring is None
+    assert err.partial.rows == 11 and err.time == pytest.approx(0.01)
+
+
+def test_simulation_error_fields_survive_pickling() -> None:
+    net = one_spring(k1=1.0, x0=2.0)
+    config = PhysicsConfig(max_stretch=3.0)
+    err = _stopped(simulate, net, 5000, config=config, forces=[ForceWindow(0.0, 10.0, (50.0, 0.0))])
+    again = pickle.loads(pickle.dumps(err))
+    assert isinstance(again, SimulationError) and str(again) == str(err)
+    assert (again.kind, again.step, again.time, again.spring) == (
+        err.kind,
+        err.step,
+        err.time,
+        err.spring,
+    )
+    assert np.array_equal(again.partial.lengths, err.partial.lengths)
+    # an argument error carries no fields
+    bad = _stopped(simulate, net, -1)
+    assert (bad.kind, bad.step, bad.time, bad.spring, bad.partial) == (None,) * 5
 
 
 @pytest.mark.parametrize(
@@ -354,6 +525,20 @@ def test_zero_steps_gives_the_initial_row() -> None:
 
 
 # --------------------------------------------------------------------------------- config
+def test_one_schema_whose_defaults_are_the_paper_experiment() -> None:
+    import tomllib
+
+    from lmorph.config import load_experiment
+
+    paper = tomllib.loads((ROOT / "src" / "lmorph" / "data" / "paper.toml").read_text())
+    assert PhysicsConfig.from_mapping(paper["physics"], "paper.toml") == PhysicsConfig()
+    assert load_experiment().config.physics == PhysicsConfig()
+    assert PhysicsConfig().integrator == "adaptive"
+    with pytest.raises(ValidationError):
+        PhysicsConfig().dt = 2e-3  # frozen
+    assert PhysicsConfig().to_config() == PhysicsConfig()
+
+
 def test_physics_section_maps_the_toml_table() -> None:
     cfg = PhysicsConfig.from_mapping(
         {
@@ -386,6 +571,9 @@ def test_physics_section_maps_the_toml_table() -> None:
         ({"link_masses": [1.0, 0.0]}, r"physics.link_masses: "),
         ({"joint_limits_deg": [[10, 0], [0, 1]]}, r"physics: "),
         ({"substeps": 0}, r"physics.substeps"),
+        ({"integrator": "implicit"}, r"exp.toml: physics.integrator: "),
+        ({"max_substeps": 2, "substeps": 3}, r"max_substeps \(2\) must be >= substeps \(3\)"),
+        ({"max_substeps": 0}, r"physics.max_substeps"),
     ],
 )
 def test_physics_section_errors_name_the_key(table: dict, match: str) -> None:
@@ -394,8 +582,15 @@ def test_physics_section_errors_name_the_key(table: dict, match: str) -> None:
 
 
 def test_physics_config_validates() -> None:
-    with pytest.raises(ConfigError, match="dt must be"):
+    with pytest.raises(ConfigError, match=r"^PhysicsConfig: physics.dt: .*greater than 0"):
         PhysicsConfig(dt=0.0)
-    with pytest.raises(ConfigError, match="max_stretch"):
+    with pytest.raises(ConfigError, match=r"physics\.max_stretch"):
         PhysicsConfig(max_stretch=0.5)
+    with pytest.raises(ConfigError, match=r"physics\.integrator"):
+        PhysicsConfig(integrator="rk4")
     assert PhysicsConfig(dt=1e-3, substeps=4).h == pytest.approx(2.5e-4)
+    assert PhysicsConfig(gravity=2, torque_limit=[3, 4]).gravity == (2.0, 2.0)
+    # semi-implicit needs no cap
+    assert PhysicsConfig(integrator="semi-implicit", substeps=8, max_substeps=1).substeps == 8
+    with pytest.raises(TypeError, match="PhysicsConfig"):
+        simulate(random_network(1), 10, config={"dt": 1e-3})

@@ -73,6 +73,8 @@ def test_unstable_run_exits_2_with_one_line(tmp_path: Path) -> None:
             "500",
             "--arm-velocity",
             "0,3",
+            "--integrator",
+            "semi-implicit",
             "-o",
             str(tmp_path / "x.npz"),
         ],
@@ -91,7 +93,16 @@ def test_unstable_run_exits_2_with_one_line(tmp_path: Path) -> None:
 
 
 @pytest.mark.parametrize(
-    "argv", [["--steps", "-3"], ["--arm-velocity", "1"], ["--dt", "0"], ["--arm", "wobbly"]]
+    "argv",
+    [
+        ["--steps", "-3"],
+        ["--arm-velocity", "1"],
+        ["--dt", "0"],
+        ["--arm", "wobbly"],
+        ["--integrator", "rk4"],
+        ["--substeps", "0"],
+        ["--max-substeps", "0"],
+    ],
 )
 def test_bad_options_exit_2(tmp_path: Path, argv: list[str]) -> None:
     path = tmp_path / "net.json"
@@ -99,6 +110,17 @@ def test_bad_options_exit_2(tmp_path: Path, argv: list[str]) -> None:
     with pytest.raises(SystemExit) as exc:
         main(["simulate", str(path), *argv])
     assert exc.value.code == 2
+
+
+def test_out_of_range_dt_and_inconsistent_substeps_exit_2(
+    tmp_path: Path, capsys: pytest.CaptureFixture
+) -> None:
+    path = tmp_path / "net.json"
+    random_network(4).save(path)
+    assert main(["simulate", str(path), "--dt", "2"]) == 2
+    assert "physics.dt" in capsys.readouterr().err
+    assert main(["simulate", str(path), "--substeps", "8", "--max-substeps", "4"]) == 2
+    assert "max_substeps (4) must be >= substeps (8)" in capsys.readouterr().err
 
 
 def test_missing_network_file(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
@@ -125,10 +147,22 @@ def test_bench_quick_json() -> None:
     )
     rows = json.loads(proc.stdout)["rows"]
     impls = {r["impl"] for r in rows}
-    assert {"kernel", "batch", "numpy", "floor"} <= impls
-    assert {r["springs"] for r in rows} == {20, 50, 100, 200}
-    assert all(r["ns_per_spring_update"] > 0 for r in rows)
-    assert {r["threads"] for r in rows if r["impl"] == "batch"} == {1, 2}
+    assert {"kernel", "batch", "numpy", "floor", "experiment"} <= impls
+    timed = [r for r in rows if r["impl"] != "experiment"]
+    assert {r["springs"] for r in timed} == {20, 50, 100, 200}
+    assert all(r["ns_per_spring_update"] > 0 for r in timed)
+    assert {r["threads"] for r in timed if r["impl"] == "batch"} == {1, 2}
+    assert {r["integrator"] for r in timed if r["impl"] == "kernel"} == {
+        "adaptive",
+        "semi-implicit",
+    }
+    exp = [r for r in rows if r["impl"] == "experiment"]
+    assert {r["integrator"] for r in exp} == {"adaptive", "semi-implicit", "implicit"}
+    for r in exp:
+        assert set(r) >= {"integrator", "substeps_mean", "s_per_simulated_s", "max_error"}
+        assert r["s_per_simulated_s"] > 0 and r["substeps_mean"] >= 1
+    adaptive = next(r for r in exp if r["integrator"] == "adaptive")
+    assert 0 < adaptive["max_error"] < 2e-3
 
 
 def test_ramp_reaches_the_velocity_smoothly_and_sudden_starts_point_to_it(
@@ -138,14 +172,20 @@ def test_ramp_reaches_the_velocity_smoothly_and_sudden_starts_point_to_it(
     net_path = tmp_path / "net.json"
     assert main(["grow", str(path), "-o", str(net_path)]) == 0
     out = tmp_path / "out.npz"
-    # a sudden 0.5 rad/s start: the cubic damper blows up at dt = 1 ms; the error says what helps
-    assert (
-        main(
-            ["simulate", str(net_path), "--steps", "500", "--arm-velocity", "0.5,0", "-o", str(out)]
-        )
-        == 2
+    # a sudden 0.5 rad/s start: at a fixed step the cubic damper blows up at dt = 1 ms; the
+    # error says what helps
+    sudden = ["simulate", str(net_path), "--steps", "500", "--arm-velocity", "0.5,0"]
+    assert main([*sudden, "--integrator", "semi-implicit", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "--ramp" in err and 'integrator = "adaptive"' in err and not out.exists()
+    # the adaptive integrator (the default) takes it
+    assert main([*sudden, "-o", str(out)]) == 0
+    assert "adaptive" in capsys.readouterr().out
+    data = np.load(out)
+    np.testing.assert_allclose(
+        data["angles"][:, 0] - data["angles"][0, 0], 0.5 * data["time"], rtol=0, atol=1e-12
     )
-    assert "--ramp" in capsys.readouterr().err and not out.exists()
+    out.unlink()
     assert (
         main(
             [

@@ -30,7 +30,7 @@ from lmorph.errors import ConfigError
 from lmorph.growth import ArmSection, GrowthFile, GrowthSection, parse_growth_tables
 from lmorph.growth.config import clean_validation_error
 from lmorph.lsystem import Grammar
-from lmorph.physics import PhysicsSection
+from lmorph.physics import PhysicsConfig
 from lmorph.seeds import MAX_SEED
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
@@ -50,7 +50,7 @@ class ExperimentConfig(BaseModel):
     lsystem: dict[str, Any]
     arm: ArmSection = ArmSection()
     growth: GrowthSection = GrowthSection()
-    physics: PhysicsSection = PhysicsSection()
+    physics: PhysicsConfig = PhysicsConfig()
     trajectory: TrajectorySection = TrajectorySection()
     learning: LearningSection = LearningSection()
     exploitation: ExploitationSection = ExploitationSection()

@@ -8,6 +8,11 @@ ordinary Python exceptions.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from lmorph.physics.data import Recording
+
 
 class LmorphError(Exception):
     """Base class of all user-facing errors. ``str(err)`` is the complete message."""
@@ -26,7 +31,57 @@ class GrowthError(LmorphError):
 
 
 class SimulationError(LmorphError):
-    """A simulation cannot run or became unstable (NaN, infinity, runaway extension)."""
+    """A simulation cannot run or became unstable (NaN, infinity, runaway extension).
+
+    For a run that stopped, the fields say where and why (all None for bad arguments):
+
+    Attributes:
+        kind: ``"runaway"`` (a spring longer than its largest allowed length),
+            ``"non-finite"`` (a length or a final mass state is NaN or infinite), ``"arm"``
+            (the arm's angles or joint velocities are not finite) or ``"bound"`` (the adaptive
+            integrator's stability bound asks for more than ``max_substeps`` substeps).
+        step: the step in which the run stopped (0 = the first step of this run).
+        time: the simulation time at which it stopped, s.
+        spring: the offending spring's index, or None (arm, a mass).
+        network: in a batch, the network's index.
+        partial: the recording up to the failure: every recorded row whose state passed the
+            checks, ``final`` being the state in which the run stopped (it may be non-finite).
+    """
+
+    def __init__(
+        self,
+        message: str,
+        *,
+        kind: str | None = None,
+        step: int | None = None,
+        time: float | None = None,
+        spring: int | None = None,
+        network: int | None = None,
+        partial: Recording | None = None,
+    ) -> None:
+        super().__init__(message)
+        self.kind = kind
+        self.step = step
+        self.time = time
+        self.spring = spring
+        self.network = network
+        self.partial = partial
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        # keyword fields survive pickling (process executors)
+        fields = {
+            "kind": self.kind,
+            "step": self.step,
+            "time": self.time,
+            "spring": self.spring,
+            "network": self.network,
+            "partial": self.partial,
+        }
+        return (_rebuild_simulation_error, (str(self), fields))
+
+
+def _rebuild_simulation_error(message: str, fields: dict[str, Any]) -> SimulationError:
+    return SimulationError(message, **fields)
 
 
 class TrajectoryError(LmorphError):

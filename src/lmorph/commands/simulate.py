@@ -13,6 +13,15 @@ from lmorph.errors import SimulationError
 from lmorph.network import Network
 from lmorph.physics import PhysicsConfig, simulate
 
+_DEFAULT = PhysicsConfig()
+
+
+def _at_least_one(text: str) -> int:
+    value = _positive_int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be >= 1, got {value}")
+    return value
+
 
 def _positive_int(text: str) -> int:
     try:
@@ -48,8 +57,9 @@ def velocity_table(velocity: tuple[float, float], steps: int, dt: float, ramp: f
     """Joint velocities (steps, 2): ``velocity`` reached along a smoothstep over ``ramp`` s.
 
     ``ramp = 0`` gives the constant velocity from the first step. A servo that jumps to speed
-    in one step gives the free masses an impulse that the cubic damper cannot absorb at the
-    default dt (docs/physics.md, "Stability"); a ramp of a second avoids it.
+    in one step gives the free masses an impulse; the adaptive integrator takes it in as many
+    substeps as it needs, the semi-implicit one at a fixed step may blow up (docs/physics.md,
+    "Stability"), which a ramp of a second avoids.
     """
     t = np.arange(steps) * dt
     s = np.ones(steps) if ramp <= 0 else np.clip(t / ramp, 0.0, 1.0)
@@ -78,7 +88,8 @@ def register(subparsers: argparse._SubParsersAction) -> None:
             "velocities. The .npz holds time (rows,), lengths (rows, springs), positions "
             "(rows, masses, 2), effector (rows, 2), angles (rows, 2, radians) and omega "
             "(rows, 2, rad/s); row 0 is t = 0, row i the state after i steps (N steps give "
-            "N + 1 rows). An unstable run exits with code 2."
+            "N + 1 rows). The integrator, substeps and dt are those of the [physics] table "
+            "(docs/physics.md). An unstable run exits with code 2."
         ),
     )
     p.add_argument("network", type=Path, help="network JSON file")
@@ -88,14 +99,29 @@ def register(subparsers: argparse._SubParsersAction) -> None:
     p.add_argument(
         "--dt",
         type=_positive_float,
-        default=PhysicsConfig.dt,
-        help=f"step in seconds (default {PhysicsConfig.dt:g})",
+        default=_DEFAULT.dt,
+        help=f"step in seconds (default {_DEFAULT.dt:g})",
+    )
+    p.add_argument(
+        "--integrator",
+        choices=("adaptive", "semi-implicit"),
+        default=_DEFAULT.integrator,
+        help=f"adaptive: as many substeps per step as the stability bound asks for; "
+        f"semi-implicit: exactly --substeps (default {_DEFAULT.integrator})",
     )
     p.add_argument(
         "--substeps",
-        type=_positive_int,
-        default=1,
-        help="integration substeps per step (default 1)",
+        type=_at_least_one,
+        default=_DEFAULT.substeps,
+        help=f"semi-implicit: substeps per step; adaptive: the fewest (default "
+        f"{_DEFAULT.substeps})",
+    )
+    p.add_argument(
+        "--max-substeps",
+        type=_at_least_one,
+        default=_DEFAULT.max_substeps,
+        help=f"adaptive: the most substeps per step; more is an instability error (default "
+        f"{_DEFAULT.max_substeps})",
     )
     p.add_argument(
         "--arm-velocity",
@@ -130,10 +156,14 @@ def register(subparsers: argparse._SubParsersAction) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
-    if args.substeps < 1:
-        raise SimulationError("--substeps must be >= 1")
     network = Network.load(args.network)
-    config = PhysicsConfig(dt=args.dt, substeps=args.substeps, arm=args.arm)
+    config = PhysicsConfig(
+        dt=args.dt,
+        integrator=args.integrator,
+        substeps=args.substeps,
+        max_substeps=args.max_substeps,
+        arm=args.arm,
+    )
     v_pre = velocity_table(args.arm_velocity, args.steps, args.dt, args.ramp)
     try:
         rec = simulate(network, args.steps, config=config, v_pre=v_pre, record_positions=True)
@@ -161,7 +191,8 @@ def run(args: argparse.Namespace) -> int:
         raise SimulationError(f"{out}: cannot write: {exc.strerror}") from None
     print(
         f"simulated {args.steps} steps ({args.steps * args.dt:g} s) of {network.n_masses} "
-        f"masses and {network.n_springs} springs ({args.arm} arm): {out} "
+        f"masses and {network.n_springs} springs ({args.arm} arm, {args.integrator}, "
+        f"{rec.substeps_total / max(args.steps, 1):.3g} substeps per step): {out} "
         f"({rec.rows} rows)"
     )
     return 0

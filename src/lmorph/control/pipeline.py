@@ -101,7 +101,8 @@ class ControlResult:
         trajectory: the target path.
         training: the training run's Recording; train_guidance: its guided motion.
         fit: the fitted readout and its NRMSE; readout: the physics Readout.
-        exploitation: the exploitation run's Recording (None when it diverged);
+        exploitation: the exploitation run's Recording (when it diverged, the recording up
+            to the failure, from the SimulationError);
             time = ``exploitation.time − t_offset`` is the exploitation clock (t = 0 at the fade).
         guidance: the exploitation's guided motion; lam: (steps,) the fade table.
         target: (rows, 2) time-aligned target positions of the exploitation rows.
@@ -290,14 +291,12 @@ def run_control(
     try:
         rec_e = simulate(network, n_exp, v_pre=ge.v_pre, lam=lam, seed=s_sensor, **sim_kw)
     except SimulationError as exc:
-        # the closed loop diverged: report it as lost control and rerun up to just before the
-        # failing step (same inputs and noise stream, so the same trajectory), for the metrics
-        fail = _failure_step(exc, n_exp)
-        diverged = ((fail * dt) - t_offset, str(exc))
-        keep = max(fail - 2, 1)
-        rec_e = simulate(
-            network, keep, v_pre=ge.v_pre[:keep], lam=lam[:keep], seed=s_sensor, **sim_kw
-        )
+        # the closed loop ran away: report it as lost control, measured on the recording up
+        # to the failure that the error carries
+        if exc.partial is None or exc.time is None:
+            raise
+        rec_e = exc.partial
+        diverged = (exc.time - t_offset, str(exc))
     time = np.asarray(rec_e.time) - t_offset
     eff = np.asarray(rec_e.effector)
     path_t0 = float(ge.path_t0) - t_offset
@@ -352,14 +351,6 @@ def run_control(
         target=target,
         metrics=metrics,
     )
-
-
-def _failure_step(exc: Exception, n: int) -> int:
-    """The step named in a SimulationError ('... step 12345 ...'), else the run's length."""
-    import re
-
-    mt = re.search(r"step\s+(\d+)", str(exc))
-    return min(int(mt.group(1)), n) if mt else n
 
 
 @dataclass(frozen=True)

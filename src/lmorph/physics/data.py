@@ -126,6 +126,9 @@ class Recording:
         torque: (rows, 2) dynamic mode: motor torques applied during the step after row i
             (mean over substeps; last row: the torque the final state would get); else None.
         final: the state after the last step.
+        substeps: (rows,) int, the substeps of the step after row i (0 on the last row).
+        substeps_total: substeps taken over all steps of the run (their mean is
+            ``substeps_total / steps``).
 
     Arrays are read-only. A recording made with :class:`RecordingBuffers` holds views into
     them, valid until those buffers are used again (copy what you keep).
@@ -140,6 +143,8 @@ class Recording:
     positions: FloatArray | None
     final: State
     torque: FloatArray | None = None
+    substeps: NDArray[np.int64] | None = None
+    substeps_total: int = 0
 
     @property
     def rows(self) -> int:

@@ -7,21 +7,8 @@ allocates inside the time loop, and nothing returns to Python per step. The help
 inlined into the loop at Numba IR level (``inline="always"``): a call boundary per step costs
 about 40 ns, which matters for small networks.
 
-Parameter vectors (see :mod:`lmorph.physics.simulate` for how they are filled):
-
-``fpar`` (float64, :data:`NF`):
-    0 h (substep, s) · 1 L1 · 2 L2 · 3 shoulder x · 4 shoulder y ·
-    5 A1 (link 1 inertia about the shoulder, inputs included) · 6 A2 (link 2 about the elbow) ·
-    7 M2 (link 2 total mass) · 8, 9 S1 (link 1 first moment of mass, link frame) · 10, 11 S2 ·
-    12, 13 motor gains · 14, 15 torque limits · 16, 17 gravity · 18..21 joint limits
-    (lo1, hi1, lo2, hi2, rad; ±inf when none) · 22 sensor noise sigma ·
-    23 motor model (0 ideal velocity motor, 1 proportional with the gains)
-``ipar`` (int64, :data:`NI`):
-    0 steps · 1 substeps · 2 record_every · 3 has_arm · 4 dynamic · 5 record_positions ·
-    6 v_pre row stride (0 or 1) · 7 lam row stride (0 or 1)
-``status`` (float64, 5), written by the kernel:
-    0 code (0 ok, 1 non-finite length, 2 runaway extension, 3 arm state not finite) ·
-    1 step · 2 spring · 3 substep · 4 the offending length
+The packed arrays (``fpar``, ``ipar``, ``status``, ``spar``, ``tmp``, ``isp`` and the arm
+record) are laid out by :mod:`lmorph.physics.layout`, and read here by its names only.
 """
 
 from __future__ import annotations
@@ -29,12 +16,18 @@ from __future__ import annotations
 import numpy as np
 from numba import njit, prange
 
-NF = 24
-NI = 8
-OK, NONFINITE, RUNAWAY, ARM_NONFINITE = 0, 1, 2, 3
+from lmorph.physics import layout as L
 
-# Columns of the per-row arm record (rows, ARM_COLS).
-ARM_COLS = 10  # effector x, y · angles 1, 2 · omega 1, 2 · command 1, 2 · torque 1, 2
+# Numba's cache keys on this file only: a changed layout must change this file (docs in layout).
+_LAYOUT = 2844826154
+if L.FINGERPRINT != _LAYOUT:
+    raise ImportError(
+        f"lmorph.physics.layout changed (fingerprint {L.FINGERPRINT}): set _LAYOUT = "
+        f"{L.FINGERPRINT} in {__file__}, which also invalidates Numba's cached kernels"
+    )
+
+# the quick stability test skips the command's correction while every load is below this
+_TIGHT = 1.9
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -74,40 +67,43 @@ def _springs(sw, fr, sidx, spar, lens, row, tmp) -> int:
 
     F = k3·D³ + k1·D + d3·v³ + d1·v along the unit vector a→b: +F on a, −F on b. Three
     passes so that the middle one (square root, division, force law) vectorises: gather the
-    end differences into ``tmp`` (4, s), compute, scatter-add in spring order. ``sw`` (6, n)
-    is the state as struct of arrays (rows x, y, vx, vy, then gravity x, y) and ``fr`` (2, n)
-    the forces (rows fx, fy); ``sidx`` (2, s) holds the ends a, b (uint32: unsigned indices
-    need no negative-index wraparound, which halves the integer work of the gather and the
-    scatter); ``spar`` (6, s) rest length, k1, k3, d1, d3 and the largest length.
+    end differences into ``tmp``, compute, scatter-add in spring order (written out, not as
+    helpers, and with the spring count read once: both cost tens of ns per step). ``sw``
+    (6, n) is the state as struct of arrays (rows x, y, vx, vy, then gravity x, y) and ``fr``
+    (2, n) the forces (rows fx, fy); ``sidx`` (2, s) holds the ends a, b (uint32: unsigned
+    indices need no negative-index wraparound, which halves the integer work of the gather and
+    the scatter); ``spar`` (NSPAR, s) the spring parameters (:mod:`lmorph.physics.layout`).
     """
     ns = sidx.shape[1]
     for j in range(ns):
         a = sidx[0, j]
         b = sidx[1, j]
-        tmp[0, j] = sw[0, b] - sw[0, a]
-        tmp[1, j] = sw[1, b] - sw[1, a]
-        tmp[2, j] = sw[2, b] - sw[2, a]
-        tmp[3, j] = sw[3, b] - sw[3, a]
+        tmp[L.TMP_X, j] = sw[0, b] - sw[0, a]
+        tmp[L.TMP_Y, j] = sw[1, b] - sw[1, a]
+        tmp[L.TMP_VX, j] = sw[2, b] - sw[2, a]
+        tmp[L.TMP_VY, j] = sw[3, b] - sw[3, a]
     ok = True
     for j in range(ns):
-        dx = tmp[0, j]
-        dy = tmp[1, j]
+        dx = tmp[L.TMP_X, j]
+        dy = tmp[L.TMP_Y, j]
         length = np.sqrt(dx * dx + dy * dy)
         inv = 1.0 / length
         ux = dx * inv
         uy = dy * inv
-        dl = length - spar[0, j]
-        v = tmp[2, j] * ux + tmp[3, j] * uy
-        ff = (spar[2, j] * dl * dl + spar[1, j]) * dl + (spar[4, j] * v * v + spar[3, j]) * v
-        tmp[0, j] = ff * ux
-        tmp[1, j] = ff * uy
+        dl = length - spar[L.REST, j]
+        v = tmp[L.TMP_VX, j] * ux + tmp[L.TMP_VY, j] * uy
+        ff = (spar[L.K3, j] * dl * dl + spar[L.K1, j]) * dl + (
+            spar[L.D3, j] * v * v + spar[L.D1, j]
+        ) * v
+        tmp[L.TMP_X, j] = ff * ux
+        tmp[L.TMP_Y, j] = ff * uy
         lens[row, j] = length
-        ok &= length <= spar[5, j]
+        ok &= length <= spar[L.MAXLEN, j]
     for j in range(ns):
         a = sidx[0, j]
         b = sidx[1, j]
-        fxj = tmp[0, j]
-        fyj = tmp[1, j]
+        fxj = tmp[L.TMP_X, j]
+        fyj = tmp[L.TMP_Y, j]
         fr[0, a] += fxj
         fr[1, a] += fyj
         fr[0, b] -= fxj
@@ -115,9 +111,124 @@ def _springs(sw, fr, sidx, spar, lens, row, tmp) -> int:
     if ok:
         return -1
     for j in range(ns):
-        if not (lens[row, j] <= spar[5, j]):
+        if not (lens[row, j] <= spar[L.MAXLEN, j]):
             return j
     return -1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _springs_bound(sw, fr, sidx, spar, lens, row, tmp, hh, h2):
+    """:func:`_springs` (the same arithmetic, so the same forces bit for bit) that also computes
+    each spring's stability load at the substep H (``hh`` = H², ``h2`` = 2·H),
+    ``e = ((k1 + 3·k3·Δ²)·H² + (d1 + 3·d3·v²)·2H)·DEG`` (the terms of the semi-implicit
+    stability condition ``(ω·H)² + 2·c·H < 4`` with the spring's tangent stiffness and
+    damping, times the larger weighted degree of its free ends), keeps v, the unit vector and
+    e in ``tmp`` and returns (first bad spring or -1, whether every ``e < 4``, whether every
+    ``e < _TIGHT``). ``e < 4`` bounds each free mass's block-Gershgorin row sum
+    ``Σ_j e_j·w_aj <= max_j e_j·Σ_j w_aj``: within it, the state is within the bound."""
+    ns = sidx.shape[1]
+    for j in range(ns):
+        a = sidx[0, j]
+        b = sidx[1, j]
+        tmp[L.TMP_X, j] = sw[0, b] - sw[0, a]
+        tmp[L.TMP_Y, j] = sw[1, b] - sw[1, a]
+        tmp[L.TMP_VX, j] = sw[2, b] - sw[2, a]
+        tmp[L.TMP_VY, j] = sw[3, b] - sw[3, a]
+    ok = True
+    within = True
+    tight = True
+    for j in range(ns):
+        dx = tmp[L.TMP_X, j]
+        dy = tmp[L.TMP_Y, j]
+        length = np.sqrt(dx * dx + dy * dy)
+        inv = 1.0 / length
+        ux = dx * inv
+        uy = dy * inv
+        dl = length - spar[L.REST, j]
+        v = tmp[L.TMP_VX, j] * ux + tmp[L.TMP_VY, j] * uy
+        ff = (spar[L.K3, j] * dl * dl + spar[L.K1, j]) * dl + (
+            spar[L.D3, j] * v * v + spar[L.D1, j]
+        ) * v
+        tmp[L.TMP_X, j] = ff * ux
+        tmp[L.TMP_Y, j] = ff * uy
+        tmp[L.TMP_V, j] = v
+        tmp[L.TMP_UX, j] = ux
+        tmp[L.TMP_UY, j] = uy
+        e = (
+            (spar[L.K1, j] + 3.0 * spar[L.K3, j] * dl * dl) * hh
+            + (spar[L.D1, j] + 3.0 * spar[L.D3, j] * v * v) * h2
+        ) * spar[L.DEG, j]
+        tmp[L.TMP_E, j] = e
+        within &= e < 4.0
+        tight &= e < _TIGHT
+        lens[row, j] = length
+        ok &= length <= spar[L.MAXLEN, j]
+    for j in range(ns):
+        a = sidx[0, j]
+        b = sidx[1, j]
+        fxj = tmp[L.TMP_X, j]
+        fyj = tmp[L.TMP_Y, j]
+        fr[0, a] += fxj
+        fr[1, a] += fyj
+        fr[0, b] -= fxj
+        fr[1, b] -= fyj
+    if ok:
+        return -1, within, tight
+    for j in range(ns):
+        if not (lens[row, j] <= spar[L.MAXLEN, j]):
+            return j, within, tight
+    return -1, within, tight
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _bound_h(kq: float, cq: float) -> float:
+    """The largest stable step of semi-implicit Euler for a mode with stiffness rate ``kq``
+    (ω², 1/s²) and damping rate ``cq`` (1/s): the root of (ω·h)² + 2·c·h = 4 (NaN → 0)."""
+    h = 4.0 / (cq + np.sqrt(cq * cq + 4.0 * kq))
+    return h if h == h else 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _gershgorin(spar, sidx, lens, lr, tmp, load, invm):
+    """The stability bound of this state: the largest stable substep, s, over the free masses'
+    block-Gershgorin rows ``K_a = Σ_j (k1 + 3·k3·Δ²)·w_aj`` and ``C_a = Σ_j (d1 + 3·d3·v²)·w_aj``
+    (v from ``tmp[TMP_V]``), and the spring that loads the binding mass most with its speed.
+    Uses ``load`` (2, n) as scratch and leaves it cleared."""
+    ns = sidx.shape[1]
+    for j in range(ns):
+        a = sidx[0, j]
+        b = sidx[1, j]
+        dl = lens[lr, j] - spar[L.REST, j]
+        v = tmp[L.TMP_V, j]
+        ke = spar[L.K1, j] + 3.0 * spar[L.K3, j] * dl * dl
+        ce = spar[L.D1, j] + 3.0 * spar[L.D3, j] * v * v
+        load[0, a] += ke * spar[L.WA, j]
+        load[1, a] += ce * spar[L.WA, j]
+        load[0, b] += ke * spar[L.WB, j]
+        load[1, b] += ce * spar[L.WB, j]
+    hmin = np.inf
+    mb = -1
+    for m in range(load.shape[1]):
+        if invm[m] > 0.0:
+            hb = _bound_h(load[0, m], load[1, m])
+            if hb < hmin:
+                hmin = hb
+                mb = m
+        load[0, m] = 0.0
+        load[1, m] = 0.0
+    jb = -1
+    best = -1.0
+    for j in range(ns):
+        a = sidx[0, j]
+        b = sidx[1, j]
+        w = spar[L.WA, j] if a == mb else (spar[L.WB, j] if b == mb else -1.0)
+        v = tmp[L.TMP_V, j]
+        c = (spar[L.D1, j] + 3.0 * spar[L.D3, j] * v * v) * w
+        if w >= 0.0 and not (c <= best):
+            best = c
+            jb = j
+    speed = abs(tmp[L.TMP_V, jb]) if jb >= 0 else 0.0
+    return hmin, jb, speed
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -144,10 +255,10 @@ def _place(sw, in_idx, in_seg, in_al, in_off, q1, q2, w1, w2, fpar):
 
     Returns (elbow x, elbow y, effector x, effector y, cos t1, sin t1, cos t12, sin t12).
     """
-    l1 = fpar[1]
-    l2 = fpar[2]
-    sx = fpar[3]
-    sy = fpar[4]
+    l1 = fpar[L.L1]
+    l2 = fpar[L.L2]
+    sx = fpar[L.SHOULDER_X]
+    sy = fpar[L.SHOULDER_Y]
     c1 = np.cos(q1)
     s1 = np.sin(q1)
     q12 = q1 + q2
@@ -186,21 +297,20 @@ def _motor(cmd, w, gain, limit) -> float:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _dynamic(fr, sw, in_idx, in_seg, w1, w2, cmd1, cmd2, ex, ey, c1, s1, c12, s12, fpar):
-    """One semi-implicit Euler velocity update of the two-link arm.
+def _dynamic(fr, sw, in_idx, in_seg, w1, w2, cmd1, cmd2, ex, ey, c1, s1, c12, s12, fpar, h):
+    """One semi-implicit Euler velocity update of the two-link arm over a substep ``h``.
 
     M(q)·dω/dt = τ_motor + Σ_inputs J_pᵀ F_p + τ_gravity − c(q, ω), with the input masses lumped
     into the links (A, M2, S in ``fpar``). Returns (ω1, ω2, τ1, τ2).
     """
-    h = fpar[0]
-    l1 = fpar[1]
-    sx = fpar[3]
-    sy = fpar[4]
-    a1 = fpar[5]
-    a2 = fpar[6]
-    m2 = fpar[7]
-    gx = fpar[16]
-    gy = fpar[17]
+    l1 = fpar[L.L1]
+    sx = fpar[L.SHOULDER_X]
+    sy = fpar[L.SHOULDER_Y]
+    a1 = fpar[L.A1]
+    a2 = fpar[L.A2]
+    m2 = fpar[L.M2]
+    gx = fpar[L.GRAVITY_X]
+    gy = fpar[L.GRAVITY_Y]
     q1f = 0.0
     q2f = 0.0
     for p in range(in_idx.shape[0]):
@@ -211,30 +321,30 @@ def _dynamic(fr, sw, in_idx, in_seg, w1, w2, cmd1, cmd2, ex, ey, c1, s1, c12, s1
         if in_seg[p] == 1:
             q2f += (sw[0, m] - ex) * ffy - (sw[1, m] - ey) * ffx
     # gravity on the links (first moments of mass rotated into the world frame)
-    r1x = c1 * fpar[8] - s1 * fpar[9]
-    r1y = s1 * fpar[8] + c1 * fpar[9]
-    r2x = c12 * fpar[10] - s12 * fpar[11]
-    r2y = s12 * fpar[10] + c12 * fpar[11]
+    r1x = c1 * fpar[L.S1X] - s1 * fpar[L.S1Y]
+    r1y = s1 * fpar[L.S1X] + c1 * fpar[L.S1Y]
+    r2x = c12 * fpar[L.S2X] - s12 * fpar[L.S2Y]
+    r2y = s12 * fpar[L.S2X] + c12 * fpar[L.S2Y]
     ax = r2x + m2 * (ex - sx)
     ay = r2y + m2 * (ey - sy)
     q1f += (r1x * gy - r1y * gx) + (ax * gy - ay * gx)
     q2f += r2x * gy - r2y * gx
     ct2 = c12 * c1 + s12 * s1
     st2 = s12 * c1 - c12 * s1
-    hm = l1 * (fpar[10] * ct2 - fpar[11] * st2)
-    beta = l1 * (-fpar[10] * st2 - fpar[11] * ct2)
+    hm = l1 * (fpar[L.S2X] * ct2 - fpar[L.S2Y] * st2)
+    beta = l1 * (-fpar[L.S2X] * st2 - fpar[L.S2Y] * ct2)
     m11 = a1 + a2 + m2 * l1 * l1 + 2.0 * hm
     m12 = a2 + hm
     m22 = a2
     r1 = q1f - beta * w2 * (2.0 * w1 + w2)
     r2 = q2f + beta * w1 * w1
-    lim1 = fpar[14]
-    lim2 = fpar[15]
-    if fpar[23] != 0.0:
-        t1 = _motor(cmd1, w1, fpar[12], lim1)
-        t2 = _motor(cmd2, w2, fpar[13], lim2)
+    lim1 = fpar[L.TORQUE1]
+    lim2 = fpar[L.TORQUE2]
+    if fpar[L.MOTOR] != 0.0:
+        t1 = _motor(cmd1, w1, fpar[L.GAIN1], lim1)
+        t2 = _motor(cmd2, w2, fpar[L.GAIN2], lim2)
     else:
-        # the torques that reach the command in this step, within the limits
+        # the torques that reach the command in this substep, within the limits
         g1 = (cmd1 - w1) / h
         g2 = (cmd2 - w2) / h
         t1 = m11 * g1 + m12 * g2 - r1
@@ -268,11 +378,14 @@ def run_network(
     in_seg,
     in_al,
     in_off,
+    isp,
+    ispw,
     vpre,
     lam,
     wout,
     bout,
     win_k,
+    win_s,
     win_f,
     win_ptr,
     win_idx,
@@ -287,44 +400,63 @@ def run_network(
     rec_pos,
     f,
     tmp,
+    vin,
     status,
 ) -> None:
-    """Simulate one network for ``ipar[0]`` steps; ``st`` and ``qw`` are updated in place.
+    """Simulate one network for ``ipar[STEPS]`` steps; ``st`` and ``qw`` are updated in place.
 
     Shapes: st (n, 4) = x, y, vx, vy; invm (n,); grav, f (n, 2) (st and f C-contiguous);
-    sidx (2, s) spring ends (uint32);
-    spar (6, s) rest length, k1, k3, d1, d3, largest length; tmp (4, s); in_* (k,);
+    sidx (2, s) spring ends (uint32); spar (NSPAR, s); tmp (NTMP, s) scratch; in_* (k,) the
+    inputs; isp (2, m) and ispw (2, m) the springs between an input and a free mass;
+    vin (2, k) scratch;
     qw (4,) = angles, omega; vpre (m, 2); lam (m,); wout (2, s); bout (2,);
-    win_k (w, 2) substep ranges [k0, k1); win_f (w, 2); win_ptr (w + 1,);
+    force windows: win_k (w, 2) substep ranges [k0, k1) (semi-implicit), win_s (w, 2) the
+    window in steps from the run's start (adaptive: substep k of n in step i is on while
+    ``s0 <= i + k/n < s1``, within 1e-9 of a substep), win_f (w, 2) the force, win_ptr (w + 1,)
+    and win_idx the masses;
     sig (steps or 1,) the per-step input signal u, sig_idx (k,) the masses it drives and
     sig_w (k, 2) their weights: force ``sig_w[p]·u[i]`` on mass ``sig_idx[p]`` during step i
     (k = 0: no input);
     rec_len (rows + 1, s) (the last row is scratch for unrecorded steps);
-    rec_arm (rows, ARM_COLS); rec_pos (rows or 0, n, 2); f (n, 2) and tmp (4, s) scratch
-    (their contents on return are unspecified); status (5,).
+    rec_arm (rows, ARM_COLS); rec_pos (rows or 0, n, 2); f (n, 2) scratch;
+    status (NS,). Layout of fpar, ipar, spar, tmp, isp, status and rec_arm:
+    :mod:`lmorph.physics.layout`.
     """
-    steps = ipar[0]
-    nsub = ipar[1]
-    every = ipar[2]
-    has_arm = ipar[3] != 0
-    dyn = ipar[4] != 0
-    rpos = ipar[5] != 0
-    vst = ipar[6]
-    lst = ipar[7]
-    h = fpar[0]
-    lo1 = fpar[18]
-    hi1 = fpar[19]
-    lo2 = fpar[20]
-    hi2 = fpar[21]
-    sigma = fpar[22]
+    steps = ipar[L.STEPS]
+    nmin = ipar[L.SUBSTEPS]
+    every = ipar[L.RECORD_EVERY]
+    has_arm = ipar[L.HAS_ARM] != 0
+    dyn = ipar[L.DYNAMIC] != 0
+    rpos = ipar[L.RECORD_POSITIONS] != 0
+    vst = ipar[L.VPRE_STRIDE]
+    lst = ipar[L.LAM_STRIDE]
+    adaptive = ipar[L.INTEGRATOR] == L.ADAPTIVE
+    cap = ipar[L.MAX_SUBSTEPS]
+    dt = fpar[L.DT]
+    safety = fpar[L.SAFETY]
+    # the stability load is tested at the longest substep allowed, H = dt / (substeps·safety)
+    hmax = dt / (nmin * safety)
+    hh = hmax * hmax
+    h2 = 2.0 * hmax
+    hfix = dt / nmin
+    reach = fpar[L.REACH]
+    iload = fpar[L.INPUT_LOAD]
+    lo1 = fpar[L.LO1]
+    hi1 = fpar[L.HI1]
+    lo2 = fpar[L.LO2]
+    hi2 = fpar[L.HI2]
+    sigma = fpar[L.SENSOR_NOISE]
     n = st.shape[0]
     ns = sidx.shape[1]
     nwin = win_k.shape[0]
     nsig = sig_idx.shape[0]
+    nin = in_idx.shape[0]
+    nisp = isp.shape[1]
     # Inside the loop the state is a struct of arrays, sw (6, n): x, y, vx, vy, gravity x, y
     # (allocated once per call, copied back to st at the end), and f is used as fr (2, n): fx,
     # fy. The mass update then vectorises; the gather and scatter cost the same as with (n, 4).
     sw = np.empty((6, n))
+    load = np.zeros((2, n))
     for i in range(n):
         for c in range(4):
             sw[c, i] = st[i, c]
@@ -338,8 +470,9 @@ def run_network(
     for i in range(n):
         fr[0, i] = 0.0
         fr[1, i] = 0.0
-    for c in range(5):
+    for c in range(status.shape[0]):
         status[c] = 0.0
+    status[L.SPRING] = -1.0
     ex = ey = fxe = fye = c1 = s1 = c12 = s12 = 0.0
     if has_arm:
         ex, ey, fxe, fye, c1, s1, c12, s12 = _place(
@@ -349,18 +482,25 @@ def run_network(
     scratch = rec_len.shape[0] - 1
     row = 0
     count = 0
+    nsub = nmin
+    total = 0
+    most = 0
     for i in range(steps + 1):
         rec = count == 0
         lr = row if rec else scratch
-        bad = _springs(sw, fr, sidx, spar, rec_len, lr, tmp)
+        if adaptive:
+            bad, within, tight = _springs_bound(sw, fr, sidx, spar, rec_len, lr, tmp, hh, h2)
+        else:
+            bad = _springs(sw, fr, sidx, spar, rec_len, lr, tmp)
         if bad >= 0 or not (abs(w1) + abs(w2) + abs(q1) + abs(q2) < np.inf):
-            status[0] = ARM_NONFINITE
+            status[L.CODE] = L.ARM_NONFINITE
             if bad >= 0:
                 length = rec_len[lr, bad]
-                status[0] = RUNAWAY if length < np.inf else NONFINITE
-                status[2] = bad
-                status[4] = length
-            status[1] = i
+                status[L.CODE] = L.RUNAWAY if length < np.inf else L.NONFINITE
+                status[L.SPRING] = bad
+                status[L.VALUE] = length
+            status[L.STEP] = i
+            status[L.ROWS] = row
             break
         # the command from this state
         ti = i if i < steps else steps - 1
@@ -385,16 +525,17 @@ def run_network(
             cm1 = li * cm1 + (1.0 - li) * r1
             cm2 = li * cm2 + (1.0 - li) * r2
         if rec:
-            rec_arm[row, 0] = fxe
-            rec_arm[row, 1] = fye
-            rec_arm[row, 2] = q1
-            rec_arm[row, 3] = q2
-            rec_arm[row, 4] = w1
-            rec_arm[row, 5] = w2
-            rec_arm[row, 6] = cm1
-            rec_arm[row, 7] = cm2
-            rec_arm[row, 8] = 0.0
-            rec_arm[row, 9] = 0.0
+            rec_arm[row, L.EFFECTOR_X] = fxe
+            rec_arm[row, L.EFFECTOR_Y] = fye
+            rec_arm[row, L.ANGLE1] = q1
+            rec_arm[row, L.ANGLE2] = q2
+            rec_arm[row, L.OMEGA1] = w1
+            rec_arm[row, L.OMEGA2] = w2
+            rec_arm[row, L.COMMAND1] = cm1
+            rec_arm[row, L.COMMAND2] = cm2
+            rec_arm[row, L.TORQUE_1] = 0.0
+            rec_arm[row, L.TORQUE_2] = 0.0
+            rec_arm[row, L.ROW_SUBSTEPS] = 0.0
             if rpos:
                 for m in range(n):
                     rec_pos[row, m, 0] = sw[0, m]
@@ -403,14 +544,82 @@ def run_network(
             if rec and dyn and has_arm:
                 # the torque the final state would get (forces on the inputs are in f)
                 t1, t2 = _dynamic(
-                    fr, sw, in_idx, in_seg, w1, w2, cm1, cm2, ex, ey, c1, s1, c12, s12, fpar
+                    fr,
+                    sw,
+                    in_idx,
+                    in_seg,
+                    w1,
+                    w2,
+                    cm1,
+                    cm2,
+                    ex,
+                    ey,
+                    c1,
+                    s1,
+                    c12,
+                    s12,
+                    fpar,
+                    dt / nsub,
                 )[2:]
-                rec_arm[row, 8] = t1
-                rec_arm[row, 9] = t2
+                rec_arm[row, L.TORQUE_1] = t1
+                rec_arm[row, L.TORQUE_2] = t2
             for m in range(n):
                 fr[0, m] = 0.0
                 fr[1, m] = 0.0
             break
+        if adaptive:
+            # the stability test (written out here: every array handed to an inlined helper
+            # costs reference counting per step). The springs between an input and a free mass
+            # are also taken with the velocity the command gives the input, J·(cmd − ω) more
+            # than now (vin); the larger damping load counts. Within the quick per-spring test
+            # the step takes the fewest substeps; else the bound itself decides. The inputs'
+            # change of speed is at most dmax; with every e < _TIGHT and a small dmax, no
+            # spring's corrected load can reach 4 (e' <= 2·e + 2·INPUT_LOAD·2H·dmax², as
+            # INPUT_LOAD·2H·v² <= e), and the correction is skipped.
+            l1 = fpar[L.L1]
+            dw1 = cm1 - w1
+            dw12 = cm1 + cm2 - w1 - w2
+            dmax = abs(dw1) * (l1 + reach) + abs(dw12) * reach
+            if not (tight and 2.0 * iload * h2 * dmax * dmax < 4.0 - 2.0 * _TIGHT):
+                for p in range(nin):
+                    al = in_al[p]
+                    of = in_off[p]
+                    if in_seg[p] == 0:
+                        vin[0, p] = dw1 * (-al * s1 - of * c1)
+                        vin[1, p] = dw1 * (al * c1 - of * s1)
+                    else:
+                        vin[0, p] = -l1 * s1 * dw1 + dw12 * (-al * s12 - of * c12)
+                        vin[1, p] = l1 * c1 * dw1 + dw12 * (al * c12 - of * s12)
+                for r in range(nisp):
+                    j = isp[L.ISP_SPRING, r]
+                    p = isp[L.ISP_SLOT, r]
+                    v0 = tmp[L.TMP_V, j]
+                    v1 = v0 + ispw[L.ISPW_SIGN, r] * (
+                        vin[0, p] * tmp[L.TMP_UX, j] + vin[1, p] * tmp[L.TMP_UY, j]
+                    )
+                    d2 = v1 * v1 - v0 * v0
+                    tmp[L.TMP_V, j] = v1 if d2 > 0.0 else v0
+                    within &= tmp[L.TMP_E, j] + ispw[L.ISPW_LOAD, r] * max(d2, 0.0) * h2 < 4.0
+            nsub = nmin
+            if not within:
+                hmin, jb, speed = _gershgorin(spar, sidx, rec_len, lr, tmp, load, invm)
+                need = dt / (safety * hmin)
+                if not (need <= cap):
+                    status[L.CODE] = L.BOUND
+                    status[L.STEP] = i
+                    status[L.SPRING] = jb
+                    status[L.VALUE] = need
+                    status[L.SPEED] = speed
+                    status[L.ROWS] = row + 1 if rec else row
+                    break
+                if need > nmin:
+                    nsub = int(np.ceil(need))
+        h = hfix if nsub == nmin else dt / nsub
+        total += nsub
+        if nsub > most:
+            most = nsub
+        if rec:
+            rec_arm[row, L.ROW_SUBSTEPS] = nsub
         tsum1 = 0.0
         tsum2 = 0.0
         for k in range(nsub):
@@ -419,15 +628,19 @@ def run_network(
                 bad = _springs(sw, fr, sidx, spar, rec_len, scratch, tmp)
                 if bad >= 0:
                     length = rec_len[scratch, bad]
-                    status[0] = RUNAWAY if length < np.inf else NONFINITE
-                    status[1] = i
-                    status[2] = bad
-                    status[3] = k
-                    status[4] = length
+                    status[L.CODE] = L.RUNAWAY if length < np.inf else L.NONFINITE
+                    status[L.STEP] = i
+                    status[L.SPRING] = bad
+                    status[L.SUBSTEP] = k
+                    status[L.VALUE] = length
                     stop = True
                     break
             for wd in range(nwin):
-                if win_k[wd, 0] <= g and g < win_k[wd, 1]:
+                if adaptive:
+                    on = win_s[wd, 0] * nsub - 1e-9 <= g and g < win_s[wd, 1] * nsub - 1e-9
+                else:
+                    on = win_k[wd, 0] <= g and g < win_k[wd, 1]
+                if on:
                     wfx = win_f[wd, 0]
                     wfy = win_f[wd, 1]
                     for p in range(win_ptr[wd], win_ptr[wd + 1]):
@@ -441,7 +654,22 @@ def run_network(
             if has_arm:
                 if dyn:
                     w1, w2, t1, t2 = _dynamic(
-                        fr, sw, in_idx, in_seg, w1, w2, cm1, cm2, ex, ey, c1, s1, c12, s12, fpar
+                        fr,
+                        sw,
+                        in_idx,
+                        in_seg,
+                        w1,
+                        w2,
+                        cm1,
+                        cm2,
+                        ex,
+                        ey,
+                        c1,
+                        s1,
+                        c12,
+                        s12,
+                        fpar,
+                        h,
                     )
                     tsum1 += t1
                     tsum2 += t2
@@ -468,15 +696,21 @@ def run_network(
                     sw, in_idx, in_seg, in_al, in_off, q1, q2, w1, w2, fpar
                 )
         if stop:
+            status[L.NSUB] = nsub
+            status[L.ROWS] = row + 1 if rec else row
             break
         if rec:
             if dyn:
-                rec_arm[row, 8] = tsum1 / nsub
-                rec_arm[row, 9] = tsum2 / nsub
+                rec_arm[row, L.TORQUE_1] = tsum1 / nsub
+                rec_arm[row, L.TORQUE_2] = tsum2 / nsub
             row += 1
         count += 1
         if count == every:
             count = 0
+    if status[L.CODE] != L.OK and status[L.NSUB] == 0.0:
+        status[L.NSUB] = nsub
+    status[L.SUBSTEPS_TOTAL] = total
+    status[L.SUBSTEPS_MAX] = most
     for i in range(n):
         for c in range(4):
             st[i, c] = sw[c, i]
@@ -491,6 +725,7 @@ def run_batch(
     moff,
     soff,
     ioff,
+    pioff,
     voff,
     loff,
     woff,
@@ -504,12 +739,15 @@ def run_batch(
     in_seg,
     in_al,
     in_off,
+    isp,
+    ispw,
     vpre,
     lam,
     wout,
     bout,
     win_rows,
     win_k,
+    win_s,
     win_f,
     win_ptr,
     win_idx,
@@ -529,21 +767,25 @@ def run_batch(
     rec_pos,
     f,
     tmp,
+    vin,
     status,
 ) -> None:
     """:func:`run_network` for many networks in parallel (prange), ragged arrays via offsets.
 
     Network ``k`` owns masses ``moff[k]:moff[k+1]`` (rows of st, grav, f; spring ends are
     local indices); springs ``soff[k]:soff[k+1]`` (blocks ``2·soff[k]:2·soff[k+1]`` of the
-    flat sidx, ``6·soff[k]:6·soff[k+1]`` of spar, ``4·soff[k]:4·soff[k+1]`` of tmp); inputs
-    ``ioff[k]:ioff[k+1]``; v_pre rows ``voff[k]:voff[k+1]``; lam rows ``loff[k]:loff[k+1]``;
+    flat sidx, ``NSPAR·soff[k]:…`` of spar, ``NTMP·soff[k]:…`` of tmp); inputs
+    ``ioff[k]:ioff[k+1]`` (and ``2·ioff[k]:2·ioff[k+1]`` of vin); input springs
+    ``pioff[k]:pioff[k+1]`` (blocks ``2·pioff[k]:2·pioff[k+1]`` of the flat isp and ispw;
+    local indices);
+    v_pre rows ``voff[k]:voff[k+1]``; lam rows ``loff[k]:loff[k+1]``;
     readout weights ``woff[k]:woff[k+1]`` (2·s, row-major); force windows
     ``win_rows[k]:win_rows[k+1]`` (their ``win_ptr`` block starts at ``win_rows[k] + k``,
     pointers into the shared ``win_idx``); input signal rows ``goff[k]:goff[k+1]`` of ``sig``
     and driven masses ``gioff[k]:gioff[k+1]`` of ``sig_idx``/``sig_w``; and the recording
     blocks starting at ``rlen_off[k]`` (rows + 1 rows of lengths), ``rarm_off[k]``,
     ``rpos_off[k]``.
-    fpar (N, NF), ipar (N, NI), qw (N, 4), bout (N, 2), status (N, 5).
+    fpar (N, NF), ipar (N, NI), qw (N, 4), bout (N, 2), status (N, NS).
     """
     nnet = moff.shape[0] - 1
     for k in prange(nnet):
@@ -553,14 +795,16 @@ def run_batch(
         s1 = soff[k + 1]
         i0 = ioff[k]
         i1 = ioff[k + 1]
+        p0 = pioff[k]
+        p1 = pioff[k + 1]
         w0 = win_rows[k]
         w1 = win_rows[k + 1]
         n = m1 - m0
         ns = s1 - s0
-        rows = ipar[k, 0] // ipar[k, 2] + 1
-        prow = rows if ipar[k, 5] != 0 else 0
+        rows = ipar[k, L.STEPS] // ipar[k, L.RECORD_EVERY] + 1
+        prow = rows if ipar[k, L.RECORD_POSITIONS] != 0 else 0
         rl = rec_len[rlen_off[k] : rlen_off[k] + (rows + 1) * ns].reshape((rows + 1, ns))
-        ra = rec_arm[rarm_off[k] : rarm_off[k] + rows * ARM_COLS].reshape((rows, ARM_COLS))
+        ra = rec_arm[rarm_off[k] : rarm_off[k] + rows * L.ARM_COLS].reshape((rows, L.ARM_COLS))
         rp = rec_pos[rpos_off[k] : rpos_off[k] + prow * n * 2].reshape((prow, n, 2))
         run_network(
             st[m0:m1],
@@ -568,16 +812,19 @@ def run_batch(
             invm[m0:m1],
             grav[m0:m1],
             sidx[2 * s0 : 2 * s1].reshape((2, ns)),
-            spar[6 * s0 : 6 * s1].reshape((6, ns)),
+            spar[L.NSPAR * s0 : L.NSPAR * s1].reshape((L.NSPAR, ns)),
             in_idx[i0:i1],
             in_seg[i0:i1],
             in_al[i0:i1],
             in_off[i0:i1],
+            isp[2 * p0 : 2 * p1].reshape((2, p1 - p0)),
+            ispw[2 * p0 : 2 * p1].reshape((2, p1 - p0)),
             vpre[voff[k] : voff[k + 1]],
             lam[loff[k] : loff[k + 1]],
             wout[woff[k] : woff[k + 1]].reshape((2, ns)),
             bout[k],
             win_k[w0:w1],
+            win_s[w0:w1],
             win_f[w0:w1],
             win_ptr[w0 + k : w1 + k + 1],
             win_idx,
@@ -591,6 +838,7 @@ def run_batch(
             ra,
             rp,
             f[m0:m1],
-            tmp[4 * s0 : 4 * s1].reshape((4, ns)),
+            tmp[L.NTMP * s0 : L.NTMP * s1].reshape((L.NTMP, ns)),
+            vin[2 * i0 : 2 * i1].reshape((2, i1 - i0)),
             status[k],
         )

@@ -20,7 +20,8 @@ from lmorph import seeds
 from lmorph.errors import SimulationError
 from lmorph.network import ANCHOR, FREE, INPUT, Network
 from lmorph.physics import kernel
-from lmorph.physics.config import PhysicsConfig
+from lmorph.physics import layout as L
+from lmorph.physics.config import SAFETY, PhysicsConfig
 from lmorph.physics.data import ForceWindow, Readout, Recording, State
 
 Seed = int | np.random.SeedSequence | None
@@ -73,11 +74,14 @@ class _Prep:
     in_seg: NDArray
     in_al: NDArray
     in_off: NDArray
+    isp: NDArray
+    ispw: NDArray
     vpre: NDArray
     lam: NDArray
     wout: NDArray
     bout: NDArray
     win_k: NDArray
+    win_s: NDArray
     win_f: NDArray
     win_ptr: NDArray
     win_idx: NDArray
@@ -185,6 +189,8 @@ def _prepare(
 ) -> _Prep:
     if not isinstance(network, Network):
         raise TypeError(f"expected a Network, got {type(network).__name__}")
+    if not isinstance(config, PhysicsConfig):
+        raise TypeError(f"config must be a PhysicsConfig, got {type(config).__name__}")
     if int(steps) != steps or steps < 0:
         raise SimulationError(f"steps must be an integer >= 0, got {steps}")
     steps = int(steps)
@@ -216,14 +222,25 @@ def _prepare(
     vel = np.where((kinds == ANCHOR)[:, None], 0.0, vel)
     qw = _f64([angles[0], angles[1], omega[0], omega[1]])
 
-    # arm parameters
-    fpar = np.zeros(kernel.NF)
-    fpar[0] = h
+    # scalar parameters
+    fpar = np.zeros(L.NF)
+    fpar[L.DT] = config.dt
+    fpar[L.SAFETY] = SAFETY
     lims = [-np.inf, np.inf, -np.inf, np.inf]
     if geom is not None:
-        fpar[1:5] = (*geom.segments, *geom.shoulder)
+        fpar[L.L1], fpar[L.L2] = geom.segments
+        fpar[L.SHOULDER_X], fpar[L.SHOULDER_Y] = geom.shoulder
         ap = arm_parameters(network, config)
-        fpar[5:12] = (ap["A1"], ap["A2"], ap["M2"], ap["S1x"], ap["S1y"], ap["S2x"], ap["S2y"])
+        for slot, name in (
+            (L.A1, "A1"),
+            (L.A2, "A2"),
+            (L.M2, "M2"),
+            (L.S1X, "S1x"),
+            (L.S1Y, "S1y"),
+            (L.S2X, "S2x"),
+            (L.S2Y, "S2y"),
+        ):
+            fpar[slot] = ap[name]
         if config.joint_limits_deg is not None:
             lims = [math.radians(v) for pair in config.joint_limits_deg for v in pair]
             for j in range(2):
@@ -233,12 +250,12 @@ def _prepare(
                         f"joint_limits_deg {config.joint_limits_deg[j]}"
                     )
     if config.motor_gain is not None:
-        fpar[12:14] = config.motor_gain
-        fpar[23] = 1.0
-    fpar[14:16] = config.torque_limit
-    fpar[16:18] = config.gravity
-    fpar[18:22] = lims
-    fpar[22] = sensor_noise
+        fpar[L.GAIN1], fpar[L.GAIN2] = config.motor_gain
+        fpar[L.MOTOR] = 1.0
+    fpar[L.TORQUE1], fpar[L.TORQUE2] = config.torque_limit
+    fpar[L.GRAVITY_X], fpar[L.GRAVITY_Y] = config.gravity
+    fpar[L.LO1], fpar[L.HI1], fpar[L.LO2], fpar[L.HI2] = lims
+    fpar[L.SENSOR_NOISE] = sensor_noise
 
     # control tables
     vpre, vst = _table(v_pre, steps, 2, "v_pre", 0.0)
@@ -256,9 +273,10 @@ def _prepare(
             )
         wout, bout = _f64(readout.weights), _f64(readout.bias)
 
-    # external forces: substep ranges [k0, k1) relative to this run's start
+    # external forces: semi-implicit substep ranges [k0, k1) relative to this run's start, and
+    # (adaptive) the window in steps from this run's start
     nsub_total = steps * config.substeps
-    win_k, win_f, win_ptr, win_idx = [], [], [0], []
+    win_k, win_s, win_f, win_ptr, win_idx = [], [], [], [0], []
     free_idx = np.flatnonzero(free)
     for w, fw in enumerate(forces):
         if not isinstance(fw, ForceWindow):
@@ -270,6 +288,7 @@ def _prepare(
         if idx.size and (idx.min() < 0 or idx.max() >= n):
             raise SimulationError(f"forces[{w}].masses: index out of range 0..{n - 1}")
         win_k.append((k0, k1))
+        win_s.append(((fw.start - t0) / config.dt, (fw.start + fw.duration - t0) / config.dt))
         win_f.append(fw.force)
         win_idx.extend(int(i) for i in idx)
         win_ptr.append(len(win_idx))
@@ -279,50 +298,79 @@ def _prepare(
     inp = network.indices(INPUT)
     seg = network.segment[inp]
     al = network.at[inp] * np.asarray(geom.segments)[seg] if geom is not None else np.zeros(0)
-    ipar = _i64(
-        [
-            steps,
-            config.substeps,
-            record_every,
-            geom is not None,
-            config.arm == "dynamic",
-            bool(record_positions),
-            vst,
-            lst,
-        ]
-    )
+    ends = network.springs.reshape(-1, 2)
+
+    ipar = np.zeros(L.NI, dtype=np.int64)
+    ipar[L.STEPS] = steps
+    ipar[L.SUBSTEPS] = config.substeps
+    ipar[L.RECORD_EVERY] = record_every
+    ipar[L.HAS_ARM] = geom is not None
+    ipar[L.DYNAMIC] = config.arm == "dynamic"
+    ipar[L.RECORD_POSITIONS] = bool(record_positions)
+    ipar[L.VPRE_STRIDE] = vst
+    ipar[L.LAM_STRIDE] = lst
+    ipar[L.INTEGRATOR] = L.INTEGRATORS[config.integrator]
+    ipar[L.MAX_SUBSTEPS] = config.max_substeps
     key = noise_key(seed) if sensor_noise > 0 else np.uint64(0)
+
+    invm = np.where(free, 1.0 / network.masses, 0.0)
     rest = network.rest_length
+    spar = np.empty((L.NSPAR, s))
+    spar[L.REST] = rest
+    spar[L.K1] = network.k1
+    spar[L.K3] = network.k3
+    spar[L.D1] = network.d1
+    spar[L.D3] = network.d3
+    spar[L.MAXLEN] = np.maximum(rest, np.median(rest) if s else 0.0) * config.max_stretch
+    # block-Gershgorin weights: w_aj = 1/m_a + [b free]/sqrt(m_a·m_b) for a free end a, else 0
+    ea, eb = ends[:, 0], ends[:, 1]
+    m = network.masses
+    cross = np.where(free[ea] & free[eb], 1.0 / np.sqrt(m[ea] * m[eb]), 0.0)
+    spar[L.WA] = np.where(free[ea], 1.0 / m[ea] + cross, 0.0)
+    spar[L.WB] = np.where(free[eb], 1.0 / m[eb] + cross, 0.0)
+    degree = np.zeros(n)
+    np.add.at(degree, ea, spar[L.WA])
+    np.add.at(degree, eb, spar[L.WB])
+    spar[L.DEG] = np.maximum(
+        np.where(free[ea], degree[ea], 0.0), np.where(free[eb], degree[eb], 0.0)
+    )
+    # the springs between an input and a free mass (the only ones whose load the command changes)
+    slot = np.full(n, -1, dtype=np.int64)
+    slot[inp] = np.arange(inp.size)
+    at_b = (slot[eb] >= 0) & free[ea]
+    at_a = (slot[ea] >= 0) & free[eb]
+    touch = np.flatnonzero(at_a | at_b)
+    tb = at_b[touch]
+    isp = np.zeros((2, touch.size), dtype=np.uint32)
+    isp[L.ISP_SPRING] = touch
+    isp[L.ISP_SLOT] = np.where(tb, slot[eb[touch]], slot[ea[touch]])
+    ispw = np.zeros((2, touch.size))
+    ispw[L.ISPW_SIGN] = np.where(tb, 1.0, -1.0)
+    ispw[L.ISPW_LOAD] = 3.0 * network.d3[touch] * spar[L.DEG, touch]
+    fpar[L.INPUT_LOAD] = float(ispw[L.ISPW_LOAD].max()) if touch.size else 0.0
+    fpar[L.REACH] = float(np.hypot(al, network.offset[inp]).max()) if inp.size else 0.0
     return _Prep(
         net=network,
         n=n,
         s=s,
         st=_f64(np.concatenate([pos, vel], axis=1).reshape(n, 4)),
         qw=qw,
-        invm=_f64(np.where(free, 1.0 / network.masses, 0.0)),
+        invm=_f64(invm),
         grav=_f64(np.where(free[:, None], np.asarray(config.gravity)[None, :], 0.0).reshape(n, 2)),
         sidx=np.ascontiguousarray(network.springs.T, dtype=np.uint32),
-        spar=_f64(
-            np.stack(
-                [
-                    rest,
-                    network.k1,
-                    network.k3,
-                    network.d1,
-                    network.d3,
-                    np.maximum(rest, np.median(rest) if s else 0.0) * config.max_stretch,
-                ]
-            ).reshape(6, s)
-        ),
+        spar=_f64(spar),
         in_idx=_i64(inp),
         in_seg=_i64(seg),
         in_al=_f64(al),
         in_off=_f64(network.offset[inp]),
+        isp=isp,
+        ispw=ispw,
         vpre=vpre,
         lam=lam_t,
         wout=wout,
         bout=bout,
         win_k=_i64(np.reshape(win_k, (-1, 2))),
+        win_s=_f64(np.reshape(win_s, (-1, 2))),
         win_f=_f64(np.reshape(win_f, (-1, 2))),
         win_ptr=_i64(win_ptr),
         win_idx=_i64(win_idx),
@@ -358,41 +406,102 @@ def _input_tables(
     return (_f64(u) if steps else np.zeros(1)), _i64(idx), _f64(w[idx].reshape(-1, 2))
 
 
-def _raise_status(p: _Prep, status: NDArray, config: PhysicsConfig) -> None:
-    code = int(status[0])
-    if code == kernel.OK:
+_KINDS = {
+    L.NONFINITE: "non-finite",
+    L.RUNAWAY: "runaway",
+    L.ARM_NONFINITE: "arm",
+    L.BOUND: "bound",
+}
+
+
+def _advice(config: PhysicsConfig) -> str:
+    if config.integrator == "semi-implicit":
+        return '; reduce dt, raise substeps or use integrator = "adaptive"'
+    return ""
+
+
+def _check_status(
+    p: _Prep,
+    status: NDArray,
+    config: PhysicsConfig,
+    rec_len: NDArray,
+    rec_arm: NDArray,
+    rec_pos: NDArray | None,
+    steps: int,
+) -> None:
+    """Raise the :class:`SimulationError` a stopped run's ``status`` describes, with the
+    recording up to the failure as ``partial``; a run that went through returns."""
+    code = int(status[L.CODE])
+    if code == L.OK:
         if not np.all(np.isfinite(p.st)):
             bad = int(np.flatnonzero(~np.all(np.isfinite(p.st), axis=1))[0])
+            t = p.t0 + steps * config.dt
             raise SimulationError(
                 f"simulation unstable: mass {bad} (id {int(p.net.ids[bad])}) has a non-finite "
-                f"position or velocity at the end of the run; reduce dt or raise substeps"
+                f"position or velocity at the end of the run (t = {t:.6g} s){_advice(config)}",
+                kind="non-finite",
+                step=steps,
+                time=t,
+                partial=_recording(
+                    p, config, rec_len[: p.rows], rec_arm, rec_pos, status, t, copy=True
+                ),
             )
         return
-    step, spring, sub = int(status[1]), int(status[2]), int(status[3])
-    t = p.t0 + (step + sub / config.substeps) * config.dt
+    step, sub, nsub = int(status[L.STEP]), int(status[L.SUBSTEP]), int(status[L.NSUB])
+    spring = int(status[L.SPRING])
+    t = p.t0 + (step + sub / max(nsub, 1)) * config.dt
+    rows = int(status[L.ROWS])
+    partial = _recording(
+        p,
+        config,
+        rec_len[:rows],
+        rec_arm[:rows],
+        None if rec_pos is None else rec_pos[:rows],
+        status,
+        t,
+        copy=True,
+    )
+    fields = {
+        "kind": _KINDS[code],
+        "step": step,
+        "time": t,
+        "spring": spring if spring >= 0 else None,
+        "partial": partial,
+    }
     where = f"step {step}" + (f" substep {sub}" if sub else "") + f" (t = {t:.6g} s)"
-    if code == kernel.ARM_NONFINITE:
+    if code == L.ARM_NONFINITE:
         raise SimulationError(
             f"simulation unstable at {where}: the arm's angles or joint "
-            f"velocities are not finite; reduce dt or raise substeps"
+            f"velocities are not finite{_advice(config)}",
+            **fields,
         )
     a, b = (int(v) for v in p.net.springs[spring])
     ends = f"spring {spring} (masses {int(p.net.ids[a])}-{int(p.net.ids[b])})"
-    length = float(status[4])
-    if code == kernel.RUNAWAY:
+    value = float(status[L.VALUE])
+    if code == L.BOUND:
         raise SimulationError(
-            f"simulation unstable at {where}: {ends} has length {length:.6g}, more than "
-            f"{p.spar[5, spring]:.6g} = max_stretch {config.max_stretch:g} x max(rest length, "
-            f"median rest length) (runaway extension); reduce dt or raise substeps"
+            f"simulation unstable at {where}: the adaptive integrator's stability bound asks "
+            f"for {value:.4g} substeps, more than max_substeps = {config.max_substeps} ({ends} "
+            f"changes length at {float(status[L.SPEED]):.4g} length/s); the motion is too fast "
+            f"for dt = {config.dt:g} s",
+            **fields,
+        )
+    if code == L.RUNAWAY:
+        raise SimulationError(
+            f"simulation unstable at {where}: {ends} has length {value:.6g}, more than "
+            f"{p.spar[L.MAXLEN, spring]:.6g} = max_stretch {config.max_stretch:g} x max(rest "
+            f"length, median rest length) (runaway extension){_advice(config)}",
+            **fields,
         )
     raise SimulationError(
-        f"simulation unstable at {where}: {ends} has length {length} "
-        f"(non-finite state); reduce dt or raise substeps"
+        f"simulation unstable at {where}: {ends} has length {value} "
+        f"(non-finite state){_advice(config)}",
+        **fields,
     )
 
 
-def _ro_view(a: NDArray) -> NDArray:
-    v = a.view()
+def _ro_view(a: NDArray, copy: bool = False) -> NDArray:
+    v = a.copy() if copy else a.view()
     v.setflags(write=False)
     return v
 
@@ -403,29 +512,37 @@ def _recording(
     rec_len: NDArray,
     rec_arm: NDArray,
     rec_pos: NDArray | None,
-    steps: int,
+    status: NDArray,
+    end_time: float,
+    copy: bool = False,
 ) -> Recording:
-    every = int(p.ipar[2])
-    time = p.t0 + np.arange(p.rows, dtype=np.float64) * (every * config.dt)
+    """Wrap the kernel's record (``rows`` rows) in a Recording (views, or copies)."""
+    rows = rec_len.shape[0]
+    every = int(p.ipar[L.RECORD_EVERY])
+    time = p.t0 + np.arange(rows, dtype=np.float64) * (every * config.dt)
     time.setflags(write=False)
     final = State(
         positions=p.st[:, 0:2],
         velocities=p.st[:, 2:4],
         angles=p.qw[:2],
         omega=p.qw[2:],
-        time=p.t0 + steps * config.dt,
+        time=end_time,
     )
     dyn = config.arm == "dynamic" and p.net.arm is not None
+    substeps = rec_arm[:, L.ROW_SUBSTEPS].astype(np.int64)
+    substeps.setflags(write=False)
     return Recording(
         time=time,
-        lengths=_ro_view(rec_len),
-        effector=_ro_view(rec_arm[:, 0:2]),
-        angles=_ro_view(rec_arm[:, 2:4]),
-        omega=_ro_view(rec_arm[:, 4:6]),
-        command=_ro_view(rec_arm[:, 6:8]),
-        positions=None if rec_pos is None else _ro_view(rec_pos),
+        lengths=_ro_view(rec_len, copy),
+        effector=_ro_view(rec_arm[:, L.EFFECTOR_X : L.EFFECTOR_Y + 1], copy),
+        angles=_ro_view(rec_arm[:, L.ANGLE1 : L.ANGLE2 + 1], copy),
+        omega=_ro_view(rec_arm[:, L.OMEGA1 : L.OMEGA2 + 1], copy),
+        command=_ro_view(rec_arm[:, L.COMMAND1 : L.COMMAND2 + 1], copy),
+        positions=None if rec_pos is None else _ro_view(rec_pos, copy),
         final=final,
-        torque=_ro_view(rec_arm[:, 8:10]) if dyn else None,
+        torque=_ro_view(rec_arm[:, L.TORQUE_1 : L.TORQUE_2 + 1], copy) if dyn else None,
+        substeps=substeps,
+        substeps_total=int(status[L.SUBSTEPS_TOTAL]),
     )
 
 
@@ -500,10 +617,10 @@ def simulate(
     )
     take = buffers.take if buffers is not None else (lambda _name, size: _fresh(size))
     rec_len = take("lengths", (p.rows + 1) * p.s).reshape(p.rows + 1, p.s)
-    rec_arm = take("arm", p.rows * kernel.ARM_COLS).reshape(p.rows, kernel.ARM_COLS)
+    rec_arm = take("arm", p.rows * L.ARM_COLS).reshape(p.rows, L.ARM_COLS)
     prow = p.rows if record_positions else 0
     rec_pos = take("positions", prow * p.n * 2).reshape(prow, p.n, 2)
-    status = np.zeros(5)
+    status = np.zeros(L.NS)
     kernel.run_network(
         p.st,
         p.qw,
@@ -515,11 +632,14 @@ def simulate(
         p.in_seg,
         p.in_al,
         p.in_off,
+        p.isp,
+        p.ispw,
         p.vpre,
         p.lam,
         p.wout,
         p.bout,
         p.win_k,
+        p.win_s,
         p.win_f,
         p.win_ptr,
         p.win_idx,
@@ -533,13 +653,13 @@ def simulate(
         rec_arm,
         rec_pos,
         np.empty((p.n, 2)),
-        np.empty((4, p.s)),
+        np.empty((L.NTMP, p.s)),
+        np.empty((2, p.in_idx.size)),
         status,
     )
-    _raise_status(p, status, config)
-    return _recording(
-        p, config, rec_len[: p.rows], rec_arm, rec_pos if record_positions else None, steps
-    )
+    rp = rec_pos if record_positions else None
+    _check_status(p, status, config, rec_len, rec_arm, rp, steps)
+    return _recording(p, config, rec_len[: p.rows], rec_arm, rp, status, p.t0 + steps * config.dt)
 
 
 def _per_network(value: Any, count: int, name: str, is_single: Any) -> list[Any]:
@@ -642,7 +762,7 @@ def simulate_batch(
                 )
             )
         except SimulationError as exc:
-            raise SimulationError(f"network {k}: {exc}") from None
+            raise SimulationError(f"network {k}: {exc}", network=k) from None
 
     batch = _BatchArgs(preps, record_positions, buffers)
     with numba.parallel_chunksize(1):
@@ -673,7 +793,7 @@ class _BatchArgs:
         self.prow = prow = rows if record_positions else 0
         self.moff = moff
         self.rl_off = rl_off = offsets([(rows + 1) * p.s for p in preps])
-        self.ra_off = ra_off = offsets([rows * kernel.ARM_COLS for p in preps])
+        self.ra_off = ra_off = offsets([rows * L.ARM_COLS for p in preps])
         self.rp_off = rp_off = offsets([prow * p.n * 2 for p in preps])
         take = buffers.take if buffers is not None else (lambda _name, size: _fresh(size))
         self.rec_len = take("lengths", int(rl_off[-1]))
@@ -687,12 +807,14 @@ class _BatchArgs:
             base += p.win_idx.size
         self.st = _f64(np.concatenate([p.st for p in preps]).reshape(-1, 4))
         self.qw = _f64(np.stack([p.qw for p in preps]))
-        self.status = np.zeros((count, 5))
+        self.status = np.zeros((count, L.NS))
         total_n, total_s = int(moff[-1]), int(soff[-1])
+        ioff = offsets([p.in_idx.size for p in preps])
         self.args = (
             moff,
             soff,
-            offsets([p.in_idx.size for p in preps]),
+            ioff,
+            offsets([p.isp.shape[1] for p in preps]),
             offsets([p.vpre.shape[0] for p in preps]),
             offsets([p.lam.shape[0] for p in preps]),
             offsets([2 * p.s for p in preps]),
@@ -706,12 +828,15 @@ class _BatchArgs:
             cat("in_seg", np.int64),
             cat("in_al"),
             cat("in_off"),
+            cat("isp", np.uint32),
+            cat("ispw"),
             _f64(np.concatenate([p.vpre for p in preps])),
             cat("lam"),
             cat("wout"),
             _f64(np.stack([p.bout for p in preps])),
             win_rows,
             _i64(np.concatenate([p.win_k for p in preps]).reshape(-1, 2)),
+            _f64(np.concatenate([p.win_s for p in preps]).reshape(-1, 2)),
             _f64(np.concatenate([p.win_f for p in preps]).reshape(-1, 2)),
             _i64(np.concatenate(ptr_parts)),
             _i64(np.concatenate([p.win_idx for p in preps])),
@@ -730,7 +855,8 @@ class _BatchArgs:
             self.rec_arm,
             self.rec_pos,
             np.empty((total_n, 2)),
-            np.empty(4 * total_s),
+            np.empty(L.NTMP * total_s),
+            np.empty(2 * int(ioff[-1])),
             self.status,
         )
 
@@ -741,16 +867,26 @@ class _BatchArgs:
         for k, p in enumerate(self.preps):
             p.st = self.st[int(self.moff[k]) : int(self.moff[k + 1])]
             p.qw = self.qw[k]
-            try:
-                _raise_status(p, self.status[k], config)
-            except SimulationError as exc:
-                raise SimulationError(f"network {k}: {exc}") from None
-            rl = self.rec_len[self.rl_off[k] : self.rl_off[k + 1]].reshape(rows + 1, p.s)[:rows]
-            ra = self.rec_arm[self.ra_off[k] : self.ra_off[k + 1]].reshape(rows, kernel.ARM_COLS)
+            rl = self.rec_len[self.rl_off[k] : self.rl_off[k + 1]].reshape(rows + 1, p.s)
+            ra = self.rec_arm[self.ra_off[k] : self.ra_off[k + 1]].reshape(rows, L.ARM_COLS)
             rp = (
                 self.rec_pos[self.rp_off[k] : self.rp_off[k + 1]].reshape(prow, p.n, 2)
                 if self.record_positions
                 else None
             )
-            out.append(_recording(p, config, rl, ra, rp, steps))
+            try:
+                _check_status(p, self.status[k], config, rl, ra, rp, steps)
+            except SimulationError as exc:
+                raise SimulationError(
+                    f"network {k}: {exc}",
+                    kind=exc.kind,
+                    step=exc.step,
+                    time=exc.time,
+                    spring=exc.spring,
+                    network=k,
+                    partial=exc.partial,
+                ) from None
+            out.append(
+                _recording(p, config, rl[:rows], ra, rp, self.status[k], p.t0 + steps * config.dt)
+            )
         return out
