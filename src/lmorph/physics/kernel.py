@@ -1,8 +1,9 @@
 """The compiled simulation loop (Numba): one kernel for guided, faded and free-running control.
 
 Everything here takes flat arrays (struct of arrays) and scalars packed into two small
-parameter vectors, so there is exactly one compiled specialisation of :func:`run_network` for
-single runs and one of :func:`run_batch` for populations (both cached on disk). Nothing here
+parameter vectors, so there is exactly one compiled specialisation of the single-network kernel
+per integrator (:data:`run_semi_implicit`, :data:`run_adaptive`) and one of :func:`run_batch`
+for populations (all cached on disk). Nothing here
 allocates inside the time loop, and nothing returns to Python per step. The helpers are
 inlined into the loop at Numba IR level (``inline="always"``): a call boundary per step costs
 about 40 ns, which matters for small networks.
@@ -19,7 +20,7 @@ from numba import njit, prange
 from lmorph.physics import layout as L
 
 # Numba's cache keys on this file only: a changed layout must change this file (docs in layout).
-_LAYOUT = 2844826154
+_LAYOUT = 328952184
 if L.FINGERPRINT != _LAYOUT:
     raise ImportError(
         f"lmorph.physics.layout changed (fingerprint {L.FINGERPRINT}): set _LAYOUT = "
@@ -27,7 +28,7 @@ if L.FINGERPRINT != _LAYOUT:
     )
 
 # the quick stability test skips the command's correction while every load is below this
-_TIGHT = 1.9
+_TIGHT = 3.5
 
 _GOLDEN = np.uint64(0x9E3779B97F4A7C15)
 _M1 = np.uint64(0xBF58476D1CE4E5B9)
@@ -122,10 +123,10 @@ def _springs_bound(sw, fr, sidx, spar, lens, row, tmp, hh, h2):
     each spring's stability load at the substep H (``hh`` = H², ``h2`` = 2·H),
     ``e = ((k1 + 3·k3·Δ²)·H² + (d1 + 3·d3·v²)·2H)·DEG`` (the terms of the semi-implicit
     stability condition ``(ω·H)² + 2·c·H < 4`` with the spring's tangent stiffness and
-    damping, times the larger weighted degree of its free ends), keeps v, the unit vector and
-    e in ``tmp`` and returns (first bad spring or -1, whether every ``e < 4``, whether every
-    ``e < _TIGHT``). ``e < 4`` bounds each free mass's block-Gershgorin row sum
-    ``Σ_j e_j·w_aj <= max_j e_j·Σ_j w_aj``: within it, the state is within the bound."""
+    damping, times the larger weighted degree of its free ends), and returns (first bad spring
+    or -1, whether every ``e < 4``, whether every ``e < _TIGHT``). ``e < 4`` bounds each free
+    mass's block-Gershgorin row sum ``Σ_j e_j·w_aj <= max_j e_j·Σ_j w_aj``: within it, the
+    state is within the bound."""
     ns = sidx.shape[1]
     for j in range(ns):
         a = sidx[0, j]
@@ -151,14 +152,10 @@ def _springs_bound(sw, fr, sidx, spar, lens, row, tmp, hh, h2):
         ) * v
         tmp[L.TMP_X, j] = ff * ux
         tmp[L.TMP_Y, j] = ff * uy
-        tmp[L.TMP_V, j] = v
-        tmp[L.TMP_UX, j] = ux
-        tmp[L.TMP_UY, j] = uy
         e = (
             (spar[L.K1, j] + 3.0 * spar[L.K3, j] * dl * dl) * hh
             + (spar[L.D1, j] + 3.0 * spar[L.D3, j] * v * v) * h2
         ) * spar[L.DEG, j]
-        tmp[L.TMP_E, j] = e
         within &= e < 4.0
         tight &= e < _TIGHT
         lens[row, j] = length
@@ -188,13 +185,37 @@ def _bound_h(kq: float, cq: float) -> float:
     return h if h == h else 0.0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _gershgorin(spar, sidx, lens, lr, tmp, load, invm):
+@njit(cache=True, error_model="numpy")
+def _gershgorin(spar, sidx, lens, lr, sw, tmp, load, invm, isp, ispw, vin):
     """The stability bound of this state: the largest stable substep, s, over the free masses'
-    block-Gershgorin rows ``K_a = Σ_j (k1 + 3·k3·Δ²)·w_aj`` and ``C_a = Σ_j (d1 + 3·d3·v²)·w_aj``
-    (v from ``tmp[TMP_V]``), and the spring that loads the binding mass most with its speed.
-    Uses ``load`` (2, n) as scratch and leaves it cleared."""
+    block-Gershgorin rows ``K_a = Σ_j (k1 + 3·k3·Δ²)·w_aj`` and ``C_a = Σ_j (d1 + 3·d3·v²)·w_aj``,
+    v the larger of each spring's rate of change of length now and, for the springs between an
+    input and a free mass, with the input's velocity changed by ``vin``; and the spring that
+    loads the binding mass most, with its speed. Not inlined (it runs only on steps that fail
+    the quick test). Uses ``tmp[TMP_V]`` and ``load`` (2, n) as scratch, leaves load cleared."""
     ns = sidx.shape[1]
+    for j in range(ns):
+        a = sidx[0, j]
+        b = sidx[1, j]
+        inv = 1.0 / lens[lr, j]
+        tmp[L.TMP_V, j] = (
+            (sw[2, b] - sw[2, a]) * (sw[0, b] - sw[0, a])
+            + (sw[3, b] - sw[3, a]) * (sw[1, b] - sw[1, a])
+        ) * inv
+    for r in range(isp.shape[1]):
+        j = isp[L.ISP_SPRING, r]
+        p = isp[L.ISP_SLOT, r]
+        a = sidx[0, j]
+        b = sidx[1, j]
+        inv = 1.0 / lens[lr, j]
+        v1 = (
+            tmp[L.TMP_V, j]
+            + ispw[L.ISPW_SIGN, r]
+            * (vin[0, p] * (sw[0, b] - sw[0, a]) + vin[1, p] * (sw[1, b] - sw[1, a]))
+            * inv
+        )
+        if abs(v1) > abs(tmp[L.TMP_V, j]):
+            tmp[L.TMP_V, j] = v1
     for j in range(ns):
         a = sidx[0, j]
         b = sidx[1, j]
@@ -366,294 +387,194 @@ def _dynamic(fr, sw, in_idx, in_seg, w1, w2, cmd1, cmd2, ex, ey, c1, s1, c12, s1
     return w1 + h * acc1, w2 + h * acc2, t1, t2
 
 
-@njit(cache=True, error_model="numpy")
-def run_network(
-    st,
-    qw,
-    invm,
-    grav,
-    sidx,
-    spar,
-    in_idx,
-    in_seg,
-    in_al,
-    in_off,
-    isp,
-    ispw,
-    vpre,
-    lam,
-    wout,
-    bout,
-    win_k,
-    win_s,
-    win_f,
-    win_ptr,
-    win_idx,
-    sig,
-    sig_idx,
-    sig_w,
-    fpar,
-    ipar,
-    key,
-    rec_len,
-    rec_arm,
-    rec_pos,
-    f,
-    tmp,
-    vin,
-    status,
-) -> None:
-    """Simulate one network for ``ipar[STEPS]`` steps; ``st`` and ``qw`` are updated in place.
+def _network_kernel(adaptive: bool):
+    """The single-network kernel of one integrator (``adaptive`` False: semi-implicit).
 
-    Shapes: st (n, 4) = x, y, vx, vy; invm (n,); grav, f (n, 2) (st and f C-contiguous);
-    sidx (2, s) spring ends (uint32); spar (NSPAR, s); tmp (NTMP, s) scratch; in_* (k,) the
-    inputs; isp (2, m) and ispw (2, m) the springs between an input and a free mass;
-    vin (2, k) scratch;
-    qw (4,) = angles, omega; vpre (m, 2); lam (m,); wout (2, s); bout (2,);
-    force windows: win_k (w, 2) substep ranges [k0, k1) (semi-implicit), win_s (w, 2) the
-    window in steps from the run's start (adaptive: substep k of n in step i is on while
-    ``s0 <= i + k/n < s1``, within 1e-9 of a substep), win_f (w, 2) the force, win_ptr (w + 1,)
-    and win_idx the masses;
-    sig (steps or 1,) the per-step input signal u, sig_idx (k,) the masses it drives and
-    sig_w (k, 2) their weights: force ``sig_w[p]·u[i]`` on mass ``sig_idx[p]`` during step i
-    (k = 0: no input);
-    rec_len (rows + 1, s) (the last row is scratch for unrecorded steps);
-    rec_arm (rows, ARM_COLS); rec_pos (rows or 0, n, 2); f (n, 2) scratch;
-    status (NS,). Layout of fpar, ipar, spar, tmp, isp, status and rec_arm:
-    :mod:`lmorph.physics.layout`.
+    One source, two compiled loops: with the adaptive integrator's code in the same loop the
+    semi-implicit steps cost about 40 ns more (the larger loop body), so each integrator gets
+    its own specialisation, in which the other's branches are compiled away.
     """
-    steps = ipar[L.STEPS]
-    nmin = ipar[L.SUBSTEPS]
-    every = ipar[L.RECORD_EVERY]
-    has_arm = ipar[L.HAS_ARM] != 0
-    dyn = ipar[L.DYNAMIC] != 0
-    rpos = ipar[L.RECORD_POSITIONS] != 0
-    vst = ipar[L.VPRE_STRIDE]
-    lst = ipar[L.LAM_STRIDE]
-    adaptive = ipar[L.INTEGRATOR] == L.ADAPTIVE
-    cap = ipar[L.MAX_SUBSTEPS]
-    dt = fpar[L.DT]
-    safety = fpar[L.SAFETY]
-    # the stability load is tested at the longest substep allowed, H = dt / (substeps·safety)
-    hmax = dt / (nmin * safety)
-    hh = hmax * hmax
-    h2 = 2.0 * hmax
-    hfix = dt / nmin
-    reach = fpar[L.REACH]
-    iload = fpar[L.INPUT_LOAD]
-    lo1 = fpar[L.LO1]
-    hi1 = fpar[L.HI1]
-    lo2 = fpar[L.LO2]
-    hi2 = fpar[L.HI2]
-    sigma = fpar[L.SENSOR_NOISE]
-    n = st.shape[0]
-    ns = sidx.shape[1]
-    nwin = win_k.shape[0]
-    nsig = sig_idx.shape[0]
-    nin = in_idx.shape[0]
-    nisp = isp.shape[1]
-    # Inside the loop the state is a struct of arrays, sw (6, n): x, y, vx, vy, gravity x, y
-    # (allocated once per call, copied back to st at the end), and f is used as fr (2, n): fx,
-    # fy. The mass update then vectorises; the gather and scatter cost the same as with (n, 4).
-    sw = np.empty((6, n))
-    load = np.zeros((2, n))
-    for i in range(n):
-        for c in range(4):
-            sw[c, i] = st[i, c]
-        sw[4, i] = grav[i, 0]
-        sw[5, i] = grav[i, 1]
-    fr = f.reshape((2, n))
-    q1 = qw[0]
-    q2 = qw[1]
-    w1 = qw[2]
-    w2 = qw[3]
-    for i in range(n):
-        fr[0, i] = 0.0
-        fr[1, i] = 0.0
-    for c in range(status.shape[0]):
-        status[c] = 0.0
-    status[L.SPRING] = -1.0
-    ex = ey = fxe = fye = c1 = s1 = c12 = s12 = 0.0
-    if has_arm:
-        ex, ey, fxe, fye, c1, s1, c12, s12 = _place(
-            sw, in_idx, in_seg, in_al, in_off, q1, q2, w1, w2, fpar
-        )
-    stop = False
-    scratch = rec_len.shape[0] - 1
-    row = 0
-    count = 0
-    nsub = nmin
-    total = 0
-    most = 0
-    for i in range(steps + 1):
-        rec = count == 0
-        lr = row if rec else scratch
-        if adaptive:
-            bad, within, tight = _springs_bound(sw, fr, sidx, spar, rec_len, lr, tmp, hh, h2)
-        else:
-            bad = _springs(sw, fr, sidx, spar, rec_len, lr, tmp)
-        if bad >= 0 or not (abs(w1) + abs(w2) + abs(q1) + abs(q2) < np.inf):
-            status[L.CODE] = L.ARM_NONFINITE
-            if bad >= 0:
-                length = rec_len[lr, bad]
-                status[L.CODE] = L.RUNAWAY if length < np.inf else L.NONFINITE
-                status[L.SPRING] = bad
-                status[L.VALUE] = length
-            status[L.STEP] = i
-            status[L.ROWS] = row
-            break
-        # the command from this state
-        ti = i if i < steps else steps - 1
-        if ti < 0:
-            ti = 0
-        cm1 = vpre[ti * vst, 0]
-        cm2 = vpre[ti * vst, 1]
-        li = lam[ti * lst]
-        if li != 1.0:
-            r1 = bout[0]
-            r2 = bout[1]
-            if sigma > 0.0:
-                for j in range(ns):
-                    lj = rec_len[lr, j] + sigma * gauss(key, i, j)
-                    r1 += wout[0, j] * lj
-                    r2 += wout[1, j] * lj
+
+    @njit(cache=True, error_model="numpy")
+    def run_network(
+        st,
+        qw,
+        invm,
+        grav,
+        sidx,
+        spar,
+        in_idx,
+        in_seg,
+        in_al,
+        in_off,
+        isp,
+        ispw,
+        vpre,
+        lam,
+        wout,
+        bout,
+        win_k,
+        win_s,
+        win_f,
+        win_ptr,
+        win_idx,
+        sig,
+        sig_idx,
+        sig_w,
+        fpar,
+        ipar,
+        key,
+        rec_len,
+        rec_arm,
+        rec_pos,
+        f,
+        tmp,
+        vin,
+        status,
+    ) -> None:
+        """Simulate one network for ``ipar[STEPS]`` steps; ``st`` and ``qw`` are updated in place.
+
+        ``adaptive`` (the factory's argument) is a compile-time constant here.
+
+        Shapes: st (n, 4) = x, y, vx, vy; invm (n,); grav, f (n, 2) (st and f C-contiguous);
+        sidx (2, s) spring ends (uint32); spar (NSPAR, s); tmp (NTMP, s) scratch; in_* (k,) the
+        inputs; isp (2, m) and ispw (2, m) the springs between an input and a free mass;
+        vin (2, k) scratch;
+        qw (4,) = angles, omega; vpre (m, 2); lam (m,); wout (2, s); bout (2,);
+        force windows: win_k (w, 2) substep ranges [k0, k1) (semi-implicit), win_s (w, 2) the
+        window in steps from the run's start (adaptive: substep k of n in step i is on while
+        ``s0 <= i + k/n < s1``, within 1e-9 of a substep), win_f (w, 2) the force, win_ptr (w + 1,)
+        and win_idx the masses;
+        sig (steps or 1,) the per-step input signal u, sig_idx (k,) the masses it drives and
+        sig_w (k, 2) their weights: force ``sig_w[p]·u[i]`` on mass ``sig_idx[p]`` during step i
+        (k = 0: no input);
+        rec_len (rows + 1, s) (the last row is scratch for unrecorded steps);
+        rec_arm (rows, ARM_COLS); rec_pos (rows or 0, n, 2); f (n, 2) scratch;
+        status (NS,). Layout of fpar, ipar, spar, tmp, isp, status and rec_arm:
+        :mod:`lmorph.physics.layout`.
+        """
+        steps = ipar[L.STEPS]
+        nmin = ipar[L.SUBSTEPS]
+        every = ipar[L.RECORD_EVERY]
+        has_arm = ipar[L.HAS_ARM] != 0
+        dyn = ipar[L.DYNAMIC] != 0
+        rpos = ipar[L.RECORD_POSITIONS] != 0
+        vst = ipar[L.VPRE_STRIDE]
+        lst = ipar[L.LAM_STRIDE]
+        cap = ipar[L.MAX_SUBSTEPS]
+        dt = fpar[L.DT]
+        safety = fpar[L.SAFETY]
+        # the stability load is tested at the longest substep allowed, H = dt / (substeps·safety)
+        hmax = dt / (nmin * safety)
+        hh = hmax * hmax
+        h2 = 2.0 * hmax
+        hfix = dt / nmin
+        reach = fpar[L.REACH]
+        iload = fpar[L.INPUT_LOAD]
+        lever = np.sqrt(4.0 * iload * h2)
+        lo1 = fpar[L.LO1]
+        hi1 = fpar[L.HI1]
+        lo2 = fpar[L.LO2]
+        hi2 = fpar[L.HI2]
+        sigma = fpar[L.SENSOR_NOISE]
+        n = st.shape[0]
+        ns = sidx.shape[1]
+        nwin = win_k.shape[0]
+        nsig = sig_idx.shape[0]
+        nin = in_idx.shape[0]
+        nisp = isp.shape[1]
+        # Inside the loop the state is a struct of arrays, sw (6, n): x, y, vx, vy, gravity x, y
+        # (allocated once per call, copied back to st at the end), and f is used as fr (2, n): fx,
+        # fy. The mass update then vectorises; the gather and scatter cost the same as with (n, 4).
+        sw = np.empty((6, n))
+        load = np.zeros((2, n))
+        for i in range(n):
+            for c in range(4):
+                sw[c, i] = st[i, c]
+            sw[4, i] = grav[i, 0]
+            sw[5, i] = grav[i, 1]
+        fr = f.reshape((2, n))
+        q1 = qw[0]
+        q2 = qw[1]
+        w1 = qw[2]
+        w2 = qw[3]
+        for i in range(n):
+            fr[0, i] = 0.0
+            fr[1, i] = 0.0
+        for c in range(status.shape[0]):
+            status[c] = 0.0
+        status[L.SPRING] = -1.0
+        ex = ey = fxe = fye = c1 = s1 = c12 = s12 = 0.0
+        if has_arm:
+            ex, ey, fxe, fye, c1, s1, c12, s12 = _place(
+                sw, in_idx, in_seg, in_al, in_off, q1, q2, w1, w2, fpar
+            )
+        stop = False
+        scratch = rec_len.shape[0] - 1
+        row = 0
+        count = 0
+        nsub = nmin
+        total = 0
+        most = 0
+        for i in range(steps + 1):
+            rec = count == 0
+            lr = row if rec else scratch
+            if adaptive:
+                bad, within, tight = _springs_bound(sw, fr, sidx, spar, rec_len, lr, tmp, hh, h2)
             else:
-                for j in range(ns):
-                    lj = rec_len[lr, j]
-                    r1 += wout[0, j] * lj
-                    r2 += wout[1, j] * lj
-            cm1 = li * cm1 + (1.0 - li) * r1
-            cm2 = li * cm2 + (1.0 - li) * r2
-        if rec:
-            rec_arm[row, L.EFFECTOR_X] = fxe
-            rec_arm[row, L.EFFECTOR_Y] = fye
-            rec_arm[row, L.ANGLE1] = q1
-            rec_arm[row, L.ANGLE2] = q2
-            rec_arm[row, L.OMEGA1] = w1
-            rec_arm[row, L.OMEGA2] = w2
-            rec_arm[row, L.COMMAND1] = cm1
-            rec_arm[row, L.COMMAND2] = cm2
-            rec_arm[row, L.TORQUE_1] = 0.0
-            rec_arm[row, L.TORQUE_2] = 0.0
-            rec_arm[row, L.ROW_SUBSTEPS] = 0.0
-            if rpos:
-                for m in range(n):
-                    rec_pos[row, m, 0] = sw[0, m]
-                    rec_pos[row, m, 1] = sw[1, m]
-        if i == steps:
-            if rec and dyn and has_arm:
-                # the torque the final state would get (forces on the inputs are in f)
-                t1, t2 = _dynamic(
-                    fr,
-                    sw,
-                    in_idx,
-                    in_seg,
-                    w1,
-                    w2,
-                    cm1,
-                    cm2,
-                    ex,
-                    ey,
-                    c1,
-                    s1,
-                    c12,
-                    s12,
-                    fpar,
-                    dt / nsub,
-                )[2:]
-                rec_arm[row, L.TORQUE_1] = t1
-                rec_arm[row, L.TORQUE_2] = t2
-            for m in range(n):
-                fr[0, m] = 0.0
-                fr[1, m] = 0.0
-            break
-        if adaptive:
-            # the stability test (written out here: every array handed to an inlined helper
-            # costs reference counting per step). The springs between an input and a free mass
-            # are also taken with the velocity the command gives the input, J·(cmd − ω) more
-            # than now (vin); the larger damping load counts. Within the quick per-spring test
-            # the step takes the fewest substeps; else the bound itself decides. The inputs'
-            # change of speed is at most dmax; with every e < _TIGHT and a small dmax, no
-            # spring's corrected load can reach 4 (e' <= 2·e + 2·INPUT_LOAD·2H·dmax², as
-            # INPUT_LOAD·2H·v² <= e), and the correction is skipped.
-            l1 = fpar[L.L1]
-            dw1 = cm1 - w1
-            dw12 = cm1 + cm2 - w1 - w2
-            dmax = abs(dw1) * (l1 + reach) + abs(dw12) * reach
-            if not (tight and 2.0 * iload * h2 * dmax * dmax < 4.0 - 2.0 * _TIGHT):
-                for p in range(nin):
-                    al = in_al[p]
-                    of = in_off[p]
-                    if in_seg[p] == 0:
-                        vin[0, p] = dw1 * (-al * s1 - of * c1)
-                        vin[1, p] = dw1 * (al * c1 - of * s1)
-                    else:
-                        vin[0, p] = -l1 * s1 * dw1 + dw12 * (-al * s12 - of * c12)
-                        vin[1, p] = l1 * c1 * dw1 + dw12 * (al * c12 - of * s12)
-                for r in range(nisp):
-                    j = isp[L.ISP_SPRING, r]
-                    p = isp[L.ISP_SLOT, r]
-                    v0 = tmp[L.TMP_V, j]
-                    v1 = v0 + ispw[L.ISPW_SIGN, r] * (
-                        vin[0, p] * tmp[L.TMP_UX, j] + vin[1, p] * tmp[L.TMP_UY, j]
-                    )
-                    d2 = v1 * v1 - v0 * v0
-                    tmp[L.TMP_V, j] = v1 if d2 > 0.0 else v0
-                    within &= tmp[L.TMP_E, j] + ispw[L.ISPW_LOAD, r] * max(d2, 0.0) * h2 < 4.0
-            nsub = nmin
-            if not within:
-                hmin, jb, speed = _gershgorin(spar, sidx, rec_len, lr, tmp, load, invm)
-                need = dt / (safety * hmin)
-                if not (need <= cap):
-                    status[L.CODE] = L.BOUND
-                    status[L.STEP] = i
-                    status[L.SPRING] = jb
-                    status[L.VALUE] = need
-                    status[L.SPEED] = speed
-                    status[L.ROWS] = row + 1 if rec else row
-                    break
-                if need > nmin:
-                    nsub = int(np.ceil(need))
-        h = hfix if nsub == nmin else dt / nsub
-        total += nsub
-        if nsub > most:
-            most = nsub
-        if rec:
-            rec_arm[row, L.ROW_SUBSTEPS] = nsub
-        tsum1 = 0.0
-        tsum2 = 0.0
-        for k in range(nsub):
-            g = i * nsub + k
-            if k > 0:
-                bad = _springs(sw, fr, sidx, spar, rec_len, scratch, tmp)
+                bad = _springs(sw, fr, sidx, spar, rec_len, lr, tmp)
+            if bad >= 0 or not (abs(w1) + abs(w2) + abs(q1) + abs(q2) < np.inf):
+                status[L.CODE] = L.ARM_NONFINITE
                 if bad >= 0:
-                    length = rec_len[scratch, bad]
+                    length = rec_len[lr, bad]
                     status[L.CODE] = L.RUNAWAY if length < np.inf else L.NONFINITE
-                    status[L.STEP] = i
                     status[L.SPRING] = bad
-                    status[L.SUBSTEP] = k
                     status[L.VALUE] = length
-                    stop = True
-                    break
-            for wd in range(nwin):
-                if adaptive:
-                    on = win_s[wd, 0] * nsub - 1e-9 <= g and g < win_s[wd, 1] * nsub - 1e-9
+                status[L.STEP] = i
+                status[L.ROWS] = row
+                break
+            # the command from this state
+            ti = i if i < steps else steps - 1
+            if ti < 0:
+                ti = 0
+            cm1 = vpre[ti * vst, 0]
+            cm2 = vpre[ti * vst, 1]
+            li = lam[ti * lst]
+            if li != 1.0:
+                r1 = bout[0]
+                r2 = bout[1]
+                if sigma > 0.0:
+                    for j in range(ns):
+                        lj = rec_len[lr, j] + sigma * gauss(key, i, j)
+                        r1 += wout[0, j] * lj
+                        r2 += wout[1, j] * lj
                 else:
-                    on = win_k[wd, 0] <= g and g < win_k[wd, 1]
-                if on:
-                    wfx = win_f[wd, 0]
-                    wfy = win_f[wd, 1]
-                    for p in range(win_ptr[wd], win_ptr[wd + 1]):
-                        fr[0, win_idx[p]] += wfx
-                        fr[1, win_idx[p]] += wfy
-            if nsig > 0:
-                ui = sig[i]
-                for p in range(nsig):
-                    fr[0, sig_idx[p]] += sig_w[p, 0] * ui
-                    fr[1, sig_idx[p]] += sig_w[p, 1] * ui
-            if has_arm:
-                if dyn:
-                    w1, w2, t1, t2 = _dynamic(
+                    for j in range(ns):
+                        lj = rec_len[lr, j]
+                        r1 += wout[0, j] * lj
+                        r2 += wout[1, j] * lj
+                cm1 = li * cm1 + (1.0 - li) * r1
+                cm2 = li * cm2 + (1.0 - li) * r2
+            if rec:
+                rec_arm[row, L.EFFECTOR_X] = fxe
+                rec_arm[row, L.EFFECTOR_Y] = fye
+                rec_arm[row, L.ANGLE1] = q1
+                rec_arm[row, L.ANGLE2] = q2
+                rec_arm[row, L.OMEGA1] = w1
+                rec_arm[row, L.OMEGA2] = w2
+                rec_arm[row, L.COMMAND1] = cm1
+                rec_arm[row, L.COMMAND2] = cm2
+                rec_arm[row, L.TORQUE_1] = 0.0
+                rec_arm[row, L.TORQUE_2] = 0.0
+                rec_arm[row, L.ROW_SUBSTEPS] = 0.0
+                if rpos:
+                    for m in range(n):
+                        rec_pos[row, m, 0] = sw[0, m]
+                        rec_pos[row, m, 1] = sw[1, m]
+            if i == steps:
+                if rec and dyn and has_arm:
+                    # the torque the final state would get (forces on the inputs are in f)
+                    t1, t2 = _dynamic(
                         fr,
                         sw,
                         in_idx,
@@ -669,55 +590,183 @@ def run_network(
                         c12,
                         s12,
                         fpar,
-                        h,
+                        dt / nsub,
+                    )[2:]
+                    rec_arm[row, L.TORQUE_1] = t1
+                    rec_arm[row, L.TORQUE_2] = t2
+                for m in range(n):
+                    fr[0, m] = 0.0
+                    fr[1, m] = 0.0
+                break
+            if adaptive:
+                # the stability test (written out here: every array handed to an inlined helper
+                # costs reference counting per step). The springs between an input and a free mass
+                # are also taken with the velocity the command gives the input, J·(cmd − ω) more
+                # than now (vin); the larger damping load counts. Within the quick per-spring test
+                # the step takes the fewest substeps; else the bound itself decides. The inputs'
+                # change of speed is at most dmax. A spring's corrected load is
+                # e' = e + INPUT_LOAD_j·2H·(v1² − v0²) <= e + 2·dmax·sqrt(e·INPUT_LOAD_j·2H)
+                # + INPUT_LOAD_j·2H·dmax² (as INPUT_LOAD_j·2H·v0² <= e): with every e < _TIGHT
+                # and that growth below 4 − _TIGHT, no corrected load reaches 4 and the
+                # correction is skipped.
+                l1 = fpar[L.L1]
+                dw1 = cm1 - w1
+                dw12 = cm1 + cm2 - w1 - w2
+                dmax = abs(dw1) * (l1 + reach) + abs(dw12) * reach
+                growth = 2.0 * dmax * lever + iload * h2 * dmax * dmax
+                if not (tight and growth < 4.0 - _TIGHT):
+                    for p in range(nin):
+                        al = in_al[p]
+                        of = in_off[p]
+                        if in_seg[p] == 0:
+                            vin[0, p] = dw1 * (-al * s1 - of * c1)
+                            vin[1, p] = dw1 * (al * c1 - of * s1)
+                        else:
+                            vin[0, p] = -l1 * s1 * dw1 + dw12 * (-al * s12 - of * c12)
+                            vin[1, p] = l1 * c1 * dw1 + dw12 * (al * c12 - of * s12)
+                    for r in range(nisp):
+                        j = isp[L.ISP_SPRING, r]
+                        p = isp[L.ISP_SLOT, r]
+                        a = sidx[0, j]
+                        b = sidx[1, j]
+                        length = rec_len[lr, j]
+                        ux = (sw[0, b] - sw[0, a]) / length
+                        uy = (sw[1, b] - sw[1, a]) / length
+                        v0 = (sw[2, b] - sw[2, a]) * ux + (sw[3, b] - sw[3, a]) * uy
+                        v1 = v0 + ispw[L.ISPW_SIGN, r] * (vin[0, p] * ux + vin[1, p] * uy)
+                        dl = length - spar[L.REST, j]
+                        e0 = (
+                            (spar[L.K1, j] + 3.0 * spar[L.K3, j] * dl * dl) * hh
+                            + (spar[L.D1, j] + 3.0 * spar[L.D3, j] * v0 * v0) * h2
+                        ) * spar[L.DEG, j]
+                        d2 = max(v1 * v1 - v0 * v0, 0.0)
+                        within &= e0 + ispw[L.ISPW_LOAD, r] * d2 * h2 < 4.0
+                nsub = nmin
+                if not within:
+                    hmin, jb, speed = _gershgorin(
+                        spar, sidx, rec_len, lr, sw, tmp, load, invm, isp, ispw, vin
                     )
-                    tsum1 += t1
-                    tsum2 += t2
-                else:
-                    w1 = cm1
-                    w2 = cm2
-                q1 += h * w1
-                q2 += h * w2
-                if q1 < lo1:
-                    q1 = lo1
-                    w1 = max(w1, 0.0)
-                elif q1 > hi1:
-                    q1 = hi1
-                    w1 = min(w1, 0.0)
-                if q2 < lo2:
-                    q2 = lo2
-                    w2 = max(w2, 0.0)
-                elif q2 > hi2:
-                    q2 = hi2
-                    w2 = min(w2, 0.0)
-            _move(sw, fr, invm, h)
-            if has_arm:
-                ex, ey, fxe, fye, c1, s1, c12, s12 = _place(
-                    sw, in_idx, in_seg, in_al, in_off, q1, q2, w1, w2, fpar
-                )
-        if stop:
+                    need = dt / (safety * hmin)
+                    if not (need <= cap):
+                        status[L.CODE] = L.BOUND
+                        status[L.STEP] = i
+                        status[L.SPRING] = jb
+                        status[L.VALUE] = need
+                        status[L.SPEED] = speed
+                        status[L.ROWS] = row + 1 if rec else row
+                        break
+                    if need > nmin:
+                        nsub = int(np.ceil(need))
+            h = hfix if nsub == nmin else dt / nsub
+            total += nsub
+            if nsub > most:
+                most = nsub
+            if rec:
+                rec_arm[row, L.ROW_SUBSTEPS] = nsub
+            tsum1 = 0.0
+            tsum2 = 0.0
+            for k in range(nsub):
+                g = i * nsub + k
+                if k > 0:
+                    bad = _springs(sw, fr, sidx, spar, rec_len, scratch, tmp)
+                    if bad >= 0:
+                        length = rec_len[scratch, bad]
+                        status[L.CODE] = L.RUNAWAY if length < np.inf else L.NONFINITE
+                        status[L.STEP] = i
+                        status[L.SPRING] = bad
+                        status[L.SUBSTEP] = k
+                        status[L.VALUE] = length
+                        stop = True
+                        break
+                for wd in range(nwin):
+                    if adaptive:
+                        on = win_s[wd, 0] * nsub - 1e-9 <= g and g < win_s[wd, 1] * nsub - 1e-9
+                    else:
+                        on = win_k[wd, 0] <= g and g < win_k[wd, 1]
+                    if on:
+                        wfx = win_f[wd, 0]
+                        wfy = win_f[wd, 1]
+                        for p in range(win_ptr[wd], win_ptr[wd + 1]):
+                            fr[0, win_idx[p]] += wfx
+                            fr[1, win_idx[p]] += wfy
+                if nsig > 0:
+                    ui = sig[i]
+                    for p in range(nsig):
+                        fr[0, sig_idx[p]] += sig_w[p, 0] * ui
+                        fr[1, sig_idx[p]] += sig_w[p, 1] * ui
+                if has_arm:
+                    if dyn:
+                        w1, w2, t1, t2 = _dynamic(
+                            fr,
+                            sw,
+                            in_idx,
+                            in_seg,
+                            w1,
+                            w2,
+                            cm1,
+                            cm2,
+                            ex,
+                            ey,
+                            c1,
+                            s1,
+                            c12,
+                            s12,
+                            fpar,
+                            h,
+                        )
+                        tsum1 += t1
+                        tsum2 += t2
+                    else:
+                        w1 = cm1
+                        w2 = cm2
+                    q1 += h * w1
+                    q2 += h * w2
+                    if q1 < lo1:
+                        q1 = lo1
+                        w1 = max(w1, 0.0)
+                    elif q1 > hi1:
+                        q1 = hi1
+                        w1 = min(w1, 0.0)
+                    if q2 < lo2:
+                        q2 = lo2
+                        w2 = max(w2, 0.0)
+                    elif q2 > hi2:
+                        q2 = hi2
+                        w2 = min(w2, 0.0)
+                _move(sw, fr, invm, h)
+                if has_arm:
+                    ex, ey, fxe, fye, c1, s1, c12, s12 = _place(
+                        sw, in_idx, in_seg, in_al, in_off, q1, q2, w1, w2, fpar
+                    )
+            if stop:
+                status[L.NSUB] = nsub
+                status[L.ROWS] = row + 1 if rec else row
+                break
+            if rec:
+                if dyn:
+                    rec_arm[row, L.TORQUE_1] = tsum1 / nsub
+                    rec_arm[row, L.TORQUE_2] = tsum2 / nsub
+                row += 1
+            count += 1
+            if count == every:
+                count = 0
+        if status[L.CODE] != L.OK and status[L.NSUB] == 0.0:
             status[L.NSUB] = nsub
-            status[L.ROWS] = row + 1 if rec else row
-            break
-        if rec:
-            if dyn:
-                rec_arm[row, L.TORQUE_1] = tsum1 / nsub
-                rec_arm[row, L.TORQUE_2] = tsum2 / nsub
-            row += 1
-        count += 1
-        if count == every:
-            count = 0
-    if status[L.CODE] != L.OK and status[L.NSUB] == 0.0:
-        status[L.NSUB] = nsub
-    status[L.SUBSTEPS_TOTAL] = total
-    status[L.SUBSTEPS_MAX] = most
-    for i in range(n):
-        for c in range(4):
-            st[i, c] = sw[c, i]
-    qw[0] = q1
-    qw[1] = q2
-    qw[2] = w1
-    qw[3] = w2
+        status[L.SUBSTEPS_TOTAL] = total
+        status[L.SUBSTEPS_MAX] = most
+        for i in range(n):
+            for c in range(4):
+                st[i, c] = sw[c, i]
+        qw[0] = q1
+        qw[1] = q2
+        qw[2] = w1
+        qw[3] = w2
+
+    return run_network
+
+
+run_semi_implicit = _network_kernel(False)
+run_adaptive = _network_kernel(True)
 
 
 @njit(cache=True, error_model="numpy", parallel=True)
@@ -770,7 +819,9 @@ def run_batch(
     vin,
     status,
 ) -> None:
-    """:func:`run_network` for many networks in parallel (prange), ragged arrays via offsets.
+    """The single-network kernel (:data:`run_semi_implicit` or :data:`run_adaptive`, by each
+    network's ``ipar[INTEGRATOR]``) for many networks in parallel (prange), ragged arrays via
+    offsets.
 
     Network ``k`` owns masses ``moff[k]:moff[k+1]`` (rows of st, grav, f; spring ends are
     local indices); springs ``soff[k]:soff[k+1]`` (blocks ``2·soff[k]:2·soff[k+1]`` of the
@@ -806,39 +857,111 @@ def run_batch(
         rl = rec_len[rlen_off[k] : rlen_off[k] + (rows + 1) * ns].reshape((rows + 1, ns))
         ra = rec_arm[rarm_off[k] : rarm_off[k] + rows * L.ARM_COLS].reshape((rows, L.ARM_COLS))
         rp = rec_pos[rpos_off[k] : rpos_off[k] + prow * n * 2].reshape((prow, n, 2))
-        run_network(
-            st[m0:m1],
-            qw[k],
-            invm[m0:m1],
-            grav[m0:m1],
-            sidx[2 * s0 : 2 * s1].reshape((2, ns)),
-            spar[L.NSPAR * s0 : L.NSPAR * s1].reshape((L.NSPAR, ns)),
-            in_idx[i0:i1],
-            in_seg[i0:i1],
-            in_al[i0:i1],
-            in_off[i0:i1],
-            isp[2 * p0 : 2 * p1].reshape((2, p1 - p0)),
-            ispw[2 * p0 : 2 * p1].reshape((2, p1 - p0)),
-            vpre[voff[k] : voff[k + 1]],
-            lam[loff[k] : loff[k + 1]],
-            wout[woff[k] : woff[k + 1]].reshape((2, ns)),
-            bout[k],
-            win_k[w0:w1],
-            win_s[w0:w1],
-            win_f[w0:w1],
-            win_ptr[w0 + k : w1 + k + 1],
-            win_idx,
-            sig[goff[k] : goff[k + 1]],
-            sig_idx[gioff[k] : gioff[k + 1]],
-            sig_w[gioff[k] : gioff[k + 1]],
-            fpar[k],
-            ipar[k],
-            keys[k],
-            rl,
-            ra,
-            rp,
-            f[m0:m1],
-            tmp[L.NTMP * s0 : L.NTMP * s1].reshape((L.NTMP, ns)),
-            vin[2 * i0 : 2 * i1].reshape((2, i1 - i0)),
-            status[k],
-        )
+        st_k = st[m0:m1]
+        qw_k = qw[k]
+        invm_k = invm[m0:m1]
+        grav_k = grav[m0:m1]
+        sidx_k = sidx[2 * s0 : 2 * s1].reshape((2, ns))
+        spar_k = spar[L.NSPAR * s0 : L.NSPAR * s1].reshape((L.NSPAR, ns))
+        in_idx_k = in_idx[i0:i1]
+        in_seg_k = in_seg[i0:i1]
+        in_al_k = in_al[i0:i1]
+        in_off_k = in_off[i0:i1]
+        isp_k = isp[2 * p0 : 2 * p1].reshape((2, p1 - p0))
+        ispw_k = ispw[2 * p0 : 2 * p1].reshape((2, p1 - p0))
+        vpre_k = vpre[voff[k] : voff[k + 1]]
+        lam_k = lam[loff[k] : loff[k + 1]]
+        wout_k = wout[woff[k] : woff[k + 1]].reshape((2, ns))
+        bout_k = bout[k]
+        win_k_k = win_k[w0:w1]
+        win_s_k = win_s[w0:w1]
+        win_f_k = win_f[w0:w1]
+        win_ptr_k = win_ptr[w0 + k : w1 + k + 1]
+        win_idx_k = win_idx
+        sig_k = sig[goff[k] : goff[k + 1]]
+        sig_idx_k = sig_idx[gioff[k] : gioff[k + 1]]
+        sig_w_k = sig_w[gioff[k] : gioff[k + 1]]
+        fpar_k = fpar[k]
+        ipar_k = ipar[k]
+        key_k = keys[k]
+        rl_k = rl
+        ra_k = ra
+        rp_k = rp
+        f_k = f[m0:m1]
+        tmp_k = tmp[L.NTMP * s0 : L.NTMP * s1].reshape((L.NTMP, ns))
+        vin_k = vin[2 * i0 : 2 * i1].reshape((2, i1 - i0))
+        status_k = status[k]
+        if ipar[k, L.INTEGRATOR] == L.ADAPTIVE:
+            run_adaptive(
+                st_k,
+                qw_k,
+                invm_k,
+                grav_k,
+                sidx_k,
+                spar_k,
+                in_idx_k,
+                in_seg_k,
+                in_al_k,
+                in_off_k,
+                isp_k,
+                ispw_k,
+                vpre_k,
+                lam_k,
+                wout_k,
+                bout_k,
+                win_k_k,
+                win_s_k,
+                win_f_k,
+                win_ptr_k,
+                win_idx_k,
+                sig_k,
+                sig_idx_k,
+                sig_w_k,
+                fpar_k,
+                ipar_k,
+                key_k,
+                rl_k,
+                ra_k,
+                rp_k,
+                f_k,
+                tmp_k,
+                vin_k,
+                status_k,
+            )
+        else:
+            run_semi_implicit(
+                st_k,
+                qw_k,
+                invm_k,
+                grav_k,
+                sidx_k,
+                spar_k,
+                in_idx_k,
+                in_seg_k,
+                in_al_k,
+                in_off_k,
+                isp_k,
+                ispw_k,
+                vpre_k,
+                lam_k,
+                wout_k,
+                bout_k,
+                win_k_k,
+                win_s_k,
+                win_f_k,
+                win_ptr_k,
+                win_idx_k,
+                sig_k,
+                sig_idx_k,
+                sig_w_k,
+                fpar_k,
+                ipar_k,
+                key_k,
+                rl_k,
+                ra_k,
+                rp_k,
+                f_k,
+                tmp_k,
+                vin_k,
+                status_k,
+            )

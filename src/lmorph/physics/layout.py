@@ -100,11 +100,8 @@ TMP_X = 0  # end differences (gather), then the force components
 TMP_Y = 1
 TMP_VX = 2  # velocity differences
 TMP_VY = 3
-TMP_V = 4  # adaptive: rate of change of the length, length/s
-TMP_UX = 5  # adaptive: unit vector a -> b
-TMP_UY = 6
-TMP_E = 7  # adaptive: the spring's stability load at the longest allowed substep, times DEG
-NTMP = 8
+TMP_V = 4  # adaptive, the exact bound: each spring's rate of change of length, length/s
+NTMP = 5
 
 # ---- isp: uint32 (2, m) and ispw: float64 (2, m), the springs between an input and a free mass
 ISP_SPRING = 0  # spring index

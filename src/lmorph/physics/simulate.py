@@ -571,7 +571,9 @@ def simulate(
 
     Per step i (state = row i): ``l`` = spring lengths (+ sensor noise, N(0, sensor_noise²) per
     spring and step, seen only by the readout); ``command_i = lam[i]·v_pre[i] +
-    (1 − lam[i])·(W @ l + b)``; then ``config.substeps`` semi-implicit Euler substeps.
+    (1 − lam[i])·(W @ l + b)``; then semi-implicit Euler substeps: ``config.substeps`` of them
+    (``integrator="semi-implicit"``) or as many as the state's stability bound asks for
+    (``"adaptive"``, the default; see docs/physics.md).
 
     Args:
         network: the masses, springs and arm.
@@ -596,8 +598,10 @@ def simulate(
         the :class:`Recording`.
 
     Raises:
-        SimulationError: bad arguments, or the run became unstable (the message names the
-            step, the time and the spring).
+        SimulationError: bad arguments, or the run stopped (runaway extension, a non-finite
+            state, the adaptive bound above ``max_substeps``): the message names the step, the
+            time and the spring, and the fields ``kind``, ``step``, ``time``, ``spring`` and
+            ``partial`` (the recording up to the failure) carry them.
     """
     p = _prepare(
         network,
@@ -621,7 +625,8 @@ def simulate(
     prow = p.rows if record_positions else 0
     rec_pos = take("positions", prow * p.n * 2).reshape(prow, p.n, 2)
     status = np.zeros(L.NS)
-    kernel.run_network(
+    run = kernel.run_adaptive if config.integrator == "adaptive" else kernel.run_semi_implicit
+    run(
         p.st,
         p.qw,
         p.invm,
