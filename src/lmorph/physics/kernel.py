@@ -20,7 +20,7 @@ from numba import njit, prange
 from lmorph.physics import layout as L
 
 # Numba's cache keys on this file only: a changed layout must change this file (docs in layout).
-_LAYOUT = 328952184
+_LAYOUT = 3120813538
 if L.FINGERPRINT != _LAYOUT:
     raise ImportError(
         f"lmorph.physics.layout changed (fingerprint {L.FINGERPRINT}): set _LAYOUT = "
@@ -118,10 +118,11 @@ def _springs(sw, fr, sidx, spar, lens, row, tmp) -> int:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _springs_bound(sw, fr, sidx, spar, lens, row, tmp, hh, h2):
+def _springs_bound(sw, fr, sidx, spar, lens, row, tmp):
     """:func:`_springs` (the same arithmetic, so the same forces bit for bit) that also computes
-    each spring's stability load at the substep H (``hh`` = H², ``h2`` = 2·H),
-    ``e = ((k1 + 3·k3·Δ²)·H² + (d1 + 3·d3·v²)·2H)·DEG`` (the terms of the semi-implicit
+    each spring's stability load at the longest allowed substep H,
+    ``e = E0 + EK·Δ² + ED·v² = ((k1 + 3·k3·Δ²)·H² + (d1 + 3·d3·v²)·2H)·D`` (the terms of the
+    semi-implicit
     stability condition ``(ω·H)² + 2·c·H < 4`` with the spring's tangent stiffness and
     damping, times the larger weighted degree of its free ends), and returns (first bad spring
     or -1, whether every ``e < 4``, whether every ``e < _TIGHT``). ``e < 4`` bounds each free
@@ -152,10 +153,7 @@ def _springs_bound(sw, fr, sidx, spar, lens, row, tmp, hh, h2):
         ) * v
         tmp[L.TMP_X, j] = ff * ux
         tmp[L.TMP_Y, j] = ff * uy
-        e = (
-            (spar[L.K1, j] + 3.0 * spar[L.K3, j] * dl * dl) * hh
-            + (spar[L.D1, j] + 3.0 * spar[L.D3, j] * v * v) * h2
-        ) * spar[L.DEG, j]
+        e = spar[L.E0, j] + spar[L.EK, j] * (dl * dl) + spar[L.ED, j] * (v * v)
         within &= e < 4.0
         tight &= e < _TIGHT
         lens[row, j] = length
@@ -427,6 +425,7 @@ def _network_kernel(adaptive: bool):
         rec_len,
         rec_arm,
         rec_pos,
+        rec_sub,
         f,
         tmp,
         vin,
@@ -438,7 +437,7 @@ def _network_kernel(adaptive: bool):
 
         Shapes: st (n, 4) = x, y, vx, vy; invm (n,); grav, f (n, 2) (st and f C-contiguous);
         sidx (2, s) spring ends (uint32); spar (NSPAR, s); tmp (NTMP, s) scratch; in_* (k,) the
-        inputs; isp (2, m) and ispw (2, m) the springs between an input and a free mass;
+        inputs; isp (2, m) and ispw (NISPW, m) the springs between an input and a free mass;
         vin (2, k) scratch;
         qw (4,) = angles, omega; vpre (m, 2); lam (m,); wout (2, s); bout (2,);
         force windows: win_k (w, 2) substep ranges [k0, k1) (semi-implicit), win_s (w, 2) the
@@ -449,7 +448,8 @@ def _network_kernel(adaptive: bool):
         sig_w (k, 2) their weights: force ``sig_w[p]·u[i]`` on mass ``sig_idx[p]`` during step i
         (k = 0: no input);
         rec_len (rows + 1, s) (the last row is scratch for unrecorded steps);
-        rec_arm (rows, ARM_COLS); rec_pos (rows or 0, n, 2); f (n, 2) scratch;
+        rec_arm (rows, ARM_COLS); rec_pos (rows or 0, n, 2); rec_sub (rows,) int64, the
+        substeps of the step after each row (0 on the last); f (n, 2) scratch;
         status (NS,). Layout of fpar, ipar, spar, tmp, isp, status and rec_arm:
         :mod:`lmorph.physics.layout`.
         """
@@ -464,14 +464,10 @@ def _network_kernel(adaptive: bool):
         cap = ipar[L.MAX_SUBSTEPS]
         dt = fpar[L.DT]
         safety = fpar[L.SAFETY]
-        # the stability load is tested at the longest substep allowed, H = dt / (substeps·safety)
-        hmax = dt / (nmin * safety)
-        hh = hmax * hmax
-        h2 = 2.0 * hmax
         hfix = dt / nmin
         reach = fpar[L.REACH]
         iload = fpar[L.INPUT_LOAD]
-        lever = np.sqrt(4.0 * iload * h2)
+        lever = np.sqrt(4.0 * iload)
         lo1 = fpar[L.LO1]
         hi1 = fpar[L.HI1]
         lo2 = fpar[L.LO2]
@@ -520,7 +516,7 @@ def _network_kernel(adaptive: bool):
             rec = count == 0
             lr = row if rec else scratch
             if adaptive:
-                bad, within, tight = _springs_bound(sw, fr, sidx, spar, rec_len, lr, tmp, hh, h2)
+                bad, within, tight = _springs_bound(sw, fr, sidx, spar, rec_len, lr, tmp)
             else:
                 bad = _springs(sw, fr, sidx, spar, rec_len, lr, tmp)
             if bad >= 0 or not (abs(w1) + abs(w2) + abs(q1) + abs(q2) < np.inf):
@@ -566,7 +562,7 @@ def _network_kernel(adaptive: bool):
                 rec_arm[row, L.COMMAND2] = cm2
                 rec_arm[row, L.TORQUE_1] = 0.0
                 rec_arm[row, L.TORQUE_2] = 0.0
-                rec_arm[row, L.ROW_SUBSTEPS] = 0.0
+                rec_sub[row] = 0
                 if rpos:
                     for m in range(n):
                         rec_pos[row, m, 0] = sw[0, m]
@@ -605,15 +601,15 @@ def _network_kernel(adaptive: bool):
                 # than now (vin); the larger damping load counts. Within the quick per-spring test
                 # the step takes the fewest substeps; else the bound itself decides. The inputs'
                 # change of speed is at most dmax. A spring's corrected load is
-                # e' = e + INPUT_LOAD_j·2H·(v1² − v0²) <= e + 2·dmax·sqrt(e·INPUT_LOAD_j·2H)
-                # + INPUT_LOAD_j·2H·dmax² (as INPUT_LOAD_j·2H·v0² <= e): with every e < _TIGHT
+                # e' = e + ED_j·(v1² − v0²) <= e + 2·dmax·sqrt(e·ED_j) + ED_j·dmax² (as
+                # ED_j·v0² <= e, and ED_j <= INPUT_LOAD): with every e < _TIGHT
                 # and that growth below 4 − _TIGHT, no corrected load reaches 4 and the
                 # correction is skipped.
                 l1 = fpar[L.L1]
                 dw1 = cm1 - w1
                 dw12 = cm1 + cm2 - w1 - w2
                 dmax = abs(dw1) * (l1 + reach) + abs(dw12) * reach
-                growth = 2.0 * dmax * lever + iload * h2 * dmax * dmax
+                growth = 2.0 * dmax * lever + iload * dmax * dmax
                 if not (tight and growth < 4.0 - _TIGHT):
                     for p in range(nin):
                         al = in_al[p]
@@ -635,12 +631,9 @@ def _network_kernel(adaptive: bool):
                         v0 = (sw[2, b] - sw[2, a]) * ux + (sw[3, b] - sw[3, a]) * uy
                         v1 = v0 + ispw[L.ISPW_SIGN, r] * (vin[0, p] * ux + vin[1, p] * uy)
                         dl = length - spar[L.REST, j]
-                        e0 = (
-                            (spar[L.K1, j] + 3.0 * spar[L.K3, j] * dl * dl) * hh
-                            + (spar[L.D1, j] + 3.0 * spar[L.D3, j] * v0 * v0) * h2
-                        ) * spar[L.DEG, j]
+                        e0 = spar[L.E0, j] + spar[L.EK, j] * (dl * dl) + spar[L.ED, j] * (v0 * v0)
                         d2 = max(v1 * v1 - v0 * v0, 0.0)
-                        within &= e0 + ispw[L.ISPW_LOAD, r] * d2 * h2 < 4.0
+                        within &= e0 + spar[L.ED, j] * d2 < 4.0
                 nsub = nmin
                 if not within:
                     hmin, jb, speed = _gershgorin(
@@ -662,7 +655,7 @@ def _network_kernel(adaptive: bool):
             if nsub > most:
                 most = nsub
             if rec:
-                rec_arm[row, L.ROW_SUBSTEPS] = nsub
+                rec_sub[row] = nsub
             tsum1 = 0.0
             tsum2 = 0.0
             for k in range(nsub):
@@ -814,6 +807,7 @@ def run_batch(
     rec_len,
     rec_arm,
     rec_pos,
+    rec_sub,
     f,
     tmp,
     vin,
@@ -827,15 +821,15 @@ def run_batch(
     local indices); springs ``soff[k]:soff[k+1]`` (blocks ``2·soff[k]:2·soff[k+1]`` of the
     flat sidx, ``NSPAR·soff[k]:…`` of spar, ``NTMP·soff[k]:…`` of tmp); inputs
     ``ioff[k]:ioff[k+1]`` (and ``2·ioff[k]:2·ioff[k+1]`` of vin); input springs
-    ``pioff[k]:pioff[k+1]`` (blocks ``2·pioff[k]:2·pioff[k+1]`` of the flat isp and ispw;
-    local indices);
+    ``pioff[k]:pioff[k+1]`` (blocks ``2·pioff[k]:2·pioff[k+1]`` of the flat isp and
+    ``NISPW·pioff[k]:…`` of ispw; local indices);
     v_pre rows ``voff[k]:voff[k+1]``; lam rows ``loff[k]:loff[k+1]``;
     readout weights ``woff[k]:woff[k+1]`` (2·s, row-major); force windows
     ``win_rows[k]:win_rows[k+1]`` (their ``win_ptr`` block starts at ``win_rows[k] + k``,
     pointers into the shared ``win_idx``); input signal rows ``goff[k]:goff[k+1]`` of ``sig``
     and driven masses ``gioff[k]:gioff[k+1]`` of ``sig_idx``/``sig_w``; and the recording
     blocks starting at ``rlen_off[k]`` (rows + 1 rows of lengths), ``rarm_off[k]``,
-    ``rpos_off[k]``.
+    ``rpos_off[k]`` and ``k·rows`` (rec_sub).
     fpar (N, NF), ipar (N, NI), qw (N, 4), bout (N, 2), status (N, NS).
     """
     nnet = moff.shape[0] - 1
@@ -868,7 +862,7 @@ def run_batch(
         in_al_k = in_al[i0:i1]
         in_off_k = in_off[i0:i1]
         isp_k = isp[2 * p0 : 2 * p1].reshape((2, p1 - p0))
-        ispw_k = ispw[2 * p0 : 2 * p1].reshape((2, p1 - p0))
+        ispw_k = ispw[L.NISPW * p0 : L.NISPW * p1].reshape((L.NISPW, p1 - p0))
         vpre_k = vpre[voff[k] : voff[k + 1]]
         lam_k = lam[loff[k] : loff[k + 1]]
         wout_k = wout[woff[k] : woff[k + 1]].reshape((2, ns))
@@ -887,6 +881,7 @@ def run_batch(
         rl_k = rl
         ra_k = ra
         rp_k = rp
+        rsub_k = rec_sub[k * rows : (k + 1) * rows]
         f_k = f[m0:m1]
         tmp_k = tmp[L.NTMP * s0 : L.NTMP * s1].reshape((L.NTMP, ns))
         vin_k = vin[2 * i0 : 2 * i1].reshape((2, i1 - i0))
@@ -923,6 +918,7 @@ def run_batch(
                 rl_k,
                 ra_k,
                 rp_k,
+                rsub_k,
                 f_k,
                 tmp_k,
                 vin_k,
@@ -960,6 +956,7 @@ def run_batch(
                 rl_k,
                 ra_k,
                 rp_k,
+                rsub_k,
                 f_k,
                 tmp_k,
                 vin_k,

@@ -42,7 +42,7 @@ SENSOR_NOISE = 22  # sigma of the noise on the lengths the readout sees
 MOTOR = 23  # 0 ideal velocity motor, 1 proportional motor with the gains
 SAFETY = 24  # adaptive: each substep is at most SAFETY times the stability bound
 REACH = 25  # the largest distance of an input from its segment's joint
-INPUT_LOAD = 26  # the largest ISPW_LOAD (0 without input springs)
+INPUT_LOAD = 26  # the largest ED of a spring between an input and a free mass (0: none)
 NF = 27
 
 # ---- ipar: int64 parameters of one run (NI values)
@@ -92,8 +92,13 @@ D3 = 4
 MAXLEN = 5  # the largest length before the run counts as a runaway
 WA = 6  # stability bound: the spring's weight in end a's Gershgorin row (0 unless a is free)
 WB = 7  # the same for end b
-DEG = 8  # the larger weighted degree (sum of the weights of its springs) of its free ends
-NSPAR = 9
+# the quick stability test's coefficients at the longest allowed substep H = dt/(substeps·SAFETY),
+# times D, the larger weighted degree (sum of its springs' weights) of the spring's free ends:
+# load e = E0 + EK·Δ² + ED·v² = ((k1 + 3·k3·Δ²)·H² + (d1 + 3·d3·v²)·2H)·D
+E0 = 8  # (k1·H² + d1·2H)·D
+EK = 9  # 3·k3·H²·D
+ED = 10  # 3·d3·2H·D
+NSPAR = 11
 
 # ---- tmp: float64 (NTMP, springs) scratch of the spring passes
 TMP_X = 0  # end differences (gather), then the force components
@@ -103,11 +108,11 @@ TMP_VY = 3
 TMP_V = 4  # adaptive, the exact bound: each spring's rate of change of length, length/s
 NTMP = 5
 
-# ---- isp: uint32 (2, m) and ispw: float64 (2, m), the springs between an input and a free mass
+# ---- isp: uint32 (2, m) and ispw: float64 (1, m), the springs between an input and a free mass
 ISP_SPRING = 0  # spring index
 ISP_SLOT = 1  # the input end's slot (position in the input arrays)
 ISPW_SIGN = 0  # +1 if the input is end b, -1 if it is end a (the sign of its velocity in v)
-ISPW_LOAD = 1  # 3·d3 times the spring's DEG
+NISPW = 1
 
 # ---- the per-row arm record (rows, ARM_COLS)
 EFFECTOR_X = 0
@@ -120,8 +125,8 @@ COMMAND1 = 6
 COMMAND2 = 7
 TORQUE_1 = 8  # dynamic arm: mean motor torque over the step after the row
 TORQUE_2 = 9
-ROW_SUBSTEPS = 10  # the substeps of the step after the row (0 on the last row)
-ARM_COLS = 11
+ARM_COLS = 10
+# (the substeps of the step after each row go to their own int64 record, rec_sub (rows,))
 
 
 def _fingerprint() -> int:

@@ -39,13 +39,13 @@ class RecordingBuffers:
     def __init__(self) -> None:
         self._store: dict[str, NDArray[np.float64]] = {}
 
-    def take(self, name: str, size: int) -> NDArray[np.float64]:
-        """A writable flat float64 view of ``size`` elements of buffer ``name``."""
+    def take(self, name: str, size: int, dtype: type = np.float64) -> NDArray:
+        """A writable flat view of ``size`` elements of buffer ``name`` (float64 or int64)."""
         buf = self._store.get(name)
         if buf is None or buf.size < size:
             buf = np.empty(max(size, 1), dtype=np.float64)
             self._store[name] = buf
-        return buf[:size]
+        return buf[:size].view(dtype)
 
     @property
     def nbytes(self) -> int:
@@ -53,8 +53,8 @@ class RecordingBuffers:
         return sum(b.nbytes for b in self._store.values())
 
 
-def _fresh(size: int) -> NDArray[np.float64]:
-    return np.empty(size, dtype=np.float64)
+def _fresh_take(_name: str, size: int, dtype: type = np.float64) -> NDArray:
+    return np.empty(size, dtype=dtype)
 
 
 @dataclass
@@ -331,9 +331,11 @@ def _prepare(
     degree = np.zeros(n)
     np.add.at(degree, ea, spar[L.WA])
     np.add.at(degree, eb, spar[L.WB])
-    spar[L.DEG] = np.maximum(
-        np.where(free[ea], degree[ea], 0.0), np.where(free[eb], degree[eb], 0.0)
-    )
+    deg = np.maximum(np.where(free[ea], degree[ea], 0.0), np.where(free[eb], degree[eb], 0.0))
+    hq = config.dt / (config.substeps * SAFETY)
+    spar[L.E0] = (network.k1 * hq * hq + network.d1 * 2.0 * hq) * deg
+    spar[L.EK] = 3.0 * network.k3 * hq * hq * deg
+    spar[L.ED] = 3.0 * network.d3 * 2.0 * hq * deg
     # the springs between an input and a free mass (the only ones whose load the command changes)
     slot = np.full(n, -1, dtype=np.int64)
     slot[inp] = np.arange(inp.size)
@@ -344,10 +346,9 @@ def _prepare(
     isp = np.zeros((2, touch.size), dtype=np.uint32)
     isp[L.ISP_SPRING] = touch
     isp[L.ISP_SLOT] = np.where(tb, slot[eb[touch]], slot[ea[touch]])
-    ispw = np.zeros((2, touch.size))
+    ispw = np.zeros((L.NISPW, touch.size))
     ispw[L.ISPW_SIGN] = np.where(tb, 1.0, -1.0)
-    ispw[L.ISPW_LOAD] = 3.0 * network.d3[touch] * spar[L.DEG, touch]
-    fpar[L.INPUT_LOAD] = float(ispw[L.ISPW_LOAD].max()) if touch.size else 0.0
+    fpar[L.INPUT_LOAD] = float(spar[L.ED, touch].max()) if touch.size else 0.0
     fpar[L.REACH] = float(np.hypot(al, network.offset[inp]).max()) if inp.size else 0.0
     return _Prep(
         net=network,
@@ -427,6 +428,7 @@ def _check_status(
     rec_len: NDArray,
     rec_arm: NDArray,
     rec_pos: NDArray | None,
+    rec_sub: NDArray,
     steps: int,
 ) -> None:
     """Raise the :class:`SimulationError` a stopped run's ``status`` describes, with the
@@ -443,7 +445,7 @@ def _check_status(
                 step=steps,
                 time=t,
                 partial=_recording(
-                    p, config, rec_len[: p.rows], rec_arm, rec_pos, status, t, copy=True
+                    p, config, rec_len[: p.rows], rec_arm, rec_pos, rec_sub, status, t, copy=True
                 ),
             )
         return
@@ -457,6 +459,7 @@ def _check_status(
         rec_len[:rows],
         rec_arm[:rows],
         None if rec_pos is None else rec_pos[:rows],
+        rec_sub[:rows],
         status,
         t,
         copy=True,
@@ -512,6 +515,7 @@ def _recording(
     rec_len: NDArray,
     rec_arm: NDArray,
     rec_pos: NDArray | None,
+    rec_sub: NDArray,
     status: NDArray,
     end_time: float,
     copy: bool = False,
@@ -529,8 +533,6 @@ def _recording(
         time=end_time,
     )
     dyn = config.arm == "dynamic" and p.net.arm is not None
-    substeps = rec_arm[:, L.ROW_SUBSTEPS].astype(np.int64)
-    substeps.setflags(write=False)
     return Recording(
         time=time,
         lengths=_ro_view(rec_len, copy),
@@ -541,7 +543,7 @@ def _recording(
         positions=None if rec_pos is None else _ro_view(rec_pos, copy),
         final=final,
         torque=_ro_view(rec_arm[:, L.TORQUE_1 : L.TORQUE_2 + 1], copy) if dyn else None,
-        substeps=substeps,
+        substeps=_ro_view(rec_sub, copy),
         substeps_total=int(status[L.SUBSTEPS_TOTAL]),
     )
 
@@ -619,11 +621,12 @@ def simulate(
         input_signal,
         input_weights,
     )
-    take = buffers.take if buffers is not None else (lambda _name, size: _fresh(size))
+    take = buffers.take if buffers is not None else _fresh_take
     rec_len = take("lengths", (p.rows + 1) * p.s).reshape(p.rows + 1, p.s)
     rec_arm = take("arm", p.rows * L.ARM_COLS).reshape(p.rows, L.ARM_COLS)
     prow = p.rows if record_positions else 0
     rec_pos = take("positions", prow * p.n * 2).reshape(prow, p.n, 2)
+    rec_sub = take("substeps", p.rows, np.int64)
     status = np.zeros(L.NS)
     run = kernel.run_adaptive if config.integrator == "adaptive" else kernel.run_semi_implicit
     run(
@@ -657,14 +660,16 @@ def simulate(
         rec_len,
         rec_arm,
         rec_pos,
+        rec_sub,
         np.empty((p.n, 2)),
         np.empty((L.NTMP, p.s)),
         np.empty((2, p.in_idx.size)),
         status,
     )
     rp = rec_pos if record_positions else None
-    _check_status(p, status, config, rec_len, rec_arm, rp, steps)
-    return _recording(p, config, rec_len[: p.rows], rec_arm, rp, status, p.t0 + steps * config.dt)
+    _check_status(p, status, config, rec_len, rec_arm, rp, rec_sub, steps)
+    end = p.t0 + steps * config.dt
+    return _recording(p, config, rec_len[: p.rows], rec_arm, rp, rec_sub, status, end)
 
 
 def _per_network(value: Any, count: int, name: str, is_single: Any) -> list[Any]:
@@ -800,10 +805,11 @@ class _BatchArgs:
         self.rl_off = rl_off = offsets([(rows + 1) * p.s for p in preps])
         self.ra_off = ra_off = offsets([rows * L.ARM_COLS for p in preps])
         self.rp_off = rp_off = offsets([prow * p.n * 2 for p in preps])
-        take = buffers.take if buffers is not None else (lambda _name, size: _fresh(size))
+        take = buffers.take if buffers is not None else _fresh_take
         self.rec_len = take("lengths", int(rl_off[-1]))
         self.rec_arm = take("arm", int(ra_off[-1]))
         self.rec_pos = take("positions", int(rp_off[-1]))
+        self.rec_sub = take("substeps", count * rows, np.int64)
         # windows: per network a block of rows; win_ptr blocks are (w_k + 1) long
         win_rows = offsets([p.win_k.shape[0] for p in preps])
         ptr_parts, base = [], 0
@@ -859,6 +865,7 @@ class _BatchArgs:
             self.rec_len,
             self.rec_arm,
             self.rec_pos,
+            self.rec_sub,
             np.empty((total_n, 2)),
             np.empty(L.NTMP * total_s),
             np.empty(2 * int(ioff[-1])),
@@ -879,8 +886,9 @@ class _BatchArgs:
                 if self.record_positions
                 else None
             )
+            rs = self.rec_sub[k * rows : (k + 1) * rows]
             try:
-                _check_status(p, self.status[k], config, rl, ra, rp, steps)
+                _check_status(p, self.status[k], config, rl, ra, rp, rs, steps)
             except SimulationError as exc:
                 raise SimulationError(
                     f"network {k}: {exc}",
@@ -891,7 +899,6 @@ class _BatchArgs:
                     network=k,
                     partial=exc.partial,
                 ) from None
-            out.append(
-                _recording(p, config, rl[:rows], ra, rp, self.status[k], p.t0 + steps * config.dt)
-            )
+            end = p.t0 + steps * config.dt
+            out.append(_recording(p, config, rl[:rows], ra, rp, rs, self.status[k], end))
         return out
