@@ -463,8 +463,8 @@ def table(rows: list[dict]) -> str:
         ("pybullet", 1, None),
         ("floor", 1, None),
     ]
-    head = f"{'impl':<10}{'threads':>8}" + "".join(f"{s:>26}" for s in SIZES)
-    sub = " " * 18 + "".join(f"{'ns/upd  steps/s  x floor':>26}" for _ in SIZES)
+    head = f"{'impl':<18}{'threads':>8}" + "".join(f"{s:>26}" for s in SIZES)
+    sub = " " * 26 + "".join(f"{'ns/upd  steps/s  x floor':>26}" for _ in SIZES)
     lines = [
         "ns per spring update, steps per second (batch: network-steps), ratio to floor",
         head,
@@ -488,8 +488,10 @@ def table(rows: list[dict]) -> str:
                 else f"{r['ns_per_spring_update']:>8.2f}{r['steps_per_s']:>10.3g}"
                 f"{r['ratio_to_floor']:>8.2f}"
             )
-        label = impl if integ is None else f"{impl} ({'adapt' if integ == 'adaptive' else 'semi'})"
-        lines.append(f"{label:<18}{th:>8}"[:26].ljust(18) + "".join(cells))
+        label = (
+            impl if integ is None else f"{impl} ({'adaptive' if integ == 'adaptive' else 'semi'})"
+        )
+        lines.append(f"{label:<18}{th:>8}" + "".join(cells))
     for s in SIZES:
         b1 = next(
             r for r in rows if (r["impl"], r.get("threads"), r.get("springs")) == ("batch", 1, s)

@@ -165,6 +165,20 @@ def test_bench_quick_json() -> None:
     assert 0 < adaptive["max_error"] < 2e-3
 
 
+def test_stability_bench_quick_json() -> None:
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "stability.py"), "--quick", "--json"],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
+    rows = {r["integrator"]: r for r in json.loads(proc.stdout)["rows"]}
+    assert set(rows) == {"semi-implicit x1", "semi-implicit x4", "adaptive", "implicit"}
+    assert rows["adaptive"]["stopped"] == 0 and rows["adaptive"]["runs"] > 30
+    assert rows["semi-implicit x1"]["stopped"] > 0
+
+
 def test_ramp_reaches_the_velocity_smoothly_and_sudden_starts_point_to_it(
     tmp_path: Path, capsys: pytest.CaptureFixture
 ) -> None:
