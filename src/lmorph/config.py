@@ -36,7 +36,7 @@ from lmorph.errors import ConfigError, LimitError
 from lmorph.growth import ArmSection, GrowthFile, GrowthSection, make_growth_file
 from lmorph.growth.config import clean_validation_error
 from lmorph.lsystem import Grammar, LSystemSection
-from lmorph.physics import PhysicsConfig, PhysicsSection
+from lmorph.physics import PhysicsConfig
 from lmorph.seeds import MAX_SEED
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
@@ -56,7 +56,7 @@ class ExperimentConfig(BaseModel):
     lsystem: LSystemSection
     arm: ArmSection = ArmSection()
     growth: GrowthSection = GrowthSection()
-    physics: PhysicsSection = PhysicsSection()
+    physics: PhysicsConfig = PhysicsConfig()
     trajectory: TrajectorySection = TrajectorySection()
     learning: LearningSection = LearningSection()
     exploitation: ExploitationSection = ExploitationSection()
