@@ -527,8 +527,6 @@ def run_control(
     )
 
 
-
-
 __all__ = [
     "PAPER_BLOWS",
     "ControlConfig",
