@@ -318,16 +318,7 @@ def _experiment_calls() -> tuple[Network, list[tuple[int, dict]], object]:
 
     physics.simulate = spy
     try:
-        run_control(
-            net,
-            exp.growth_file.arm.geometry(),
-            cfg.trajectory,
-            cfg.learning,
-            cfg.exploitation,
-            cfg.perturbation,
-            physics=cfg.physics,
-            seed=cfg.seed,
-        )
+        run_control(net, exp.control, exp.physics, cfg.seed)
     finally:
         physics.simulate = real
     return net, calls, exp

@@ -295,7 +295,6 @@ def _experiment_calls(seeds: range) -> Iterator[tuple[str, Network, int, dict]]:
     for seed in seeds:
         exp = load_experiment(seed=seed)
         net = grow_network(exp)
-        cfg = exp.config
         calls = []
 
         def spy(network: Network, steps: int, calls: list = calls, **kw: object) -> object:
@@ -304,16 +303,7 @@ def _experiment_calls(seeds: range) -> Iterator[tuple[str, Network, int, dict]]:
 
         physics.simulate = spy
         try:
-            run_control(
-                net,
-                exp.growth_file.arm.geometry(),
-                cfg.trajectory,
-                cfg.learning,
-                cfg.exploitation,
-                cfg.perturbation,
-                physics=PhysicsConfig(),
-                seed=seed,
-            )
+            run_control(net, exp.control, PhysicsConfig(), seed)
         finally:
             physics.simulate = real
         for k, (steps, kw) in enumerate(calls):
@@ -380,20 +370,10 @@ def experiments(count: int) -> list[dict]:
         sub = {"training": [], "exploitation": []}
         for seed in range(1, count + 1):
             exp = load_experiment(seed=seed)
-            cfg = exp.config
             from lmorph.control import run_control
 
             try:
-                res = run_control(
-                    grow_network(exp),
-                    exp.growth_file.arm.geometry(),
-                    cfg.trajectory,
-                    cfg.learning,
-                    cfg.exploitation,
-                    cfg.perturbation,
-                    physics=config,
-                    seed=seed,
-                )
+                res = run_control(grow_network(exp), exp.control, config, seed)
             except SimulationError:
                 stopped["training"] += 1
                 continue

@@ -200,9 +200,9 @@ def test_counts_and_sizes():
 
 
 def test_the_experiment_file_and_the_cli_share_the_substep_limit():
-    from lmorph.physics import PhysicsSection
+    from lmorph.physics import PhysicsConfig
 
-    bound = [m for m in PhysicsSection.model_fields["substeps"].metadata if hasattr(m, "le")]
+    bound = [m for m in PhysicsConfig.model_fields["substeps"].metadata if hasattr(m, "le")]
     assert bound and bound[0].le == limits.MAX_SUBSTEPS
 
 

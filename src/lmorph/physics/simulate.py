@@ -610,7 +610,7 @@ def simulate(
         from lmorph.limits import check_memory  # before anything of the run's size is made
 
         rows = int(steps) // max(int(record_every), 1) + 1
-        per = network.n_springs + kernel.ARM_COLS + 2 * network.n_masses * bool(record_positions)
+        per = network.n_springs + L.ARM_COLS + 2 * network.n_masses * bool(record_positions)
         check_memory(8.0 * (rows * per + 4 * int(steps)), f"the recording ({rows:,} rows)")
     p = _prepare(
         network,
