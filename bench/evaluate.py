@@ -85,7 +85,7 @@ def _instrument() -> Timers:
 
     timers.wrap(physics, "simulate", "kernel", updates)
     timers.wrap(pipeline, "fit_readout", "readout fit")
-    timers.wrap(pipeline, "guidance", "guidance (IK)")
+    timers.wrap(pipeline, "guidance_memo", "guidance (IK)")
     timers.wrap(trajectory.Trajectory, "distance", "shape error")
     timers.wrap(pipeline, "control_metrics", "other metrics")
     timers.wrap(diagnostics, "control_diagnostics", "diagnostics")

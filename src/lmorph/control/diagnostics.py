@@ -39,11 +39,11 @@ import numpy as np
 import scipy.linalg as sla
 from numba import njit
 from numpy.typing import NDArray
-from threadpoolctl import threadpool_limits
 
 from lmorph.arm import attachment_points, attachment_velocities
 from lmorph.control.metrics import Jsonable
 from lmorph.network import FREE, INPUT, Network
+from lmorph.threads import one_blas_thread
 
 if TYPE_CHECKING:
     from lmorph.control.pipeline import ControlConfig, ControlResult
@@ -255,7 +255,7 @@ def control_diagnostics(
     One BLAS thread throughout (as the readout fit), so the numbers do not depend on the
     machine's core count.
     """
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         return _diagnose(network, result, control, physics, poses)
 
 

@@ -12,6 +12,7 @@ is the forward difference ``v_pre[i] = (θ[i+1] − θ[i]) / dt``, so a velocity
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -80,6 +81,35 @@ def path_angles(
             f"trajectory.singularity = {singularity:g} (arm stretched out or folded back)"
         )
     return np.unwrap(q, axis=0)
+
+
+_MEMO: dict[tuple[Any, ...], Guidance] = {}
+_MEMO_SIZE = 4
+
+
+def guidance_memo(
+    arm: ArmGeometry,
+    traj: Trajectory,
+    steps: int,
+    dt: float,
+    *,
+    elbow: str = "up",
+    approach: float = 2.0,
+    singularity: float = 0.05,
+) -> Guidance:
+    """:func:`guidance`, remembered for the last few (arm, path, steps, dt, options): every
+    network of a study or an evolution is guided along the same motion (values are read-only,
+    so they are shared safely)."""
+    key = (arm, traj.key, int(steps), float(dt), elbow, float(approach), float(singularity))
+    hit = _MEMO.get(key)
+    if hit is None:
+        hit = guidance(
+            arm, traj, steps, dt, elbow=elbow, approach=approach, singularity=singularity
+        )
+        if len(_MEMO) >= _MEMO_SIZE:
+            _MEMO.pop(next(iter(_MEMO)))
+        _MEMO[key] = hit
+    return hit
 
 
 def guidance(

@@ -174,6 +174,7 @@ def control_metrics(
     options: MetricOptions = MetricOptions(),
     diverged: tuple[float, str] | None = None,
     shape_error: ArrayLike | None = None,
+    target: ArrayLike | None = None,
 ) -> Tracking:
     """Metrics of an exploitation run.
 
@@ -185,6 +186,7 @@ def control_metrics(
         diverged: (time, message) when the simulation stopped early on an instability; the run
             then counts as lost control and never as a success.
         shape_error: (rows,) ``traj.distance(effector)`` when the caller has it already.
+        target: (rows, 2) ``traj.at_time(time, t0=path_t0)`` when the caller has it already.
 
     Returns:
         the :class:`Tracking` metrics (``to_json()`` gives their JSON form).
@@ -195,7 +197,7 @@ def control_metrics(
     scale = traj.scale
     perim = traj.perimeter
     e_shape = traj.distance(p) if shape_error is None else np.asarray(shape_error)
-    target = traj.at_time(t, t0=path_t0)
+    target = traj.at_time(t, t0=path_t0) if target is None else np.asarray(target)
     e_phase = np.hypot(*(p - target).T)
     end = float(t[-1]) if t.size else 0.0
     cycles: list[CycleMetrics] = []
@@ -205,8 +207,12 @@ def control_metrics(
     k = k0
     while t.size and k * T < end - 1e-9:
         a, b = k * T, (k + 1) * T
-        sel = (t >= max(a, path_t0) - 1e-9) & (t < b - 1e-9)
-        if np.count_nonzero(sel) < 2:
+        # the rows max(a, path_t0) <= t < b (t is sorted: a slice, not a mask)
+        sel = slice(
+            int(np.searchsorted(t, max(a, path_t0) - 1e-9, side="left")),
+            int(np.searchsorted(t, b - 1e-9, side="left")),
+        )
+        if sel.stop - sel.start < 2:
             k += 1
             continue
         tt = t[sel]

@@ -28,7 +28,7 @@ from pydantic import BaseModel, ConfigDict, Field
 from lmorph import seeds
 from lmorph.arm import ArmGeometry
 from lmorph.control.fade import FadeKind, fade
-from lmorph.control.guidance import Guidance, guidance
+from lmorph.control.guidance import Guidance, guidance_memo
 from lmorph.control.metrics import Blow, Jsonable, MetricOptions, Tracking, control_metrics
 from lmorph.control.readout import Fit, LearningSection, fit_readout
 from lmorph.control.trajectory import Trajectory, TrajectorySection, make_trajectory
@@ -313,6 +313,26 @@ def check_run_size(
         )
 
 
+_TARGETS: dict[tuple[str, float], tuple[FloatArray, FloatArray]] = {}
+
+
+def _target(traj: Trajectory, time: FloatArray, path_t0: float) -> FloatArray:
+    """``traj.at_time(time, t0=path_t0)``, read-only, remembered for the last few paths: the
+    exploitation runs of a study share their clock (a run stopped early, a prefix of it)."""
+    key = (traj.key, float(path_t0))
+    hit = _TARGETS.get(key)
+    if hit is not None:
+        t_all, target = hit
+        if len(time) <= len(t_all) and np.array_equal(t_all[: len(time)], time):
+            return target[: len(time)]
+    target = traj.at_time(time, t0=path_t0)
+    target.setflags(write=False)
+    if len(_TARGETS) >= 4:
+        _TARGETS.pop(next(iter(_TARGETS)))
+    _TARGETS[key] = (np.array(time), target)
+    return target
+
+
 def run_control(
     network: Network,
     control: ControlConfig | None = None,
@@ -382,13 +402,13 @@ def run_control(
 
     # ---- 1. training run
     n_cyc = round(learning.cycles * steps_per_cycle)
-    g0 = guidance(arm, traj, 1, dt, **kw)
+    g0 = guidance_memo(arm, traj, 1, dt, **kw)
     n_train = g0.approach_steps + n_cyc
     n_guided = round(exploitation.guided_cycles * steps_per_cycle)
     n_after = round((exploitation.fade_cycles + exploitation.free_cycles) * steps_per_cycle)
     n_exp = g0.approach_steps + n_guided + n_after
     # one guided motion for both runs: each is a prefix of the longer one (Guidance.head)
-    g_all = guidance(arm, traj, max(n_train, n_exp), dt, **kw)
+    g_all = guidance_memo(arm, traj, max(n_train, n_exp), dt, **kw)
     gt = g_all.head(n_train)
     drive = gt.v_pre
     if learning.drive_noise > 0:
@@ -474,6 +494,7 @@ def run_control(
         success_recovery=exploitation.recovery_limit,
     )
     shape_error = traj.distance(eff)
+    target = _target(traj, time, path_t0)
     tracking = control_metrics(
         time,
         eff,
@@ -484,6 +505,7 @@ def run_control(
         options=opts,
         diverged=diverged,
         shape_error=shape_error,
+        target=target,
     )
     metrics = ControlMetrics(
         network=NetworkSize(masses=network.n_masses, springs=network.n_springs),
@@ -507,8 +529,7 @@ def run_control(
         ),
         tracking=tracking,
     )
-    target = traj.at_time(time, t0=path_t0)
-    for a in (time, target, shape_error):
+    for a in (time, shape_error):
         a.setflags(write=False)
     return ControlResult(
         trajectory=traj,

@@ -14,9 +14,9 @@ from typing import Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field
-from threadpoolctl import threadpool_limits
 
 from lmorph.errors import SimulationError
+from lmorph.threads import one_blas_thread
 
 FloatArray = NDArray[np.float64]
 
@@ -109,16 +109,18 @@ def least_squares(X: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.
     """
     import scipy.linalg as sl
 
-    scale = np.sqrt(np.einsum("ij,ij->j", X, X))
-    if X.shape[0] >= X.shape[1] and np.all(scale > 0):
-        Xs = X / scale
-        gram = Xs.T @ Xs
-        ev = np.linalg.eigvalsh(gram)
-        if ev[0] > 0 and ev[-1] / ev[0] <= NORMAL_COND_MAX**2:
-            factor = sl.cho_factor(gram)
-            w = sl.cho_solve(factor, Xs.T @ y)
-            w += sl.cho_solve(factor, Xs.T @ (y - Xs @ w))
-            return w / scale.reshape((-1,) + (1,) * (w.ndim - 1))
+    if X.shape[0] >= X.shape[1]:
+        gram = X.T @ X
+        scale = np.sqrt(np.diag(gram))  # the column norms
+        if np.all(scale > 0):
+            gram = gram / np.outer(scale, scale)  # the Gram matrix of the column-scaled X
+            ev = np.linalg.eigvalsh(gram)
+            if ev[0] > 0 and ev[-1] / ev[0] <= NORMAL_COND_MAX**2:
+                factor = sl.cho_factor(gram)
+                s = scale.reshape((-1,) + (1,) * (y.ndim - 1))
+                w = sl.cho_solve(factor, (X.T @ y) / s) / s
+                w += sl.cho_solve(factor, (X.T @ (y - X @ w)) / s) / s
+                return w
     sol, *_ = np.linalg.lstsq(X, y, rcond=None)
     return np.asarray(sol)
 
@@ -161,7 +163,7 @@ def fit_readout(
             f"learning: {L.shape[0]} rows after the washout of {washout} steps for {cols} "
             "unknowns; train longer (learning.cycles) or shorten learning.washout"
         )
-    if not (np.all(np.isfinite(L)) and np.all(np.isfinite(y))):
+    if not (np.isfinite(L.sum()) and np.isfinite(y.sum())):  # one pass; inf/nan propagate
         raise SimulationError("learning: recorded lengths or targets are not finite")
     if noise > 0:
         if rng is None:
@@ -172,7 +174,7 @@ def fit_readout(
     # one BLAS thread: a multi-threaded BLAS sums in an order that depends on the thread count,
     # the last bits of the weights change with it, and the closed loop amplifies them; with one
     # thread `lmorph run`, a study's worker and any machine give the same weights
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         X = np.hstack([Ln, np.ones((Ln.shape[0], 1))]) if bias else Ln
         if ridge > 0:
             # centre for the bias so that it is not penalised
@@ -191,9 +193,14 @@ def fit_readout(
     w = np.ascontiguousarray(w)
     b = np.asarray(b, dtype=np.float64)
     fitted = Ln @ w.T + b
-    clean = L @ w.T + b
+    clean = fitted if Ln is L else L @ w.T + b
+    err = nrmse(y, fitted)
     out = Fit(
-        weights=w, bias=b, nrmse=nrmse(y, fitted), nrmse_clean=nrmse(y, clean), rows=int(L.shape[0])
+        weights=w,
+        bias=b,
+        nrmse=err,
+        nrmse_clean=err.copy() if clean is fitted else nrmse(y, clean),
+        rows=int(L.shape[0]),
     )
     for a in (out.weights, out.bias, out.nrmse, out.nrmse_clean):
         a.setflags(write=False)

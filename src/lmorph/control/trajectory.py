@@ -118,6 +118,8 @@ class Trajectory:
     period: float
     knots: FloatArray
     _spline: object = field(repr=False, default=None)
+    _index: object = field(repr=False, default=None)
+    _key: str = field(repr=False, default="")
 
     def __post_init__(self) -> None:
         from scipy.interpolate import CubicSpline
@@ -134,6 +136,17 @@ class Trajectory:
         s = np.arange(k.shape[0] + 1) / k.shape[0]
         closed = np.vstack([k, k[:1]])
         object.__setattr__(self, "_spline", CubicSpline(s, closed, bc_type="periodic"))
+
+    @property
+    def key(self) -> str:
+        """A content hash (kind, period, knots): equal paths have equal keys."""
+        if not self._key:
+            import hashlib
+
+            h = hashlib.sha1(f"{self.kind}|{self.period!r}|".encode())
+            h.update(self.knots.tobytes())
+            object.__setattr__(self, "_key", h.hexdigest())
+        return self._key
 
     def at_phase(self, phase: ArrayLike) -> FloatArray:
         """Positions (..., 2) at phases (...,) (any real; taken modulo 1)."""
@@ -170,27 +183,16 @@ class Trajectory:
         return float(np.sum(np.hypot(*(np.roll(d, -1, axis=0) - d).T)))
 
     def distance(self, points: ArrayLike) -> FloatArray:
-        """Distance (...,) from each point (..., 2) to the nearest point of the path."""
-        from scipy.spatial import cKDTree
+        """Distance (...,) from each point (..., 2) to the nearest point of the path: to the
+        two segments at the nearest vertex of the path as a polyline of 8192 points (exact,
+        :mod:`lmorph.control.nearest`; points given in time order are the fast case)."""
+        from lmorph.control.nearest import PolylineIndex
 
-        poly = self.dense(8192)
+        if self._index is None:
+            object.__setattr__(self, "_index", PolylineIndex(self.dense(8192)))
+        index: PolylineIndex = self._index  # type: ignore[assignment]
         p = np.asarray(points, dtype=np.float64)
-        flat = p.reshape(-1, 2)
-        _, idx = cKDTree(poly).query(flat)
-        best = np.full(flat.shape[0], np.inf)
-        m = poly.shape[0]
-        for shift in (-1, 0):  # the two polyline segments at the nearest vertex
-            a = poly[(idx + shift) % m]
-            b = poly[(idx + shift + 1) % m]
-            ab = b - a
-            u = np.clip(
-                np.einsum("ij,ij->i", flat - a, ab)
-                / np.maximum(np.einsum("ij,ij->i", ab, ab), 1e-300),
-                0.0,
-                1.0,
-            )
-            best = np.minimum(best, np.hypot(*(flat - a - u[:, None] * ab).T))
-        return best.reshape(p.shape[:-1])
+        return index.distance(p.reshape(-1, 2)).reshape(p.shape[:-1])
 
 
 def _rot(xy: FloatArray, deg: float) -> FloatArray:

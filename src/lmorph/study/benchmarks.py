@@ -50,10 +50,10 @@ from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
-from threadpoolctl import threadpool_limits
 
 from lmorph.errors import SimulationError
 from lmorph.network import FREE, Network
+from lmorph.threads import one_blas_thread
 
 FloatArray = NDArray[np.float64]
 BENCHMARKS: tuple[str, ...] = ("narma10", "volterra")
@@ -128,7 +128,7 @@ NOISE_LEVELS: tuple[float, ...] = (0.0, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3
 def _fit_score(x: FloatArray, y: FloatArray, train: slice, test: slice) -> tuple[float, float]:
     """Plain least squares on the train rows (one BLAS thread, see fit_readout), no bias;
     (train, test NMSE). Hauser's readout and the published numbers'."""
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         w, *_ = np.linalg.lstsq(x[train], y[train], rcond=None)
     return nmse(y[train], x[train] @ w), nmse(y[test], x[test] @ w)
 
@@ -167,7 +167,7 @@ def fit_readouts(
     plain_train, plain_test = _fit_score(x, y, train, test)
     xt, yt = x[train], y[train]
     n, k = xt.shape
-    with threadpool_limits(limits=1, user_api="blas"):
+    with one_blas_thread():
         if readout == "centred":
             mx, my = xt.mean(axis=0), float(yt.mean())
         else:

@@ -1,0 +1,46 @@
+"""The exact nearest-vertex search of the shape error against scipy's k-d tree."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from scipy.spatial import cKDTree
+
+from lmorph.control import TrajectorySection, make_trajectory
+from lmorph.control.nearest import PolylineIndex
+
+
+def _queries(traj, rng: np.random.Generator) -> np.ndarray:
+    t = np.arange(20_000) * 1e-3
+    c = traj.centroid
+    return np.vstack(
+        [
+            traj.at_time(t * 1.01) * 1.03 - 0.03 * c,  # a smooth run near the path
+            traj.at_time(t[:3000]) + 0.05 * rng.normal(size=(3000, 2)),  # noisy
+            c + 30 * rng.normal(size=(500, 2)),  # far and in no order
+            c + np.cumsum(0.05 * rng.normal(size=(2000, 2)), axis=0) + [10.0, 0.0],  # lost
+            c + 0.01 * rng.normal(size=(500, 2)),  # near the centre: nearly equidistant
+        ]
+    )
+
+
+@pytest.mark.parametrize("kind", ["circle", "ellipse", "figure-eight", "lissajous"])
+def test_nearest_vertex_equals_the_kd_tree(kind: str) -> None:
+    traj = make_trajectory(TrajectorySection(kind=kind))
+    poly = traj.dense(8192)
+    q = _queries(traj, np.random.default_rng(len(kind)))
+    got = PolylineIndex(poly).nearest(q)
+    dist, ref = cKDTree(poly).query(q)
+    # the same vertex, or one exactly as near (a tie the tree breaks its own way)
+    np.testing.assert_array_equal(np.hypot(*(poly[got] - q).T), np.hypot(*(poly[ref] - q).T))
+    assert np.mean(got == ref) > 0.999
+
+
+def test_distance_is_the_polyline_distance() -> None:
+    traj = make_trajectory(TrajectorySection(radius=3.0))
+    rng = np.random.default_rng(4)
+    phi = rng.uniform(0, 2 * np.pi, 2000)
+    rho = rng.uniform(0.0, 8.0, 2000)
+    p = np.array([0.0, 15.0]) + rho[:, None] * np.column_stack([np.cos(phi), np.sin(phi)])
+    np.testing.assert_allclose(traj.distance(p), np.abs(rho - 3.0), atol=1e-6)
+    assert traj.distance(np.zeros((0, 2))).shape == (0,)
