@@ -111,17 +111,20 @@ def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     )
 
 
-def test_help_does_not_import_the_server_stack() -> None:
+@pytest.mark.parametrize("args", [["--help"], ["simulate", "--help"], ["evolve", "--help"]])
+def test_help_imports_no_heavy_library(args: list[str]) -> None:
+    # issue 13: `lmorph --help` answers at once (no Numba, SciPy, matplotlib, server stack)
     code = (
         "import sys\n"
         "from lmorph.cli import main\n"
-        "try:\n    main(['--help'])\nexcept SystemExit:\n    pass\n"
-        "mods = ('starlette', 'uvicorn', 'tomlkit', 'lmorph.studio')\n"
+        f"try:\n    main({args!r})\nexcept SystemExit:\n    pass\n"
+        "mods = ('starlette', 'uvicorn', 'tomlkit', 'lmorph.studio', 'numba', 'scipy',\n"
+        "        'matplotlib', 'numpy')\n"
         "bad = [m for m in mods if m in sys.modules]\n"
         "print('LOADED', bad)\n"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
-    assert "studio" in out.stdout
+    assert "usage: lmorph" in out.stdout
     assert "LOADED []" in out.stdout
 
 

@@ -5,13 +5,15 @@ from __future__ import annotations
 import argparse
 import math
 from pathlib import Path
-
-import numpy as np
+from typing import TYPE_CHECKING
 
 from lmorph.errors import SimulationError
-from lmorph.fileio import open_atomic
-from lmorph.network import Network
-from lmorph.physics import PhysicsConfig, simulate
+from lmorph.physics.config import PhysicsConfig
+
+if TYPE_CHECKING:  # numpy, the network and the kernel load when the command runs
+    import numpy as np
+
+    from lmorph.network import Network
 
 _DEFAULT = PhysicsConfig()
 
@@ -179,7 +181,12 @@ def check_size(args: argparse.Namespace, network: Network) -> None:
 
 def run(args: argparse.Namespace) -> int:
     """Run the command; returns the exit code."""
+    import numpy as np
+
     from lmorph.commands import warn_incomplete
+    from lmorph.fileio import open_atomic
+    from lmorph.network import Network
+    from lmorph.physics import simulate
 
     if args.substeps < 1:
         raise SimulationError("--substeps must be >= 1")
