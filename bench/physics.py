@@ -306,7 +306,7 @@ def _experiment_calls() -> tuple[Network, list[tuple[int, dict]], object]:
     from lmorph.control import run_control
     from lmorph.experiment import grow_network
 
-    exp = load_experiment()
+    exp = load_experiment(seed=7)  # the first blow spins the arm: a hard case
     net = grow_network(exp)
     cfg = exp.config
     calls: list[tuple[int, dict]] = []

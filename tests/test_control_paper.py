@@ -1,4 +1,5 @@
-"""The paper's experiment (seed 7) and the improved configuration on the real physics; the
+"""The paper's experiment (its documented seed), the tube training and the grown distance
+sensors on populations of networks (the studies of docs/control.md), on the real physics; the
 pose-only 'attractor' training target; the blow arrows of the trajectory figure."""
 
 from __future__ import annotations
@@ -55,15 +56,6 @@ def test_attractor_targets_off_the_cycle_pull_radially_back(gain):
     np.testing.assert_allclose(forward(arm, q), c + rho[:, None] * ur, atol=1e-9)
 
 
-def _run(experiment: str | None, seed: int):
-    from lmorph.config import load_experiment
-    from lmorph.growth import grow_file
-
-    exp = load_experiment(experiment, seed=seed)
-    net = grow_file(exp.growth_file, seed)
-    return run_control(net, exp.control, exp.physics, seed)
-
-
 def _holds(m: dict) -> bool:
     """Control held for 5 free cycles after the fade (no cycle lost, the run reached its end)
     and both blows recovered within one and a half cycles (the pipeline's ``success``)."""
@@ -80,28 +72,61 @@ def _holds(m: dict) -> bool:
     )
 
 
-@pytest.mark.slow
-@pytest.mark.skip(reason="TEMPORARY (issues 10/11): pinned seeds, replaced after the stream change")
-def test_paper_seed_7_reproduces():
-    m = _run(None, 7).metrics.to_json()
+def test_the_documented_seed_reproduces_the_paper():
+    # docs/control.md: the embedded default's seed grows the paper's 19 masses and 43 springs,
+    # holds the circle for five free cycles at about 1 % of the radius and recovers from both
+    # blows within a cycle and a half (paper, Fig. 3)
+    from lmorph.config import load_experiment
+    from lmorph.experiment import grow_network
+
+    exp = load_experiment()
+    assert exp.config.seed == 38
+    net = grow_network(exp)
+    m = run_control(net, exp.control, exp.physics, exp.config.seed).metrics.to_json()
     assert m["network"] == {"masses": 19, "springs": 43}
     assert _holds(m), m["lost_control_reason"]
     assert len(m["blows"]) == 2
-    assert m["free_run"]["shape_error"]["rel_rmse"] < 0.05
-    assert m["free_run"]["max_drift"] < 0.2
+    assert m["free_run"]["shape_error"]["rel_rmse"] < 0.03
+    assert m["free_run"]["max_drift"] < 0.1
+
+
+def _study(file: str, variants: list[str], tmp_path: Path, networks: int = 10) -> dict:
+    """Rows by variant of a docs/control.md study file, on its first ``networks`` networks."""
+    from lmorph.study import build_study, run_study
+    from lmorph.tomlio import load_toml
+
+    path = ROOT / "examples" / "control" / file
+    table = load_toml(path)
+    table["variant"] = [v for v in table["variant"] if v["name"] in variants]
+    study = build_study(table, str(path), path.parent, overrides=[f"study.networks={networks}"])
+    rows = run_study(study, tmp_path / file, progress=False, report=False).rows
+    return {v: [r for r in rows if r["variant"] == v] for v in variants}
+
+
+def _held_error(rows: list[dict]) -> float:
+    return float(np.median([r["free_rel_rmse"] for r in rows if r["held_control"]]))
 
 
 @pytest.mark.slow
-@pytest.mark.skip(reason="TEMPORARY (issues 10/11): pinned seeds, replaced after the stream change")
-@pytest.mark.parametrize("seed", [1, 4])
-def test_improved_configuration_holds_where_the_paper_fails(seed):
-    # seeds where the paper's settings lose control in the free run (docs/control.md)
-    improved = ROOT / "examples/improved/experiment.toml"
-    paper = _run(None, seed).metrics.to_json()
-    assert paper["lost_control"] and not _holds(paper)
-    m = _run(improved, seed).metrics.to_json()
-    assert _holds(m), m["lost_control_reason"]
-    assert m["training"]["target"] == "attractor"
+def test_the_tube_training_holds_where_the_paper_loses_control(tmp_path):
+    # docs/control.md: on the same networks the paper's training holds control on few of them
+    # (5 % success over 20), the tube training of examples/improved/ on half (50 %)
+    rows = _study("remedies.toml", ["paper", "improved"], tmp_path)
+    paper, improved = (sum(r["success"] for r in rows[v]) for v in ("paper", "improved"))
+    assert improved >= paper + 4, (paper, improved)
+    assert all(r["trained"] for r in rows["improved"])
+
+
+@pytest.mark.slow
+def test_ring_sensor_springs_hold_a_small_cycle(tmp_path):
+    # docs/control.md, "Sensor springs": with eight grown distance sensors from a ring of
+    # anchors (examples/anchored/) the same training holds on most networks and keeps the held
+    # runs within a few per cent of the radius, where the tube training alone leaves about 15 %
+    rows = _study("sensors.toml", ["improved", "ring2"], tmp_path)
+    ring, improved = rows["ring2"], rows["improved"]
+    assert sum(r["success"] for r in ring) >= max(7, sum(r["success"] for r in improved))
+    assert _held_error(ring) < 0.05 < _held_error(improved)
+    assert all(r["springs"] > 43 for r in ring)  # the sensors grew
 
 
 def test_blow_arrows_at_the_same_place_are_offset():
@@ -126,75 +151,12 @@ def test_blow_arrows_at_the_same_place_are_offset():
     assert arrows[3] == (None, None)
 
 
-def _with_ring_sensors(net):
-    """The grown network plus 8 anchors on a circle of radius 2 around the path's centre (0, 15),
-    each joined to input 3 (segment 1 at 0.9) by a spring between two driven masses: its length
-    is the distance of that arm point from the anchor (bench/control_sweep.py, 'sensors')."""
-    from lmorph.network import ANCHOR, INPUT
-
-    a = np.column_stack(
-        [2 * np.cos(np.arange(8) * np.pi / 4), 15 + 2 * np.sin(np.arange(8) * np.pi / 4)]
-    )
-    n, k = net.n_masses, len(a)
-    target = int(net.indices(INPUT)[3])
-    pos = np.vstack([net.positions, a])
-    new = np.column_stack([n + np.arange(k), np.full(k, target)])
-    fill = {
-        f: np.concatenate([getattr(net, f), np.full(k, v)])
-        for f, v in (("k1", 5.0), ("k3", 150.0), ("d1", 5.0), ("d3", 150.0))
-    }
-    return net.replace(
-        positions=pos,
-        masses=np.concatenate([net.masses, np.ones(k)]),
-        kinds=np.concatenate([net.kinds, np.full(k, ANCHOR, np.int8)]),
-        segment=np.concatenate([net.segment, np.full(k, -1)]),
-        at=np.concatenate([net.at, np.zeros(k)]),
-        offset=np.concatenate([net.offset, np.zeros(k)]),
-        velocities=np.vstack([net.velocities, np.zeros((k, 2))]),
-        ids=np.arange(n + k),
-        springs=np.vstack([net.springs, new]),
-        rest_length=np.concatenate([net.rest_length, np.hypot(*(pos[target] - a).T)]),
-        **fill,
-    )
-
-
-@pytest.mark.slow
-@pytest.mark.skip(reason="TEMPORARY (issues 10/11): pinned seeds, replaced after the stream change")
-@pytest.mark.parametrize("seed", [2, 6])
-def test_ring_sensor_springs_hold_a_small_cycle_where_improved_fails(seed):
-    # seeds 2 and 6: the improved configuration alone loses control (docs/control.md); with the
-    # ring of sensor springs and the same training it holds, recovers, and stays within a few
-    # per cent of the radius (the improved configuration's held runs: about 8 %)
+def test_the_anchored_example_is_the_ring_of_sensors_of_the_docs():
+    # examples/anchored/experiment.toml is the "ring2" row of examples/control/sensors.toml
     from lmorph.config import load_experiment
-    from lmorph.growth import grow_file
+    from lmorph.study import load_study
 
-    exp = load_experiment(ROOT / "examples/improved/experiment.toml", seed=seed)
-    base = grow_file(exp.growth_file, seed)
-    assert not _holds(run_control(base, exp.control, exp.physics, seed).metrics.to_json())
-    net = _with_ring_sensors(base)
-    assert net.n_springs == base.n_springs + 8
-    m = run_control(net, exp.control, exp.physics, seed).metrics.to_json()
-    assert _holds(m), m["lost_control_reason"]
-    assert m["free_run"]["shape_error"]["rel_rmse"] < 0.05
-
-
-@pytest.mark.slow
-@pytest.mark.parametrize("seed", [6, 7])
-def test_anchored_example_holds_a_small_cycle(seed):
-    """examples/anchored/: eight grown distance sensors; holds, recovers, stays within 5 %."""
-    from lmorph.config import load_experiment
-    from lmorph.experiment import run_experiment
-
-    exp = load_experiment(ROOT / "examples" / "anchored" / "experiment.toml", seed=seed)
-    from lmorph.network import ANCHOR, INPUT
-
-    result = run_experiment(exp, None, animation=False, progress=False)
-    m, net = result.metrics, result.network
-    assert m["success"] and not m["lost_control"]
-    assert all(b["recovery_time"] is not None for b in m["blows"])
-    assert m["free_run"]["shape_error"]["rel_rmse"] < 0.05
-    # sensor springs: anchor to the input next to the effector (up to eight; the min angle
-    # between springs at that input rejects some)
-    kinds = net.kinds[net.springs]
-    sensors = np.sum(((kinds == ANCHOR) & (kinds[:, ::-1] == INPUT)).any(axis=1))
-    assert 4 <= sensors <= 8
+    study = load_study(ROOT / "examples" / "control" / "sensors.toml")
+    example = load_experiment(ROOT / "examples" / "anchored" / "experiment.toml")
+    ring = {**study.variants["ring2"], "seed": example.config.seed}
+    assert example.raw == ring

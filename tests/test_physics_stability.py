@@ -159,7 +159,7 @@ def _exact(net: Network, times: np.ndarray) -> np.ndarray:
 
 
 def test_every_integrator_converges_at_first_order_to_solve_ivp() -> None:
-    net = grow_network(load_experiment())  # the paper network, seed 7
+    net = grow_network(load_experiment(seed=7))  # the paper network of seed 7
     t_end = 2.0
     exact = _exact(net, np.arange(0, t_end + 1e-9, 2e-3))
     free = net.indices(FREE)

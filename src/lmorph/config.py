@@ -52,7 +52,7 @@ class ExperimentConfig(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    seed: int = Field(default=1, ge=0, le=MAX_SEED, description="seed of every random stream")
+    seed: int = Field(default=38, ge=0, le=MAX_SEED, description="seed of every random stream")
     lsystem: LSystemSection
     arm: ArmSection = ArmSection()
     growth: GrowthSection = GrowthSection()

@@ -2,7 +2,7 @@
 
 >>> from lmorph.config import load_experiment
 >>> from lmorph.experiment import run_experiment
->>> result = run_experiment(load_experiment(seed=7), "runs/paper")  # doctest: +SKIP
+>>> result = run_experiment(load_experiment(seed=38), "runs/paper")  # doctest: +SKIP
 
 Seeds: the experiment's top-level ``seed`` seeds the derivation, the growth (placement and spring
 parameters, separate streams) and the control run (training noise, drive noise, sensor noise,
