@@ -8,7 +8,7 @@ partner, in one process, after a warm-up, BLAS and Numba pinned to one thread. P
 best of ``--reps``:
 
 - ``evaluation_s``: the whole :func:`lmorph.study.evaluate` call;
-- ``kernel_s``: the time inside the compiled kernel calls (``lmorph.physics.simulate``);
+- ``kernel_s``: the time inside the compiled kernel calls (``lmorph.physics.simulation``);
 - ``spring_updates``: springs × substeps actually integrated (the adaptive integrator's
   substeps included);
 - ``floor_s``: ``spring_updates`` × the floor's ns per spring update, measured in the same run

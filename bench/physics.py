@@ -3,7 +3,7 @@
 One run prints one side-by-side table for 20, 50, 100 and 200 springs: ns per spring update,
 steps per second and the ratio to the floor, for
 
-- ``kernel``: :func:`lmorph.physics.simulate` (1 thread; recording every step into reused
+- ``kernel``: :func:`lmorph.physics.simulation` (1 thread; recording every step into reused
   buffers),
 - ``batch``: the parallel batch kernel on 256 networks, 1 and 2 threads (kernel call only;
   ns per spring update is wall time / (networks · steps · springs), steps/s counts
@@ -54,7 +54,7 @@ from lmorph.errors import SimulationError
 from lmorph.network import ANCHOR, FREE, INPUT, Network
 from lmorph.physics import PhysicsConfig, RecordingBuffers, kernel, simulate
 from lmorph.physics.reference import simulate_reference
-from lmorph.physics.simulate import _BatchArgs, _prepare
+from lmorph.physics.simulation import _BatchArgs, _prepare
 
 SIZES = (20, 50, 100, 200)
 DT = 1e-3

@@ -41,7 +41,7 @@ from lmorph.experiment import grow_network
 from lmorph.network import FREE, INPUT, Network
 from lmorph.physics import ForceWindow, PhysicsConfig, simulate
 
-SIM = sys.modules["lmorph.physics.simulate"]
+SIM = sys.modules["lmorph.physics.simulation"]
 RANGES = {
     "toolbox": {"k1": (1, 10), "k3": (100, 200), "d1": (1, 10), "d3": (100, 200)},
     "2011": {"k1": (1, 100), "k3": (100, 200), "d1": (1, 100), "d3": (100, 200)},

@@ -30,7 +30,7 @@ def test_nearest_vertex_equals_the_kd_tree(kind: str) -> None:
     poly = traj.dense(8192)
     q = _queries(traj, np.random.default_rng(len(kind)))
     got = PolylineIndex(poly).nearest(q)
-    dist, ref = cKDTree(poly).query(q)
+    _, ref = cKDTree(poly).query(q)
     # the same vertex, or one exactly as near (a tie the tree breaks its own way)
     np.testing.assert_array_equal(np.hypot(*(poly[got] - q).T), np.hypot(*(poly[ref] - q).T))
     assert np.mean(got == ref) > 0.999

@@ -159,7 +159,7 @@ def test_faded_command_and_sensor_noise() -> None:
     np.testing.assert_allclose(clean.command[:-1], expect, rtol=0, atol=1e-14)
     sigma, seed = 0.3, 5
     noisy = simulate(net, steps, v_pre=vp, lam=lam, readout=readout, sensor_noise=sigma, seed=seed)
-    from lmorph.physics.simulate import noise_key
+    from lmorph.physics.simulation import noise_key
 
     key = noise_key(seed)
     springs = np.arange(net.n_springs)

@@ -63,6 +63,8 @@ def velocity_table(velocity: tuple[float, float], steps: int, dt: float, ramp: f
     substeps as it needs, the semi-implicit one at a fixed step may blow up (docs/physics.md,
     "Stability"), which a ramp of a second avoids.
     """
+    import numpy as np
+
     t = np.arange(steps) * dt
     s = np.ones(steps) if ramp <= 0 else np.clip(t / ramp, 0.0, 1.0)
     s = s * s * (3.0 - 2.0 * s)

@@ -16,7 +16,7 @@ if TYPE_CHECKING:
     from lmorph.physics.config import PhysicsConfig
     from lmorph.physics.data import ForceWindow, Readout, Recording, State
     from lmorph.physics.energy import angular_momentum, mechanical_energy
-    from lmorph.physics.simulate import (
+    from lmorph.physics.simulation import (
         RecordingBuffers,
         arm_parameters,
         simulate,
@@ -33,10 +33,10 @@ _WHERE = {
     "State": "data",
     "angular_momentum": "energy",
     "mechanical_energy": "energy",
-    "RecordingBuffers": "simulate",
-    "arm_parameters": "simulate",
-    "simulate": "simulate",
-    "simulate_batch": "simulate",
+    "RecordingBuffers": "simulation",
+    "arm_parameters": "simulation",
+    "simulate": "simulation",
+    "simulate_batch": "simulation",
 }
 
 

@@ -1,7 +1,7 @@
 """The kernel interface: the named layout of every packed array the compiled kernel reads or writes.
 
 This module is the one place that defines which slot of ``fpar``, ``ipar``, ``status``, ``spar``,
-the scratch ``tmp`` and the per-row arm record holds what. :mod:`lmorph.physics.simulate` fills
+the scratch ``tmp`` and the per-row arm record holds what. :mod:`lmorph.physics.simulation` fills
 the arrays by these names, :mod:`lmorph.physics.kernel` reads them by these names (module-level
 integers are compile-time constants in Numba), and :mod:`lmorph.physics.reference` decodes the
 kernel's record and status by them. Nothing else indexes these arrays by number.

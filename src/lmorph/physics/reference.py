@@ -185,7 +185,7 @@ def simulate_reference(
     input_signal: ArrayLike | None = None,
     input_weights: ArrayLike | None = None,
 ) -> Recording:
-    """The same contract as :func:`lmorph.physics.simulate` (valid arguments only), in NumPy.
+    """The same contract as :func:`lmorph.physics.simulation` (valid arguments only), in NumPy.
 
     A run that stops raises :class:`SimulationError` with ``kind``, ``step``, ``time``,
     ``spring`` and ``partial`` as the kernel's does.
