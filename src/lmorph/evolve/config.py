@@ -9,7 +9,8 @@ An evolution file is TOML::
     generations = 20
     population = 24
     networks = 8              # networks grown per genome and generation (K)
-    masses = [14, 26]         # network size range, inputs and anchors included
+    masses = [16, 22]         # network size range, inputs and anchors included
+    springs = [36, 50]        # and of springs (the paper's network: 19 masses, 43 springs)
     experiment = "../paper/experiment.toml"   # base experiment (default: the paper's)
 
     [experiment]              # optional inline tables over the base
@@ -54,7 +55,8 @@ class EvolveSection(BaseModel):
     generations: int = Field(20, ge=1, le=10_000)
     population: int = Field(24, ge=2, le=10_000)
     networks: int = Field(8, ge=1, le=1000, description="networks per genome and generation")
-    masses: tuple[int, int] = Field((14, 26), description="allowed network size (all masses)")
+    masses: tuple[int, int] = Field((16, 22), description="allowed network size (all masses)")
+    springs: tuple[int, int] = Field((36, 50), description="allowed number of springs")
     max_symbols: int = Field(2000, ge=1, le=1_000_000, description="derived word cap")
     experiment: str | None = Field(
         None, description="base experiment file, relative to this file (default: the paper's)"
@@ -81,9 +83,10 @@ class EvolveSection(BaseModel):
 
     @model_validator(mode="after")
     def _consistent(self) -> EvolveSection:
-        lo, hi = self.masses
-        if not 1 <= lo <= hi:
-            raise ValueError(f"masses must be [lo, hi] with 1 <= lo <= hi, got {list(self.masses)}")
+        for name in ("masses", "springs"):
+            lo, hi = getattr(self, name)
+            if not 0 <= lo <= hi:
+                raise ValueError(f"{name} must be [lo, hi] with 0 <= lo <= hi, got {[lo, hi]}")
         if self.elite >= self.population:
             raise ValueError(f"elite = {self.elite} must be below population = {self.population}")
         if self.space == "generator" and self.algorithm == "ga":

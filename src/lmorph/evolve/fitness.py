@@ -67,6 +67,7 @@ def specs(
     net_seeds: Sequence[int],
     *,
     masses: tuple[int, int],
+    springs: tuple[int, int] | None = None,
     max_symbols: int,
     task: str,
 ) -> list[EvaluationSpec]:
@@ -85,6 +86,7 @@ def specs(
             evaluations=("closed_loop",),
             random=random,
             masses=masses,
+            springs=springs,
             task=f"{task}/{k:02d}",
             variant="evolve",
             index=k,

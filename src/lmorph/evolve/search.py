@@ -240,17 +240,17 @@ class _Search:
         from lmorph.config import build_experiment, merge
         from lmorph.errors import LmorphError
         from lmorph.experiment import grow_network
+        from lmorph.study.evaluate import size_problem
 
         seed = generation_seeds(self.s.seed, generation, 1)[0]
         try:
             exp = build_experiment(
                 merge(dict(self.evo.base), g.tables(self.s.max_symbols)), "<genome>", seed=seed
             )
-            n = grow_network(exp).n_masses
+            net = grow_network(exp)
         except LmorphError:
             return False
-        lo, hi = self.s.masses
-        return lo <= n <= hi
+        return size_problem(net, self.s.masses, self.s.springs) is None
 
     def next(self, generation: int, pop: list[Individual]) -> list[Individual]:
         """The population of ``generation`` from the evaluated previous one."""
@@ -527,6 +527,7 @@ def _evaluate_generation(
             evo.base,
             net_seeds,
             masses=s.masses,
+            springs=s.springs,
             max_symbols=s.max_symbols,
             task=f"g{g:04d}/i{i:04d}",
         )

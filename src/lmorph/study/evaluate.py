@@ -157,6 +157,7 @@ class EvaluationSpec:
         masses: an allowed range (lo, hi) of the network's masses, inputs and anchors included;
             a network outside it is an ``error`` and is not evaluated (a search keeps sizes
             comparable with it). None: any size.
+        springs: likewise for the network's springs.
         task, variant, index: the population's labels (a study's task id
             ``variant/family/index``); they are copied into the result.
     """
@@ -168,6 +169,7 @@ class EvaluationSpec:
     reservoir: ReservoirSection = field(default_factory=ReservoirSection)
     random: RandomSection = field(default_factory=RandomSection)
     masses: tuple[int, int] | None = None
+    springs: tuple[int, int] | None = None
     task: str = ""
     variant: str = "default"
     index: int = 0
@@ -296,6 +298,19 @@ class Evaluation:
             row[f"{name}_noise_limit"] = score.noise_limit
         row["time_s"] = self.time_s
         return row
+
+
+def size_problem(
+    network: Network, masses: tuple[int, int] | None, springs: tuple[int, int] | None
+) -> str | None:
+    """Why ``network`` is outside the allowed size ranges (masses and springs), or None."""
+    for what, n, rng in (
+        ("masses", network.n_masses, masses),
+        ("springs", network.n_springs, springs),
+    ):
+        if rng is not None and not rng[0] <= n <= rng[1]:
+            return f"the network has {n} {what}, outside the range {rng[0]}..{rng[1]}"
+    return None
 
 
 def derived_seeds(seed: int) -> dict[str, int]:
@@ -440,11 +455,10 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
         error = f"{type(exc).__name__}: {exc}"
         network = None
     size = None if network is None else (int(network.n_masses), int(network.n_springs))
-    if network is not None and spec.masses is not None:
-        lo, hi = spec.masses
-        if not lo <= network.n_masses <= hi:
-            error = f"the network has {network.n_masses} masses, outside the range {lo}..{hi}"
-            network = None
+    if network is not None:
+        problem = size_problem(network, spec.masses, spec.springs)
+        if problem is not None:
+            error, network = problem, None
     loop = None
     if "closed_loop" in spec.evaluations:
         loop = (
