@@ -295,3 +295,74 @@ def test_cli_errors(tmp_path, capsys, monkeypatch):
     )
     err = capsys.readouterr().err
     assert "pip install 'lmorph[dask]'" in err and err.count("\n") == 1
+
+
+def test_a_variant_makes_its_random_networks_its_own_way(tmp_path):
+    # [variant.random] over the study's [random]: that variant's random families only
+    f = tmp_path / "s.toml"
+    f.write_text(
+        "[study]\nnetworks = 1\nfamilies = ['grown', 'uniform']\nevaluations = ['closed_loop']\n"
+        "[random]\nmin_distance = 0.3\n"
+        "[[variant]]\nname = 'plain'\n"
+        "[[variant]]\nname = 'stiff'\n[variant.random]\nsprings = { k1 = [50.0, 60.0] }\n"
+    )
+    study = load_study(f)
+    specs = {t.task: t for t in plan(study)}
+    assert specs["plain/uniform/00000"].random == study.file.random
+    stiff = specs["stiff/uniform/00000"].random
+    assert stiff.springs.k1 == (50.0, 60.0) and stiff.min_distance == 0.3  # merged over
+    assert study.resolved()["variant_random"]["stiff"]["springs"]["k1"] == [50.0, 60.0]
+    # the fingerprint follows it; a file without variant randoms keeps its old fingerprint
+    f2 = tmp_path / "s2.toml"
+    f2.write_text(f.read_text().replace("k1 = [50.0, 60.0]", "k1 = [40.0, 60.0]"))
+    assert load_study(f2).fingerprint != study.fingerprint
+    assert load_study(SMALL).fingerprint == "0973239b3d5dc403"
+    f2.write_text(f.read_text().replace("k1 = [50.0, 60.0]", "k1 = [60.0, 50.0]"))
+    with pytest.raises(ConfigError, match=r"variant 'stiff': random.*springs.k1"):
+        load_study(f2)
+
+
+def test_contrasts_compare_two_groups(tmp_path):
+    from lmorph.study.stats import compare_binary, holm
+
+    f = tmp_path / "s.toml"
+    base = (
+        "[study]\nnetworks = 2\nfamilies = ['grown', 'delaunay']\nevaluations = ['closed_loop']\n"
+        "contrasts = [['long/grown', 'paper/grown'], ['long/grown', 'paper/delaunay']]\n"
+        "[experiment]\nperturbation = []\ntrajectory = { period = 4.0, radius = 2.0 }\n"
+        "learning = { cycles = 1.0 }\nexploitation = { free_cycles = 1.0 }\n"
+        "[[variant]]\nname = 'paper'\n"
+        "[[variant]]\nname = 'long'\n"
+        "set = ['growth.symbols.b.r1=5.0', 'growth.symbols.b.r2=12.0']\n"
+    )
+    f.write_text(base)
+    study = load_study(f)
+    # contrasts are analysis: the rows (and the fingerprint) do not depend on them
+    f.write_text(base.replace("contrasts = [[", "contrasts = [['paper/grown', 'long/grown'], ["))
+    assert load_study(f).fingerprint == study.fingerprint
+    res = run_study(study, tmp_path / "out", progress=False, report=True)
+    contrasts = res.summary["contrasts"]
+    assert [(c["variant"], c["grown_vs"]) for c in contrasts][::7] == [
+        ("long/grown", "paper/grown"),
+        ("long/grown", "paper/delaunay"),
+    ]
+    rows = res.rows
+
+    def successes(group):
+        v, fam = group.split("/")
+        return sum(r["success"] for r in rows if r["variant"] == v and r["family"] == fam)
+
+    first = next(c for c in contrasts if c["metric"] == "success")
+    want = compare_binary(successes("long/grown"), 2, successes("paper/grown"), 2)
+    assert first["p"] == want["p"] and first["difference"] == want["difference"]
+    assert [c["p_holm"] for c in contrasts] == holm([c["p"] for c in contrasts])
+    assert all(c["favours"] in ("neither", c["variant"], c["grown_vs"]) for c in contrasts)
+    assert "Contrasts" in (tmp_path / "out" / "report.html").read_text()
+    for bad, needle in (
+        ("[['paper/grown', 'nope/grown']]", r"contrasts\[0\]: 'nope/grown' is not a group"),
+        ("[['paper/grown', 'paper/uniform']]", r"'paper/uniform' is not a group"),
+        ("[['paper/grown', 'paper/grown']]", "with itself"),
+    ):
+        f.write_text(base.replace(base.split("contrasts = ")[1].split("\n")[0], bad))
+        with pytest.raises(ConfigError, match=needle):
+            load_study(f)

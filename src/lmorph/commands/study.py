@@ -107,6 +107,16 @@ def run(args: argparse.Namespace) -> int:
             if p is not None
             else f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} no data (paired)"
         )
+    for c in result.summary.get("contrasts", []):
+        if c["test"] == "fisher_exact":
+            eff = f"rate {c['grown']:.3f} vs {c['other']:.3f}"
+        else:
+            eff = f"delta {c['delta']:+.3f}" if c["delta"] is not None else "delta -"
+        p = c.get("p_holm")
+        print(
+            f"contrast: {c['metric']:15s} {c['variant']} vs {c['grown_vs']} {eff} "
+            + (f"p_holm {p:.3g}  favours {c['favours']}" if p is not None else "no data")
+        )
     _print_families(result.summary)
     print(f"report         {out / 'report.html'}")
     return 0

@@ -24,6 +24,10 @@ A study file is TOML::
     masses = 30                 # optional: unmatched networks of this size ("grown" optional)
     fixed = "extremes"          # Hauser's: no arm, leftmost and rightmost masses anchored
 
+A variant may make its random families its own way (``[variant.random]``: keys over the
+study's ``[random]``), and ``study.contrasts`` compares any two groups ``"variant/family"``
+directly (unpaired; e.g. a grammar's grown networks against a tuned generator's random ones).
+
 Everything is validated with unknown keys forbidden; errors name the file and the key.
 """
 
@@ -32,7 +36,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -63,6 +67,11 @@ class StudySection(BaseModel):
         description="base experiment file, relative to the "
         "study file (default: the embedded paper default)",
     )
+    contrasts: tuple[tuple[str, str], ...] = Field(
+        (),
+        description="pairs of groups 'variant/family' compared directly (unpaired tests, "
+        "their own Holm family)",
+    )
 
     @field_validator("families", "evaluations")
     @classmethod
@@ -81,6 +90,10 @@ class VariantSection(BaseModel):
     set: tuple[str, ...] = Field((), description="--set style overrides, 'key.path=value'")
     experiment: dict[str, Any] = Field(
         default_factory=dict, description="inline experiment tables over the base"
+    )
+    random: dict[str, Any] = Field(
+        default_factory=dict,
+        description="[random] keys over the study's, for this variant's random families",
     )
 
 
@@ -113,6 +126,8 @@ class Study:
             default merged with the base, the inline tables and the overrides; no seed), in
             file order; ``lmorph.config.build_experiment(table, seed=s)`` makes it whole.
         fingerprint: a hash of everything that decides the rows (not of workers or schedulers).
+        randoms: variant name → how its random families are made (the study's ``[random]``
+            with the variant's keys over it).
     """
 
     file: StudyFile
@@ -120,6 +135,11 @@ class Study:
     name: str
     variants: dict[str, dict[str, Any]]
     fingerprint: str
+    randoms: dict[str, RandomSection] = field(default_factory=dict)
+
+    def random_of(self, variant: str) -> RandomSection:
+        """How ``variant``'s random families are made."""
+        return self.randoms.get(variant, self.file.random)
 
     @property
     def settings(self) -> StudySection:
@@ -135,22 +155,26 @@ class Study:
             "reservoir": self.file.reservoir.model_dump(mode="json"),
             "random": self.file.random.model_dump(mode="json", exclude_none=True),
             "variants": self.variants,
+            "variant_random": {
+                v: r.model_dump(mode="json", exclude_none=True)
+                for v, r in self.randoms.items()
+                if r != self.file.random
+            },
         }
 
 
-def _check_random(sf: StudyFile, source: str) -> None:
+def _check_random(sf: StudyFile, source: str, rnd: RandomSection, key: str = "random") -> None:
     """What the sections must agree on: matched random families need grown networks; Hauser's
-    armless networks need a size and have no closed loop."""
-    rnd = sf.random
+    armless networks need a size and have no closed loop. ``key`` names the table checked."""
     if "grown" not in sf.study.families and rnd.masses is None:
         raise ConfigError(
             f"{source}: study.families: must include 'grown' (the random families are matched "
-            "to it), or set random.masses for random networks of a fixed size"
+            f"to it), or set {key}.masses for random networks of a fixed size"
         )
     if rnd.fixed == "extremes":
         if rnd.masses is None:
             raise ConfigError(
-                f"{source}: random.masses: needed with random.fixed = 'extremes' (there is no "
+                f"{source}: {key}.masses: needed with {key}.fixed = 'extremes' (there is no "
                 "arm to match a grown network on)"
             )
         if "closed_loop" in sf.study.evaluations and any(f != "grown" for f in sf.study.families):
@@ -179,7 +203,19 @@ def build_study(
         sf = StudyFile.model_validate(raw)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, source)) from None
-    _check_random(sf, source)
+    _check_random(sf, source, sf.random)
+    randoms: dict[str, RandomSection] = {}
+    for v in sf.variant:
+        if not v.random:
+            continue
+        key = f"variant {v.name!r}: random"
+        merged = merge(sf.random.model_dump(mode="json", exclude_none=True), v.random)
+        try:
+            randoms[v.name] = RandomSection.model_validate(merged)
+        except ValidationError as exc:
+            raise ConfigError(format_validation_error(exc, f"{source}: {key}")) from None
+        _check_random(sf, source, randoms[v.name], key)
+    _check_contrasts(sf, source)
     tasks = max(1, len(sf.variant)) * sf.study.networks * len(sf.study.families)
     check_count(
         tasks,
@@ -223,18 +259,36 @@ def build_study(
     name = sf.study.name or (
         Path(source).stem if source and not source.startswith("<") else "study"
     )
-    digest = hashlib.sha256(
-        json.dumps(
-            {
-                "study": sf.study.model_dump(mode="json", exclude={"name", "experiment"}),
-                "reservoir": sf.reservoir.model_dump(mode="json"),
-                "random": sf.random.model_dump(mode="json", exclude_none=True),
-                "variants": variants,
-            },
-            sort_keys=True,
-        ).encode()
-    ).hexdigest()[:16]
-    return Study(file=sf, source=source, name=name, variants=variants, fingerprint=digest)
+    decides: dict[str, Any] = {
+        # contrasts are analysis, not rows: a study resumes when only they change
+        "study": sf.study.model_dump(mode="json", exclude={"name", "experiment", "contrasts"}),
+        "reservoir": sf.reservoir.model_dump(mode="json"),
+        "random": sf.random.model_dump(mode="json", exclude_none=True),
+        "variants": variants,
+    }
+    if randoms:  # only then, so that the fingerprints of earlier studies stay what they were
+        decides["variant_random"] = {
+            v: r.model_dump(mode="json", exclude_none=True) for v, r in randoms.items()
+        }
+    digest = hashlib.sha256(json.dumps(decides, sort_keys=True).encode()).hexdigest()[:16]
+    return Study(
+        file=sf, source=source, name=name, variants=variants, fingerprint=digest, randoms=randoms
+    )
+
+
+def _check_contrasts(sf: StudyFile, source: str) -> None:
+    """Every contrast names two existing, different groups ``variant/family``."""
+    names = [v.name for v in sf.variant] or ["default"]
+    for i, pair in enumerate(sf.study.contrasts):
+        for g in pair:
+            variant, _, family = g.partition("/")
+            if variant not in names or family not in sf.study.families:
+                raise ConfigError(
+                    f"{source}: study.contrasts[{i}]: {g!r} is not a group 'variant/family' of "
+                    f"this study (variants {names}, families {list(sf.study.families)})"
+                )
+        if pair[0] == pair[1]:
+            raise ConfigError(f"{source}: study.contrasts[{i}]: compares {pair[0]!r} with itself")
 
 
 def load_study(path: str | Path, *, overrides: tuple[str, ...] | list[str] = ()) -> Study:

@@ -120,6 +120,39 @@ def _box_figure(
     return _png(fig)
 
 
+def _contrast_table(summary: dict[str, Any]) -> list[str]:
+    """``study.contrasts``: two groups ``variant/family`` compared directly."""
+    contrasts = summary.get("contrasts") or []
+    if not contrasts:
+        return []
+    parts = [
+        "<h2>Contrasts</h2><table><tr><th class='l'>metric</th><th class='l'>group</th>"
+        "<th class='l'>against</th><th>group</th><th>against</th><th>test</th>"
+        "<th>effect [95 % CI]</th><th>p</th><th>p (Holm)</th><th class='l'>favours</th></tr>"
+    ]
+    for c in contrasts:
+        if c["test"] == "fisher_exact":
+            lo, hi = c["difference_ci"]
+            eff = f"Δrate {_f(c['difference'])} [{_f(lo)}, {_f(hi)}]"
+        else:
+            ci = c.get("delta_ci") or [None, None]
+            eff = f"δ {_f(c['delta'])} [{_f(ci[0])}, {_f(ci[1])}]"
+        fav = c["favours"]
+        cls = "g" if fav == c["variant"] else "r" if fav != "neither" else ""
+        parts.append(
+            f"<tr><td class='l'>{html.escape(c['label'])}</td>"
+            f"<td class='l'>{html.escape(c['variant'])}</td>"
+            f"<td class='l'>{html.escape(c['grown_vs'])}</td><td>{_f(c['grown'])}</td>"
+            f"<td>{_f(c['other'])}</td><td>{c['test']}</td><td>{eff}</td><td>{_f(c['p'])}</td>"
+            f"<td>{_f(c.get('p_holm'))}</td><td class='l {cls}'>{html.escape(fav)}</td></tr>"
+        )
+    parts.append(
+        "</table><p>Unpaired tests between two groups of the study (<code>study.contrasts</code>"
+        "), Holm-corrected as their own family; effects &gt; 0 favour the first group.</p>"
+    )
+    return parts
+
+
 def _paired_table(summary: dict[str, Any], variant: str) -> list[str]:
     """The paired comparisons of a variant (network i against its matched partner i)."""
     paired = [c for c in summary.get("paired_comparisons", []) if c["variant"] == variant]
@@ -375,6 +408,7 @@ def write_study_report(
                         m.label,
                     )
                 )
+    parts.extend(_contrast_table(summary))
     parts.append(
         "<h2>Study</h2><pre>"
         + html.escape(json.dumps(study.resolved(), indent=1))

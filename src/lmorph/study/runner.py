@@ -27,6 +27,7 @@ from lmorph.study.stats import (
     DESCRIBED,
     DIAGNOSTIC_BINS,
     METRICS,
+    Metric,
     binned_rates,
     compare_binary,
     compare_continuous,
@@ -65,7 +66,7 @@ def plan(study: Study) -> list[EvaluationSpec]:
                         family=fam,
                         evaluations=s.evaluations,
                         reservoir=study.file.reservoir,
-                        random=study.file.random,
+                        random=study.random_of(variant),
                         task=f"{variant}/{fam}/{i:05d}",
                         variant=variant,
                         index=i,
@@ -248,6 +249,55 @@ def _paired_tests(
     return out
 
 
+def _unpaired(grown: list[dict[str, Any]], other: list[dict[str, Any]], m: Metric) -> dict:
+    """The unpaired test of metric ``m`` between two groups of rows (``grown`` first: the
+    effect is positive when it is better), with ``_better`` for :func:`_holm_and_favours`."""
+    g = [r.get(m.key) for r in grown]
+    o = [r.get(m.key) for r in other]
+    if m.kind == "binary":
+        k1, k2 = sum(bool(v) for v in g), sum(bool(v) for v in o)
+        test: dict[str, Any] = {
+            "test": "fisher_exact",
+            **compare_binary(k1, len(g), k2, len(o)),
+            "grown": k1 / len(g) if g else None,
+            "other": k2 / len(o) if o else None,
+        }
+        return {**test, "_better": test["difference"]}
+    test = {
+        "test": "mann_whitney_u",
+        **compare_continuous(g, o, higher_is_better=m.higher_is_better),
+        "grown": describe(g)["median"],
+        "other": describe(o)["median"],
+    }
+    return {**test, "_better": test["delta"] or 0.0}
+
+
+def _contrasts(
+    pairs: tuple[tuple[str, str], ...], rows: list[dict[str, Any]], metrics: list[Metric]
+) -> list[dict[str, Any]]:
+    """``study.contrasts``: every metric compared between two groups ``variant/family``
+    (unpaired, like the grown-against-random comparisons; ``grown`` is the first group,
+    ``grown_vs`` the second), Holm-corrected as their own family of tests."""
+    out: list[dict[str, Any]] = []
+    for first, second in pairs:
+        a, b = ([r for r in rows if f"{r['variant']}/{r['family']}" == g] for g in (first, second))
+        for m in metrics:
+            out.append(
+                {
+                    "variant": first,
+                    "metric": m.key,
+                    "label": m.label,
+                    "grown_vs": second,
+                    **_unpaired(a, b, m),
+                }
+            )
+    _holm_and_favours(out)
+    for c in out:  # "grown" means the first group here: name it
+        if c["favours"] == "grown":
+            c["favours"] = c["variant"]
+    return out
+
+
 def _holm_and_favours(comparisons: list[dict[str, Any]]) -> None:
     """Holm over this family of tests (``p_holm``), then ``favours`` (at p_holm < 0.05)."""
     valid = [c for c in comparisons if c.get("p") is not None]
@@ -345,38 +395,19 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
         for fam in (f for f in s.families if f in RANDOM_FAMILIES):
             other = by_fam[fam]
             for m in metrics:
-                g = [r.get(m.key) for r in grown]
-                o = [r.get(m.key) for r in other]
-                if m.kind == "binary":
-                    k1, k2 = sum(bool(v) for v in g), sum(bool(v) for v in o)
-                    test = {
-                        "test": "fisher_exact",
-                        **compare_binary(k1, len(g), k2, len(o)),
-                        "grown": k1 / len(g) if g else None,
-                        "other": k2 / len(o) if o else None,
-                    }
-                    better = test["difference"]
-                else:
-                    test = {
-                        "test": "mann_whitney_u",
-                        **compare_continuous(g, o, higher_is_better=m.higher_is_better),
-                        "grown": describe(g)["median"],
-                        "other": describe(o)["median"],
-                    }
-                    better = test["delta"] or 0.0
                 comparisons.append(
                     {
                         "variant": variant,
                         "metric": m.key,
                         "label": m.label,
                         "grown_vs": fam,
-                        **test,
-                        "_better": better,
+                        **_unpaired(grown, other, m),
                     }
                 )
         paired.extend(_paired_tests(variant, grown, by_fam, metrics, s.families))
     for family in (comparisons, paired):
         _holm_and_favours(family)
+    contrasts = _contrasts(s.contrasts, rows, metrics)
     # the sign tests in place of the signed-rank tests: the same family, its own Holm
     alt = [c for c in paired if c.get("p") is not None]
     alt_p = [c["sign_p"] if c["test"] == "wilcoxon_signed_rank" else c["p"] for c in alt]
@@ -403,6 +434,7 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "families": families,
         "comparisons": comparisons,
         "paired_comparisons": paired,
+        "contrasts": contrasts,
         "no_body_nmse": baselines,
         "no_body_plain_nmse": plain_baselines,
         "readout": r.readout,
