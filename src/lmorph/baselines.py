@@ -256,6 +256,7 @@ def _extremes_network(
         kinds=kinds,
         springs=sp,
         rest_length=np.hypot(d[:, 0], d[:, 1]),
+        arm=None,
         meta=meta,
         **growth.springs.draw(param_rng, len(sp)),
     )

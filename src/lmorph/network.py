@@ -25,10 +25,10 @@ import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, Literal, Protocol
+from typing import TYPE_CHECKING, Annotated, Any, Literal, Protocol
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from lmorph.arm import ArmGeometry, attachment_points
@@ -73,13 +73,43 @@ class Network:
     k3: NDArray[np.float64]
     d1: NDArray[np.float64]
     d3: NDArray[np.float64]
-    segment: NDArray[np.int64] | None = None
-    at: NDArray[np.float64] | None = None
-    offset: NDArray[np.float64] | None = None
-    velocities: NDArray[np.float64] | None = None
-    ids: NDArray[np.int64] | None = None
+    if TYPE_CHECKING:
+        # None asks for the default; __post_init__ fills it in, so a Network always has them
+        segment: NDArray[np.int64]
+        at: NDArray[np.float64]
+        offset: NDArray[np.float64]
+        velocities: NDArray[np.float64]
+        ids: NDArray[np.int64]
+    else:
+        segment: NDArray[np.int64] | None = None
+        at: NDArray[np.float64] | None = None
+        offset: NDArray[np.float64] | None = None
+        velocities: NDArray[np.float64] | None = None
+        ids: NDArray[np.int64] | None = None
     arm: ArmGeometry | None = None
     meta: Mapping[str, Any] = field(default_factory=dict)
+
+    if TYPE_CHECKING:
+        # the constructor takes anything numpy turns into the arrays (lists from from_json)
+        def __init__(
+            self,
+            positions: ArrayLike,
+            masses: ArrayLike,
+            kinds: ArrayLike,
+            springs: ArrayLike,
+            rest_length: ArrayLike,
+            k1: ArrayLike,
+            k3: ArrayLike,
+            d1: ArrayLike,
+            d3: ArrayLike,
+            segment: ArrayLike | None = None,
+            at: ArrayLike | None = None,
+            offset: ArrayLike | None = None,
+            velocities: ArrayLike | None = None,
+            ids: ArrayLike | None = None,
+            arm: ArmGeometry | None = None,
+            meta: Mapping[str, Any] = ...,
+        ) -> None: ...
 
     def __post_init__(self) -> None:
         pos = np.asarray(self.positions, dtype=np.float64)
@@ -184,11 +214,11 @@ class Network:
         off = np.flatnonzero(np.hypot(*(have - want).T) > tol)
         if off.size:
             k = int(off[0])
-            i = int(np.flatnonzero(inp)[k])
+            bad = int(np.flatnonzero(inp)[k])
             raise GrowthError(
-                f"masses[{i}]: the input is at ({have[k, 0]:.6g}, {have[k, 1]:.6g}) but its "
-                f"attachment (segment {int(self.segment[i])}, at {self.at[i]:g}, offset "
-                f"{self.offset[i]:g}) puts it at ({want[k, 0]:.6g}, {want[k, 1]:.6g})"
+                f"masses[{bad}]: the input is at ({have[k, 0]:.6g}, {have[k, 1]:.6g}) but its "
+                f"attachment (segment {int(self.segment[bad])}, at {self.at[bad]:g}, offset "
+                f"{self.offset[bad]:g}) puts it at ({want[k, 0]:.6g}, {want[k, 1]:.6g})"
             )
 
     # ----------------------------------------------------------------- views
@@ -297,7 +327,7 @@ class Network:
         arm = None
         if doc.arm is not None:
             arm = ArmGeometry(
-                tuple(doc.arm.segments), tuple(doc.arm.shoulder), tuple(doc.arm.angles_deg)
+                _pair(doc.arm.segments), _pair(doc.arm.shoulder), _pair(doc.arm.angles_deg)
             )
         kinds, seg, at, off = [], [], [], []
         for i, m in enumerate(doc.masses):
@@ -472,6 +502,12 @@ class _NetworkDoc(BaseModel):
     masses: list[_MassDoc]
     springs: list[_SpringDoc] = []
     meta: dict[str, Any] = {}
+
+
+def _pair(v: list[float]) -> tuple[float, float]:
+    """The two numbers of a validated two-element list (``_ArmDoc`` checks the length)."""
+    a, b = v
+    return (a, b)
 
 
 def _json_kind(obj: Any) -> str:

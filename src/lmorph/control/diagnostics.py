@@ -33,7 +33,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, TypedDict, cast
 
 import numpy as np
 import scipy.linalg as sla
@@ -51,9 +51,15 @@ if TYPE_CHECKING:
 
 FloatArray = NDArray[np.float64]
 
+
+class _Blow(TypedDict):
+    force: tuple[float, float]
+    start: float
+
+
 #: The blow of the blow gain when the experiment has none: the paper's first (5 N along x on
 #: every free mass, 15 s after the start of the fade).
-DEFAULT_BLOW = {"force": (5.0, 0.0), "start": 15.0}
+DEFAULT_BLOW: _Blow = {"force": (5.0, 0.0), "start": 15.0}
 
 
 @dataclass(frozen=True)
@@ -92,6 +98,7 @@ class Statics:
         if network.arm is None:
             raise ValueError("quasi-static diagnostics need a network with an arm")
         self.net = network
+        self.arm = network.arm
         n = network.n_masses
         self.n = n
         self.a = network.springs[:, 0]
@@ -120,7 +127,7 @@ class Statics:
         """(inputs, 2): where the arm puts the input masses at ``angles`` (2,)."""
         net = self.net
         i = self.inp
-        return attachment_points(net.arm, angles, net.segment[i], net.at[i], net.offset[i])
+        return attachment_points(self.arm, angles, net.segment[i], net.at[i], net.offset[i])
 
     def _state(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         d = x[self.b] - x[self.a]
@@ -158,7 +165,8 @@ class Statics:
         size = 2 * self.n
         vals = self._blocks(self._state(x))
         k = np.bincount(self._idx.reshape(-1), weights=vals, minlength=size * size)
-        return k.reshape(size, size)
+        # numpy's stub types bincount as integer; with float weights it is float64
+        return cast(FloatArray, k.reshape(size, size))
 
     def energy(self, x: FloatArray, extra: FloatArray | None = None) -> float:
         """Potential energy at positions ``x`` (n, 2): springs minus the work of the loads."""
@@ -175,7 +183,7 @@ class Statics:
         try:
             c = np.linalg.cholesky(kff + 1e-12 * scale * np.eye(kff.shape[0]))
         except np.linalg.LinAlgError:
-            return np.linalg.lstsq(kff, rhs, rcond=None)[0]
+            return cast(FloatArray, np.linalg.lstsq(kff, rhs, rcond=None)[0])
         return sla.cho_solve((c, True), rhs, check_finite=False)
 
     def equilibrium(
@@ -224,7 +232,7 @@ class Statics:
             e = np.zeros(2)
             e[j] = 1.0
             dx[j, i] = attachment_velocities(
-                net.arm, angles, e, net.segment[i], net.at[i], net.offset[i]
+                self.arm, angles, e, net.segment[i], net.at[i], net.offset[i]
             )
         if self.free.size:
             rhs = -k[np.ix_(self.fdof, self.idof)] @ dx[:, i].reshape(2, -1).T  # (free dofs, 2)

@@ -262,7 +262,7 @@ def simulate_reference(
             x.setflags(write=False)
             return x
 
-        time = t0 + np.arange(count) * (record_every * dt)
+        time = t0 + np.arange(count, dtype=np.float64) * (record_every * dt)
         time.setflags(write=False)
         return Recording(
             time=time,

@@ -10,7 +10,7 @@ from __future__ import annotations
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, TypedDict, cast
 
 import numba
 import numpy as np
@@ -231,7 +231,7 @@ def _prepare(
         fpar[L.L1], fpar[L.L2] = geom.segments
         fpar[L.SHOULDER_X], fpar[L.SHOULDER_Y] = geom.shoulder
         ap = arm_parameters(network, config)
-        for slot, name in (
+        for fslot, name in (
             (L.A1, "A1"),
             (L.A2, "A2"),
             (L.M2, "M2"),
@@ -240,7 +240,7 @@ def _prepare(
             (L.S2X, "S2x"),
             (L.S2Y, "S2y"),
         ):
-            fpar[slot] = ap[name]
+            fpar[fslot] = ap[name]
         if config.joint_limits_deg is not None:
             lims = [math.radians(v) for pair in config.joint_limits_deg for v in pair]
             for j in range(2):
@@ -276,7 +276,8 @@ def _prepare(
     # external forces: semi-implicit substep ranges [k0, k1) relative to this run's start, and
     # (adaptive) the window in steps from this run's start
     nsub_total = steps * config.substeps
-    win_k, win_s, win_f, win_ptr, win_idx = [], [], [], [0], []
+    win_k, win_s, win_f, win_ptr = [], [], [], [0]
+    win_idx: list[int] = []
     free_idx = np.flatnonzero(free)
     for w, fw in enumerate(forces):
         if not isinstance(fw, ForceWindow):
@@ -421,6 +422,16 @@ def _advice(config: PhysicsConfig) -> str:
     return ""
 
 
+class _Failure(TypedDict):
+    """The keyword fields of the :class:`SimulationError` of a stopped run."""
+
+    kind: str
+    step: int
+    time: float
+    spring: int | None
+    partial: Recording
+
+
 def _check_status(
     p: _Prep,
     status: NDArray,
@@ -464,7 +475,7 @@ def _check_status(
         t,
         copy=True,
     )
-    fields = {
+    fields: _Failure = {
         "kind": _KINDS[code],
         "step": step,
         "time": t,
@@ -740,8 +751,8 @@ def simulate_batch(
     lams = _per_network(lam, count, "lam", _is_table)
     rds = _per_network(readout, count, "readout", lambda v: isinstance(v, Readout))
     fl = list(forces)
-    fws = (
-        [fl] * count
+    fws: list[Sequence[ForceWindow]] = (
+        [cast(list[ForceWindow], fl)] * count  # a flat list: all ForceWindow (_prepare checks)
         if (not fl or isinstance(fl[0], ForceWindow))
         else _per_network(fl, count, "forces", lambda v: False)
     )

@@ -51,7 +51,7 @@ def plot_network(
             f"plot_network: positions must have shape {network.positions.shape}, got {pos.shape}"
         )
     arm = network.arm
-    q = None
+    joints = None
     if arm is not None:
         q = arm.angles if angles is None else np.asarray(angles, dtype=np.float64)
         inp = network.indices(INPUT)
@@ -60,6 +60,7 @@ def plot_network(
             pos[inp] = attachment_points(
                 arm, q, network.segment[inp], network.at[inp], network.offset[inp]
             )
+        joints = joint_positions(arm, q)
     if ax is None:
         fig = Figure(figsize=(6.0, 7.0))
         ax = fig.add_subplot(1, 1, 1)
@@ -69,25 +70,25 @@ def plot_network(
     segs = np.stack([pos[network.springs[:, 0]], pos[network.springs[:, 1]]], axis=1)
     if network.n_springs:
         if color_by == "none":
-            lc = LineCollection(segs, colors="0.45", linewidths=1.0, zorder=2)
+            lc = LineCollection(segs, colors="0.45", linewidths=1.0, zorder=2)  # type: ignore[arg-type]
         elif color_by == "strain":
             d = segs[:, 1] - segs[:, 0]
             strain = np.hypot(d[:, 0], d[:, 1]) / network.rest_length - 1.0
             lim = max(float(np.max(np.abs(strain))), 1e-9)
-            lc = LineCollection(segs, cmap="coolwarm", linewidths=1.2, zorder=2)
+            lc = LineCollection(segs, cmap="coolwarm", linewidths=1.2, zorder=2)  # type: ignore[arg-type]
             lc.set_array(strain)
             lc.set_clim(-lim, lim)
         else:
             vals = np.asarray(getattr(network, color_by))
-            lc = LineCollection(segs, cmap="viridis_r", linewidths=1.2, zorder=2)
+            lc = LineCollection(segs, cmap="viridis_r", linewidths=1.2, zorder=2)  # type: ignore[arg-type]
             lc.set_array(vals)
         ax.add_collection(lc)
         if color_by != "none":
             label = "strain" if color_by == "strain" else f"spring {color_by}"
             fig.colorbar(lc, ax=ax, shrink=0.7, label=label)
 
-    if arm is not None:
-        j = joint_positions(arm, q)
+    if joints is not None:
+        j = joints
         ax.plot(
             j[:, 0], j[:, 1], "-", color="0.15", lw=6, solid_capstyle="round", zorder=3, label="arm"
         )
@@ -112,7 +113,7 @@ def plot_network(
                 textcoords="offset points",
                 zorder=6,
             )
-    pts = [pos] + ([joint_positions(arm, q)] if arm is not None else [])
+    pts = [pos] + ([joints] if joints is not None else [])
     allp = np.concatenate(pts)
     lo, hi = allp.min(axis=0), allp.max(axis=0)
     pad = 0.08 * max(float(np.max(hi - lo)), 1.0)
