@@ -79,7 +79,7 @@ def _velocity(text: str) -> tuple[float, float]:
         raise argparse.ArgumentTypeError(f"expected W1,W2 (two numbers), got {text!r}") from None
     if len(values) != 2 or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(f"expected W1,W2 (two finite numbers), got {text!r}")
-    return values  # type: ignore[return-value]
+    return values
 
 
 def register(subparsers: argparse._SubParsersAction) -> None:

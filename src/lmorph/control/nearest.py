@@ -56,7 +56,7 @@ def _chunks(poly: np.ndarray, size: int) -> np.ndarray:
 
 
 @njit(cache=True, error_model="numpy")
-def _nearest(  # type: ignore[no-untyped-def]
+def _nearest(
     poly: np.ndarray,
     chunks: np.ndarray,
     size: int,

@@ -21,13 +21,16 @@ import csv
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import TYPE_CHECKING, Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from pydantic import BaseModel, ConfigDict, Field, model_serializer, model_validator
 
 from lmorph.errors import TrajectoryError
+
+if TYPE_CHECKING:
+    from lmorph.control.nearest import PolylineIndex
 
 FloatArray = NDArray[np.float64]
 Kind = Literal["circle", "ellipse", "figure-eight", "lissajous", "csv"]
@@ -117,8 +120,8 @@ class Trajectory:
     kind: str
     period: float
     knots: FloatArray
-    _spline: object = field(repr=False, default=None)
-    _index: object = field(repr=False, default=None)
+    _spline: Any = field(repr=False, default=None)  # the CubicSpline, made by __post_init__
+    _index: PolylineIndex | None = field(repr=False, default=None)
     _key: str = field(repr=False, default="")
 
     def __post_init__(self) -> None:
@@ -188,9 +191,10 @@ class Trajectory:
         :mod:`lmorph.control.nearest`; points given in time order are the fast case)."""
         from lmorph.control.nearest import PolylineIndex
 
-        if self._index is None:
-            object.__setattr__(self, "_index", PolylineIndex(self.dense(8192)))
-        index: PolylineIndex = self._index  # type: ignore[assignment]
+        index = self._index
+        if index is None:
+            index = PolylineIndex(self.dense(8192))
+            object.__setattr__(self, "_index", index)
         p = np.asarray(points, dtype=np.float64)
         return index.distance(p.reshape(-1, 2)).reshape(p.shape[:-1])
 

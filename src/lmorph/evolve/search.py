@@ -301,11 +301,12 @@ class _Search:
         pyrandom.seed(int(rng.integers(2**63)))
         try:
             tries = 0
+            parents: tuple[str, ...]
             while len(out) < self.s.population:
                 tries += 1
                 if rng.random() < self.s.crossover:
                     a, b = (pop[w.k] for w in tools.selTournament(wrapped, 2, self.s.tournament))
-                    child = crossover(a.genome, b.genome, rng, self.arm)  # type: ignore[arg-type]
+                    child = crossover(a.genome, b.genome, rng, self.arm)
                     parents, origin = (a.genome.key, b.genome.key), "crossover"
                 else:
                     (w,) = tools.selTournament(wrapped, 1, self.s.tournament)

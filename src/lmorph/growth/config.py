@@ -14,7 +14,7 @@ from typing import Annotated, Any, ClassVar, Literal, get_args
 import numpy as np
 from numpy.typing import NDArray
 from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
-from pydantic_core import PydanticCustomError
+from pydantic_core import InitErrorDetails, PydanticCustomError
 
 from lmorph import validation
 from lmorph.arm import ArmGeometry, attachment_points, default_inputs
@@ -297,7 +297,7 @@ def _clean_loc(loc: tuple) -> tuple:
 
 def clean_validation_error(exc: ValidationError) -> ValidationError:
     """The same errors with tag-free locations and op-specific messages."""
-    line_errors = []
+    line_errors: list[InitErrorDetails] = []
     for err in exc.errors(include_url=False):
         loc = _clean_loc(tuple(err["loc"]))
         kind, msg = err["type"], err["msg"]

@@ -119,10 +119,10 @@ class Op(BaseModel):
 
 
 OPS: dict[str, type[Op]] = {}
-T = TypeVar("T", bound=type[Op])
+T = TypeVar("T", bound=Op)
 
 
-def register(cls: T) -> T:
+def register(cls: type[T]) -> type[T]:
     """Class decorator: add an op to :data:`OPS` under the value of its ``op`` literal."""
     (name,) = get_args(cls.model_fields["op"].annotation)
     if name in OPS:

@@ -31,8 +31,10 @@ from lmorph.validation import key_path
 class ModuleLike(Protocol):
     """What the interpreter needs of a word's module (:class:`lmorph.lsystem.Module`)."""
 
-    name: str
-    params: tuple[float, ...]
+    @property
+    def name(self) -> str: ...
+    @property
+    def params(self) -> tuple[float, ...]: ...
 
 
 def module_text(mod: ModuleLike) -> str:
@@ -180,7 +182,7 @@ class Builder:
         new_b = pb is not None
         if a == b:
             return "a spring from a mass to itself"
-        if not new_b:
+        if pb is None:  # not new_b
             if not fixed_ends and self.kinds[a] != FREE and self.kinds[b] != FREE:
                 return "both ends fixed (set fixed_ends = true for a sensor spring)"
             if (min(a, b), max(a, b)) in self.pairs:

@@ -484,6 +484,7 @@ class _GeneralEngine:
             limit = None
         skip = 0
         r: Compiled | None = None
+        env: tuple  # the rule's parameters (and the draws, for rules that draw)
         i = 0
         m = word[0] if n else None
         try:
@@ -503,11 +504,13 @@ class _GeneralEngine:
                         if r.simple_ctx:
                             if r.left:
                                 if li == -2:
+                                    assert names is not None and match is not None  # contexts
                                     li = _left_neighbour(names, match, i, ignore)
                                 if li < 0 or names[li] != r.left[0]:  # type: ignore[index]
                                     continue
                             if r.right:
                                 if ri == -2:
+                                    assert names is not None and match is not None  # contexts
                                     ri = _right_neighbour(names, match, i, ignore)
                                 if ri < 0 or names[ri] != r.right[0]:  # type: ignore[index]
                                     continue

@@ -139,7 +139,7 @@ def _spec_binop(sym: str, a: _Node, b: _Node) -> Callable[[tuple], Any] | None:
     return table.get(sym)
 
 
-def _spec_cmp(op: type, a: _Node, b: _Node) -> Callable[[tuple], bool] | None:
+def _spec_cmp(op: type[ast.cmpop], a: _Node, b: _Node) -> Callable[[tuple], bool] | None:
     fa = a.fn
     if a.var is not None and b.const is not _NOCONST:
         i, c = a.var, b.const
@@ -363,12 +363,12 @@ class _Compiler:
         func, lo, hi = FUNCTIONS[name]
         if nargs < lo or (hi is not None and nargs > hi):
             if lo == hi:
-                want = f"{lo} argument" + ("s" if lo > 1 else "")
+                arity = f"{lo} argument" + ("s" if lo > 1 else "")
             elif hi is None:
-                want = f"at least {lo} arguments"
+                arity = f"at least {lo} arguments"
             else:
-                want = f"{lo} to {hi} arguments"
-            raise ExprError(f"{name}() takes {want}, not {nargs}")
+                arity = f"{lo} to {hi} arguments"
+            raise ExprError(f"{name}() takes {arity}, not {nargs}")
         args = [self.num(a, f"an argument of {name}()") for a in n.args]
         draws = any(a.draws for a in args)
         if all(a.const is not _NOCONST for a in args):

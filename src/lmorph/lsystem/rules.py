@@ -262,7 +262,7 @@ def parse_rule(text: str, index: int, tok: Tokenizer) -> Rule:
         bmsg = check_brackets(name for name, _a, _c in items)
         if bmsg:
             raise RuleError(f"successor: {bmsg}")
-        successor = []
+        successor: list[tuple[str, tuple[str, ...]]] = []
         mods: list[Module | None] = []
         gens = []
         for name, args, _col in items:
@@ -286,7 +286,8 @@ def parse_rule(text: str, index: int, tok: Tokenizer) -> Rule:
     except ExprError as exc:
         raise RuleError(f"{where}{exc}") from None
 
-    const = tuple(mods) if all(m is not None for m in mods) else None  # type: ignore[arg-type]
+    known = [m for m in mods if m is not None]
+    const = tuple(known) if len(known) == len(mods) else None
     compiled = Compiled(
         name=pred.name,
         left=tuple(p.name for p in reversed(left)),

@@ -421,10 +421,11 @@ def compare_paired_continuous(
     """
     d = _finite_stand_in(paired_differences(grown, other, higher_is_better=higher_is_better))
     nz = d[d != 0]
+    better, worse = int((d > 0).sum()), int((d < 0).sum())
     out: dict[str, float | int | list[float] | None] = {
         "n_pairs": int(d.size),
-        "grown_better": int((d > 0).sum()),
-        "other_better": int((d < 0).sum()),
+        "grown_better": better,
+        "other_better": worse,
         "ties": int((d == 0).sum()),
     }
     if d.size == 0:
@@ -438,8 +439,8 @@ def compare_paired_continuous(
             "sign_p": None,
             "dominance": None,
         }
-    out["sign_p"] = mcnemar_exact(out["grown_better"], out["other_better"])
-    out["dominance"] = (out["grown_better"] - out["other_better"]) / d.size
+    out["sign_p"] = mcnemar_exact(better, worse)
+    out["dominance"] = (better - worse) / d.size
     ranks = sst.rankdata(np.abs(nz))
     w_plus, w_minus = float(ranks[nz > 0].sum()), float(ranks[nz < 0].sum())
     if nz.size == 0:
