@@ -20,7 +20,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from tqdm import tqdm
@@ -186,7 +186,8 @@ def run_experiment(
         "lmorph": __version__,
         "git_commit": git_commit(Path(__file__).resolve().parent),
         "seed": cfg.seed,
-        "seed_entropy": int(np.random.SeedSequence(cfg.seed).entropy),
+        # the entropy of a SeedSequence made from an int is that int (numpy types it as a union)
+        "seed_entropy": int(cast(int, np.random.SeedSequence(cfg.seed).entropy)),
         "source": experiment.source,
         "command_line": list(command_line) if command_line is not None else None,
         "libraries": library_versions(),

@@ -345,7 +345,9 @@ class RunDirectory:
         # uncompressed: spring lengths are noise-like floats that compress by ~10 % at ~40x the
         # cost of writing them
         with self.open(name, "wb") as f:
-            np.savez(f, **arrays)
+            # allow_pickle=True is numpy's default, spelled out so that no array can be taken
+            # for it (mypy checks **arrays against every keyword parameter of savez)
+            np.savez(f, allow_pickle=True, **arrays)
 
     def file(self, name: str) -> Path:
         """Where ``name`` is being written now (in the partial folder during a rerun)."""

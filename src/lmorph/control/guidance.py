@@ -147,7 +147,7 @@ def guidance(
     n_path = max(steps + 1 - n_app, 1)
     # reach and singularities over one whole cycle, whatever the run's length
     path_angles(arm, traj, np.arange(2048) / 2048, elbow, singularity)
-    phases = np.arange(n_path) * dt / traj.period
+    phases = np.arange(n_path, dtype=np.float64) * dt / traj.period
     q_path = path_angles(arm, traj, phases, elbow, singularity)
     if n_app:
         # the path's start angles nearest (mod 2π) to the initial pose
@@ -160,7 +160,7 @@ def guidance(
     else:
         q = q_path[: steps + 1]
     v = np.diff(q, axis=0) / dt
-    time = t0 + np.arange(steps + 1) * dt
+    time = t0 + np.arange(steps + 1, dtype=np.float64) * dt
     target = forward(arm, q)
     for a in (time, q, v, target):
         a.setflags(write=False)

@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -333,6 +333,14 @@ def _target(traj: Trajectory, time: FloatArray, path_t0: float) -> FloatArray:
     return target
 
 
+class _GuidanceOptions(TypedDict):
+    """The path options :func:`guidance_memo` takes by keyword."""
+
+    elbow: str
+    approach: float
+    singularity: float
+
+
 def run_control(
     network: Network,
     control: ControlConfig | None = None,
@@ -398,7 +406,11 @@ def run_control(
                 f"{network.n_masses} masses, indices 0..{network.n_masses - 1})"
             )
     s_sensor = seeds.sequence(seed, "control.sensor")
-    kw = {"elbow": topt.elbow, "approach": topt.approach, "singularity": topt.singularity}
+    kw: _GuidanceOptions = {
+        "elbow": topt.elbow,
+        "approach": topt.approach,
+        "singularity": topt.singularity,
+    }
 
     # ---- 1. training run
     n_cyc = round(learning.cycles * steps_per_cycle)
@@ -468,15 +480,19 @@ def run_control(
         Blow(p.start, p.duration, (float(p.force[0]), float(p.force[1]))) for p in perturbations
     ]
     diverged = None
-    sim_kw = {
-        "config": cfg,
-        "readout": readout,
-        "forces": forces,
-        "sensor_noise": exploitation.sensor_noise,
-        "record_positions": record_positions,
-    }
     try:
-        rec_e = simulate(network, n_exp, v_pre=ge.v_pre, lam=lam, seed=s_sensor, **sim_kw)
+        rec_e = simulate(
+            network,
+            n_exp,
+            v_pre=ge.v_pre,
+            lam=lam,
+            seed=s_sensor,
+            config=cfg,
+            readout=readout,
+            forces=forces,
+            sensor_noise=exploitation.sensor_noise,
+            record_positions=record_positions,
+        )
     except SimulationError as exc:
         # the closed loop ran away: report it as lost control, measured on the recording up
         # to the failure that the error carries

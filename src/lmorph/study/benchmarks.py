@@ -46,7 +46,7 @@ import math
 import threading
 from dataclasses import dataclass
 from functools import lru_cache
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import NDArray
@@ -173,7 +173,8 @@ def fit_readouts(
         else:
             mx, my = np.zeros(k), 0.0
         xc = xt - mx
-        r = np.linalg.qr(np.column_stack([xc, yt - my]), mode="r")
+        # numpy's stub types every qr as the (Q, R) pair; mode="r" returns R alone
+        r = cast(NDArray[np.float64], np.linalg.qr(np.column_stack([xc, yt - my]), mode="r"))
         if r.shape[0] < k + 1:  # fewer rows than unknowns: R padded with zero rows
             r = np.vstack([r, np.zeros((k + 1 - r.shape[0], k + 1))])
         rx, z = r[:k, :k], r[:k, k]

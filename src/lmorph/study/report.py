@@ -13,11 +13,14 @@ import io
 import json
 import math
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 from lmorph.errors import OutputError
 from lmorph.report import STYLE
 from lmorph.study.stats import DESCRIBED, DIAGNOSTIC_BINS, METRICS
+
+if TYPE_CHECKING:
+    from matplotlib.collections import PolyCollection
 
 
 class ReportError(OutputError):
@@ -107,7 +110,9 @@ def _box_figure(
     parts = ax.violinplot(
         [p if np.isfinite(p).any() else [0.0] for p in plotted], showextrema=False
     )
-    for body, fam in zip(parts["bodies"], names, strict=True):
+    # matplotlib's stub types every entry as one Collection; "bodies" is a list of them
+    bodies = cast("list[PolyCollection]", parts["bodies"])
+    for body, fam in zip(bodies, names, strict=True):
         body.set_facecolor(_COLOURS.get(fam, "grey"))
         body.set_alpha(0.35)
     ax.boxplot([p[np.isfinite(p)] for p in plotted], widths=0.25, showfliers=False)

@@ -93,7 +93,7 @@ def animate_run(
         p = positions[i]
         seg = np.stack([p[springs[:, 0]], p[springs[:, 1]]], axis=1)
         length = np.hypot(*(seg[:, 1] - seg[:, 0]).T)
-        lines.set_segments(seg)
+        lines.set_segments(seg)  # type: ignore[arg-type]  # the stub wants a sequence; (s, 2, 2) works
         lines.set_array(length / rest - 1.0)
         free_dots.set_data(p[free, 0], p[free, 1])
         input_dots.set_data(p[inputs, 0], p[inputs, 1])

@@ -80,12 +80,16 @@ def trajectory_figure(result: ControlResult, *, size: tuple[float, float] = (5.5
         b = _blows(result)[k - 1]
         sel = (t >= b.start) & (t < b.start + b.duration)
         ax.plot(eff[sel, 0], eff[sel, 1], color="k", lw=4, solid_capstyle="butt")
-        if p is None:
+        if p is None or d is None:  # both None for a blow outside the run
             continue
         ax.annotate(
-            "", xy=p, xytext=p - d, arrowprops={"arrowstyle": "->", "lw": 1.5, "color": "k"}
+            "",
+            xy=p,  # type: ignore[arg-type]  # the stub wants a tuple; an array (2,) works
+            xytext=p - d,
+            arrowprops={"arrowstyle": "->", "lw": 1.5, "color": "k"},
         )
-        ax.text(*(p - 1.15 * d), f"$F_{k}$", ha="center", va="center")
+        label_x, label_y = p - 1.15 * d
+        ax.text(label_x, label_y, f"$F_{k}$", ha="center", va="center")
     ax.set_aspect("equal")
     ax.set_xlabel("x")
     ax.set_ylabel("y")
