@@ -101,7 +101,7 @@ class HoldoutSection(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     networks: int = Field(100, ge=1, le=1_000_000)
-    families: tuple[Literal["grown", "delaunay", "uniform"], ...] = FAMILIES  # type: ignore[assignment]
+    families: tuple[Literal["grown", "delaunay", "uniform"], ...] = FAMILIES
     evaluations: tuple[Literal["closed_loop", "narma10", "volterra"], ...] = ("closed_loop",)
 
 

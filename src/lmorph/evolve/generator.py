@@ -16,13 +16,14 @@ import json
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
+from numpy.typing import ArrayLike
 
 from lmorph.evolve.genome import HAUSER_BOUNDS, SPRING_FIELDS
 from lmorph.growth.config import BoxRegion, SpringRanges
-from lmorph.study.evaluate import RandomSection
+from lmorph.study.evaluate import RandomFamily, RandomSection
 
 #: Bounds of the free masses' box: the default growth region (a disc of radius 25 around the
 #: shoulder at (0, 1)) as a box.
@@ -39,7 +40,7 @@ class GeneratorGenome:
         region: (xmin, ymin, xmax, ymax), or None for the grown network's bounding box.
     """
 
-    family: str
+    family: RandomFamily
     springs: tuple[tuple[str, tuple[float, float]], ...]
     region: tuple[float, float, float, float] | None = None
     _key: str = field(default="", compare=False, repr=False)
@@ -84,13 +85,15 @@ class GeneratorGenome:
     def from_json(cls, data: Mapping[str, Any]) -> GeneratorGenome:
         region = data.get("region")
         return cls(
-            family=str(data["family"]),
+            family=cast(RandomFamily, str(data["family"])),  # as to_json wrote it
             springs=tuple((k, (float(v[0]), float(v[1]))) for k, v in data["springs"].items()),
             region=None if region is None else tuple(float(v) for v in region),  # type: ignore[arg-type]
         )
 
 
-def default_generator(family: str, springs: Mapping[str, Sequence[float]]) -> GeneratorGenome:
+def default_generator(
+    family: RandomFamily, springs: Mapping[str, Sequence[float]]
+) -> GeneratorGenome:
     """The generator as a study makes it: the experiment's spring ranges, no region (the grown
     network's bounding box)."""
     return GeneratorGenome(
@@ -117,7 +120,7 @@ def generator_vector(
     return np.clip(np.array(x), 0.0, 1.0)
 
 
-def generator_from_vector(family: str, x: Sequence[float]) -> GeneratorGenome:
+def generator_from_vector(family: RandomFamily, x: ArrayLike) -> GeneratorGenome:
     """The genome of 12 genes in [0, 1] (clipped; ends sorted; the box at least 1 unit wide)."""
     x = np.clip(np.asarray(x, dtype=np.float64), 0.0, 1.0)
     springs = []

@@ -80,12 +80,13 @@ def summarize(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> dict[str, An
         rs = [r for r in rows if r["generation"] == g]
         scores = [r["fitness"]["score"] for r in rs]
         rates = [r["fitness"]["success_rate"] for r in rs]
-        q = np.quantile(scores, [0.25, 0.5, 0.75]) if scores else [None] * 3
+        top = max(scores)  # gens come from the rows: no generation is empty
+        q = np.quantile(scores, [0.25, 0.5, 0.75])
         per_gen.append(
             {
                 "generation": g,
                 "genomes": len(rs),
-                "best_score": max(scores),
+                "best_score": top,
                 "median_score": float(q[1]),
                 "q1_score": float(q[0]),
                 "q3_score": float(q[2]),

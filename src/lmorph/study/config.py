@@ -41,11 +41,10 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 from lmorph.config import apply_override, build_experiment, merge
 from lmorph.errors import ConfigError, LmorphError
 from lmorph.limits import MAX_STEPS, MAX_STUDY_TASKS, check_count
-from lmorph.study.evaluate import FAMILIES, RandomSection, ReservoirSection
+from lmorph.study.evaluate import FAMILIES, Family, RandomSection, ReservoirSection
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
 
-Family = Literal["grown", "delaunay", "uniform"]
 EvaluationName = Literal["closed_loop", "narma10", "volterra"]
 
 

@@ -37,8 +37,10 @@ if TYPE_CHECKING:
     from lmorph.config import Experiment
     from lmorph.network import Network
 
-FAMILIES: tuple[str, ...] = ("grown", "delaunay", "uniform")
-RANDOM_FAMILIES: tuple[str, ...] = ("delaunay", "uniform")
+Family = Literal["grown", "delaunay", "uniform"]
+RandomFamily = Literal["delaunay", "uniform"]
+FAMILIES: tuple[Family, ...] = ("grown", "delaunay", "uniform")
+RANDOM_FAMILIES: tuple[RandomFamily, ...] = ("delaunay", "uniform")
 EVALUATIONS: tuple[str, ...] = ("closed_loop", "narma10", "volterra")
 
 
@@ -199,7 +201,7 @@ class ClosedLoop(Jsonable):
     max_drift: float | None
     worst_recovery: float | None
     recovery_times: tuple[float | None, ...] | None
-    pose_sensitivity: tuple[float, float] | None = None
+    pose_sensitivity: tuple[float | None, float | None] | None = None
     readout_norm: float | None = None
     blow_gain: float | None = None
     field_divergence: float | None = None

@@ -226,6 +226,7 @@ def _paired_tests(
         for m in metrics:
             g = [g_by[i].get(m.key) for i in order]
             o = [o_by[i].get(m.key) for i in order]
+            test: dict[str, Any]
             if m.kind == "binary":
                 test = {"test": "mcnemar_exact", **compare_paired_binary(g, o)}
                 better = test["difference"]
@@ -309,7 +310,7 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
     comparisons: list[dict[str, Any]] = []
     paired: list[dict[str, Any]] = []
     for variant in study.variants:
-        by_fam = {
+        by_fam: dict[str, list[dict[str, Any]]] = {
             f: [r for r in rows if r["variant"] == variant and r["family"] == f] for f in s.families
         }
         fam_out: dict[str, Any] = {}
