@@ -251,7 +251,7 @@ def _symbol_ops(growth: Any) -> dict[str, str]:
     return {sym: ins.op for sym, ins in growth.symbols.items()}
 
 
-def set_value(text: str, key: str, value: float | int) -> str:
+def set_value(text: str, key: str, value: object) -> str:
     """The text with one number changed in place (comments and layout kept), for the sliders.
 
     ``key`` is a key path of the text (``growth.symbols.a.r1``, ``growth.springs.k1[0]``,
@@ -293,7 +293,7 @@ def derive_view(
     words = derive(grammar, seed=dseed)
     predicted = predicted_lengths(grammar)
     ops = _symbol_ops(gf.growth) if gf is not None else {}
-    steps = []
+    steps: list[dict[str, Any]] = []
     for i, w in enumerate(words):
         counts = Counter(m.name for m in w)
         shown = w
@@ -652,7 +652,9 @@ def open_run(path: Path, rel: str) -> dict[str, Any]:
     except (OSError, ValueError) as exc:
         raise ConfigError(f"{rel}/recording.npz: cannot read: {exc}") from None
     with z:
-        rec = {k: np.asarray(z[k]) for k in ("time", "angles", "effector", "target") if k in z}
+        rec: dict[str, np.ndarray | None] = {
+            k: np.asarray(z[k]) for k in ("time", "angles", "effector", "target") if k in z
+        }
     if "time" not in rec:
         raise ConfigError(f"{rel}/recording.npz: no time array")
     for k in ("angles", "effector", "target"):

@@ -77,7 +77,7 @@ class Root:
         folder = self.resolve(rel)
         if not folder.is_dir():
             raise PathError(f"{rel}: not a folder", 404)
-        entries = []
+        entries: list[dict[str, Any]] = []
         try:
             names = sorted(os.listdir(folder), key=lambda n: n.lower())
         except OSError as exc:
@@ -122,7 +122,7 @@ class Root:
             raise PathError(f"{rel}: cannot read: {exc.strerror}", 404) from None
 
     # ---------------------------------------------------------------- writing
-    def write_text(self, rel: str, text: str, *, overwrite: bool) -> str:
+    def write_text(self, rel: object, text: object, *, overwrite: bool) -> str:
         """Write a text file under the root (folders created); returns its root-relative path.
 
         ``overwrite=False`` refuses an existing file (status 409), so "save as" never replaces

@@ -87,7 +87,8 @@ def own_names(host: str) -> set[str]:
             with contextlib.suppress(OSError):
                 for info in socket.getaddrinfo(hostname, None):
                     addr = info[4][0]
-                    names.add(f"[{addr}]" if ":" in addr else addr)
+                    if isinstance(addr, str):  # not the (int, bytes) of an unsupported family
+                        names.add(f"[{addr}]" if ":" in addr else addr)
     return names
 
 

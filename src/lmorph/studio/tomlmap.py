@@ -64,16 +64,16 @@ class _Scanner:
             self.advance(end + 3 - self.i)
             return out
         self.advance()
-        out = []
+        chars: list[str] = []
         while self.i < len(self.s) and self.peek() not in (q, "\n"):
             if q == '"' and self.peek() == "\\":
-                out.append(self.peek(1))
+                chars.append(self.peek(1))
                 self.advance(2)
                 continue
-            out.append(self.peek())
+            chars.append(self.peek())
             self.advance()
         self.advance()
-        return "".join(out)
+        return "".join(chars)
 
     def key(self) -> list[str]:
         parts: list[str] = []

@@ -248,7 +248,10 @@ class Worker:
             if job.channel != channel or job is self.job:
                 continue
             self.cancel(job)
-        job = self.job
-        if job is not None and job.channel == channel and running_older_than is not None:
-            if job.started is not None and time.monotonic() - job.started >= running_older_than:
-                self.cancel(job)
+        running = self.job
+        if running is not None and running.channel == channel and running_older_than is not None:
+            if (
+                running.started is not None
+                and time.monotonic() - running.started >= running_older_than
+            ):
+                self.cancel(running)
