@@ -536,7 +536,6 @@ def test_one_schema_whose_defaults_are_the_paper_experiment() -> None:
     assert PhysicsConfig().integrator == "adaptive"
     with pytest.raises(ValidationError):
         PhysicsConfig().dt = 2e-3  # frozen
-    assert PhysicsConfig().to_config() == PhysicsConfig()
 
 
 def test_physics_section_maps_the_toml_table() -> None:
@@ -594,3 +593,11 @@ def test_physics_config_validates() -> None:
     assert PhysicsConfig(integrator="semi-implicit", substeps=8, max_substeps=1).substeps == 8
     with pytest.raises(TypeError, match="PhysicsConfig"):
         simulate(random_network(1), 10, config={"dt": 1e-3})
+
+
+def test_from_mapping_names_the_file_and_key():
+    from lmorph.errors import ConfigError
+
+    assert PhysicsConfig.from_mapping({"dt": 2e-3}).dt == 2e-3
+    with pytest.raises(ConfigError, match=r"my\.toml: physics\.dtt"):
+        PhysicsConfig.from_mapping({"dtt": 1e-3}, "my.toml")

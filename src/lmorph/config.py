@@ -41,7 +41,6 @@ from lmorph.seeds import MAX_SEED
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
 
-DEFAULT_NAME = "paper"
 REPLACED_WHOLE: frozenset[tuple[str, ...]] = frozenset(
     {("lsystem",), ("growth", "symbols"), ("perturbation",)}
 )
@@ -90,7 +89,7 @@ class Experiment:
     @property
     def physics(self) -> PhysicsConfig:
         """The ``[physics]`` settings."""
-        return self.config.physics.to_config()
+        return self.config.physics
 
     def trajectory(self) -> Trajectory:
         """The target path; a CSV file is resolved against the experiment file's folder."""

@@ -74,11 +74,6 @@ def _read_meta(folder: Path) -> dict[str, Any] | None:
     return None
 
 
-def is_run_directory(folder: str | Path) -> bool:
-    """Whether ``folder`` is a run directory of lmorph (has its ``meta.json``)."""
-    return Path(folder).is_dir() and _read_meta(Path(folder)) is not None
-
-
 _TEMPORARY = re.compile(r"\..+\.tmp-\d+-[0-9a-f]+(\.\w+)?")  # lmorph.fileio.temporary_name
 
 

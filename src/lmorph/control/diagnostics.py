@@ -168,13 +168,6 @@ class Statics:
         # numpy's stub types bincount as integer; with float weights it is float64
         return cast(FloatArray, k.reshape(size, size))
 
-    def energy(self, x: FloatArray, extra: FloatArray | None = None) -> float:
-        """Potential energy at positions ``x`` (n, 2): springs minus the work of the loads."""
-        load = self.gravity if extra is None else self.gravity + extra
-        delta = self._state(x)[2]
-        e = float(np.sum(delta * delta * (0.5 * self.k1 + 0.25 * self.k3 * delta * delta)))
-        return e - float(np.sum(load[self.free] * x[self.free]))
-
     @staticmethod
     def _solve(kff: FloatArray, rhs: FloatArray) -> FloatArray:
         """K_ff⁻¹·rhs at a stable equilibrium (least squares where K_ff is singular: a free

@@ -118,9 +118,6 @@ class Genome:
     _key: str = field(default="", compare=False, repr=False)
 
     # ------------------------------------------------------------------ views
-    def instruction(self, symbol: str) -> Mapping[str, Any]:
-        return dict(self.symbols)[symbol]
-
     def used_symbols(self) -> set[str]:
         """Every non-bracket symbol of the axiom and the rules."""
         text = self.axiom + "".join(r.predecessor + r.successor for r in self.rules)
@@ -285,11 +282,6 @@ def _groups(word: str) -> list[tuple[int, int]]:
         else:
             spans.append((i, i + 1))
     return spans
-
-
-def _insertion_points(word: str) -> list[int]:
-    """Positions where a balanced piece may be inserted (anywhere keeps balance)."""
-    return list(range(len(word) + 1))
 
 
 def random_piece(rng: np.random.Generator, symbols: str, max_len: int = 3) -> str:

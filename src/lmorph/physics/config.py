@@ -145,7 +145,3 @@ class PhysicsConfig(BaseModel, metaclass=_ConfigErrors):
             return cls.model_validate(dict(data))
         except ValidationError as exc:
             raise ConfigError(format_validation_error(exc, source, prefix="physics")) from None
-
-    def to_config(self) -> PhysicsConfig:
-        """This config (kept for callers of the former ``PhysicsSection.to_config``)."""
-        return self
