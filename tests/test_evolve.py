@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import math
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -28,6 +29,7 @@ from lmorph.evolve.genome import (
 from lmorph.evolve.search import run_evolution
 from lmorph.experiment import grow_network
 from lmorph.growth import parse_growth_tables
+from lmorph.study.stats import wilson
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "examples" / "evolve" / "small.toml"
@@ -290,3 +292,39 @@ def test_bad_files_are_named_errors(
 
     assert re.search(message, err), err
     assert not (tmp_path / "o").exists()
+
+
+def test_a_final_round_picks_the_best_on_fresh_networks(tiny_run: Path, tmp_path: Path) -> None:
+    # evolve.final: the best genomes evaluated again on fresh networks, the choice made on them
+    # alone; it can be added to a finished run (the generations resume, only it runs)
+    from lmorph.evolve.fitness import final_seeds, generation_seeds
+    from lmorph.evolve.search import finalists
+
+    out = tmp_path / "run"
+    shutil.copytree(tiny_run, out)
+    final = [*TINY, "evolve.final=3", "evolve.final_networks=2"]
+    evo = load_evolution(SMALL, overrides=final)
+    assert evo.fingerprint == load_evolution(SMALL, overrides=TINY).fingerprint
+    res = run_evolution(evo, out, progress=False)
+    assert res.ran == 3 * 2  # the generations were done
+    rows = _history(out)
+    assert rows[:10] == _history(tiny_run)
+    fin = rows[10:]
+    assert [r["origin"] for r in fin] == ["final"] * 3 and [r["index"] for r in fin] == [0, 1, 2]
+    assert [r["key"] for r in fin] == [r["key"] for r in finalists(evo, rows[:10])]
+    assert len({r["key"] for r in fin}) == 3
+    seeds = final_seeds(evo.settings.seed, 2)
+    assert all(r["seeds"] == seeds and r["pooled"] == r["fitness"] for r in fin)
+    assert not set(seeds) & {s for g in range(2) for s in generation_seeds(3, g, 2)}
+    summary = json.loads((out / "summary.json").read_text())
+    best = max(fin, key=lambda r: (wilson(r["fitness"]["success"], 2)[0], r["score"]))
+    assert summary["best"]["key"] == best["key"] and summary["best"]["origin"] == "final"
+    assert [f["key"] for f in summary["final"]["finalists"]] == [r["key"] for r in fin]
+    assert summary["generations"] == 2 and summary["evaluations"] == 20 + 6
+    assert "the final round" in (out / "best" / "experiment.toml").read_text()
+    # rerunning changes nothing; the same run in one go ends the same
+    assert run_evolution(evo, out, progress=False).ran == 0
+    assert _history(out) == rows
+    fresh = tmp_path / "fresh"
+    run_evolution(evo, fresh, progress=False)
+    assert _history(fresh) == rows

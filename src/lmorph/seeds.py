@@ -49,8 +49,9 @@ STREAMS: dict[str, str] = {
     "study.inputs": "reservoir-benchmark input masses and weights",
     "study.springs": "a benchmark's own spring parameters (index: the benchmark)",
     "evolve.search": "an evolution's operators and selection (index: the generation)",
-    "evolve.genome": "per-genome network seeds of an evolution (index: the genome)",
+    "evolve.genome": "network seeds of an evolution's generations (index: generation, network)",
     "evolve.holdout": "held-out network seeds of an evolution's answer",
+    "evolve.final": "network seeds of an evolution's final round (index: the network)",
 }
 
 _CODES: dict[str, int] = {name: zlib.crc32(name.encode("ascii")) for name in STREAMS}

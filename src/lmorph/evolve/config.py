@@ -80,6 +80,16 @@ class EvolveSection(BaseModel):
         description="cmaes over a grammar: a genome or experiment file whose structure stays "
         "(default: the base experiment's grammar)",
     )
+    final: int = Field(
+        0,
+        ge=0,
+        le=1000,
+        description="after the last generation, this many best genomes are evaluated again on "
+        "final_networks fresh networks and the best is chosen on those alone (0: no final round)",
+    )
+    final_networks: int = Field(
+        32, ge=1, le=10_000, description="networks of the final round (the same for every finalist)"
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> EvolveSection:
@@ -185,10 +195,11 @@ def build_evolution(
         raise ConfigError(format_validation_error(exc, source)) from None
     s = ef.evolve
     check_count(
-        s.generations * s.population * s.networks,
+        s.generations * s.population * s.networks + s.final * s.final_networks,
         MAX_EVOLVE_EVALUATIONS,
-        f"{source}: evolve.generations x population x networks = {s.generations} x "
-        f"{s.population} x {s.networks}: network evaluations",
+        f"{source}: evolve.generations x population x networks + final x final_networks = "
+        f"{s.generations} x {s.population} x {s.networks} + {s.final} x {s.final_networks}: "
+        "network evaluations",
         "MAX_EVOLVE_EVALUATIONS",
     )
     base: dict[str, Any] = {}
@@ -213,7 +224,12 @@ def build_evolution(
     digest = hashlib.sha256(
         json.dumps(
             {
-                "evolve": s.model_dump(mode="json", exclude={"name", "experiment", "structure"}),
+                # the final round is a choice among the history, not part of it: a finished run
+                # resumes into a final round, and earlier runs keep their fingerprints
+                "evolve": s.model_dump(
+                    mode="json",
+                    exclude={"name", "experiment", "structure", "final", "final_networks"},
+                ),
                 "base": resolved,
                 "structure": structure,
             },

@@ -61,6 +61,11 @@ def generation_seeds(seed: int, generation: int, k: int) -> list[int]:
     return [seeds.child_seed(seed, "evolve.genome", generation, i) for i in range(k)]
 
 
+def final_seeds(seed: int, k: int) -> list[int]:
+    """The network seeds of the final round (stream ``"evolve.final"``)."""
+    return [seeds.child_seed(seed, "evolve.final", i) for i in range(k)]
+
+
 def specs(
     candidate: Candidate,
     base: Mapping[str, Any],

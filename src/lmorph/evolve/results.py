@@ -38,19 +38,26 @@ from lmorph.fileio import write_atomic
 from lmorph.study.stats import wilson
 
 
-def _rank_row(row: Mapping[str, Any]) -> tuple[float, float]:
+def rank_row(row: Mapping[str, Any]) -> tuple[float, float]:
+    """A history row's rank: the Wilson lower bound of its pooled success rate, then its
+    pooled score (like :func:`lmorph.evolve.search._rank`)."""
     p = row["pooled"]
     return (wilson(p["success"], p["networks"])[0] if p["networks"] else -1.0, p["score"])
 
 
 def best_row(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
-    """The history row of the best genome (its latest, most-evaluated row)."""
+    """The history row of the best genome: the best final-round row where the run had a final
+    round (ranked on the final networks alone), else the best of every genome's latest,
+    most-evaluated row."""
+    final = [r for r in rows if r.get("origin") == "final"]
+    if final:
+        return max(final, key=rank_row)
     latest: dict[str, Mapping[str, Any]] = {}
     for r in rows:
         old = latest.get(r["key"])
         if old is None or r["pooled"]["networks"] >= old["pooled"]["networks"]:
             latest[r["key"]] = r
-    return max(latest.values(), key=_rank_row)
+    return max(latest.values(), key=rank_row)
 
 
 def genome_of(row: Mapping[str, Any]) -> Genome | GeneratorGenome:
@@ -74,10 +81,11 @@ def summarize(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> dict[str, An
     """The statistics of an evolution's history rows (``summary.json``)."""
     s = evo.settings
     per_gen = []
-    gens = sorted({int(r["generation"]) for r in rows})
+    final = [r for r in rows if r.get("origin") == "final"]
+    gens = sorted({int(r["generation"]) for r in rows if r.get("origin") != "final"})
     rng = seeds.generator(s.seed, "evolve.search", 10**6)  # for the diversity sample only
     for g in gens:
-        rs = [r for r in rows if r["generation"] == g]
+        rs = [r for r in rows if r["generation"] == g and r.get("origin") != "final"]
         scores = [r["fitness"]["score"] for r in rs]
         rates = [r["fitness"]["success_rate"] for r in rs]
         top = max(scores)  # gens come from the rows: no generation is empty
@@ -121,6 +129,20 @@ def summarize(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> dict[str, An
             "diagnostics": best["diagnostics"],
         },
         "per_generation": per_gen,
+        "final": None
+        if not final
+        else {
+            "networks": s.final_networks,
+            "seeds": final[0]["seeds"],
+            "finalists": [
+                {
+                    "key": r["key"],
+                    "evolution": r["evolution_pooled"],
+                    "final": r["fitness"],
+                }
+                for r in sorted(final, key=lambda r: r["index"])
+            ],
+        },
         "holdout": {
             "study": "best/study.toml",
             "networks": evo.file.holdout.networks,
@@ -175,10 +197,16 @@ def write_results(
     genome = genome_of(best)
     folder = out / "best"
     folder.mkdir(exist_ok=True)
+    where = (
+        f"the final round, {best['pooled']['success']}/{best['pooled']['networks']} of its "
+        "fresh networks succeeded"
+        if best["origin"] == "final"
+        else f"generation {best['generation']}, "
+        f"{best['pooled']['success']}/{best['pooled']['networks']} networks succeeded"
+    )
     write_atomic(
         folder / "experiment.toml",
-        f"# The best genome of evolution {evo.name!r} (generation {best['generation']}, "
-        f"{best['pooled']['success']}/{best['pooled']['networks']} networks succeeded).\n"
+        f"# The best genome of evolution {evo.name!r} ({where}).\n"
         "#   lmorph run best/experiment.toml\n" + best_experiment(evo, genome),
     )
     write_atomic(folder / "genome.toml", genome.text())

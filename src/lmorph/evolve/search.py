@@ -14,6 +14,14 @@ Output folder ``DIR``:
   ends exactly like an unbroken run;
 - ``summary.json``, ``report.html``, ``best/`` (written at the end; see :mod:`.results`).
 
+The final round (``final`` > 0): after the last generation the ``final`` best genomes (by the
+ranking of :func:`_rank` over their pooled fitness) are evaluated on ``final_networks`` fresh
+networks, the same for each (:func:`lmorph.evolve.fitness.final_seeds`, a stream no generation
+and no held-out study draws from; tasks ``final/KEY/KK``, history rows ``final/KEY`` with
+``origin = "final"``), and the best genome is the best of the finalists *on those networks
+alone*: the evaluations that selected them are biased upwards (the winner's curse), a fresh
+sample is not. It resumes like a generation, and it can be added to a finished run.
+
 Generation g draws its operators from ``lmorph.seeds.generator(seed, "evolve.search", g)`` and
 its networks from :func:`lmorph.evolve.fitness.generation_seeds`, so nothing depends on the
 number of workers or the order in which evaluations finish.
@@ -53,7 +61,7 @@ import numpy as np
 from lmorph import __version__, seeds
 from lmorph.errors import ConfigError
 from lmorph.evolve.config import Evolution
-from lmorph.evolve.fitness import Fitness, diagnostics, generation_seeds, specs
+from lmorph.evolve.fitness import Fitness, diagnostics, final_seeds, generation_seeds, specs
 from lmorph.evolve.generator import (
     GeneratorGenome,
     default_generator,
@@ -448,7 +456,7 @@ def run_evolution(
             start = int(data["generation"]) + 1
             pop = [Individual.from_json(d) for d in data["population"]]
             search.restore(data.get("cmaes"))
-        total = s.generations * s.population * s.networks
+        total = s.generations * s.population * s.networks + s.final * s.final_networks
         with (
             ResultsLog(out / "evaluations.jsonl") as evals,
             ResultsLog(out / "history.jsonl") as history,
@@ -488,6 +496,8 @@ def run_evolution(
                     )
                     if on_generation is not None:
                         on_generation(g)
+                if s.final:
+                    ran += _final_round(evo, ex, evals, history, bar)
             finally:
                 bar.close()
             rows = list(history.rows.values())
@@ -572,6 +582,83 @@ def _evaluate_generation(
                 "fitness": now.to_json(),
                 "pooled": ind.fitness.to_json(),
                 "score": ind.fitness.score,
+                "diagnostics": diagnostics(rows),
+                "networks": rows,
+            }
+        )
+    return len(pending)
+
+
+def finalists(evo: Evolution, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+    """The ``final`` best genomes of the generations' history rows (each genome's latest,
+    most-evaluated row, ranked like the search ranks), best first."""
+    latest: dict[str, dict[str, Any]] = {}
+    for r in rows:
+        if r.get("origin") == "final":
+            continue
+        old = latest.get(r["key"])
+        if old is None or r["pooled"]["networks"] >= old["pooled"]["networks"]:
+            latest[r["key"]] = r
+    from lmorph.evolve.results import rank_row
+
+    ranked = sorted(latest.values(), key=lambda r: (rank_row(r), r["key"]), reverse=True)
+    return ranked[: evo.settings.final]
+
+
+def _final_round(
+    evo: Evolution, ex: Executor, evals: ResultsLog, history: ResultsLog, bar: Any
+) -> int:
+    """Evaluate the finalists on the final networks; append their ``final/KEY`` history rows.
+    Returns the number of network evaluations run now."""
+    from lmorph.evolve.results import genome_of
+    from lmorph.study.executors import SerialExecutor
+
+    s = evo.settings
+    net_seeds = final_seeds(s.seed, s.final_networks)
+    chosen = finalists(evo, list(history.rows.values()))
+    plans = [
+        specs(
+            genome_of(r),
+            evo.base,
+            net_seeds,
+            masses=s.masses,
+            springs=s.springs,
+            max_symbols=s.max_symbols,
+            task=f"final/{r['key']}",
+        )
+        for r in chosen
+    ]
+    pending = [sp for plan in plans for sp in plan if sp.task not in evals]
+    futures: dict[Future, str] = {}
+    try:
+        for sp in pending:
+            futures[ex.submit(_eval_row, sp)] = sp.task
+            if isinstance(ex, SerialExecutor):
+                _drain(futures, evals, bar, block=False)
+        while futures:
+            _drain(futures, evals, bar, block=True)
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        raise
+    for rank, (r, plan) in enumerate(zip(chosen, plans, strict=True)):
+        task = f"final/{r['key']}"
+        if task in history:
+            continue
+        rows = [_strip(evals.rows[sp.task]) for sp in plan]
+        now = Fitness.of(rows)
+        history.append(
+            {
+                **{k: r[k] for k in ("key", "kind", "parents", "born", "genome", "text")},
+                "task": task,
+                "generation": s.generations,
+                "index": rank,
+                "origin": "final",
+                "seeds": net_seeds,
+                "fitness": now.to_json(),
+                "pooled": now.to_json(),  # the final choice rests on the final round alone
+                "evolution_pooled": r["pooled"],
+                "score": now.score,
                 "diagnostics": diagnostics(rows),
                 "networks": rows,
             }
