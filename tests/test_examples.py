@@ -54,13 +54,13 @@ def test_every_example_experiment_runs(path: Path, tmp_path: Path, capsys) -> No
 
 
 def test_the_evolved_example_is_the_holdout_variant() -> None:
-    # examples/evolved/experiment.toml is the "evolved" variant of the held-out answer
+    # examples/evolved/experiment.toml is the "ga_cma" variant of the held-out answer
     from lmorph.config import load_experiment
     from lmorph.study import load_study
 
     study = load_study(EXAMPLES / "evolve" / "answer-holdout.toml")
     example = load_experiment(EXAMPLES / "evolved" / "experiment.toml")
-    assert {**study.variants["evolved"], "seed": example.config.seed} == example.raw
+    assert {**study.variants["ga_cma"], "seed": example.config.seed} == example.raw
 
 
 @pytest.mark.slow
@@ -78,8 +78,8 @@ def test_the_evolved_grammar_holds_where_the_paper_grammar_does_not(tmp_path: Pa
         overrides=["study.networks=10", 'study.families=["grown"]'],
     )
     rows = run_study(study, tmp_path / "holdout", progress=False, report=False).rows
-    variants = ("evolved", "paper")
+    variants = ("ga_cma", "paper")
     success = {v: sum(r["success"] for r in rows if r["variant"] == v) for v in variants}
-    assert success["evolved"] >= max(6, success["paper"] + 4), success
-    sizes = [(r["masses"], r["springs"]) for r in rows if r["variant"] == "evolved"]
+    assert success["ga_cma"] >= max(6, success["paper"] + 4), success
+    sizes = [(r["masses"], r["springs"]) for r in rows if r["variant"] == "ga_cma"]
     assert all(16 <= m <= 22 and 36 <= s <= 50 for m, s in sizes), sizes
