@@ -30,6 +30,7 @@ from lmorph.evolve.search import run_evolution
 from lmorph.experiment import grow_network
 from lmorph.growth import parse_growth_tables
 from lmorph.study.stats import wilson
+from lmorph.tomlio import load_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "examples" / "evolve" / "small.toml"
@@ -328,3 +329,28 @@ def test_a_final_round_picks_the_best_on_fresh_networks(tiny_run: Path, tmp_path
     fresh = tmp_path / "fresh"
     run_evolution(evo, fresh, progress=False)
     assert _history(fresh) == rows
+
+
+def test_cmaes_over_a_generator_starts_from_a_generator_genome(tmp_path: Path) -> None:
+    # evolve.structure with space = "generator": a [random] table (a generator run's
+    # best/genome.toml) is where CMA-ES starts
+    from lmorph.evolve.generator import generator_from_random
+    from lmorph.evolve.search import _Search
+
+    start = tmp_path / "start.toml"
+    start.write_text(
+        "[random]\nregion = { shape = 'box', min = [-5.0, 0.0], max = [15.0, 20.0] }\n"
+        "springs = { k1 = [2.0, 20.0], k3 = [50.0, 150.0], d1 = [0.5, 5.0], d3 = [10.0, 100.0] }\n"
+    )
+    f = tmp_path / "e.toml"
+    head = "[evolve]\nalgorithm = 'cmaes'\nspace = 'generator'\nfamily = 'uniform'\n"
+    f.write_text(head + "structure = 'start.toml'\npopulation = 4\n")
+    search = _Search(load_evolution(f))
+    want = generator_from_random("uniform", load_toml(start)["random"])
+    assert search.base_generator == want and want.region == (-5.0, 0.0, 15.0, 20.0)
+    assert dict(want.springs)["d3"] == (10.0, 100.0)
+    search._start_cmaes()
+    np.testing.assert_allclose(search.es.mean, generator_vector(want, search.template_box))
+    f.write_text(head + "structure = 'e.toml'\n")
+    with pytest.raises(ConfigError, match=r"evolve.structure: .*has no \[random\]"):
+        load_evolution(f)

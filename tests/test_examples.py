@@ -26,6 +26,10 @@ def _load(path: Path) -> object:
         return load_evolution(path)
     if "study" in table:
         return load_study(path)
+    if set(table) <= {"random"}:  # a generator genome (examples/evolve/*-best.toml)
+        from lmorph.evolve.generator import generator_from_random
+
+        return generator_from_random("uniform", table["random"])
     if set(table) <= {"lsystem"}:
         from lmorph.lsystem import Grammar
 

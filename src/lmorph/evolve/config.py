@@ -78,7 +78,8 @@ class EvolveSection(BaseModel):
     structure: str | None = Field(
         None,
         description="cmaes over a grammar: a genome or experiment file whose structure stays "
-        "(default: the base experiment's grammar)",
+        "(default: the base experiment's grammar); over a generator: a generator genome file "
+        "(its [random] table) CMA-ES starts from (default: the study's default generator)",
     )
     final: int = Field(
         0,
@@ -215,7 +216,7 @@ def build_evolution(
     structure = None
     if s.structure is not None:
         structure = _load_relative(s.structure, base_dir, source, "evolve.structure")
-        for key in ("lsystem", "growth"):
+        for key in ("random",) if s.space == "generator" else ("lsystem", "growth"):
             if key not in structure:
                 raise ConfigError(f"{source}: evolve.structure: {s.structure} has no [{key}]")
     if s.space == "generator" and s.family not in RANDOM_FAMILIES:  # pragma: no cover

@@ -91,6 +91,24 @@ class GeneratorGenome:
         )
 
 
+def generator_from_random(family: RandomFamily, table: Mapping[str, Any]) -> GeneratorGenome:
+    """The generator of a study's ``[random]`` table (what ``best/genome.toml`` of a generator
+    run holds): its spring ranges and box region; ranges it leaves out are the paper's."""
+    section = RandomSection.model_validate(dict(table))
+    springs = section.springs if section.springs is not None else SpringRanges()
+    region = None
+    if section.region is not None:
+        if not isinstance(section.region, BoxRegion):
+            raise ValueError("the region of a generator genome is a box")
+        (x0, y0), (x1, y1) = section.region.min, section.region.max
+        region = (float(x0), float(y0), float(x1), float(y1))
+    return GeneratorGenome(
+        family=family,
+        springs=tuple((k, tuple(float(v) for v in getattr(springs, k))) for k in SPRING_FIELDS),  # type: ignore[misc]
+        region=region,
+    )
+
+
 def default_generator(
     family: RandomFamily, springs: Mapping[str, Sequence[float]]
 ) -> GeneratorGenome:

@@ -65,6 +65,7 @@ from lmorph.evolve.fitness import Fitness, diagnostics, final_seeds, generation_
 from lmorph.evolve.generator import (
     GeneratorGenome,
     default_generator,
+    generator_from_random,
     generator_from_vector,
     generator_vector,
 )
@@ -194,6 +195,13 @@ class _Search:
         ):
             springs.setdefault(k, v)
         self.base_generator = default_generator(self.s.family, springs)
+        if self.s.space == "generator" and evo.structure is not None:
+            try:
+                self.base_generator = generator_from_random(self.s.family, evo.structure["random"])
+            except ValueError as exc:  # pydantic.ValidationError included
+                raise ConfigError(
+                    f"{evo.source}: evolve.structure: not a generator genome ({exc})"
+                ) from None
         self.template_box = _template_box(exp)
         self.genes = numeric_genes(self.base_genome) if self.base_genome is not None else []
         self.es: Any = None
