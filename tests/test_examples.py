@@ -69,8 +69,8 @@ def test_the_evolved_example_is_the_holdout_variant() -> None:
 
 @pytest.mark.slow
 def test_the_evolved_grammar_holds_where_the_paper_grammar_does_not(tmp_path: Path) -> None:
-    # docs/evolution.md: on held-out seeds the evolved grammar's networks succeed about 8 times
-    # in 10, the paper grammar's about once; here the first 10 networks of the answer's study
+    # docs/evolution.md: on held-out seeds the evolved grammar's networks succeed about 9 times
+    # in 10, the paper grammar's less than once; here the first 10 networks of the answer's study
     from lmorph.study import build_study, run_study
     from lmorph.tomlio import load_toml
 
@@ -79,7 +79,7 @@ def test_the_evolved_grammar_holds_where_the_paper_grammar_does_not(tmp_path: Pa
         load_toml(path),
         str(path),
         path.parent,
-        overrides=["study.networks=10", 'study.families=["grown"]'],
+        overrides=["study.networks=10", 'study.families=["grown"]', "study.contrasts=[]"],
     )
     rows = run_study(study, tmp_path / "holdout", progress=False, report=False).rows
     variants = ("ga_cma", "paper")
