@@ -601,3 +601,26 @@ def test_from_mapping_names_the_file_and_key():
     assert PhysicsConfig.from_mapping({"dt": 2e-3}).dt == 2e-3
     with pytest.raises(ConfigError, match=r"my\.toml: physics\.dtt"):
         PhysicsConfig.from_mapping({"dtt": 1e-3}, "my.toml")
+
+
+def test_the_batch_runs_each_networks_own_integrator_after_both_ran() -> None:
+    # regression: the two single-network kernels were closures of one name; with Numba's
+    # cache warm, a process that had run the CLI and a semi-implicit run linked run_batch to
+    # the semi-implicit loop for adaptive networks. The sequence that showed it, in a fresh
+    # process (the cache is warm by now: earlier tests filled it)
+    import subprocess
+    import sys
+
+    root = Path(__file__).resolve().parents[1]
+    ids = [
+        "tests/test_limits.py::test_the_memory_limit_is_named_and_can_be_raised",
+        "tests/test_physics.py::test_kernel_matches_numpy_reference[1-kinematic-guided-semi-implicit]",
+        "tests/test_physics.py::test_batch_is_bit_identical_to_single_runs",
+    ]
+    run = subprocess.run(
+        [sys.executable, "-m", "pytest", "-q", "-p", "no:cacheprovider", *ids],
+        cwd=root,
+        capture_output=True,
+        text=True,
+    )
+    assert run.returncode == 0, run.stdout[-3000:]

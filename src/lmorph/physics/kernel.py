@@ -393,7 +393,6 @@ def _network_kernel(adaptive: bool):
     its own specialisation, in which the other's branches are compiled away.
     """
 
-    @njit(cache=True, error_model="numpy")
     def run_network(
         st,
         qw,
@@ -755,7 +754,15 @@ def _network_kernel(adaptive: bool):
         qw[2] = w1
         qw[3] = w2
 
-    return run_network
+    # Each specialisation its own name: Numba names its cache files and its compiled symbols
+    # after the qualified name, and two closures of one name got each other's code in a
+    # process that had run both (run_batch then ran the semi-implicit loop for an adaptive
+    # network; tests/test_physics.py::test_batch_is_bit_identical_to_single_runs after a
+    # semi-implicit run).
+    name = "run_adaptive" if adaptive else "run_semi_implicit"
+    run_network.__name__ = name
+    run_network.__qualname__ = f"_network_kernel.<locals>.{name}"
+    return njit(cache=True, error_model="numpy")(run_network)
 
 
 run_semi_implicit = _network_kernel(False)
