@@ -50,6 +50,7 @@ if TYPE_CHECKING:
     from lmorph.physics import PhysicsConfig
 
 FloatArray = NDArray[np.float64]
+IntArray = NDArray[np.int64]
 
 
 class _Blow(TypedDict):
@@ -356,7 +357,17 @@ def _diagnose(
 
 
 @njit(cache=True, error_model="numpy")
-def _energy_force(x, a, b, rest, k1, k3, load, free, f):  # pragma: no cover - compiled
+def _energy_force(  # pragma: no cover - compiled
+    x: FloatArray,
+    a: IntArray,
+    b: IntArray,
+    rest: FloatArray,
+    k1: FloatArray,
+    k3: FloatArray,
+    load: FloatArray,
+    free: IntArray,
+    f: FloatArray,
+) -> float:
     """Potential energy at x (n, 2); the net force on the free masses into f (2·free,)."""
     n = x.shape[0]
     fa = np.zeros((n, 2))
@@ -384,7 +395,15 @@ def _energy_force(x, a, b, rest, k1, k3, load, free, f):  # pragma: no cover - c
 
 
 @njit(cache=True, error_model="numpy")
-def _stiffness(x, a, b, rest, k1, k3, K):  # pragma: no cover - compiled
+def _stiffness(  # pragma: no cover - compiled
+    x: FloatArray,
+    a: IntArray,
+    b: IntArray,
+    rest: FloatArray,
+    k1: FloatArray,
+    k3: FloatArray,
+    K: FloatArray,
+) -> None:
     """The tangent stiffness −∂f/∂x of all masses into K (2n, 2n)."""
     K[:, :] = 0.0
     for s in range(a.shape[0]):
@@ -413,7 +432,7 @@ def _stiffness(x, a, b, rest, k1, k3, K):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy")
-def _cholesky(A, L):  # pragma: no cover - compiled
+def _cholesky(A: FloatArray, L: FloatArray) -> bool:  # pragma: no cover - compiled
     """Lower Cholesky factor of A into L; False when A is not positive definite."""
     m = A.shape[0]
     for j in range(m):
@@ -435,7 +454,7 @@ def _cholesky(A, L):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy")
-def _cho_solve(L, rhs, out):  # pragma: no cover - compiled
+def _cho_solve(L: FloatArray, rhs: FloatArray, out: FloatArray) -> None:  # pragma: no cover
     m = L.shape[0]
     for i in range(m):
         v = rhs[i]
@@ -450,7 +469,18 @@ def _cho_solve(L, rhs, out):  # pragma: no cover - compiled
 
 
 @njit(cache=True, error_model="numpy")
-def _newton(x, a, b, rest, k1, k3, load, free, limit, max_iter):  # pragma: no cover
+def _newton(  # pragma: no cover - compiled
+    x: FloatArray,
+    a: IntArray,
+    b: IntArray,
+    rest: FloatArray,
+    k1: FloatArray,
+    k3: FloatArray,
+    load: FloatArray,
+    free: IntArray,
+    limit: float,
+    max_iter: int,
+) -> int:
     """Minimise the potential energy over the free masses of x (n, 2), in place: Newton steps
     on K_ff shifted until positive definite, backtracking on the energy. Returns 0 when the
     largest net force is at most ``limit``, 1 when not converged, 2 on non-finite values."""

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import math
 import re
+from collections.abc import Callable
 from typing import Annotated, Any, ClassVar, Literal, get_args
 
 import numpy as np
@@ -157,7 +158,7 @@ class BoxRegion(BaseModel):
 Region = Annotated[DiscRegion | BoxRegion, Field(discriminator="shape")]
 
 
-def _range(lo_gt: float | None = None):
+def _range(lo_gt: float | None = None) -> Callable[[tuple[float, float]], tuple[float, float]]:
     """A validator for ``[lo, hi]`` pairs: finite (hi may be inf), lo <= hi, lo > lo_gt."""
 
     def check(v: tuple[float, float]) -> tuple[float, float]:
