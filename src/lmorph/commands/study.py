@@ -81,10 +81,7 @@ def run(args: argparse.Namespace) -> int:
         f" in {wall:.1f} s"
     )
     for c in result.summary["comparisons"]:
-        if c["test"] == "fisher_exact":
-            eff = f"rate {c['grown']:.3f} vs {c['other']:.3f}"
-        else:
-            eff = f"delta {c['delta']:+.3f}" if c["delta"] is not None else "delta -"
+        eff = _effect(c)
         p = c.get("p_holm")
         print(
             f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} {eff:24s} "
@@ -108,18 +105,21 @@ def run(args: argparse.Namespace) -> int:
             else f"{c['variant']}: {c['metric']:15s} grown vs {c['grown_vs']:8s} no data (paired)"
         )
     for c in result.summary.get("contrasts", []):
-        if c["test"] == "fisher_exact":
-            eff = f"rate {c['grown']:.3f} vs {c['other']:.3f}"
-        else:
-            eff = f"delta {c['delta']:+.3f}" if c["delta"] is not None else "delta -"
         p = c.get("p_holm")
         print(
-            f"contrast: {c['metric']:15s} {c['variant']} vs {c['grown_vs']} {eff} "
+            f"contrast: {c['metric']:15s} {c['variant']} vs {c['grown_vs']} {_effect(c)} "
             + (f"p_holm {p:.3g}  favours {c['favours']}" if p is not None else "no data")
         )
     _print_families(result.summary)
     print(f"report         {out / 'report.html'}")
     return 0
+
+
+def _effect(c: dict[str, Any]) -> str:
+    """An unpaired comparison's effect as printed: the two rates, or Cliff's delta."""
+    if c["test"] == "fisher_exact":
+        return f"rate {c['grown']:.3f} vs {c['other']:.3f}"
+    return f"delta {c['delta']:+.3f}" if c["delta"] is not None else "delta -"
 
 
 def _print_families(summary: dict[str, Any]) -> None:

@@ -536,7 +536,6 @@ def _evaluate_generation(
     """Evaluate generation ``g`` (reusing the evaluations already on disk), pool the fitness
     into the individuals (and ``generation_score``), append the history rows. Returns the
     number of network evaluations run now."""
-    from lmorph.study.executors import SerialExecutor
 
     s = evo.settings
     net_seeds = generation_seeds(s.seed, g, s.networks)
@@ -552,19 +551,7 @@ def _evaluate_generation(
         )
         for i, ind in enumerate(pop)
     ]
-    pending = [sp for plan in plans for sp in plan if sp.task not in evals]
-    futures: dict[Future, str] = {}
-    try:
-        for sp in pending:
-            futures[ex.submit(_eval_row, sp)] = sp.task
-            if isinstance(ex, SerialExecutor):
-                _drain(futures, evals, bar, block=False)
-        while futures:
-            _drain(futures, evals, bar, block=True)
-    except BaseException:
-        for f in futures:
-            f.cancel()
-        raise
+    pending = _run_pending(plans, ex, evals, bar)
     for i, (ind, plan) in enumerate(zip(pop, plans, strict=True)):
         rows = [_strip(evals.rows[sp.task]) for sp in plan]
         now = Fitness.of(rows)
@@ -619,7 +606,6 @@ def _final_round(
     """Evaluate the finalists on the final networks; append their ``final/KEY`` history rows.
     Returns the number of network evaluations run now."""
     from lmorph.evolve.results import genome_of
-    from lmorph.study.executors import SerialExecutor
 
     s = evo.settings
     net_seeds = final_seeds(s.seed, s.final_networks)
@@ -636,19 +622,7 @@ def _final_round(
         )
         for r in chosen
     ]
-    pending = [sp for plan in plans for sp in plan if sp.task not in evals]
-    futures: dict[Future, str] = {}
-    try:
-        for sp in pending:
-            futures[ex.submit(_eval_row, sp)] = sp.task
-            if isinstance(ex, SerialExecutor):
-                _drain(futures, evals, bar, block=False)
-        while futures:
-            _drain(futures, evals, bar, block=True)
-    except BaseException:
-        for f in futures:
-            f.cancel()
-        raise
+    pending = _run_pending(plans, ex, evals, bar)
     for rank, (r, plan) in enumerate(zip(chosen, plans, strict=True)):
         task = f"final/{r['key']}"
         if task in history:
@@ -672,6 +646,30 @@ def _final_round(
             }
         )
     return len(pending)
+
+
+def _run_pending(
+    plans: Sequence[Sequence[EvaluationSpec]], ex: Executor, evals: ResultsLog, bar: Any
+) -> list[EvaluationSpec]:
+    """Evaluate every spec of ``plans`` not yet in ``evals`` on ``ex``, each row appended as it
+    finishes (a serial executor drains as it goes); returns the specs run now. On an error or
+    an interrupt the evaluations still queued are cancelled."""
+    from lmorph.study.executors import SerialExecutor
+
+    pending = [sp for plan in plans for sp in plan if sp.task not in evals]
+    futures: dict[Future, str] = {}
+    try:
+        for sp in pending:
+            futures[ex.submit(_eval_row, sp)] = sp.task
+            if isinstance(ex, SerialExecutor):
+                _drain(futures, evals, bar, block=False)
+        while futures:
+            _drain(futures, evals, bar, block=True)
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        raise
+    return pending
 
 
 def _strip(row: dict[str, Any]) -> dict[str, Any]:
