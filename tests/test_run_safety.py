@@ -132,7 +132,6 @@ def test_default_run_directories_are_unique_in_one_second(tmp_path):
     assert a != b and a.is_dir() and b.is_dir() and b.name == a.name + "-2"
 
 
-@pytest.mark.slow
 def test_two_runs_started_together_get_their_own_folders(tmp_path):
     procs = [
         subprocess.Popen(

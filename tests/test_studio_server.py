@@ -378,7 +378,6 @@ def events(studio, job: str, timeout: float = 120.0) -> list[dict]:
     return out
 
 
-@pytest.mark.slow
 def test_run_streams_progress_and_opens_as_a_run_directory(studio, root: Path) -> None:
     body = {"text": SHORT, "source": "short.toml", "out": "runs/short"}
     status, r = request(studio, "POST", "/api/run", body)
@@ -403,7 +402,6 @@ def test_run_streams_progress_and_opens_as_a_run_directory(studio, root: Path) -
     assert status == 409
 
 
-@pytest.mark.slow
 def test_a_run_can_be_cancelled(studio, root: Path) -> None:
     long = SHORT.replace("free_cycles = 1.0", "free_cycles = 60.0")
     body = {"text": long, "source": "l.toml", "out": "runs/cut"}

@@ -82,6 +82,7 @@ def test_seeds_from_seedsequence_spawn():
     assert network_seeds(11, 5)[:2] == seeds
 
 
+@pytest.mark.slow
 def test_same_rows_with_processes(serial_rows, tmp_path):
     with make_executor(workers=2) as (ex, where):
         assert "processes" in where
@@ -89,6 +90,7 @@ def test_same_rows_with_processes(serial_rows, tmp_path):
     assert _clean(res.rows) == serial_rows
 
 
+@pytest.mark.slow
 def test_same_rows_on_dask(serial_rows, tmp_path):
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
@@ -107,6 +109,7 @@ def test_same_rows_on_dask(serial_rows, tmp_path):
     assert _clean(res.rows) == serial_rows
 
 
+@pytest.mark.slow
 def test_resume_skips_finished_rows(serial_rows, tmp_path):
     study = load_study(SMALL, overrides=TINY)
     seen = []
@@ -131,6 +134,7 @@ def test_resume_skips_finished_rows(serial_rows, tmp_path):
     assert "data:image/png;base64," in page and "<script" not in page
 
 
+@pytest.mark.slow
 def test_killed_run_resumes_with_every_row_once(serial_rows, tmp_path):
     """SIGKILL a real `lmorph study` process after some rows, add a torn last line as a write
     cut short would leave it, rerun: every task exactly once, the rows of an unbroken run."""

@@ -45,6 +45,7 @@ def _small_study(tmp_path):
     return study, result
 
 
+@pytest.mark.slow
 def test_a_failing_figure_is_a_named_error_after_the_files_are_written(tmp_path, monkeypatch):
     import lmorph.study.report as report
     from lmorph.study.runner import summarize
@@ -64,6 +65,7 @@ def test_a_failing_figure_is_a_named_error_after_the_files_are_written(tmp_path,
     json.dumps(summary, allow_nan=False)  # the summary itself is complete
 
 
+@pytest.mark.slow
 def test_study_with_every_network_trained_writes_its_report(tmp_path):
     """The issue's reproduction: every network trains (rates k/k), the report is written."""
     study, result = _small_study(tmp_path)
