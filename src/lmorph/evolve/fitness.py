@@ -20,11 +20,14 @@ import math
 import statistics
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, replace
-from typing import Any, Protocol
+from typing import TYPE_CHECKING, Any, Protocol
 
 from lmorph import seeds
 from lmorph.config import merge
 from lmorph.study.evaluate import EvaluationSpec, RandomSection
+
+if TYPE_CHECKING:
+    from lmorph.evolve.config import Evolution
 
 #: Row fields summarised (median over the networks) in each genome's diagnostics
 #: (docs/study.md, "Diagnostics"): ``pose_sensitivity`` gives the two medians of its two
@@ -67,20 +70,16 @@ def final_seeds(seed: int, k: int) -> list[int]:
 
 
 def specs(
-    candidate: Candidate,
-    base: Mapping[str, Any],
-    net_seeds: Sequence[int],
-    *,
-    masses: tuple[int, int],
-    springs: tuple[int, int] | None = None,
-    max_symbols: int,
-    task: str,
+    candidate: Candidate, evo: Evolution, net_seeds: Sequence[int], *, task: str
 ) -> list[EvaluationSpec]:
-    """The closed-loop evaluations of ``candidate`` on the networks of ``net_seeds``."""
+    """The closed-loop evaluations of ``candidate`` on the networks of ``net_seeds``, on
+    ``evo``'s base experiment and within its size ranges (tasks ``TASK/KK``)."""
     from lmorph.evolve.generator import GeneratorGenome
 
+    s = evo.settings
+    masses, springs = s.masses, s.springs
     family, random = "grown", RandomSection()
-    experiment = merge(dict(base), candidate.tables(max_symbols))
+    experiment = merge(dict(evo.base), candidate.tables(s.max_symbols))
     if isinstance(candidate, GeneratorGenome):
         family, random = candidate.family, candidate.random_section()
     return [

@@ -540,16 +540,7 @@ def _evaluate_generation(
     s = evo.settings
     net_seeds = generation_seeds(s.seed, g, s.networks)
     plans = [
-        specs(
-            ind.genome,
-            evo.base,
-            net_seeds,
-            masses=s.masses,
-            springs=s.springs,
-            max_symbols=s.max_symbols,
-            task=f"g{g:04d}/i{i:04d}",
-        )
-        for i, ind in enumerate(pop)
+        specs(ind.genome, evo, net_seeds, task=f"g{g:04d}/i{i:04d}") for i, ind in enumerate(pop)
     ]
     pending = _run_pending(plans, ex, evals, bar)
     for i, (ind, plan) in enumerate(zip(pop, plans, strict=True)):
@@ -610,18 +601,7 @@ def _final_round(
     s = evo.settings
     net_seeds = final_seeds(s.seed, s.final_networks)
     chosen = finalists(evo, list(history.rows.values()))
-    plans = [
-        specs(
-            genome_of(r),
-            evo.base,
-            net_seeds,
-            masses=s.masses,
-            springs=s.springs,
-            max_symbols=s.max_symbols,
-            task=f"final/{r['key']}",
-        )
-        for r in chosen
-    ]
+    plans = [specs(genome_of(r), evo, net_seeds, task=f"final/{r['key']}") for r in chosen]
     pending = _run_pending(plans, ex, evals, bar)
     for rank, (r, plan) in enumerate(zip(chosen, plans, strict=True)):
         task = f"final/{r['key']}"
