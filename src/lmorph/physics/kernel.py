@@ -125,7 +125,8 @@ def _springs_bound(sw, fr, sidx, spar, lens, row, tmp):
     semi-implicit
     stability condition ``(ω·H)² + 2·c·H < 4`` with the spring's tangent stiffness and
     damping, times the larger weighted degree of its free ends), and returns (first bad spring
-    or -1, whether every ``e < 4``, whether every ``e < _TIGHT``). ``e < 4`` bounds each free
+    or -1, whether every ``e < 4``, whether every ``e < _TIGHT``), and leaves each spring's
+    rate of change of length for :func:`_gershgorin` in ``tmp[TMP_V]``. ``e < 4`` bounds each free
     mass's block-Gershgorin row sum ``Σ_j e_j·w_aj <= max_j e_j·Σ_j w_aj``: within it, the
     state is within the bound."""
     ns = sidx.shape[1]
@@ -154,6 +155,8 @@ def _springs_bound(sw, fr, sidx, spar, lens, row, tmp):
         tmp[L.TMP_X, j] = ff * ux
         tmp[L.TMP_Y, j] = ff * uy
         e = spar[L.E0, j] + spar[L.EK, j] * (dl * dl) + spar[L.ED, j] * (v * v)
+        # the rate of change of length as the exact bound takes it (its own rounding)
+        tmp[L.TMP_V, j] = (tmp[L.TMP_VX, j] * dx + tmp[L.TMP_VY, j] * dy) * inv
         within &= e < 4.0
         tight &= e < _TIGHT
         lens[row, j] = length
@@ -187,19 +190,13 @@ def _bound_h(kq: float, cq: float) -> float:
 def _gershgorin(spar, sidx, lens, lr, sw, tmp, load, invm, isp, ispw, vin):
     """The stability bound of this state: the largest stable substep, s, over the free masses'
     block-Gershgorin rows ``K_a = Σ_j (k1 + 3·k3·Δ²)·w_aj`` and ``C_a = Σ_j (d1 + 3·d3·v²)·w_aj``,
-    v the larger of each spring's rate of change of length now and, for the springs between an
-    input and a free mass, with the input's velocity changed by ``vin``; and the spring that
-    loads the binding mass most, with its speed. Not inlined (it runs only on steps that fail
-    the quick test). Uses ``tmp[TMP_V]`` and ``load`` (2, n) as scratch, leaves load cleared."""
+    v the larger of each spring's rate of change of length now (``tmp[TMP_V]``, from
+    :func:`_springs_bound`) and, for the springs between an input and a free mass, with the
+    input's velocity changed by ``vin``; and the binding mass (:func:`_binding` names its
+    spring). Not inlined (it runs only on steps that fail the quick test). Updates
+    ``tmp[TMP_V]`` to those larger rates, uses ``load`` (2, n) as scratch and leaves it
+    cleared."""
     ns = sidx.shape[1]
-    for j in range(ns):
-        a = sidx[0, j]
-        b = sidx[1, j]
-        inv = 1.0 / lens[lr, j]
-        tmp[L.TMP_V, j] = (
-            (sw[2, b] - sw[2, a]) * (sw[0, b] - sw[0, a])
-            + (sw[3, b] - sw[3, a]) * (sw[1, b] - sw[1, a])
-        ) * inv
     for r in range(isp.shape[1]):
         j = isp[L.ISP_SPRING, r]
         p = isp[L.ISP_SLOT, r]
@@ -235,6 +232,14 @@ def _gershgorin(spar, sidx, lens, lr, sw, tmp, load, invm, isp, ispw, vin):
                 mb = m
         load[0, m] = 0.0
         load[1, m] = 0.0
+    return hmin, mb
+
+
+@njit(cache=True, error_model="numpy")
+def _binding(spar, sidx, tmp, mb):
+    """The spring that loads mass ``mb`` most in damping, and its speed (for the error that
+    names it): reads the rates of change of length :func:`_gershgorin` left in ``tmp[TMP_V]``."""
+    ns = sidx.shape[1]
     jb = -1
     best = -1.0
     for j in range(ns):
@@ -247,7 +252,7 @@ def _gershgorin(spar, sidx, lens, lr, sw, tmp, load, invm, isp, ispw, vin):
             best = c
             jb = j
     speed = abs(tmp[L.TMP_V, jb]) if jb >= 0 else 0.0
-    return hmin, jb, speed
+    return jb, speed
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -635,11 +640,12 @@ def _network_kernel(adaptive: bool):
                         within &= e0 + spar[L.ED, j] * d2 < 4.0
                 nsub = nmin
                 if not within:
-                    hmin, jb, speed = _gershgorin(
+                    hmin, mb = _gershgorin(
                         spar, sidx, rec_len, lr, sw, tmp, load, invm, isp, ispw, vin
                     )
                     need = dt / (safety * hmin)
                     if not (need <= cap):
+                        jb, speed = _binding(spar, sidx, tmp, mb)
                         status[L.CODE] = L.BOUND
                         status[L.STEP] = i
                         status[L.SPRING] = jb
