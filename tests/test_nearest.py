@@ -44,3 +44,32 @@ def test_distance_is_the_polyline_distance() -> None:
     p = np.array([0.0, 15.0]) + rho[:, None] * np.column_stack([np.cos(phi), np.sin(phi)])
     np.testing.assert_allclose(traj.distance(p), np.abs(rho - 3.0), atol=1e-6)
     assert traj.distance(np.zeros((0, 2))).shape == (0,)
+
+
+def _brute_force(poly: np.ndarray, q: np.ndarray) -> np.ndarray:
+    """The nearest vertex by trying every one (lowest index on ties), squared distances
+    computed as the search computes them."""
+    dx = poly[None, :, 0] - q[:, None, 0]
+    dy = poly[None, :, 1] - q[:, None, 1]
+    return np.argmin(dx * dx + dy * dy, axis=1)
+
+
+@pytest.mark.parametrize("kind", ["circle", "figure-eight", "lissajous"])
+def test_the_neighbour_list_finds_what_trying_every_vertex_finds(kind: str) -> None:
+    # streams that stay near, wander off, jump and sit on vertices (exact ties included),
+    # on polylines of every size from one vertex up: the list's skin is then tested at many
+    # scales against the brute-force answer, index for index
+    traj = make_trajectory(TrajectorySection(kind=kind))
+    rng = np.random.default_rng(len(kind) + 7)
+    for m in (1, 2, 3, 17, 100, 257, 1000, 3001):
+        poly = traj.dense(m)
+        walk = np.cumsum(rng.normal(scale=rng.choice([1e-3, 0.05, 1.0]), size=(1500, 2)), axis=0)
+        q = np.vstack(
+            [
+                traj.centroid + walk,
+                poly[rng.integers(0, m, 200)],
+                traj.at_time(np.arange(1500) * 7e-3) * 1.01,
+                traj.centroid + 20 * rng.normal(size=(100, 2)),
+            ]
+        )
+        np.testing.assert_array_equal(PolylineIndex(poly).nearest(q), _brute_force(poly, q))

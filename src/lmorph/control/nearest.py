@@ -2,18 +2,28 @@
 
 The metrics measure every recorded effector position's distance to the target path: tens of
 thousands of points per run, one after another in time. A k-d tree answers each query from
-scratch; here the previous answer is a good first guess. Per point:
+scratch; here consecutive points share their work, as a molecular-dynamics neighbour list
+(a Verlet list with a skin) does. The vertices are cut into chunks of :data:`CHUNK`
+consecutive vertices, each cut again into sub-chunks of :data:`SUB`, and grouped into groups
+of :data:`GROUP` chunks, each with a bounding circle. Per point p:
 
 1. walk along the polyline from the previous answer while the distance falls: an upper bound
    ``d`` of the distance (usually the answer itself);
-2. check every group of :data:`GROUP` chunks, then every chunk of :data:`CHUNK` consecutive
-   vertices, whose bounding circle comes within ``d`` of the point (the others cannot hold a
-   closer vertex), vertex by vertex, tightening ``d`` as it goes.
+2. if p lies within ``skin / 2`` of the point P where the list was made, examine the listed
+   chunks only: every chunk, then sub-chunk, whose bounding circle comes within ``d`` of p,
+   vertex by vertex, tightening ``d`` as it goes;
+3. otherwise examine every group and chunk whose circle comes within ``d`` (the exact search
+   from scratch), and list, for the next points, every chunk whose circle comes within
+   ``d + skin`` of p (P = p).
 
-The answer is exact (every vertex that could be closer is examined) and equals
-``scipy.spatial.cKDTree(poly).query(points)[1]`` except for vertices at exactly the same
-distance, where the lowest index wins (tested against the tree). On a run of the default
-experiment it is several times faster than the tree.
+Why the list suffices: with ``d0`` the distance at P and ``δ = |p − P| <= skin / 2``, a
+vertex v at most as far from p as p's nearest vertex has ``|P − v| <= d0 + 2δ <= d0 + skin``
+(triangle inequality, twice), so its chunk is listed. The comparisons carry a tolerance of
+1e-9 of the coordinates' size, far above their rounding. The answer is exact (every vertex
+that could be as near is examined) and equals ``scipy.spatial.cKDTree(poly).query(points)[1]``
+except for vertices at exactly the same distance, where the lowest index wins (tested against
+the tree and against a brute-force search). On a run of the default experiment it is 2–3
+times faster than the search from scratch near the path, and 1.5 times far from it.
 """
 
 from __future__ import annotations
@@ -24,15 +34,17 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-#: Vertices per chunk, and chunks per group (each with a bounding circle).
+#: Vertices per chunk, vertices per sub-chunk, and chunks per group (each with a bounding circle).
 CHUNK = 16
+SUB = 4
 GROUP = 16
+#: The neighbour list's skin, as a share of the polyline's bounding-box diagonal.
+SKIN = 0.02
 
 
 @njit(cache=True, error_model="numpy")
 def _chunks(poly: np.ndarray, size: int) -> np.ndarray:
-    """Bounding circles (centre x, centre y, radius) of consecutive chunks of ``size`` vertices
-    (the radius a little inflated, so that rounding never drops a vertex at the bound)."""
+    """Bounding circles (centre x, centre y, radius) of consecutive chunks of ``size`` vertices."""
     m = poly.shape[0]
     count = (m + size - 1) // size
     out = np.empty((count, 3))
@@ -51,22 +63,52 @@ def _chunks(poly: np.ndarray, size: int) -> np.ndarray:
             r = max(r, math.hypot(poly[k, 0] - cx, poly[k, 1] - cy))
         out[c, 0] = cx
         out[c, 1] = cy
-        out[c, 2] = r * (1.0 + 1e-12) + 1e-300
+        out[c, 2] = r
     return out
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _segment_distance(poly: np.ndarray, px: float, py: float, k: int) -> float:
+    """Distance of (px, py) to the nearer of the two segments at vertex ``k``."""
+    m = poly.shape[0]
+    best = np.inf
+    for shift in (m - 1, 0):
+        a = (k + shift) % m
+        b = (a + 1) % m
+        ax = poly[a, 0]
+        ay = poly[a, 1]
+        abx = poly[b, 0] - ax
+        aby = poly[b, 1] - ay
+        u = ((px - ax) * abx + (py - ay) * aby) / max(abx * abx + aby * aby, 1e-300)
+        u = min(max(u, 0.0), 1.0)
+        best = min(best, math.hypot(px - ax - u * abx, py - ay - u * aby))
+    return best
 
 
 @njit(cache=True, error_model="numpy")
 def _nearest(
     poly: np.ndarray,
+    subs: np.ndarray,
     chunks: np.ndarray,
-    size: int,
-    supers: np.ndarray,
-    group: int,
+    groups: np.ndarray,
     points: np.ndarray,
+    skin: float,
+    tol: float,
+    dist: np.ndarray,
 ) -> np.ndarray:
+    """Index (n,) of the nearest vertex to each point (n, 2) (module docstring); with ``dist``
+    of length n, also each point's :func:`_segment_distance` at that vertex into ``dist``."""
     m = poly.shape[0]
+    nc = chunks.shape[0]
+    ns = subs.shape[0]
+    per = CHUNK // SUB
     n = points.shape[0]
     out = np.empty(n, dtype=np.int64)
+    listed = np.empty(nc, dtype=np.int64)
+    nl = 0
+    x0 = np.inf  # where the list was made: none yet
+    y0 = np.inf
+    half = 0.5 * (skin - tol)
     best = 0
     for q in range(n):
         px = points[q, 0]
@@ -74,10 +116,14 @@ def _nearest(
         dx = poly[best, 0] - px
         dy = poly[best, 1] - py
         bd = dx * dx + dy * dy
-        for step in (1, m - 1):  # forwards, then backwards (modulo m)
+        for fwd in (True, False):  # walk forwards, then backwards (modulo m)
             k = best
             for _ in range(m):
-                k2 = (k + step) % m
+                k2 = k + 1 if fwd else k - 1
+                if k2 == m:
+                    k2 = 0
+                elif k2 < 0:
+                    k2 = m - 1
                 dx = poly[k2, 0] - px
                 dy = poly[k2, 1] - py
                 d2 = dx * dx + dy * dy
@@ -88,78 +134,111 @@ def _nearest(
                 else:
                     break
         bound = math.sqrt(bd)
-        for s in range(supers.shape[0]):
-            # a chunk (or group of chunks) can hold a closer vertex only if its bounding circle
+        dx = px - x0
+        dy = py - y0
+        if dx * dx + dy * dy <= half * half:
+            # a chunk (or sub-chunk) can hold a vertex as near only if its bounding circle
             # comes within the bound: |p − centre| <= bound + radius, compared squared
-            dx = supers[s, 0] - px
-            dy = supers[s, 1] - py
-            reach = bound + supers[s, 2]
-            if dx * dx + dy * dy > reach * reach:
-                continue
-            for c in range(s * group, min((s + 1) * group, chunks.shape[0])):
+            for i in range(nl):
+                c = listed[i]
                 dx = chunks[c, 0] - px
                 dy = chunks[c, 1] - py
                 reach = bound + chunks[c, 2]
                 if dx * dx + dy * dy > reach * reach:
                     continue
-                a = c * size
-                b = min(a + size, m)
-                for k in range(a, b):
-                    dx = poly[k, 0] - px
-                    dy = poly[k, 1] - py
-                    d2 = dx * dx + dy * dy
-                    if d2 < bd or (d2 == bd and k < best):
-                        bd = d2
-                        best = k
-                bound = math.sqrt(bd)
+                for u in range(c * per, min((c + 1) * per, ns)):
+                    dx = subs[u, 0] - px
+                    dy = subs[u, 1] - py
+                    reach = bound + subs[u, 2]
+                    if dx * dx + dy * dy > reach * reach:
+                        continue
+                    for k in range(u * SUB, min((u + 1) * SUB, m)):
+                        dx = poly[k, 0] - px
+                        dy = poly[k, 1] - py
+                        d2 = dx * dx + dy * dy
+                        if d2 < bd or (d2 == bd and k < best):
+                            bd = d2
+                            best = k
+                    bound = math.sqrt(bd)
+        else:
+            for g in range(groups.shape[0]):
+                dx = groups[g, 0] - px
+                dy = groups[g, 1] - py
+                reach = bound + groups[g, 2]
+                if dx * dx + dy * dy > reach * reach:
+                    continue
+                for c in range(g * GROUP, min((g + 1) * GROUP, nc)):
+                    dx = chunks[c, 0] - px
+                    dy = chunks[c, 1] - py
+                    reach = bound + chunks[c, 2]
+                    if dx * dx + dy * dy > reach * reach:
+                        continue
+                    for k in range(c * CHUNK, min((c + 1) * CHUNK, m)):
+                        dx = poly[k, 0] - px
+                        dy = poly[k, 1] - py
+                        d2 = dx * dx + dy * dy
+                        if d2 < bd or (d2 == bd and k < best):
+                            bd = d2
+                            best = k
+                    bound = math.sqrt(bd)
+            # the list for the next points: every chunk within bound + skin of this one
+            x0 = px
+            y0 = py
+            nl = 0
+            r0 = bound + skin + tol
+            for g in range(groups.shape[0]):
+                dx = groups[g, 0] - px
+                dy = groups[g, 1] - py
+                reach = r0 + groups[g, 2]
+                if dx * dx + dy * dy > reach * reach:
+                    continue
+                for c in range(g * GROUP, min((g + 1) * GROUP, nc)):
+                    dx = chunks[c, 0] - px
+                    dy = chunks[c, 1] - py
+                    reach = r0 + chunks[c, 2]
+                    if dx * dx + dy * dy <= reach * reach:
+                        listed[nl] = c
+                        nl += 1
         out[q] = best
-    return out
-
-
-@njit(cache=True, error_model="numpy")
-def _segment_distances(poly: np.ndarray, points: np.ndarray, idx: np.ndarray) -> np.ndarray:
-    """Distance of each point to the nearer of the two segments at its nearest vertex."""
-    m = poly.shape[0]
-    out = np.empty(points.shape[0])
-    for q in range(points.shape[0]):
-        px = points[q, 0]
-        py = points[q, 1]
-        best = np.inf
-        for shift in (m - 1, 0):
-            a = (idx[q] + shift) % m
-            b = (a + 1) % m
-            ax = poly[a, 0]
-            ay = poly[a, 1]
-            abx = poly[b, 0] - ax
-            aby = poly[b, 1] - ay
-            u = ((px - ax) * abx + (py - ay) * aby) / max(abx * abx + aby * aby, 1e-300)
-            u = min(max(u, 0.0), 1.0)
-            best = min(best, math.hypot(px - ax - u * abx, py - ay - u * aby))
-        out[q] = best
+        if dist.shape[0] == n:
+            dist[q] = _segment_distance(poly, px, py, best)
     return out
 
 
 class PolylineIndex:
-    """A closed polyline's vertices (m, 2) and their chunks, built once, for :meth:`nearest`."""
+    """A closed polyline's vertices (m, 2) and their bounding circles, built once, for
+    :meth:`nearest` and :meth:`distance`."""
 
     def __init__(self, poly: NDArray[np.float64]) -> None:
         self.poly = np.ascontiguousarray(poly, dtype=np.float64)
         if self.poly.ndim != 2 or self.poly.shape[1] != 2 or self.poly.shape[0] < 1:
             raise ValueError(f"a polyline needs (m, 2) vertices, got {self.poly.shape}")
-        self.chunks = _chunks(self.poly, CHUNK)
-        self.supers = _chunks(self.poly, CHUNK * GROUP)
+        span = self.poly.max(axis=0) - self.poly.min(axis=0)
+        self.tol = 1e-9 * (1.0 + float(np.abs(self.poly).max()))
+        # radii widened by the tolerance: a vertex exactly at the bound (a tie) is examined
+        widen = np.array([0.0, 0.0, self.tol])
+        self.subs, self.chunks, self.groups = (
+            _chunks(self.poly, size) + widen for size in (SUB, CHUNK, CHUNK * GROUP)
+        )
+        self.skin = max(SKIN * float(np.hypot(*span)), 4.0 * self.tol)
+
+    def _run(self, points: NDArray[np.float64], dist: NDArray[np.float64]) -> NDArray[np.int64]:
+        return _nearest(
+            self.poly, self.subs, self.chunks, self.groups, points, self.skin, self.tol, dist
+        )
 
     def nearest(self, points: NDArray[np.float64]) -> NDArray[np.int64]:
         """Index (n,) of the nearest vertex to each point of ``points`` (n, 2)."""
         pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
         if pts.shape[0] == 0:
             return np.zeros(0, dtype=np.int64)
-        return _nearest(self.poly, self.chunks, CHUNK, self.supers, GROUP, pts)
+        return self._run(pts, np.empty(0))
 
     def distance(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
         """Distance (n,) of each point (n, 2) to the polyline: to the two segments at its
         nearest vertex."""
         pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
-        if pts.shape[0] == 0:
-            return np.zeros(0)
-        return _segment_distances(self.poly, pts, self.nearest(pts))
+        dist = np.empty(pts.shape[0])
+        if pts.shape[0]:
+            self._run(pts, dist)
+        return dist
