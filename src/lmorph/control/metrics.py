@@ -191,14 +191,18 @@ def control_metrics(
     Returns:
         the :class:`Tracking` metrics (``to_json()`` gives their JSON form).
     """
-    t = np.asarray(time, dtype=np.float64)
-    p = np.asarray(effector, dtype=np.float64)
+    from lmorph.control import passes
+
+    t = np.ascontiguousarray(time, dtype=np.float64)
+    p = np.ascontiguousarray(effector, dtype=np.float64)
     T = traj.period
     scale = traj.scale
     perim = traj.perimeter
-    e_shape = traj.distance(p) if shape_error is None else np.asarray(shape_error)
-    target = traj.at_time(t, t0=path_t0) if target is None else np.asarray(target)
-    e_phase = np.hypot(*(p - target).T)
+    e_shape = np.ascontiguousarray(traj.distance(p) if shape_error is None else shape_error)
+    target = np.ascontiguousarray(
+        traj.at_time(t, t0=path_t0) if target is None else target, dtype=np.float64
+    )
+    e_phase = passes.phase_error(p, target)
     end = float(t[-1]) if t.size else 0.0
     cycles: list[CycleMetrics] = []
     # cycles start with the path (the approach before it is not a cycle)
@@ -215,30 +219,31 @@ def control_metrics(
         if sel.stop - sel.start < 2:
             k += 1
             continue
-        tt = t[sel]
-        complete = bool(tt[0] <= a + 1e-9 and tt[-1] >= b - 2 * (tt[1] - tt[0]))
+        t_first, t_second, t_last = t[sel.start], t[sel.start + 1], t[sel.stop - 1]
+        complete = bool(t_first <= a + 1e-9 and t_last >= b - 2 * (t_second - t_first))
         phase = "guided" if b <= 1e-9 else ("fade" if a < fade_time - 1e-9 else "free")
-        es, ep = e_shape[sel], e_phase[sel]
-        centroid = p[sel].mean(axis=0)
-        tc = target[sel].mean(axis=0)
-        travelled = float(np.sum(np.hypot(*np.diff(p[sel], axis=0).T)))
-        expected = perim * (tt[-1] - tt[0]) / T
-        rmse = float(np.sqrt(np.mean(es**2)))
-        prmse = float(np.sqrt(np.mean(ep**2)))
+        rows = sel.stop - sel.start
+        s_es, max_es, s_ep, max_ep, px, py, tx, ty, travelled = passes.cycle_sums(
+            e_shape, e_phase, p, target, sel.start, sel.stop
+        )
+        dx, dy = px / rows - tx / rows, py / rows - ty / rows
+        expected = perim * (t_last - t_first) / T
+        rmse = math.sqrt(s_es / rows)
+        prmse = math.sqrt(s_ep / rows)
         cyc = CycleMetrics(
             index=k - k0,
             phase=phase,
             start=float(a),
             complete=complete,
             rmse=rmse,
-            max_error=float(es.max()),
+            max_error=float(max_es),
             rel_rmse=rmse / scale,
-            rel_max_error=float(es.max()) / scale,
+            rel_max_error=float(max_es) / scale,
             phase_rmse=prmse,
-            phase_max_error=float(ep.max()),
+            phase_max_error=float(max_ep),
             rel_phase_rmse=prmse / scale,
-            drift=float(np.hypot(*(centroid - tc))),
-            drift_vector=(float(centroid[0] - tc[0]), float(centroid[1] - tc[1])),
+            drift=math.hypot(dx, dy),
+            drift_vector=(dx, dy),
             travelled=travelled / expected if expected > 0 else None,
         )
         cycles.append(cyc)
@@ -319,26 +324,21 @@ def _recovery(
         "band": None,
         "peak_error": None,
     }
+    from lmorph.control import passes
+
+    # t is ascending: every row set below is a slice, found by bisection
     lo = max(bw.start - T, fade_time) if bw.start - fade_time >= 0.25 * T else bw.start - T
-    pre = (t >= lo) & (t < bw.start)
-    after = t >= bw.start
-    if not np.any(pre) or not np.any(after):
+    i_lo, i_start = np.searchsorted(t, (lo, bw.start), side="left")
+    if i_start <= i_lo or i_start >= t.size:  # no row before the blow, or none after it
         return BlowMetrics(**out)
-    band = float(e[pre].max()) * (1 + opt.band_rel) + opt.band_abs * scale
+    band = float(e[i_lo:i_start].max()) * (1 + opt.band_rel) + opt.band_abs * scale
     out["band"] = band
     nxt = min((s for s in starts if s > bw.start + 1e-12), default=math.inf)
-    win = after & (t < nxt)
-    out["peak_error"] = (
-        float(e[win & (t < bw.start + T)].max()) if np.any(win & (t < bw.start + T)) else None
-    )
-    idx = np.flatnonzero(win)
-    ok = e[idx] <= band
-    tw = t[idx]
-    bad_cum = np.concatenate([[0], np.cumsum(~ok)])
-    hold = opt.hold * T
-    j_end = np.searchsorted(tw, tw + hold - 1e-9, side="left")  # first index at/after t + hold
-    cand = np.flatnonzero((tw >= bw.start + bw.duration - 1e-9) & (j_end < tw.size) & ok)
-    good = cand[bad_cum[j_end[cand] + 1] - bad_cum[cand] == 0]
-    if good.size:
-        out["recovery_time"] = float(tw[good[0]] - bw.start)
+    i_next, i_cycle = np.searchsorted(t, (nxt, bw.start + T), side="left")
+    i_peak = min(i_next, i_cycle)
+    out["peak_error"] = float(e[i_start:i_peak].max()) if i_peak > i_start else None
+    tw = t[i_start:i_next]
+    i = passes.first_held(tw, e[i_start:i_next] <= band, bw.start + bw.duration, opt.hold * T)
+    if i >= 0:
+        out["recovery_time"] = float(tw[i] - bw.start)
     return BlowMetrics(**out)

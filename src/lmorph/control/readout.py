@@ -93,9 +93,34 @@ def nrmse(y_true: ArrayLike, y_pred: ArrayLike) -> FloatArray:
     return np.where(sd > 0, err / np.where(sd > 0, sd, 1.0), np.where(err > 0, np.inf, 0.0))
 
 
+def _fit_nrmse(
+    X: NDArray[np.float64],
+    w: NDArray[np.float64],
+    b: NDArray[np.float64],
+    y: NDArray[np.float64],
+) -> FloatArray:
+    """:func:`nrmse` of ``y`` against the readout's output ``X·wᵀ + b`` (X (rows, s), w (k, s),
+    b (k,), y (rows, k)): the product by BLAS, the sums in one compiled pass (NumPy's
+    reductions along the rows of a (rows, 2) array cost more than the product)."""
+    from lmorph.control.passes import residual_sums
+
+    sq, var = residual_sums(X @ w.T, b, np.ascontiguousarray(y))
+    err = np.sqrt(sq / len(y))
+    sd = np.sqrt(var / len(y))
+    return np.where(sd > 0, err / np.where(sd > 0, sd, 1.0), np.where(err > 0, np.inf, 0.0))
+
+
 #: Largest condition number of the (column-scaled) regressors for which :func:`least_squares`
 #: solves the normal equations; above it, the SVD solution of ``numpy.linalg.lstsq``.
 NORMAL_COND_MAX = 1e7
+
+
+def _xt(X: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``X.T @ v`` for v (rows,) or (rows, k), one BLAS matrix-vector product per column:
+    for a tall X and k = 2, five times faster than the matrix-matrix product."""
+    if v.ndim == 1:
+        return np.asarray(X.T @ v)
+    return np.column_stack([X.T @ np.ascontiguousarray(v[:, k]) for k in range(v.shape[1])])
 
 
 def least_squares(X: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -118,8 +143,8 @@ def least_squares(X: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.
             if ev[0] > 0 and ev[-1] / ev[0] <= NORMAL_COND_MAX**2:
                 factor = sl.cho_factor(gram)
                 s = scale.reshape((-1,) + (1,) * (y.ndim - 1))
-                w = sl.cho_solve(factor, (X.T @ y) / s) / s
-                w += sl.cho_solve(factor, (X.T @ (y - X @ w)) / s) / s
+                w = sl.cho_solve(factor, _xt(X, y) / s) / s
+                w += sl.cho_solve(factor, _xt(X, y - X @ w) / s) / s
                 return w
     sol, *_ = np.linalg.lstsq(X, y, rcond=None)
     return np.asarray(sol)
@@ -192,14 +217,12 @@ def fit_readout(
             b = sol[springs] if bias else np.zeros(y.shape[1])
     w = np.ascontiguousarray(w)
     b = np.asarray(b, dtype=np.float64)
-    fitted = Ln @ w.T + b
-    clean = fitted if Ln is L else L @ w.T + b
-    err = nrmse(y, fitted)
+    err = _fit_nrmse(Ln, w, b, y)
     out = Fit(
         weights=w,
         bias=b,
         nrmse=err,
-        nrmse_clean=err.copy() if clean is fitted else nrmse(y, clean),
+        nrmse_clean=err.copy() if Ln is L else _fit_nrmse(L, w, b, y),
         rows=int(L.shape[0]),
     )
     for a in (out.weights, out.bias, out.nrmse, out.nrmse_clean):

@@ -1,0 +1,93 @@
+"""Compiled passes over a run's rows (Numba): the readout's fit errors and the tracking metrics.
+
+A control run records tens of thousands of rows; NumPy spends more on the calls, temporaries
+and strided reductions along rows of (rows, 2) arrays than on the arithmetic. These loops read
+each row once. Sums run in row order (NumPy sums pairwise), so the numbers they give differ
+from NumPy's in the last bits only. Imported when a run is measured (``lmorph --help`` and the
+commands that only read files load no Numba).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numba import njit
+
+
+@njit(cache=True, error_model="numpy")
+def residual_sums(p: np.ndarray, b: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(Σ_rows (p + b − y)², Σ_rows (y − mean y)²), each (k,), of p and y (rows, k), b (k,)."""
+    k = p.shape[1]
+    sq = np.zeros(k)
+    mean = np.zeros(k)
+    var = np.zeros(k)
+    for r in range(p.shape[0]):
+        for c in range(k):
+            e = p[r, c] + b[c] - y[r, c]
+            sq[c] += e * e
+            mean[c] += y[r, c]
+    mean /= max(p.shape[0], 1)
+    for r in range(p.shape[0]):
+        for c in range(k):
+            d = y[r, c] - mean[c]
+            var[c] += d * d
+    return sq, var
+
+
+@njit(cache=True, error_model="numpy")
+def phase_error(p: np.ndarray, target: np.ndarray) -> np.ndarray:
+    """|p − target| per row (rows,), of p and target (rows, 2)."""
+    out = np.empty(p.shape[0])
+    for r in range(p.shape[0]):
+        out[r] = math.hypot(p[r, 0] - target[r, 0], p[r, 1] - target[r, 1])
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def cycle_sums(
+    es: np.ndarray, ep: np.ndarray, p: np.ndarray, target: np.ndarray, lo: int, hi: int
+) -> tuple[float, float, float, float, float, float, float, float, float]:
+    """Of rows lo..hi−1: (Σ es², max es, Σ ep², max ep, Σ p x, Σ p y, Σ target x, Σ target y,
+    path length travelled Σ |p[r+1] − p[r]|); es, ep (rows,) the shape and phase errors."""
+    s_es = 0.0
+    m_es = -np.inf
+    s_ep = 0.0
+    m_ep = -np.inf
+    px = 0.0
+    py = 0.0
+    tx = 0.0
+    ty = 0.0
+    travelled = 0.0
+    for r in range(lo, hi):
+        s_es += es[r] * es[r]
+        m_es = max(m_es, es[r])
+        s_ep += ep[r] * ep[r]
+        m_ep = max(m_ep, ep[r])
+        px += p[r, 0]
+        py += p[r, 1]
+        tx += target[r, 0]
+        ty += target[r, 1]
+        if r > lo:
+            travelled += math.hypot(p[r, 0] - p[r - 1, 0], p[r, 1] - p[r - 1, 1])
+    return s_es, m_es, s_ep, m_ep, px, py, tx, ty, travelled
+
+
+@njit(cache=True, error_model="numpy")
+def first_held(tw: np.ndarray, ok: np.ndarray, after: float, hold: float) -> int:
+    """The first row i with ``tw[i] >= after − 1e-9`` from which every row up to and including
+    the first row j with ``tw[j] >= tw[i] + hold − 1e-9`` is ``ok`` (j must exist); −1 if none.
+    ``tw`` (rows,) ascending times, s; ``ok`` (rows,) bool."""
+    n = tw.shape[0]
+    j = 0
+    bad_until = -1  # the last row that is not ok among those seen (rows < j)
+    for i in range(n):
+        while j < n and tw[j] < tw[i] + hold - 1e-9:
+            if not ok[j]:
+                bad_until = j
+            j += 1
+        if j >= n:
+            return -1
+        if tw[i] >= after - 1e-9 and ok[i] and ok[j] and bad_until < i:
+            return i
+    return -1
