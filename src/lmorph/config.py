@@ -92,9 +92,15 @@ class Experiment:
         return self.config.physics
 
     def trajectory(self) -> Trajectory:
-        """The target path; a CSV file is resolved against the experiment file's folder."""
-        base = None if self.source.startswith("<") else Path(self.source).parent
-        return make_trajectory(self.config.trajectory, base)
+        """The target path; a CSV file is resolved against the experiment file's folder. Made
+        once per experiment (a Trajectory is immutable, and its dense samples, bounding circles
+        and size are then made once too)."""
+        made: Trajectory | None = self.__dict__.get("_trajectory")
+        if made is None:
+            base = None if self.source.startswith("<") else Path(self.source).parent
+            made = make_trajectory(self.config.trajectory, base)
+            object.__setattr__(self, "_trajectory", made)
+        return made
 
     def to_toml(self) -> str:
         """The resolved configuration, every default filled in, as TOML text; a CSV

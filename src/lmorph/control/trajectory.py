@@ -20,6 +20,7 @@ from __future__ import annotations
 import csv
 import math
 from dataclasses import dataclass, field
+from functools import cached_property
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -168,18 +169,22 @@ class Trajectory:
         """The point at phase 0, shape (2,)."""
         return self.at_phase(0.0)
 
-    @property
+    # centroid, scale and perimeter: computed once per path (each samples it densely; the
+    # metrics of every run ask for them)
+    @cached_property
     def centroid(self) -> FloatArray:
-        """Time-averaged position over one cycle, shape (2,)."""
-        return self.dense().mean(axis=0)
+        """Time-averaged position over one cycle, shape (2,) (read-only)."""
+        c = self.dense().mean(axis=0)
+        c.setflags(write=False)
+        return c
 
-    @property
+    @cached_property
     def scale(self) -> float:
         """RMS distance of the path from its centroid (the radius for a circle)."""
         d = self.dense()
         return float(np.sqrt(np.mean(np.sum((d - d.mean(axis=0)) ** 2, axis=1))))
 
-    @property
+    @cached_property
     def perimeter(self) -> float:
         """Length of the closed path."""
         d = self.dense()
