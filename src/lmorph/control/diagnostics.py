@@ -40,7 +40,7 @@ import scipy.linalg as sla
 from numba import njit
 from numpy.typing import NDArray
 
-from lmorph.arm import attachment_points, attachment_velocities
+from lmorph.arm import attachment_points
 from lmorph.control.metrics import Jsonable
 from lmorph.network import FREE, INPUT, Network
 from lmorph.threads import one_blas_thread
@@ -111,6 +111,15 @@ class Statics:
         self.inp = network.indices(INPUT)
         self.fdof = np.sort(np.concatenate([2 * self.free, 2 * self.free + 1]))
         self.idof = np.sort(np.concatenate([2 * self.inp, 2 * self.inp + 1]))
+        # the inputs' places on the arm, for their rates (_input_rates)
+        seg = np.asarray(network.segment[self.inp], dtype=np.int64)
+        l1, l2 = self.arm.segments
+        self._lower = seg == 1
+        length = np.where(seg == 0, l1, l2)
+        self._along = np.asarray(network.at[self.inp], dtype=np.float64) * length
+        self._off = np.asarray(network.offset[self.inp], dtype=np.float64)
+        # the joint rate of each input's segment for θ1' = 1 and for θ2' = 1
+        self._rate = np.stack([np.ones(len(self.inp)), np.where(seg == 0, 0.0, 1.0)])
         self.gravity = np.zeros((n, 2))
         self.gravity[self.free] = network.masses[self.free, None] * np.asarray(gravity)
         # flat indices of the 16 entries each spring adds to the (2n, 2n) stiffness matrix
@@ -218,24 +227,35 @@ class Statics:
     ) -> FloatArray | tuple[FloatArray, FloatArray]:
         """∂L/∂θ (springs, 2) at the equilibrium ``x`` (n, 2) for pose ``angles`` (2,);
         with ``positions``, also ∂x/∂θ (2, n, 2)."""
-        net = self.net
         i = self.inp
-        k = self.stiffness(x)
         dx = np.zeros((2, self.n, 2))
-        for j in range(2):
-            e = np.zeros(2)
-            e[j] = 1.0
-            dx[j, i] = attachment_velocities(
-                self.arm, angles, e, net.segment[i], net.at[i], net.offset[i]
-            )
+        dx[:, i] = self._input_rates(np.asarray(angles, dtype=np.float64))
         if self.free.size:
-            rhs = -k[np.ix_(self.fdof, self.idof)] @ dx[:, i].reshape(2, -1).T  # (free dofs, 2)
-            sol = self._solve(k[np.ix_(self.fdof, self.fdof)], rhs)
-            dx[:, self.free] = sol.T.reshape(2, -1, 2)
-        _, u, _, _ = self._state(x)
-        rel = dx[:, self.b] - dx[:, self.a]  # (2, s, 2)
-        jac = np.einsum("sk,jsk->sj", u, rel)
+            din = dx[:, i].reshape(2, -1)  # (2, input dofs)
+            sol = np.empty((2, self.fdof.size))
+            if not _free_response(
+                x, self.a, self.b, self.rest, self.k1, self.k3, self.fdof, self.idof, din, sol
+            ):  # K_ff not positive definite: least squares (a mass that swings freely)
+                k = self.stiffness(x)
+                rhs = -k[np.ix_(self.fdof, self.idof)] @ din.T
+                sol = self._solve(k[np.ix_(self.fdof, self.fdof)], rhs).T
+            dx[:, self.free] = sol.reshape(2, -1, 2)
+        jac = _length_rates(x, self.a, self.b, dx)
         return (jac, dx) if positions else jac
+
+    def _input_rates(self, angles: FloatArray) -> FloatArray:
+        """∂x_in/∂θ (2, inputs, 2): the input masses' velocities for unit joint rates (both
+        :func:`lmorph.arm.attachment_velocities` calls in one)."""
+        i = self.inp
+        l1 = self.arm.segments[0]
+        t1, t12 = angles[0], angles[0] + angles[1]
+        phi = np.where(self._lower, t12, t1)
+        u = np.stack([np.cos(phi), np.sin(phi)], axis=-1)
+        n = np.stack([-np.sin(phi), np.cos(phi)], axis=-1)
+        elbow = np.array([-np.sin(t1), np.cos(t1)]) * l1  # the elbow's velocity for θ1' = 1
+        base = np.zeros((2, len(i), 2))
+        base[0, self._lower] = elbow
+        return base + self._rate[:, :, None] * (self._along[:, None] * n - self._off[:, None] * u)
 
 
 def control_diagnostics(
@@ -429,6 +449,70 @@ def _stiffness(  # pragma: no cover - compiled
                 K[2 * j + r, 2 * j + c] += v
                 K[2 * i + r, 2 * j + c] -= v
                 K[2 * j + r, 2 * i + c] -= v
+
+
+@njit(cache=True, error_model="numpy")
+def _free_response(  # pragma: no cover - compiled
+    x: FloatArray,
+    a: IntArray,
+    b: IntArray,
+    rest: FloatArray,
+    k1: FloatArray,
+    k3: FloatArray,
+    fdof: IntArray,
+    idof: IntArray,
+    din: FloatArray,
+    out: FloatArray,
+) -> bool:
+    """``∂x_free/∂θ = −K_ff⁻¹·K_fi·∂x_in/∂θ`` into out (2, free dofs), din (2, input dofs)
+    the inputs' rates, K the tangent stiffness at x (n, 2), K_ff shifted by 1e-12 of its
+    largest diagonal entry (as :meth:`Statics._solve`); False when that is not positive
+    definite."""
+    n = x.shape[0]
+    m = fdof.shape[0]
+    K = np.empty((2 * n, 2 * n))
+    _stiffness(x, a, b, rest, k1, k3, K)
+    H = np.empty((m, m))
+    L = np.zeros((m, m))
+    rhs = np.empty(m)
+    scale = 0.0
+    for p in range(m):
+        for q in range(m):
+            H[p, q] = K[fdof[p], fdof[q]]
+        scale = max(scale, abs(H[p, p]))
+    if scale == 0.0:
+        scale = 1.0
+    for p in range(m):
+        H[p, p] += 1e-12 * scale
+    if not _cholesky(H, L):
+        return False
+    for j in range(2):
+        for p in range(m):
+            v = 0.0
+            for q in range(idof.shape[0]):
+                v -= K[fdof[p], idof[q]] * din[j, q]
+            rhs[p] = v
+        _cho_solve(L, rhs, out[j])
+    return True
+
+
+@njit(cache=True, error_model="numpy")
+def _length_rates(  # pragma: no cover - compiled
+    x: FloatArray, a: IntArray, b: IntArray, dx: FloatArray
+) -> FloatArray:
+    """∂L/∂θ (springs, 2): each spring's unit vector at x (n, 2) dotted with the rates of its
+    ends, dx (2, n, 2)."""
+    out = np.empty((a.shape[0], 2))
+    for s in range(a.shape[0]):
+        i, j = a[s], b[s]
+        ex = x[j, 0] - x[i, 0]
+        ey = x[j, 1] - x[i, 1]
+        length = np.sqrt(ex * ex + ey * ey)
+        for k in range(2):
+            out[s, k] = (
+                ex * (dx[k, j, 0] - dx[k, i, 0]) + ey * (dx[k, j, 1] - dx[k, i, 1])
+            ) / length
+    return out
 
 
 @njit(cache=True, error_model="numpy")
