@@ -4,17 +4,20 @@ The metrics measure every recorded effector position's distance to the target pa
 thousands of points per run, one after another in time. A k-d tree answers each query from
 scratch; here consecutive points share their work, as a molecular-dynamics neighbour list
 (a Verlet list with a skin) does. The vertices are cut into chunks of :data:`CHUNK`
-consecutive vertices, each cut again into sub-chunks of :data:`SUB`, and grouped into groups
-of :data:`GROUP` chunks, each with a bounding circle. Per point p:
+consecutive vertices, each cut again into sub-chunks of :data:`SUB`; a chunk and a sub-chunk
+are bounded by a *capsule* (the segment from their first to their last vertex, widened by the
+largest distance of a vertex from it), and groups of :data:`GROUP` chunks by a circle. On a
+smooth path a capsule hugs its vertices, so that far from the path, where the distance varies
+little along it, only the capsules at the nearest place come within reach. Per point p:
 
 1. walk along the polyline from the previous answer while the distance falls: an upper bound
    ``d`` of the distance (usually the answer itself);
 2. if p lies within ``skin / 2`` of the point P where the list was made, examine the listed
-   chunks only: every chunk, then sub-chunk, whose bounding circle comes within ``d`` of p,
-   vertex by vertex, tightening ``d`` as it goes;
-3. otherwise examine every group and chunk whose circle comes within ``d`` (the exact search
-   from scratch), and list, for the next points, every chunk whose circle comes within
-   ``d + skin`` of p (P = p).
+   chunks only: every chunk, then sub-chunk, whose capsule comes within ``d`` of p, vertex by
+   vertex, tightening ``d`` as it goes;
+3. otherwise examine every group whose circle, then chunk and sub-chunk whose capsule, comes
+   within ``d`` (the exact search from scratch), and list, for the next points, every chunk
+   whose capsule comes within ``d + skin`` of p (P = p).
 
 Why the list suffices: with ``d0`` the distance at P and ``δ = |p − P| <= skin / 2``, a
 vertex v at most as far from p as p's nearest vertex has ``|P − v| <= d0 + 2δ <= d0 + skin``
@@ -22,8 +25,9 @@ vertex v at most as far from p as p's nearest vertex has ``|P − v| <= d0 + 2δ
 1e-9 of the coordinates' size, far above their rounding. The answer is exact (every vertex
 that could be as near is examined) and equals ``scipy.spatial.cKDTree(poly).query(points)[1]``
 except for vertices at exactly the same distance, where the lowest index wins (tested against
-the tree and against a brute-force search). On a run of the default experiment it is 2–3
-times faster than the search from scratch near the path, and 1.5 times far from it.
+the tree and against a brute-force search). On runs of the default experiment it is 2–3
+times faster than the search from scratch of lmorph 0.2 (bounding circles, no list), near the
+path and far from it.
 """
 
 from __future__ import annotations
@@ -34,10 +38,10 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-#: Vertices per chunk, vertices per sub-chunk, and chunks per group (each with a bounding circle).
-CHUNK = 16
+#: Vertices per chunk and per sub-chunk (each with a capsule), chunks per group (with a circle).
+CHUNK = 32
 SUB = 4
-GROUP = 16
+GROUP = 8
 #: The neighbour list's skin, as a share of the polyline's bounding-box diagonal.
 SKIN = 0.02
 
@@ -67,6 +71,53 @@ def _chunks(poly: np.ndarray, size: int) -> np.ndarray:
     return out
 
 
+@njit(cache=True, error_model="numpy")
+def _capsules(poly: np.ndarray, size: int, tol: float) -> np.ndarray:
+    """Capsules (count, 6) of consecutive chunks of ``size`` vertices: the segment from the
+    first to the last vertex (start x, y, direction x, y, 1/|direction|², 0 for a point) and
+    its radius, the largest distance of a vertex from it, widened by ``tol``."""
+    m = poly.shape[0]
+    count = (m + size - 1) // size
+    out = np.empty((count, 6))
+    for c in range(count):
+        a = c * size
+        b = min(a + size, m) - 1
+        ax = poly[a, 0]
+        ay = poly[a, 1]
+        abx = poly[b, 0] - ax
+        aby = poly[b, 1] - ay
+        l2 = abx * abx + aby * aby
+        inv = 1.0 / l2 if l2 > 0.0 else 0.0
+        r = 0.0
+        for k in range(a, b + 1):
+            qx = poly[k, 0] - ax
+            qy = poly[k, 1] - ay
+            t = min(max((qx * abx + qy * aby) * inv, 0.0), 1.0)
+            ex = qx - t * abx
+            ey = qy - t * aby
+            r = max(r, math.sqrt(ex * ex + ey * ey))
+        out[c, 0] = ax
+        out[c, 1] = ay
+        out[c, 2] = abx
+        out[c, 3] = aby
+        out[c, 4] = inv
+        out[c, 5] = r + tol
+    return out
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _outside(cap: np.ndarray, c: int, px: float, py: float, reach: float) -> bool:
+    """Whether (px, py) is farther than ``reach`` + capsule c's radius from its segment (then
+    no vertex of the capsule is within ``reach``)."""
+    qx = px - cap[c, 0]
+    qy = py - cap[c, 1]
+    t = min(max((qx * cap[c, 2] + qy * cap[c, 3]) * cap[c, 4], 0.0), 1.0)
+    ex = qx - t * cap[c, 2]
+    ey = qy - t * cap[c, 3]
+    r = reach + cap[c, 5]
+    return ex * ex + ey * ey > r * r
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def _segment_distance(poly: np.ndarray, px: float, py: float, k: int) -> float:
     """Distance of (px, py) to the nearer of the two segments at vertex ``k``."""
@@ -85,6 +136,26 @@ def _segment_distance(poly: np.ndarray, px: float, py: float, k: int) -> float:
     return best
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _scan_chunk(
+    poly: np.ndarray, subs: np.ndarray, c: int, px: float, py: float, bd: float, best: int
+) -> tuple[float, int]:
+    """Examine chunk c's sub-chunks whose capsule comes within the bound sqrt(bd), vertex by
+    vertex: the new (squared distance, index) of the nearest so far (lowest index on ties)."""
+    m = poly.shape[0]
+    for u in range(c * (CHUNK // SUB), min((c + 1) * (CHUNK // SUB), subs.shape[0])):
+        if _outside(subs, u, px, py, math.sqrt(bd)):
+            continue
+        for k in range(u * SUB, min((u + 1) * SUB, m)):
+            dx = poly[k, 0] - px
+            dy = poly[k, 1] - py
+            d2 = dx * dx + dy * dy
+            if d2 < bd or (d2 == bd and k < best):
+                bd = d2
+                best = k
+    return bd, best
+
+
 @njit(cache=True, error_model="numpy")
 def _nearest(
     poly: np.ndarray,
@@ -96,12 +167,11 @@ def _nearest(
     tol: float,
     dist: np.ndarray,
 ) -> np.ndarray:
-    """Index (n,) of the nearest vertex to each point (n, 2) (module docstring); with ``dist``
-    of length n, also each point's :func:`_segment_distance` at that vertex into ``dist``."""
+    """Index (n,) of the nearest vertex to each point (n, 2) (module docstring); ``subs`` and
+    ``chunks`` capsules, ``groups`` circles (centre x, y, radius); with ``dist`` of length n,
+    also each point's :func:`_segment_distance` at that vertex into ``dist``."""
     m = poly.shape[0]
     nc = chunks.shape[0]
-    ns = subs.shape[0]
-    per = CHUNK // SUB
     n = points.shape[0]
     out = np.empty(n, dtype=np.int64)
     listed = np.empty(nc, dtype=np.int64)
@@ -133,59 +203,28 @@ def _nearest(
                     k = k2
                 else:
                     break
-        bound = math.sqrt(bd)
         dx = px - x0
         dy = py - y0
         if dx * dx + dy * dy <= half * half:
-            # a chunk (or sub-chunk) can hold a vertex as near only if its bounding circle
-            # comes within the bound: |p − centre| <= bound + radius, compared squared
             for i in range(nl):
                 c = listed[i]
-                dx = chunks[c, 0] - px
-                dy = chunks[c, 1] - py
-                reach = bound + chunks[c, 2]
-                if dx * dx + dy * dy > reach * reach:
-                    continue
-                for u in range(c * per, min((c + 1) * per, ns)):
-                    dx = subs[u, 0] - px
-                    dy = subs[u, 1] - py
-                    reach = bound + subs[u, 2]
-                    if dx * dx + dy * dy > reach * reach:
-                        continue
-                    for k in range(u * SUB, min((u + 1) * SUB, m)):
-                        dx = poly[k, 0] - px
-                        dy = poly[k, 1] - py
-                        d2 = dx * dx + dy * dy
-                        if d2 < bd or (d2 == bd and k < best):
-                            bd = d2
-                            best = k
-                    bound = math.sqrt(bd)
+                if not _outside(chunks, c, px, py, math.sqrt(bd)):
+                    bd, best = _scan_chunk(poly, subs, c, px, py, bd, best)
         else:
             for g in range(groups.shape[0]):
                 dx = groups[g, 0] - px
                 dy = groups[g, 1] - py
-                reach = bound + groups[g, 2]
+                reach = math.sqrt(bd) + groups[g, 2]
                 if dx * dx + dy * dy > reach * reach:
                     continue
                 for c in range(g * GROUP, min((g + 1) * GROUP, nc)):
-                    dx = chunks[c, 0] - px
-                    dy = chunks[c, 1] - py
-                    reach = bound + chunks[c, 2]
-                    if dx * dx + dy * dy > reach * reach:
-                        continue
-                    for k in range(c * CHUNK, min((c + 1) * CHUNK, m)):
-                        dx = poly[k, 0] - px
-                        dy = poly[k, 1] - py
-                        d2 = dx * dx + dy * dy
-                        if d2 < bd or (d2 == bd and k < best):
-                            bd = d2
-                            best = k
-                    bound = math.sqrt(bd)
+                    if not _outside(chunks, c, px, py, math.sqrt(bd)):
+                        bd, best = _scan_chunk(poly, subs, c, px, py, bd, best)
             # the list for the next points: every chunk within bound + skin of this one
             x0 = px
             y0 = py
             nl = 0
-            r0 = bound + skin + tol
+            r0 = math.sqrt(bd) + skin + tol
             for g in range(groups.shape[0]):
                 dx = groups[g, 0] - px
                 dy = groups[g, 1] - py
@@ -193,10 +232,7 @@ def _nearest(
                 if dx * dx + dy * dy > reach * reach:
                     continue
                 for c in range(g * GROUP, min((g + 1) * GROUP, nc)):
-                    dx = chunks[c, 0] - px
-                    dy = chunks[c, 1] - py
-                    reach = r0 + chunks[c, 2]
-                    if dx * dx + dy * dy <= reach * reach:
+                    if not _outside(chunks, c, px, py, r0):
                         listed[nl] = c
                         nl += 1
         out[q] = best
@@ -206,7 +242,7 @@ def _nearest(
 
 
 class PolylineIndex:
-    """A closed polyline's vertices (m, 2) and their bounding circles, built once, for
+    """A closed polyline's vertices (m, 2) and their capsules and circles, built once, for
     :meth:`nearest` and :meth:`distance`."""
 
     def __init__(self, poly: NDArray[np.float64]) -> None:
@@ -216,10 +252,9 @@ class PolylineIndex:
         span = self.poly.max(axis=0) - self.poly.min(axis=0)
         self.tol = 1e-9 * (1.0 + float(np.abs(self.poly).max()))
         # radii widened by the tolerance: a vertex exactly at the bound (a tie) is examined
-        widen = np.array([0.0, 0.0, self.tol])
-        self.subs, self.chunks, self.groups = (
-            _chunks(self.poly, size) + widen for size in (SUB, CHUNK, CHUNK * GROUP)
-        )
+        self.subs = _capsules(self.poly, SUB, self.tol)
+        self.chunks = _capsules(self.poly, CHUNK, self.tol)
+        self.groups = _chunks(self.poly, CHUNK * GROUP) + np.array([0.0, 0.0, self.tol])
         self.skin = max(SKIN * float(np.hypot(*span)), 4.0 * self.tol)
 
     def _run(self, points: NDArray[np.float64], dist: NDArray[np.float64]) -> NDArray[np.int64]:
