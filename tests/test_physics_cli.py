@@ -225,3 +225,27 @@ def test_ramp_reaches_the_velocity_smoothly_and_sudden_starts_point_to_it(
     assert data["angles"][-1, 0] - data["angles"][0, 0] == pytest.approx(
         0.5 * (1.5 - 0.5), abs=2e-3
     )
+
+
+@pytest.mark.slow
+def test_evaluation_bench_json_contract() -> None:
+    # issue 13's contract: {"evaluations": [{"family", "evaluation_s", "kernel_s", "floor_s",
+    # "spring_updates", "parts": {NAME: seconds}}, ...]}, grown and Delaunay
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "evaluate.py"), "--json", "--reps", "1"],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
+    rows = json.loads(proc.stdout)["evaluations"]
+    assert [r["family"] for r in rows] == ["grown", "delaunay"]
+    for r in rows:
+        assert {"evaluation_s", "kernel_s", "floor_s", "spring_updates", "parts"} <= set(r)
+        assert 0 < r["floor_s"] < r["kernel_s"] < r["evaluation_s"]
+        assert r["spring_updates"] > 0
+        parts = r["parts"]
+        assert {"kernel", "shape error", "readout fit", "other"} <= set(parts)
+        assert parts["kernel"] == r["kernel_s"]
+        # the parts add up to the evaluation (rounded to 0.1 ms each)
+        assert abs(sum(parts.values()) - r["evaluation_s"]) < 1e-3
