@@ -25,9 +25,9 @@ vertex v at most as far from p as p's nearest vertex has ``|P − v| <= d0 + 2δ
 1e-9 of the coordinates' size, far above their rounding. The answer is exact (every vertex
 that could be as near is examined) and equals ``scipy.spatial.cKDTree(poly).query(points)[1]``
 except for vertices at exactly the same distance, where the lowest index wins (tested against
-the tree and against a brute-force search). On runs of the default experiment it is 2–3
-times faster than the search from scratch of lmorph 0.2 (bounding circles, no list), near the
-path and far from it.
+the tree and against a brute-force search). On runs of the default experiment it is 2–3.5
+times faster than a search from scratch for every point with bounding circles (the method
+before, 2026-12-19), near the path and far from it.
 """
 
 from __future__ import annotations
