@@ -93,8 +93,8 @@ class Experiment:
 
     def trajectory(self) -> Trajectory:
         """The target path; a CSV file is resolved against the experiment file's folder. Made
-        once per experiment (a Trajectory is immutable, and its dense samples, bounding circles
-        and size are then made once too)."""
+        once per experiment (a Trajectory is immutable, and its spline, polyline index and size
+        are then made once too)."""
         made: Trajectory | None = self.__dict__.get("_trajectory")
         if made is None:
             base = None if self.source.startswith("<") else Path(self.source).parent

@@ -316,6 +316,8 @@ def _recovery(
     scale: float,
     opt: MetricOptions,
 ) -> BlowMetrics:
+    from lmorph.control import passes
+
     out: dict[str, Any] = {
         "start": float(bw.start),
         "duration": float(bw.duration),
@@ -324,8 +326,6 @@ def _recovery(
         "band": None,
         "peak_error": None,
     }
-    from lmorph.control import passes
-
     # t is ascending: every row set below is a slice, found by bisection
     lo = max(bw.start - T, fade_time) if bw.start - fade_time >= 0.25 * T else bw.start - T
     i_lo, i_start = np.searchsorted(t, (lo, bw.start), side="left")

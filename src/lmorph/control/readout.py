@@ -88,8 +88,11 @@ def nrmse(y_true: ArrayLike, y_pred: ArrayLike) -> FloatArray:
     """Per-column RMSE normalised by the standard deviation of ``y_true``; (rows, k) → (k,)."""
     yt = np.asarray(y_true, dtype=np.float64)
     yp = np.asarray(y_pred, dtype=np.float64)
-    err = np.sqrt(np.mean((yp - yt) ** 2, axis=0))
-    sd = np.std(yt, axis=0)
+    return _normalised(np.sqrt(np.mean((yp - yt) ** 2, axis=0)), np.std(yt, axis=0))
+
+
+def _normalised(err: FloatArray, sd: FloatArray) -> FloatArray:
+    """err / sd per column; where sd = 0, inf for a nonzero error and 0 for none."""
     return np.where(sd > 0, err / np.where(sd > 0, sd, 1.0), np.where(err > 0, np.inf, 0.0))
 
 
@@ -105,9 +108,7 @@ def _fit_nrmse(
     from lmorph.control.passes import residual_sums
 
     sq, var = residual_sums(X @ w.T, b, np.ascontiguousarray(y))
-    err = np.sqrt(sq / len(y))
-    sd = np.sqrt(var / len(y))
-    return np.where(sd > 0, err / np.where(sd > 0, sd, 1.0), np.where(err > 0, np.inf, 0.0))
+    return _normalised(np.sqrt(sq / len(y)), np.sqrt(var / len(y)))
 
 
 #: Largest condition number of the (column-scaled) regressors for which :func:`least_squares`
