@@ -91,6 +91,31 @@ def test_statics_equilibrium_and_jacobian_are_the_closed_form(k3):
         x = xe
 
 
+def test_attachment_velocities_for_several_joint_rates_are_the_points_derivative():
+    # the Jacobian's columns at once (numpy.eye(2)), as the diagnostics take them: each row
+    # equals its own call bit for bit, and the central difference of the attachment points
+    from lmorph.arm import attachment_points, attachment_velocities
+
+    net, _ = chain()
+    i = net.indices(INPUT)
+    where = (net.arm, net.segment[i], net.at[i], net.offset[i])
+    rng = np.random.default_rng(3)
+    for _ in range(20):
+        q, rates = rng.uniform(-3, 3, size=2), rng.normal(size=(3, 2))
+        both = attachment_velocities(where[0], q, rates, *where[1:])
+        assert both.shape == (3, len(i), 2)
+        for k in range(3):
+            assert np.array_equal(both[k], attachment_velocities(where[0], q, rates[k], *where[1:]))
+        jac = attachment_velocities(where[0], q, np.eye(2), *where[1:])
+        for j in range(2):
+            h = 1e-6 * np.eye(2)[j]
+            fd = (
+                attachment_points(where[0], q + h, *where[1:])
+                - attachment_points(where[0], q - h, *where[1:])
+            ) / 2e-6
+            assert np.allclose(jac[j], fd, rtol=0, atol=1e-7)
+
+
 def test_control_diagnostics_of_the_chain():
     net, exp = chain(k3=(40.0, 5.0))
     res = run_control(net, exp.control, exp.physics, 3, trajectory=exp.trajectory())

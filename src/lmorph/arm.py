@@ -207,7 +207,8 @@ def attachment_velocities(
 ) -> FloatArray:
     """Velocities of points fixed to arm segments, shape (k, 2), for joint velocities ``omega``.
 
-    ``omega`` is (d theta1/dt, d theta2/dt), shape (2,), rad per time unit.
+    ``omega`` is (d theta1/dt, d theta2/dt), shape (2,), rad per time unit; or several, shape
+    (m, 2), for velocities (m, k, 2) (``numpy.eye(2)``: the Jacobian's two columns).
     """
     q = np.asarray(angles, dtype=np.float64)
     w = np.asarray(omega, dtype=np.float64)
@@ -217,14 +218,15 @@ def attachment_velocities(
     l1, l2 = geom.segments
     t1, t12 = q[0], q[0] + q[1]
     n1 = np.array([-np.sin(t1), np.cos(t1)])
-    elbow_vel = l1 * w[0] * n1
+    w1, w2 = w[..., 0, None], w[..., 1, None]  # (..., 1)
+    elbow_vel = l1 * w1 * n1  # (..., 2)
     phi = np.where(seg == 0, t1, t12)
-    rate = np.where(seg == 0, w[0], w[0] + w[1])
+    rate = np.where(seg == 0, w1, w1 + w2)  # (..., k)
     length = np.where(seg == 0, l1, l2)
     u = np.stack([np.cos(phi), np.sin(phi)], axis=-1)
     n = np.stack([-np.sin(phi), np.cos(phi)], axis=-1)
-    base_vel = np.where((seg == 1)[:, None], elbow_vel[None, :], 0.0)
-    return base_vel + rate[:, None] * ((at * length)[:, None] * n - off[:, None] * u)
+    base_vel = np.where((seg == 1)[:, None], elbow_vel[..., None, :], 0.0)
+    return base_vel + rate[..., None] * ((at * length)[:, None] * n - off[:, None] * u)
 
 
 def default_inputs() -> list[dict]:

@@ -40,7 +40,7 @@ import scipy.linalg as sla
 from numba import njit
 from numpy.typing import NDArray
 
-from lmorph.arm import attachment_points
+from lmorph.arm import attachment_points, attachment_velocities
 from lmorph.control.metrics import Jsonable
 from lmorph.network import FREE, INPUT, Network
 from lmorph.threads import one_blas_thread
@@ -111,27 +111,8 @@ class Statics:
         self.inp = network.indices(INPUT)
         self.fdof = np.sort(np.concatenate([2 * self.free, 2 * self.free + 1]))
         self.idof = np.sort(np.concatenate([2 * self.inp, 2 * self.inp + 1]))
-        # the inputs' places on the arm, for their rates (_input_rates)
-        seg = np.asarray(network.segment[self.inp], dtype=np.int64)
-        l1, l2 = self.arm.segments
-        self._lower = seg == 1
-        length = np.where(seg == 0, l1, l2)
-        self._along = np.asarray(network.at[self.inp], dtype=np.float64) * length
-        self._off = np.asarray(network.offset[self.inp], dtype=np.float64)
-        # the joint rate of each input's segment for θ1' = 1 and for θ2' = 1
-        self._rate = np.stack([np.ones(len(self.inp)), np.where(seg == 0, 0.0, 1.0)])
         self.gravity = np.zeros((n, 2))
         self.gravity[self.free] = network.masses[self.free, None] * np.asarray(gravity)
-        # flat indices of the 16 entries each spring adds to the (2n, 2n) stiffness matrix
-        da = 2 * self.a[:, None] + np.arange(2)[None, :]  # (s, 2) dofs of end a
-        db = 2 * self.b[:, None] + np.arange(2)[None, :]
-        size = 2 * n
-
-        def flat(r: NDArray, c: NDArray) -> NDArray:
-            return (r[:, :, None] * size + c[:, None, :]).reshape(len(self.a), 4)
-
-        self._idx = np.concatenate([flat(da, da), flat(db, db), flat(da, db), flat(db, da)], 1)
-        self._sign = np.array([1.0] * 8 + [-1.0] * 8)
 
     def input_positions(self, angles: FloatArray) -> FloatArray:
         """(inputs, 2): where the arm puts the input masses at ``angles`` (2,)."""
@@ -161,22 +142,19 @@ class Statics:
         load = self.gravity if extra is None else self.gravity + extra
         return self._net_force(self._state(x), load)
 
-    def _blocks(self, state: tuple) -> FloatArray:
-        """Per-spring entries (s, 16) of the tangent stiffness."""
-        length, u, delta, tension = state
-        kt = self.k1 + 3.0 * self.k3 * delta**2
-        geo = tension / length
-        uu = u[:, :, None] * u[:, None, :]
-        ks = kt[:, None, None] * uu + geo[:, None, None] * (np.eye(2)[None] - uu)  # (s, 2, 2)
-        return (ks.reshape(-1, 4)[:, None, :] * self._sign.reshape(4, 4)[None]).reshape(-1)
-
     def stiffness(self, x: FloatArray) -> FloatArray:
         """Tangent stiffness K = −∂f/∂x, (2n, 2n), at positions ``x``."""
-        size = 2 * self.n
-        vals = self._blocks(self._state(x))
-        k = np.bincount(self._idx.reshape(-1), weights=vals, minlength=size * size)
-        # numpy's stub types bincount as integer; with float weights it is float64
-        return cast(FloatArray, k.reshape(size, size))
+        k = np.empty((2 * self.n, 2 * self.n))
+        _stiffness(
+            np.ascontiguousarray(x, dtype=np.float64),
+            self.a,
+            self.b,
+            self.rest,
+            self.k1,
+            self.k3,
+            k,
+        )
+        return k
 
     @staticmethod
     def _solve(kff: FloatArray, rhs: FloatArray) -> FloatArray:
@@ -227,9 +205,12 @@ class Statics:
     ) -> FloatArray | tuple[FloatArray, FloatArray]:
         """∂L/∂θ (springs, 2) at the equilibrium ``x`` (n, 2) for pose ``angles`` (2,);
         with ``positions``, also ∂x/∂θ (2, n, 2)."""
+        net = self.net
         i = self.inp
         dx = np.zeros((2, self.n, 2))
-        dx[:, i] = self._input_rates(np.asarray(angles, dtype=np.float64))
+        dx[:, i] = attachment_velocities(  # for unit rates of θ1 and of θ2
+            self.arm, angles, np.eye(2), net.segment[i], net.at[i], net.offset[i]
+        )
         if self.free.size:
             din = dx[:, i].reshape(2, -1)  # (2, input dofs)
             sol = np.empty((2, self.fdof.size))
@@ -242,20 +223,6 @@ class Statics:
             dx[:, self.free] = sol.reshape(2, -1, 2)
         jac = _length_rates(x, self.a, self.b, dx)
         return (jac, dx) if positions else jac
-
-    def _input_rates(self, angles: FloatArray) -> FloatArray:
-        """∂x_in/∂θ (2, inputs, 2): the input masses' velocities for unit joint rates (both
-        :func:`lmorph.arm.attachment_velocities` calls in one)."""
-        i = self.inp
-        l1 = self.arm.segments[0]
-        t1, t12 = angles[0], angles[0] + angles[1]
-        phi = np.where(self._lower, t12, t1)
-        u = np.stack([np.cos(phi), np.sin(phi)], axis=-1)
-        n = np.stack([-np.sin(phi), np.cos(phi)], axis=-1)
-        elbow = np.array([-np.sin(t1), np.cos(t1)]) * l1  # the elbow's velocity for θ1' = 1
-        base = np.zeros((2, len(i), 2))
-        base[0, self._lower] = elbow
-        return base + self._rate[:, :, None] * (self._along[:, None] * n - self._off[:, None] * u)
 
 
 def control_diagnostics(
