@@ -98,7 +98,7 @@ def test_csv_problems_are_named(tmp_path, content, needle):
 
 
 def test_missing_csv_is_named(tmp_path):
-    with pytest.raises(TrajectoryError, match="no such trajectory file"):
+    with pytest.raises(TrajectoryError, match=r"trajectory.file: .*: no such file"):
         make_trajectory(TrajectorySection(kind="csv", file=str(tmp_path / "nope.csv")))
 
 
@@ -117,3 +117,28 @@ def test_a_run_directory_config_reruns_to_the_same_metrics(tmp_path):
     assert main(["run", str(first / "config.toml"), "-o", str(second), "--no-animation"]) == 0
     assert (first / "metrics.json").read_bytes() == (second / "metrics.json").read_bytes()
     assert (first / "config.toml").read_text() == (second / "config.toml").read_text()
+
+
+def test_the_one_bounded_reader_names_path_and_key(tmp_path, monkeypatch):
+    # lmorph.fileio.read_text serves the TOML, CSV and network readers: each failure is the
+    # caller's error class, one line, naming the path (after the key when one is given)
+    from lmorph import limits
+    from lmorph.errors import ConfigError
+    from lmorph.fileio import read_text
+
+    good = tmp_path / "a.txt"
+    good.write_text("1,2\n", encoding="utf-8")
+    assert read_text(good, "CSV file", TrajectoryError) == "1,2\n"
+    bad = tmp_path / "b.txt"
+    bad.write_bytes(b"\xff\xfe1")
+    cases = [
+        (tmp_path / "nope.csv", "nope.csv: no such file"),
+        (tmp_path, "is a folder, not a CSV file"),
+        (bad, "b.txt: not UTF-8 text"),
+    ]
+    for path, message in cases:
+        with pytest.raises(TrajectoryError, match=r"^trajectory\.file: .*" + message):
+            read_text(path, "CSV file", TrajectoryError, key="trajectory.file")
+    monkeypatch.setattr(limits, "MAX_TEXT_FILE_BYTES", 3)
+    with pytest.raises(ConfigError, match=r"a\.txt: 4 bytes, more than lmorph\.limits\."):
+        read_text(good, "TOML file", ConfigError)

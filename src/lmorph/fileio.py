@@ -1,4 +1,8 @@
-"""Output files: the one atomic writer and the folder lock of every command that writes.
+"""Files: the one bounded reader of a user's text file, the one atomic writer and the folder
+lock of every command that writes.
+
+- :func:`read_text`: a user's text file (TOML, CSV, network JSON) read whole, bounded by a
+  documented limit, every failure one error naming the path (and the key that named it).
 
 - :func:`atomic_path`: a temporary path in the destination's folder (hidden, same suffix, so a
   writer that reads the format from the name still works); it is renamed onto the destination
@@ -24,7 +28,51 @@ from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
-from lmorph.errors import OutputError
+from lmorph.errors import LmorphError, OutputError
+
+
+def read_text(
+    path: str | Path,
+    what: str,
+    error: type[LmorphError],
+    *,
+    limit: str = "MAX_TEXT_FILE_BYTES",
+    key: str | None = None,
+) -> str:
+    """The whole text (UTF-8) of a user's file of at most ``lmorph.limits.<limit>`` bytes.
+
+    Args:
+        what: the kind of file, for the messages ("TOML file", "network file", "CSV file").
+        error: the error class to raise (the caller's: ConfigError, GrowthError, ...).
+        key: the key that named the file ("trajectory.file"), put before the path.
+
+    Raises:
+        error: one line naming the path: no such file, a folder, over the limit, unreadable,
+            not UTF-8 text.
+    """
+    from lmorph import limits
+
+    p = Path(path)
+    head = f"{key}: {p}" if key else str(p)
+    cap = int(getattr(limits, limit))
+    try:
+        if p.is_dir():
+            raise error(f"{head}: is a folder, not a {what}")
+        size = p.stat().st_size
+        if size > cap:
+            raise error(
+                f"{head}: {size:,} bytes, more than lmorph.limits.{limit} = {cap:,} "
+                f"(is it a {what}?)"
+            )
+        data = p.read_bytes()
+    except FileNotFoundError:
+        raise error(f"{head}: no such file") from None
+    except OSError as exc:
+        raise error(f"{head}: cannot read: {exc.strerror}") from None
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise error(f"{head}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
 
 
 def output_path(path: str | Path, what: str = "output") -> Path:

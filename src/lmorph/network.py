@@ -33,7 +33,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from lmorph.arm import ArmGeometry, attachment_points
 from lmorph.errors import GrowthError, LmorphError
-from lmorph.limits import MAX_MASSES, MAX_NETWORK_FILE_BYTES, MAX_SPRINGS, check_count
+from lmorph.limits import MAX_MASSES, MAX_SPRINGS, check_count
 from lmorph.validation import format_validation_error
 
 FREE, INPUT, ANCHOR = 0, 1, 2
@@ -387,29 +387,10 @@ class Network:
     @classmethod
     def load(cls, path: str | Path) -> Network:
         """Read and validate a network JSON file; errors name the file and the key."""
+        from lmorph.fileio import read_text
+
         p = Path(path)
-        try:
-            size = p.stat().st_size
-        except FileNotFoundError:
-            raise GrowthError(f"{p}: no such file") from None
-        except OSError as exc:
-            raise GrowthError(f"{p}: cannot read: {exc.strerror}") from None
-        if p.is_dir():
-            raise GrowthError(f"{p}: is a folder, not a network file")
-        try:
-            check_count(
-                size, MAX_NETWORK_FILE_BYTES, f"{p}: file size in bytes", "MAX_NETWORK_FILE_BYTES"
-            )
-        except LmorphError as exc:
-            raise GrowthError(str(exc)) from None
-        try:
-            text = p.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise GrowthError(f"{p}: no such file") from None
-        except UnicodeDecodeError as exc:
-            raise GrowthError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
-        except OSError as exc:
-            raise GrowthError(f"{p}: cannot read: {exc.strerror}") from None
+        text = read_text(p, "network file", GrowthError, limit="MAX_NETWORK_FILE_BYTES")
         try:
             data = json.loads(text)
         except RecursionError:

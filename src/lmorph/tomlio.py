@@ -11,29 +11,14 @@ from lmorph.errors import ConfigError
 
 def load_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML file into a dict; a missing or malformed file raises :class:`ConfigError`."""
-    from lmorph.limits import MAX_TEXT_FILE_BYTES
+    from lmorph.fileio import read_text
 
     p = Path(path)
     if str(path).strip() == "":
         raise ConfigError("the file name is empty")
+    text = read_text(p, "TOML file", ConfigError)
     try:
-        if p.is_dir():
-            raise ConfigError(f"{p}: is a folder, not a TOML file")
-        size = p.stat().st_size
-        if size > MAX_TEXT_FILE_BYTES:
-            raise ConfigError(
-                f"{p}: {size:,} bytes, more than lmorph.limits.MAX_TEXT_FILE_BYTES = "
-                f"{MAX_TEXT_FILE_BYTES:,} (is it a TOML file?)"
-            )
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise ConfigError(f"{p}: no such file") from None
-    except OSError as exc:
-        raise ConfigError(f"{p}: cannot read: {exc.strerror}") from None
-    try:
-        return tomllib.loads(data.decode("utf-8"))
-    except UnicodeDecodeError as exc:
-        raise ConfigError(f"{p}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+        return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ConfigError(f"{p}: invalid TOML: {exc}") from None
     except RecursionError:

@@ -251,27 +251,10 @@ def make_trajectory(
 def _csv_path(path: Path, resample: str, m: int) -> FloatArray:
     from scipy.interpolate import CubicSpline
 
-    from lmorph.limits import MAX_CSV_ROWS, MAX_TEXT_FILE_BYTES
+    from lmorph.fileio import read_text
+    from lmorph.limits import MAX_CSV_ROWS
 
-    what = "trajectory file (trajectory.file)"
-    try:
-        if path.is_dir():
-            raise TrajectoryError(f"{path}: the {what} is a folder")
-        size = path.stat().st_size
-        if size > MAX_TEXT_FILE_BYTES:
-            raise TrajectoryError(
-                f"{path}: the {what} has {size:,} bytes, more than "
-                f"lmorph.limits.MAX_TEXT_FILE_BYTES = {MAX_TEXT_FILE_BYTES:,}"
-            )
-        text = path.read_text(encoding="utf-8")
-    except FileNotFoundError:
-        raise TrajectoryError(f"{path}: no such {what}") from None
-    except UnicodeDecodeError as exc:
-        raise TrajectoryError(
-            f"{path}: the {what} is not UTF-8 text ({exc.reason} at byte {exc.start})"
-        ) from None
-    except OSError as exc:
-        raise TrajectoryError(f"{path}: cannot read the {what}: {exc.strerror}") from None
+    text = read_text(path, "CSV file", TrajectoryError, key="trajectory.file")
     try:
         rows = [
             [v.strip() for v in r]
