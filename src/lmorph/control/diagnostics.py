@@ -33,10 +33,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, TypedDict, cast
+from typing import TYPE_CHECKING, TypedDict
 
 import numpy as np
-import scipy.linalg as sla
 from numba import njit
 from numpy.typing import NDArray
 
@@ -156,17 +155,6 @@ class Statics:
         )
         return k
 
-    @staticmethod
-    def _solve(kff: FloatArray, rhs: FloatArray) -> FloatArray:
-        """K_ff⁻¹·rhs at a stable equilibrium (least squares where K_ff is singular: a free
-        mass that can swing without stretching a spring)."""
-        scale = float(np.max(np.abs(np.diag(kff)))) or 1.0
-        try:
-            c = np.linalg.cholesky(kff + 1e-12 * scale * np.eye(kff.shape[0]))
-        except np.linalg.LinAlgError:
-            return cast(FloatArray, np.linalg.lstsq(kff, rhs, rcond=None)[0])
-        return sla.cho_solve((c, True), rhs, check_finite=False)
-
     def equilibrium(
         self,
         angles: FloatArray,
@@ -216,10 +204,10 @@ class Statics:
             sol = np.empty((2, self.fdof.size))
             if not _free_response(
                 x, self.a, self.b, self.rest, self.k1, self.k3, self.fdof, self.idof, din, sol
-            ):  # K_ff not positive definite: least squares (a mass that swings freely)
+            ):  # K_ff singular (a free mass that swings without stretching): least squares
                 k = self.stiffness(x)
                 rhs = -k[np.ix_(self.fdof, self.idof)] @ din.T
-                sol = self._solve(k[np.ix_(self.fdof, self.fdof)], rhs).T
+                sol = np.linalg.lstsq(k[np.ix_(self.fdof, self.fdof)], rhs, rcond=None)[0].T
             dx[:, self.free] = sol.reshape(2, -1, 2)
         jac = _length_rates(x, self.a, self.b, dx)
         return (jac, dx) if positions else jac
@@ -433,8 +421,8 @@ def _free_response(  # pragma: no cover - compiled
 ) -> bool:
     """``∂x_free/∂θ = −K_ff⁻¹·K_fi·∂x_in/∂θ`` into out (2, free dofs), din (2, input dofs)
     the inputs' rates, K the tangent stiffness at x (n, 2), K_ff shifted by 1e-12 of its
-    largest diagonal entry (as :meth:`Statics._solve`); False when that is not positive
-    definite."""
+    largest diagonal entry; False when that is not positive definite (the caller then takes
+    the least-squares solution)."""
     n = x.shape[0]
     m = fdof.shape[0]
     K = np.empty((2 * n, 2 * n))
