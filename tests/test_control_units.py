@@ -229,6 +229,19 @@ def test_fit_recovers_linear_weights():
     assert not fit.weights.flags.writeable
 
 
+def test_fit_errors_equal_the_residuals_of_the_weights():
+    """The fit's NRMSE comes from the refinement pass's sums (Σe² − 2δᵀXᵀe + δᵀXᵀXδ); it must
+    equal the NRMSE of the returned weights computed directly, with and without noise, bias
+    and ridge (which take the direct pass)."""
+    L, v, _ = _synthetic()
+    for kw in ({}, {"bias": True}, {"noise": 0.2, "rng": np.random.default_rng(4)}, {"ridge": 3.0}):
+        fit = fit_readout(L, v, washout=300, **kw)
+        pred = L[300:] @ fit.weights.T + fit.bias
+        np.testing.assert_allclose(fit.nrmse_clean, nrmse(v[300:], pred), rtol=1e-9)
+        if "noise" not in kw:
+            np.testing.assert_array_equal(fit.nrmse, fit.nrmse_clean)
+
+
 def test_washout_drops_rows():
     L, v, _ = _synthetic()
     Lb = L.copy()

@@ -15,24 +15,88 @@ import numpy as np
 from numba import njit
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _dot(x: np.ndarray, r: int, w: np.ndarray, j: int) -> float:
+    """``Σ_i x[r, i]·w[j, i]`` in four interleaved partial sums (a fixed order: four
+    independent chains instead of one, about four times faster for 43 terms)."""
+    c = x.shape[1]
+    s0 = 0.0
+    s1 = 0.0
+    s2 = 0.0
+    s3 = 0.0
+    i = 0
+    while i + 4 <= c:
+        s0 += x[r, i] * w[j, i]
+        s1 += x[r, i + 1] * w[j, i + 1]
+        s2 += x[r, i + 2] * w[j, i + 2]
+        s3 += x[r, i + 3] * w[j, i + 3]
+        i += 4
+    while i < c:
+        s0 += x[r, i] * w[j, i]
+        i += 1
+    return (s0 + s1) + (s2 + s3)
+
+
 @njit(cache=True, error_model="numpy")
-def residual_sums(p: np.ndarray, b: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """(Σ_rows (p + b − y)², Σ_rows (y − mean y)²), each (k,), of p and y (rows, k), b (k,)."""
-    k = p.shape[1]
+def xt_y(x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``xᵀ·y`` (c, k) of x (rows, c) and y (rows, k), both C-contiguous, in one pass over the
+    rows (each element summed in row order)."""
+    c = x.shape[1]
+    k = y.shape[1]
+    out = np.zeros((k, c))
+    for r in range(x.shape[0]):
+        for j in range(k):
+            yj = y[r, j]
+            for i in range(c):
+                out[j, i] += x[r, i] * yj
+    return out.T.copy()
+
+
+@njit(cache=True, error_model="numpy")
+def xt_residual(x: np.ndarray, wt: np.ndarray, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(xᵀ·e (c, k), Σ_rows e² (k,))`` of the residual ``e = y − x·wtᵀ``, in one pass:
+    x (rows, c), wt (k, c), y (rows, k), all C-contiguous."""
+    c = x.shape[1]
+    k = y.shape[1]
+    out = np.zeros((k, c))
     sq = np.zeros(k)
+    for r in range(x.shape[0]):
+        for j in range(k):
+            e = y[r, j] - _dot(x, r, wt, j)
+            sq[j] += e * e
+            for i in range(c):
+                out[j, i] += x[r, i] * e
+    return out.T.copy(), sq
+
+
+@njit(cache=True, error_model="numpy")
+def residual_sums(x: np.ndarray, wt: np.ndarray, b: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """``Σ_rows (x·wtᵀ + b − y)²`` (k,) of x (rows, c), wt (k, c), b (k,), y (rows, k), in one
+    pass (all C-contiguous)."""
+    k = y.shape[1]
+    sq = np.zeros(k)
+    for r in range(x.shape[0]):
+        for j in range(k):
+            e = _dot(x, r, wt, j) + b[j] - y[r, j]
+            sq[j] += e * e
+    return sq
+
+
+@njit(cache=True, error_model="numpy")
+def centred_sums(y: np.ndarray) -> np.ndarray:
+    """``Σ_rows (y − mean y)²`` (k,) of y (rows, k), the mean taken first (two passes)."""
+    k = y.shape[1]
     mean = np.zeros(k)
     var = np.zeros(k)
-    for r in range(p.shape[0]):
-        for c in range(k):
-            e = p[r, c] + b[c] - y[r, c]
-            sq[c] += e * e
-            mean[c] += y[r, c]
-    mean /= max(p.shape[0], 1)
-    for r in range(p.shape[0]):
-        for c in range(k):
-            d = y[r, c] - mean[c]
-            var[c] += d * d
-    return sq, var
+    for r in range(y.shape[0]):
+        for j in range(k):
+            mean[j] += y[r, j]
+    mean /= max(y.shape[0], 1)
+    for r in range(y.shape[0]):
+        for j in range(k):
+            d = y[r, j] - mean[j]
+            var[j] += d * d
+    return var
 
 
 @njit(cache=True, error_model="numpy")

@@ -96,36 +96,49 @@ def _normalised(err: FloatArray, sd: FloatArray) -> FloatArray:
     return np.where(sd > 0, err / np.where(sd > 0, sd, 1.0), np.where(err > 0, np.inf, 0.0))
 
 
-def _fit_nrmse(
-    X: NDArray[np.float64],
-    w: NDArray[np.float64],
-    b: NDArray[np.float64],
-    y: NDArray[np.float64],
-) -> FloatArray:
-    """:func:`nrmse` of ``y`` against the readout's output ``X·wᵀ + b`` (X (rows, s), w (k, s),
-    b (k,), y (rows, k)): the product by BLAS, the sums in one compiled pass (NumPy's
-    reductions along the rows of a (rows, 2) array cost more than the product)."""
-    from lmorph.control.passes import residual_sums
-
-    sq, var = residual_sums(X @ w.T, b, np.ascontiguousarray(y))
-    return _normalised(np.sqrt(sq / len(y)), np.sqrt(var / len(y)))
-
-
 #: Largest condition number of the (column-scaled) regressors for which :func:`least_squares`
 #: solves the normal equations; above it, the SVD solution of ``numpy.linalg.lstsq``.
 NORMAL_COND_MAX = 1e7
 
 
-def _xt(X: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``X.T @ v`` for v (rows,) or (rows, k), one BLAS matrix-vector product per column:
-    for a tall X and k = 2, five times faster than the matrix-matrix product."""
-    if v.ndim == 1:
-        return np.asarray(X.T @ v)
-    return np.column_stack([X.T @ np.ascontiguousarray(v[:, k]) for k in range(v.shape[1])])
+def _solve(
+    X: NDArray[np.float64], y: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+    """:func:`least_squares` of X (rows, cols) and y (rows, k), both C-contiguous: (the
+    solution (cols, k), ``Σ_rows (X·w − y)²`` (k,) where the normal equations gave it, else
+    None).
+
+    The normal equations read X three times: its Gram matrix (BLAS), then ``Xᵀy`` and the
+    refinement's ``Xᵀ(y − X·w)`` (each one compiled pass, :mod:`lmorph.control.passes`); the
+    refined residual's squares follow from the pass's: ``Σ(e − X·δ)² = Σe² − 2·δᵀXᵀe +
+    δᵀ·XᵀX·δ`` for the refinement step δ.
+    """
+    import scipy.linalg as sl
+
+    from lmorph.control.passes import xt_residual, xt_y
+
+    if X.shape[0] >= X.shape[1]:
+        gram = X.T @ X
+        scale = np.sqrt(np.diag(gram))  # the column norms
+        if np.all(scale > 0):
+            scaled = gram / np.outer(scale, scale)  # the Gram matrix of the column-scaled X
+            ev = np.linalg.eigvalsh(scaled)
+            if ev[0] > 0 and ev[-1] / ev[0] <= NORMAL_COND_MAX**2:
+                factor = sl.cho_factor(scaled)
+                s = scale[:, None]
+                w = sl.cho_solve(factor, xt_y(X, y) / s) / s
+                xe, sq = xt_residual(X, np.ascontiguousarray(w.T), y)
+                step = sl.cho_solve(factor, xe / s) / s
+                w += step
+                sq = sq - 2.0 * np.sum(step * xe, axis=0) + np.sum(step * (gram @ step), axis=0)
+                return w, np.maximum(sq, 0.0)
+    sol, *_ = np.linalg.lstsq(X, y, rcond=None)
+    return np.asarray(sol), None
 
 
-def least_squares(X: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``argmin |X·w − y|``, (cols, k), as ``numpy.linalg.lstsq(X, y, rcond=None)`` gives it.
+def least_squares(X: ArrayLike, y: ArrayLike) -> NDArray[np.float64]:
+    """``argmin |X·w − y|``, (cols,) or (cols, k) as y is (rows,) or (rows, k), as
+    ``numpy.linalg.lstsq(X, y, rcond=None)`` gives it.
 
     For a well-conditioned X (condition number of the column-scaled X at most
     :data:`NORMAL_COND_MAX`) the normal equations of the column-scaled X with one step of
@@ -133,22 +146,10 @@ def least_squares(X: NDArray[np.float64], y: NDArray[np.float64]) -> NDArray[np.
     the SVD solution to about 1e-12 relative (tests/test_control_units.py); otherwise (nearly
     dependent lengths) the SVD solution itself, whose cutoff then decides the weights.
     """
-    import scipy.linalg as sl
-
-    if X.shape[0] >= X.shape[1]:
-        gram = X.T @ X
-        scale = np.sqrt(np.diag(gram))  # the column norms
-        if np.all(scale > 0):
-            gram = gram / np.outer(scale, scale)  # the Gram matrix of the column-scaled X
-            ev = np.linalg.eigvalsh(gram)
-            if ev[0] > 0 and ev[-1] / ev[0] <= NORMAL_COND_MAX**2:
-                factor = sl.cho_factor(gram)
-                s = scale.reshape((-1,) + (1,) * (y.ndim - 1))
-                w = sl.cho_solve(factor, _xt(X, y) / s) / s
-                w += sl.cho_solve(factor, _xt(X, y - X @ w) / s) / s
-                return w
-    sol, *_ = np.linalg.lstsq(X, y, rcond=None)
-    return np.asarray(sol)
+    Xc = np.ascontiguousarray(X, dtype=np.float64)
+    yc = np.ascontiguousarray(y, dtype=np.float64)
+    w, _ = _solve(Xc, yc.reshape(len(yc), -1))
+    return w.reshape((Xc.shape[1], *yc.shape[1:]))
 
 
 def fit_readout(
@@ -181,8 +182,8 @@ def fit_readout(
         raise SimulationError(
             "the network has no springs: a readout of spring lengths needs at least one"
         )
-    L = L[washout:]
-    y = y[washout:]
+    L = np.ascontiguousarray(L[washout:])
+    y = np.ascontiguousarray(y[washout:])
     cols = springs + int(bias)
     if L.shape[0] < cols:
         raise SimulationError(
@@ -194,7 +195,7 @@ def fit_readout(
     if noise > 0:
         if rng is None:
             raise ValueError("noise > 0 needs an rng")
-        Ln = L + rng.normal(0.0, noise, size=L.shape)
+        Ln = np.ascontiguousarray(L + rng.normal(0.0, noise, size=L.shape))
     else:
         Ln = L
     # one BLAS thread: a multi-threaded BLAS sums in an order that depends on the thread count,
@@ -212,18 +213,27 @@ def fit_readout(
             A = Xc.T @ Xc + ridge * np.eye(springs)
             w = np.linalg.solve(A, Xc.T @ yc).T
             b = (my - w @ mx) if bias else np.zeros(y.shape[1])
+            sq = None
         else:
-            sol = least_squares(X, y)
+            sol, sq = _solve(X, y)
             w = sol[:springs].T
             b = sol[springs] if bias else np.zeros(y.shape[1])
+    from lmorph.control.passes import centred_sums, residual_sums
+
     w = np.ascontiguousarray(w)
     b = np.asarray(b, dtype=np.float64)
-    err = _fit_nrmse(Ln, w, b, y)
+    rows = len(y)
+    sd = np.sqrt(centred_sums(y) / rows)
+    if sq is None:
+        sq = residual_sums(Ln, w, b, y)
+    err = _normalised(np.sqrt(sq / rows), sd)
     out = Fit(
         weights=w,
         bias=b,
         nrmse=err,
-        nrmse_clean=err.copy() if Ln is L else _fit_nrmse(L, w, b, y),
+        nrmse_clean=(
+            err.copy() if Ln is L else _normalised(np.sqrt(residual_sums(L, w, b, y) / rows), sd)
+        ),
         rows=int(L.shape[0]),
     )
     for a in (out.weights, out.bias, out.nrmse, out.nrmse_clean):
