@@ -116,6 +116,31 @@ def test_attachment_velocities_for_several_joint_rates_are_the_points_derivative
             assert np.allclose(jac[j], fd, rtol=0, atol=1e-7)
 
 
+def test_attachment_points_and_velocities_of_several_poses_are_each_poses_own():
+    # the diagnostics take every pose's inputs at once: each pose's rows must equal its own
+    # call bit for bit, for one joint rate and for several, and for any leading shape
+    from lmorph.arm import attachment_points, attachment_velocities
+
+    net, _ = chain()
+    i = net.indices(INPUT)
+    arm, where = net.arm, (net.segment[i], net.at[i], net.offset[i])
+    rng = np.random.default_rng(4)
+    poses = rng.uniform(-3, 3, size=(12, 2))
+    rates = rng.normal(size=(3, 2))
+    pts = attachment_points(arm, poses, *where)
+    vel = attachment_velocities(arm, poses, rates, *where)
+    one = attachment_velocities(arm, poses, rates[0], *where)
+    assert pts.shape == (12, len(i), 2) and vel.shape == (12, 3, len(i), 2)
+    assert one.shape == (12, len(i), 2)
+    for p, q in enumerate(poses):
+        assert np.array_equal(pts[p], attachment_points(arm, q, *where))
+        assert np.array_equal(vel[p], attachment_velocities(arm, q, rates, *where))
+        assert np.array_equal(one[p], attachment_velocities(arm, q, rates[0], *where))
+    grid = poses.reshape(3, 4, 2)
+    assert np.array_equal(attachment_points(arm, grid, *where).reshape(pts.shape), pts)
+    assert np.array_equal(attachment_velocities(arm, grid, rates, *where).reshape(vel.shape), vel)
+
+
 def test_control_diagnostics_of_the_chain():
     net, exp = chain(k3=(40.0, 5.0))
     res = run_control(net, exp.control, exp.physics, 3, trajectory=exp.trajectory())

@@ -176,22 +176,22 @@ def attachment_points(
     """World positions of points fixed to arm segments.
 
     Args:
-        angles: joint angles, shape (2,), radians.
+        angles: joint angles, shape (2,), or (..., 2) for several poses, radians.
         segment: segment index per point (0 upper arm, 1 lower arm), shape (k,).
         at: fraction along the segment, shape (k,).
         offset: perpendicular offset (positive to the segment's left), shape (k,), length units.
 
     Returns:
-        positions, shape (k, 2).
+        positions, shape (k, 2), or (..., k, 2) (each pose's the same as alone, bit for bit).
     """
     q = np.asarray(angles, dtype=np.float64)
     seg = np.asarray(segment, dtype=np.int64)
     at = np.asarray(at, dtype=np.float64)
     off = np.asarray(offset, dtype=np.float64)
-    joints = joint_positions(geom, q)
-    phi = np.where(seg == 0, q[0], q[0] + q[1])
+    joints = joint_positions(geom, q)  # (..., 3, 2)
+    phi = np.where(seg == 0, q[..., 0, None], q[..., 0, None] + q[..., 1, None])
     length = np.where(seg == 0, geom.segments[0], geom.segments[1])
-    base = joints[seg]
+    base = joints[..., seg, :]
     u = np.stack([np.cos(phi), np.sin(phi)], axis=-1)
     n = np.stack([-np.sin(phi), np.cos(phi)], axis=-1)
     return base + (at * length)[:, None] * u + off[:, None] * n
@@ -209,6 +209,8 @@ def attachment_velocities(
 
     ``omega`` is (d theta1/dt, d theta2/dt), shape (2,), rad per time unit; or several, shape
     (m, 2), for velocities (m, k, 2) (``numpy.eye(2)``: the Jacobian's two columns).
+    ``angles`` (2,), or (..., 2) for several poses: velocities (..., k, 2) or (..., m, k, 2),
+    each pose's the same as alone, bit for bit.
     """
     q = np.asarray(angles, dtype=np.float64)
     w = np.asarray(omega, dtype=np.float64)
@@ -216,15 +218,18 @@ def attachment_velocities(
     at = np.asarray(at, dtype=np.float64)
     off = np.asarray(offset, dtype=np.float64)
     l1, l2 = geom.segments
-    t1, t12 = q[0], q[0] + q[1]
-    n1 = np.array([-np.sin(t1), np.cos(t1)])
+    poses = q.shape[:-1]
+    rates = (1,) * (w.ndim - 1)  # a broadcast axis for the rates when there are several
+    t1, t12 = q[..., 0], q[..., 0] + q[..., 1]
+    n1 = np.stack([-np.sin(t1), np.cos(t1)], axis=-1).reshape((*poses, *rates, 2))
     w1, w2 = w[..., 0, None], w[..., 1, None]  # (..., 1)
-    elbow_vel = l1 * w1 * n1  # (..., 2)
-    phi = np.where(seg == 0, t1, t12)
-    rate = np.where(seg == 0, w1, w1 + w2)  # (..., k)
+    elbow_vel = l1 * w1 * n1  # (poses..., rates..., 2)
+    phi = np.where(seg == 0, t1[..., None], t12[..., None])  # (poses..., k)
+    rate = np.where(seg == 0, w1, w1 + w2)  # (rates..., k)
     length = np.where(seg == 0, l1, l2)
-    u = np.stack([np.cos(phi), np.sin(phi)], axis=-1)
-    n = np.stack([-np.sin(phi), np.cos(phi)], axis=-1)
+    k = seg.shape[0]
+    u = np.stack([np.cos(phi), np.sin(phi)], axis=-1).reshape((*poses, *rates, k, 2))
+    n = np.stack([-np.sin(phi), np.cos(phi)], axis=-1).reshape((*poses, *rates, k, 2))
     base_vel = np.where((seg == 1)[:, None], elbow_vel[..., None, :], 0.0)
     return base_vel + rate[..., None] * ((at * length)[:, None] * n - off[:, None] * u)
 

@@ -114,10 +114,20 @@ class Statics:
         self.gravity[self.free] = network.masses[self.free, None] * np.asarray(gravity)
 
     def input_positions(self, angles: FloatArray) -> FloatArray:
-        """(inputs, 2): where the arm puts the input masses at ``angles`` (2,)."""
+        """(inputs, 2): where the arm puts the input masses at ``angles`` (2,); (..., inputs,
+        2) for poses (..., 2)."""
         net = self.net
         i = self.inp
         return attachment_points(self.arm, angles, net.segment[i], net.at[i], net.offset[i])
+
+    def input_rates(self, angles: FloatArray) -> FloatArray:
+        """(2, inputs, 2): the input masses' velocities at ``angles`` (2,) for unit rates of θ1
+        and of θ2; (..., 2, inputs, 2) for poses (..., 2)."""
+        net = self.net
+        i = self.inp
+        return attachment_velocities(
+            self.arm, angles, np.eye(2), net.segment[i], net.at[i], net.offset[i]
+        )
 
     def _state(self, x: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
         d = x[self.b] - x[self.a]
@@ -163,13 +173,17 @@ class Statics:
         *,
         max_iter: int = 60,
         tol: float = 1e-9,
+        inputs: FloatArray | None = None,
     ) -> FloatArray | None:
         """Positions (n, 2) in stable equilibrium at ``angles`` (2,): a minimum of the
         potential energy, by Newton's method with a shifted Hessian and an energy line search
-        from ``x0`` (n, 2, the input masses moved to the pose). None when it does not converge
+        from ``x0`` (n, 2, the input masses moved to the pose: ``inputs``, (inputs, 2), when
+        the caller has :meth:`input_positions` already). None when it does not converge
         (largest net force on a free mass above ``tol``·(1 + largest load))."""
         x = np.array(x0, dtype=np.float64, copy=True)
-        x[self.inp] = self.input_positions(np.asarray(angles, dtype=np.float64))
+        x[self.inp] = (
+            self.input_positions(np.asarray(angles, dtype=np.float64)) if inputs is None else inputs
+        )
         if self.free.size == 0:
             return x
         load = self.gravity if extra is None else self.gravity + extra
@@ -189,16 +203,19 @@ class Statics:
         return x if code == 0 else None
 
     def jacobian(
-        self, x: FloatArray, angles: FloatArray, *, positions: bool = False
+        self,
+        x: FloatArray,
+        angles: FloatArray,
+        *,
+        positions: bool = False,
+        rates: FloatArray | None = None,
     ) -> FloatArray | tuple[FloatArray, FloatArray]:
         """∂L/∂θ (springs, 2) at the equilibrium ``x`` (n, 2) for pose ``angles`` (2,);
-        with ``positions``, also ∂x/∂θ (2, n, 2)."""
-        net = self.net
+        with ``positions``, also ∂x/∂θ (2, n, 2). ``rates``: :meth:`input_rates` at the pose
+        when the caller has it already."""
         i = self.inp
         dx = np.zeros((2, self.n, 2))
-        dx[:, i] = attachment_velocities(  # for unit rates of θ1 and of θ2
-            self.arm, angles, np.eye(2), net.segment[i], net.at[i], net.offset[i]
-        )
+        dx[:, i] = self.input_rates(angles) if rates is None else rates
         if self.free.size:
             din = dx[:, i].reshape(2, -1)  # (2, input dofs)
             sol = np.empty((2, self.fdof.size))
@@ -268,19 +285,22 @@ def _diagnose(
     sens, divs = [], []
     eq: dict[int, tuple[FloatArray, FloatArray]] = {}  # pose index -> (equilibrium, ∂x/∂θ)
     q_prev, dxdq = None, None
-    for k in idx:
+    # the inputs' positions and rates at every pose at once (each pose's as alone, bit for bit)
+    at_pose = statics.input_positions(angles[idx])
+    rates_at_pose = statics.input_rates(angles[idx])
+    for p, k in enumerate(idx):
         q = angles[k]
         guess = x
         if dxdq is not None:  # tangent predictor: x(q) ≈ x(q_prev) + ∂x/∂θ·(q − q_prev)
             guess = x + np.einsum("jnk,j->nk", dxdq, q - q_prev)
-        xe = statics.equilibrium(q, guess)
+        xe = statics.equilibrium(q, guess, inputs=at_pose[p])
         if xe is None and dxdq is not None:
-            xe = statics.equilibrium(q, x)
+            xe = statics.equilibrium(q, x, inputs=at_pose[p])
         if xe is None:
             dxdq = None
             continue
         x, q_prev = xe, q
-        J, dxdq = statics.jacobian(xe, q, positions=True)
+        J, dxdq = statics.jacobian(xe, q, positions=True, rates=rates_at_pose[p])
         eq[int(k)] = (xe, dxdq)
         sens.append(np.linalg.norm(J, axis=0))
         divs.append(float(np.trace(W @ J)))
