@@ -166,13 +166,23 @@ class Builder:
         return None
 
     def _angle_ok(self, i: int, pi: NDArray, other: NDArray) -> bool:
+        """Whether a spring from mass ``i`` at ``pi`` towards ``other`` keeps at least
+        min_angle_deg to each of i's springs (a zero-length one never does). Scalar Python: a
+        mass has a handful of springs, too few for NumPy's per-call cost to pay."""
         nb = self.adj[i] if i < self.n else []
         if self.cos_min is None or not nb:
             return True
-        u = other - pi
-        w = self.pos[nb] - pi
-        cos = (w @ u) / (np.hypot(w[:, 0], w[:, 1]) * math.hypot(u[0], u[1]))
-        return bool(np.all(cos <= self.cos_min + 1e-12))
+        x, y = float(pi[0]), float(pi[1])
+        ux, uy = float(other[0]) - x, float(other[1]) - y
+        nu = math.hypot(ux, uy)
+        limit = self.cos_min + 1e-12
+        pos = self.pos
+        for j in nb:
+            wx, wy = float(pos[j, 0]) - x, float(pos[j, 1]) - y
+            den = math.hypot(wx, wy) * nu
+            if not (den > 0.0 and (wx * ux + wy * uy) / den <= limit):
+                return False
+        return True
 
     def spring_problem(
         self, a: int, b: int, pb: NDArray | None = None, fixed_ends: bool = False
