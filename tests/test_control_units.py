@@ -376,6 +376,27 @@ def test_least_squares_equals_the_svd_solution_and_falls_back_on_dependent_colum
     np.testing.assert_array_equal(least_squares(Xd, y), ref_d)
 
 
+def test_compiled_fit_passes_equal_numpy():
+    # the normal equations' passes over the lengths (lmorph.control.passes), against NumPy
+    from lmorph.control.passes import centred_sums, residual_sums, xt_residual, xt_y
+
+    rng = np.random.default_rng(6)
+    for cols in (1, 3, 4, 7, 43):
+        X = 3.0 + rng.normal(size=(997, cols))
+        y = rng.normal(size=(997, 2))
+        w = rng.normal(size=(2, cols))
+        b = rng.normal(size=2)
+        np.testing.assert_allclose(xt_y(X, y), X.T @ y, rtol=1e-12)
+        e = y - X @ w.T
+        xe, sq = xt_residual(X, w, y)
+        np.testing.assert_allclose(xe, X.T @ e, rtol=1e-10, atol=1e-10 * np.abs(X.T @ e).max())
+        np.testing.assert_allclose(sq, (e**2).sum(axis=0), rtol=1e-12)
+        np.testing.assert_allclose(
+            residual_sums(X, w, b, y), ((X @ w.T + b - y) ** 2).sum(axis=0), rtol=1e-12
+        )
+        np.testing.assert_allclose(centred_sums(y), ((y - y.mean(axis=0)) ** 2).sum(axis=0))
+
+
 def test_guidance_head_is_the_shorter_guidance():
     from lmorph.arm import ArmGeometry
     from lmorph.control import TrajectorySection, guidance, make_trajectory

@@ -1,9 +1,12 @@
-"""Compiled passes over a run's rows (Numba): the readout's fit errors and the tracking metrics.
+"""Compiled passes over a run's rows (Numba): the readout's normal equations and fit errors, and
+the tracking metrics.
 
 A control run records tens of thousands of rows; NumPy spends more on the calls, temporaries
-and strided reductions along rows of (rows, 2) arrays than on the arithmetic. These loops read
-each row once. Sums run in row order (NumPy sums pairwise), so the numbers they give differ
-from NumPy's in the last bits only. Imported when a run is measured (``lmorph --help`` and the
+and strided reductions along rows of (rows, 2) arrays than on the arithmetic, and BLAS reads a
+50,000 × 43 length matrix once per product (``Xᵀy`` by columns, ``X·w``, ``Xᵀe``: each a pass
+bound by memory). These loops read each row once and do all of a row's work there. Sums run
+in row order (NumPy sums pairwise, BLAS in blocks), so the numbers they give differ from
+NumPy's in the last bits only. Imported when a run is measured (``lmorph --help`` and the
 commands that only read files load no Numba).
 """
 
