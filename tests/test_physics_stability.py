@@ -9,6 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _run_files import RUN_FILES
 from scipy.integrate import solve_ivp
 
 from lmorph.arm import ArmGeometry, attachment_points, attachment_velocities, forward
@@ -188,20 +189,6 @@ def test_every_integrator_converges_at_first_order_to_solve_ivp() -> None:
 
 
 # --------------------------------------------------------------- a closed-loop runaway ends
-FILES = (
-    "config.toml",
-    "meta.json",
-    "network.json",
-    "recording.npz",
-    "readout.json",
-    "metrics.json",
-    "report.html",
-    "animation.gif",
-    "figures/network.png",
-    "figures/trajectory.png",
-    "figures/velocities.png",
-    "figures/error.png",
-)
 
 
 def test_exploitation_runaway_is_lost_control_with_a_complete_run_directory(
@@ -213,7 +200,7 @@ def test_exploitation_runaway_is_lost_control_with_a_complete_run_directory(
     over = ["physics.max_substeps=3", "perturbation.0.force=[100.0, 0.0]"]
     argv = ["run", str(SMALL), "-o", str(out)]
     assert main([*argv, *(a for o in over for a in ("--set", o))]) == 0
-    for name in FILES:
+    for name in RUN_FILES:
         assert (out / name).is_file(), name
     meta = json.loads((out / "meta.json").read_text())
     assert meta["status"] == "complete"

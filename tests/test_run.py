@@ -6,6 +6,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from _run_files import RUN_FILES
 
 from lmorph.cli import main
 from lmorph.config import load_experiment
@@ -14,20 +15,6 @@ from lmorph.network import Network
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "tests" / "data" / "small_experiment.toml"
-FILES = (
-    "config.toml",
-    "meta.json",
-    "network.json",
-    "recording.npz",
-    "readout.json",
-    "metrics.json",
-    "report.html",
-    "animation.gif",
-    "figures/network.png",
-    "figures/trajectory.png",
-    "figures/velocities.png",
-    "figures/error.png",
-)
 
 
 @pytest.fixture(scope="module")
@@ -50,7 +37,7 @@ def run_dir(tmp_path_factory):
 
 
 def test_every_file_exists_and_parses(run_dir):
-    for name in FILES:
+    for name in RUN_FILES:
         assert (run_dir / name).is_file(), name
     assert not [p for p in run_dir.rglob(".*")], "temporary files left behind"
     tomllib.loads((run_dir / "config.toml").read_text())
