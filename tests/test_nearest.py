@@ -73,3 +73,43 @@ def test_the_neighbour_list_finds_what_trying_every_vertex_finds(kind: str) -> N
             ]
         )
         np.testing.assert_array_equal(PolylineIndex(poly).nearest(q), _brute_force(poly, q))
+
+
+def _segment_distance(poly: np.ndarray, q: np.ndarray, k: np.ndarray) -> np.ndarray:
+    """The smaller ``hypot`` of q's offsets from its feet on the two segments at vertex k,
+    each computed as the search computes it (NumPy, both always)."""
+    m = len(poly)
+    best = np.full(len(q), np.inf)
+    for a, b in (((k - 1) % m, k), (k, (k + 1) % m)):
+        ab = poly[b] - poly[a]
+        u = ((q[:, 0] - poly[a, 0]) * ab[:, 0] + (q[:, 1] - poly[a, 1]) * ab[:, 1]) / np.maximum(
+            ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1], 1e-300
+        )
+        u = np.minimum(np.maximum(u, 0.0), 1.0)
+        ex = q[:, 0] - poly[a, 0] - u * ab[:, 0]
+        ey = q[:, 1] - poly[a, 1] - u * ab[:, 1]
+        best = np.minimum(best, np.hypot(ex, ey))
+    return best
+
+
+def test_the_distance_is_the_smaller_of_both_segments_bit_for_bit() -> None:
+    # the search takes the hypot of the nearer foot only when the two clearly differ: the
+    # same number as taking both, on random streams and on points equidistant from both
+    # segments (on a vertex's bisector, and on the vertices themselves)
+    traj = make_trajectory(TrajectorySection(kind="figure-eight"))
+    rng = np.random.default_rng(11)
+    for m in (3, 64, 1000):
+        poly = traj.dense(m)
+        k = rng.integers(0, m, 300)
+        prev, nxt = poly[(k - 1) % m], poly[(k + 1) % m]
+        mid = 0.5 * (prev + nxt)
+        q = np.vstack(
+            [
+                traj.centroid + np.cumsum(rng.normal(scale=0.05, size=(2000, 2)), axis=0),
+                poly[k],
+                poly[k] + rng.uniform(-3, 3, (300, 1)) * (poly[k] - mid),  # on the bisector
+            ]
+        )
+        index = PolylineIndex(poly)
+        got = index.distance(q)
+        np.testing.assert_array_equal(got, _segment_distance(poly, q, index.nearest(q)))

@@ -134,19 +134,33 @@ def _capsule_distance(cap: np.ndarray, c: int, px: float, py: float) -> float:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _segment_distance(poly: np.ndarray, px: float, py: float, k: int) -> float:
-    """Distance of (px, py) to the nearer of the two segments at vertex ``k``."""
+    """Distance of (px, py) to the nearer of the two segments at vertex ``k``, as the smaller
+    ``hypot`` of the two: only the nearer one's when their squares (rounded, and away from
+    underflow) differ by more than 1e-12 relative, far above the rounding, so that the two
+    ``hypot`` values (each within an ulp) are in the same order: bit for bit the same."""
     m = poly.shape[0]
-    best = np.inf
-    for a in (k - 1 if k > 0 else m - 1, k):
-        b = a + 1 if a + 1 < m else 0
-        ax = poly[a, 0]
-        ay = poly[a, 1]
-        abx = poly[b, 0] - ax
-        aby = poly[b, 1] - ay
-        u = ((px - ax) * abx + (py - ay) * aby) / max(abx * abx + aby * aby, 1e-300)
-        u = min(max(u, 0.0), 1.0)
-        best = min(best, math.hypot(px - ax - u * abx, py - ay - u * aby))
-    return best
+    a0 = k - 1 if k > 0 else m - 1
+    ex0, ey0 = _foot(poly, px, py, a0, k)
+    ex1, ey1 = _foot(poly, px, py, k, k + 1 if k + 1 < m else 0)
+    q0 = ex0 * ex0 + ey0 * ey0
+    q1 = ex1 * ex1 + ey1 * ey1
+    if q0 < q1 * (1.0 - 1e-12) and q1 > 1e-290:
+        return math.hypot(ex0, ey0)
+    if q1 < q0 * (1.0 - 1e-12) and q0 > 1e-290:
+        return math.hypot(ex1, ey1)
+    return min(min(np.inf, math.hypot(ex0, ey0)), math.hypot(ex1, ey1))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _foot(poly: np.ndarray, px: float, py: float, a: int, b: int) -> tuple[float, float]:
+    """(px, py) less its nearest point on the segment from vertex a to vertex b."""
+    ax = poly[a, 0]
+    ay = poly[a, 1]
+    abx = poly[b, 0] - ax
+    aby = poly[b, 1] - ay
+    u = ((px - ax) * abx + (py - ay) * aby) / max(abx * abx + aby * aby, 1e-300)
+    u = min(max(u, 0.0), 1.0)
+    return px - ax - u * abx, py - ay - u * aby
 
 
 @njit(cache=True, error_model="numpy", inline="always")
