@@ -501,7 +501,7 @@ def run_control(
         rec_e = exc.partial
         diverged = (exc.time - t_offset, str(exc))
     time = np.asarray(rec_e.time) - t_offset
-    eff = np.asarray(rec_e.effector)
+    eff = np.ascontiguousarray(rec_e.effector)  # one copy for the shape error and the metrics
     path_t0 = float(ge.path_t0) - t_offset
     opts = MetricOptions(
         lost_threshold=exploitation.lost_threshold,
