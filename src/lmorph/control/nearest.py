@@ -134,10 +134,11 @@ def _capsule_distance(cap: np.ndarray, c: int, px: float, py: float) -> float:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _segment_distance(poly: np.ndarray, px: float, py: float, k: int) -> float:
-    """Distance of (px, py) to the nearer of the two segments at vertex ``k``, as the smaller
-    ``hypot`` of the two: only the nearer one's when their squares (rounded, and away from
-    underflow) differ by more than 1e-12 relative, far above the rounding, so that the two
-    ``hypot`` values (each within an ulp) are in the same order: bit for bit the same."""
+    """Distance of (px, py) to the nearer of the two segments at vertex ``k``: the smaller
+    ``hypot`` of the two feet's offsets. Only the nearer foot's ``hypot`` is taken when the two
+    squares (rounded, and away from underflow) differ by more than 1e-12 relative, far above
+    their rounding: the two ``hypot`` values (each within an ulp) are then in the same order,
+    so the result is bit for bit the smaller of both."""
     m = poly.shape[0]
     a0 = k - 1 if k > 0 else m - 1
     ex0, ey0 = _foot(poly, px, py, a0, k)
@@ -148,6 +149,7 @@ def _segment_distance(poly: np.ndarray, px: float, py: float, k: int) -> float:
         return math.hypot(ex0, ey0)
     if q1 < q0 * (1.0 - 1e-12) and q0 > 1e-290:
         return math.hypot(ex1, ey1)
+    # both, in the order and with the NaN handling of taking the minimum from infinity
     return min(min(np.inf, math.hypot(ex0, ey0)), math.hypot(ex1, ey1))
 
 
