@@ -22,6 +22,7 @@ best of ``--reps``:
 from __future__ import annotations
 
 import argparse
+import importlib
 import json
 import os
 import sys
@@ -69,8 +70,6 @@ class Timers:
 
 
 def _instrument() -> Timers:
-    import importlib
-
     import lmorph.control.diagnostics as diagnostics
     import lmorph.control.pipeline as pipeline
     import lmorph.control.trajectory as trajectory
@@ -95,40 +94,49 @@ def _instrument() -> Timers:
 
 
 def measure(reps: int) -> list[dict[str, Any]]:
+    import numpy as np
+
     from lmorph.config import default_table
     from lmorph.study import EvaluationSpec, evaluate
 
+    cached_experiment = importlib.import_module("lmorph.study.evaluate")._experiment
     timers = _instrument()
     table = default_table()
     table.pop("seed", None)
     evaluate(EvaluationSpec(experiment=table, seed=1))  # warm-up: compilation and caches
     evaluate(EvaluationSpec(experiment=table, seed=1, family="delaunay"))
-    net = test_network(100, __import__("numpy").random.default_rng(0))
-    floor_ns = time_floor(net, 100_000, 5) / 100 * 1e9
-    out = []
-    for family in ("grown", "delaunay"):
-        best: dict[str, Any] | None = None
-        for _ in range(reps):
+    net = test_network(100, np.random.default_rng(0))
+    floor_ns = np.inf
+    best: dict[str, dict[str, Any]] = {}
+    # the families alternate, and the floor is measured before each evaluation (its best kept),
+    # so that a change of the machine's speed during the run moves all three alike
+    for _ in range(reps):
+        for family in ("grown", "delaunay"):
+            floor_ns = min(floor_ns, time_floor(net, 100_000, 3) / 100 * 1e9)
             timers.seconds.clear()
             timers.updates = 0
+            # the experiment is built from its table, as in a study, where every evaluation
+            # has its own seed (a repeated seed would find it in the cache)
+            cached_experiment.cache_clear()
             spec = EvaluationSpec(experiment=table, seed=7, family=family)
             t = time.perf_counter()
             evaluate(spec)
             wall = time.perf_counter() - t
-            if best is None or wall < best["evaluation_s"]:
+            if family not in best or wall < best[family]["evaluation_s"]:
                 parts = {k: round(v, 4) for k, v in sorted(timers.seconds.items())}
                 parts["other"] = round(wall - sum(timers.seconds.values()), 4)
-                best = {
+                best[family] = {
                     "family": family,
                     "evaluation_s": round(wall, 4),
                     "kernel_s": round(timers.seconds["kernel"], 4),
-                    "floor_s": round(timers.updates * floor_ns * 1e-9, 4),
                     "spring_updates": timers.updates,
                     "parts": parts,
                 }
-        assert best is not None
-        best["floor_ns_per_update"] = round(floor_ns, 3)
-        out.append(best)
+    out = []
+    for row in best.values():
+        row["floor_s"] = round(row["spring_updates"] * floor_ns * 1e-9, 4)
+        row["floor_ns_per_update"] = round(floor_ns, 3)
+        out.append(row)
     return out
 
 

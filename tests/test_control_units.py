@@ -87,6 +87,25 @@ def test_csv_time_resampling_and_errors(tmp_path):
     bad.write_text("x,y\n1,2\n3,oops\n")
     with pytest.raises(TrajectoryError, match=r"bad\.csv"):
         make_trajectory(TrajectorySection(kind="csv", file=str(bad)))
+
+
+def test_equal_paths_are_made_once_and_a_changed_file_is_read_again(tmp_path):
+    # every experiment of a study makes the same path: one object, whose spline, index and
+    # scale are made once; another section, or a CSV file whose points changed, is another path
+    a = make_trajectory(TrajectorySection(radius=3.0))
+    assert make_trajectory(TrajectorySection(radius=3.0)) is a
+    assert make_trajectory(TrajectorySection(radius=3.0, period=20.0)) is not a
+    assert make_trajectory(TrajectorySection(radius=3.5)) is not a
+    f = tmp_path / "p.csv"
+    ring = [(4 * np.cos(t), 15 + 4 * np.sin(t)) for t in np.linspace(0, 2 * np.pi, 9)[:-1]]
+    f.write_text("x,y\n" + "\n".join(f"{x},{y}" for x, y in ring))
+    sec = TrajectorySection(kind="csv", file=str(f))
+    b = make_trajectory(sec)
+    assert make_trajectory(sec) is b
+    f.write_text("x,y\n" + "\n".join(f"{x},{y + 1}" for x, y in ring))
+    c = make_trajectory(sec)
+    assert c is not b
+    np.testing.assert_allclose(c.start - b.start, [0.0, 1.0], atol=1e-9)
     with pytest.raises(TrajectoryError, match=r"no\.csv"):
         make_trajectory(TrajectorySection(kind="csv", file=str(tmp_path / "no.csv")))
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import copy
 import tomllib
 from dataclasses import dataclass
+from functools import cache
 from importlib import resources
 from pathlib import Path
 from typing import Any
@@ -117,15 +118,27 @@ class Experiment:
         return dump_toml(config)
 
 
-def default_table() -> dict[str, Any]:
-    """The embedded default experiment (the paper's) as a raw TOML table."""
+@cache
+def _default_raw() -> dict[str, Any]:
+    """The embedded default, parsed once per process (never handed out: callers get copies)."""
     text = resources.files("lmorph").joinpath("data/paper.toml").read_text(encoding="utf-8")
     return tomllib.loads(text)
 
 
+def default_table() -> dict[str, Any]:
+    """The embedded default experiment (the paper's) as a raw TOML table (a fresh copy)."""
+    return copy.deepcopy(_default_raw())
+
+
 def merge(base: dict[str, Any], top: dict[str, Any], path: tuple[str, ...] = ()) -> dict[str, Any]:
-    """``top`` over ``base``, key by key; tables in :data:`REPLACED_WHOLE` replace as a whole."""
+    """``top`` over ``base``, key by key; tables in :data:`REPLACED_WHOLE` replace as a whole.
+    Neither argument is changed, nor shares anything with the result."""
     out = copy.deepcopy(base)
+    _merge_into(out, top, path)
+    return out
+
+
+def _merge_into(out: dict[str, Any], top: dict[str, Any], path: tuple[str, ...]) -> None:
     for key, value in top.items():
         here = (*path, key)
         if (
@@ -133,10 +146,9 @@ def merge(base: dict[str, Any], top: dict[str, Any], path: tuple[str, ...] = ())
             and isinstance(out.get(key), dict)
             and here not in REPLACED_WHOLE
         ):
-            out[key] = merge(out[key], value, here)
+            _merge_into(out[key], value, here)
         else:
             out[key] = copy.deepcopy(value)
-    return out
 
 
 def parse_override(text: str, where: str = "--set") -> tuple[list[str | int], Any]:
@@ -204,7 +216,7 @@ def build_experiment(
     Raises:
         ConfigError: with the file and the key path of every problem found.
     """
-    default = default_table()
+    default = _default_raw()
     raw = merge(default, table or {})
     for text in overrides:
         apply_override(raw, text, overrides_where)

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 import csv
 import math
+import threading
 from dataclasses import dataclass, field
 from functools import cached_property
 from pathlib import Path
@@ -145,11 +146,7 @@ class Trajectory:
     def key(self) -> str:
         """A content hash (kind, period, knots): equal paths have equal keys."""
         if not self._key:
-            import hashlib
-
-            h = hashlib.sha1(f"{self.kind}|{self.period!r}|".encode())
-            h.update(self.knots.tobytes())
-            object.__setattr__(self, "_key", h.hexdigest())
+            object.__setattr__(self, "_key", _content_key(self.kind, self.period, self.knots))
         return self._key
 
     def at_phase(self, phase: ArrayLike) -> FloatArray:
@@ -245,7 +242,34 @@ def make_trajectory(
         if base is not None and not path.is_absolute():
             path = base / path
         xy = _csv_path(path, sec.resample, m)
-    return Trajectory(kind=sec.kind, period=float(sec.period), knots=xy)
+    kind, period = sec.kind, float(sec.period)
+    key = _content_key(kind, period, xy)
+    with _SHARED_LOCK:  # a study's threads may make paths at once
+        made = _SHARED.get(key)
+        if made is None:
+            made = Trajectory(kind=kind, period=period, knots=xy)
+            if len(_SHARED) >= _SHARED_SIZE:
+                _SHARED.pop(next(iter(_SHARED)))
+            _SHARED[key] = made
+    return made
+
+
+# The last few paths made, by content key: every experiment of a study or an evolution (one per
+# seed) makes the same path, whose spline, nearest-point index, scale and perimeter (≈ 4 ms)
+# are then made once per process. A Trajectory is immutable and what it computes lazily is a
+# function of its kind, period and knots alone, so sharing it changes no number.
+_SHARED: dict[str, Trajectory] = {}
+_SHARED_SIZE = 8
+_SHARED_LOCK = threading.Lock()
+
+
+def _content_key(kind: str, period: float, knots: ArrayLike) -> str:
+    """A hash of (kind, period, knots as C-ordered float64): equal paths, equal keys."""
+    import hashlib
+
+    h = hashlib.sha1(f"{kind}|{period!r}|".encode())
+    h.update(np.ascontiguousarray(knots, dtype=np.float64).tobytes())
+    return h.hexdigest()
 
 
 def _csv_path(path: Path, resample: str, m: int) -> FloatArray:
