@@ -416,6 +416,30 @@ def test_compiled_fit_passes_equal_numpy():
         np.testing.assert_allclose(centred_sums(y), ((y - y.mean(axis=0)) ** 2).sum(axis=0))
 
 
+@pytest.mark.parametrize("k", [1, 2, 3])
+@pytest.mark.parametrize("rows", [1, 2, 101])
+def test_residual_pass_sums_in_row_order_bit_for_bit(k, rows):
+    # xt_residual takes two rows at a time for two joints; every sum must still run in row
+    # order: the same bits as the plain loop, row by row (an odd row count leaves one over)
+    from lmorph.control.passes import _dot, xt_residual
+
+    rng = np.random.default_rng(rows + k)
+    X = 3.0 + rng.normal(size=(rows, 7))
+    y = rng.normal(size=(rows, k))
+    w = rng.normal(size=(k, 7))
+    out = np.zeros((k, 7))
+    sq = np.zeros(k)
+    for r in range(rows):
+        for j in range(k):
+            e = y[r, j] - _dot.py_func(X, r, w, j)
+            sq[j] += e * e
+            for i in range(7):
+                out[j, i] += X[r, i] * e
+    xe, s = xt_residual(X, w, y)
+    np.testing.assert_array_equal(xe, out.T)
+    np.testing.assert_array_equal(s, sq)
+
+
 def test_guidance_head_is_the_shorter_guidance():
     from lmorph.arm import ArmGeometry
     from lmorph.control import TrajectorySection, guidance, make_trajectory
