@@ -4,8 +4,11 @@
 
 One default evaluation (``lmorph.study.evaluate``: the paper's experiment, training, fade,
 free run with both blows, diagnostics) of a grown network and of its size-matched Delaunay
-partner, in one process, after a warm-up, BLAS and Numba pinned to one thread. Per family the
-best of ``--reps``:
+partner, in one process, after a warm-up, BLAS and Numba pinned to one thread. Each
+repetition builds its experiment from the table, as every evaluation of a study does (its own
+seed), the two families alternate, and the floor is measured again before each evaluation
+(its best kept): this machine's speed drifts within minutes, and this way a drift moves the
+evaluations and the floor alike. Per family the best of ``--reps``:
 
 - ``evaluation_s``: the whole :func:`lmorph.study.evaluate` call;
 - ``kernel_s``: the time inside the compiled kernel calls (``lmorph.physics.simulation``);
