@@ -209,7 +209,9 @@ def _rot(xy: FloatArray, deg: float) -> FloatArray:
 def make_trajectory(
     section: TrajectorySection, base: Path | None = None, m: int = 4096
 ) -> Trajectory:
-    """Build the :class:`Trajectory` of a ``[trajectory]`` table.
+    """Build the :class:`Trajectory` of a ``[trajectory]`` table; an equal path made before in
+    this process (the same kind, period and knots) is returned instead, with what it has
+    computed already (see ``_SHARED``).
 
     Args:
         base: folder that a relative ``file`` is resolved against (the experiment file's folder).
