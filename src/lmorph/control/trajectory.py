@@ -19,9 +19,8 @@ from __future__ import annotations
 
 import csv
 import math
-import threading
 from dataclasses import dataclass, field
-from functools import cached_property
+from functools import cached_property, lru_cache
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Literal
 
@@ -146,7 +145,11 @@ class Trajectory:
     def key(self) -> str:
         """A content hash (kind, period, knots): equal paths have equal keys."""
         if not self._key:
-            object.__setattr__(self, "_key", _content_key(self.kind, self.period, self.knots))
+            import hashlib
+
+            h = hashlib.sha1(f"{self.kind}|{self.period!r}|".encode())
+            h.update(self.knots.tobytes())
+            object.__setattr__(self, "_key", h.hexdigest())
         return self._key
 
     def at_phase(self, phase: ArrayLike) -> FloatArray:
@@ -211,7 +214,7 @@ def make_trajectory(
 ) -> Trajectory:
     """Build the :class:`Trajectory` of a ``[trajectory]`` table; an equal path made before in
     this process (the same kind, period and knots) is returned instead, with what it has
-    computed already (see ``_SHARED``).
+    computed already (:func:`_shared`).
 
     Args:
         base: folder that a relative ``file`` is resolved against (the experiment file's folder).
@@ -244,34 +247,17 @@ def make_trajectory(
         if base is not None and not path.is_absolute():
             path = base / path
         xy = _csv_path(path, sec.resample, m)
-    kind, period = sec.kind, float(sec.period)
-    key = _content_key(kind, period, xy)
-    with _SHARED_LOCK:  # a study's threads may make paths at once
-        made = _SHARED.get(key)
-        if made is None:
-            made = Trajectory(kind=kind, period=period, knots=xy)
-            if len(_SHARED) >= _SHARED_SIZE:
-                _SHARED.pop(next(iter(_SHARED)))
-            _SHARED[key] = made
-    return made
+    return _shared(sec.kind, float(sec.period), np.ascontiguousarray(xy, np.float64).tobytes())
 
 
-# The last few paths made, by content key: every experiment of a study or an evolution (one per
-# seed) makes the same path, whose spline, nearest-point index, scale and perimeter (≈ 4 ms)
-# are then made once per process. A Trajectory is immutable and what it computes lazily is a
-# function of its kind, period and knots alone, so sharing it changes no number.
-_SHARED: dict[str, Trajectory] = {}
-_SHARED_SIZE = 8
-_SHARED_LOCK = threading.Lock()
-
-
-def _content_key(kind: str, period: float, knots: ArrayLike) -> str:
-    """A hash of (kind, period, knots as C-ordered float64): equal paths, equal keys."""
-    import hashlib
-
-    h = hashlib.sha1(f"{kind}|{period!r}|".encode())
-    h.update(np.ascontiguousarray(knots, dtype=np.float64).tobytes())
-    return h.hexdigest()
+@lru_cache(maxsize=8)
+def _shared(kind: str, period: float, knots: bytes) -> Trajectory:
+    """The path of these knots (float64 x, y pairs as bytes), made once per process for the
+    last few: every experiment of a study or an evolution (one per seed) makes the same path,
+    whose spline, nearest-point index, scale and perimeter (≈ 4 ms) are then made once. A
+    Trajectory is immutable and what it computes lazily depends on its kind, period and knots
+    alone, so sharing it changes no number."""
+    return Trajectory(kind=kind, period=period, knots=np.frombuffer(knots).reshape(-1, 2))
 
 
 def _csv_path(path: Path, resample: str, m: int) -> FloatArray:
