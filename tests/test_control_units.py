@@ -87,6 +87,8 @@ def test_csv_time_resampling_and_errors(tmp_path):
     bad.write_text("x,y\n1,2\n3,oops\n")
     with pytest.raises(TrajectoryError, match=r"bad\.csv"):
         make_trajectory(TrajectorySection(kind="csv", file=str(bad)))
+    with pytest.raises(TrajectoryError, match=r"no\.csv"):
+        make_trajectory(TrajectorySection(kind="csv", file=str(tmp_path / "no.csv")))
 
 
 def test_equal_paths_are_made_once_and_a_changed_file_is_read_again(tmp_path):
@@ -106,8 +108,6 @@ def test_equal_paths_are_made_once_and_a_changed_file_is_read_again(tmp_path):
     c = make_trajectory(sec)
     assert c is not b
     np.testing.assert_allclose(c.start - b.start, [0.0, 1.0], atol=1e-9)
-    with pytest.raises(TrajectoryError, match=r"no\.csv"):
-        make_trajectory(TrajectorySection(kind="csv", file=str(tmp_path / "no.csv")))
 
 
 def test_sections_validate_and_name_keys():
