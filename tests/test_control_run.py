@@ -3,6 +3,8 @@ gives clear errors or a clearly reported loss of control."""
 
 from __future__ import annotations
 
+import json
+
 import numpy as np
 import pytest
 from scipy.spatial import Delaunay
@@ -18,6 +20,7 @@ from lmorph.control import (
 )
 from lmorph.errors import ConfigError, SimulationError
 from lmorph.network import ANCHOR, FREE, INPUT, Network
+from lmorph.physics import RecordingBuffers
 
 ARM = ArmGeometry()
 INPUTS = [(0, 0.1), (0, 0.9), (1, 0.1), (1, 0.9)]
@@ -136,20 +139,43 @@ def test_bad_timing_and_networks():
         run_control(net.replace(kinds=np.where(net.kinds == INPUT, ANCHOR, net.kinds), arm=None))
 
 
+# a wildly overdriven blow on a soft network: the loop cannot hold the path
+OVERDRIVEN = control(
+    learning=LearningSection(cycles=1),
+    exploitation=ExploitationSection(free_cycles=2),
+    perturbation=(PerturbationSection(start=1.0, duration=2.0, force=(500.0, 0.0)),),
+)
+
+
 def test_diverging_free_run_is_reported_not_raised():
     net = small_network(2)
-    # a wildly overdriven blow on a soft network: the loop cannot hold the path
-    res = run_control(
-        net,
-        control(
-            learning=LearningSection(cycles=1),
-            exploitation=ExploitationSection(free_cycles=2),
-            perturbation=(PerturbationSection(start=1.0, duration=2.0, force=(500.0, 0.0)),),
-        ),
-        seed=0,
-    )
+    res = run_control(net, OVERDRIVEN, seed=0)
     m = res.metrics.to_json()
     assert m["lost_control"] is True
     assert isinstance(m["lost_control_reason"], str)
     assert m["success"] is False
     assert m["blows"][0]["recovery_time"] is None
+
+
+def test_reused_buffers_give_the_same_runs_bit_for_bit():
+    """``buffers=`` (a study's evaluations) gives what fresh memory gives, also after other runs
+    left their numbers in it and for a run that loses control part way through."""
+    buf = RecordingBuffers()
+    runs = []
+    for net, cfg in ((small_network(0), BLOWN), (small_network(2), OVERDRIVEN)) * 2:
+        fresh = run_control(net, cfg, seed=1)
+        reused = run_control(net, cfg, seed=1, buffers=buf)
+        assert json.dumps(reused.metrics.to_json()) == json.dumps(fresh.metrics.to_json())
+        np.testing.assert_array_equal(reused.fit.weights, fresh.fit.weights)
+        for name in ("lengths", "effector", "angles", "command", "substeps"):
+            for run in ("training", "exploitation"):
+                np.testing.assert_array_equal(
+                    getattr(getattr(reused, run), name), getattr(getattr(fresh, run), name)
+                )
+        runs.append(reused)
+    assert runs[-1].metrics.tracking.lost_control and not runs[-2].metrics.tracking.lost_control
+    # the memory is reused (a stopped run's partial recording is a copy), and the two runs of
+    # one call have their own
+    assert np.shares_memory(runs[0].exploitation.lengths, runs[2].exploitation.lengths)
+    assert np.shares_memory(runs[0].training.lengths, runs[2].training.lengths)
+    assert not np.shares_memory(runs[2].training.lengths, runs[2].exploitation.lengths)

@@ -37,7 +37,7 @@ from lmorph.network import Network
 from lmorph.seeds import Seed
 
 if TYPE_CHECKING:
-    from lmorph.physics import PhysicsConfig, Readout, Recording
+    from lmorph.physics import PhysicsConfig, Readout, Recording, RecordingBuffers
 
 FloatArray = NDArray[np.float64]
 
@@ -349,6 +349,7 @@ def run_control(
     *,
     trajectory: Trajectory | None = None,
     record_positions: bool = False,
+    buffers: RecordingBuffers | None = None,
 ) -> ControlResult:
     """Learn a readout on ``network`` and let it drive the network's arm (module docstring).
 
@@ -361,6 +362,10 @@ def run_control(
             approach and singularity settings still apply), e.g. a CSV path resolved against
             its file's folder (:meth:`lmorph.config.Experiment.trajectory`).
         record_positions: record the masses' positions in the exploitation run (animation).
+        buffers: reusable recording memory (:class:`lmorph.physics.RecordingBuffers`; the
+            two runs use its parts ``"training"`` and ``"exploitation"``): the result's
+            recordings are then views into it, valid until the next run with the same
+            buffers; for loops that keep only numbers from each run (a study's evaluations).
 
     Raises:
         TrajectoryError: unreachable path or singularity; ConfigError: inconsistent timing;
@@ -433,7 +438,13 @@ def run_control(
             seeds.generator(seed, "control.drive"),
         )
         drive = np.diff(gt.angles + dev, axis=0) / dt
-    rec_t = simulate(network, n_train, config=cfg, v_pre=drive)
+    rec_t = simulate(
+        network,
+        n_train,
+        config=cfg,
+        v_pre=drive,
+        buffers=None if buffers is None else buffers.part("training"),
+    )
     start = gt.approach_steps
     L = rec_t.lengths[start:n_train]
     if learning.target == "corrective":
@@ -492,6 +503,7 @@ def run_control(
             forces=forces,
             sensor_noise=exploitation.sensor_noise,
             record_positions=record_positions,
+            buffers=None if buffers is None else buffers.part("exploitation"),
         )
     except SimulationError as exc:
         # the closed loop ran away: report it as lost control, measured on the recording up

@@ -21,6 +21,7 @@ if TYPE_CHECKING:
         arm_parameters,
         simulate,
         simulate_batch,
+        thread_buffers,
     )
 
 # names are loaded when first used: the settings (pydantic) need no compiled kernel, so reading
@@ -37,6 +38,7 @@ _WHERE = {
     "arm_parameters": "simulation",
     "simulate": "simulation",
     "simulate_batch": "simulation",
+    "thread_buffers": "simulation",
 }
 
 
@@ -61,4 +63,5 @@ __all__ = [
     "mechanical_energy",
     "simulate",
     "simulate_batch",
+    "thread_buffers",
 ]

@@ -8,6 +8,7 @@ and wrap the recording buffers in a :class:`~lmorph.physics.data.Recording`.
 from __future__ import annotations
 
 import math
+import threading
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Any, TypedDict, cast
@@ -38,6 +39,7 @@ class RecordingBuffers:
 
     def __init__(self) -> None:
         self._store: dict[str, NDArray[np.float64]] = {}
+        self._parts: dict[str, RecordingBuffers] = {}
 
     def take(self, name: str, size: int, dtype: type = np.float64) -> NDArray:
         """A writable flat view of ``size`` elements of buffer ``name`` (float64 or int64)."""
@@ -47,10 +49,43 @@ class RecordingBuffers:
             self._store[name] = buf
         return buf[:size].view(dtype)
 
+    def part(self, name: str) -> RecordingBuffers:
+        """The named child buffers (made on first use), for a caller whose recordings must
+        stay valid side by side: :func:`lmorph.control.run_control` keeps its training run's
+        in ``part("training")`` and its exploitation run's in ``part("exploitation")``."""
+        child = self._parts.get(name)
+        if child is None:
+            child = self._parts[name] = RecordingBuffers()
+        return child
+
     @property
     def nbytes(self) -> int:
-        """Bytes held."""
-        return sum(b.nbytes for b in self._store.values())
+        """Bytes held (child buffers included)."""
+        return sum(b.nbytes for b in self._store.values()) + sum(
+            c.nbytes for c in self._parts.values()
+        )
+
+
+_THREAD = threading.local()
+
+
+def thread_buffers(purpose: str) -> RecordingBuffers:
+    """This thread's recording buffers for ``purpose`` (made on first use, kept for the
+    thread's life).
+
+    For loops that run one simulation after another and keep only numbers from each, such as a
+    study's evaluations (:mod:`lmorph.study.evaluate`): each thread has its own, as Dask runs
+    tasks in threads. Reused memory is already mapped: a closed-loop evaluation's fresh
+    recordings (≈ 45 MB) cost it 2,000–3,000 page faults and 8–50 ms of system time on the
+    2-core machines (2026-12-20).
+    """
+    pools: dict[str, RecordingBuffers] | None = getattr(_THREAD, "pools", None)
+    if pools is None:
+        pools = _THREAD.pools = {}
+    buffers = pools.get(purpose)
+    if buffers is None:
+        buffers = pools[purpose] = RecordingBuffers()
+    return buffers
 
 
 def _fresh_take(_name: str, size: int, dtype: type = np.float64) -> NDArray:

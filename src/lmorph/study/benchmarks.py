@@ -43,7 +43,6 @@ Signals (dt = the physics step, 1 ms by default; ``t_k = k·dt``):
 from __future__ import annotations
 
 import math
-import threading
 from dataclasses import dataclass
 from functools import lru_cache
 from typing import Any, cast
@@ -275,9 +274,6 @@ def input_weights(network: Network, fraction: float, rng: np.random.Generator) -
     return w
 
 
-_LOCAL = threading.local()  # recording buffers per thread (Dask runs tasks in threads)
-
-
 def reservoir_benchmark(
     network: Network,
     name: str,
@@ -294,11 +290,8 @@ def reservoir_benchmark(
     "error": None}`` (:func:`fit_readouts`; noise relative to the median rest length); an
     unstable run gives None for each score and the error message.
     """
-    from lmorph.physics import RecordingBuffers, simulate
+    from lmorph.physics import simulate, thread_buffers
 
-    buffers = getattr(_LOCAL, "buffers", None)
-    if buffers is None:
-        buffers = _LOCAL.buffers = RecordingBuffers()
     dt = float(physics.dt)
     inp, target = task_signals(name, schedule.steps, dt)
     try:
@@ -309,7 +302,7 @@ def reservoir_benchmark(
             v_pre=(0.0, 0.0),
             input_signal=inp,
             input_weights=weights,
-            buffers=buffers,
+            buffers=thread_buffers("reservoir"),
         )
     except SimulationError as exc:
         return {

@@ -361,6 +361,7 @@ def closed_loop(network: Network, experiment: Experiment) -> ClosedLoop:
     with the run's diagnostics (:func:`lmorph.control.diagnostics.control_diagnostics`)."""
     from lmorph.control import run_control
     from lmorph.control.diagnostics import control_diagnostics
+    from lmorph.physics import thread_buffers
 
     try:
         trajectory = experiment.trajectory()
@@ -373,6 +374,8 @@ def closed_loop(network: Network, experiment: Experiment) -> ClosedLoop:
             experiment.physics,
             experiment.config.seed,
             trajectory=trajectory,
+            # reused memory: only numbers leave this function
+            buffers=thread_buffers("closed_loop"),
         )
     except LmorphError as exc:
         return ClosedLoop.failed("training failed", str(exc))
