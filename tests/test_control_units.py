@@ -386,13 +386,18 @@ def test_least_squares_equals_the_svd_solution_and_falls_back_on_dependent_colum
     X = 5.0 + 0.01 * rng.normal(size=(20_000, 30)).cumsum(axis=0) / 100
     y = rng.normal(size=(20_000, 2))
     ref, *_ = np.linalg.lstsq(X, y, rcond=None)
-    got = least_squares(X, y)
+    got, sq = least_squares(X, y)
     np.testing.assert_allclose(X @ got, X @ ref, rtol=0, atol=1e-9 * np.abs(X @ ref).max())
     np.testing.assert_allclose(got, ref, rtol=1e-7, atol=1e-9 * np.abs(ref).max())
-    # two identical columns: the SVD's minimum-norm solution, exactly
-    Xd = np.column_stack([X[:, :5], X[:, 4]])
+    # the residual's squares that come with the normal equations' solution
+    assert sq is not None
+    np.testing.assert_allclose(sq, ((X @ got - y) ** 2).sum(axis=0), rtol=1e-9)
+    # two identical columns: the SVD's minimum-norm solution, exactly (and no squares)
+    Xd = np.ascontiguousarray(np.column_stack([X[:, :5], X[:, 4]]))
     ref_d, *_ = np.linalg.lstsq(Xd, y, rcond=None)
-    np.testing.assert_array_equal(least_squares(Xd, y), ref_d)
+    got_d, sq_d = least_squares(Xd, y)
+    np.testing.assert_array_equal(got_d, ref_d)
+    assert sq_d is None
 
 
 def test_compiled_fit_passes_equal_numpy():

@@ -101,14 +101,19 @@ def _normalised(err: FloatArray, sd: FloatArray) -> FloatArray:
 NORMAL_COND_MAX = 1e7
 
 
-def _solve(
+def least_squares(
     X: NDArray[np.float64], y: NDArray[np.float64]
 ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
-    """:func:`least_squares` of X (rows, cols) and y (rows, k), both C-contiguous: (the
-    solution (cols, k), ``Σ_rows (X·w − y)²`` (k,) where the normal equations gave it, else
-    None).
+    """``argmin |X·w − y|`` of X (rows, cols) and y (rows, k), both C-contiguous, as
+    ``numpy.linalg.lstsq(X, y, rcond=None)`` gives it: (the solution (cols, k), and
+    ``Σ_rows (X·w − y)²`` (k,) where the normal equations gave it, else None).
 
-    The normal equations read X three times: its Gram matrix (BLAS), then ``Xᵀy`` and the
+    For a well-conditioned X (condition number of the column-scaled X at most
+    :data:`NORMAL_COND_MAX`) the normal equations of the column-scaled X with one step of
+    iterative refinement, 3–5 times faster on a training run's 50,000 × 43 lengths and equal to
+    the SVD solution to about 1e-12 relative (tests/test_control_units.py); otherwise (nearly
+    dependent lengths) the SVD solution itself, whose cutoff then decides the weights. The
+    normal equations read X three times: its Gram matrix (BLAS), then ``Xᵀy`` and the
     refinement's ``Xᵀ(y − X·w)`` (each one compiled pass, :mod:`lmorph.control.passes`); the
     refined residual's squares follow from the pass's: ``Σ(e − X·δ)² = Σe² − 2·δᵀXᵀe +
     δᵀ·XᵀX·δ`` for the refinement step δ.
@@ -134,22 +139,6 @@ def _solve(
                 return w, np.maximum(sq, 0.0)
     sol, *_ = np.linalg.lstsq(X, y, rcond=None)
     return np.asarray(sol), None
-
-
-def least_squares(X: ArrayLike, y: ArrayLike) -> NDArray[np.float64]:
-    """``argmin |X·w − y|``, (cols,) or (cols, k) as y is (rows,) or (rows, k), as
-    ``numpy.linalg.lstsq(X, y, rcond=None)`` gives it.
-
-    For a well-conditioned X (condition number of the column-scaled X at most
-    :data:`NORMAL_COND_MAX`) the normal equations of the column-scaled X with one step of
-    iterative refinement, 3–5 times faster on a training run's 50,000 × 43 lengths and equal to
-    the SVD solution to about 1e-12 relative (tests/test_control_units.py); otherwise (nearly
-    dependent lengths) the SVD solution itself, whose cutoff then decides the weights.
-    """
-    Xc = np.ascontiguousarray(X, dtype=np.float64)
-    yc = np.ascontiguousarray(y, dtype=np.float64)
-    w, _ = _solve(Xc, yc.reshape(len(yc), -1))
-    return w.reshape((Xc.shape[1], *yc.shape[1:]))
 
 
 def fit_readout(
@@ -215,7 +204,7 @@ def fit_readout(
             b = (my - w @ mx) if bias else np.zeros(y.shape[1])
             sq = None
         else:
-            sol, sq = _solve(X, y)
+            sol, sq = least_squares(X, y)
             w = sol[:springs].T
             b = sol[springs] if bias else np.zeros(y.shape[1])
     from lmorph.control.passes import centred_sums, residual_sums
