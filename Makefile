@@ -13,7 +13,7 @@ STAMP  := $(VENV)/.installed-stamp
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,dask,evolve,studio]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,dask,evolve,studio,frame]'
 	touch $(STAMP)
 
 demo: $(STAMP)

@@ -9,9 +9,15 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-DOCS = sorted([*ROOT.glob("docs/*.md"), ROOT / "README.md"])
+DOCS = sorted([*ROOT.glob("docs/**/*.md"), ROOT / "README.md"])
+#: Pages whose examples run a study or an evolution (measured at 4 s or more).
+SLOW_PAGES = {"api.md"}
 BLOCKS = [
-    pytest.param(block, id=f"{path.name}:{i}")
+    pytest.param(
+        block,
+        id=f"{path.name}:{i}",
+        marks=[pytest.mark.slow] if path.name in SLOW_PAGES and "lmorph.study(" in block else [],
+    )
     for path in DOCS
     for i, block in enumerate(
         re.findall(r"```python\n(.*?)```", path.read_text(encoding="utf-8"), flags=re.S)

@@ -12,11 +12,12 @@ from __future__ import annotations
 
 import copy
 import tomllib
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from functools import cache
 from importlib import resources
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import tomli_w
 from pydantic import BaseModel, ConfigDict, Field, ValidationError
@@ -42,6 +43,9 @@ from lmorph.seeds import MAX_SEED
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
 
+if TYPE_CHECKING:
+    from lmorph.experiment import RunResult
+
 REPLACED_WHOLE: frozenset[tuple[str, ...]] = frozenset(
     {("lsystem",), ("growth", "symbols"), ("perturbation",)}
 )
@@ -65,7 +69,19 @@ class ExperimentConfig(BaseModel):
 
 @dataclass(frozen=True)
 class Experiment:
-    """A validated experiment, its parsed grammar and growth tables, and where it came from."""
+    """A validated experiment, its parsed grammar and growth tables, and where it came from.
+
+    Attributes
+    ----------
+    config : ExperimentConfig
+        Every table, validated, defaults filled in.
+    growth_file : GrowthFile
+        The parsed grammar and the ``[arm]`` and ``[growth]`` tables.
+    source : str
+        The file it was read from (``<default experiment>`` for the embedded default).
+    raw : dict
+        The raw table it was validated from (merged over the default, overrides applied).
+    """
 
     config: ExperimentConfig
     growth_file: GrowthFile
@@ -74,7 +90,81 @@ class Experiment:
 
     @property
     def grammar(self) -> Grammar:
+        """The parsed ``[lsystem]`` grammar."""
         return self.growth_file.grammar
+
+    @property
+    def seed(self) -> int:
+        """The top-level ``seed``: of the derivation, the growth and the control run."""
+        return self.config.seed
+
+    def with_overrides(self, overrides: Mapping[str, Any] | Iterable[str]) -> Experiment:
+        """A new experiment with some keys changed, validated like the file.
+
+        Parameters
+        ----------
+        overrides : mapping or iterable of str
+            Key paths as in ``--set`` (``"learning.cycles"``, ``"perturbation.0.start"``)
+            mapped to values (``{"learning.cycles": 3}``), or ``--set`` texts
+            (``["learning.cycles=3"]``, values in TOML syntax).
+
+        Returns
+        -------
+        Experiment
+            This experiment with the overrides applied; this one is unchanged.
+
+        Raises
+        ------
+        ConfigError
+            A key that does not exist or a value out of range, named with its key path.
+        """
+        if isinstance(overrides, Mapping):
+            texts: tuple[str, ...] = ()
+            values: Mapping[str, Any] = overrides
+        elif isinstance(overrides, str):
+            texts, values = (overrides,), {}
+        else:
+            texts, values = tuple(overrides), {}
+        return build_experiment(self.raw, self.source, overrides=texts, values=values)
+
+    def with_seed(self, seed: int) -> Experiment:
+        """This experiment with another top-level ``seed`` (validated)."""
+        return build_experiment(self.raw, self.source, seed=seed)
+
+    def run(
+        self,
+        seed: int | None = None,
+        *,
+        out: str | Path | None = None,
+        animation: bool = True,
+        progress: bool = False,
+        force: bool = False,
+    ) -> RunResult:
+        """Grow, learn, exploit and measure; with ``out``, write a run directory.
+
+        Parameters
+        ----------
+        seed : int, optional
+            The seed in place of the experiment's ``seed`` (the same as ``lmorph run --seed``).
+        out : path, optional
+            A run directory, written as ``lmorph run -o`` writes it (figures, report,
+            ``animation.gif`` unless ``animation=False``). None: in memory only.
+        animation : bool
+            With ``out``: write ``animation.gif`` (the slowest part).
+        progress : bool
+            Show a progress bar over the phases.
+        force : bool
+            Replace ``out`` even when it is not a run directory of lmorph.
+
+        Returns
+        -------
+        RunResult
+            The network, the control run with its recordings, the typed metrics.
+        """
+        from lmorph.experiment import run_experiment
+
+        experiment = self if seed is None or seed == self.seed else self.with_seed(seed)
+        return run_experiment(experiment, out, animation=animation, progress=progress, force=force)
 
     @property
     def control(self) -> ControlConfig:
@@ -151,6 +241,17 @@ def _merge_into(out: dict[str, Any], top: dict[str, Any], path: tuple[str, ...])
             out[key] = copy.deepcopy(value)
 
 
+def parse_key(key: str, text: str, where: str = "--set") -> list[str | int]:
+    """A key path ``learning.cycles`` or ``perturbation.0.start`` as its parts (digits: list
+    indices); ``text`` (the whole override) and ``where`` name it in errors."""
+    parts: list[str | int] = []
+    for part in key.strip().split("."):
+        if not part:
+            raise ConfigError(f"{where} {text!r}: empty key in {key!r}")
+        parts.append(int(part) if part.isdigit() else part)
+    return parts
+
+
 def parse_override(text: str, where: str = "--set") -> tuple[list[str | int], Any]:
     """Split ``key.path=value``; the value is read as a TOML value, else taken as a string.
 
@@ -163,11 +264,7 @@ def parse_override(text: str, where: str = "--set") -> tuple[list[str | int], An
     key = key.strip()
     if not sep or not key:
         raise ConfigError(f"{where} {text!r}: expected key.path=value")
-    parts: list[str | int] = []
-    for part in key.split("."):
-        if not part:
-            raise ConfigError(f"{where} {text!r}: empty key in {key!r}")
-        parts.append(int(part) if part.isdigit() else part)
+    parts = parse_key(key, text, where)
     try:
         parsed = tomllib.loads(f"v = {value.strip()}")["v"]
     except tomllib.TOMLDecodeError:
@@ -179,6 +276,14 @@ def apply_override(table: dict[str, Any], text: str, where: str = "--set") -> No
     """Apply one ``--set key.path=value`` to a raw table in place (``where`` names it in
     errors)."""
     parts, value = parse_override(text, where)
+    set_path(table, parts, value, text, where)
+
+
+def set_path(
+    table: dict[str, Any], parts: list[str | int], value: Any, text: str, where: str = "--set"
+) -> None:
+    """Set the key path ``parts`` of a raw table to ``value`` in place (tables on the way are
+    made; list items must exist); ``text`` and ``where`` name the override in errors."""
     node: Any = table
     for i, part in enumerate(parts[:-1]):
         here = ".".join(map(str, parts[: i + 1]))
@@ -208,10 +313,12 @@ def build_experiment(
     overrides: tuple[str, ...] | list[str] = (),
     seed: int | None = None,
     overrides_where: str = "--set",
+    values: Mapping[str, Any] | None = None,
 ) -> Experiment:
     """Merge ``table`` over the default, apply overrides and the seed, validate everything.
 
-    ``overrides_where`` names the overrides in errors (a study variant's ``set``).
+    ``overrides_where`` names the overrides in errors (a study variant's ``set``); ``values``
+    maps key paths (as in ``--set``) to values already parsed, applied after ``overrides``.
 
     Raises:
         ConfigError: with the file and the key path of every problem found.
@@ -220,6 +327,11 @@ def build_experiment(
     raw = merge(default, table or {})
     for text in overrides:
         apply_override(raw, text, overrides_where)
+    for key, value in (values or {}).items():
+        if not isinstance(key, str):
+            raise ConfigError(f"override {key!r}: a key path must be a string")
+        text = f"{key}={value!r}"
+        set_path(raw, parse_key(key, text, "override"), copy.deepcopy(value), text, "override")
     _drop_inherited_trajectory_keys(raw, default)
     if seed is not None:
         raw["seed"] = seed

@@ -28,8 +28,9 @@ from tqdm import tqdm
 from lmorph import __version__
 from lmorph.config import Experiment
 from lmorph.control import ControlMetrics, ControlResult, run_control
-from lmorph.growth import grow_file
+from lmorph.growth import grow_network
 from lmorph.network import Network
+from lmorph.physics import Recording
 from lmorph.rundir import RunDirectory
 
 LIBRARIES: tuple[str, ...] = ("numpy", "scipy", "numba", "matplotlib", "pydantic", "networkx")
@@ -38,13 +39,35 @@ PHASES: tuple[str, ...] = ("grow", "learn and run", "metrics", "figures", "anima
 
 @dataclass(frozen=True)
 class RunResult:
-    """What :func:`run_experiment` produced: the network, the control run, the metrics, where."""
+    """What :func:`run_experiment` produced: the network, the control run, the metrics, where.
+
+    Attributes
+    ----------
+    network : Network
+        The grown network.
+    control : ControlResult
+        The control run: the training and exploitation recordings, the readout, the fade.
+    metrics : ControlMetrics
+        Everything measured (``metrics.held_control``, ``metrics.success``, ...).
+    metrics_json : dict
+        ``metrics.json`` of the run directory: ``metrics.to_json()`` with the seed.
+    path : Path or None
+        The run directory, when one was written.
+    timings : dict
+        Seconds per phase.
+    """
 
     network: Network
     control: ControlResult
-    metrics: dict[str, Any]  # metrics.json (``control.metrics`` is the typed form)
+    metrics: ControlMetrics
+    metrics_json: dict[str, Any]
     path: Path | None
     timings: dict[str, float]
+
+    @property
+    def recording(self) -> Recording:
+        """The exploitation run's recording (guided cycle, fade, free run with blows)."""
+        return self.control.exploitation
 
 
 def git_commit(where: Path) -> str | None:
@@ -70,11 +93,6 @@ def library_versions() -> dict[str, str]:
         except metadata.PackageNotFoundError:
             pass
     return versions
-
-
-def grow_network(experiment: Experiment) -> Network:
-    """The experiment's network: its grammar derived and grown with the experiment's seed."""
-    return grow_file(experiment.growth_file, experiment.config.seed, source=experiment.source)
 
 
 def _recording_arrays(result: ControlResult) -> dict[str, np.ndarray]:
@@ -222,7 +240,8 @@ def run_experiment(
     return RunResult(
         network=network,
         control=control,
-        metrics=metrics,
+        metrics=control.metrics,
+        metrics_json=metrics,
         path=None if rd is None else rd.path,
         timings=durations,
     )

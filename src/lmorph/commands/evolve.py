@@ -66,15 +66,9 @@ def register(subparsers: Any) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from lmorph.errors import ConfigError
+    from lmorph.evolve.facade import check_installed
 
-    try:
-        import cma  # noqa: F401
-        import deap  # noqa: F401
-    except ImportError:
-        raise ConfigError(
-            "lmorph evolve needs DEAP and pycma, an optional extra of lmorph: "
-            "pip install 'lmorph[evolve]'"
-        ) from None
+    check_installed()
     from lmorph.evolve import load_evolution, run_evolution
     from lmorph.study import make_executor
 

@@ -168,6 +168,12 @@ class ControlMetrics:
     def lost_control(self) -> bool:
         return self.tracking.lost_control
 
+    @property
+    def held_control(self) -> bool:
+        """The free run never lost control (``not lost_control``; a study row's
+        ``held_control``)."""
+        return not self.tracking.lost_control
+
     def to_json(self) -> dict[str, Any]:
         track = self.tracking.to_json()
         return {

@@ -7,7 +7,13 @@
 See docs/evolution.md: the genome, the operators, the fitness, the algorithms, the outputs.
 """
 
+import sys as _sys
+import types as _types
+from pathlib import Path
+from typing import Any
+
 from lmorph.evolve.config import Evolution, EvolveFile, build_evolution, load_evolution
+from lmorph.evolve.facade import evolve
 from lmorph.evolve.fitness import Fitness, generation_seeds
 from lmorph.evolve.generator import GeneratorGenome
 from lmorph.evolve.genome import Arm, Genome, Rule, crossover, mutate, random_genome
@@ -24,9 +30,21 @@ __all__ = [
     "Rule",
     "build_evolution",
     "crossover",
+    "evolve",
     "generation_seeds",
     "load_evolution",
     "mutate",
     "random_genome",
     "run_evolution",
 ]
+
+
+class _EvolvePackage(_types.ModuleType):
+    """``lmorph.evolve`` is a package and a function: ``lmorph.evolve("evolve.toml", out=DIR)``
+    runs :func:`lmorph.evolve.facade.evolve`."""
+
+    def __call__(self, source: str | Path | Evolution, **options: Any) -> EvolutionResult:
+        return evolve(source, **options)
+
+
+_sys.modules[__name__].__class__ = _EvolvePackage

@@ -309,7 +309,7 @@ def _network_png(evo: Evolution, genome: Genome | GeneratorGenome) -> bytes | No
     import tempfile
 
     from lmorph.errors import LmorphError
-    from lmorph.experiment import grow_network
+    from lmorph.growth import grow_network
     from lmorph.viz.network import plot_network
 
     try:

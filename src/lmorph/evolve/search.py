@@ -54,7 +54,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -82,6 +82,9 @@ from lmorph.evolve.genome import (
 from lmorph.fileio import FolderLock, check_own_folder, make_dir, write_atomic
 from lmorph.study.evaluate import EvaluationSpec, evaluate
 from lmorph.study.results import ResultsLog
+
+if TYPE_CHECKING:
+    from lmorph.config import Experiment
 
 AnyGenome = Genome | GeneratorGenome
 #: Draws of a child (or random genome) until one grows within the size range.
@@ -149,6 +152,13 @@ class EvolutionResult:
     ran: int
     best: dict[str, Any]
     summary: dict[str, Any]
+
+    def best_experiment(self) -> Experiment:
+        """The best genome's complete experiment (``best/experiment.toml``, written with the
+        report), ready to :meth:`~lmorph.config.Experiment.run`."""
+        from lmorph.config import load_experiment
+
+        return load_experiment(self.path / "best" / "experiment.toml")
 
 
 class _Randn:
@@ -255,7 +265,7 @@ class _Search:
         (derivation and growth only: milliseconds)."""
         from lmorph.config import build_experiment, merge
         from lmorph.errors import LmorphError
-        from lmorph.experiment import grow_network
+        from lmorph.growth import grow_network
         from lmorph.study.evaluate import size_problem
 
         seed = generation_seeds(self.s.seed, generation, 1)[0]
@@ -409,7 +419,7 @@ def _rank(ind: Individual) -> tuple[float, float]:
 def _template_box(experiment: Any) -> tuple[float, float, float, float]:
     """The bounding box of the base experiment's grown network (seed 0)."""
     from lmorph.errors import LmorphError
-    from lmorph.experiment import grow_network
+    from lmorph.growth import grow_network
 
     try:
         net = grow_network(experiment)

@@ -20,8 +20,10 @@ from lmorph.growth.config import (
     parse_section,
 )
 from lmorph.growth.files import (
+    GrowsNetwork,
     GrowthFile,
     grow_file,
+    grow_network,
     load_growth_file,
     make_growth_file,
     parse_growth_tables,
@@ -34,6 +36,7 @@ __all__ = [
     "BoxRegion",
     "Constraints",
     "DiscRegion",
+    "GrowsNetwork",
     "GrowthEvent",
     "GrowthFile",
     "GrowthSection",
@@ -43,6 +46,7 @@ __all__ = [
     "check_compatible",
     "grow",
     "grow_file",
+    "grow_network",
     "grow_traced",
     "load_growth_file",
     "make_growth_file",

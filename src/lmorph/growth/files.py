@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, NamedTuple
+from typing import Any, NamedTuple, Protocol
 
 import numpy as np
 
@@ -87,3 +87,24 @@ def grow_file(
     if source is None and not isinstance(path, GrowthFile):
         source = str(path)
     return grow(words[-1], gf.arm, gf.growth, seed, source=source)
+
+
+class GrowsNetwork(Protocol):
+    """What :func:`grow_network` needs of an experiment (:class:`lmorph.config.Experiment`)."""
+
+    @property
+    def growth_file(self) -> GrowthFile: ...
+    @property
+    def seed(self) -> int: ...
+    @property
+    def source(self) -> str: ...
+
+
+def grow_network(experiment: GrowsNetwork, seed: int | None = None) -> Network:
+    """The experiment's network: its grammar derived and grown with the experiment's seed
+    (``seed``, when given, in its place: the same network as the experiment with that seed)."""
+    return grow_file(
+        experiment.growth_file,
+        experiment.seed if seed is None else seed,
+        source=experiment.source,
+    )

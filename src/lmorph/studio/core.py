@@ -480,7 +480,7 @@ def run_view(
         "target": np.asarray(control.target),
     }
     payload = animation_payload(
-        result.network, experiment, rec, positions, result.metrics, control.trajectory
+        result.network, experiment, rec, positions, result.metrics_json, control.trajectory
     )
     payload["summary"] = summary_lines(control.metrics)
     payload["path"] = None if result.path is None else (out_label or str(result.path))
@@ -496,7 +496,7 @@ def replay_positions(experiment: Any, effector: np.ndarray) -> tuple[Any, str | 
     recorded one bit for bit (then the network is drawn at rest; the note says why).
     """
     from lmorph.control import run_control
-    from lmorph.experiment import grow_network
+    from lmorph.growth import grow_network
 
     network = grow_network(experiment)
     try:

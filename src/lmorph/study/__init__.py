@@ -6,6 +6,11 @@
 ...     result = run_study(study, "runs/study", executor=executor)
 """
 
+import sys as _sys
+import types as _types
+from pathlib import Path
+from typing import Any
+
 from lmorph.study.config import Study, StudyFile, build_study, load_study
 from lmorph.study.evaluate import (
     EVALUATIONS,
@@ -21,6 +26,7 @@ from lmorph.study.evaluate import (
     evaluate,
 )
 from lmorph.study.executors import SerialExecutor, make_executor
+from lmorph.study.facade import study
 from lmorph.study.results import ResultsLog, read_rows
 from lmorph.study.runner import StudyResult, network_seeds, plan, run_study, summarize
 
@@ -48,5 +54,19 @@ __all__ = [
     "plan",
     "read_rows",
     "run_study",
+    "study",
     "summarize",
 ]
+
+
+class _StudyPackage(_types.ModuleType):
+    """``lmorph.study`` is a package and a function: ``lmorph.study("study.toml")`` runs
+    :func:`lmorph.study.facade.study`."""
+
+    def __call__(
+        self, source: str | Path | Study, **options: Any
+    ) -> StudyResult:  # the façade's signature: see lmorph.study.facade.study
+        return study(source, **options)
+
+
+_sys.modules[__name__].__class__ = _StudyPackage

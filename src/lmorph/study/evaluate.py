@@ -423,7 +423,7 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
     executor or the machine's core count.
     """
     from lmorph.baselines import random_network
-    from lmorph.experiment import grow_network
+    from lmorph.growth import grow_network
 
     t0 = time.perf_counter()
     seed = int(spec.seed)

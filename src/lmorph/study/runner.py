@@ -8,6 +8,7 @@ Rerunning the same study into the same ``DIR`` resumes it; a different study is 
 
 from __future__ import annotations
 
+import contextlib
 import json
 import sys
 import time
@@ -15,7 +16,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from lmorph import __version__, seeds
 from lmorph.errors import ConfigError
@@ -39,6 +40,11 @@ from lmorph.study.stats import (
     row_value,
     wilson,
 )
+
+if TYPE_CHECKING:
+    import pandas as pd
+
+    from lmorph.study.frame import StudyRow
 
 
 def network_seeds(seed: int, count: int) -> list[int]:
@@ -81,13 +87,54 @@ def _run_task(spec: EvaluationSpec) -> dict[str, Any]:
 
 @dataclass(frozen=True)
 class StudyResult:
-    """What :func:`run_study` did: where, how many rows were run now and before, the summary."""
+    """What :func:`run_study` did: where, how many rows were run now and before, the summary.
 
-    path: Path
+    Attributes
+    ----------
+    path : Path or None
+        The study folder; None for a study kept in memory.
+    ran, resumed : int
+        Rows evaluated now, and rows found in the folder from an earlier run.
+    rows : list of dict
+        The ``results.jsonl`` rows, in the plan's order (:attr:`records` reads them by field).
+    summary : dict
+        ``summary.json``: the statistics (docs/study.md).
+    """
+
+    path: Path | None
     ran: int
     resumed: int
     rows: list[dict[str, Any]]
     summary: dict[str, Any]
+
+    @property
+    def records(self) -> tuple[StudyRow, ...]:
+        """The rows as typed records, read by field (``r.held_control``)."""
+        from lmorph.study.frame import StudyRow
+
+        return tuple(StudyRow.from_row(r) for r in self.rows)
+
+    def to_frame(self) -> pd.DataFrame:
+        """The rows as a pandas DataFrame with typed columns (needs ``lmorph[frame]``); see
+        :func:`lmorph.study.frame.to_frame`."""
+        from lmorph.study.frame import to_frame
+
+        return to_frame(self.rows)
+
+
+class _MemoryLog:
+    """The rows of a study kept in memory (a :class:`ResultsLog` without a file)."""
+
+    path = Path("<memory>")
+
+    def __init__(self) -> None:
+        self.rows: dict[str, dict[str, Any]] = {}
+
+    def __contains__(self, task: str) -> bool:
+        return task in self.rows
+
+    def append(self, row: dict[str, Any]) -> None:
+        self.rows[row["task"]] = row
 
 
 def _check_study_file(out: Path, study: Study) -> None:
@@ -111,7 +158,7 @@ def _check_study_file(out: Path, study: Study) -> None:
 
 def run_study(
     study: Study,
-    out: str | Path,
+    out: str | Path | None,
     *,
     executor: Executor | None = None,
     progress: bool | None = None,
@@ -121,6 +168,8 @@ def run_study(
     """Evaluate every task of ``study`` not yet in ``out/results.jsonl``, then summarise.
 
     Args:
+        out: the study folder (created; an earlier run of the same study there resumes), or
+            None to keep the rows in memory (nothing written, no report).
         executor: where to evaluate (default: serial in this process); see
             :func:`lmorph.study.executors.make_executor`.
         progress: show a progress bar with rate and time left (None: on a terminal only).
@@ -134,46 +183,51 @@ def run_study(
 
     from lmorph.study.executors import SerialExecutor
 
-    out = make_dir(out, "study folder")
     tasks = plan(study)
     known = {spec.task for spec in tasks}
-    check_own_folder(out, "study.json", "lmorph study")  # before the lock file is made there
-    with FolderLock(out, "lmorph study"):
-        _check_study_file(out, study)
-        with ResultsLog(out / "results.jsonl") as log:
-            stray = [t for t in log.rows if t not in known]
-            if stray:
-                raise ConfigError(f"{log.path}: row {stray[0]!r} is not a task of this study")
-            pending = [spec for spec in tasks if spec.task not in log]
-            resumed = len(tasks) - len(pending)
-            ex = executor if executor is not None else SerialExecutor()
-            bar = tqdm(
-                total=len(tasks),
-                initial=resumed,
-                desc=f"lmorph study {study.name}",
-                unit="net",
-                file=sys.stderr,
-                smoothing=0.05,
-                dynamic_ncols=True,
-                disable=(not progress) if progress is not None else None,
-            )
-            futures: dict[Future, str] = {}
-            try:
-                for spec in pending:
-                    futures[ex.submit(_run_task, spec)] = spec.task
-                    if isinstance(ex, SerialExecutor):
-                        _drain(futures, log, bar, on_row, block=False)
-                while futures:
-                    _drain(futures, log, bar, on_row, block=True)
-            except BaseException:
-                for f in futures:
-                    f.cancel()
-                raise
-            finally:
-                bar.close()
-            rows = [log.rows[spec.task] for spec in tasks]
+    with contextlib.ExitStack() as stack:
+        log: ResultsLog | _MemoryLog
+        if out is None:
+            log = _MemoryLog()
+        else:
+            out = make_dir(out, "study folder")
+            check_own_folder(out, "study.json", "lmorph study")  # before the lock file is made
+            stack.enter_context(FolderLock(out, "lmorph study"))
+            _check_study_file(out, study)
+            log = stack.enter_context(ResultsLog(out / "results.jsonl"))
+        stray = [t for t in log.rows if t not in known]
+        if stray:
+            raise ConfigError(f"{log.path}: row {stray[0]!r} is not a task of this study")
+        pending = [spec for spec in tasks if spec.task not in log]
+        resumed = len(tasks) - len(pending)
+        ex = executor if executor is not None else SerialExecutor()
+        bar = tqdm(
+            total=len(tasks),
+            initial=resumed,
+            desc=f"lmorph study {study.name}",
+            unit="net",
+            file=sys.stderr,
+            smoothing=0.05,
+            dynamic_ncols=True,
+            disable=(not progress) if progress is not None else None,
+        )
+        futures: dict[Future, str] = {}
+        try:
+            for spec in pending:
+                futures[ex.submit(_run_task, spec)] = spec.task
+                if isinstance(ex, SerialExecutor):
+                    _drain(futures, log, bar, on_row, block=False)
+            while futures:
+                _drain(futures, log, bar, on_row, block=True)
+        except BaseException:
+            for f in futures:
+                f.cancel()
+            raise
+        finally:
+            bar.close()
+        rows = [log.rows[spec.task] for spec in tasks]
     summary = summarize(study, rows)
-    if report:
+    if report and out is not None:
         write_atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")
         from lmorph.study.report import write_study_report
 
@@ -184,7 +238,7 @@ def run_study(
 
 def _drain(
     futures: dict[Future, str],
-    log: ResultsLog,
+    log: ResultsLog | _MemoryLog,
     bar: Any,
     on_row: Callable[[dict[str, Any]], None] | None,
     *,
