@@ -1,6 +1,7 @@
 # lmorph: two commands set everything up.
 #   make demo   create .venv if missing, install lmorph, run the paper's experiment
 #   make test   create .venv if missing, install lmorph with test tools, run the linters and the whole suite
+#   make docs   build the user guide and the API reference into site/ (offline, warnings are errors)
 #               (the browser tests of lmorph studio need Debian's chromium: apt-get install -y chromium)
 
 PYTHON ?= python3
@@ -8,12 +9,12 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test lint bench docs clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
 	$(BIN)/python -m pip install --quiet --upgrade pip
-	$(BIN)/python -m pip install --quiet -e '.[dev,dask,evolve,studio,frame]'
+	$(BIN)/python -m pip install --quiet -e '.[dev,dask,evolve,studio,frame,docs]'
 	touch $(STAMP)
 
 demo: $(STAMP)
@@ -30,10 +31,13 @@ lint: $(STAMP)
 	$(BIN)/ruff format --check src tests bench
 	$(BIN)/mypy src
 
+docs: $(STAMP)
+	$(BIN)/mkdocs build --strict
+
 bench: $(STAMP)
 	$(BIN)/python bench/lsystem.py
 	$(BIN)/python bench/physics.py
 	$(BIN)/python bench/run.py
 
 clean:
-	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) build dist site src/*.egg-info .pytest_cache .ruff_cache
