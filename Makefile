@@ -1,6 +1,7 @@
 # lmorph: two commands set everything up.
 #   make demo   create .venv if missing, install lmorph, run the paper's experiment
-#   make test   create .venv if missing, install lmorph with test tools, run the linters and the whole suite
+#   make test   create .venv if missing, install lmorph with test tools, run the linters (ruff, mypy,
+#               lint-imports: the layers of docs/architecture.md) and the whole suite
 #   make docs   build the user guide and the API reference into site/ (offline, warnings are errors)
 #               (the browser tests of lmorph studio need Debian's chromium: apt-get install -y chromium)
 
@@ -24,12 +25,14 @@ test: $(STAMP)
 	$(BIN)/ruff check src tests bench
 	$(BIN)/ruff format --check src tests bench
 	$(BIN)/mypy src
+	$(BIN)/lint-imports
 	$(BIN)/python -m pytest -q
 
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench
 	$(BIN)/ruff format --check src tests bench
 	$(BIN)/mypy src
+	$(BIN)/lint-imports
 
 docs: $(STAMP)
 	$(BIN)/mkdocs build --strict

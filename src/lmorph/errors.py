@@ -8,10 +8,7 @@ ordinary Python exceptions.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any
-
-if TYPE_CHECKING:
-    from lmorph.physics.data import Recording
+from typing import Any
 
 
 class LmorphError(Exception):
@@ -57,7 +54,7 @@ class SimulationError(LmorphError):
         time: float | None = None,
         spring: int | None = None,
         network: int | None = None,
-        partial: Recording | None = None,
+        partial: Any = None,  # a lmorph.physics.Recording (errors knows no physics)
     ) -> None:
         super().__init__(message)
         self.kind = kind

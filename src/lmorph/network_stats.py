@@ -10,9 +10,9 @@ from typing import Any
 
 import numpy as np
 
-from lmorph.growth.geometry import angles_at_masses, count_crossings, crossing_tests
 from lmorph.limits import MAX_CROSSING_TESTS
 from lmorph.network import ANCHOR, FREE, INPUT, KIND_NAMES, Network
+from lmorph.planar import angles_at_masses, count_crossings, crossing_tests
 
 #: "long" springs: longer than 0.7 of an arm segment (the paper's "airy" network).
 DEFAULT_LONG = 7.0
