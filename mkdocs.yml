@@ -47,6 +47,10 @@ nav:
       - Limits: limits.md
       - Architecture: architecture.md
       - Status: status.md
+  - Lab notebook:
+      - notes/index.md
+      - Measurements: notes/measurements.md
+      - Tried and not kept: notes/tried.md
   - API reference:
       - lmorph: reference/lmorph.md
       - lmorph.config: reference/config.md

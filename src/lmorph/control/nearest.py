@@ -27,10 +27,8 @@ vertex v at most as far from p as p's nearest vertex has ``|P − v| <= d0 + 2δ
 1e-9 of the coordinates' size, far above their rounding. The answer is exact (every vertex
 that could be as near is examined) and equals ``scipy.spatial.cKDTree(poly).query(points)[1]``
 except for vertices at exactly the same distance, where the lowest index wins (tested against
-the tree and against a brute-force search). On runs of the default experiment it is 2–3.5
-times faster than a search from scratch for every point with bounding circles (the method
-before, 2026-12-19), near the path and far from it; the sorted list's early stop takes another
-10–15 % off (2026-12-20).
+the tree and against a brute-force search). It is faster than a search from scratch for every
+point, near the path and far from it (docs/physics.md, "Speed").
 """
 
 from __future__ import annotations

@@ -75,9 +75,9 @@ def thread_buffers(purpose: str) -> RecordingBuffers:
 
     For loops that run one simulation after another and keep only numbers from each, such as a
     study's evaluations (:mod:`lmorph.study.evaluate`): each thread has its own, as Dask runs
-    tasks in threads. Reused memory is already mapped: a closed-loop evaluation's fresh
-    recordings (≈ 45 MB) cost it 2,600–2,900 page faults and 10–13 ms of system time on
-    average in a loop of evaluations in one process on the 2-core machines (2026-12-20).
+    tasks in threads. Reused memory is already mapped, so an evaluation does not pay the first
+    touch of its fresh recordings (≈ 45 MB for a closed loop; the figures are in
+    docs/physics.md).
     """
     pools: dict[str, RecordingBuffers] | None = getattr(_THREAD, "pools", None)
     if pools is None:
