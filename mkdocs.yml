@@ -21,7 +21,12 @@ plugins:
         python:
           paths: [src]
           options:
-            docstring_style: numpy
+            # NumPy style (the convention for new docstrings); older Google-style sections
+            # (Args:, Raises:) are recognised per docstring and render as sections too
+            docstring_style: auto
+            docstring_options:
+              default: numpy
+              style_order: [numpy, google]
             show_source: false
             show_root_heading: true
             show_root_full_path: true

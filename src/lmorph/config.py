@@ -317,11 +317,30 @@ def build_experiment(
 ) -> Experiment:
     """Merge ``table`` over the default, apply overrides and the seed, validate everything.
 
-    ``overrides_where`` names the overrides in errors (a study variant's ``set``); ``values``
-    maps key paths (as in ``--set``) to values already parsed, applied after ``overrides``.
+    Parameters
+    ----------
+    table : dict, optional
+        A raw experiment table (as parsed from TOML); None: the embedded default alone.
+    source : str
+        What the table came from, named in errors.
+    overrides : sequence of str
+        ``--set key.path=value`` texts.
+    seed : int, optional
+        The top-level ``seed`` in place of the table's.
+    overrides_where : str
+        How the overrides are named in errors (``--set``, a study variant's ``set``).
+    values : mapping, optional
+        Key paths (as in ``--set``) to values already parsed, applied after ``overrides``.
 
-    Raises:
-        ConfigError: with the file and the key path of every problem found.
+    Returns
+    -------
+    Experiment
+        The validated experiment.
+
+    Raises
+    ------
+    ConfigError
+        With the file and the key path of every problem found.
     """
     default = _default_raw()
     raw = merge(default, table or {})
@@ -373,7 +392,28 @@ def load_experiment(
     overrides: tuple[str, ...] | list[str] = (),
     seed: int | None = None,
 ) -> Experiment:
-    """Read and validate an experiment file (None: the embedded default)."""
+    """Read and validate an experiment file.
+
+    Parameters
+    ----------
+    path : path, optional
+        The experiment file (docs/experiment.md), read on top of the embedded default (the
+        paper's experiment); None: the embedded default itself.
+    overrides : sequence of str
+        ``--set key.path=value`` texts, applied before validation.
+    seed : int, optional
+        The top-level ``seed`` in place of the file's.
+
+    Returns
+    -------
+    Experiment
+        The validated experiment.
+
+    Raises
+    ------
+    ConfigError
+        An unreadable file, an unknown key or a bad value, named with the file and key path.
+    """
     if path is None:
         return build_experiment(None, "<default experiment>", overrides=overrides, seed=seed)
     return build_experiment(load_toml(path), str(path), overrides=overrides, seed=seed)

@@ -176,22 +176,40 @@ def run_experiment(
 ) -> RunResult:
     """Run one experiment and, with ``out``, write its run directory.
 
-    Args:
-        out: the run directory, or None to only compute. An earlier run there is replaced only
-            when this one completes; a folder that is not a run directory is refused unless
-            ``force`` (see :mod:`lmorph.rundir`).
-        animation: write ``animation.gif`` (the slowest part).
-        progress: show a progress bar (None: only on a terminal).
-        on_phase: called with each phase's name as it starts (tests use it to interrupt).
-        record_positions: keep the masses' positions of the exploitation run in
-            ``result.control.exploitation.positions`` (default: only when the animation needs
-            them).
-        force: replace ``out`` even when it is not a run directory of lmorph.
+    Parameters
+    ----------
+    experiment : Experiment
+        The validated experiment; its ``seed`` seeds every random stream.
+    out : path or None
+        The run directory, or None to only compute. An earlier run there is replaced only
+        when this one completes; a folder that is not a run directory is refused unless
+        ``force`` (see :mod:`lmorph.rundir`).
+    animation : bool
+        Write ``animation.gif`` (the slowest part).
+    progress : bool, optional
+        Show a progress bar (None: only on a terminal).
+    command_line : sequence of str, optional
+        The command line recorded in ``meta.json``.
+    on_phase : callable, optional
+        Called with each phase's name as it starts (tests use it to interrupt).
+    record_positions : bool, optional
+        Keep the masses' positions of the exploitation run in
+        ``result.control.exploitation.positions`` (default: only when the animation needs
+        them).
+    force : bool
+        Replace ``out`` even when it is not a run directory of lmorph.
 
-    Raises:
-        LmorphError: bad configuration, an unreachable trajectory, an unstable training run,
-            an output that cannot be written (:class:`~lmorph.errors.OutputError`).
-        A diverging free run is not an error: it is reported as lost control.
+    Returns
+    -------
+    RunResult
+        The network, the control run, the typed metrics, where it was written.
+
+    Raises
+    ------
+    LmorphError
+        Bad configuration, an unreachable trajectory, an unstable training run, an output
+        that cannot be written (:class:`~lmorph.errors.OutputError`). A diverging free run is
+        not an error: it is reported as lost control.
     """
     cfg = experiment.config
     names = [

@@ -144,7 +144,24 @@ class Individual:
 
 @dataclass(frozen=True)
 class EvolutionResult:
-    """What :func:`run_evolution` did: where, the generations and evaluations, the best."""
+    """What :func:`run_evolution` did: where, the generations and evaluations, the best.
+
+    Attributes
+    ----------
+    path : Path
+        The evolution folder.
+    generations : int
+        The generations of the run.
+    evaluations : int
+        Network evaluations (closed-loop runs) of the whole run.
+    ran : int
+        Evaluations made by this call (the others were resumed).
+    best : dict
+        The best genome: ``fitness``, ``score``, ``text`` (its tables as TOML), ``genome``,
+        ``diagnostics`` (medians over its networks).
+    summary : dict
+        ``summary.json`` (docs/evolution.md).
+    """
 
     path: Path
     generations: int
@@ -445,16 +462,32 @@ def run_evolution(
 ) -> EvolutionResult:
     """Run (or resume) an evolution into ``out``; see the module docstring.
 
-    Args:
-        executor: where evaluations run (default: serially here); see
-            :func:`lmorph.study.executors.make_executor`.
-        progress: a progress bar with generation, best fitness, rate and time left (None: on
-            a terminal only).
-        report: write ``summary.json``, ``report.html`` and ``best/`` at the end.
-        on_generation: called with each generation's index once it is checkpointed.
+    Parameters
+    ----------
+    evo : Evolution
+        The loaded evolution (:func:`lmorph.evolve.load_evolution`).
+    out : path
+        The evolution folder; a checkpoint there resumes.
+    executor : Executor, optional
+        Where evaluations run (default: serially here); see
+        :func:`lmorph.study.executors.make_executor`.
+    progress : bool, optional
+        A progress bar with generation, best fitness, rate and time left (None: on a
+        terminal only).
+    report : bool
+        Write ``summary.json``, ``report.html`` and ``best/`` at the end.
+    on_generation : callable, optional
+        Called with each generation's index once it is checkpointed.
 
-    Raises:
-        ConfigError: ``out`` holds another evolution, or is in use.
+    Returns
+    -------
+    EvolutionResult
+        The generations, the evaluations, the best genome and the summary.
+
+    Raises
+    ------
+    ConfigError
+        ``out`` holds another evolution, or is in use.
     """
     from tqdm import tqdm
 

@@ -167,17 +167,32 @@ def run_study(
 ) -> StudyResult:
     """Evaluate every task of ``study`` not yet in ``out/results.jsonl``, then summarise.
 
-    Args:
-        out: the study folder (created; an earlier run of the same study there resumes), or
-            None to keep the rows in memory (nothing written, no report).
-        executor: where to evaluate (default: serial in this process); see
-            :func:`lmorph.study.executors.make_executor`.
-        progress: show a progress bar with rate and time left (None: on a terminal only).
-        report: write ``summary.json`` and ``report.html`` at the end.
-        on_row: called with each new row after it is on disk (tests use it).
+    Parameters
+    ----------
+    study : Study
+        The loaded study (:func:`lmorph.study.load_study`).
+    out : path or None
+        The study folder (created; an earlier run of the same study there resumes), or None
+        to keep the rows in memory (nothing written, no report).
+    executor : Executor, optional
+        Where to evaluate (default: serial in this process); see
+        :func:`lmorph.study.executors.make_executor`.
+    progress : bool, optional
+        Show a progress bar with rate and time left (None: on a terminal only).
+    report : bool
+        With ``out``: write ``summary.json`` and ``report.html`` at the end.
+    on_row : callable, optional
+        Called with each new row after it is kept (tests use it).
 
-    Raises:
-        ConfigError: ``out`` holds another study's results, or is in use.
+    Returns
+    -------
+    StudyResult
+        The rows in the plan's order and the summary.
+
+    Raises
+    ------
+    ConfigError
+        ``out`` holds another study's results, or is in use.
     """
     from tqdm import tqdm
 
