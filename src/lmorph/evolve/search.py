@@ -54,7 +54,7 @@ from collections.abc import Callable, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -82,6 +82,9 @@ from lmorph.evolve.genome import (
 from lmorph.fileio import FolderLock, check_own_folder, make_dir, write_atomic
 from lmorph.study.evaluate import EvaluationSpec, evaluate
 from lmorph.study.results import ResultsLog
+
+if TYPE_CHECKING:
+    from lmorph.config import Experiment
 
 AnyGenome = Genome | GeneratorGenome
 #: Draws of a child (or random genome) until one grows within the size range.
@@ -141,7 +144,24 @@ class Individual:
 
 @dataclass(frozen=True)
 class EvolutionResult:
-    """What :func:`run_evolution` did: where, the generations and evaluations, the best."""
+    """What :func:`run_evolution` did: where, the generations and evaluations, the best.
+
+    Attributes
+    ----------
+    path : Path
+        The evolution folder.
+    generations : int
+        The generations of the run.
+    evaluations : int
+        Network evaluations (closed-loop runs) of the whole run.
+    ran : int
+        Evaluations made by this call (the others were resumed).
+    best : dict
+        The best genome: ``fitness``, ``score``, ``text`` (its tables as TOML), ``genome``,
+        ``diagnostics`` (medians over its networks).
+    summary : dict
+        ``summary.json`` (docs/evolution.md).
+    """
 
     path: Path
     generations: int
@@ -149,6 +169,13 @@ class EvolutionResult:
     ran: int
     best: dict[str, Any]
     summary: dict[str, Any]
+
+    def best_experiment(self) -> Experiment:
+        """The best genome's complete experiment (``best/experiment.toml``, written with the
+        report), ready to :meth:`~lmorph.config.Experiment.run`."""
+        from lmorph.config import load_experiment
+
+        return load_experiment(self.path / "best" / "experiment.toml")
 
 
 class _Randn:
@@ -255,7 +282,7 @@ class _Search:
         (derivation and growth only: milliseconds)."""
         from lmorph.config import build_experiment, merge
         from lmorph.errors import LmorphError
-        from lmorph.experiment import grow_network
+        from lmorph.growth import grow_network
         from lmorph.study.evaluate import size_problem
 
         seed = generation_seeds(self.s.seed, generation, 1)[0]
@@ -409,7 +436,7 @@ def _rank(ind: Individual) -> tuple[float, float]:
 def _template_box(experiment: Any) -> tuple[float, float, float, float]:
     """The bounding box of the base experiment's grown network (seed 0)."""
     from lmorph.errors import LmorphError
-    from lmorph.experiment import grow_network
+    from lmorph.growth import grow_network
 
     try:
         net = grow_network(experiment)
@@ -435,16 +462,32 @@ def run_evolution(
 ) -> EvolutionResult:
     """Run (or resume) an evolution into ``out``; see the module docstring.
 
-    Args:
-        executor: where evaluations run (default: serially here); see
-            :func:`lmorph.study.executors.make_executor`.
-        progress: a progress bar with generation, best fitness, rate and time left (None: on
-            a terminal only).
-        report: write ``summary.json``, ``report.html`` and ``best/`` at the end.
-        on_generation: called with each generation's index once it is checkpointed.
+    Parameters
+    ----------
+    evo : Evolution
+        The loaded evolution (:func:`lmorph.evolve.load_evolution`).
+    out : path
+        The evolution folder; a checkpoint there resumes.
+    executor : Executor, optional
+        Where evaluations run (default: serially here); see
+        :func:`lmorph.study.executors.make_executor`.
+    progress : bool, optional
+        A progress bar with generation, best fitness, rate and time left (None: on a
+        terminal only).
+    report : bool
+        Write ``summary.json``, ``report.html`` and ``best/`` at the end.
+    on_generation : callable, optional
+        Called with each generation's index once it is checkpointed.
 
-    Raises:
-        ConfigError: ``out`` holds another evolution, or is in use.
+    Returns
+    -------
+    EvolutionResult
+        The generations, the evaluations, the best genome and the summary.
+
+    Raises
+    ------
+    ConfigError
+        ``out`` holds another evolution, or is in use.
     """
     from tqdm import tqdm
 
