@@ -593,6 +593,29 @@ CASES: list[tuple[str, list[str], dict, str]] = [
         {"s.toml": "[study]\nnetworks=1\n[[variant]]\nname='a'\nset=['=']\n"},
         "variant 'a': set",
     ),
+    (
+        "study-task-kind",
+        ["study", "s.toml", "-o", "out"],
+        {"s.toml": "[study]\nnetworks=1\ntasks=['f8']\n[tasks.f8]\nkind='figure8'\n"},
+        "tasks.f8.kind: unknown task 'figure8'",
+    ),
+    (
+        "study-task-key",
+        ["study", "s.toml", "-o", "out"],
+        {
+            "s.toml": "[study]\nnetworks=1\ntasks=['f8']\n[tasks.f8]\nkind='closed_loop'\n"
+            "trajectory={kind='figure-eight', radius=2.0}\n"
+        },
+        "tasks.f8",
+    ),
+    (
+        "study-evaluation-unknown",
+        ["study", "s.toml", "-o", "out"],
+        {"s.toml": "[study]\nnetworks=1\nevaluations=['narma']\n"},
+        "unknown task 'narma'",
+    ),
+    # ---------------------------------------------------------------- tasks
+    ("tasks-unknown-option", ["tasks", "--jsn"], {}, "--jsn"),
     # ---------------------------------------------------------------- evolve
     (
         "evolve-empty",
@@ -739,7 +762,17 @@ def test_bad_input_exits_2_naming_it(in_folder, capsys, argv, files, needle):
 
 def test_the_table_covers_every_command():
     commands = {c[1][0] if not c[1][0].startswith("--") else c[1][2] for c in CASES}
-    assert commands == {"derive", "grow", "random", "show", "simulate", "run", "study", "evolve"}
+    assert commands == {
+        "derive",
+        "grow",
+        "random",
+        "show",
+        "simulate",
+        "run",
+        "study",
+        "tasks",
+        "evolve",
+    }
     assert len(CASES) >= 100
 
 

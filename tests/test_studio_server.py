@@ -111,7 +111,9 @@ def run_cli(*args: str, cwd: Path | None = None) -> subprocess.CompletedProcess:
     )
 
 
-@pytest.mark.parametrize("args", [["--help"], ["simulate", "--help"], ["evolve", "--help"]])
+@pytest.mark.parametrize(
+    "args", [["--help"], ["simulate", "--help"], ["evolve", "--help"], ["tasks", "--help"]]
+)
 def test_help_imports_no_heavy_library(args: list[str]) -> None:
     # issue 13: `lmorph --help` answers at once (no Numba, SciPy, matplotlib, server stack)
     code = (

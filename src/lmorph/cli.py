@@ -26,6 +26,7 @@ _COMMAND_MODULES: tuple[str, ...] = (
     "simulate",
     "run",
     "study",
+    "tasks",
     "evolve",
     "studio",
 )

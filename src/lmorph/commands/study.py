@@ -17,8 +17,9 @@ def register(subparsers: Any) -> None:
         help="evaluate populations of grown and random networks, with statistics",
         description=(
             "Grow the study's networks, make random (Delaunay, uniform) networks matched to "
-            "them one for one, evaluate every network (closed-loop control, NARMA-10, "
-            "Volterra), append one row per network to DIR/results.jsonl as each finishes, and "
+            "them one for one, evaluate every network on the study's tasks (lmorph tasks "
+            "lists them: closed-loop control, reservoir benchmarks, ...), append one row per "
+            "network to DIR/results.jsonl as each finishes, and "
             "write DIR/summary.json and DIR/report.html. Rerunning the same command resumes. "
             "See docs/study.md."
         ),
@@ -111,6 +112,13 @@ def run(args: argparse.Namespace) -> int:
             + (f"p_holm {p:.3g}  favours {c['favours']}" if p is not None else "no data")
         )
     _print_families(result.summary)
+    for name, groups in result.summary.get("tasks", {}).items():
+        cells = [
+            f"{g} {e['success']['k']}/{e['success']['n']} [{e['success']['low']:.2f}, "
+            f"{e['success']['high']:.2f}]"
+            for g, e in groups.items()
+        ]
+        print(f"task {name:14s} success " + "; ".join(cells))
     print(f"report         {out / 'report.html'}")
     return 0
 
@@ -130,20 +138,28 @@ def _print_families(summary: dict[str, Any]) -> None:
         v = (entry.get(key) or {}).get("median")
         return "-" if v is None else f"{v:.3g}"
 
+    from lmorph import tasks
+
+    # the tasks with a no-body baseline (the reservoir benchmarks): their numbers' medians
+    benchmarks = [
+        (t.name, [m for m in t.metrics if m.kind in ("error", "limit")])
+        for t in tasks.tasks()
+        if t.no_body is not None
+    ]
     for variant, fams in summary["families"].items():
         for fam, e in fams.items():
             bench = [
-                f"{b} {med(e, f'{b}_nmse')} (plain {med(e, f'{b}_plain_nmse')}, noise limit "
-                f"{med(e, f'{b}_noise_limit')})"
-                for b in ("narma10", "volterra")
-                if f"{b}_nmse" in e
+                f"{name} "
+                + ", ".join(f"{m.name.removeprefix(name + '_')} {med(e, m.name)}" for m in metrics)
+                for name, metrics in benchmarks
+                if metrics and metrics[0].name in e
             ]
             if bench:
-                print(f"{variant}: {fam:8s} median NMSE " + "; ".join(bench))
+                print(f"{variant}: {fam:8s} median " + "; ".join(bench))
         diag = summary.get("diagnostics", {}).get(variant, {})
         for fam, d in diag.items():
             cells = []
-            for key in ("blow_gain", "field_divergence", "pose_sensitivity_min", "readout_norm"):
+            for key in (k for k in d if isinstance(d[k], dict)):
                 m = d[key]["describe"]["median"]
                 rho = d[key]["vs_success"]["rho"]
                 cells.append(

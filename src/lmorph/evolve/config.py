@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from lmorph.config import apply_override, build_experiment, merge
 from lmorph.errors import ConfigError, LmorphError
@@ -113,7 +113,20 @@ class HoldoutSection(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     networks: int = Field(100, ge=1, le=1_000_000)
     families: tuple[Literal["grown", "delaunay", "uniform"], ...] = FAMILIES
-    evaluations: tuple[Literal["closed_loop", "narma10", "volterra"], ...] = ("closed_loop",)
+    evaluations: tuple[str, ...] = Field(
+        ("closed_loop",), description="registered tasks of the held-out study (lmorph tasks)"
+    )
+
+    @field_validator("evaluations")
+    @classmethod
+    def _registered(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        from lmorph.tasks import names
+
+        known = names()
+        for name in v:
+            if name not in known:
+                raise ValueError(f"unknown task {name!r} (registered: {', '.join(known)})")
+        return v
 
 
 class EvolveFile(BaseModel):

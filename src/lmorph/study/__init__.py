@@ -8,7 +8,6 @@
 
 from lmorph.study.config import Study, StudyFile, build_study, load_study
 from lmorph.study.evaluate import (
-    EVALUATIONS,
     FAMILIES,
     BenchmarkScore,
     BenchmarkSection,
@@ -24,8 +23,16 @@ from lmorph.study.executors import SerialExecutor, make_executor
 from lmorph.study.results import ResultsLog, read_rows
 from lmorph.study.runner import StudyResult, network_seeds, plan, run_study, summarize
 
+
+def __getattr__(name: str) -> object:
+    if name == "EVALUATIONS":  # the registered tasks (lmorph.tasks.names())
+        from lmorph.tasks import names
+
+        return tuple(names())
+    raise AttributeError(name)
+
+
 __all__ = [
-    "EVALUATIONS",
     "FAMILIES",
     "BenchmarkScore",
     "BenchmarkSection",

@@ -52,6 +52,7 @@ from numpy.typing import NDArray
 
 from lmorph.errors import SimulationError
 from lmorph.network import FREE, Network
+from lmorph.tasks.reservoir import NOISE_LEVELS
 from lmorph.threads import one_blas_thread
 
 FloatArray = NDArray[np.float64]
@@ -120,8 +121,6 @@ def nmse(y: FloatArray, y_hat: FloatArray) -> float:
 
 
 READOUTS: tuple[str, ...] = ("centred", "plain")
-#: Sensor-noise levels of the curve, relative to the network's median rest length.
-NOISE_LEVELS: tuple[float, ...] = (0.0, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3)
 
 
 def _fit_score(x: FloatArray, y: FloatArray, train: slice, test: slice) -> tuple[float, float]:

@@ -24,6 +24,11 @@ A study file is TOML::
     masses = 30                 # optional: unmatched networks of this size ("grown" optional)
     fixed = "extremes"          # Hauser's: no arm, leftmost and rightmost masses anchored
 
+A study may instead (or as well) name task instances: ``tasks = ["closed_loop",
+"figure_eight"]`` in ``[study]``, each a registered task (:mod:`lmorph.tasks`) or a
+``[tasks.NAME]`` table with ``kind = "REGISTERED_NAME"`` and its config keys; their fields go
+under each row's ``"tasks"`` (with ``tasks``, ``evaluations`` defaults to none).
+
 A variant may make its random families its own way (``[variant.random]``: keys over the
 study's ``[random]``), and ``study.contrasts`` compares any two groups ``"variant/family"``
 directly (unpaired; e.g. a grammar's grown networks against a tuned generator's random ones).
@@ -38,18 +43,27 @@ import json
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Literal
+from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from lmorph.config import apply_override, build_experiment, merge
 from lmorph.errors import ConfigError, LmorphError
 from lmorph.limits import MAX_STEPS, MAX_STUDY_TASKS, check_count
-from lmorph.study.evaluate import FAMILIES, Family, RandomSection, ReservoirSection
+from lmorph.study.evaluate import (
+    FAMILIES,
+    Family,
+    RandomSection,
+    ReservoirSection,
+    flat_instances,
+)
+from lmorph.tasks import TaskInstance
+from lmorph.tasks import get as get_task
+from lmorph.tasks import names as task_names
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
 
-EvaluationName = Literal["closed_loop", "narma10", "volterra"]
+_TASK_NAME = r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$"
 
 
 class StudySection(BaseModel):
@@ -60,7 +74,16 @@ class StudySection(BaseModel):
     seed: int = Field(2026, ge=0, description="root seed of every network's seeds")
     networks: int = Field(100, ge=1, le=1_000_000, description="grown networks per variant")
     families: tuple[Family, ...] = Field(FAMILIES, min_length=1)
-    evaluations: tuple[EvaluationName, ...] = Field(("closed_loop",), min_length=1)
+    evaluations: tuple[str, ...] = Field(
+        ("closed_loop",),
+        description="registered tasks whose fields go flat into each row (default "
+        "['closed_loop']; none when 'tasks' is given)",
+    )
+    tasks: tuple[str, ...] = Field(
+        (),
+        description="task instances: registered task names or [tasks.NAME] tables; their "
+        "fields go under each row's 'tasks'",
+    )
     experiment: str | None = Field(
         None,
         description="base experiment file, relative to the "
@@ -72,12 +95,40 @@ class StudySection(BaseModel):
         "their own Holm family)",
     )
 
-    @field_validator("families", "evaluations")
+    @field_validator("families", "evaluations", "tasks")
     @classmethod
     def _unique(cls, v: tuple[str, ...]) -> tuple[str, ...]:
         if len(set(v)) != len(v):
             raise ValueError("entries must be unique")
         return v
+
+    @field_validator("evaluations")
+    @classmethod
+    def _registered(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        known = task_names()
+        for name in v:
+            if name not in known:
+                raise ValueError(f"unknown task {name!r} (registered: {', '.join(known)})")
+        return v
+
+    @field_validator("tasks")
+    @classmethod
+    def _names(cls, v: tuple[str, ...]) -> tuple[str, ...]:
+        import re
+
+        for name in v:
+            if not re.fullmatch(_TASK_NAME, name):
+                raise ValueError(
+                    f"task name {name!r}: letters, digits, '_', '-', '.', a letter first"
+                )
+        return v
+
+    @property
+    def flat_evaluations(self) -> tuple[str, ...]:
+        """The evaluations run: as given, or none when only ``tasks`` are given."""
+        if self.tasks and "evaluations" not in self.model_fields_set:
+            return ()
+        return self.evaluations
 
 
 class VariantSection(BaseModel):
@@ -105,6 +156,10 @@ class StudyFile(BaseModel):
     variant: tuple[VariantSection, ...] = ()
     reservoir: ReservoirSection = ReservoirSection()
     random: RandomSection = RandomSection()
+    tasks: dict[str, dict[str, Any]] = Field(
+        default_factory=dict,
+        description="[tasks.NAME] tables: kind = 'REGISTERED_NAME' and its config keys",
+    )
 
     @field_validator("variant")
     @classmethod
@@ -135,6 +190,13 @@ class Study:
     variants: dict[str, dict[str, Any]]
     fingerprint: str
     randoms: dict[str, RandomSection] = field(default_factory=dict)
+    flat: tuple[TaskInstance, ...] = ()
+    tasks: tuple[TaskInstance, ...] = ()
+
+    @property
+    def evaluations(self) -> tuple[str, ...]:
+        """The flat evaluations' names, in row order."""
+        return tuple(i.name for i in self.flat)
 
     def random_of(self, variant: str) -> RandomSection:
         """How ``variant``'s random families are made."""
@@ -154,6 +216,7 @@ class Study:
             "reservoir": self.file.reservoir.model_dump(mode="json"),
             "random": self.file.random.model_dump(mode="json", exclude_none=True),
             "variants": self.variants,
+            "tasks": {i.name: i.to_json() for i in self.tasks},
             "variant_random": {
                 v: r.model_dump(mode="json", exclude_none=True)
                 for v, r in self.randoms.items()
@@ -176,11 +239,21 @@ def _check_random(sf: StudyFile, source: str, rnd: RandomSection, key: str = "ra
                 f"{source}: {key}.masses: needed with {key}.fixed = 'extremes' (there is no "
                 "arm to match a grown network on)"
             )
-        if "closed_loop" in sf.study.evaluations and any(f != "grown" for f in sf.study.families):
-            raise ConfigError(
-                f"{source}: study.evaluations: 'closed_loop' needs an arm; random.fixed = "
-                "'extremes' networks have none (use the benchmarks only)"
-            )
+        for key_, names in (
+            ("study.evaluations", sf.study.flat_evaluations),
+            ("study.tasks", sf.study.tasks),
+        ):
+            for name in names:
+                kind = sf.tasks.get(name, {}).get("kind", name)
+                if (
+                    kind in task_names()
+                    and get_task(kind).needs_arm
+                    and any(f != "grown" for f in sf.study.families)
+                ):
+                    raise ConfigError(
+                        f"{source}: {key_}: {name!r} needs an arm; random.fixed = "
+                        "'extremes' networks have none (use the benchmarks only)"
+                    )
 
 
 def build_study(
@@ -215,6 +288,12 @@ def build_study(
             raise ConfigError(format_validation_error(exc, f"{source}: {key}")) from None
         _check_random(sf, source, randoms[v.name], key)
     _check_contrasts(sf, source)
+    flat = flat_instances(
+        sf.study.flat_evaluations, {"reservoir": sf.reservoir}, f"{source}: study.evaluations"
+    )
+    named = _task_instances(sf, source)
+    if not flat and not named:
+        raise ConfigError(f"{source}: study.evaluations: needs at least one task (or study.tasks)")
     tasks = max(1, len(sf.variant)) * sf.study.networks * len(sf.study.families)
     check_count(
         tasks,
@@ -243,7 +322,7 @@ def build_study(
             )
         except LmorphError as exc:
             raise ConfigError(str(exc)) from None
-        if {"narma10", "volterra"} & set(sf.study.evaluations):
+        if any(i.task.study_table == "reservoir" for i in flat):
             r, dt = sf.reservoir, exp.config.physics.dt
             check_count(
                 math.ceil((r.washout + r.train + r.test) / dt),
@@ -254,13 +333,24 @@ def build_study(
             )
         resolved = json.loads(json.dumps(exp.raw))
         resolved.pop("seed", None)
+        for inst in named:
+            task, at = inst.task, f"{where}: tasks.{inst.name}"
+            if task.check is not None:
+                try:
+                    task.check(inst.config, resolved, at)
+                except LmorphError as exc:
+                    raise ConfigError(str(exc)) from None
+            if task.steps is not None:
+                check_count(task.steps(inst.config, exp), MAX_STEPS, f"{at}: steps", "MAX_STEPS")
         variants[v.name] = resolved
     name = sf.study.name or (
         Path(source).stem if source and not source.startswith("<") else "study"
     )
+    # contrasts are analysis, not rows: a study resumes when only they change; "tasks" only
+    # when given, so that the fingerprints of earlier studies stay what they were
+    exclude = {"name", "experiment", "contrasts"} | (set() if named else {"tasks"})
     decides: dict[str, Any] = {
-        # contrasts are analysis, not rows: a study resumes when only they change
-        "study": sf.study.model_dump(mode="json", exclude={"name", "experiment", "contrasts"}),
+        "study": sf.study.model_dump(mode="json", exclude=exclude),
         "reservoir": sf.reservoir.model_dump(mode="json"),
         "random": sf.random.model_dump(mode="json", exclude_none=True),
         "variants": variants,
@@ -269,10 +359,68 @@ def build_study(
         decides["variant_random"] = {
             v: r.model_dump(mode="json", exclude_none=True) for v, r in randoms.items()
         }
+    if named:
+        decides["tasks"] = {i.name: i.to_json() for i in named}
     digest = hashlib.sha256(json.dumps(decides, sort_keys=True).encode()).hexdigest()[:16]
     return Study(
-        file=sf, source=source, name=name, variants=variants, fingerprint=digest, randoms=randoms
+        file=sf,
+        source=source,
+        name=name,
+        variants=variants,
+        fingerprint=digest,
+        randoms=randoms,
+        flat=flat,
+        tasks=named,
     )
+
+
+def _task_instances(sf: StudyFile, source: str) -> tuple[TaskInstance, ...]:
+    """The instances of ``study.tasks``: each a ``[tasks.NAME]`` table (``kind`` and its
+    config keys, over the study table the task reads, e.g. ``[reservoir]``) or a registered
+    task's name with its defaults.
+
+    Raises:
+        ConfigError: naming the task and the key.
+    """
+    from lmorph.config import merge as merge_tables
+
+    out = []
+    listed = set(sf.study.tasks)
+    for name in sf.tasks:
+        if name not in listed:
+            raise ConfigError(f"{source}: tasks.{name}: not named in study.tasks")
+    for i, name in enumerate(sf.study.tasks):
+        table = sf.tasks.get(name)
+        if table is None:
+            if name not in task_names():
+                raise ConfigError(
+                    f"{source}: study.tasks[{i}]: {name!r} is neither a [tasks.{name}] table "
+                    f"nor a registered task (registered: {', '.join(task_names())})"
+                )
+            kind, overrides = name, {}
+        else:
+            if not isinstance(table, dict) or "kind" not in table:
+                raise ConfigError(
+                    f"{source}: tasks.{name}.kind: missing (the registered task it runs; one "
+                    f"of {', '.join(task_names())})"
+                )
+            kind = table["kind"]
+            if not isinstance(kind, str) or kind not in task_names():
+                raise ConfigError(
+                    f"{source}: tasks.{name}.kind: unknown task {kind!r} (registered: "
+                    f"{', '.join(task_names())})"
+                )
+            overrides = {k: v for k, v in table.items() if k != "kind"}
+        task = get_task(kind)
+        if task.study_table is not None:
+            base = getattr(sf, task.study_table).model_dump(mode="json", exclude_none=True)
+            overrides = merge_tables(base, overrides)
+        try:
+            config = task.config.model_validate(overrides)
+        except ValidationError as exc:
+            raise ConfigError(format_validation_error(exc, source, f"tasks.{name}")) from None
+        out.append(TaskInstance(name=name, kind=kind, config=config))
+    return tuple(out)
 
 
 def _check_contrasts(sf: StudyFile, source: str) -> None:

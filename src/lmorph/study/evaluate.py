@@ -16,22 +16,21 @@ grown partner's noise streams).
 
 from __future__ import annotations
 
-import itertools
 import json
-import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, field_validator
+from pydantic import BaseModel, ConfigDict, Field
 
 from lmorph import seeds
-from lmorph.control.metrics import Jsonable
-from lmorph.errors import LmorphError
+from lmorph.errors import ConfigError, LmorphError
 from lmorph.growth.config import Region, SpringRanges
-from lmorph.study.benchmarks import NOISE_LEVELS
+from lmorph.tasks import TaskContext, TaskInstance, TaskUnavailable
+from lmorph.tasks import get as get_task
+from lmorph.tasks.closed_loop import ClosedLoop, closed_loop_result, experiment_of
+from lmorph.tasks.reservoir import BenchmarkScore, BenchmarkSection, ReservoirSection
 
 if TYPE_CHECKING:
     from lmorph.config import Experiment
@@ -41,77 +40,31 @@ Family = Literal["grown", "delaunay", "uniform"]
 RandomFamily = Literal["delaunay", "uniform"]
 FAMILIES: tuple[Family, ...] = ("grown", "delaunay", "uniform")
 RANDOM_FAMILIES: tuple[RandomFamily, ...] = ("delaunay", "uniform")
-EVALUATIONS: tuple[str, ...] = ("closed_loop", "narma10", "volterra")
+
+__all__ = [
+    "FAMILIES",
+    "RANDOM_FAMILIES",
+    "BenchmarkScore",
+    "BenchmarkSection",
+    "ClosedLoop",
+    "Evaluation",
+    "EvaluationSpec",
+    "RandomSection",
+    "ReservoirSection",
+    "closed_loop",
+    "derived_seeds",
+    "evaluate",
+    "flat_instances",
+    "size_problem",
+]
 
 
-class BenchmarkSection(BaseModel):
-    """``[reservoir.narma10]`` / ``[reservoir.volterra]``: one benchmark's own schedule and
-    spring ranges, over the ``[reservoir]`` defaults (Hauser used task-specific ones)."""
+def __getattr__(name: str) -> Any:
+    if name == "EVALUATIONS":  # the registered tasks (the name of earlier versions)
+        from lmorph.tasks import names
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    washout: float | None = Field(None, ge=0, le=3600, allow_inf_nan=False, description="s")
-    train: float | None = Field(None, gt=0, le=3600, allow_inf_nan=False, description="s")
-    test: float | None = Field(None, gt=0, le=3600, allow_inf_nan=False, description="s")
-    springs: SpringRanges | None = Field(
-        None,
-        description="spring-parameter ranges of the network for this benchmark only: its "
-        "springs' k1, k3, d1, d3 are drawn again from them (stream 'study.springs')",
-    )
-
-
-class ReservoirSection(BaseModel):
-    """The ``[reservoir]`` table: schedule, readout and noise curve of the NARMA-10 and
-    Volterra benchmarks (docs/study.md)."""
-
-    model_config = ConfigDict(extra="forbid", frozen=True)
-    washout: float = Field(10.0, ge=0, le=3600, allow_inf_nan=False, description="s dropped")
-    train: float = Field(40.0, gt=0, le=3600, allow_inf_nan=False, description="s fitted")
-    test: float = Field(20.0, gt=0, le=3600, allow_inf_nan=False, description="s scored")
-    input_fraction: float = Field(
-        0.2,
-        gt=0,
-        le=1,
-        description="share of the masses driven (⌈fraction·masses⌉ random free masses)",
-    )
-    readout: Literal["centred", "plain"] = Field(
-        "centred",
-        description="'centred': centred, scaled lengths with a bias (well conditioned); "
-        "'plain': Hauser's plain least squares on the raw lengths (always reported too)",
-    )
-    noise: tuple[float, ...] = Field(
-        NOISE_LEVELS,
-        min_length=1,
-        max_length=32,
-        description="sensor-noise levels of the curve, relative to the median rest length",
-    )
-    beat_ratio: float = Field(
-        0.9,
-        gt=0,
-        le=1,
-        allow_inf_nan=False,
-        description="a network beats the no-body baseline at a noise level when its test "
-        "NMSE is below beat_ratio × the baseline's",
-    )
-    narma10: BenchmarkSection = BenchmarkSection()
-    volterra: BenchmarkSection = BenchmarkSection()
-
-    @field_validator("noise")
-    @classmethod
-    def _levels(cls, v: tuple[float, ...]) -> tuple[float, ...]:
-        if any(not (math.isfinite(x) and 0 <= x <= 1) for x in v):
-            raise ValueError("noise levels must be finite, in [0, 1]")
-        if any(b <= a for a, b in itertools.pairwise(v)):
-            raise ValueError("noise levels must be strictly ascending")
-        return v
-
-    def schedule(self, name: str) -> tuple[float, float, float]:
-        """(washout, train, test) s of benchmark ``name``: its own table over the defaults."""
-        own: BenchmarkSection = getattr(self, name)
-        return (
-            self.washout if own.washout is None else own.washout,
-            self.train if own.train is None else own.train,
-            self.test if own.test is None else own.test,
-        )
+        return tuple(names())
+    raise AttributeError(name)
 
 
 class RandomSection(BaseModel):
@@ -153,8 +106,10 @@ class EvaluationSpec:
             it: merged over the embedded default; JSON-ready, no ``seed``).
         seed: the network's seed (the experiment's top-level seed).
         family: ``"grown"`` or a random family matched to the grown network.
-        evaluations: names from :data:`EVALUATIONS`.
-        reservoir: the benchmarks' schedule.
+        evaluations: registered task names (:mod:`lmorph.tasks`) whose fields go flat into
+            the row (a study's ``evaluations``).
+        reservoir: the benchmarks' schedule (the config of the tasks that read the study's
+            ``[reservoir]`` table).
         random: how a random family's network is made (``[random]``).
         masses: an allowed range (lo, hi) of the network's masses, inputs and anchors included;
             a network outside it is an ``error`` and is not evaluated (a search keeps sizes
@@ -162,6 +117,8 @@ class EvaluationSpec:
         springs: likewise for the network's springs.
         task, variant, index: the population's labels (a study's task id
             ``variant/family/index``); they are copied into the result.
+        tasks: named task instances (a study's ``tasks``), their fields under the row's
+            ``"tasks"``.
     """
 
     experiment: Mapping[str, Any] = field(hash=False, compare=False)
@@ -175,75 +132,7 @@ class EvaluationSpec:
     task: str = ""
     variant: str = "default"
     index: int = 0
-
-
-@dataclass(frozen=True)
-class ClosedLoop(Jsonable):
-    """The closed-loop control result of one network (the paper's experiment).
-
-    ``trained`` is False when the network could not be trained (no network, a training run
-    that diverged, an unreachable trajectory: ``stage`` and ``closed_loop_error`` say which);
-    ``success``: held control and every blow recovered in time; ``held_control``: never lost
-    control; ``train_nrmse``: mean training NRMSE; ``free_rel_rmse``: free-run shape RMSE /
-    scale; ``max_drift``; ``worst_recovery`` (s; None when a blow never recovered);
-    ``recovery_times`` per blow. Diagnostics (:mod:`lmorph.control.diagnostics`, None when
-    untrained): ``pose_sensitivity`` (‖∂L/∂θ1‖, ‖∂L/∂θ2‖), ``readout_norm`` ‖W‖,
-    ``blow_gain``, ``field_divergence``.
-    """
-
-    trained: bool
-    success: bool
-    held_control: bool
-    lost_control_reason: str | None
-    closed_loop_error: str | None
-    train_nrmse: float | None
-    free_rel_rmse: float | None
-    max_drift: float | None
-    worst_recovery: float | None
-    recovery_times: tuple[float | None, ...] | None
-    pose_sensitivity: tuple[float | None, float | None] | None = None
-    readout_norm: float | None = None
-    blow_gain: float | None = None
-    field_divergence: float | None = None
-
-    @classmethod
-    def failed(cls, stage: str, error: str | None) -> ClosedLoop:
-        """A network that never reached the closed loop (``stage``: what failed)."""
-        return cls(
-            trained=False,
-            success=False,
-            held_control=False,
-            lost_control_reason=stage,
-            closed_loop_error=error,
-            train_nrmse=None,
-            free_rel_rmse=None,
-            max_drift=None,
-            worst_recovery=None,
-            recovery_times=None,
-        )
-
-
-@dataclass(frozen=True)
-class BenchmarkScore(Jsonable):
-    """A reservoir benchmark's scores (None when the run failed, with ``error``).
-
-    Attributes:
-        nmse, train_nmse: test and train NMSE of the study's readout (``[reservoir] readout``)
-            without noise.
-        error: why the benchmark has no score, else None.
-        plain_nmse: test NMSE of plain least squares on the raw lengths (the published one).
-        noise_nmse: expected test NMSE at each ``[reservoir] noise`` level.
-        noise_limit: the noise level (relative to the median rest length) where the network
-            stops beating ``beat_ratio`` × the no-body NMSE
-            (:func:`lmorph.study.benchmarks.noise_limit`).
-    """
-
-    nmse: float | None
-    train_nmse: float | None
-    error: str | None
-    plain_nmse: float | None = None
-    noise_nmse: tuple[float | None, ...] | None = None
-    noise_limit: float | None = None
+    tasks: tuple[TaskInstance, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -254,9 +143,9 @@ class Evaluation:
         task, variant, family, index, seed: from the spec.
         network_seed: the random network's placement seed (None for grown networks).
         masses, springs: the network's size (None when it could not be made).
-        error: why the network could not be made (or its benchmark inputs), else None.
-        closed_loop: the closed-loop result, when evaluated.
-        benchmarks: benchmark name -> score, in the spec's order.
+        error: why the network could not be made (or a task could not run on it), else None.
+        fields: the flat row fields of the spec's ``evaluations``, task by task, in row order.
+        tasks: the spec's task instances: instance name -> its fields, in the spec's order.
         time_s: seconds the evaluation took (the only field that is not reproducible).
     """
 
@@ -269,14 +158,15 @@ class Evaluation:
     masses: int | None
     springs: int | None
     error: str | None
-    closed_loop: ClosedLoop | None
-    benchmarks: tuple[tuple[str, BenchmarkScore], ...]
+    fields: tuple[tuple[str, Mapping[str, Any]], ...]
+    tasks: tuple[tuple[str, Mapping[str, Any]], ...]
     time_s: float
 
     def to_row(self) -> dict[str, Any]:
-        """The flat JSON row (docs/study.md): identity, size, error, the closed-loop fields
-        (diagnostics included), ``NAME_nmse``, ``NAME_train_nmse``, ``NAME_error``,
-        ``NAME_plain_nmse``, ``NAME_noise_nmse``, ``NAME_noise_limit`` per benchmark,
+        """The flat JSON row (docs/study.md): identity, size, error, each evaluation's fields
+        (the closed loop's, diagnostics included; ``NAME_nmse``, ``NAME_train_nmse``,
+        ``NAME_error``, ``NAME_plain_nmse``, ``NAME_noise_nmse``, ``NAME_noise_limit`` per
+        benchmark), ``tasks`` (instance name -> fields, when the study names tasks),
         ``time_s``."""
         row: dict[str, Any] = {
             "task": self.task,
@@ -289,15 +179,10 @@ class Evaluation:
             "springs": self.springs,
             "error": self.error,
         }
-        if self.closed_loop is not None:
-            row.update(self.closed_loop.to_json())
-        for name, score in self.benchmarks:
-            row[f"{name}_nmse"] = score.nmse
-            row[f"{name}_train_nmse"] = score.train_nmse
-            row[f"{name}_error"] = score.error
-            row[f"{name}_plain_nmse"] = score.plain_nmse
-            row[f"{name}_noise_nmse"] = None if score.noise_nmse is None else list(score.noise_nmse)
-            row[f"{name}_noise_limit"] = score.noise_limit
+        for _, fields in self.fields:
+            row.update(fields)
+        if self.tasks:
+            row["tasks"] = {name: dict(fields) for name, fields in self.tasks}
         row["time_s"] = self.time_s
         return row
 
@@ -321,101 +206,75 @@ def derived_seeds(seed: int) -> dict[str, int]:
     return {name: seeds.child_seed(seed, f"study.{name}") for name in RANDOM_FAMILIES}
 
 
-@lru_cache(maxsize=16)
-def _experiment(table_json: str, seed: int) -> Experiment:
-    from lmorph.config import build_experiment
+def flat_instances(
+    evaluations: tuple[str, ...], tables: Mapping[str, Any], where: str = "study.evaluations"
+) -> tuple[TaskInstance, ...]:
+    """The task instances of a list of ``evaluations`` (registered names; their fields go flat
+    into the row), in row order (:attr:`lmorph.tasks.Task.row_order`, then as listed). A
+    task with a ``study_table`` takes that table of ``tables`` (the study's, as validated
+    models or raw tables) as its config.
 
-    return build_experiment(json.loads(table_json), "<evaluation>", seed=seed)
-
-
-def _num(x: Any) -> float | None:
-    return None if x is None or not math.isfinite(float(x)) else float(x)
-
-
-def _unmade(spec: EvaluationSpec, error: str, seconds: float) -> Evaluation:
-    """The result of a spec whose experiment is invalid: nothing could be made."""
-    return Evaluation(
-        task=spec.task,
-        variant=spec.variant,
-        family=spec.family,
-        index=spec.index,
-        seed=int(spec.seed),
-        network_seed=None,
-        masses=None,
-        springs=None,
-        error=error,
-        closed_loop=ClosedLoop.failed("no network", None)
-        if "closed_loop" in spec.evaluations
-        else None,
-        benchmarks=tuple(
-            (name, BenchmarkScore(nmse=None, train_nmse=None, error="no network"))
-            for name in spec.evaluations
-            if name != "closed_loop"
-        ),
-        time_s=round(seconds, 4),
-    )
+    Raises:
+        ConfigError: an unknown name, or two evaluations writing the same row field.
+    """
+    out = []
+    for name in evaluations:
+        task = get_task(name)
+        table = tables.get(task.study_table) if task.study_table else None
+        if isinstance(table, BaseModel) and isinstance(table, task.config):
+            config = table
+        else:
+            config = task.config.model_validate(
+                table.model_dump() if isinstance(table, BaseModel) else (table or {})
+            )
+        out.append(TaskInstance(name=name, kind=name, config=config))
+    out.sort(key=lambda i: i.task.row_order)
+    seen: dict[str, str] = {}
+    for inst in out:
+        for m in inst.task.metrics:
+            if m.derive is None and seen.setdefault(m.name, inst.name) != inst.name:
+                raise ConfigError(
+                    f"{where}: {seen[m.name]!r} and {inst.name!r} both write the row field "
+                    f"{m.name!r}; name them in study.tasks instead"
+                )
+    return tuple(out)
 
 
 def closed_loop(network: Network, experiment: Experiment) -> ClosedLoop:
     """The experiment's control run on ``network`` (the experiment's seed seeds its noise),
-    with the run's diagnostics (:func:`lmorph.control.diagnostics.control_diagnostics`)."""
-    from lmorph.control import run_control
-    from lmorph.control.diagnostics import control_diagnostics
-    from lmorph.physics import thread_buffers
-
-    try:
-        trajectory = experiment.trajectory()
-    except LmorphError as exc:
-        return ClosedLoop.failed("trajectory failed", str(exc))
-    try:
-        res = run_control(
-            network,
-            experiment.control,
-            experiment.physics,
-            experiment.config.seed,
-            trajectory=trajectory,
-            # reused memory: only numbers leave this function
-            buffers=thread_buffers("closed_loop"),
-        )
-    except LmorphError as exc:
-        return ClosedLoop.failed("training failed", str(exc))
-    m = res.metrics
-    track = m.tracking
-    rec = tuple(b.recovery_time for b in track.blows)
-    d = control_diagnostics(network, res, experiment.control, experiment.physics)
-    return ClosedLoop(
-        trained=True,
-        success=track.success,
-        held_control=not track.lost_control,
-        lost_control_reason=track.lost_control_reason,
-        closed_loop_error=None,
-        train_nrmse=_num(sum(m.training.nrmse) / 2),
-        free_rel_rmse=_num(track.free_run.shape_error.rel_rmse),
-        max_drift=_num(track.free_run.max_drift),
-        worst_recovery=_num(track.worst_recovery),
-        recovery_times=tuple(_num(r) for r in rec),
-        pose_sensitivity=None
-        if d.pose_sensitivity is None
-        else (_num(d.pose_sensitivity[0]), _num(d.pose_sensitivity[1])),
-        readout_norm=_num(d.readout_norm),
-        blow_gain=_num(d.blow_gain),
-        field_divergence=_num(d.field_divergence),
-    )
+    with the run's diagnostics (task ``closed_loop``, :mod:`lmorph.tasks.closed_loop`)."""
+    return closed_loop_result(network, experiment)
 
 
-def _benchmark_network(
-    network: Network, springs: SpringRanges | None, seed: int, index: int
-) -> Network:
-    """``network`` with its spring parameters drawn again from ``springs`` (stream
-    ``"study.springs"``, index: the benchmark's position in BENCHMARKS); unchanged if None."""
-    if springs is None:
-        return network
-    params = springs.draw(seeds.generator(seed, "study.springs", index), network.n_springs)
-    return network.replace(**params)
+def _run_instances(
+    instances: tuple[TaskInstance, ...],
+    network: Network | None,
+    experiment: Experiment | None,
+    seed: int,
+    context: TaskContext,
+    missing: str,
+) -> tuple[list[tuple[str, Mapping[str, Any]]], str | None]:
+    """Each instance's fields on ``network`` (``missing``'s failure fields when None); the
+    first :class:`~lmorph.tasks.TaskUnavailable` message, if any."""
+    out: list[tuple[str, Mapping[str, Any]]] = []
+    error: str | None = None
+    for inst in instances:
+        task = inst.task
+        if network is None or experiment is None:
+            out.append((inst.name, task.failed_fields(missing)))
+            continue
+        try:
+            fields = task.run(network, experiment, seed, inst.config, context)
+        except TaskUnavailable as exc:
+            error = error or str(exc)
+            fields = task.failed_fields("no network")
+        out.append((inst.name, dict(fields)))
+    return out, error
 
 
 def evaluate(spec: EvaluationSpec) -> Evaluation:
-    """Evaluate one network (see the module docstring).
+    """Evaluate one network (see the module docstring): grow it once, then run every task of
+    the spec on it (the work two tasks share, such as one control run, made once).
 
     A network that cannot be grown, or whose training run diverges, is a result (``error`` or
     ``closed_loop.trained = False``), not an exception. Bugs raise. Every least-squares fit runs
@@ -429,116 +288,62 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
     seed = int(spec.seed)
     error: str | None = None
     network_seed: int | None = None
-    network: Network | None
+    network: Network | None = None
+    flat = flat_instances(spec.evaluations, {"reservoir": spec.reservoir})
+    experiment: Experiment | None = None
     try:
-        experiment = _experiment(json.dumps(spec.experiment, sort_keys=True), seed)
+        experiment = experiment_of(json.dumps(spec.experiment, sort_keys=True), seed)
     except LmorphError as exc:  # an experiment a search made up may not validate
-        return _unmade(spec, f"{type(exc).__name__}: {exc}", time.perf_counter() - t0)
-    rnd = spec.random
-    try:
-        if spec.family in RANDOM_FAMILIES:
-            gf = experiment.growth_file
-            growth = gf.growth
-            if rnd.springs is not None:
-                growth = growth.model_copy(update={"springs": rnd.springs})
-            network_seed = derived_seeds(seed)[spec.family]
-            like = None if rnd.masses is not None else grow_network(experiment)
-            network = random_network(
-                spec.family,
-                gf.arm,
-                growth,
-                network_seed,
-                n_masses=rnd.masses,
-                like=like,
-                region=rnd.region,
-                fixed=rnd.fixed,
-                min_distance=rnd.min_distance,
-            )
-        else:
-            network = grow_network(experiment)
-    except LmorphError as exc:
         error = f"{type(exc).__name__}: {exc}"
-        network = None
+    rnd = spec.random
+    if experiment is not None:
+        try:
+            if spec.family in RANDOM_FAMILIES:
+                gf = experiment.growth_file
+                growth = gf.growth
+                if rnd.springs is not None:
+                    growth = growth.model_copy(update={"springs": rnd.springs})
+                network_seed = derived_seeds(seed)[spec.family]
+                like = None if rnd.masses is not None else grow_network(experiment)
+                network = random_network(
+                    spec.family,
+                    gf.arm,
+                    growth,
+                    network_seed,
+                    n_masses=rnd.masses,
+                    like=like,
+                    region=rnd.region,
+                    fixed=rnd.fixed,
+                    min_distance=rnd.min_distance,
+                )
+            else:
+                network = grow_network(experiment)
+        except LmorphError as exc:
+            error = f"{type(exc).__name__}: {exc}"
+            network = None
     size = None if network is None else (int(network.n_masses), int(network.n_springs))
     if network is not None:
         problem = size_problem(network, spec.masses, spec.springs)
         if problem is not None:
             error, network = problem, None
-    loop = None
-    if "closed_loop" in spec.evaluations:
-        loop = (
-            ClosedLoop.failed("no network", None)
-            if network is None
-            else closed_loop(network, experiment)
-        )
-    benchmarks: list[tuple[str, BenchmarkScore]] = []
-    names = [b for b in spec.evaluations if b != "closed_loop"]
-    if names:
-        from lmorph.study.benchmarks import (
-            BENCHMARKS,
-            Schedule,
-            input_weights,
-            no_body,
-            noise_limit,
-            reservoir_benchmark,
-        )
-
-        r = spec.reservoir
-        physics = experiment.physics
-        weights = None
-        if network is not None:
-            try:
-                weights = input_weights(
-                    network, r.input_fraction, seeds.generator(seed, "study.inputs")
-                )
-            except LmorphError as exc:
-                error = error or str(exc)
-        for name in names:
-            if network is None or weights is None:
-                score = BenchmarkScore(nmse=None, train_nmse=None, error="no network")
-                benchmarks.append((name, score))
-                continue
-            sched = Schedule.from_seconds(*r.schedule(name), physics.dt)
-            own = _benchmark_network(
-                network,
-                getattr(r, name).springs,
-                seed if network_seed is None else network_seed,
-                BENCHMARKS.index(name),
-            )
-            out = reservoir_benchmark(
-                own,
-                name,
-                sched,
-                physics=physics,
-                weights=weights,
-                readout=r.readout,
-                noise=r.noise,
-            )
-            curve = out["noise_nmse"]
-            limit = None
-            if curve is not None:
-                base = no_body(name, sched, float(physics.dt), r.readout)
-                limit = noise_limit(r.noise, tuple(curve), base, r.beat_ratio)
-            score = BenchmarkScore(
-                nmse=_num(out["nmse"]),
-                train_nmse=_num(out["train_nmse"]),
-                error=out["error"],
-                plain_nmse=_num(out["plain_nmse"]),
-                noise_nmse=None if curve is None else tuple(_num(c) for c in curve),
-                noise_limit=_num(limit),
-            )
-            benchmarks.append((name, score))
+    context = TaskContext(network_seed=network_seed, family=spec.family)
+    fields, unavailable = _run_instances(flat, network, experiment, seed, context, "no network")
+    error = error or unavailable
+    named, unavailable = _run_instances(
+        spec.tasks, network, experiment, seed, context, "no network"
+    )
+    error = error or unavailable
     return Evaluation(
         task=spec.task,
         variant=spec.variant,
         family=spec.family,
         index=spec.index,
         seed=seed,
-        network_seed=network_seed,
+        network_seed=None if experiment is None else network_seed,
         masses=None if size is None else size[0],
         springs=None if size is None else size[1],
         error=error,
-        closed_loop=loop,
-        benchmarks=tuple(benchmarks),
+        fields=tuple(fields),
+        tasks=tuple(named),
         time_s=round(time.perf_counter() - t0, 4),
     )

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any, cast
 
 from lmorph.errors import OutputError
 from lmorph.report import STYLE
-from lmorph.study.stats import DESCRIBED, DIAGNOSTIC_BINS, METRICS
+from lmorph.study.stats import task_metrics
 
 if TYPE_CHECKING:
     from matplotlib.collections import PolyCollection
@@ -202,8 +202,9 @@ def _paired_table(summary: dict[str, Any], variant: str) -> list[str]:
     return out
 
 
-def _noise_figure(summary: dict[str, Any], variant: str, names: list[str]) -> str:
-    """Median test NMSE (quartile band) over sensor noise, per family and benchmark."""
+def _noise_figure(summary: dict[str, Any], variant: str, names: list[tuple[str, str, str]]) -> str:
+    """Median test NMSE (quartile band) over sensor noise, per family and benchmark
+    (``names``: (task, curve metric, label) triples)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -215,9 +216,9 @@ def _noise_figure(summary: dict[str, Any], variant: str, names: list[str]) -> st
     x = np.where(levels > 0, levels, (pos.min() / 10) if pos.size else 1e-10)
     fams = summary["families"][variant]
     fig, axes = plt.subplots(1, len(names), figsize=(5.0 * len(names), 3.4), squeeze=False)
-    for ax, name in zip(axes[0], names, strict=True):
+    for ax, (name, key, label) in zip(axes[0], names, strict=True):
         for fam, e in fams.items():
-            c = e.get(f"{name}_noise_nmse") or {}
+            c = e.get(key) or {}
             if not c.get("median"):
                 continue
             col = _COLOURS.get(fam, "grey")
@@ -231,7 +232,7 @@ def _noise_figure(summary: dict[str, Any], variant: str, names: list[str]) -> st
         ax.set_yscale("log")
         ax.set_xlabel("sensor noise σ / median rest length (leftmost point: none)")
         ax.set_ylabel("test NMSE")
-        ax.set_title(f"{variant}: {name}", fontsize=10)
+        ax.set_title(f"{variant}: {label}", fontsize=10)
         ax.legend(fontsize=7)
     return _png(fig)
 
@@ -246,7 +247,8 @@ def _diagnostics_table(summary: dict[str, Any], variant: str) -> list[str]:
         "<table><tr><th class='l'>diagnostic</th><th>family</th><th>median [quartiles]</th>"
         "<th>ρ with success (p)</th><th>AUC</th><th class='l'>success by bin: k/n</th></tr>",
     ]
-    for key in DIAGNOSTIC_BINS:
+    keys = list(next(iter(diag.values()))) if diag else []
+    for key in (k for k in keys if k not in ("trained", "success")):
         for fam, e in diag.items():
             d = e[key]
             q = d["describe"]
@@ -263,6 +265,92 @@ def _diagnostics_table(summary: dict[str, Any], variant: str) -> list[str]:
     out.append(
         "</table><p>AUC: probability that a successful network has a lower value than a "
         "failed one (0.5: no relation). Definitions: docs/study.md, “Diagnostics”.</p>"
+    )
+    return out
+
+
+def _heat(rate: float | None) -> str:
+    """A cell's background for a success rate: white at 0, green at 1."""
+    if rate is None:
+        return "#eee"
+    r = max(0.0, min(1.0, float(rate)))
+    red, green, blue = (round(255 - (255 - c) * r) for c in (46, 125, 50))
+    return f"#{red:02x}{green:02x}{blue:02x}"
+
+
+def _tasks_table(summary: dict[str, Any]) -> list[str]:
+    """Tasks × groups: each task's success rate with its Wilson interval, as a heat map."""
+    tasks = summary.get("tasks") or {}
+    if not tasks:
+        return []
+    groups = list(dict.fromkeys(g for e in tasks.values() for g in e))
+    head = "".join(f"<th>{html.escape(g)}</th>" for g in groups)
+    out = [
+        "<h2>Tasks</h2><table><tr><th class='l'>task</th>" + head + "</tr>",
+    ]
+    for name, entry in tasks.items():
+        cells = []
+        for g in groups:
+            e = (entry.get(g) or {}).get("success")
+            if not e:
+                cells.append("<td>–</td>")
+                continue
+            colour = _heat(e["rate"])
+            text = "#fff" if (e["rate"] or 0) > 0.6 else "#000"
+            cells.append(
+                f"<td style='background:{colour};color:{text}'>{e['k']}/{e['n']} = "
+                f"{_f(e['rate'])} [{_f(e['low'])}, {_f(e['high'])}]</td>"
+            )
+        out.append(f"<tr><td class='l'>{html.escape(name)}</td>{''.join(cells)}</tr>")
+    out.append(
+        "</table><p>Success rate of each task (its declared success metric, docs/tasks.md) per "
+        "group variant/family, with 95 % Wilson intervals; the colour is the rate.</p>"
+    )
+    return out
+
+
+def _task_comparisons_table(summary: dict[str, Any]) -> list[str]:
+    """Per task: grown network i against its random partner i (paired) and the study's
+    contrasts (unpaired), Holm over all of them."""
+    rows = summary.get("task_comparisons") or []
+    if not rows:
+        return []
+    out = [
+        "<h3>Per-task comparisons</h3><table><tr><th class='l'>task</th>"
+        "<th class='l'>metric</th><th class='l'>group</th><th class='l'>against</th>"
+        "<th>test</th><th>effect [95 % CI]</th><th>p</th><th>p (Holm)</th>"
+        "<th class='l'>favours</th></tr>"
+    ]
+    for c in rows:
+        if "difference" in c:
+            ci = c.get("difference_ci") or [None, None]
+            eff = f"Δrate {_f(c['difference'])} [{_f(ci[0])}, {_f(ci[1])}]"
+        elif "r" in c:
+            ci = c.get("r_ci") or [None, None]
+            eff = f"r {_f(c['r'])} [{_f(ci[0])}, {_f(ci[1])}]"
+        else:
+            ci = c.get("delta_ci") or [None, None]
+            eff = f"δ {_f(c.get('delta'))} [{_f(ci[0])}, {_f(ci[1])}]"
+        group = c["variant"] if c.get("contrast") else f"{c['variant']}/grown"
+        fav = c["favours"]
+        cls = (
+            "r"
+            if fav not in ("neither", "grown", c["variant"])
+            else ""
+            if fav == "neither"
+            else "g"
+        )
+        out.append(
+            f"<tr><td class='l'>{html.escape(c['task'])}</td>"
+            f"<td class='l'>{html.escape(c['label'])}</td><td class='l'>{html.escape(group)}"
+            f"</td><td class='l'>{html.escape(c['grown_vs'])}</td><td>{c['test']}</td>"
+            f"<td>{eff}</td><td>{_f(c.get('p'))}</td><td>{_f(c.get('p_holm'))}</td>"
+            f"<td class='l {cls}'>{html.escape(fav)}</td></tr>"
+        )
+    out.append(
+        "</table><p>Paired (grown network i against the random network built like it): "
+        "McNemar's exact test for rates, Wilcoxon signed-rank otherwise; the study's contrasts "
+        "unpaired (Fisher's exact test). Holm over every row of this table.</p>"
     )
     return out
 
@@ -300,8 +388,10 @@ def write_study_report(
         ReportError: after the page is written, when figures could not be drawn (named).
     """
     s = study.settings
-    metrics = [m for m in METRICS if m.evaluation in s.evaluations]
-    described = [m for m in DESCRIBED if m.evaluation in s.evaluations]
+    evaluations = list(study.evaluations)
+    metrics = task_metrics(evaluations, tested=True)
+    described = [m for m in task_metrics(evaluations, tested=False) if m.kind != "curve"]
+    curves = [m for m in task_metrics(evaluations, tested=False) if m.kind == "curve"]
     figure = _Figures()
     parts = [
         "<!DOCTYPE html><html lang='en'><head><meta charset='utf-8'>",
@@ -309,7 +399,8 @@ def write_study_report(
         "</head><body>",
         f"<h1>lmorph study: {html.escape(study.name)}</h1>",
         f"<p>{len(rows)} networks: {s.networks} per family and variant; families "
-        f"{', '.join(s.families)}; evaluations {', '.join(s.evaluations)}; seed {s.seed}; "
+        f"{', '.join(s.families)}; evaluations {', '.join(evaluations) or 'none'}; tasks "
+        f"{', '.join(i.name for i in study.tasks) or 'none'}; seed {s.seed}; "
         f"fingerprint {study.fingerprint}.</p>",
     ]
     if summary.get("no_body_nmse"):
@@ -355,6 +446,13 @@ def write_study_report(
             cells = []
             for f in fams:
                 e = fams[f].get(m.key) or {}
+                if m.kind == "binary":
+                    ci = e.get("ci") or [None, None]
+                    cells.append(
+                        f"<td>{e.get('k')}/{e.get('n')} = {_f(e.get('rate'))} "
+                        f"[{_f(ci[0])}, {_f(ci[1])}]</td>"
+                    )
+                    continue
                 cells.append(
                     f"<td>{_f(e.get('median'))} [{_f(e.get('q1'))}, {_f(e.get('q3'))}]</td>"
                 )
@@ -397,7 +495,7 @@ def write_study_report(
         parts.extend(_diagnostics_table(summary, variant))
         if binary:
             parts.append(figure(f"{variant}: rates", _rates_figure, summary, variant, binary))
-        names = [b for b in ("narma10", "volterra") if b in s.evaluations]
+        names = [(m.evaluation, m.key, m.label) for m in curves]
         if names:
             parts.append(figure(f"{variant}: noise curves", _noise_figure, summary, variant, names))
         for m in metrics:
@@ -414,6 +512,8 @@ def write_study_report(
                     )
                 )
     parts.extend(_contrast_table(summary))
+    parts.extend(_tasks_table(summary))
+    parts.extend(_task_comparisons_table(summary))
     parts.append(
         "<h2>Study</h2><pre>"
         + html.escape(json.dumps(study.resolved(), indent=1))

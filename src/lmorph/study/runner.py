@@ -24,9 +24,6 @@ from lmorph.study.config import Study
 from lmorph.study.evaluate import RANDOM_FAMILIES, EvaluationSpec, evaluate
 from lmorph.study.results import ResultsLog
 from lmorph.study.stats import (
-    DESCRIBED,
-    DIAGNOSTIC_BINS,
-    METRICS,
     Metric,
     binned_rates,
     compare_binary,
@@ -36,9 +33,10 @@ from lmorph.study.stats import (
     describe,
     holm,
     rank_correlation,
-    row_value,
+    task_metrics,
     wilson,
 )
+from lmorph.tasks import Task, TaskInstance
 
 
 def network_seeds(seed: int, count: int) -> list[int]:
@@ -64,8 +62,9 @@ def plan(study: Study) -> list[EvaluationSpec]:
                         experiment=table,
                         seed=seed,
                         family=fam,
-                        evaluations=s.evaluations,
+                        evaluations=study.evaluations,
                         reservoir=study.file.reservoir,
+                        tasks=study.tasks,
                         random=study.random_of(variant),
                         task=f"{variant}/{fam}/{i:05d}",
                         variant=variant,
@@ -225,8 +224,8 @@ def _paired_tests(
                 f"variant {variant!r}: {fam} rows do not pair one for one with the grown rows"
             )
         for m in metrics:
-            g = [g_by[i].get(m.key) for i in order]
-            o = [o_by[i].get(m.key) for i in order]
+            g = [m.value(g_by[i]) for i in order]
+            o = [m.value(o_by[i]) for i in order]
             test: dict[str, Any]
             if m.kind == "binary":
                 test = {"test": "mcnemar_exact", **compare_paired_binary(g, o)}
@@ -253,8 +252,8 @@ def _paired_tests(
 def _unpaired(grown: list[dict[str, Any]], other: list[dict[str, Any]], m: Metric) -> dict:
     """The unpaired test of metric ``m`` between two groups of rows (``grown`` first: the
     effect is positive when it is better), with ``_better`` for :func:`_holm_and_favours`."""
-    g = [r.get(m.key) for r in grown]
-    o = [r.get(m.key) for r in other]
+    g = [m.value(r) for r in grown]
+    o = [m.value(r) for r in other]
     if m.kind == "binary":
         k1, k2 = sum(bool(v) for v in g), sum(bool(v) for v in o)
         test: dict[str, Any] = {
@@ -279,19 +278,9 @@ def _contrasts(
     """``study.contrasts``: every metric compared between two groups ``variant/family``
     (unpaired, like the grown-against-random comparisons; ``grown`` is the first group,
     ``grown_vs`` the second), Holm-corrected as their own family of tests."""
-    out: list[dict[str, Any]] = []
-    for first, second in pairs:
-        a, b = ([r for r in rows if f"{r['variant']}/{r['family']}" == g] for g in (first, second))
-        for m in metrics:
-            out.append(
-                {
-                    "variant": first,
-                    "metric": m.key,
-                    "label": m.label,
-                    "grown_vs": second,
-                    **_unpaired(a, b, m),
-                }
-            )
+    out = _contrasts_raw(pairs, rows, metrics)
+    for c in out:
+        del c["contrast"]
     _holm_and_favours(out)
     for c in out:  # "grown" means the first group here: name it
         if c["favours"] == "grown":
@@ -328,20 +317,20 @@ def _curve_summary(curves: list[Any]) -> dict[str, Any]:
     return {"n": len(good), "median": med.tolist(), "q1": q1.tolist(), "q3": q3.tolist()}
 
 
-def _diagnostics_summary(by_fam: dict[str, list[dict[str, Any]]]) -> dict[str, Any]:
+def _diagnostics_summary(by_fam: dict[str, list[dict[str, Any]]], task: Task) -> dict[str, Any]:
     """Per family (and all families pooled, ``"all"``): over the trained networks, Spearman's ρ
     (and the AUC) of each diagnostic with success, and success rates in bins of it
-    (:data:`lmorph.study.stats.DIAGNOSTIC_BINS`)."""
+    (the task's :attr:`~lmorph.tasks.Task.diagnostic_bins`)."""
     out: dict[str, Any] = {}
     groups = dict(by_fam)
     if len(by_fam) > 1:
         groups["all"] = [r for rs in by_fam.values() for r in rs]
     for fam, rs in groups.items():
         trained = [r for r in rs if r.get("trained")]
-        ok = [bool(r.get("success")) for r in trained]
+        ok = [bool(task.value(r, task.success)) for r in trained]
         entry: dict[str, Any] = {"trained": len(trained), "success": sum(ok)}
-        for key, edges in DIAGNOSTIC_BINS.items():
-            vals = [row_value(r, key) for r in trained]
+        for key, edges in task.diagnostic_bins.items():
+            vals = [task.value(r, key) for r in trained]
             entry[key] = {
                 "describe": describe(vals),
                 "vs_success": rank_correlation(vals, ok),
@@ -351,10 +340,110 @@ def _diagnostics_summary(by_fam: dict[str, list[dict[str, Any]]]) -> dict[str, A
     return out
 
 
+def _metric_summary(m: Metric, rs: list[dict[str, Any]]) -> dict[str, Any]:
+    """A metric over a group's rows: a rate with its Wilson interval, a curve level by
+    level, or the median and quartiles."""
+    vals = [m.value(r) for r in rs]
+    if m.kind == "binary":
+        k = sum(bool(v) for v in vals)
+        lo, hi = wilson(k, len(vals))
+        return {"k": k, "n": len(vals), "rate": k / len(vals) if vals else None, "ci": [lo, hi]}
+    if m.kind == "curve":
+        return _curve_summary(vals)
+    return describe(vals)
+
+
+def task_rows(rows: list[dict[str, Any]], instance: TaskInstance) -> list[dict[str, Any]]:
+    """The rows as task ``instance`` sees them: a named task's fields (the row's ``"tasks"``)
+    over the row's identity; a flat evaluation's rows as they are."""
+    out = []
+    for r in rows:
+        named = (r.get("tasks") or {}).get(instance.name)
+        if named is None:
+            out.append(r)
+        else:
+            out.append({**{k: v for k, v in r.items() if k != "tasks"}, **named})
+    return out
+
+
+def _task_summaries(
+    study: Study, rows: list[dict[str, Any]]
+) -> tuple[dict[str, Any], list[dict[str, Any]]]:
+    """``summary["tasks"]``: per task instance and group ``variant/family``, its success
+    rate (``rate``, Wilson ``low``/``high``, ``k``, ``n``) and each declared metric's summary;
+    and the per-task comparisons (grown network i against its random partner i, paired;
+    ``study.contrasts``, unpaired), Holm over all of them."""
+    s = study.settings
+    out: dict[str, Any] = {}
+    comparisons: list[dict[str, Any]] = []
+    for inst in study.flat + study.tasks:
+        task = inst.task
+        view = task_rows(rows, inst)
+        succ = Metric.of(task.name, task.metric(task.success))
+        metrics = [Metric.of(task.name, m) for m in task.metrics]
+        entry: dict[str, Any] = {}
+        for variant in study.variants:
+            by_fam: dict[str, list[dict[str, Any]]] = {
+                f: [r for r in view if r["variant"] == variant and r["family"] == f]
+                for f in s.families
+            }
+            for fam, rs in by_fam.items():
+                rate = _metric_summary(succ, rs)
+                group: dict[str, Any] = {
+                    "success": {
+                        "rate": rate["rate"],
+                        "low": rate["ci"][0],
+                        "high": rate["ci"][1],
+                        "k": rate["k"],
+                        "n": rate["n"],
+                    }
+                }
+                for m in metrics:
+                    if m.key != "success":
+                        group[m.key] = _metric_summary(m, rs)
+                entry[f"{variant}/{fam}"] = group
+            tested = [succ, *(m for m in metrics if m.spec and m.spec.tested and m != succ)]
+            if "grown" in by_fam:
+                for c in _paired_tests(variant, by_fam["grown"], by_fam, tested, s.families):
+                    comparisons.append({"task": inst.name, **c})
+        for c in _contrasts_raw(s.contrasts, view, [succ]):
+            comparisons.append({"task": inst.name, **c})
+        out[inst.name] = entry
+    _holm_and_favours(comparisons)
+    for c in comparisons:
+        if c.get("contrast") and c["favours"] == "grown":
+            c["favours"] = c["variant"]
+    return out, comparisons
+
+
+def _contrasts_raw(
+    pairs: tuple[tuple[str, str], ...], rows: list[dict[str, Any]], metrics: list[Metric]
+) -> list[dict[str, Any]]:
+    """The unpaired tests of ``study.contrasts`` before Holm (see :func:`_contrasts`)."""
+    out: list[dict[str, Any]] = []
+    for first, second in pairs:
+        a, b = ([r for r in rows if f"{r['variant']}/{r['family']}" == g] for g in (first, second))
+        for m in metrics:
+            out.append(
+                {
+                    "variant": first,
+                    "metric": m.key,
+                    "label": m.label,
+                    "grown_vs": second,
+                    "contrast": True,
+                    **_unpaired(a, b, m),
+                }
+            )
+    return out
+
+
 def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
     """The statistics of a study's rows (``summary.json``); see :mod:`lmorph.study.stats`."""
     s = study.settings
-    metrics = [m for m in METRICS if m.evaluation in s.evaluations]
+    flat = [i.task for i in study.flat]
+    names = [t.name for t in flat]
+    metrics = task_metrics(names, tested=True)
+    described = task_metrics(names, tested=False)
     families: dict[str, Any] = {}
     diagnostics: dict[str, Any] = {}
     comparisons: list[dict[str, Any]] = []
@@ -369,27 +458,12 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
             sizes = [r["springs"] for r in rs if r["springs"] is not None]
             entry["springs"] = describe(sizes)
             entry["masses"] = describe([r["masses"] for r in rs if r["masses"] is not None])
-            for m in [m for m in DESCRIBED if m.evaluation in s.evaluations]:
-                entry[m.key] = describe([row_value(r, m.key) for r in rs])
-            for b in (e for e in ("narma10", "volterra") if e in s.evaluations):
-                entry[f"{b}_noise_nmse"] = _curve_summary([r.get(f"{b}_noise_nmse") for r in rs])
-            for m in metrics:
-                vals = [r.get(m.key) for r in rs]
-                if m.kind == "binary":
-                    k = sum(bool(v) for v in vals)
-                    lo, hi = wilson(k, len(vals))
-                    entry[m.key] = {
-                        "k": k,
-                        "n": len(vals),
-                        "rate": k / len(vals) if vals else None,
-                        "ci": [lo, hi],
-                    }
-                else:
-                    entry[m.key] = describe(vals)
+            for m in described + metrics:
+                entry[m.key] = _metric_summary(m, rs)
             fam_out[fam] = entry
         families[variant] = fam_out
-        if "closed_loop" in s.evaluations:
-            diagnostics[variant] = _diagnostics_summary(by_fam)
+        for t in (t for t in flat if t.diagnostic_bins):
+            diagnostics.setdefault(variant, {}).update(_diagnostics_summary(by_fam, t))
         if "grown" not in by_fam:
             continue  # unmatched random networks only (random.masses): nothing to compare
         grown = by_fam["grown"]
@@ -418,15 +492,19 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
     baselines: dict[str, Any] = {}
     plain_baselines: dict[str, Any] = {}
     r = study.file.reservoir
-    if any(e in s.evaluations for e in ("narma10", "volterra")):
-        from lmorph.study.benchmarks import Schedule, no_body
-
+    with_baseline = [i for i in study.flat if i.task.no_body is not None]
+    if with_baseline:
         for variant, table in study.variants.items():
             dt = float(table.get("physics", {}).get("dt", 1e-3))
-            names = [b for b in ("narma10", "volterra") if b in s.evaluations]
-            scheds = {b: Schedule.from_seconds(*r.schedule(b), dt) for b in names}
-            baselines[variant] = {b: no_body(b, scheds[b], dt, r.readout) for b in names}
-            plain_baselines[variant] = {b: no_body(b, scheds[b], dt, "plain") for b in names}
+            baselines[variant] = {
+                i.name: i.task.no_body(i.config, dt, r.readout)  # type: ignore[misc]
+                for i in with_baseline
+            }
+            plain_baselines[variant] = {
+                i.name: i.task.no_body(i.config, dt, "plain")  # type: ignore[misc]
+                for i in with_baseline
+            }
+    tasks, task_comparisons = _task_summaries(study, rows)
     return {
         "study": study.name,
         "fingerprint": study.fingerprint,
@@ -442,6 +520,8 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "noise_levels": list(r.noise),
         "beat_ratio": r.beat_ratio,
         "diagnostics": diagnostics,
+        "tasks": tasks,
+        "task_comparisons": task_comparisons,
         "rows": len(rows),
         "seconds_per_network": describe([r.get("time_s") for r in rows])["mean"],
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

@@ -42,90 +42,79 @@ from __future__ import annotations
 import itertools
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import ArrayLike
 from scipy import stats as sst
+
+if TYPE_CHECKING:
+    from lmorph.tasks import MetricSpec
 
 Z95 = 1.959963984540054
 
 
 @dataclass(frozen=True)
 class Metric:
-    """A metric of the rows: its key, label, kind and which direction is better."""
+    """A metric of the rows as the statistics see it: its key, label, kind (``"binary"``: a
+    rate, ``"continuous"``: a number, ``"curve"``: a list per row), direction and task."""
 
     key: str
     label: str
-    kind: str  # "binary" or "continuous"
+    kind: str
     higher_is_better: bool
     evaluation: str
+    spec: MetricSpec | None = field(default=None, compare=False, repr=False)
+
+    def value(self, row: dict) -> Any:
+        """The row's value (a derived metric computed from the row's fields)."""
+        return row.get(self.key) if self.spec is None else self.spec.value(row)
+
+    @classmethod
+    def of(cls, task: str, spec: MetricSpec) -> Metric:
+        kind = "binary" if spec.binary else "curve" if spec.kind == "curve" else "continuous"
+        return cls(spec.name, spec.label, kind, spec.higher_is_better, task, spec)
 
 
-METRICS: tuple[Metric, ...] = (
-    Metric(
-        "success", "success (held control, every blow recovered)", "binary", True, "closed_loop"
-    ),
-    Metric("held_control", "held control (never lost)", "binary", True, "closed_loop"),
-    Metric("trained", "trained (training run stable)", "binary", True, "closed_loop"),
-    Metric("free_rel_rmse", "free-run shape RMSE / radius", "continuous", False, "closed_loop"),
-    Metric("max_drift", "largest cycle drift", "continuous", False, "closed_loop"),
-    Metric("worst_recovery", "slowest blow recovery, s", "continuous", False, "closed_loop"),
-    Metric("train_nrmse", "training NRMSE", "continuous", False, "closed_loop"),
-    Metric("narma10_nmse", "NARMA-10 test NMSE", "continuous", False, "narma10"),
-    Metric(
-        "narma10_noise_limit",
-        "NARMA-10 noise limit (× median rest length)",
-        "continuous",
-        True,
-        "narma10",
-    ),
-    Metric("volterra_nmse", "Volterra test NMSE", "continuous", False, "volterra"),
-    Metric(
-        "volterra_noise_limit",
-        "Volterra noise limit (× median rest length)",
-        "continuous",
-        True,
-        "volterra",
-    ),
-)
+def task_metrics(tasks: Sequence[str], *, tested: bool) -> list[Metric]:
+    """The metrics the tasks ``tasks`` declare (:mod:`lmorph.tasks`), tested or described
+    ones, in the registry's order of the tasks."""
+    from lmorph import tasks as registry
 
-#: Row fields described per family (median, quartiles) but not tested: the published plain
-#: readout's scores and the closed-loop diagnostics (``pose_sensitivity`` is split in two).
-DESCRIBED: tuple[Metric, ...] = (
-    Metric(
-        "narma10_plain_nmse", "NARMA-10 test NMSE, plain readout", "continuous", False, "narma10"
-    ),
-    Metric(
-        "volterra_plain_nmse", "Volterra test NMSE, plain readout", "continuous", False, "volterra"
-    ),
-    Metric("pose_sensitivity_1", "pose sensitivity ‖∂L/∂θ1‖", "continuous", True, "closed_loop"),
-    Metric("pose_sensitivity_2", "pose sensitivity ‖∂L/∂θ2‖", "continuous", True, "closed_loop"),
-    Metric("readout_norm", "readout norm ‖W‖", "continuous", False, "closed_loop"),
-    Metric("blow_gain", "blow gain max|W·ΔL| / rms(v_pre)", "continuous", False, "closed_loop"),
-    Metric("field_divergence", "learned-field divergence, 1/s", "continuous", False, "closed_loop"),
-)
-
-#: Diagnostics related to success in the summary, with the bin edges of their success rates.
-DIAGNOSTIC_BINS: dict[str, tuple[float, ...]] = {
-    "blow_gain": (0.25, 0.5, 1.0, 2.0),
-    "field_divergence": (-0.1, 0.0, 0.1, 0.2),
-    "pose_sensitivity_min": (1.0, 2.0, 4.0, 8.0),
-    "readout_norm": (2.0, 4.0, 8.0, 16.0),
-}
+    chosen = set(tasks)
+    return [
+        Metric.of(t.name, m)
+        for t in registry.tasks()
+        if t.name in chosen
+        for m in t.metrics
+        if m.tested == tested
+    ]
 
 
-def row_value(row: dict, key: str) -> float | None:
-    """A row's value of a metric key, derived keys included (``pose_sensitivity_1``/``_2``:
-    the two numbers of ``pose_sensitivity``; ``pose_sensitivity_min``: the smaller)."""
-    if key.startswith("pose_sensitivity_"):
-        pair = row.get("pose_sensitivity")
-        if not isinstance(pair, list | tuple) or len(pair) != 2 or None in pair:
-            return None
-        tail = key.rsplit("_", 1)[1]
-        return float(min(pair)) if tail == "min" else float(pair[int(tail) - 1])
-    v = row.get(key)
-    return None if v is None else v
+def __getattr__(name: str) -> Any:
+    # the names of earlier versions: every registered task's tested / described metrics
+    from lmorph import tasks as registry
+
+    if name in ("METRICS", "DESCRIBED"):
+        return tuple(task_metrics(registry.names(), tested=name == "METRICS"))
+    if name == "DIAGNOSTIC_BINS":
+        return {k: v for t in registry.tasks() for k, v in t.diagnostic_bins.items()}
+    raise AttributeError(name)
+
+
+def row_value(row: dict, key: str) -> Any:
+    """A row's value of a metric key, derived keys of the registered tasks included (e.g.
+    ``pose_sensitivity_1``/``_2``/``_min`` of the closed loop)."""
+    from lmorph import tasks as registry
+
+    for t in registry.tasks():
+        for m in t.metrics:
+            if m.name == key and m.derive is not None:
+                return m.derive(row)
+        if key in t.derived:
+            return t.derived[key](row)
+    return row.get(key)
 
 
 def binned_rates(
