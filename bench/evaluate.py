@@ -92,7 +92,7 @@ def _instrument() -> Timers:
     timers.wrap(pipeline, "control_metrics", "other metrics")
     timers.wrap(diagnostics, "control_diagnostics", "diagnostics")
     timers.wrap(experiment, "grow_network", "growth")
-    timers.wrap(evaluate, "_experiment", "experiment build")
+    timers.wrap(evaluate, "experiment_of", "experiment build")
     return timers
 
 
@@ -101,8 +101,8 @@ def measure(reps: int) -> list[dict[str, Any]]:
 
     from lmorph.config import default_table
     from lmorph.study import EvaluationSpec, evaluate
+    from lmorph.tasks.closed_loop import experiment_of as cached_experiment
 
-    cached_experiment = importlib.import_module("lmorph.study.evaluate")._experiment
     timers = _instrument()
     table = default_table()
     table.pop("seed", None)

@@ -265,9 +265,10 @@ def test_multitask_readout_against_a_direct_fit() -> None:
             y.append(0.3 * hist[-1] + 0.05 * hist[-1] * sum(hist) + 1.5 * uk10 * uk1 + 0.1)
         return np.repeat(np.array(y[10:]), every)[: len(angle)]
 
-    y_t, y_e = narma(a_t), narma(np.asarray(ex.angles)[rows_e, 0])
-    x_t = np.asarray(tr.lengths)[rows_t]
-    x_e = np.asarray(ex.lengths)[rows_e]
+    # fitted and scored at the NARMA clock's samples
+    y_t, y_e = narma(a_t)[::every], narma(np.asarray(ex.angles)[rows_e, 0])[::every]
+    x_t = np.asarray(tr.lengths)[rows_t[::every]]
+    x_e = np.asarray(ex.lengths)[rows_e[::every]]
     mu = x_t.mean(axis=0)
     w, *_ = np.linalg.lstsq(np.column_stack([x_t - mu, np.ones(len(x_t))]), y_t, rcond=None)
     pred = np.column_stack([x_e - mu, np.ones(len(x_e))]) @ w

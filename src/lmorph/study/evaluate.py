@@ -256,20 +256,29 @@ def _run_instances(
 ) -> tuple[list[tuple[str, Mapping[str, Any]]], str | None]:
     """Each instance's fields on ``network`` (``missing``'s failure fields when None); the
     first :class:`~lmorph.tasks.TaskUnavailable` message, if any."""
-    out: list[tuple[str, Mapping[str, Any]]] = []
+    out: dict[str, Mapping[str, Any]] = {}
     error: str | None = None
-    for inst in instances:
+    for inst in _share_order(instances):
         task = inst.task
         if network is None or experiment is None:
-            out.append((inst.name, task.failed_fields(missing)))
+            out[inst.name] = task.failed_fields(missing)
             continue
         try:
             fields = task.run(network, experiment, seed, inst.config, context)
         except TaskUnavailable as exc:
             error = error or str(exc)
             fields = task.failed_fields("no network")
-        out.append((inst.name, dict(fields)))
-    return out, error
+        out[inst.name] = dict(fields)
+    return [(inst.name, out[inst.name]) for inst in instances], error
+
+
+def _share_order(instances: tuple[TaskInstance, ...]) -> list[TaskInstance]:
+    """The instances in the order they run: those that share work
+    (:attr:`lmorph.tasks.Task.shares`) one after another, each group where its first one is."""
+    keys = [None if i.task.shares is None else i.task.shares(i.config) for i in instances]
+    first = {k: n for n, k in reversed(list(enumerate(keys))) if k is not None}
+    order = sorted(range(len(instances)), key=lambda n: (first.get(keys[n], n), n))
+    return [instances[n] for n in order]
 
 
 def evaluate(spec: EvaluationSpec) -> Evaluation:

@@ -12,7 +12,8 @@ fitted on the training span, predicts y on the test span: the body must remember
 motion and respond to it nonlinearly. The "no body" baseline is the same readout on u alone
 (:func:`lmorph.study.benchmarks.no_body`; the angle is affine in u).
 
-Fields: ``success`` (test NMSE below ``beat_ratio`` × the no-body NMSE), ``nmse``,
+Fields: ``success`` (test NMSE below ``beat_ratio`` × the no-body NMSE and below ``threshold``),
+``nmse``,
 ``train_nmse``, ``no_body_nmse``, ``error`` (why there is no score).
 """
 
@@ -49,6 +50,13 @@ class ArmBenchmark(TaskConfig):
     beat_ratio: float = Field(
         0.9, gt=0, le=1, allow_inf_nan=False, description="success: NMSE < ratio × no body"
     )
+    threshold: float | None = Field(
+        None,
+        gt=0,
+        allow_inf_nan=False,
+        description="success also needs test NMSE below this (default: the task's, "
+        "NARMA-10 0.2, Volterra 0.5)",
+    )
 
     def samples(self) -> tuple[int, int, int]:
         """(washout, train, test) in samples."""
@@ -73,6 +81,11 @@ def drive(
     steps = (sig.shape[0] - 1) * every
     angle = np.interp(np.arange(steps + 1) / every, np.arange(sig.shape[0]), knots)
     return angle, np.diff(angle) / dt
+
+
+#: The default success thresholds (test NMSE), set on small samples so that the bodies of
+#: docs/tasks.md are neither all at 0 nor all at 1.
+THRESHOLDS = {"narma10": 0.2, "volterra": 0.5}
 
 
 def _run(name: str) -> Any:
@@ -113,8 +126,9 @@ def _run(name: str) -> Any:
         score = fit_readouts(lengths, target, *sched.spans, readout="centred", noise=())
         base = no_body(name, sched, signal_dt, "centred")
         nmse = finite(score.nmse)
+        limit = THRESHOLDS[name] if config.threshold is None else config.threshold
         return {
-            "success": nmse is not None and nmse < config.beat_ratio * base,
+            "success": nmse is not None and nmse < min(limit, config.beat_ratio * base),
             "nmse": nmse,
             "train_nmse": finite(score.train_nmse),
             "no_body_nmse": finite(base),
@@ -147,7 +161,9 @@ for _name, _label in (("narma10", "NARMA-10"), ("volterra", "Volterra")):
         config=ArmBenchmark,
         run=_run(_name),
         metrics=(
-            MetricSpec("success", f"{_label} beats the no-body readout", "rate", "max"),
+            MetricSpec(
+                "success", f"{_label} NMSE below the threshold and the no-body's", "rate", "max"
+            ),
             MetricSpec("nmse", f"{_label} test NMSE", "error", "min"),
             MetricSpec("train_nmse", f"{_label} train NMSE", "error", "min", False),
         ),

@@ -289,6 +289,11 @@ def _failed(reason: str) -> dict[str, Any]:
     return ClosedLoop.failed(reason, None).to_json()
 
 
+def shares(config: ControlTask) -> str:
+    """The control run's key: instances with the same experiment overrides share it."""
+    return "control:" + json.dumps(config.overrides(), sort_keys=True)
+
+
 def check(config: ControlTask, table: dict[str, Any], where: str) -> None:
     """Validate the task's experiment (``config`` over a study's experiment ``table``)."""
     from lmorph.config import build_experiment
@@ -310,4 +315,5 @@ register(
     diagnostic_bins=DIAGNOSTIC_BINS,
     derived={"pose_sensitivity_min": _pose(0)},
     check=check,
+    shares=shares,
 )

@@ -8,8 +8,9 @@ the shoulder's range in the training run; NARMA-10 has no fixed point for a cons
 above ≈ 0.31, and the angle changes slowly), its output held between steps. The second
 readout (centred, with a bias) is fitted on the training run after the washout and scored, as
 test NMSE, on the exploitation's rows under full network control (λ = 0), against NARMA-10 of
-the angle the arm actually took there. The control run is the one ``closed_loop`` makes with
-the same experiment (shared within an evaluation: made once).
+the angle the arm actually took there; both at the NARMA clock's samples. The control run is
+the one ``closed_loop`` makes with the same experiment (shared within an evaluation: made
+once).
 
 Fields: ``success`` (control succeeded and ``narma_nmse`` < ``threshold``),
 ``control_success``, ``free_rel_rmse``, ``narma_nmse``, ``narma_train_nmse``,
@@ -30,6 +31,7 @@ from lmorph.tasks.closed_loop import (
     check,
     closed_loop_result,
     control_run,
+    shares,
     task_experiment,
 )
 from lmorph.tasks.registry import MetricSpec, TaskContext, finite, register
@@ -44,7 +46,7 @@ class Multitask(ControlTask):
 
     step: float = Field(0.1, gt=0, le=10, allow_inf_nan=False, description="s per NARMA step")
     threshold: float = Field(
-        0.5, gt=0, allow_inf_nan=False, description="success: NARMA-10 test NMSE below this"
+        0.15, gt=0, allow_inf_nan=False, description="success: NARMA-10 test NMSE below this"
     )
 
 
@@ -98,14 +100,16 @@ def run(
         return _fields(loop, (None, None, None), config.threshold)
     free = np.arange(free[0], n_ex)  # from the hand-over on (λ stays 0)
     lo, hi = float(ang_t.min()), float(ang_t.max())
-    y_t = narma_of_angle(ang_t, lo, hi, every)
+    # the readouts are fitted and scored at the NARMA clock's samples (the target is held
+    # between them): rows first, first + every, ...
+    y_t = narma_of_angle(ang_t, lo, hi, every)[::every]
     ang_e = np.asarray(ex.angles)[free, 0]
-    y_e = narma_of_angle(ang_e, lo, hi, every)
-    x = np.vstack([np.asarray(tr.lengths)[first:rows], np.asarray(ex.lengths)[free]])
+    y_e = narma_of_angle(ang_e, lo, hi, every)[::every]
+    x = np.vstack([np.asarray(tr.lengths)[first:rows:every], np.asarray(ex.lengths)[free[::every]]])
     y = np.concatenate([y_t, y_e])
-    train, test = slice(0, ang_t.size), slice(ang_t.size, y.size)
+    train, test = slice(0, y_t.size), slice(y_t.size, y.size)
     score = fit_readouts(x, y, train, test, readout="centred", noise=())
-    angle = np.concatenate([ang_t, ang_e])[:, None]
+    angle = np.concatenate([ang_t[::every], ang_e[::every]])[:, None]
     base = fit_readouts(angle, y, train, test, readout="centred", noise=())
     return _fields(
         loop,
@@ -135,4 +139,5 @@ register(
     ),
     failed=_failed,
     check=check,
+    shares=shares,
 )

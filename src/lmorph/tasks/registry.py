@@ -165,6 +165,9 @@ class Task:
             (the readout on the raw input alone), reported beside the networks', or None.
         check: ``check(config, experiment_table, where)``: validates an instance against a
             study's experiment before anything runs (raises ConfigError naming ``where``).
+        shares: ``shares(config) -> key``: instances (of any task) with equal keys share
+            work through :meth:`TaskContext.shared` (one control run), so an evaluation runs
+            them one after another; None: shares nothing.
     """
 
     name: str
@@ -182,6 +185,7 @@ class Task:
     derived: Mapping[str, Callable[[Mapping[str, Any]], Any]] = field(default_factory=dict)
     no_body: Callable[[Any, float, str], float] | None = None
     check: Callable[[Any, dict[str, Any], str], None] | None = None
+    shares: Callable[[Any], Hashable] | None = None
 
     def value(self, row: Mapping[str, Any], key: str) -> Any:
         """A row's value of a metric or derived key of this task (else the field ``key``)."""
