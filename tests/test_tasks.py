@@ -333,3 +333,23 @@ def test_small_suite_study_end_to_end(tmp_path) -> None:
     page = (tmp_path / "out" / "report.html").read_text(encoding="utf-8")
     assert "<h2>Tasks</h2>" in page and "Per-task comparisons" in page
     assert main(["study", str(f), "-o", str(tmp_path / "out"), "--workers", "1"]) == 0
+
+
+def test_the_suite_is_the_paper_and_the_evolved_grammar() -> None:
+    """examples/suite/standard.toml: eleven tasks; its variants are the paper's default and
+    examples/evolved/experiment.toml."""
+    from lmorph.config import load_experiment
+    from lmorph.study import load_study
+
+    study = load_study(ROOT / "examples" / "suite" / "standard.toml")
+    assert len(study.tasks) >= 10 and study.evaluations == ()
+    example = load_experiment(ROOT / "examples" / "evolved" / "experiment.toml")
+    assert {**study.variants["evolved"], "seed": example.config.seed} == example.raw
+    paper = load_experiment()
+    assert {**study.variants["paper"], "seed": paper.config.seed} == paper.raw
+    # the tasks that share a control run run one after another, in their first one's place
+    from lmorph.study.evaluate import _share_order
+
+    order = [i.name for i in _share_order(study.tasks)]
+    assert order.index("multitask") == order.index("paper") + 1
+    assert sorted(order) == sorted(i.name for i in study.tasks)
