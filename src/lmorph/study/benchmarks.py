@@ -56,7 +56,8 @@ from lmorph.tasks.reservoir import NOISE_LEVELS
 from lmorph.threads import one_blas_thread
 
 FloatArray = NDArray[np.float64]
-BENCHMARKS: tuple[str, ...] = ("narma10", "volterra")
+#: The input/target signal pairs :func:`task_signals` makes (the tasks that use them: lmorph.tasks).
+SIGNALS: tuple[str, ...] = ("narma10", "volterra")
 
 
 def product_of_sines(steps: int, dt: float) -> FloatArray:
@@ -108,7 +109,7 @@ def task_signals(name: str, steps: int, dt: float) -> tuple[FloatArray, FloatArr
     elif name == "volterra":
         inp, target = 0.2 * s, volterra(s, dt)
     else:
-        raise ValueError(f"unknown benchmark {name!r} (one of {', '.join(BENCHMARKS)})")
+        raise ValueError(f"unknown benchmark {name!r} (one of {', '.join(SIGNALS)})")
     for a in (inp, target):
         a.setflags(write=False)
     return inp, target

@@ -859,10 +859,19 @@ function showStudy(d) {
   box.append(el("div", { class: "info", text: `${d.rows.length} rows${d.bad_rows ? `, ${d.bad_rows} unreadable` : ""} · ${d.path}` }));
   const sum = d.summary;
   if (sum && sum.families) {
-    const metrics = ["success", "held_control", "trained"];
+    // the rate metrics the summary has (declared by the study's tasks: lmorph tasks)
+    const metrics = [];
+    for (const fams of Object.values(sum.families)) for (const s of Object.values(fams)) for (const [k, x] of Object.entries(s)) if (x && x.rate !== undefined && x.ci && !metrics.includes(k)) metrics.push(k);
     const t = el("table", {}, el("tr", {}, el("th", { class: "l", text: "variant / family" }), ...metrics.map((m) => el("th", { text: m })), el("th", { text: "free_rel_rmse median" })));
     for (const [v, fams] of Object.entries(sum.families)) for (const [f, s] of Object.entries(fams)) t.append(el("tr", {}, el("td", { class: "l", text: `${v} / ${f}` }), ...metrics.map((m) => el("td", { text: rateCell(s[m]) })), el("td", { text: fmt(s.free_rel_rmse && s.free_rel_rmse.median) })));
     box.append(el("h4", { text: "rates (95 % Wilson intervals)" }), t);
+    if (sum.tasks && Object.keys(sum.tasks).length) {
+      const groups = [...new Set(Object.values(sum.tasks).flatMap((e) => Object.keys(e)))];
+      const tt = el("table", {}, el("tr", {}, el("th", { class: "l", text: "task" }), ...groups.map((g) => el("th", { text: g }))));
+      const cell = (x) => x ? `${fmt(x.rate, 2)} (${x.k}/${x.n}) [${fmt(x.low, 2)}, ${fmt(x.high, 2)}]` : "–";
+      for (const [name, e] of Object.entries(sum.tasks)) tt.append(el("tr", {}, el("td", { class: "l", text: name }), ...groups.map((g) => el("td", { text: cell(e[g] && e[g].success) }))));
+      box.append(el("h4", { text: "task success (95 % Wilson intervals)" }), tt);
+    }
   } else box.append(el("div", { class: "errtext", text: "no summary.json (the study has not finished)" }));
   if (sum && sum.comparisons && sum.comparisons.length) {
     const t = el("table", {}, el("tr", {}, ...["variant", "metric", "grown vs", "test", "p", "p_holm", "difference", "favours"].map((h) => el("th", { text: h }))));
