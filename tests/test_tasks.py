@@ -353,3 +353,16 @@ def test_the_suite_is_the_paper_and_the_evolved_grammar() -> None:
     order = [i.name for i in _share_order(study.tasks)]
     assert order.index("multitask") == order.index("paper") + 1
     assert sorted(order) == sorted(i.name for i in study.tasks)
+
+
+def test_the_tuned_suite_has_the_suites_tasks_and_the_tuned_generators() -> None:
+    from lmorph.study import load_study
+
+    suite = load_study(ROOT / "examples" / "suite" / "standard.toml")
+    tuned = load_study(ROOT / "examples" / "suite" / "tuned.toml")
+    holdout = load_study(ROOT / "examples" / "evolve" / "answer-holdout.toml")
+    assert tuned.tasks == suite.tasks
+    assert tuned.settings.seed == suite.settings.seed
+    for name in ("tuned2_uniform", "tuned2_delaunay"):
+        assert tuned.random_of(name) == holdout.random_of(name)
+        assert tuned.variants[name] == suite.variants["paper"]
