@@ -311,7 +311,7 @@ def _tasks_table(summary: dict[str, Any]) -> list[str]:
 
 def _task_comparisons_table(summary: dict[str, Any]) -> list[str]:
     """Per task: grown network i against its random partner i (paired) and the study's
-    contrasts (unpaired), Holm over all of them."""
+    contrasts (unpaired), Holm over each task's tests."""
     rows = summary.get("task_comparisons") or []
     if not rows:
         return []
@@ -350,7 +350,7 @@ def _task_comparisons_table(summary: dict[str, Any]) -> list[str]:
     out.append(
         "</table><p>Paired (grown network i against the random network built like it): "
         "McNemar's exact test for rates, Wilcoxon signed-rank otherwise; the study's contrasts "
-        "unpaired (Fisher's exact test). Holm over every row of this table.</p>"
+        "unpaired (Fisher's exact test). Holm over each task's rows.</p>"
     )
     return out
 

@@ -372,7 +372,7 @@ def _task_summaries(
     """``summary["tasks"]``: per task instance and group ``variant/family``, its success
     rate (``rate``, Wilson ``low``/``high``, ``k``, ``n``) and each declared metric's summary;
     and the per-task comparisons (grown network i against its random partner i, paired;
-    ``study.contrasts``, unpaired), Holm over all of them."""
+    ``study.contrasts`` on the success rate, unpaired), Holm over each task's own tests."""
     s = study.settings
     out: dict[str, Any] = {}
     comparisons: list[dict[str, Any]] = []
@@ -409,7 +409,8 @@ def _task_summaries(
         for c in _contrasts_raw(s.contrasts, view, [succ]):
             comparisons.append({"task": inst.name, **c})
         out[inst.name] = entry
-    _holm_and_favours(comparisons)
+    for inst in study.flat + study.tasks:  # each task's tests are their own Holm family
+        _holm_and_favours([c for c in comparisons if c["task"] == inst.name])
     for c in comparisons:
         if c.get("contrast") and c["favours"] == "grown":
             c["favours"] = c["variant"]
