@@ -52,10 +52,12 @@ from numpy.typing import NDArray
 
 from lmorph.errors import SimulationError
 from lmorph.network import FREE, Network
+from lmorph.tasks.reservoir import NOISE_LEVELS
 from lmorph.threads import one_blas_thread
 
 FloatArray = NDArray[np.float64]
-BENCHMARKS: tuple[str, ...] = ("narma10", "volterra")
+#: The input/target signal pairs :func:`task_signals` makes (the tasks that use them: lmorph.tasks).
+SIGNALS: tuple[str, ...] = ("narma10", "volterra")
 
 
 def product_of_sines(steps: int, dt: float) -> FloatArray:
@@ -107,7 +109,7 @@ def task_signals(name: str, steps: int, dt: float) -> tuple[FloatArray, FloatArr
     elif name == "volterra":
         inp, target = 0.2 * s, volterra(s, dt)
     else:
-        raise ValueError(f"unknown benchmark {name!r} (one of {', '.join(BENCHMARKS)})")
+        raise ValueError(f"unknown benchmark {name!r} (one of {', '.join(SIGNALS)})")
     for a in (inp, target):
         a.setflags(write=False)
     return inp, target
@@ -120,8 +122,6 @@ def nmse(y: FloatArray, y_hat: FloatArray) -> float:
 
 
 READOUTS: tuple[str, ...] = ("centred", "plain")
-#: Sensor-noise levels of the curve, relative to the network's median rest length.
-NOISE_LEVELS: tuple[float, ...] = (0.0, 1e-9, 1e-8, 1e-7, 1e-6, 1e-5, 1e-4, 1e-3)
 
 
 def _fit_score(x: FloatArray, y: FloatArray, train: slice, test: slice) -> tuple[float, float]:
