@@ -10,12 +10,19 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import signal
 import sys
 from collections.abc import Sequence
 
 from lmorph import __version__
 from lmorph.errors import LmorphError
+
+#: What argparse reads as a value, not an option, although it starts with "-": a negative
+#: number, or a comma list of numbers starting with one (``--arm-velocity -0.5,0``,
+#: ``--box -5,-5,5,5``); ``--option=value`` works too.
+_NUMBER = r"-?(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?"
+NEGATIVE_VALUE = re.compile(rf"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?(,{_NUMBER})*$")
 
 # One module per sub-command under lmorph.commands, in the order --help lists them.
 _COMMAND_MODULES: tuple[str, ...] = (
@@ -53,6 +60,9 @@ def build_parser() -> argparse.ArgumentParser:
     sub.required = True
     for name in _COMMAND_MODULES:
         importlib.import_module(f"lmorph.commands.{name}").register(sub)
+    for p in (parser, *sub.choices.values()):
+        # argparse's own matcher knows "-3" and "-.5", not "-0.5,0" (no option looks like one)
+        p._negative_number_matcher = NEGATIVE_VALUE
     return parser
 
 

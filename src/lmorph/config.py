@@ -11,6 +11,7 @@ whole. ``--set key.path=value`` overrides are applied last, before validation.
 from __future__ import annotations
 
 import copy
+import re
 import tomllib
 from dataclasses import dataclass
 from functools import cache
@@ -32,15 +33,15 @@ from lmorph.control import (
     TrajectorySection,
     make_trajectory,
 )
-from lmorph.control.pipeline import check_run_size
-from lmorph.errors import ConfigError, LimitError
+from lmorph.control.pipeline import check_control, check_run_size
+from lmorph.errors import ConfigError, LimitError, TrajectoryError
 from lmorph.growth import ArmSection, GrowthFile, GrowthSection, make_growth_file
 from lmorph.growth.config import clean_validation_error
 from lmorph.lsystem import Grammar, LSystemSection
 from lmorph.physics import PhysicsConfig
 from lmorph.seeds import MAX_SEED
 from lmorph.tomlio import load_toml
-from lmorph.validation import format_validation_error
+from lmorph.validation import format_validation_error, refuse_coerced_bool
 
 REPLACED_WHOLE: frozenset[tuple[str, ...]] = frozenset(
     {("lsystem",), ("growth", "symbols"), ("perturbation",)}
@@ -103,6 +104,17 @@ class Experiment:
             object.__setattr__(self, "_trajectory", made)
         return made
 
+    def input_files(self) -> list[Path]:
+        """The files this experiment was read from: the experiment file and a CSV
+        trajectory (a run directory that holds one of them is never replaced)."""
+        if self.source.startswith("<"):
+            return []
+        out = [Path(self.source)]
+        t = self.config.trajectory
+        if t.kind == "csv" and t.file is not None:
+            out.append(Path(self.source).parent / t.file)
+        return out
+
     def to_toml(self) -> str:
         """The resolved configuration, every default filled in, as TOML text; a CSV
         trajectory's relative ``file`` is written resolved against the experiment file's
@@ -151,8 +163,14 @@ def _merge_into(out: dict[str, Any], top: dict[str, Any], path: tuple[str, ...])
             out[key] = copy.deepcopy(value)
 
 
+#: A ``--set`` value that is not TOML but is taken as a string as it is: a word or a path
+#: (``trajectory.kind=ellipse``, ``trajectory.file=data/path.csv``).
+BARE_WORD = re.compile(r"[A-Za-z_./~][A-Za-z0-9_./~+-]*")
+
+
 def parse_override(text: str, where: str = "--set") -> tuple[list[str | int], Any]:
-    """Split ``key.path=value``; the value is read as a TOML value, else taken as a string.
+    """Split ``key.path=value``; the value is read as a TOML value; one that is not TOML is
+    taken as a string when it is a bare word or path (:data:`BARE_WORD`), else refused.
 
     List items are addressed by index: ``perturbation.0.start=12``. ``where`` names the
     override in errors (``--set``, or a study variant's ``set``).
@@ -168,10 +186,17 @@ def parse_override(text: str, where: str = "--set") -> tuple[list[str | int], An
         if not part:
             raise ConfigError(f"{where} {text!r}: empty key in {key!r}")
         parts.append(int(part) if part.isdigit() else part)
+    value = value.strip()
     try:
-        parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+        parsed = tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
-        parsed = value.strip()
+        if not BARE_WORD.fullmatch(value):
+            raise ConfigError(
+                f"{where} {text!r}: {value!r} is not a TOML value (a number, true/false, a "
+                f"[list], a 'string'); a string with other characters needs quotes: "
+                f"{key}='{value}'"
+            ) from None
+        parsed = value
     return parts, parsed
 
 
@@ -219,6 +244,10 @@ def build_experiment(
     default = _default_raw()
     raw = merge(default, table or {})
     for text in overrides:
+        if seed is not None and parse_override(text, overrides_where)[0] == ["seed"]:
+            raise ConfigError(
+                f"--seed {seed} and {overrides_where} {text!r}: two seeds for one run; give one"
+            )
         apply_override(raw, text, overrides_where)
     _drop_inherited_trajectory_keys(raw, default)
     if seed is not None:
@@ -228,6 +257,7 @@ def build_experiment(
     except ValidationError as exc:
         # clean_validation_error drops pydantic's union tags from key paths (symbols, region)
         raise ConfigError(format_validation_error(clean_validation_error(exc), source)) from None
+    refuse_coerced_bool(raw, config, source)
     # the grammar parsed from the validated table, and the checks across [lsystem], [arm] and
     # [growth] (symbols, inputs in region); the tables are not validated again
     grammar = Grammar.from_section(config.lsystem, source, "lsystem")
@@ -237,6 +267,15 @@ def build_experiment(
         check_run_size(experiment.control, config.physics.dt, config.physics.substeps)
     except LimitError as exc:
         raise LimitError(f"{source}: {exc}") from None
+    # what a control run refuses from the files alone (reach, timing, blows), refused here, for
+    # lmorph run, every study variant and an evolution's base alike
+    try:
+        check_control(
+            experiment.control, config.physics.dt, config.arm.geometry(), experiment.trajectory()
+        )
+    except (ConfigError, TrajectoryError) as exc:
+        text = str(exc)
+        raise type(exc)(text if text.startswith(source) else f"{source}: {text}") from None
     return experiment
 
 
@@ -255,6 +294,52 @@ def _drop_inherited_trajectory_keys(raw: dict[str, Any], default: dict[str, Any]
         del traj[key]
 
 
+def refuse_experiment_seed(table: dict[str, Any], source: str, key: str, owner: str) -> None:
+    """A seed in the experiment table of a study or an evolution would be ignored (every
+    network's seed is drawn from ``owner``): refuse it."""
+    if "seed" in table:
+        raise ConfigError(
+            f"{source}: {key}: not used (every network's seed is drawn from {owner}); remove it, "
+            f"or set {owner}"
+        )
+
+
+#: The top-level tables that tell the kind of a file, and the command that reads it.
+FILE_KINDS: dict[str, tuple[frozenset[str], str]] = {
+    "study file": (frozenset({"study", "variant", "reservoir", "random"}), "lmorph study"),
+    "evolution file": (frozenset({"evolve", "holdout"}), "lmorph evolve"),
+    "experiment file": (
+        frozenset(
+            {"seed", "lsystem", "arm", "growth", "physics", "trajectory", "learning"}
+            | {"exploitation", "perturbation"}
+        ),
+        "lmorph run",
+    ),
+}
+
+
+def check_file_kind(table: dict[str, Any], source: str, expected: str) -> None:
+    """Refuse a file of another kind than ``expected`` (a key of :data:`FILE_KINDS`), told by
+    its top-level tables: a study file given to ``lmorph run`` says so, instead of one
+    "unknown key" line per table. A file with tables of the expected kind is left to the
+    validation (its unknown keys are named there).
+
+    Raises:
+        ConfigError: ``source: is a study file ([study]); use lmorph study``.
+    """
+    mine = FILE_KINDS[expected][0]
+    if set(table) & mine:
+        return
+    for kind, (tables, command) in FILE_KINDS.items():
+        found = sorted(set(table) & tables)
+        if kind != expected and found:
+            raise ConfigError(
+                f"{source}: is {'an' if kind[0] in 'aeiou' else 'a'} {kind} ([{found[0]}]"
+                f"{' at the top level' if kind == 'experiment file' else ''}), not "
+                f"{'an' if expected[0] in 'aeiou' else 'a'} {expected}; use {command}"
+            )
+
+
 def load_experiment(
     path: str | Path | None = None,
     *,
@@ -264,7 +349,9 @@ def load_experiment(
     """Read and validate an experiment file (None: the embedded default)."""
     if path is None:
         return build_experiment(None, "<default experiment>", overrides=overrides, seed=seed)
-    return build_experiment(load_toml(path), str(path), overrides=overrides, seed=seed)
+    table = load_toml(path)
+    check_file_kind(table, str(path), "experiment file")
+    return build_experiment(table, str(path), overrides=overrides, seed=seed)
 
 
 def dump_toml(model: BaseModel) -> str:

@@ -193,7 +193,9 @@ def run_experiment(
         "libraries": library_versions(),
     }
     directory = (
-        RunDirectory(out, meta, force=force) if out is not None else contextlib.nullcontext()
+        RunDirectory(out, meta, force=force, inputs=experiment.input_files())
+        if out is not None
+        else contextlib.nullcontext()
     )
     try:
         with directory as rd:

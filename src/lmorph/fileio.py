@@ -1,8 +1,12 @@
 """Files: the one bounded reader of a user's text file, the one atomic writer and the folder
 lock of every command that writes.
 
-- :func:`read_text`: a user's text file (TOML, CSV, network JSON) read whole, bounded by a
-  documented limit, every failure one error naming the path (and the key that named it).
+- :func:`read_bytes` / :func:`read_text` / :func:`read_json`: every file a command reads (TOML,
+  CSV, network JSON, a checkpoint, a results file) is checked to be a regular file before it is
+  opened (a FIFO, a device, a folder is refused at once, never read) and read whole, bounded by a
+  documented limit; every failure one error naming the path (and the key that named it).
+- :func:`check_output_path`: every single-file output (``-o``, ``--png``) is checked before
+  the work: never one of the command's inputs, never an existing file without ``--force``.
 
 - :func:`atomic_path`: a temporary path in the destination's folder (hidden, same suffix, so a
   writer that reads the format from the name still works); it is renamed onto the destination
@@ -21,14 +25,90 @@ from __future__ import annotations
 import contextlib
 import errno
 import fcntl
+import json
 import os
 import secrets
-from collections.abc import Iterator
+import stat
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 from types import TracebackType
 from typing import IO, Any
 
-from lmorph.errors import LmorphError, OutputError
+from lmorph.errors import ConfigError, LmorphError, OutputError
+
+
+def _kind_of(mode: int) -> str:
+    """What a file that is not a regular file is, for the messages."""
+    if stat.S_ISDIR(mode):
+        return "a folder"
+    if stat.S_ISFIFO(mode):
+        return "a named pipe (FIFO)"
+    if stat.S_ISCHR(mode) or stat.S_ISBLK(mode):
+        return "a device"
+    if stat.S_ISSOCK(mode):
+        return "a socket"
+    return "not a regular file"
+
+
+def read_bytes(
+    path: str | Path,
+    what: str,
+    error: type[LmorphError],
+    *,
+    limit: str | None = "MAX_TEXT_FILE_BYTES",
+    key: str | None = None,
+) -> bytes:
+    """The whole content of a user's (or a run folder's) file, checked to be a regular file
+    before it is opened and read at most ``lmorph.limits.<limit>`` bytes (None: no limit).
+
+    A folder, a FIFO, a device or a socket is refused at once (it is opened with
+    ``O_NONBLOCK`` and checked again, so a FIFO put in its place after the check cannot block
+    either); a file that grows while it is read past the limit is refused too.
+
+    Raises:
+        error: one line naming the path (and ``key``): no such file, not a regular file, over
+            the limit, unreadable.
+    """
+    from lmorph import limits
+
+    p = Path(path)
+    head = f"{key}: {p}" if key else str(p)
+    cap = None if limit is None else int(getattr(limits, limit))
+
+    def too_big(size: int) -> LmorphError:
+        return error(
+            f"{head}: {size:,} bytes, more than lmorph.limits.{limit} = {cap:,} (is it a {what}?)"
+        )
+
+    try:
+        mode = os.stat(p).st_mode
+        if not stat.S_ISREG(mode):
+            raise error(f"{head}: is {_kind_of(mode)}, not a {what}")
+        fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
+        try:
+            st = os.fstat(fd)
+            if not stat.S_ISREG(st.st_mode):
+                raise error(f"{head}: is {_kind_of(st.st_mode)}, not a {what}")
+            if cap is not None and st.st_size > cap:
+                raise too_big(st.st_size)
+            chunks, total = [], 0
+            while True:
+                chunk = os.read(fd, 1 << 20)
+                if not chunk:
+                    break
+                total += len(chunk)
+                if cap is not None and total > cap:
+                    raise too_big(total)
+                chunks.append(chunk)
+        finally:
+            os.close(fd)
+    except FileNotFoundError:
+        raise error(f"{head}: no such file") from None
+    except NotADirectoryError:
+        raise error(f"{head}: no such file (a part of the path is not a folder)") from None
+    except OSError as exc:
+        raise error(f"{head}: cannot read: {exc.strerror}") from None
+    return b"".join(chunks)
 
 
 def read_text(
@@ -39,7 +119,8 @@ def read_text(
     limit: str = "MAX_TEXT_FILE_BYTES",
     key: str | None = None,
 ) -> str:
-    """The whole text (UTF-8) of a user's file of at most ``lmorph.limits.<limit>`` bytes.
+    """The whole text (UTF-8, a leading byte-order mark dropped) of a user's file of at most
+    ``lmorph.limits.<limit>`` bytes, read by :func:`read_bytes` (a regular file only).
 
     Args:
         what: the kind of file, for the messages ("TOML file", "network file", "CSV file").
@@ -47,32 +128,86 @@ def read_text(
         key: the key that named the file ("trajectory.file"), put before the path.
 
     Raises:
-        error: one line naming the path: no such file, a folder, over the limit, unreadable,
-            not UTF-8 text.
+        error: one line naming the path: no such file, a folder, a FIFO or device, over the
+            limit, unreadable, not UTF-8 text.
     """
-    from lmorph import limits
-
     p = Path(path)
     head = f"{key}: {p}" if key else str(p)
-    cap = int(getattr(limits, limit))
+    data = read_bytes(p, what, error, limit=limit, key=key)
     try:
-        if p.is_dir():
-            raise error(f"{head}: is a folder, not a {what}")
-        size = p.stat().st_size
-        if size > cap:
-            raise error(
-                f"{head}: {size:,} bytes, more than lmorph.limits.{limit} = {cap:,} "
-                f"(is it a {what}?)"
-            )
-        data = p.read_bytes()
-    except FileNotFoundError:
-        raise error(f"{head}: no such file") from None
-    except OSError as exc:
-        raise error(f"{head}: cannot read: {exc.strerror}") from None
-    try:
-        return data.decode("utf-8")
+        return data.decode("utf-8").removeprefix("\ufeff")
     except UnicodeDecodeError as exc:
         raise error(f"{head}: not UTF-8 text ({exc.reason} at byte {exc.start})") from None
+
+
+def read_json(path: str | Path, what: str, error: type[LmorphError] = ConfigError) -> Any:
+    """A JSON file lmorph wrote (``checkpoint.json``, ``study.json``, ``meta.json``), read by
+    :func:`read_text` without a size limit.
+
+    Raises:
+        error: naming the path: unreadable, not a regular file, empty or not valid JSON (a file
+            cut short, say).
+    """
+    p = Path(path)
+    text = read_text(p, what, error, limit="MAX_NETWORK_FILE_BYTES")
+    if not text.strip():
+        raise error(f"{p}: is empty (a {what} that was never written whole)")
+    try:
+        return json.loads(text)
+    except (json.JSONDecodeError, RecursionError) as exc:
+        raise error(f"{p}: not valid JSON ({exc}); is the {what} damaged?") from None
+
+
+def same_file(a: str | Path, b: str | Path) -> bool:
+    """Whether ``a`` and ``b`` name the same existing file (a link, ``./x`` and ``x`` ...)."""
+    try:
+        return os.path.samefile(a, b)
+    except OSError:
+        return False
+
+
+def check_output_path(
+    path: str | Path,
+    flag: str,
+    *,
+    inputs: Sequence[str | Path | None] = (),
+    force: bool = False,
+    suffixes: Sequence[str] = (),
+) -> Path:
+    """A single-file output (``-o``, ``--png``) checked before anything is computed.
+
+    Refused: an empty path; a path that is one of the command's ``inputs`` (even with
+    ``--force``); an existing file, unless ``force`` (the user said so); a folder or anything
+    else that is not a regular file in the way; a suffix not in ``suffixes`` (when given).
+
+    Raises:
+        OutputError: naming ``flag`` and the path.
+    """
+    p = output_path(path, flag)
+    if suffixes and p.suffix.lower() not in suffixes:
+        raise OutputError(
+            f"{flag} {p}: the file name must end in {' or '.join(suffixes)} (it is the format "
+            "written)"
+        )
+    for source in inputs:
+        if source is not None and same_file(p, source):
+            raise OutputError(
+                f"{flag} {p}: is an input of this command; it would be overwritten by its own "
+                "output: name another file"
+            )
+    try:
+        mode = os.stat(p).st_mode
+    except FileNotFoundError:
+        return p
+    except OSError as exc:
+        raise OutputError(f"{flag} {p}: cannot write: {exc.strerror}") from None
+    if stat.S_ISDIR(mode):
+        raise OutputError(f"{flag} {p}: cannot write: a folder of that name is in the way")
+    if not stat.S_ISREG(mode):
+        raise OutputError(f"{flag} {p}: cannot write: it is {_kind_of(mode)}, not a file")
+    if not force:
+        raise OutputError(f"{flag} {p}: the file exists; add --force to overwrite it")
+    return p
 
 
 def output_path(path: str | Path, what: str = "output") -> Path:

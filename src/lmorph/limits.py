@@ -44,6 +44,14 @@ MAX_RANDOM_WORK = 20_000_000
 MAX_CROSSING_TESTS = 50_000_000
 #: steps of one simulation (``--steps``, or a control run's training or exploitation run)
 MAX_STEPS = 20_000_000
+#: the shortest step, s (``physics.dt``, ``lmorph simulate --dt``): a shorter one moves nothing
+#: in any number of steps lmorph allows (1e-9 s x MAX_STEPS = 0.02 s), and its time
+#: stamps stop being distinct once the clock passes some 1e7 s
+MIN_DT = 1e-9
+#: local worker processes of a study or an evolution, per core this process may use: more
+#: than the cores only share them (a warning), more than this many per core are not started
+#: (``--workers`` is lowered to it, with the warning)
+MAX_WORKERS_PER_CORE = 4
 #: integration substeps per step (the experiment file's ``physics.substeps`` has the same bound)
 MAX_SUBSTEPS = 1000
 #: integration substeps of one simulation, all steps together

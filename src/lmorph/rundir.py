@@ -9,7 +9,8 @@ Rules (docs/experiment.md, "Run directory safety"):
   is interrupted leaves the old one as it was (and removes its partial folder).
 - Any other existing folder (files lmorph did not write) is refused, naming it and one of its
   files; ``force=True`` (``lmorph run --force``) replaces it like a run directory. A path that
-  is a file, or the empty path, is refused.
+  is a file, or the empty path, is refused. A folder that holds one of the run's input files
+  (``inputs``: the experiment file, its CSV trajectory) is never replaced, ``force`` or not.
 - While a run writes, it holds ``RUN_DIR/.lock`` (``flock``); a second run into the same folder
   is refused. ``meta.json`` says ``"status": "running"`` with the ``pid`` and ``host``; a
   ``running`` status whose lock nobody holds is a killed run, read as incomplete
@@ -29,7 +30,7 @@ import secrets
 import shutil
 import socket
 import time
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass
 from datetime import UTC, datetime
 from pathlib import Path
@@ -162,10 +163,18 @@ class RunDirectory:
             partial folder swapped in at the end).
     """
 
-    def __init__(self, path: str | Path, meta: dict[str, Any], *, force: bool = False) -> None:
+    def __init__(
+        self,
+        path: str | Path,
+        meta: dict[str, Any],
+        *,
+        force: bool = False,
+        inputs: Sequence[str | Path] = (),
+    ) -> None:
         self.path = output_path(path, "run directory")
         self.meta = {"lmorph": __version__, **meta}
         self.force = force
+        self.inputs = [Path(p) for p in inputs]
         self.work = self.path
         self._replace = False
         self._lock: FolderLock | None = None
@@ -186,6 +195,7 @@ class RunDirectory:
             e.name != ".lock" and not _TEMPORARY.fullmatch(e.name) for e in p.iterdir()
         ):
             self._check_replaceable()
+            self._check_inputs()
             cwd = Path.cwd()
             if a == cwd or a in cwd.parents:
                 raise OutputError(
@@ -236,6 +246,18 @@ class RunDirectory:
                 f"({foreign[0].relative_to(p)}); move them, name another folder, or add --force "
                 "to replace it and everything in it"
             )
+
+    def _check_inputs(self) -> None:
+        """Refuse to replace a folder that holds one of the run's input files (its experiment
+        file, its CSV trajectory): replacing it would delete them, ``--force`` or not."""
+        a = Path(os.path.realpath(self.path))
+        for f in self.inputs:
+            r = Path(os.path.realpath(f))
+            if a == r or a in r.parents:
+                raise OutputError(
+                    f"{self.path}: holds this run's input {f}; replacing the run directory would "
+                    "delete it (even with --force): name another folder, or move the file out"
+                )
 
     def _remove_stale_partials(self) -> None:
         # we hold the lock of self.path, so no live run writes a partial folder of it

@@ -58,6 +58,39 @@ def format_validation_error(exc: ValidationError, source: str, prefix: str = "")
     return "\n".join(lines)
 
 
+def coerced_bool(raw: Any, validated: Any, path: tuple[str | int, ...] = ()) -> str | None:
+    """The key path of the first boolean in ``raw`` that validation turned into something else
+    (``seed = true`` read as 1, a boolean read as a number: pydantic's lax mode), or None.
+    ``validated`` is the model's ``model_dump()``; keys it lacks are not looked at."""
+    if isinstance(raw, bool):
+        return None if isinstance(validated, bool) else key_path(path)
+    if isinstance(raw, Mapping) and isinstance(validated, Mapping):
+        for k, v in raw.items():
+            if k in validated:
+                found = coerced_bool(v, validated[k], (*path, k))
+                if found:
+                    return found
+    elif isinstance(raw, list | tuple) and isinstance(validated, list | tuple):
+        if len(raw) == len(validated):
+            for i, (a, b) in enumerate(zip(raw, validated, strict=True)):
+                found = coerced_bool(a, b, (*path, i))
+                if found:
+                    return found
+    return None
+
+
+def refuse_coerced_bool(raw: Any, model: BaseModel, source: str, prefix: str = "") -> None:
+    """Refuse a boolean where a number (or a string) is expected: pydantic reads ``true`` as 1.
+
+    Raises:
+        ConfigError: ``source: key: must be a number, not a boolean (true/false)``.
+    """
+    found = coerced_bool(raw, model.model_dump())
+    if found:
+        key = f"{prefix}.{found}" if prefix else found
+        raise ConfigError(f"{source}: {key}: must be a number, not a boolean (true/false)")
+
+
 def parse_section(
     model: type[M],
     table: Any,
@@ -78,6 +111,11 @@ def parse_section(
     if not isinstance(table, Mapping):
         raise error(f"{source}: {prefix or '(top level)'}: must be a table")
     try:
-        return model.model_validate(table)
+        out = model.model_validate(table)
     except ValidationError as exc:
         raise error(format_validation_error(clean(exc) if clean else exc, source, prefix)) from None
+    try:
+        refuse_coerced_bool(table, out, source, prefix)
+    except ConfigError as exc:
+        raise error(str(exc)) from None
+    return out

@@ -1,4 +1,4 @@
-"""``lmorph grow FILE.toml [--seed S] [-o network.json] [--png network.png]``.
+"""``lmorph grow FILE.toml [--seed S] [-o network.json] [--png network.png] [--force]``.
 
 Derives the file's ``[lsystem]``, grows the final word with ``[arm]`` and ``[growth]`` (alone or
 inside an experiment file) and prints a one-screen summary.
@@ -9,11 +9,35 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from lmorph.fileio import output_path
+from lmorph.errors import OutputError
+from lmorph.fileio import check_output_path, output_path
+
+
+def add_force_arg(p: argparse.ArgumentParser) -> None:
+    """``--force``, shared by every command that writes a single file."""
+    p.add_argument(
+        "--force",
+        action="store_true",
+        help="overwrite an existing output file (never one of the command's inputs)",
+    )
+
+
+def check_outputs(args: argparse.Namespace, *inputs: str | None) -> None:
+    """Refuse ``-o`` and ``--png`` before any work: an input of the command, an existing file
+    without ``--force``, a ``--png`` whose name does not end in ``.png``; two outputs that are
+    the same file."""
+    output = getattr(args, "output", None)
+    png = getattr(args, "png", None)
+    if output is not None:
+        check_output_path(output, "-o", inputs=inputs, force=args.force)
+    if png is not None:
+        check_output_path(png, "--png", inputs=inputs, force=args.force, suffixes=(".png",))
+        if output is not None and output_path(output).resolve() == output_path(png).resolve():
+            raise OutputError(f"-o and --png name the same file {png}: name two files")
 
 
 def add_output_args(p: argparse.ArgumentParser) -> None:
-    """``-o`` and ``--png``, shared by ``grow`` and ``random``."""
+    """``-o``, ``--png`` and ``--force``, shared by ``grow`` and ``random``."""
     p.add_argument(
         "-o",
         "--output",
@@ -24,6 +48,7 @@ def add_output_args(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--png", metavar="network.png", default=None, help="draw the network with the arm (PNG)"
     )
+    add_force_arg(p)
 
 
 def register(subparsers: Any) -> None:
@@ -106,5 +131,6 @@ def run(args: argparse.Namespace) -> int:
     """Load, derive, grow, print."""
     from lmorph.growth import grow_file
 
+    check_outputs(args, args.file)
     tables, seed = load_tables(args.file, args.seed)
     return emit(grow_file(tables, seed=seed, source=args.file), args)

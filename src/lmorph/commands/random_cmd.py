@@ -12,7 +12,7 @@ import argparse
 import math
 from typing import Any
 
-from lmorph.commands.grow import add_output_args, emit, load_tables
+from lmorph.commands.grow import add_output_args, check_outputs, emit, load_tables
 
 
 def register(subparsers: Any) -> None:
@@ -98,6 +98,7 @@ def run(args: argparse.Namespace) -> int:
     from lmorph.growth.config import BoxRegion, SpringRanges
     from lmorph.network import Network
 
+    check_outputs(args, args.file, args.like)
     (_, arm, growth), seed = load_tables(args.file, args.seed)
     from lmorph.commands import warn_incomplete
 

@@ -1,4 +1,5 @@
-"""``lmorph show network.json [--png out.png]``: statistics of a network file, and the figure."""
+"""``lmorph show network.json [--png out.png] [--force]``: a network file's statistics, and
+the figure."""
 
 from __future__ import annotations
 
@@ -23,6 +24,9 @@ def register(subparsers: Any) -> None:
         help="what shades the springs (default k1)",
     )
     p.add_argument("--json", action="store_true", help="print the statistics as JSON")
+    from lmorph.commands.grow import add_force_arg
+
+    add_force_arg(p)
     p.set_defaults(func=run)
 
 
@@ -31,9 +35,11 @@ def run(args: argparse.Namespace) -> int:
     import json
 
     from lmorph.commands import warn_incomplete
+    from lmorph.commands.grow import check_outputs
     from lmorph.network import Network
     from lmorph.network_stats import format_stats, network_stats
 
+    check_outputs(args, args.network)
     warn_incomplete(args.network)
     net = Network.load(args.network)
     stats = network_stats(net)

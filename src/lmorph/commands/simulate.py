@@ -155,6 +155,9 @@ def register(subparsers: argparse._SubParsersAction) -> None:
         default=None,
         help="output .npz (default: the network's name with .npz)",
     )
+    from lmorph.commands.grow import add_force_arg
+
+    add_force_arg(p)
     p.set_defaults(func=run)
 
 
@@ -164,6 +167,10 @@ def check_size(args: argparse.Namespace, network: Network) -> None:
 
     if args.dt > 1.0:  # as physics.dt of an experiment file
         raise SimulationError(f"--dt {args.dt:g}: must be <= 1 s, like physics.dt")
+    if args.dt < limits.MIN_DT:
+        raise SimulationError(
+            f"--dt {args.dt:g}: shorter than lmorph.limits.MIN_DT = {limits.MIN_DT:g} s"
+        )
     limits.check_count(args.substeps, limits.MAX_SUBSTEPS, "--substeps", "MAX_SUBSTEPS")
     limits.check_count(args.steps, limits.MAX_STEPS, "--steps", "MAX_STEPS")
     limits.check_count(
@@ -186,12 +193,14 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from lmorph.commands import warn_incomplete
-    from lmorph.fileio import open_atomic
+    from lmorph.fileio import check_output_path, open_atomic
     from lmorph.network import Network
     from lmorph.physics import simulate
 
     if args.substeps < 1:
         raise SimulationError("--substeps must be >= 1")
+    out = args.output if args.output is not None else args.network.with_suffix(".npz")
+    check_output_path(out, "-o", inputs=[args.network], force=args.force)
     warn_incomplete(args.network)
     network = Network.load(args.network)
     check_size(args, network)
@@ -209,7 +218,6 @@ def run(args: argparse.Namespace) -> int:
         if args.ramp == 0 and any(args.arm_velocity):
             raise SimulationError(f"{exc}; or start smoothly with --ramp 1") from None
         raise
-    out = args.output if args.output is not None else args.network.with_suffix(".npz")
     assert rec.positions is not None
     with open_atomic(out, "wb") as fh:
         np.savez(

@@ -313,6 +313,51 @@ def check_run_size(
         )
 
 
+#: The smallest path lmorph follows: its scale (RMS distance from its centroid), length units.
+MIN_PATH_SCALE = 1e-6
+
+
+def check_control(control: ControlConfig, dt: float, arm: ArmGeometry, traj: Trajectory) -> None:
+    """The checks of a control run that follow from the files alone, the same for ``lmorph
+    run``, a study's rows and an evolution's evaluations (each calls this when it reads its
+    file, :func:`lmorph.config.build_experiment`, and :func:`run_control` again):
+    the washout fits a cycle, a cycle has at least 4 steps, the path has a size, every point
+    of one cycle is reachable away from the singularities, every blow starts before the run
+    ends.
+
+    Raises:
+        ConfigError, TrajectoryError: naming the keys.
+    """
+    from lmorph.control.guidance import path_angles
+
+    learning, exploitation = control.learning, control.exploitation
+    T = traj.period
+    if T < learning.washout * dt:
+        raise ConfigError(
+            f"trajectory.period = {T:g} s is shorter than learning.washout = {learning.washout} "
+            f"steps ({learning.washout * dt:g} s at physics.dt = {dt:g} s): lower physics.dt "
+            "or learning.washout"
+        )
+    if round(T / dt) < 4:
+        raise ConfigError(f"trajectory.period = {T:g} s is under 4 steps of physics.dt = {dt:g} s")
+    if not traj.scale > MIN_PATH_SCALE:
+        raise TrajectoryError(
+            f"trajectory ({traj.kind}): the path's size (RMS distance from its centre) is "
+            f"{traj.scale:.3g}, under {MIN_PATH_SCALE:g} length units: nothing to follow"
+        )
+    t = control.trajectory
+    path_angles(arm, traj, np.arange(2048) / 2048, t.elbow, t.singularity)
+    end = (exploitation.fade_cycles + exploitation.free_cycles) * T
+    for k, b in enumerate(control.perturbation):
+        if b.start >= end:
+            raise ConfigError(
+                f"perturbation[{k}].start = {b.start:g} s: after the end of the run (the "
+                f"exploitation run lasts exploitation.fade_cycles + free_cycles = "
+                f"{exploitation.fade_cycles + exploitation.free_cycles:g} cycles = {end:g} s "
+                "after the start of the fade): the blow would never come"
+            )
+
+
 _TARGETS: dict[tuple[str, float], tuple[FloatArray, FloatArray]] = {}
 
 
@@ -385,14 +430,8 @@ def run_control(
         raise SimulationError("the network has no arm: nothing for the readout to drive")
     dt = float(cfg.dt)
     T = traj.period
-    if T < learning.washout * dt:
-        raise ConfigError(
-            f"trajectory.period = {T:g} s is shorter than learning.washout = {learning.washout} "
-            f"steps ({learning.washout * dt:g} s)"
-        )
+    check_control(control, dt, arm, traj)
     steps_per_cycle = round(T / dt)
-    if steps_per_cycle < 4:
-        raise ConfigError(f"trajectory.period = {T:g} s is under 4 steps of dt = {dt:g} s")
     if network.n_springs < 1:
         raise SimulationError("the network has no springs: nothing for a readout to read")
     check_run_size(

@@ -313,6 +313,12 @@ def _csv_path(path: Path, resample: str, m: int) -> FloatArray:
         raise TrajectoryError(
             f"{path}: the header has {len(header)} names, the rows {data.shape[1]} values"
         )
+    if data.shape[1] == 3 and np.any(np.diff(data[:, 0]) <= 0):
+        k = int(np.argmax(np.diff(data[:, 0]) <= 0))
+        raise TrajectoryError(
+            f"{path}: the times (column 't') must increase, row {k + 2 + (header is not None)} "
+            f"has t = {data[k + 1, 0]:g} after {data[k, 0]:g}"
+        )
     pts = data[:, -2:]
     if np.hypot(*(pts[-1] - pts[0])) < 1e-12:
         pts = pts[:-1]  # the file repeated its first point to close the path

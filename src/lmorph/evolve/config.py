@@ -32,13 +32,20 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from lmorph.config import apply_override, build_experiment, merge
+from lmorph.config import (
+    apply_override,
+    build_experiment,
+    check_file_kind,
+    merge,
+    parse_override,
+    refuse_experiment_seed,
+)
 from lmorph.errors import ConfigError, LmorphError
 from lmorph.limits import MAX_EVOLVE_EVALUATIONS, check_count
 from lmorph.seeds import MAX_SEED
 from lmorph.study.evaluate import FAMILIES, RANDOM_FAMILIES
 from lmorph.tomlio import load_toml
-from lmorph.validation import format_validation_error
+from lmorph.validation import format_validation_error, refuse_coerced_bool
 
 Algorithm = Literal["ga", "cmaes", "random"]
 Space = Literal["grammar", "generator"]
@@ -187,6 +194,8 @@ def build_evolution(
     """
     raw = json.loads(json.dumps(table))
     for text in overrides:
+        if seed is not None and parse_override(text)[0] == ["evolve", "seed"]:
+            raise ConfigError(f"--seed {seed} and --set {text!r}: two seeds for one run; give one")
         apply_override(raw, text)
     if seed is not None:
         raw.setdefault("evolve", {})["seed"] = seed
@@ -194,6 +203,8 @@ def build_evolution(
         ef = EvolveFile.model_validate(raw)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, source)) from None
+    refuse_coerced_bool(raw, ef, source)
+    refuse_experiment_seed(ef.experiment, source, "experiment.seed", "evolve.seed")
     s = ef.evolve
     check_count(
         s.generations * s.population * s.networks + s.final * s.final_networks,
@@ -253,4 +264,5 @@ def load_evolution(
     table = load_toml(p)
     if not table:
         raise ConfigError(f"{p}: the file is empty (it needs at least an [evolve] table)")
+    check_file_kind(table, str(p), "evolution file")
     return build_evolution(table, str(p), p.parent, overrides=overrides, seed=seed)

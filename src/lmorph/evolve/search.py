@@ -11,7 +11,11 @@ Output folder ``DIR``:
   network rows;
 - ``checkpoint.json``: after every generation, the population with its pooled fitness (and the
   CMA-ES state): rerunning the same command resumes after the last complete generation and
-  ends exactly like an unbroken run;
+  ends exactly like an unbroken run. The checkpoint is a shortcut, not the record: when it is
+  damaged (empty, cut short, not the shape written) or ``history.jsonl`` lacks a row of a
+  checkpointed generation, the generations are replayed from generation 0 (the search is
+  deterministic; every evaluation in ``evaluations.jsonl`` is reused, a lost one run again, a
+  lost history row written again), so the result still equals an unbroken run;
 - ``summary.json``, ``report.html``, ``best/`` (written at the end; see :mod:`.results`).
 
 The final round (``final`` > 0): after the last generation the ``final`` best genomes (by the
@@ -457,18 +461,13 @@ def run_evolution(
     check_own_folder(out, "evolve.json", "lmorph evolve")  # before the lock file is made there
     with FolderLock(out, "lmorph evolve"):
         _check_meta(out, evo)
-        start, pop = 0, None
         ckpt = out / "checkpoint.json"
-        if ckpt.exists():
-            data = json.loads(ckpt.read_text(encoding="utf-8"))
-            start = int(data["generation"]) + 1
-            pop = [Individual.from_json(d) for d in data["population"]]
-            search.restore(data.get("cmaes"))
         total = s.generations * s.population * s.networks + s.final * s.final_networks
         with (
             ResultsLog(out / "evaluations.jsonl") as evals,
             ResultsLog(out / "history.jsonl") as history,
         ):
+            start, pop = _resume_point(ckpt, evo, search, history)
             ran = 0
             bar = tqdm(
                 total=total,
@@ -522,6 +521,58 @@ def run_evolution(
         best=summary["best"],
         summary=summary,
     )
+
+
+def _resume_point(
+    ckpt: Path, evo: Evolution, search: _Search, history: ResultsLog
+) -> tuple[int, list[Individual] | None]:
+    """Where a run resumes: after the checkpoint's generation, with its population, when the
+    checkpoint is whole and ``history.jsonl`` holds every row up to that generation; else at
+    generation 0 with nothing, so that the generations are replayed from the evaluations on
+    disk (each evaluation found in ``evaluations.jsonl`` is reused, a lost one is run again, a
+    lost history row is written again): the result equals an unbroken run either way.
+    A damaged checkpoint is announced on stderr."""
+    s = evo.settings
+    if not ckpt.exists() and not ckpt.is_symlink():
+        return 0, None
+    from lmorph.fileio import read_json
+
+    try:
+        data = read_json(ckpt, "checkpoint")
+        if not isinstance(data, dict):
+            raise ConfigError(f"{ckpt}: not a JSON object")
+        g = data.get("generation")
+        if not isinstance(g, int) or isinstance(g, bool) or not 0 <= g < s.generations:
+            raise ConfigError(f"{ckpt}: generation {g!r} is not one of this evolution's")
+        population = data.get("population")
+        if not isinstance(population, list) or len(population) != s.population:
+            raise ConfigError(f"{ckpt}: population: not a list of {s.population} genomes")
+        try:
+            pop = [Individual.from_json(d) for d in population]
+            search.restore(data.get("cmaes"))
+        except Exception as exc:  # a damaged entry of our own file: any failure to rebuild it
+            raise ConfigError(f"{ckpt}: population: cannot be read ({exc!r})") from None
+    except ConfigError as exc:
+        print(
+            f"lmorph: warning: {exc}; replaying the generations from the evaluations on disk",
+            file=sys.stderr,
+        )
+        return 0, None
+    lost = [
+        f"g{h:04d}/i{i:04d}"
+        for h in range(g + 1)
+        for i in range(s.population)
+        if f"g{h:04d}/i{i:04d}" not in history
+    ]
+    if lost:
+        print(
+            f"lmorph: warning: {history.path}: {len(lost)} row(s) of the checkpointed "
+            f"generations are missing (the first {lost[0]}); replaying the generations from the "
+            "evaluations on disk",
+            file=sys.stderr,
+        )
+        return 0, None  # search.initial() starts CMA-ES afresh
+    return g + 1, pop
 
 
 def _evaluate_generation(
@@ -672,11 +723,15 @@ def _drain(futures: dict[Future, str], log: ResultsLog, bar: Any, *, block: bool
 
 def _check_meta(out: Path, evo: Evolution) -> None:
     meta = out / "evolve.json"
-    if meta.exists():
+    if meta.exists() or meta.is_symlink():
+        from lmorph.fileio import read_json
+
         try:
-            old = json.loads(meta.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ConfigError(f"{meta}: unreadable ({exc}); use another -o") from None
+            old = read_json(meta, "evolve.json")
+        except ConfigError as exc:
+            raise ConfigError(f"{exc}; use another -o") from None
+        if not isinstance(old, dict):
+            raise ConfigError(f"{meta}: not a JSON object; use another -o")
         if old.get("fingerprint") != evo.fingerprint:
             raise ConfigError(
                 f"{out}: holds another evolution (fingerprint {old.get('fingerprint')}, this one "

@@ -224,6 +224,8 @@ class _Compiler:
         v = n.value
         if isinstance(v, bool) or not isinstance(v, int | float):
             raise ExprError(f"{v!r} is not a number")
+        if not math.isfinite(float(v)):
+            raise ExprError("a number too large for a float (it reads as infinity)")
         return _const(float(v), _NUM)
 
     def _Name(self, n: ast.Name) -> _Node:
@@ -350,10 +352,30 @@ class _Compiler:
             args = [self.num(a, f"an argument of {name}()") for a in n.args]
             fa, fb = args[0].fn, args[1].fn
             slot = self.draws_slot
+            a, b = (x.const for x in args)
+            both = a is not _NOCONST and b is not _NOCONST
             if name == "uniform":
-                fn = lambda p: p[slot].uniform(fa(p), fb(p))  # noqa: E731
+                if both and a > b:
+                    raise ExprError(f"uniform({a:g}, {b:g}): the low end is above the high end")
+
+                def fn(p: tuple) -> float:
+                    lo, hi = fa(p), fb(p)
+                    if lo > hi:
+                        raise ValueError(
+                            f"uniform({lo:g}, {hi:g}): the low end is above the high end"
+                        )
+                    return p[slot].uniform(lo, hi)
+
             else:
-                fn = lambda p: p[slot].normal(fa(p), fb(p))  # noqa: E731
+                if both and b < 0:
+                    raise ExprError(f"normal({a:g}, {b:g}): the deviation is negative")
+
+                def fn(p: tuple) -> float:
+                    mu, sigma = fa(p), fb(p)
+                    if sigma < 0:
+                        raise ValueError(f"normal({mu:g}, {sigma:g}): the deviation is negative")
+                    return p[slot].normal(mu, sigma)
+
             return _Node(fn, _NUM, draws=True)
         if name not in FUNCTIONS:
             if name in self.params:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -233,7 +234,10 @@ def _parse_axiom(text: str, tok: Tokenizer) -> Word:
             raise ValueError(
                 f"{name}(...) at column {col + 1}: axiom parameters must be constant numbers"
             )
-        return float(e.fn(()))
+        v = float(e.fn(()))
+        if not math.isfinite(v):
+            raise ValueError(f"{name}(...) at column {col + 1}: {arg.strip()!r} is not finite")
+        return v
 
     return build_word(items, constant)
 

@@ -91,6 +91,15 @@ class PhysicsConfig(BaseModel, metaclass=_ConfigErrors):
     torque_limit: tuple[float, float] = (1000.0, 1000.0)
     joint_limits_deg: tuple[tuple[float, float], tuple[float, float]] | None = None
 
+    @field_validator("dt")
+    @classmethod
+    def _not_too_short(cls, v: float) -> float:
+        from lmorph.limits import MIN_DT
+
+        if v < MIN_DT:
+            raise ValueError(f"{v:g} s is shorter than lmorph.limits.MIN_DT = {MIN_DT:g} s")
+        return v
+
     @field_validator(
         "gravity", "link_masses", "link_inertias", "motor_gain", "torque_limit", mode="before"
     )

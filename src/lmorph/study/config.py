@@ -42,12 +42,19 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from lmorph.config import apply_override, build_experiment, merge
+from lmorph.config import (
+    apply_override,
+    build_experiment,
+    check_file_kind,
+    merge,
+    parse_override,
+    refuse_experiment_seed,
+)
 from lmorph.errors import ConfigError, LmorphError
 from lmorph.limits import MAX_STEPS, MAX_STUDY_TASKS, check_count
 from lmorph.study.evaluate import FAMILIES, Family, RandomSection, ReservoirSection
 from lmorph.tomlio import load_toml
-from lmorph.validation import format_validation_error
+from lmorph.validation import format_validation_error, refuse_coerced_bool
 
 EvaluationName = Literal["closed_loop", "narma10", "volterra"]
 
@@ -202,6 +209,17 @@ def build_study(
         sf = StudyFile.model_validate(raw)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, source)) from None
+    refuse_coerced_bool(raw, sf, source)
+    refuse_experiment_seed(sf.experiment, source, "experiment.seed", "study.seed")
+    for v in sf.variant:
+        refuse_experiment_seed(
+            v.experiment, source, f"variant {v.name!r}: experiment.seed", "study.seed"
+        )
+        if any(parse_override(t, f"variant {v.name!r}: set")[0] == ["seed"] for t in v.set):
+            raise ConfigError(
+                f"{source}: variant {v.name!r}: set 'seed=...': not used (every network's seed "
+                "is drawn from study.seed); remove it"
+            )
     _check_random(sf, source, sf.random)
     randoms: dict[str, RandomSection] = {}
     for v in sf.variant:
@@ -299,4 +317,5 @@ def load_study(path: str | Path, *, overrides: tuple[str, ...] | list[str] = ())
             f"{p}: the file is empty (it needs at least a [study] table; an empty file would "
             "start the full default study)"
         )
+    check_file_kind(table, str(p), "study file")
     return build_study(table, str(p), p.parent, overrides=overrides)

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 import threading
 import time
 from collections.abc import Callable, Iterator
@@ -121,6 +122,18 @@ def make_executor(
     n = default_workers() if workers is None else int(workers)
     if n < 1:
         raise ConfigError(f"--workers {n}: must be >= 1")
+    from lmorph.limits import MAX_WORKERS_PER_CORE
+
+    cores = default_workers()
+    if n > cores:
+        most = MAX_WORKERS_PER_CORE * cores
+        started = f"starting {most} (lmorph.limits.MAX_WORKERS_PER_CORE = {MAX_WORKERS_PER_CORE})"
+        print(
+            f"lmorph: warning: --workers {n}: more than the {cores} cores this process may use; "
+            + (started if n > most else "they will share them"),
+            file=sys.stderr,
+        )
+        n = min(n, most)
     if n == 1:
         yield SerialExecutor(), "serial (this process)"
         return

@@ -27,11 +27,13 @@ def read_rows(path: str | Path, *, repair: bool = False) -> dict[str, dict[str, 
     Raises:
         ConfigError: a damaged line other than the last, a row without a task id, a duplicate.
     """
+    from lmorph.fileio import read_bytes
+
     p = Path(path)
-    if not p.exists():
+    if not p.exists() and not p.is_symlink():
         return {}
+    data = read_bytes(p, "results file", ConfigError, limit=None)
     try:
-        data = p.read_bytes()
         end = data.rfind(b"\n") + 1  # bytes up to and including the last newline
         if repair and end < len(data):
             with open(p, "r+b") as f:

@@ -92,11 +92,15 @@ class StudyResult:
 
 def _check_study_file(out: Path, study: Study) -> None:
     meta = out / "study.json"
-    if meta.exists():
+    if meta.exists() or meta.is_symlink():
+        from lmorph.fileio import read_json
+
         try:
-            old = json.loads(meta.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError) as exc:
-            raise ConfigError(f"{meta}: unreadable ({exc}); use another -o") from None
+            old = read_json(meta, "study.json")
+        except ConfigError as exc:
+            raise ConfigError(f"{exc}; use another -o") from None
+        if not isinstance(old, dict):
+            raise ConfigError(f"{meta}: not a JSON object; use another -o")
         if old.get("fingerprint") != study.fingerprint:
             raise ConfigError(
                 f"{out}: holds results of a different study (fingerprint "
@@ -107,6 +111,30 @@ def _check_study_file(out: Path, study: Study) -> None:
     if (out / "results.jsonl").exists():
         raise ConfigError(f"{out}: has results.jsonl but no study.json; use another -o")
     write_atomic(meta, json.dumps({**study.resolved(), "lmorph": __version__}, indent=1) + "\n")
+
+
+def _check_rows(log: ResultsLog, tasks: list[EvaluationSpec]) -> None:
+    """Refuse a row on disk that is not the one its task would write (a damaged or edited
+    ``results.jsonl``): its labels and seed must be the task's, ``error`` must be there."""
+    for spec in tasks:
+        row = log.rows.get(spec.task)
+        if row is None:
+            continue
+        want = {
+            "variant": spec.variant,
+            "family": spec.family,
+            "index": spec.index,
+            "seed": spec.seed,
+        }
+        bad = [k for k, v in want.items() if row.get(k) != v or isinstance(row.get(k), bool)]
+        if "error" not in row:
+            bad.append("error")
+        if bad:
+            raise ConfigError(
+                f"{log.path}: row {spec.task!r}: {bad[0]} is not what this task writes (a "
+                "damaged or edited file); remove that line to have it evaluated again, or use "
+                "another -o"
+            )
 
 
 def run_study(
@@ -144,6 +172,7 @@ def run_study(
             stray = [t for t in log.rows if t not in known]
             if stray:
                 raise ConfigError(f"{log.path}: row {stray[0]!r} is not a task of this study")
+            _check_rows(log, tasks)
             pending = [spec for spec in tasks if spec.task not in log]
             resumed = len(tasks) - len(pending)
             ex = executor if executor is not None else SerialExecutor()
