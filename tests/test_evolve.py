@@ -155,6 +155,116 @@ def test_same_seed_same_history_and_resume_equals_unbroken(tiny_run: Path, tmp_p
     )
 
 
+def _cut_last_line(path: Path) -> None:
+    """Cut ``path`` in the middle of its last line (a run killed while it wrote it, or a disk
+    that lost the end of the file)."""
+    data = path.read_bytes()
+    start = data.rstrip(b"\n").rfind(b"\n") + 1
+    path.write_bytes(data[: start + (len(data) - start) // 2])
+
+
+DAMAGES = [
+    "history-cut",
+    "history-and-evaluation-cut",
+    "checkpoint-empty",
+    "checkpoint-half",
+    "checkpoint-not-json",
+    "checkpoint-list",
+    "checkpoint-generation-bool",
+    "checkpoint-generation-beyond",
+    "checkpoint-population-short",
+    "checkpoint-genome-broken",
+]
+
+
+def _damage(out: Path, damage: str) -> dict:
+    """Damage the copy ``out`` of a finished run as ``damage`` says; returns the checkpoint
+    as it was."""
+    ckpt = out / "checkpoint.json"
+    good = json.loads(ckpt.read_text())
+    if damage.startswith("history"):
+        _cut_last_line(out / "history.jsonl")
+        if "evaluation" in damage:
+            _cut_last_line(out / "evaluations.jsonl")
+    elif damage == "checkpoint-empty":
+        ckpt.write_text("")
+    elif damage == "checkpoint-half":
+        text = ckpt.read_text()
+        ckpt.write_text(text[: len(text) // 2])
+    elif damage == "checkpoint-not-json":
+        ckpt.write_text("checkpoint\n")
+    elif damage == "checkpoint-list":
+        ckpt.write_text("[1, 2]\n")
+    elif damage == "checkpoint-generation-bool":
+        ckpt.write_text(json.dumps({**good, "generation": True}))
+    elif damage == "checkpoint-generation-beyond":
+        ckpt.write_text(json.dumps({**good, "generation": 7}))
+    elif damage == "checkpoint-population-short":
+        ckpt.write_text(json.dumps({**good, "population": good["population"][:2]}))
+    elif damage == "checkpoint-genome-broken":
+        pop = [dict(good["population"][0], genome={"axiom": 5}), *good["population"][1:]]
+        ckpt.write_text(json.dumps({**good, "population": pop}))
+    return good
+
+
+@pytest.mark.parametrize("damage", DAMAGES)
+def test_every_damage_is_seen_and_replays_from_generation_0(
+    tiny_run: Path, tmp_path: Path, damage: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from lmorph.evolve.search import _resume_point, _Search
+    from lmorph.study.results import ResultsLog
+
+    evo = load_evolution(SMALL, overrides=TINY)
+    with ResultsLog(tiny_run / "history.jsonl") as history:
+        start, pop = _resume_point(tiny_run / "checkpoint.json", evo, _Search(evo), history)
+    assert start == 2 and pop is not None and len(pop) == 5  # the intact run: after gen 1
+    out = tmp_path / "damaged"
+    shutil.copytree(tiny_run, out)
+    _damage(out, damage)
+    with ResultsLog(out / "history.jsonl") as history:
+        assert _resume_point(out / "checkpoint.json", evo, _Search(evo), history) == (0, None)
+    assert "replaying the generations" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "damage", ["history-cut", "history-and-evaluation-cut", "checkpoint-half", "checkpoint-list"]
+)
+def test_a_damaged_checkpoint_or_history_resumes_to_the_unbroken_result(
+    tiny_run: Path, tmp_path: Path, damage: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    # resume is exact or refused: a damaged checkpoint or a history cut after the checkpoint
+    # is rebuilt by replaying the generations from the evaluations on disk (a lost evaluation
+    # is run again), and ends bit for bit like the unbroken run: no row is lost
+    out = tmp_path / "damaged"
+    shutil.copytree(tiny_run, out)
+    ckpt = out / "checkpoint.json"
+    good = _damage(out, damage)
+    evo = load_evolution(SMALL, overrides=TINY)
+    res = run_evolution(evo, out, progress=False)
+    assert "replaying the generations" in capsys.readouterr().err
+    assert res.ran == (1 if "evaluation" in damage else 0)
+    assert (out / "history.jsonl").read_bytes() == (tiny_run / "history.jsonl").read_bytes()
+    assert json.loads(ckpt.read_text()) == good
+    assert (out / "best/experiment.toml").read_bytes() == (
+        tiny_run / "best/experiment.toml"
+    ).read_bytes()
+    summary, unbroken = (
+        {k: v for k, v in json.loads((p / "summary.json").read_text()).items() if k != "written"}
+        for p in (out, tiny_run)
+    )
+    assert summary == unbroken
+
+
+def test_a_history_damaged_before_its_last_line_is_refused(tiny_run: Path, tmp_path: Path) -> None:
+    out = tmp_path / "damaged"
+    shutil.copytree(tiny_run, out)
+    lines = (out / "history.jsonl").read_text().splitlines(keepends=True)
+    (out / "history.jsonl").write_text("".join([lines[0][:40] + "\n", *lines[1:]]))
+    with pytest.raises(ConfigError, match=r"history.jsonl: line 1: not a JSON row"):
+        run_evolution(load_evolution(SMALL, overrides=TINY), out, progress=False)
+
+
 def test_another_evolution_into_the_same_folder_is_refused(tiny_run: Path) -> None:
     other = load_evolution(SMALL, overrides=[*TINY, "evolve.seed=99"])
     with pytest.raises(ConfigError, match="holds another evolution"):
