@@ -42,6 +42,15 @@ def format_validation_error(exc: ValidationError, source: str, prefix: str = "")
     """A message naming ``source`` and each offending key path, at most 8 problems."""
     lines = []
     errors = exc.errors(include_url=False)
+    # a list whose bad item was dropped is also "too short": only the item's error is news
+    errors = [
+        e
+        for e in errors
+        if not (
+            e["type"] == "too_short"
+            and any(o is not e and o["loc"][: len(e["loc"])] == e["loc"] for o in errors)
+        )
+    ]
     for err in errors[:8]:
         msg = err["msg"].removeprefix("Value error, ")
         if err["type"] == "extra_forbidden":

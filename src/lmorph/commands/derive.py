@@ -11,6 +11,8 @@ import json
 import sys
 from typing import Any
 
+from lmorph.commands import seed_arg
+
 
 def register(subparsers: Any) -> None:
     """Add the ``derive`` sub-command."""
@@ -32,7 +34,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--seed",
-        type=int,
+        type=seed_arg,
         default=None,
         metavar="S",
         help="seed of the derivation's random stream (overrides lsystem.seed)",

@@ -9,6 +9,8 @@ import time
 from pathlib import Path
 from typing import Any
 
+from lmorph.commands import seed_arg
+
 
 def register(subparsers: Any) -> None:
     """Add the ``evolve`` sub-command."""
@@ -49,7 +51,7 @@ def register(subparsers: Any) -> None:
         "pip install 'lmorph[dask]')",
     )
     p.add_argument(
-        "--seed", type=int, default=None, metavar="S", help="the run's seed (evolve.seed)"
+        "--seed", type=seed_arg, default=None, metavar="S", help="the run's seed (evolve.seed)"
     )
     p.add_argument(
         "--set",
@@ -78,8 +80,6 @@ def run(args: argparse.Namespace) -> int:
     from lmorph.evolve import load_evolution, run_evolution
     from lmorph.study import make_executor
 
-    if args.seed is not None and args.seed < 0:
-        raise ConfigError(f"--seed {args.seed}: must be >= 0")
     evo = load_evolution(args.evolve, overrides=args.overrides, seed=args.seed)
     out = Path(args.output) if args.output else Path("runs") / evo.name
     s = evo.settings

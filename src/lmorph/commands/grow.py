@@ -9,6 +9,7 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
+from lmorph.commands import seed_arg
 from lmorph.errors import OutputError
 from lmorph.fileio import check_output_path, output_path
 
@@ -62,7 +63,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("file", metavar="FILE.toml", help="growth or experiment file")
     p.add_argument(
         "--seed",
-        type=int,
+        type=seed_arg,
         default=None,
         metavar="S",
         help="seed of derivation and growth (default: lsystem.seed, growth.seed)",
@@ -107,15 +108,14 @@ def load_tables(path: str, seed: int | None) -> tuple[Any, int | None]:
     not looked at.
     """
     from lmorph.commands import warn_incomplete
-    from lmorph.config import default_table, merge
+    from lmorph.config import check_file_kind, default_table, merge
     from lmorph.errors import ConfigError
     from lmorph.growth import parse_growth_tables
     from lmorph.tomlio import load_toml
 
-    if seed is not None and seed < 0:
-        raise ConfigError(f"--seed must be >= 0, got {seed}")
     warn_incomplete(path)
     table = load_toml(path)
+    check_file_kind(table, path, "experiment file")  # a growth file is one too
     if not EXPERIMENT_KEYS & set(table):
         return parse_growth_tables(table, path), seed
     grown = {k: v for k, v in table.items() if k in ("lsystem", "arm", "growth")}

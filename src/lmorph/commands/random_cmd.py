@@ -12,6 +12,7 @@ import argparse
 import math
 from typing import Any
 
+from lmorph.commands import seed_arg
 from lmorph.commands.grow import add_output_args, check_outputs, emit, load_tables
 
 
@@ -42,7 +43,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--springs", type=int, default=None, metavar="S", help="number of springs")
     p.add_argument(
-        "--seed", type=int, default=None, metavar="S", help="seed (default: growth.seed)"
+        "--seed", type=seed_arg, default=None, metavar="S", help="seed (default: growth.seed)"
     )
     p.add_argument(
         "--fixed",

@@ -322,8 +322,8 @@ def check_control(control: ControlConfig, dt: float, arm: ArmGeometry, traj: Tra
     run``, a study's rows and an evolution's evaluations (each calls this when it reads its
     file, :func:`lmorph.config.build_experiment`, and :func:`run_control` again):
     the washout fits a cycle, a cycle has at least 4 steps, the path has a size, every point
-    of one cycle is reachable away from the singularities, every blow starts before the run
-    ends.
+    of one cycle is reachable away from the singularities, every blow ends before the run
+    does.
 
     Raises:
         ConfigError, TrajectoryError: naming the keys.
@@ -349,12 +349,12 @@ def check_control(control: ControlConfig, dt: float, arm: ArmGeometry, traj: Tra
     path_angles(arm, traj, np.arange(2048) / 2048, t.elbow, t.singularity)
     end = (exploitation.fade_cycles + exploitation.free_cycles) * T
     for k, b in enumerate(control.perturbation):
-        if b.start >= end:
+        if b.start + b.duration > end:
             raise ConfigError(
-                f"perturbation[{k}].start = {b.start:g} s: after the end of the run (the "
-                f"exploitation run lasts exploitation.fade_cycles + free_cycles = "
+                f"perturbation[{k}]: start + duration = {b.start:g} + {b.duration:g} s ends after "
+                f"the run (the exploitation run lasts exploitation.fade_cycles + free_cycles = "
                 f"{exploitation.fade_cycles + exploitation.free_cycles:g} cycles = {end:g} s "
-                "after the start of the fade): the blow would never come"
+                "after the start of the fade): a blow must end before the run does"
             )
 
 
