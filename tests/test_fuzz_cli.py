@@ -6,6 +6,12 @@ accepted, 21 misleading and 3 data losses among them); each case runs ``lmorph``
 (``lmorph.cli.main``) in a fresh folder holding the inputs, under a SIGALRM deadline. Two
 hypothesis tests mutate network files and experiment tables at random: either they load, or
 they fail with an LmorphError (never another exception).
+
+:data:`ROUND_TWO` adds the classes of issue 25: single-file outputs onto inputs and onto existing
+files, special files (a FIFO, ``/dev/zero``, a folder) wherever a file is read, damaged run
+folders of ``study`` and ``evolve``, files of the wrong kind, and the silent acceptances and
+misleading messages it found. Each case checks exit code 2, a message naming the path, key or
+flag, no traceback, and that no input changed (hashes before and after).
 """
 
 from __future__ import annotations
@@ -13,7 +19,9 @@ from __future__ import annotations
 import copy
 import hashlib
 import json
+import os
 import signal
+import stat
 import time
 from pathlib import Path
 
@@ -64,6 +72,9 @@ def _set(path: str, value):
 def _coincide(doc):
     doc["masses"][6]["x"], doc["masses"][6]["y"] = doc["masses"][5]["x"], doc["masses"][5]["y"]
 
+
+#: A file entry that is made as a named pipe (FIFO), not written.
+FIFO = object()
 
 CIRCLE_CSV = "x,y\n" + "".join(
     f"{4 * c:.6f},{15 + 4 * s:.6f}\n" for c, s in [(1, 0), (0, 1), (-1, 0), (0, -1)]
@@ -648,11 +659,411 @@ CASES: list[tuple[str, list[str], dict, str]] = [
 ]
 
 
+def _evolve_meta(text: str) -> str:
+    """The ``evolve.json`` a run of the evolution file ``text`` writes (its fingerprint)."""
+    import tomllib
+
+    from lmorph.evolve.config import build_evolution
+
+    return json.dumps(build_evolution(tomllib.loads(text), "v.toml", Path(".")).resolved())
+
+
+def _study_meta(text: str) -> str:
+    import tomllib
+
+    from lmorph.study.config import build_study
+
+    return json.dumps(build_study(tomllib.loads(text), "s.toml", Path(".")).resolved())
+
+
+EVO = "[evolve]\ngenerations=1\npopulation=2\nnetworks=1\nelite=0\n"
+STUDY = "[study]\nnetworks=1\nfamilies=['grown']\n"
+NETJ = json.dumps(NET)
+CSV_E = SMALL + "[trajectory]\nkind='csv'\nfile='t.csv'\n"
+W1 = ["--workers", "1"]
+
+ROUND_TWO: list[tuple[str, list[str], dict, str]] = [
+    # ------------------------------------------------ single-file outputs: inputs, existing files
+    ("grow-o-onto-input", ["grow", "g.toml", "-o", "g.toml"], {"g.toml": GROWTH}, "-o g.toml"),
+    (
+        "grow-o-onto-input-other-spelling",
+        ["grow", "./g.toml", "-o", "sub/../g.toml"],
+        {"g.toml": GROWTH, "sub/x": ""},
+        "is an input",
+    ),
+    (
+        "grow-o-existing",
+        ["grow", "g.toml", "-o", "notes.txt"],
+        {"g.toml": GROWTH, "notes.txt": "mine"},
+        "--force",
+    ),
+    (
+        "grow-png-existing",
+        ["grow", "g.toml", "--png", "old.png"],
+        {"g.toml": GROWTH, "old.png": b"\x89PNG mine"},
+        "--force",
+    ),
+    ("grow-png-jpg", ["grow", "g.toml", "--png", "out.jpg"], {"g.toml": GROWTH}, ".png"),
+    (
+        "grow-o-and-png-same",
+        ["grow", "g.toml", "-o", "a.png", "--png", "a.png"],
+        {"g.toml": GROWTH},
+        "same file",
+    ),
+    ("grow-o-fifo", ["grow", "g.toml", "-o", "p"], {"g.toml": GROWTH, "p": FIFO}, "named pipe"),
+    ("grow-o-device", ["grow", "g.toml", "-o", "/dev/null"], {"g.toml": GROWTH}, "/dev/null"),
+    (
+        "random-o-onto-input",
+        ["random", "g.toml", "--kind", "delaunay", "-o", "g.toml"],
+        {"g.toml": GROWTH},
+        "is an input",
+    ),
+    (
+        "random-o-onto-like",
+        ["random", "g.toml", "--kind", "delaunay", "--like", "n.json", "-o", "n.json"],
+        {"g.toml": GROWTH, "n.json": NETJ},
+        "-o n.json",
+    ),
+    (
+        "random-o-existing",
+        ["random", "g.toml", "--kind", "uniform", "-o", "r.json"],
+        {"g.toml": GROWTH, "r.json": "{}"},
+        "--force",
+    ),
+    (
+        "show-png-onto-input",
+        ["show", "n.png", "--png", "n.png"],
+        {"n.png": NETJ},
+        "is an input",
+    ),
+    (
+        "show-png-existing",
+        ["show", "n.json", "--png", "a.png"],
+        {"n.json": NETJ, "a.png": "x"},
+        "--force",
+    ),
+    ("show-png-jpg", ["show", "n.json", "--png", "a.jpg"], {"n.json": NETJ}, "--png a.jpg"),
+    (
+        "simulate-o-onto-input",
+        ["simulate", "n.json", "-o", "n.json", "--steps", "5"],
+        {"n.json": NETJ},
+        "is an input",
+    ),
+    (
+        "simulate-default-o-existing",
+        ["simulate", "n.json", "--steps", "5"],
+        {"n.json": NETJ, "n.npz": b"mine"},
+        "n.npz: the file exists; add --force",
+    ),
+    (
+        "simulate-o-existing",
+        ["simulate", "n.json", "-o", "x.npz", "--steps", "5"],
+        {"n.json": NETJ, "x.npz": b"mine"},
+        "--force",
+    ),
+    (
+        "run-force-own-input",
+        ["run", "frc2/e.toml", "-o", "frc2", "--force"],
+        {"frc2/e.toml": SMALL, "frc2/notes.txt": "mine"},
+        "holds this run's input frc2/e.toml",
+    ),
+    (
+        "run-force-csv-input",
+        ["run", "e.toml", "-o", "d", "--force"],
+        {"e.toml": SMALL + "[trajectory]\nkind='csv'\nfile='d/t.csv'\n", "d/t.csv": CIRCLE_CSV},
+        "holds this run's input",
+    ),
+    # ------------------------------------------------ special files where a file is read
+    ("derive-fifo", ["derive", "p"], {"p": FIFO}, "p: is a named pipe"),
+    ("grow-fifo", ["grow", "p"], {"p": FIFO}, "p: is a named pipe"),
+    ("show-fifo", ["show", "p"], {"p": FIFO}, "p: is a named pipe"),
+    ("simulate-fifo", ["simulate", "p"], {"p": FIFO}, "p: is a named pipe"),
+    ("run-fifo", ["run", "p"], {"p": FIFO}, "p: is a named pipe"),
+    ("study-fifo", ["study", "p"], {"p": FIFO}, "p: is a named pipe"),
+    ("evolve-fifo", ["evolve", "p"], {"p": FIFO}, "p: is a named pipe"),
+    (
+        "random-like-fifo",
+        ["random", "g.toml", "--kind", "delaunay", "--like", "p"],
+        {"g.toml": GROWTH, "p": FIFO},
+        "p: is a named pipe",
+    ),
+    (
+        "run-csv-fifo",
+        ["run", "e.toml", "-o", "out"],
+        {"e.toml": CSV_E, "t.csv": FIFO},
+        "trajectory.file: t.csv: is a named pipe",
+    ),
+    (
+        "study-base-fifo",
+        ["study", "s.toml", "-o", "out"],
+        {"s.toml": "[study]\nnetworks=1\nexperiment='p'\n", "p": FIFO},
+        "study.experiment",
+    ),
+    ("show-dev-zero", ["show", "/dev/zero"], {}, "/dev/zero: is a device"),
+    ("derive-dev-zero", ["derive", "/dev/zero"], {}, "/dev/zero: is a device"),
+    ("run-dev-zero", ["run", "/dev/zero"], {}, "/dev/zero: is a device"),
+    ("simulate-folder", ["simulate", "sub"], {"sub/x": ""}, "sub: is a folder"),
+    ("run-folder", ["run", "sub"], {"sub/x": ""}, "sub: is a folder"),
+    ("study-folder", ["study", "sub"], {"sub/x": ""}, "sub: is a folder"),
+    ("evolve-folder", ["evolve", "sub"], {"sub/x": ""}, "sub: is a folder"),
+    # ------------------------------------------------ damaged run folders (study, evolve)
+    (
+        "evolve-meta-empty",
+        ["evolve", "v.toml", "-o", "out", *W1],
+        {"v.toml": EVO, "out/evolve.json": ""},
+        "out/evolve.json: is empty",
+    ),
+    (
+        "evolve-meta-not-object",
+        ["evolve", "v.toml", "-o", "out", *W1],
+        {"v.toml": EVO, "out/evolve.json": "[1]"},
+        "out/evolve.json: not a JSON object",
+    ),
+    (
+        "evolve-meta-fifo",
+        ["evolve", "v.toml", "-o", "out", *W1],
+        {"v.toml": EVO, "out/evolve.json": FIFO},
+        "out/evolve.json: is a named pipe",
+    ),
+    (
+        "evolve-history-damaged-inside",
+        ["evolve", "v.toml", "-o", "out", *W1],
+        {
+            "v.toml": EVO,
+            "out/evolve.json": _evolve_meta(EVO),
+            "out/history.jsonl": '{"task": "g0000/i0\n{"task": "g0000/i0001"}\n',
+        },
+        "out/history.jsonl: line 1",
+    ),
+    (
+        "evolve-evaluations-fifo",
+        ["evolve", "v.toml", "-o", "out", *W1],
+        {"v.toml": EVO, "out/evolve.json": _evolve_meta(EVO), "out/evaluations.jsonl": FIFO},
+        "out/evaluations.jsonl: is a named pipe",
+    ),
+    (
+        "study-meta-empty",
+        ["study", "s.toml", "-o", "out", *W1],
+        {"s.toml": STUDY, "out/study.json": ""},
+        "out/study.json: is empty",
+    ),
+    (
+        "study-meta-not-object",
+        ["study", "s.toml", "-o", "out", *W1],
+        {"s.toml": STUDY, "out/study.json": '"study"'},
+        "out/study.json: not a JSON object",
+    ),
+    (
+        "study-results-damaged-inside",
+        ["study", "s.toml", "-o", "out", *W1],
+        {
+            "s.toml": STUDY,
+            "out/study.json": _study_meta(STUDY),
+            "out/results.jsonl": "{not json\n{}\n",
+        },
+        "out/results.jsonl: line 1",
+    ),
+    (
+        "study-results-row-wrong-shape",
+        ["study", "s.toml", "-o", "out", *W1],
+        {
+            "s.toml": STUDY,
+            "out/study.json": _study_meta(STUDY),
+            "out/results.jsonl": '{"task": "default/grown/00000", "family": "uniform"}\n',
+        },
+        "row 'default/grown/00000'",
+    ),
+    (
+        "study-results-fifo",
+        ["study", "s.toml", "-o", "out", *W1],
+        {"s.toml": STUDY, "out/study.json": _study_meta(STUDY), "out/results.jsonl": FIFO},
+        "out/results.jsonl: is a named pipe",
+    ),
+    # ------------------------------------------------ files of the wrong kind
+    ("run-study-file", ["run", "s.toml"], {"s.toml": STUDY}, "is a study file ([study])"),
+    ("run-evolve-file", ["run", "v.toml"], {"v.toml": EVO}, "use lmorph evolve"),
+    ("study-experiment-file", ["study", "e.toml"], {"e.toml": SMALL}, "use lmorph run"),
+    ("study-evolve-file", ["study", "v.toml"], {"v.toml": EVO}, "is an evolution file"),
+    ("evolve-study-file", ["evolve", "s.toml"], {"s.toml": STUDY}, "use lmorph study"),
+    ("evolve-experiment-file", ["evolve", "e.toml"], {"e.toml": SMALL}, "use lmorph run"),
+    ("grow-study-file", ["grow", "s.toml"], {"s.toml": STUDY}, "use lmorph study"),
+    (
+        "random-evolve-file",
+        ["random", "v.toml", "--kind", "delaunay"],
+        {"v.toml": EVO},
+        "use lmorph evolve",
+    ),
+    # ------------------------------------------------ silent acceptances
+    ("run-seed-bool", ["run", "e.toml"], {"e.toml": "seed = true\n"}, "seed: must be a number"),
+    (
+        "run-noise-bool",
+        ["run", "e.toml"],
+        {"e.toml": "[learning]\nnoise = true\n"},
+        "learning.noise: must be a number",
+    ),
+    (
+        "run-seed-twice",
+        ["run", "e.toml", "--seed", "3", "--set", "seed=4"],
+        {"e.toml": SMALL},
+        "--seed 3 and --set 'seed=4'",
+    ),
+    (
+        "evolve-seed-twice",
+        ["evolve", "v.toml", "--seed", "3", "--set", "evolve.seed=4"],
+        {"v.toml": EVO},
+        "two seeds",
+    ),
+    ("study-seed-bool", ["study", "s.toml"], {"s.toml": STUDY + "seed = true\n"}, "study.seed"),
+    (
+        "study-experiment-seed",
+        ["study", "s.toml"],
+        {"s.toml": STUDY + "[experiment]\nseed = 4\n"},
+        "experiment.seed: not used",
+    ),
+    (
+        "study-variant-set-seed",
+        ["study", "s.toml"],
+        {"s.toml": STUDY + "[[variant]]\nname='a'\nset=['seed=4']\n"},
+        "variant 'a': set 'seed=...'",
+    ),
+    (
+        "evolve-experiment-seed",
+        ["evolve", "v.toml"],
+        {"v.toml": EVO + "[experiment]\nseed = 4\n"},
+        "experiment.seed",
+    ),
+    ("grow-seed-huge", ["grow", "g.toml", "--seed", str(2**64)], {"g.toml": GROWTH}, "--seed"),
+    ("derive-seed-huge", ["derive", "g.toml", "--seed", str(2**64)], {"g.toml": GROWTH}, "--seed"),
+    (
+        "run-blow-after-end",
+        ["run", "e.toml", "--set", "perturbation.0.start=1e6"],
+        {"e.toml": SMALL},
+        "perturbation[0]",
+    ),
+    (
+        "run-blow-outlasts-run",
+        ["run", "e.toml", "--set", "perturbation.0.duration=1e9"],
+        {"e.toml": SMALL},
+        "perturbation[0]",
+    ),
+    (
+        "run-csv-constant-time",
+        ["run", "e.toml", "-o", "out"],
+        {
+            "e.toml": CSV_E,
+            "t.csv": "t,x,y\n"
+            + "".join(
+                f"0,{r.split(',')[0]},{r.split(',')[1]}\n" for r in CIRCLE_CSV.splitlines()[1:]
+            ),
+        },
+        "t.csv: the times (column 't') must increase",
+    ),
+    (
+        "simulate-dt-tiny",
+        ["simulate", "n.json", "--dt", "1e-300", "--steps", "5", "-o", "x.npz"],
+        {"n.json": NETJ},
+        "MIN_DT",
+    ),
+    (
+        "run-dt-tiny",
+        ["run", "e.toml", "--set", "physics.dt=1e-300"],
+        {"e.toml": SMALL},
+        "physics.dt",
+    ),
+    (
+        "derive-uniform-reversed",
+        ["derive", "g.toml"],
+        {"g.toml": "[lsystem]\naxiom='A(1)'\niterations=1\nrules=['A(x) -> A(uniform(5, 1))']\n"},
+        "lsystem.rules[0]",
+    ),
+    (
+        "derive-uniform-reversed-at-run-time",
+        ["derive", "g.toml"],
+        {"g.toml": "[lsystem]\naxiom='A(1)'\niterations=1\nrules=['A(x) -> A(uniform(x, 0))']\n"},
+        "uniform(1, 0)",
+    ),
+    (
+        "derive-normal-negative",
+        ["derive", "g.toml"],
+        {"g.toml": "[lsystem]\naxiom='A(1)'\niterations=1\nrules=['A(x) -> A(normal(0, -1))']\n"},
+        "normal(0, -1)",
+    ),
+    (
+        "derive-axiom-inf",
+        ["derive", "g.toml"],
+        {"g.toml": "[lsystem]\naxiom='A(1e400)'\niterations=1\nrules=['A(x) -> A(x)']\n"},
+        "lsystem.axiom",
+    ),
+    (
+        "derive-rule-inf",
+        ["derive", "g.toml"],
+        {"g.toml": "[lsystem]\naxiom='A(1)'\niterations=1\nrules=['A(x) -> A(x * 1e999)']\n"},
+        "lsystem.rules[0]",
+    ),
+    (
+        "run-radius-tiny",
+        ["run", "e.toml", "-o", "out", "--set", "trajectory.radius=1e-300"],
+        {"e.toml": SMALL},
+        "trajectory",
+    ),
+    (
+        "study-unreachable",
+        ["study", "s.toml", "-o", "out", *W1],
+        {"s.toml": STUDY + "[experiment]\ntrajectory={radius=12.0}\n"},
+        "reach",
+    ),
+    (
+        "evolve-unreachable",
+        ["evolve", "v.toml", "-o", "out", *W1],
+        {"v.toml": EVO + "[experiment]\ntrajectory={radius=12.0}\n"},
+        "reach",
+    ),
+    (
+        "run-csv-unreachable",
+        ["run", "e.toml", "-o", "out"],
+        {"e.toml": CSV_E, "t.csv": CIRCLE_CSV.replace("15", "35")},
+        "reach",
+    ),
+    # ------------------------------------------------ misleading messages
+    (
+        "run-dt-washout",
+        ["run", "e.toml", "--set", "physics.dt=0.5"],
+        {"e.toml": SMALL},
+        "physics.dt = 0.5",
+    ),
+    (
+        "run-set-not-toml",
+        ["run", "e.toml", "--set", "learning.noise=0.01x"],
+        {"e.toml": SMALL},
+        "learning.noise='0.01x'",
+    ),
+    (
+        "run-set-unclosed-list",
+        ["run", "e.toml", "--set", "perturbation.0.force=[5, 0"],
+        {"e.toml": SMALL},
+        "not a TOML value",
+    ),
+    (
+        "study-bad-evaluation-one-line",
+        ["study", "s.toml"],
+        {"s.toml": "[study]\nnetworks=1\nevaluations=['x']\n"},
+        "study.evaluations[0]",
+    ),
+]
+
+
 def _snapshot(folder: Path) -> dict[str, str]:
     out = {}
     for p in sorted(folder.rglob("*")):
         rel = str(p.relative_to(folder))
-        out[rel] = "dir" if p.is_dir() else hashlib.sha256(p.read_bytes()).hexdigest()
+        if p.name == ".lock":
+            continue  # the folder lock a study or an evolution keeps (empty, by design)
+        if p.is_dir():
+            out[rel] = "dir"
+        elif stat.S_ISFIFO(p.lstat().st_mode):
+            out[rel] = "fifo"  # never opened: that would block
+        else:
+            out[rel] = hashlib.sha256(p.read_bytes()).hexdigest()
     return out
 
 
@@ -689,7 +1100,9 @@ def _writable(path: str) -> bool:
 
 
 @pytest.mark.parametrize(
-    ("argv", "files", "needle"), [c[1:] for c in CASES], ids=[c[0] for c in CASES]
+    ("argv", "files", "needle"),
+    [c[1:] for c in CASES + ROUND_TWO],
+    ids=[c[0] for c in CASES + ROUND_TWO],
 )
 def test_bad_input_exits_2_naming_it(in_folder, capsys, argv, files, needle):
     if any(a.startswith("/sys/") for a in argv) and _writable("/sys/lmorph-probe"):
@@ -697,7 +1110,10 @@ def test_bad_input_exits_2_naming_it(in_folder, capsys, argv, files, needle):
     for name, text in files.items():
         p = in_folder / name
         p.parent.mkdir(parents=True, exist_ok=True)
-        p.write_bytes(text) if isinstance(text, bytes) else p.write_text(text)
+        if text is FIFO:
+            os.mkfifo(p)
+        else:
+            p.write_bytes(text) if isinstance(text, bytes) else p.write_text(text)
     before = _snapshot(in_folder)
     old = signal.signal(signal.SIGALRM, _on_alarm)
     signal.alarm(DEADLINE_S)
@@ -741,6 +1157,14 @@ def test_the_table_covers_every_command():
     commands = {c[1][0] if not c[1][0].startswith("--") else c[1][2] for c in CASES}
     assert commands == {"derive", "grow", "random", "show", "simulate", "run", "study", "evolve"}
     assert len(CASES) >= 100
+    ids = [c[0] for c in CASES + ROUND_TWO]
+    assert len(ids) == len(set(ids))
+    # round two covers every command with special files and every single-file output
+    fifo = {c[1][0] for c in ROUND_TWO if FIFO in c[2].values()}
+    assert fifo >= {"derive", "grow", "random", "show", "simulate", "run", "study", "evolve"}
+    outputs = {(c[1][0], f) for c in ROUND_TWO for f in ("-o", "--png") if f in c[1]}
+    assert outputs >= {("grow", "-o"), ("grow", "--png"), ("random", "-o"), ("show", "--png")}
+    assert ("simulate", "-o") in outputs and ("run", "-o") in outputs
 
 
 # ------------------------------------------------------------------ random mutations

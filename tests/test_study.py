@@ -262,7 +262,7 @@ def test_variants_and_base_file(tmp_path):
     f = tmp_path / "s.toml"
     f.write_text(
         "[study]\nexperiment = 'base.toml'\nnetworks = 1\n"
-        "[experiment.exploitation]\nfree_cycles = 2.0\n"
+        "[experiment.exploitation]\nfree_cycles = 3.5\n"
         "[[variant]]\nname = 'paper'\n"
         "[[variant]]\nname = 'it7'\nset = ['lsystem.iterations=7']\n"
     )
@@ -270,7 +270,7 @@ def test_variants_and_base_file(tmp_path):
     assert list(study.variants) == ["paper", "it7"]
     for table in study.variants.values():
         assert table["learning"]["noise"] == 0.01
-        assert table["exploitation"]["free_cycles"] == 2.0
+        assert table["exploitation"]["free_cycles"] == 3.5
     assert study.variants["it7"]["lsystem"]["iterations"] == 7
     assert [t.task for t in plan(study)][:3] == [
         "paper/grown/00000",

@@ -85,7 +85,7 @@ from lmorph.evolve.genome import (
 )
 from lmorph.fileio import FolderLock, check_own_folder, make_dir, write_atomic
 from lmorph.study.evaluate import EvaluationSpec, evaluate
-from lmorph.study.results import ResultsLog
+from lmorph.study.results import ResultsLog, read_rows
 
 AnyGenome = Genome | GeneratorGenome
 #: Draws of a child (or random genome) until one grows within the size range.
@@ -463,6 +463,7 @@ def run_evolution(
         _check_meta(out, evo)
         ckpt = out / "checkpoint.json"
         total = s.generations * s.population * s.networks + s.final * s.final_networks
+        read_rows(out / "history.jsonl")  # a damaged history is refused before anything is made
         with (
             ResultsLog(out / "evaluations.jsonl") as evals,
             ResultsLog(out / "history.jsonl") as history,
