@@ -1276,3 +1276,64 @@ def test_mutated_experiments_validate_or_fail_cleanly(changes):
         text = str(exc)
         assert "x.toml" in text or "trajectory" in text or "growth" in text, text
     assert time.perf_counter() - t0 < 5
+
+
+# ------------------------------------------------------------------ valid input, round two
+def test_a_byte_order_mark_is_accepted(in_folder, capsys):
+    grammar = "[lsystem]\naxiom = 'A'\niterations = 2\nrules = ['A -> AB']\n"
+    Path("g.toml").write_bytes(b"\xef\xbb\xbf" + grammar.encode())
+    assert main(["derive", "g.toml"]) == 0
+    assert capsys.readouterr().out == "ABB\n"
+    Path("n.json").write_bytes(b"\xef\xbb\xbf" + json.dumps(NET).encode())
+    assert main(["show", "n.json", "--json"]) == 0
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["--arm-velocity", "-0.5,0"],
+        ["--arm-velocity=-0.5,0"],
+        ["--arm-velocity", "-5e-1,-0"],
+    ],
+    ids=["separate", "equals", "exponent"],
+)
+def test_negative_comma_pairs_are_values(in_folder, argv):
+    import numpy as np
+
+    Path("n.json").write_text(json.dumps(NET))
+    assert (
+        main(["simulate", "n.json", "--steps", "20", "--ramp", "0.01", "-o", "v.npz", *argv]) == 0
+    )
+    with np.load("v.npz") as z:
+        omega = z["omega"]
+    assert omega[-1, 0] == pytest.approx(-0.5) and omega[-1, 1] == 0.0
+
+
+def test_a_negative_box_is_a_value(in_folder):
+    Path("g.toml").write_text(GROWTH)
+    args = ["random", "g.toml", "--kind", "uniform", "--box", "-5,5,5,15", "-o", "r.json"]
+    assert main(args) == 0
+    xs = [m["x"] for m in json.loads(Path("r.json").read_text())["masses"][5:]]
+    assert min(xs) >= -5 and max(xs) <= 5 and min(xs) < 0
+
+
+def test_force_overwrites_an_output_but_never_an_input(in_folder, capsys):
+    Path("g.toml").write_text(GROWTH)
+    Path("net.json").write_text("mine")
+    assert main(["grow", "g.toml", "-o", "net.json"]) == 2
+    assert Path("net.json").read_text() == "mine"
+    assert main(["grow", "g.toml", "-o", "net.json", "--force"]) == 0
+    assert json.loads(Path("net.json").read_text())["format"] == "lmorph.network"
+    assert main(["grow", "g.toml", "-o", "g.toml", "--force"]) == 2
+    assert Path("g.toml").read_text() == GROWTH
+    assert "is an input" in capsys.readouterr().err
+
+
+def test_workers_beyond_the_cores_are_capped_with_a_warning(capsys, monkeypatch):
+    from lmorph.study import executors
+
+    monkeypatch.setattr(executors, "default_workers", lambda: 1)
+    with executors.make_executor(workers=100_000) as (_, where):
+        assert "4 local processes" in where
+    err = capsys.readouterr().err
+    assert "--workers 100000" in err and "MAX_WORKERS_PER_CORE" in err

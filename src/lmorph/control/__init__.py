@@ -24,6 +24,7 @@ from lmorph.control.pipeline import (
     PerturbationSection,
     ScheduleInfo,
     TrainingMetrics,
+    check_control,
     run_control,
 )
 from lmorph.control.readout import Fit, LearningSection, fit_readout, nrmse
@@ -59,6 +60,7 @@ __all__ = [
     "TrainingMetrics",
     "Trajectory",
     "TrajectorySection",
+    "check_control",
     "control_metrics",
     "fade",
     "fit_readout",
