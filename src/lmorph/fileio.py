@@ -111,6 +111,21 @@ def read_bytes(
     return b"".join(chunks)
 
 
+def check_regular(path: str | Path, what: str, error: type[LmorphError]) -> Path:
+    """Refuse, before a reader that opens the file itself (``numpy.load``), anything but a
+    regular file: a FIFO, a device, a folder, a missing file (one error naming the path)."""
+    p = Path(path)
+    try:
+        mode = os.stat(p).st_mode
+    except FileNotFoundError:
+        raise error(f"{p}: no such file") from None
+    except OSError as exc:
+        raise error(f"{p}: cannot read: {exc.strerror}") from None
+    if not stat.S_ISREG(mode):
+        raise error(f"{p}: is {_kind_of(mode)}, not a {what}")
+    return p
+
+
 def read_text(
     path: str | Path,
     what: str,

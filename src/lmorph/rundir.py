@@ -66,9 +66,12 @@ def now_iso() -> str:
 def _read_meta(folder: Path) -> dict[str, Any] | None:
     """``folder/meta.json`` if it is a run directory's (a JSON object with ``lmorph`` and
     ``status``), else None."""
-    try:
-        meta = json.loads((folder / "meta.json").read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+    from lmorph.errors import LmorphError
+    from lmorph.fileio import read_json
+
+    try:  # a damaged meta.json, or a FIFO in its place (never opened): not a run directory
+        meta = read_json(folder / "meta.json", "meta.json")
+    except LmorphError:
         return None
     if isinstance(meta, dict) and "lmorph" in meta and "status" in meta:
         return meta

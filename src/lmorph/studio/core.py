@@ -606,16 +606,21 @@ def folder_kind(path: Path) -> str | None:
 
 
 def _read_json(path: Path) -> Any:
+    from lmorph.fileio import read_json
+
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        return read_json(path, "JSON file")
+    except LmorphError:  # missing, damaged, a FIFO or device: shown as absent
         return None
 
 
 def _read_jsonl(path: Path, limit: int = 20_000) -> tuple[list[dict], int]:
+    from lmorph.fileio import check_regular
+
     rows: list[dict] = []
     bad = 0
     try:
+        check_regular(path, "results file", ConfigError)  # a FIFO would block the server
         with path.open(encoding="utf-8") as f:
             for line in f:
                 line = line.strip()
@@ -628,7 +633,7 @@ def _read_jsonl(path: Path, limit: int = 20_000) -> tuple[list[dict], int]:
                     continue
                 if isinstance(row, dict) and len(rows) < limit:
                     rows.append(row)
-    except OSError:
+    except (OSError, LmorphError):
         return [], 0
     return rows, bad
 
@@ -647,6 +652,9 @@ def open_run(path: Path, rel: str) -> dict[str, Any]:
         raise ConfigError(f"{rel}: no metrics.json (status: {meta.get('status', 'unknown')})")
     network = Network.load(path / "network.json")
     experiment = load_run_config(path, rel)
+    from lmorph.fileio import check_regular
+
+    check_regular(path / "recording.npz", "recording", ConfigError)
     try:
         z = np.load(path / "recording.npz")
     except (OSError, ValueError) as exc:
@@ -676,7 +684,10 @@ def load_run_config(path: Path, rel: str) -> Any:
 
 def replay_run(path: Path, rel: str, progress: Progress | None = None) -> dict[str, Any]:
     """The mass positions of a run directory's exploitation run (frames of :func:`open_run`)."""
+    from lmorph.fileio import check_regular
+
     experiment = load_run_config(path, rel)
+    check_regular(path / "recording.npz", "recording", ConfigError)
     with np.load(path / "recording.npz") as z:
         time = np.asarray(z["time"])
         eff = np.asarray(z["effector"])
@@ -762,7 +773,7 @@ def open_evolution(path: Path, rel: str) -> dict[str, Any]:
         key=lambda r: -(_scalar(r.get("fitness")) or 0.0),
     )[:20]
     best_toml = path / "best" / "experiment.toml"
-    try:
+    try:  # is_file: a regular file (a FIFO would block)
         best_text = best_toml.read_text(encoding="utf-8") if best_toml.is_file() else None
     except (OSError, UnicodeDecodeError):
         best_text = None
