@@ -893,6 +893,8 @@ ROUND_TWO: list[tuple[str, list[str], dict, str]] = [
         {"v.toml": EVO},
         "use lmorph evolve",
     ),
+    ("run-network-file", ["run", "n.json"], {"n.json": NETJ}, "it looks like JSON"),
+    ("show-toml-file", ["show", "g.toml"], {"g.toml": GROWTH}, "it is a TOML file"),
     # ------------------------------------------------ silent acceptances
     ("run-seed-bool", ["run", "e.toml"], {"e.toml": "seed = true\n"}, "seed: must be a number"),
     (
@@ -1025,6 +1027,12 @@ ROUND_TWO: list[tuple[str, list[str], dict, str]] = [
         "reach",
     ),
     # ------------------------------------------------ misleading messages
+    (
+        "simulate-max-substeps-below",
+        ["simulate", "n.json", "--substeps", "5", "--max-substeps", "2", "-o", "x.npz"],
+        {"n.json": NETJ},
+        "--max-substeps 2: must be >= --substeps 5",
+    ),
     (
         "run-dt-washout",
         ["run", "e.toml", "--set", "physics.dt=0.5"],

@@ -60,6 +60,21 @@ def _ro(a: Any, dtype: Any, shape: tuple | None = None) -> NDArray:
     return arr
 
 
+def _is_toml(text: str) -> bool:
+    """Whether ``text`` (not JSON) is a TOML table with keys: a grammar or experiment file
+    given where a network file belongs (small files only: this is the error path)."""
+    import tomllib
+
+    from lmorph import limits
+
+    if len(text) > limits.MAX_TEXT_FILE_BYTES:
+        return False
+    try:
+        return bool(tomllib.loads(text))
+    except (tomllib.TOMLDecodeError, RecursionError):
+        return False
+
+
 @dataclass(frozen=True, eq=False)
 class Network:
     """An immutable mass-spring network; see the module docstring for the fields and shapes."""
@@ -396,7 +411,8 @@ class Network:
         except RecursionError:
             raise GrowthError(f"{p}: invalid network JSON: nested too deeply") from None
         except ValueError as exc:  # JSONDecodeError, or an integer of thousands of digits
-            raise GrowthError(f"{p}: invalid JSON: {exc}") from None
+            hint = " (it is a TOML file, not a network file: lmorph grow makes one)"
+            raise GrowthError(f"{p}: invalid JSON: {exc}{hint if _is_toml(text) else ''}") from None
         return cls.from_json(data, source=str(p))
 
     # -------------------------------------------------------------- analysis

@@ -20,6 +20,9 @@ def load_toml(path: str | Path) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{p}: invalid TOML: {exc}") from None
+        hint = ""
+        if text.lstrip().startswith("{"):
+            hint = " (it looks like JSON: a network file is read by lmorph show or simulate)"
+        raise ConfigError(f"{p}: invalid TOML: {exc}{hint}") from None
     except RecursionError:
         raise ConfigError(f"{p}: invalid TOML: nested too deeply") from None
