@@ -887,6 +887,7 @@ ROUND_TWO: list[tuple[str, list[str], dict, str]] = [
     ("evolve-study-file", ["evolve", "s.toml"], {"s.toml": STUDY}, "use lmorph study"),
     ("evolve-experiment-file", ["evolve", "e.toml"], {"e.toml": SMALL}, "use lmorph run"),
     ("grow-study-file", ["grow", "s.toml"], {"s.toml": STUDY}, "use lmorph study"),
+    ("derive-evolve-file", ["derive", "v.toml"], {"v.toml": EVO}, "use lmorph evolve"),
     (
         "random-evolve-file",
         ["random", "v.toml", "--kind", "delaunay"],

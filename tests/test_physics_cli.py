@@ -120,7 +120,7 @@ def test_out_of_range_dt_and_inconsistent_substeps_exit_2(
     assert main(["simulate", str(path), "--dt", "2"]) == 2
     assert "physics.dt" in capsys.readouterr().err
     assert main(["simulate", str(path), "--substeps", "8", "--max-substeps", "4"]) == 2
-    assert "max_substeps (4) must be >= substeps (8)" in capsys.readouterr().err
+    assert "--max-substeps 4: must be >= --substeps 8" in capsys.readouterr().err
 
 
 def test_missing_network_file(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:

@@ -318,11 +318,14 @@ FILE_KINDS: dict[str, tuple[frozenset[str], str]] = {
 }
 
 
-def check_file_kind(table: dict[str, Any], source: str, expected: str) -> None:
+def check_file_kind(
+    table: dict[str, Any], source: str, expected: str, label: str | None = None
+) -> None:
     """Refuse a file of another kind than ``expected`` (a key of :data:`FILE_KINDS`), told by
     its top-level tables: a study file given to ``lmorph run`` says so, instead of one
     "unknown key" line per table. A file with tables of the expected kind is left to the
-    validation (its unknown keys are named there).
+    validation (its unknown keys are named there). ``label`` names the expected kind in the
+    message (default ``expected``).
 
     Raises:
         ConfigError: ``source: is a study file ([study]); use lmorph study``.
@@ -336,7 +339,8 @@ def check_file_kind(table: dict[str, Any], source: str, expected: str) -> None:
             raise ConfigError(
                 f"{source}: is {'an' if kind[0] in 'aeiou' else 'a'} {kind} ([{found[0]}]"
                 f"{' at the top level' if kind == 'experiment file' else ''}), not "
-                f"{'an' if expected[0] in 'aeiou' else 'a'} {expected}; use {command}"
+                f"{'an' if (label or expected)[0] in 'aeiou' else 'a'} {label or expected}; "
+                f"use {command}"
             )
 
 

@@ -115,7 +115,7 @@ def load_tables(path: str, seed: int | None) -> tuple[Any, int | None]:
 
     warn_incomplete(path)
     table = load_toml(path)
-    check_file_kind(table, path, "experiment file")  # a growth file is one too
+    check_file_kind(table, path, "experiment file", "growth or experiment file")
     if not EXPERIMENT_KEYS & set(table):
         return parse_growth_tables(table, path), seed
     grown = {k: v for k, v in table.items() if k in ("lsystem", "arm", "growth")}

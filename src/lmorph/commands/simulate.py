@@ -171,12 +171,12 @@ def check_size(args: argparse.Namespace, network: Network) -> None:
         raise SimulationError(
             f"--dt {args.dt:g}: shorter than lmorph.limits.MIN_DT = {limits.MIN_DT:g} s"
         )
+    limits.check_count(args.substeps, limits.MAX_SUBSTEPS, "--substeps", "MAX_SUBSTEPS")
     if args.integrator == "adaptive" and args.max_substeps < args.substeps:
         raise SimulationError(
             f"--max-substeps {args.max_substeps}: must be >= --substeps {args.substeps} (the "
             "adaptive integrator's fewest substeps)"
         )
-    limits.check_count(args.substeps, limits.MAX_SUBSTEPS, "--substeps", "MAX_SUBSTEPS")
     limits.check_count(args.steps, limits.MAX_STEPS, "--steps", "MAX_STEPS")
     limits.check_count(
         args.steps * args.substeps,

@@ -11,7 +11,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, StrictStr, field_validator
 from pydantic_core import PydanticCustomError
 
-from lmorph.errors import GrammarError
+from lmorph.errors import GrammarError, LmorphError
 from lmorph.lsystem.expr import ExprError, compile_expr
 from lmorph.lsystem.rules import Rule, RuleError, arities, parse_rule
 from lmorph.lsystem.word import (
@@ -248,6 +248,12 @@ def load_grammar(path: str | Path, key_prefix: str = "lsystem") -> Grammar:
     table: Any = data
     for part in key_prefix.split("."):
         if not isinstance(table, dict) or part not in table:
+            from lmorph.config import check_file_kind
+
+            try:  # a study or evolution file says so
+                check_file_kind(data, str(path), "experiment file", "grammar file")
+            except LmorphError as exc:
+                raise GrammarError(str(exc)) from None
             raise GrammarError(f"{path}: no [{key_prefix}] table")
         table = table[part]
     if not isinstance(table, dict):
