@@ -1346,3 +1346,27 @@ def test_workers_beyond_the_cores_are_capped_with_a_warning(capsys, monkeypatch)
         assert "4 local processes" in where
     err = capsys.readouterr().err
     assert "--workers 100000" in err and "MAX_WORKERS_PER_CORE" in err
+
+
+def test_a_relative_csv_in_a_study_or_evolution_is_found_from_anywhere(in_folder):
+    # it is relative to the file that names it, made absolute when the file is read: every
+    # evaluation (in any folder, any worker) reads the same path, none fails for "no such file"
+    from lmorph.config import build_experiment
+    from lmorph.evolve import load_evolution
+    from lmorph.study import load_study
+
+    sub = in_folder / "sub"
+    sub.mkdir()
+    (sub / "t.csv").write_text(CIRCLE_CSV)
+    traj = "[experiment.trajectory]\nkind = 'csv'\nfile = 't.csv'\n"
+    (sub / "s.toml").write_text(STUDY + traj)
+    (sub / "v.toml").write_text(EVO + traj)
+    study = load_study("sub/s.toml")
+    evo = load_evolution("sub/v.toml")
+    for table in (study.variants["default"], evo.base):
+        assert table["trajectory"]["file"] == str((sub / "t.csv").resolve())
+    monkeypatch_folder = in_folder / "elsewhere"
+    monkeypatch_folder.mkdir()
+    os.chdir(monkeypatch_folder)  # an evaluation's view: "<evaluation>", another folder
+    exp = build_experiment(json.loads(json.dumps(study.variants["default"])), "<evaluation>")
+    assert exp.trajectory().kind == "csv"

@@ -233,10 +233,13 @@ def build_experiment(
     overrides: tuple[str, ...] | list[str] = (),
     seed: int | None = None,
     overrides_where: str = "--set",
+    base_dir: str | Path | None = None,
 ) -> Experiment:
     """Merge ``table`` over the default, apply overrides and the seed, validate everything.
 
     ``overrides_where`` names the overrides in errors (a study variant's ``set``).
+    ``base_dir``: the folder a relative ``trajectory.file`` is relative to; it is then made
+    absolute in ``raw`` (a study's or evolution's experiments are evaluated from anywhere).
 
     Raises:
         ConfigError: with the file and the key path of every problem found.
@@ -250,6 +253,8 @@ def build_experiment(
             )
         apply_override(raw, text, overrides_where)
     _drop_inherited_trajectory_keys(raw, default)
+    if base_dir is not None:
+        resolve_trajectory_file(raw, base_dir)
     if seed is not None:
         raw["seed"] = seed
     try:
@@ -277,6 +282,16 @@ def build_experiment(
         text = str(exc)
         raise type(exc)(text if text.startswith(source) else f"{source}: {text}") from None
     return experiment
+
+
+def resolve_trajectory_file(table: dict[str, Any], folder: str | Path) -> None:
+    """Make a relative ``trajectory.file`` of a raw table absolute, against ``folder`` (in
+    place; anything else is left to the validation)."""
+    t = table.get("trajectory")
+    if isinstance(t, dict) and isinstance(t.get("file"), str) and t["file"].strip():
+        path = Path(t["file"])
+        if not path.is_absolute():
+            t["file"] = str((Path(folder) / path).resolve())
 
 
 def _drop_inherited_trajectory_keys(raw: dict[str, Any], default: dict[str, Any]) -> None:

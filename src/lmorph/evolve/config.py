@@ -39,6 +39,7 @@ from lmorph.config import (
     merge,
     parse_override,
     refuse_experiment_seed,
+    resolve_trajectory_file,
 )
 from lmorph.errors import ConfigError, LmorphError
 from lmorph.limits import MAX_EVOLVE_EVALUATIONS, check_count
@@ -173,9 +174,11 @@ def _load_relative(path_text: str, base_dir: Path | None, source: str, key: str)
     if not path.is_absolute() and base_dir is not None:
         path = base_dir / path
     try:
-        return load_toml(path)
+        table = load_toml(path)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {key}: {exc}") from None
+    resolve_trajectory_file(table, path.parent)  # relative to that file
+    return table
 
 
 def build_evolution(
@@ -219,7 +222,11 @@ def build_evolution(
         base = _load_relative(s.experiment, base_dir, source, "evolve.experiment")
     base = merge(base, ef.experiment)
     try:
-        exp = build_experiment(base, f"{source}: base experiment")
+        exp = build_experiment(
+            base,
+            f"{source}: base experiment",
+            base_dir=base_dir if base_dir is not None else Path.cwd(),
+        )
     except LmorphError as exc:
         raise ConfigError(str(exc)) from None
     resolved = json.loads(json.dumps(exp.raw))

@@ -49,6 +49,7 @@ from lmorph.config import (
     merge,
     parse_override,
     refuse_experiment_seed,
+    resolve_trajectory_file,
 )
 from lmorph.errors import ConfigError, LmorphError
 from lmorph.limits import MAX_STEPS, MAX_STUDY_TASKS, check_count
@@ -250,6 +251,7 @@ def build_study(
             base = load_toml(path)
         except ConfigError as exc:
             raise ConfigError(f"{source}: study.experiment: {exc}") from None
+        resolve_trajectory_file(base, path.parent)  # relative to the experiment file
     base = merge(base, sf.experiment)
     variants: dict[str, dict[str, Any]] = {}
     for v in sf.variant or (VariantSection(name="default"),):
@@ -257,7 +259,11 @@ def build_study(
         table_v = merge(base, v.experiment)
         try:
             exp = build_experiment(
-                table_v, where, overrides=list(v.set), overrides_where=f"{where}: set"
+                table_v,
+                where,
+                overrides=list(v.set),
+                overrides_where=f"{where}: set",
+                base_dir=base_dir if base_dir is not None else Path.cwd(),
             )
         except LmorphError as exc:
             raise ConfigError(str(exc)) from None
