@@ -50,6 +50,28 @@ def _kind_of(mode: int) -> str:
     return "not a regular file"
 
 
+def check_regular(
+    path: str | Path, what: str, error: type[LmorphError], *, key: str | None = None
+) -> Path:
+    """Refuse anything but a regular file (a FIFO, a device, a socket, a folder, a missing
+    file) before it is opened, without opening it: one error naming the path (and ``key``).
+    :func:`read_bytes` starts with it; a reader that opens the file itself (``numpy.load``)
+    calls it first."""
+    p = Path(path)
+    head = f"{key}: {p}" if key else str(p)
+    try:
+        mode = os.stat(p).st_mode
+    except FileNotFoundError:
+        raise error(f"{head}: no such file") from None
+    except NotADirectoryError:
+        raise error(f"{head}: no such file (a part of the path is not a folder)") from None
+    except OSError as exc:
+        raise error(f"{head}: cannot read: {exc.strerror}") from None
+    if not stat.S_ISREG(mode):
+        raise error(f"{head}: is {_kind_of(mode)}, not a {what}")
+    return p
+
+
 def read_bytes(
     path: str | Path,
     what: str,
@@ -80,10 +102,8 @@ def read_bytes(
             f"{head}: {size:,} bytes, more than lmorph.limits.{limit} = {cap:,} (is it a {what}?)"
         )
 
+    check_regular(p, what, error, key=key)
     try:
-        mode = os.stat(p).st_mode
-        if not stat.S_ISREG(mode):
-            raise error(f"{head}: is {_kind_of(mode)}, not a {what}")
         fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
         try:
             st = os.fstat(fd)
@@ -109,21 +129,6 @@ def read_bytes(
     except OSError as exc:
         raise error(f"{head}: cannot read: {exc.strerror}") from None
     return b"".join(chunks)
-
-
-def check_regular(path: str | Path, what: str, error: type[LmorphError]) -> Path:
-    """Refuse, before a reader that opens the file itself (``numpy.load``), anything but a
-    regular file: a FIFO, a device, a folder, a missing file (one error naming the path)."""
-    p = Path(path)
-    try:
-        mode = os.stat(p).st_mode
-    except FileNotFoundError:
-        raise error(f"{p}: no such file") from None
-    except OSError as exc:
-        raise error(f"{p}: cannot read: {exc.strerror}") from None
-    if not stat.S_ISREG(mode):
-        raise error(f"{p}: is {_kind_of(mode)}, not a {what}")
-    return p
 
 
 def read_text(
