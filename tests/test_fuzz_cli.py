@@ -1370,3 +1370,33 @@ def test_a_relative_csv_in_a_study_or_evolution_is_found_from_anywhere(in_folder
     os.chdir(monkeypatch_folder)  # an evaluation's view: "<evaluation>", another folder
     exp = build_experiment(json.loads(json.dumps(study.variants["default"])), "<evaluation>")
     assert exp.trajectory().kind == "csv"
+
+
+@pytest.mark.parametrize(
+    ("text", "value"),
+    [
+        ("exploitation.fade=cosine", "cosine"),
+        ("trajectory.kind=figure-eight", "figure-eight"),
+        ("trajectory.file=data/path.csv", "data/path.csv"),
+        ("growth.start=input:0", "input:0"),
+        ("learning.noise=1e-3", 1e-3),
+        ("exploitation.fade='cosine'", "cosine"),
+        ("trajectory.center=[0, 14]", [0, 14]),
+    ],
+)
+def test_set_values_bare_words_are_strings(text, value):
+    from lmorph.config import parse_override
+
+    assert parse_override(text)[1] == value
+
+
+@pytest.mark.parametrize(
+    "text", ["learning.noise=0.01x", "perturbation.0.force=[5, 0", "lsystem.axiom=A(1) B", "k=3 4"]
+)
+def test_set_values_that_are_neither_toml_nor_a_word_are_refused(text):
+    from lmorph.config import parse_override
+
+    key, _, value = text.partition("=")
+    with pytest.raises(LmorphError, match="is not a TOML value") as err:
+        parse_override(text)
+    assert f"{key}='{value}'" in str(err.value)

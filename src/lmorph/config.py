@@ -164,8 +164,8 @@ def _merge_into(out: dict[str, Any], top: dict[str, Any], path: tuple[str, ...])
 
 
 #: A ``--set`` value that is not TOML but is taken as a string as it is: a word or a path
-#: (``trajectory.kind=ellipse``, ``trajectory.file=data/path.csv``).
-BARE_WORD = re.compile(r"[A-Za-z_./~][A-Za-z0-9_./~+-]*")
+#: (``trajectory.kind=ellipse``, ``trajectory.file=data/path.csv``, ``growth.start=input:0``).
+BARE_WORD = re.compile(r"[A-Za-z_./~][A-Za-z0-9_./~:+-]*")
 
 
 def parse_override(text: str, where: str = "--set") -> tuple[list[str | int], Any]:
