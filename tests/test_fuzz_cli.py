@@ -936,7 +936,12 @@ ROUND_TWO: list[tuple[str, list[str], dict, str]] = [
         "experiment.seed",
     ),
     ("grow-seed-huge", ["grow", "g.toml", "--seed", str(2**64)], {"g.toml": GROWTH}, "--seed"),
-    ("derive-seed-huge", ["derive", "g.toml", "--seed", str(2**64)], {"g.toml": GROWTH}, "--seed"),
+    (
+        "derive-seed-huge",
+        ["derive", "g.toml", "--seed", str(2**64)],
+        {"g.toml": GROWTH},
+        "seed must be an integer >= 0 and <= 2**63 - 1",
+    ),
     (
         "run-blow-after-end",
         ["run", "e.toml", "--set", "perturbation.0.start=1e6"],

@@ -11,8 +11,6 @@ import json
 import sys
 from typing import Any
 
-from lmorph.commands import seed_arg
-
 
 def register(subparsers: Any) -> None:
     """Add the ``derive`` sub-command."""
@@ -34,7 +32,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--seed",
-        type=seed_arg,
+        type=int,
         default=None,
         metavar="S",
         help="seed of the derivation's random stream (overrides lsystem.seed)",

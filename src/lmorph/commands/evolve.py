@@ -9,8 +9,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from lmorph.commands import seed_arg
-
 
 def register(subparsers: Any) -> None:
     """Add the ``evolve`` sub-command."""
@@ -51,7 +49,7 @@ def register(subparsers: Any) -> None:
         "pip install 'lmorph[dask]')",
     )
     p.add_argument(
-        "--seed", type=seed_arg, default=None, metavar="S", help="the run's seed (evolve.seed)"
+        "--seed", type=int, default=None, metavar="S", help="the run's seed (evolve.seed)"
     )
     p.add_argument(
         "--set",
@@ -80,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
     from lmorph.evolve import load_evolution, run_evolution
     from lmorph.study import make_executor
 
+    if args.seed is not None and args.seed < 0:
+        raise ConfigError(f"--seed {args.seed}: must be >= 0")
     evo = load_evolution(args.evolve, overrides=args.overrides, seed=args.seed)
     out = Path(args.output) if args.output else Path("runs") / evo.name
     s = evo.settings

@@ -9,7 +9,6 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from lmorph.commands import seed_arg
 from lmorph.errors import OutputError
 from lmorph.fileio import check_output_path, output_path
 
@@ -63,7 +62,7 @@ def register(subparsers: Any) -> None:
     p.add_argument("file", metavar="FILE.toml", help="growth or experiment file")
     p.add_argument(
         "--seed",
-        type=seed_arg,
+        type=int,
         default=None,
         metavar="S",
         help="seed of derivation and growth (default: lsystem.seed, growth.seed)",
@@ -111,8 +110,11 @@ def load_tables(path: str, seed: int | None) -> tuple[Any, int | None]:
     from lmorph.config import check_file_kind, default_table, merge
     from lmorph.errors import ConfigError
     from lmorph.growth import parse_growth_tables
+    from lmorph.seeds import MAX_SEED
     from lmorph.tomlio import load_toml
 
+    if seed is not None and not 0 <= seed <= MAX_SEED:
+        raise ConfigError(f"--seed must be >= 0 and <= 2**63 - 1, got {seed}")
     warn_incomplete(path)
     table = load_toml(path)
     check_file_kind(table, path, "experiment file", "growth or experiment file")

@@ -12,7 +12,6 @@ import argparse
 import math
 from typing import Any
 
-from lmorph.commands import seed_arg
 from lmorph.commands.grow import add_output_args, check_outputs, emit, load_tables
 
 
@@ -43,7 +42,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument("--springs", type=int, default=None, metavar="S", help="number of springs")
     p.add_argument(
-        "--seed", type=seed_arg, default=None, metavar="S", help="seed (default: growth.seed)"
+        "--seed", type=int, default=None, metavar="S", help="seed (default: growth.seed)"
     )
     p.add_argument(
         "--fixed",

@@ -9,8 +9,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-from lmorph.commands import seed_arg
-
 
 def register(subparsers: Any) -> None:
     """Add the ``run`` sub-command."""
@@ -50,7 +48,7 @@ def register(subparsers: Any) -> None:
     )
     p.add_argument(
         "--seed",
-        type=seed_arg,
+        type=int,
         default=None,
         metavar="S",
         help="seed of every random stream (overrides the file's seed)",
@@ -73,10 +71,13 @@ def register(subparsers: Any) -> None:
 def run(args: argparse.Namespace) -> int:
     from lmorph.commands import warn_incomplete
     from lmorph.config import load_experiment
+    from lmorph.errors import ConfigError
     from lmorph.experiment import run_experiment, summary_lines
     from lmorph.fileio import output_path
     from lmorph.rundir import unique_run_path
 
+    if args.seed is not None and args.seed < 0:
+        raise ConfigError(f"--seed {args.seed}: must be >= 0")
     if args.experiment is not None:
         warn_incomplete(args.experiment)
     experiment = load_experiment(args.experiment, overrides=args.overrides, seed=args.seed)

@@ -604,8 +604,10 @@ def _check_args(grammar: Any, n: int | None, seed: int | None) -> tuple[int, int
             f"{where}: {n:,} derivation steps, more than lmorph.limits.MAX_ITERATIONS = "
             f"{limits.MAX_ITERATIONS:,}"
         )
-    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
-        raise GrammarError(f"{grammar.source}: the seed must be an integer >= 0, not {seed!r}")
+    if isinstance(seed, bool) or not isinstance(seed, int) or not 0 <= seed <= seeds.MAX_SEED:
+        raise GrammarError(
+            f"{grammar.source}: the seed must be an integer >= 0 and <= 2**63 - 1, not {seed!r}"
+        )
     return n, seed
 
 
