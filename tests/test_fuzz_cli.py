@@ -753,7 +753,7 @@ ROUND_TWO: list[tuple[str, list[str], dict, str]] = [
         "simulate-default-o-existing",
         ["simulate", "n.json", "--steps", "5"],
         {"n.json": NETJ, "n.npz": b"mine"},
-        "n.npz: the file exists; add --force",
+        "the default output (-o) n.npz: the file exists; add --force",
     ),
     (
         "simulate-o-existing",

@@ -205,7 +205,8 @@ def run(args: argparse.Namespace) -> int:
     if args.substeps < 1:
         raise SimulationError("--substeps must be >= 1")
     out = args.output if args.output is not None else args.network.with_suffix(".npz")
-    check_output_path(out, "-o", inputs=[args.network], force=args.force)
+    flag = "-o" if args.output is not None else "the default output (-o)"
+    check_output_path(out, flag, inputs=[args.network], force=args.force)
     warn_incomplete(args.network)
     network = Network.load(args.network)
     check_size(args, network)
