@@ -11,6 +11,7 @@ whole. ``--set key.path=value`` overrides are applied last, before validation.
 from __future__ import annotations
 
 import copy
+import re
 import tomllib
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
@@ -33,15 +34,15 @@ from lmorph.control import (
     TrajectorySection,
     make_trajectory,
 )
-from lmorph.control.pipeline import check_run_size
-from lmorph.errors import ConfigError, LimitError
+from lmorph.control.pipeline import check_control, check_run_size
+from lmorph.errors import ConfigError, LimitError, TrajectoryError
 from lmorph.growth import ArmSection, GrowthFile, GrowthSection, make_growth_file
 from lmorph.growth.config import clean_validation_error
 from lmorph.lsystem import Grammar, LSystemSection
 from lmorph.physics import PhysicsConfig
 from lmorph.seeds import MAX_SEED
-from lmorph.tomlio import load_toml
-from lmorph.validation import format_validation_error
+from lmorph.tomlio import check_file_kind, load_toml
+from lmorph.validation import format_validation_error, refuse_coerced_bool
 
 if TYPE_CHECKING:
     from lmorph.experiment import RunResult
@@ -193,6 +194,17 @@ class Experiment:
             object.__setattr__(self, "_trajectory", made)
         return made
 
+    def input_files(self) -> list[Path]:
+        """The files this experiment was read from: the experiment file and a CSV
+        trajectory (a run directory that holds one of them is never replaced)."""
+        if self.source.startswith("<"):
+            return []
+        out = [Path(self.source)]
+        t = self.config.trajectory
+        if t.kind == "csv" and t.file is not None:
+            out.append(Path(self.source).parent / t.file)
+        return out
+
     def to_toml(self) -> str:
         """The resolved configuration, every default filled in, as TOML text; a CSV
         trajectory's relative ``file`` is written resolved against the experiment file's
@@ -252,8 +264,14 @@ def parse_key(key: str, text: str, where: str = "--set") -> list[str | int]:
     return parts
 
 
+#: A ``--set`` value that is not TOML but is taken as a string as it is: a word or a path
+#: (``trajectory.kind=ellipse``, ``trajectory.file=data/path.csv``, ``growth.start=input:0``).
+BARE_WORD = re.compile(r"[A-Za-z_./~][A-Za-z0-9_./~:+-]*")
+
+
 def parse_override(text: str, where: str = "--set") -> tuple[list[str | int], Any]:
-    """Split ``key.path=value``; the value is read as a TOML value, else taken as a string.
+    """Split ``key.path=value``; the value is read as a TOML value; one that is not TOML is
+    taken as a string when it is a bare word or path (:data:`BARE_WORD`), else refused.
 
     List items are addressed by index: ``perturbation.0.start=12``. ``where`` names the
     override in errors (``--set``, or a study variant's ``set``).
@@ -265,10 +283,17 @@ def parse_override(text: str, where: str = "--set") -> tuple[list[str | int], An
     if not sep or not key:
         raise ConfigError(f"{where} {text!r}: expected key.path=value")
     parts = parse_key(key, text, where)
+    value = value.strip()
     try:
-        parsed = tomllib.loads(f"v = {value.strip()}")["v"]
+        parsed = tomllib.loads(f"v = {value}")["v"]
     except tomllib.TOMLDecodeError:
-        parsed = value.strip()
+        if not BARE_WORD.fullmatch(value):
+            raise ConfigError(
+                f"{where} {text!r}: {value!r} is not a TOML value (a number, true/false, a "
+                f"[list], a 'string'); a string with other characters needs quotes: "
+                f"{key}='{value}'"
+            ) from None
+        parsed = value
     return parts, parsed
 
 
@@ -314,6 +339,7 @@ def build_experiment(
     seed: int | None = None,
     overrides_where: str = "--set",
     values: Mapping[str, Any] | None = None,
+    base_dir: str | Path | None = None,
 ) -> Experiment:
     """Merge ``table`` over the default, apply overrides and the seed, validate everything.
 
@@ -331,6 +357,9 @@ def build_experiment(
         How the overrides are named in errors (``--set``, a study variant's ``set``).
     values : mapping, optional
         Key paths (as in ``--set``) to values already parsed, applied after ``overrides``.
+    base_dir : str or Path, optional
+        The folder a relative ``trajectory.file`` is relative to; it is then made absolute in
+        ``raw`` (a study's or evolution's experiments are evaluated from anywhere).
 
     Returns
     -------
@@ -345,6 +374,10 @@ def build_experiment(
     default = _default_raw()
     raw = merge(default, table or {})
     for text in overrides:
+        if seed is not None and parse_override(text, overrides_where)[0] == ["seed"]:
+            raise ConfigError(
+                f"--seed {seed} and {overrides_where} {text!r}: two seeds for one run; give one"
+            )
         apply_override(raw, text, overrides_where)
     for key, value in (values or {}).items():
         if not isinstance(key, str):
@@ -352,6 +385,8 @@ def build_experiment(
         text = f"{key}={value!r}"
         set_path(raw, parse_key(key, text, "override"), copy.deepcopy(value), text, "override")
     _drop_inherited_trajectory_keys(raw, default)
+    if base_dir is not None:
+        resolve_trajectory_file(raw, base_dir)
     if seed is not None:
         raw["seed"] = seed
     try:
@@ -359,6 +394,7 @@ def build_experiment(
     except ValidationError as exc:
         # clean_validation_error drops pydantic's union tags from key paths (symbols, region)
         raise ConfigError(format_validation_error(clean_validation_error(exc), source)) from None
+    refuse_coerced_bool(raw, config, source)
     # the grammar parsed from the validated table, and the checks across [lsystem], [arm] and
     # [growth] (symbols, inputs in region); the tables are not validated again
     grammar = Grammar.from_section(config.lsystem, source, "lsystem")
@@ -368,7 +404,26 @@ def build_experiment(
         check_run_size(experiment.control, config.physics.dt, config.physics.substeps)
     except LimitError as exc:
         raise LimitError(f"{source}: {exc}") from None
+    # what a control run refuses from the files alone (reach, timing, blows), refused here, for
+    # lmorph run, every study variant and an evolution's base alike
+    try:
+        check_control(
+            experiment.control, config.physics.dt, config.arm.geometry(), experiment.trajectory()
+        )
+    except (ConfigError, TrajectoryError) as exc:
+        text = str(exc)
+        raise type(exc)(text if text.startswith(source) else f"{source}: {text}") from None
     return experiment
+
+
+def resolve_trajectory_file(table: dict[str, Any], folder: str | Path) -> None:
+    """Make a relative ``trajectory.file`` of a raw table absolute, against ``folder`` (in
+    place; anything else is left to the validation)."""
+    t = table.get("trajectory")
+    if isinstance(t, dict) and isinstance(t.get("file"), str) and t["file"].strip():
+        path = Path(t["file"])
+        if not path.is_absolute():
+            t["file"] = str((Path(folder) / path).resolve())
 
 
 def _drop_inherited_trajectory_keys(raw: dict[str, Any], default: dict[str, Any]) -> None:
@@ -384,6 +439,16 @@ def _drop_inherited_trajectory_keys(raw: dict[str, Any], default: dict[str, Any]
     used = TrajectorySection.used_keys(kind)
     for key in [k for k in traj if k not in used and k in base and traj[k] == base[k]]:
         del traj[key]
+
+
+def refuse_experiment_seed(table: dict[str, Any], source: str, key: str, owner: str) -> None:
+    """A seed in the experiment table of a study or an evolution would be ignored (every
+    network's seed is drawn from ``owner``): refuse it."""
+    if "seed" in table:
+        raise ConfigError(
+            f"{source}: {key}: not used (every network's seed is drawn from {owner}); remove it, "
+            f"or set {owner}"
+        )
 
 
 def load_experiment(
@@ -416,7 +481,9 @@ def load_experiment(
     """
     if path is None:
         return build_experiment(None, "<default experiment>", overrides=overrides, seed=seed)
-    return build_experiment(load_toml(path), str(path), overrides=overrides, seed=seed)
+    table = load_toml(path)
+    check_file_kind(table, str(path), "experiment file")
+    return build_experiment(table, str(path), overrides=overrides, seed=seed)
 
 
 def dump_toml(model: BaseModel) -> str:

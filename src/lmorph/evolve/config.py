@@ -32,13 +32,20 @@ from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
-from lmorph.config import apply_override, build_experiment, merge
+from lmorph.config import (
+    apply_override,
+    build_experiment,
+    merge,
+    parse_override,
+    refuse_experiment_seed,
+    resolve_trajectory_file,
+)
 from lmorph.errors import ConfigError, LmorphError
 from lmorph.limits import MAX_EVOLVE_EVALUATIONS, check_count
 from lmorph.seeds import MAX_SEED
 from lmorph.study.evaluate import FAMILIES, RANDOM_FAMILIES
-from lmorph.tomlio import load_toml
-from lmorph.validation import format_validation_error
+from lmorph.tomlio import check_file_kind, load_toml
+from lmorph.validation import format_validation_error, refuse_coerced_bool
 
 Algorithm = Literal["ga", "cmaes", "random"]
 Space = Literal["grammar", "generator"]
@@ -179,9 +186,11 @@ def _load_relative(path_text: str, base_dir: Path | None, source: str, key: str)
     if not path.is_absolute() and base_dir is not None:
         path = base_dir / path
     try:
-        return load_toml(path)
+        table = load_toml(path)
     except ConfigError as exc:
         raise ConfigError(f"{source}: {key}: {exc}") from None
+    resolve_trajectory_file(table, path.parent)  # relative to that file
+    return table
 
 
 def build_evolution(
@@ -200,6 +209,8 @@ def build_evolution(
     """
     raw = json.loads(json.dumps(table))
     for text in overrides:
+        if seed is not None and parse_override(text)[0] == ["evolve", "seed"]:
+            raise ConfigError(f"--seed {seed} and --set {text!r}: two seeds for one run; give one")
         apply_override(raw, text)
     if seed is not None:
         raw.setdefault("evolve", {})["seed"] = seed
@@ -207,6 +218,8 @@ def build_evolution(
         ef = EvolveFile.model_validate(raw)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, source)) from None
+    refuse_coerced_bool(raw, ef, source)
+    refuse_experiment_seed(ef.experiment, source, "experiment.seed", "evolve.seed")
     s = ef.evolve
     check_count(
         s.generations * s.population * s.networks + s.final * s.final_networks,
@@ -221,7 +234,11 @@ def build_evolution(
         base = _load_relative(s.experiment, base_dir, source, "evolve.experiment")
     base = merge(base, ef.experiment)
     try:
-        exp = build_experiment(base, f"{source}: base experiment")
+        exp = build_experiment(
+            base,
+            f"{source}: base experiment",
+            base_dir=base_dir if base_dir is not None else Path.cwd(),
+        )
     except LmorphError as exc:
         raise ConfigError(str(exc)) from None
     resolved = json.loads(json.dumps(exp.raw))
@@ -266,4 +283,5 @@ def load_evolution(
     table = load_toml(p)
     if not table:
         raise ConfigError(f"{p}: the file is empty (it needs at least an [evolve] table)")
+    check_file_kind(table, str(p), "evolution file")
     return build_evolution(table, str(p), p.parent, overrides=overrides, seed=seed)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -10,7 +11,7 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, StrictStr, field_validator
 from pydantic_core import PydanticCustomError
 
-from lmorph.errors import GrammarError
+from lmorph.errors import GrammarError, LmorphError
 from lmorph.lsystem.expr import ExprError, compile_expr
 from lmorph.lsystem.rules import Rule, RuleError, arities, parse_rule
 from lmorph.lsystem.word import (
@@ -20,7 +21,7 @@ from lmorph.lsystem.word import (
     Word,
     build_word,
 )
-from lmorph.tomlio import load_toml
+from lmorph.tomlio import check_file_kind, load_toml
 from lmorph.validation import parse_section
 
 __all__ = ["DEFAULT_MAX_SYMBOLS", "Grammar", "LSystemSection", "load_grammar"]
@@ -233,7 +234,10 @@ def _parse_axiom(text: str, tok: Tokenizer) -> Word:
             raise ValueError(
                 f"{name}(...) at column {col + 1}: axiom parameters must be constant numbers"
             )
-        return float(e.fn(()))
+        v = float(e.fn(()))
+        if not math.isfinite(v):
+            raise ValueError(f"{name}(...) at column {col + 1}: {arg.strip()!r} is not finite")
+        return v
 
     return build_word(items, constant)
 
@@ -244,6 +248,10 @@ def load_grammar(path: str | Path, key_prefix: str = "lsystem") -> Grammar:
     table: Any = data
     for part in key_prefix.split("."):
         if not isinstance(table, dict) or part not in table:
+            try:  # a study or evolution file says so
+                check_file_kind(data, str(path), "experiment file", "grammar file")
+            except LmorphError as exc:
+                raise GrammarError(str(exc)) from None
             raise GrammarError(f"{path}: no [{key_prefix}] table")
         table = table[part]
     if not isinstance(table, dict):

@@ -47,7 +47,14 @@ from typing import Any
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
-from lmorph.config import apply_override, build_experiment, merge
+from lmorph.config import (
+    apply_override,
+    build_experiment,
+    merge,
+    parse_override,
+    refuse_experiment_seed,
+    resolve_trajectory_file,
+)
 from lmorph.errors import ConfigError, LmorphError
 from lmorph.limits import MAX_STEPS, MAX_STUDY_TASKS, check_count
 from lmorph.study.evaluate import (
@@ -60,8 +67,8 @@ from lmorph.study.evaluate import (
 from lmorph.tasks import TaskInstance
 from lmorph.tasks import get as get_task
 from lmorph.tasks import names as task_names
-from lmorph.tomlio import load_toml
-from lmorph.validation import format_validation_error
+from lmorph.tomlio import check_file_kind, load_toml
+from lmorph.validation import format_validation_error, refuse_coerced_bool
 
 _TASK_NAME = r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$"
 
@@ -275,6 +282,17 @@ def build_study(
         sf = StudyFile.model_validate(raw)
     except ValidationError as exc:
         raise ConfigError(format_validation_error(exc, source)) from None
+    refuse_coerced_bool(raw, sf, source)
+    refuse_experiment_seed(sf.experiment, source, "experiment.seed", "study.seed")
+    for v in sf.variant:
+        refuse_experiment_seed(
+            v.experiment, source, f"variant {v.name!r}: experiment.seed", "study.seed"
+        )
+        if any(parse_override(t, f"variant {v.name!r}: set")[0] == ["seed"] for t in v.set):
+            raise ConfigError(
+                f"{source}: variant {v.name!r}: set 'seed=...': not used (every network's seed "
+                "is drawn from study.seed); remove it"
+            )
     _check_random(sf, source, sf.random)
     randoms: dict[str, RandomSection] = {}
     for v in sf.variant:
@@ -311,6 +329,7 @@ def build_study(
             base = load_toml(path)
         except ConfigError as exc:
             raise ConfigError(f"{source}: study.experiment: {exc}") from None
+        resolve_trajectory_file(base, path.parent)  # relative to the experiment file
     base = merge(base, sf.experiment)
     variants: dict[str, dict[str, Any]] = {}
     for v in sf.variant or (VariantSection(name="default"),):
@@ -318,7 +337,11 @@ def build_study(
         table_v = merge(base, v.experiment)
         try:
             exp = build_experiment(
-                table_v, where, overrides=list(v.set), overrides_where=f"{where}: set"
+                table_v,
+                where,
+                overrides=list(v.set),
+                overrides_where=f"{where}: set",
+                base_dir=base_dir if base_dir is not None else Path.cwd(),
             )
         except LmorphError as exc:
             raise ConfigError(str(exc)) from None
@@ -447,4 +470,5 @@ def load_study(path: str | Path, *, overrides: tuple[str, ...] | list[str] = ())
             f"{p}: the file is empty (it needs at least a [study] table; an empty file would "
             "start the full default study)"
         )
+    check_file_kind(table, str(p), "study file")
     return build_study(table, str(p), p.parent, overrides=overrides)
