@@ -30,7 +30,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
 from lmorph.config import (
     apply_override,
@@ -44,6 +44,7 @@ from lmorph.errors import ConfigError, LmorphError
 from lmorph.limits import MAX_EVOLVE_EVALUATIONS, check_count
 from lmorph.seeds import MAX_SEED
 from lmorph.study.evaluate import FAMILIES, RANDOM_FAMILIES
+from lmorph.tasks import TaskName
 from lmorph.tomlio import check_file_kind, load_toml
 from lmorph.validation import format_validation_error, refuse_coerced_bool
 
@@ -120,20 +121,9 @@ class HoldoutSection(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     networks: int = Field(100, ge=1, le=1_000_000)
     families: tuple[Literal["grown", "delaunay", "uniform"], ...] = FAMILIES
-    evaluations: tuple[str, ...] = Field(
+    evaluations: tuple[TaskName, ...] = Field(
         ("closed_loop",), description="registered tasks of the held-out study (lmorph tasks)"
     )
-
-    @field_validator("evaluations")
-    @classmethod
-    def _registered(cls, v: tuple[str, ...]) -> tuple[str, ...]:
-        from lmorph.tasks import names
-
-        known = names()
-        for name in v:
-            if name not in known:
-                raise ValueError(f"unknown task {name!r} (registered: {', '.join(known)})")
-        return v
 
 
 class EvolveFile(BaseModel):

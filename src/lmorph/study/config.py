@@ -64,7 +64,7 @@ from lmorph.study.evaluate import (
     ReservoirSection,
     flat_instances,
 )
-from lmorph.tasks import TaskInstance
+from lmorph.tasks import TaskInstance, TaskName
 from lmorph.tasks import get as get_task
 from lmorph.tasks import names as task_names
 from lmorph.tomlio import check_file_kind, load_toml
@@ -81,7 +81,7 @@ class StudySection(BaseModel):
     seed: int = Field(2026, ge=0, description="root seed of every network's seeds")
     networks: int = Field(100, ge=1, le=1_000_000, description="grown networks per variant")
     families: tuple[Family, ...] = Field(FAMILIES, min_length=1)
-    evaluations: tuple[str, ...] = Field(
+    evaluations: tuple[TaskName, ...] = Field(
         ("closed_loop",),
         description="registered tasks whose fields go flat into each row (default "
         "['closed_loop']; none when 'tasks' is given)",
@@ -107,15 +107,6 @@ class StudySection(BaseModel):
     def _unique(cls, v: tuple[str, ...]) -> tuple[str, ...]:
         if len(set(v)) != len(v):
             raise ValueError("entries must be unique")
-        return v
-
-    @field_validator("evaluations")
-    @classmethod
-    def _registered(cls, v: tuple[str, ...]) -> tuple[str, ...]:
-        known = task_names()
-        for name in v:
-            if name not in known:
-                raise ValueError(f"unknown task {name!r} (registered: {', '.join(known)})")
         return v
 
     @field_validator("tasks")

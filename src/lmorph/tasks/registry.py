@@ -20,9 +20,9 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Hashable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, ValidationError
+from pydantic import AfterValidator, BaseModel, ConfigDict, ValidationError
 
 from lmorph.errors import ConfigError, LmorphError
 from lmorph.validation import format_validation_error
@@ -396,3 +396,15 @@ _BUILTIN_MODULES = (
 def finite(x: Any) -> float | None:
     """``x`` as a float, None when missing or not finite."""
     return None if x is None or not math.isfinite(float(x)) else float(x)
+
+
+def _check_registered(name: str) -> str:
+    known = names()
+    if name not in known:
+        raise ValueError(f"unknown task {name!r} (registered: {', '.join(known)})")
+    return name
+
+
+#: A file's name of a registered task (``[study] evaluations``, ``[evolve] evaluations``):
+#: pydantic names the entry (``study.evaluations[0]``) when it is not one.
+TaskName = Annotated[str, AfterValidator(_check_registered)]
