@@ -8,7 +8,10 @@ from __future__ import annotations
 
 import http.client
 import json
+import os
+import re
 import shutil
+import stat
 import subprocess
 import sys
 import threading
@@ -58,9 +61,10 @@ def request(
     host: str | None = None,
     headers: dict[str, str] | None = None,
     timeout: float = 60.0,
+    token: bool = True,
 ) -> tuple[int, dict]:
     conn = http.client.HTTPConnection("127.0.0.1", studio.port, timeout=timeout)
-    hdrs = {"Host": host or f"127.0.0.1:{studio.port}"}
+    hdrs = {"Host": host or f"127.0.0.1:{studio.port}", **(studio.headers if token else {})}
     data = None
     if body is not None:
         data = json.dumps(body).encode()
@@ -78,8 +82,10 @@ def request(
 
 # ------------------------------------------------------------------------------ the command
 def test_first_line_is_the_url_and_binds_loopback(studio) -> None:
-    assert studio.stdout[0].startswith("lmorph studio: http://127.0.0.1:")
-    assert studio.stdout[0].rstrip().endswith("/")
+    first = studio.stdout[0].rstrip("\n")
+    m = re.fullmatch(r"lmorph studio: http://127\.0\.0\.1:(\d+)/\?token=([A-Za-z0-9_-]+)", first)
+    assert m is not None, first
+    assert int(m.group(1)) == studio.port and len(m.group(2)) >= 40  # token_urlsafe(32)
     # the listening socket is bound to 127.0.0.1 only (/proc/net/tcp: address:port in hex)
     listening = []
     for table in ("/proc/net/tcp", "/proc/net/tcp6"):
@@ -147,6 +153,199 @@ def test_file_outside_the_root_and_busy_port_exit_2(studio, root: Path, tmp_path
     assert r.returncode == 2 and "cannot listen" in r.stderr and r.stdout == ""
 
 
+# ------------------------------------------------------------------------------ the token
+def raw(studio, path: str, headers: dict[str, str]) -> http.client.HTTPResponse:
+    conn = http.client.HTTPConnection("127.0.0.1", studio.port, timeout=30)
+    conn.request("GET", path, headers={"Host": f"127.0.0.1:{studio.port}", **headers})
+    r = conn.getresponse()
+    r.body = r.read()  # type: ignore[attr-defined]
+    conn.close()
+    return r
+
+
+def test_every_route_needs_the_token(studio) -> None:
+    routes = [
+        ("GET", "/api/info", None),
+        ("GET", "/api/files?path=", None),
+        ("GET", "/api/file?path=examples/paper/grammar.toml", None),
+        ("GET", "/api/default", None),
+        ("GET", "/api/open?path=examples", None),
+        ("GET", "/api/jobs/j1/events", None),
+        ("POST", "/api/validate", {"text": "", "source": "x.toml"}),
+        ("POST", "/api/file", {"path": "t.toml", "text": "x", "overwrite": True}),
+        ("POST", "/api/derive", {"text": "", "source": "x.toml"}),
+        ("POST", "/api/run", {"text": "", "source": "x.toml"}),
+        ("POST", "/api/cancel", {"channel": "run"}),
+    ]
+    for method, path, body in routes:
+        status, answer = request(studio, method, path, body, token=False)
+        assert status == 403, (path, status)
+        assert "no token" in answer["errors"][0]["message"]
+        wrong = {"Authorization": "token " + "x" * 43}
+        status, answer = request(studio, method, path, body, token=False, headers=wrong)
+        assert status == 403 and "wrong token" in answer["errors"][0]["message"], path
+    status, answer = request(studio, "GET", f"/api/info?token={studio.token}x", token=False)
+    assert status == 403
+    # the page without it says where to find it; the static scripts need none
+    r = raw(studio, "/", {})
+    assert r.status == 403 and b"?token=" in r.body  # type: ignore[attr-defined]
+    assert raw(studio, "/static/app.js", {}).status == 200
+
+
+def test_the_first_load_sets_a_strict_httponly_cookie(studio) -> None:
+    r = raw(studio, f"/?token={studio.token}", {})
+    assert r.status == 200
+    cookie = r.getheader("set-cookie")
+    assert cookie.startswith(f"lmorph-studio-token-{studio.port}={studio.token};")
+    assert "HttpOnly" in cookie and "SameSite=Strict" in cookie and "Path=/" in cookie
+    jar = cookie.split(";")[0]
+    assert raw(studio, "/api/info", {"Cookie": jar}).status == 200
+    other_port = jar.replace(f"-{studio.port}=", f"-{studio.port + 1}=")
+    assert raw(studio, "/api/info", {"Cookie": other_port}).status == 403
+    assert raw(studio, "/api/info", {"Authorization": f"token {studio.token}"}).status == 200
+    # answers with a header or cookie set no cookie
+    assert raw(studio, "/api/info", {"Cookie": jar}).getheader("set-cookie") is None
+
+
+def test_get_routes_refuse_cross_site_fetches(studio) -> None:
+    for site in ("cross-site", "same-site"):
+        status, body = request(studio, "GET", "/api/info", headers={"Sec-Fetch-Site": site})
+        assert status == 403 and "Sec-Fetch-Site" in body["errors"][0]["message"], site
+    for site in ("same-origin", "none"):
+        assert request(studio, "GET", "/api/info", headers={"Sec-Fetch-Site": site})[0] == 200
+    # a link followed from elsewhere still opens the page (the token decides)
+    nav = {"Sec-Fetch-Site": "cross-site", "Sec-Fetch-Mode": "navigate"}
+    assert raw(studio, f"/?token={studio.token}", nav).status == 200
+    assert raw(studio, "/", nav).status == 403
+
+
+def test_token_options(root: Path) -> None:
+    with studio_process(root, args=["--token", "my-secret-token"]) as s:
+        assert s.stdout[0].rstrip() == f"lmorph studio: {s.url}?token=my-secret-token"
+        assert raw(s, "/api/info", {"Authorization": "token my-secret-token"}).status == 200
+        assert raw(s, "/api/info", {}).status == 403
+    with studio_process(root, args=["--no-token"]) as s:
+        assert s.token is None and s.stdout[0].rstrip() == f"lmorph studio: {s.url}"
+        assert raw(s, "/api/info", {}).status == 200
+        time.sleep(0.2)
+        assert "warning: --no-token" in "".join(s.stderr)
+    r = run_cli("studio", "--no-browser", "--root", str(root), "--token", "a b")
+    assert r.returncode == 2 and "--token" in r.stderr
+    r = run_cli("studio", "--no-browser", "--token", "abcdefgh", "--no-token")
+    assert r.returncode == 2
+
+
+def test_writes_only_toml_never_dot_paths_and_keep_the_mode(studio, root: Path) -> None:
+    for path in (
+        "Makefile",
+        "conftest.py",
+        "notes.txt",
+        ".git/hooks/pre-commit",
+        ".x.toml",
+        ".hidden/a.toml",
+        "a/.b/c.toml",
+    ):
+        body = {"path": path, "text": "boom", "overwrite": True}
+        status, _ = request(studio, "POST", "/api/file", body)
+        assert status == 403, path
+        assert not (root / path).exists(), path
+    (root / ".git").mkdir(exist_ok=True)
+    (root / "hooks.toml").symlink_to(root / ".git" / "x.toml")  # a link into a dot-path
+    status, _ = request(
+        studio, "POST", "/api/file", {"path": "hooks.toml", "text": "x", "overwrite": True}
+    )
+    assert status == 403 and not (root / ".git" / "x.toml").exists()
+    tool = root / "tool.toml"
+    tool.write_text("a = 1\n")
+    os.chmod(tool, 0o750)
+    body = {"path": "tool.toml", "text": "a = 2\n", "overwrite": True}
+    assert request(studio, "POST", "/api/file", body)[0] == 200
+    assert tool.read_text() == "a = 2\n" and stat.S_IMODE(tool.stat().st_mode) == 0o750
+
+
+def test_runs_write_only_new_folders(studio, root: Path) -> None:
+    (root / "mine").mkdir(exist_ok=True)
+    for out in ("mine", ".runs/a", "examples/paper"):
+        body = {"text": SHORT, "source": "s.toml", "out": out}
+        status, answer = request(studio, "POST", "/api/run", body)
+        assert status in (403, 409), (out, status, answer)
+    assert sorted(p.name for p in (root / "examples" / "paper").iterdir()) == sorted(
+        p.name for p in PAPER.iterdir()
+    )
+
+
+def test_validation_is_bounded_and_superseded_per_tab(studio) -> None:
+    status, body = request(
+        studio, "POST", "/api/validate", {"text": "#" * 600_000, "source": "big.toml"}
+    )
+    assert status == 413 and "KiB" in body["errors"][0]["message"]
+    slow = "a = [" + ",".join(["1"] * 80_000) + "]\n"  # about 0.5 s to read as TOML
+    out: dict[str, tuple] = {}
+
+    def post(name: str, client: str, text: str) -> None:
+        body = {"text": text, "source": f"{name}.toml", "client": client}
+        out[name] = request(studio, "POST", "/api/validate", body)
+
+    threads = []
+    for name, client, text in (
+        ("a1", "A", slow),
+        ("a2", "A", slow),
+        ("b", "B", slow),
+        ("a3", "A", "seed = 1\n"),
+    ):
+        t = threading.Thread(target=post, args=(name, client, text))
+        t.start()
+        threads.append(t)
+        time.sleep(0.05)
+    for t in threads:
+        t.join(60)
+    # a2 waited behind a1 and was superseded by a3 of the same tab; B's was left alone
+    assert out["a2"] == (
+        409,
+        {"cancelled": True, "reason": "superseded by a newer validate of this tab"},
+    )
+    assert out["a1"][0] == 200 and out["b"][0] == 200 and out["a3"][0] == 200
+    assert out["a3"][1]["ok"] and out["a3"][1]["kind"] == "experiment"
+
+
+def test_workers_run_under_the_memory_limit(tmp_path: Path) -> None:
+    code = (
+        "import os; os.environ['LMORPH_MAX_MEMORY'] = '200M'\n"
+        "from lmorph.studio.worker import limit_memory\n"
+        "cap = limit_memory()\n"
+        "small = bytearray(100 * 2**20)\n"
+        "try:\n    big = bytearray(400 * 2**20)\nexcept MemoryError:\n    print('REFUSED', cap)\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.startswith("REFUSED")
+
+
+def test_a_file_cannot_raise_the_memory_limit(root: Path) -> None:
+    greedy = """[lsystem]
+axiom = "A"
+iterations = 40
+max_symbols = 4000000000
+rules = ["A -> AA"]
+"""
+    with studio_process(root, env={"LMORPH_MAX_MEMORY": "300M"}) as s:
+        status, body = request(s, "POST", "/api/derive", {"text": greedy, "source": "g.toml"})
+        assert status == 400 and "memory limit of 286 MiB" in body["errors"][0]["message"]
+        # and the worker processes are capped by the kernel, whatever a job asks for
+        children = Path(f"/proc/{s.proc.pid}/task/{s.proc.pid}/children")
+        if not children.exists():
+            pytest.skip("no /proc children list on this system")
+        caps = []
+        for pid in children.read_text().split():
+            limits = Path(f"/proc/{pid}/limits").read_text()
+            cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
+            if b"multiprocessing" not in cmd or b"resource_tracker" in cmd:
+                continue
+            row = next(r for r in limits.splitlines() if r.startswith("Max address space"))
+            caps.append(row.split()[3])
+        assert caps and all(c != "unlimited" for c in caps), caps
+        assert all(300e6 < int(c) < 300e6 + 8 * 2**30 for c in caps), caps
+
+
 # ------------------------------------------------------------------------------ Host, origin
 def test_host_header_must_name_this_server(studio) -> None:
     assert request(studio, "GET", "/api/info")[0] == 200
@@ -173,7 +372,7 @@ def test_posts_must_be_json_from_the_page_origin(studio) -> None:
 
 def test_security_headers_and_page(studio) -> None:
     conn = http.client.HTTPConnection("127.0.0.1", studio.port, timeout=10)
-    conn.request("GET", "/", headers={"Host": f"127.0.0.1:{studio.port}"})
+    conn.request("GET", "/", headers={"Host": f"127.0.0.1:{studio.port}", **studio.headers})
     r = conn.getresponse()
     page = r.read().decode()
     assert r.status == 200 and "lmorph studio" in page
@@ -258,7 +457,11 @@ def test_bad_requests_answer_plainly(studio) -> None:
         "POST",
         "/api/derive",
         body=b"{not json",
-        headers={"Host": f"127.0.0.1:{studio.port}", "Content-Type": "application/json"},
+        headers={
+            "Host": f"127.0.0.1:{studio.port}",
+            "Content-Type": "application/json",
+            **studio.headers,
+        },
     )
     r = conn.getresponse()
     body = json.loads(r.read())
@@ -344,7 +547,7 @@ def test_a_long_derivation_can_be_cancelled(studio) -> None:
     assert request(studio, "GET", "/api/info", timeout=5)[0] == 200
     assert request(studio, "POST", "/api/cancel", {"channel": "derive"})[0] == 200
     t.join(30)
-    assert result["r"] == (409, {"cancelled": True})
+    assert result["r"] == (409, {"cancelled": True, "reason": "cancelled by the user"})
     assert time.monotonic() - t0 < 15
     # a fresh worker answers the next request
     text = (PAPER / "grammar.toml").read_text()
@@ -365,7 +568,8 @@ free_cycles = 1.0
 
 def events(studio, job: str, timeout: float = 120.0) -> list[dict]:
     conn = http.client.HTTPConnection("127.0.0.1", studio.port, timeout=timeout)
-    conn.request("GET", f"/api/jobs/{job}/events", headers={"Host": f"127.0.0.1:{studio.port}"})
+    hdrs = {"Host": f"127.0.0.1:{studio.port}", **studio.headers}
+    conn.request("GET", f"/api/jobs/{job}/events", headers=hdrs)
     r = conn.getresponse()
     out = []
     for raw in r:
@@ -385,7 +589,7 @@ def test_run_streams_progress_and_opens_as_a_run_directory(studio, root: Path) -
     evs = events(studio, r["job"])
     phases = [e["phase"] for e in evs if e["type"] == "progress"]
     assert phases[:3] == ["grow", "learn and run", "metrics"] and phases[-1] == "done"
-    assert evs[-1] == {"type": "end", "state": "done", "errors": None}
+    assert evs[-1] == {"type": "end", "state": "done", "errors": None, "reason": None}
     status, res = request(studio, "GET", f"/api/jobs/{r['job']}/result")
     assert status == 200 and res["frames"]["positions"] is not None and res["note"] is None
     assert json.loads((root / "runs" / "short" / "meta.json").read_text())["status"] == "complete"
@@ -408,7 +612,7 @@ def test_a_run_can_be_cancelled(studio, root: Path) -> None:
     status, r = request(studio, "POST", "/api/run", body)
     assert status == 200
     conn = http.client.HTTPConnection("127.0.0.1", studio.port, timeout=60)
-    host = {"Host": f"127.0.0.1:{studio.port}"}
+    host = {"Host": f"127.0.0.1:{studio.port}", **studio.headers}
     conn.request("GET", f"/api/jobs/{r['job']}/events", headers=host)
     stream = conn.getresponse()
     for raw in stream:

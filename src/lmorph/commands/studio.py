@@ -1,8 +1,10 @@
-"""``lmorph studio [FILE] [--host 127.0.0.1] [--port 8765] [--root DIR] [--no-browser]``.
+"""``lmorph studio [FILE] [--host 127.0.0.1] [--port 8765] [--root DIR] [--no-browser]
+[--token TOKEN | --no-token]``.
 
-Starts the local web application (docs/studio.md) and prints ``lmorph studio: http://HOST:PORT/``
-as its first line. The server stack is the optional extra ``studio``; it is imported only when
-the command runs, so ``lmorph --help`` never loads it.
+Starts the local web application (docs/studio.md) and prints
+``lmorph studio: http://HOST:PORT/?token=TOKEN`` as its first line. The server stack is the
+optional extra ``studio``; it is imported only when the command runs, so ``lmorph --help``
+never loads it.
 """
 
 from __future__ import annotations
@@ -49,6 +51,18 @@ def register(subparsers: Any) -> None:
         help="the folder the studio may read and write (default: the current directory)",
     )
     p.add_argument("--no-browser", action="store_true", help="do not open a browser")
+    tok = p.add_mutually_exclusive_group()
+    tok.add_argument(
+        "--token",
+        default=None,
+        help="the token every request must carry (default: a new random one each start, "
+        "printed in the URL of the first line)",
+    )
+    tok.add_argument(
+        "--no-token",
+        action="store_true",
+        help="require no token (warns: any local program or user could then read and write)",
+    )
     p.set_defaults(func=run)
 
 
@@ -71,5 +85,11 @@ def run(args: argparse.Namespace) -> int:
     from lmorph.studio.server import serve
 
     return serve(
-        args.file, host=args.host, port=args.port, root=args.root, browser=not args.no_browser
+        args.file,
+        host=args.host,
+        port=args.port,
+        root=args.root,
+        browser=not args.no_browser,
+        token=args.token,
+        no_token=args.no_token,
     )

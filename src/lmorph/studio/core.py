@@ -49,6 +49,34 @@ EXPERIMENT_KEYS = frozenset(
 
 
 # ------------------------------------------------------------------------------ documents
+#: What a TOML file is, by its tables: the view that opens it.
+FILE_KINDS = ("experiment", "growth", "grammar", "study", "evolution", "random")
+
+
+def table_kind(table: dict[str, Any]) -> str:
+    """:data:`FILE_KINDS`: a study file (``[study]``, ``lmorph study``), an evolution file
+    (``[evolve]``, ``lmorph evolve``), a random-network file (``[random]``, ``lmorph random``),
+    else :func:`kind_of` (experiment, growth file, grammar)."""
+    if "study" in table:
+        return "study"
+    if "evolve" in table:
+        return "evolution"
+    if "random" in table and not EXPERIMENT_KEYS & set(table) and "lsystem" not in table:
+        return "random"
+    return kind_of(table)
+
+
+def file_kind(path: Path) -> str | None:
+    """The :func:`table_kind` of a TOML file on disk, None if it is not readable TOML (or not
+    a ``.toml`` file, or larger than 1 MiB)."""
+    try:
+        if path.suffix != ".toml" or path.stat().st_size > 2**20:
+            return None
+        return table_kind(tomllib.loads(path.read_text(encoding="utf-8")))
+    except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+        return None
+
+
 def parse_text(text: str, source: str) -> dict[str, Any]:
     """The editor's text as a TOML table; bad TOML raises ConfigError like ``load_toml``."""
     try:
@@ -208,15 +236,22 @@ def sliders(table: dict[str, Any], lines: dict[str, int]) -> list[dict[str, Any]
     return out
 
 
-def validate(text: str, source: str) -> dict[str, Any]:
+def validate(text: str, source: str, base: str | None = None) -> dict[str, Any]:
     """Validate the editor's text as the CLI would read the file; never raises a user error.
 
+    The kind (:func:`table_kind`) says which command reads it: a study file is checked as
+    ``lmorph study`` does, an evolution file as ``lmorph evolve``, a ``[random]`` table as a
+    random family's; ``base`` is the folder its relative paths start from.
     Returns ``{"kind", "ok", "errors": [{message, key, line}], "sliders": [...],
     "symbols": {symbol: op}}``.
     """
     from lmorph.config import build_experiment
+    from lmorph.evolve.config import build_evolution
     from lmorph.growth import parse_growth_tables
     from lmorph.lsystem import Grammar
+    from lmorph.study.config import build_study
+    from lmorph.study.evaluate import RandomSection
+    from lmorph.validation import parse_section
 
     out: dict[str, Any] = {"kind": None, "ok": False, "errors": [], "sliders": [], "symbols": {}}
     try:
@@ -224,12 +259,19 @@ def validate(text: str, source: str) -> dict[str, Any]:
     except LmorphError as exc:
         out["errors"] = error_list(str(exc), text, source)
         return out
-    kind = kind_of(table)
+    kind = table_kind(table)
     out["kind"] = kind
     lines = key_lines(text)
     out["sliders"] = sliders(table, lines)
+    base_dir = None if base is None else Path(base)
     try:
-        if kind == "experiment":
+        if kind == "study":
+            build_study(table, source, base_dir)
+        elif kind == "evolution":
+            build_evolution(table, source, base_dir)
+        elif kind == "random":
+            parse_section(RandomSection, table["random"], source, "random")
+        elif kind == "experiment":
             exp = build_experiment(table, source)
             out["symbols"] = _symbol_ops(exp.growth_file.growth)
         elif kind == "growth":
@@ -797,7 +839,26 @@ def default_text() -> str:
 
 
 #: The operations a worker process may run, by name (no other code is ever called).
+def _validate_op(
+    text: str, source: str, base: str | None = None, progress: Progress | None = None
+) -> dict[str, Any]:
+    return validate(text, source, base)
+
+
+def _set_op(text: str, key: str, value: object, progress: Progress | None = None) -> dict:
+    return {"text": set_value(text, key, value)}
+
+
+def _resolved_op(
+    text: str, source: str, seed: int | None = None, progress: Progress | None = None
+) -> dict[str, Any]:
+    return {"text": resolved_toml(text, source, seed)}
+
+
 OPS: dict[str, Callable[..., dict[str, Any]]] = {
+    "validate": _validate_op,
+    "set": _set_op,
+    "resolved": _resolved_op,
     "derive": derive_view,
     "grow": grow_view,
     "run": run_view,

@@ -122,21 +122,35 @@ class Root:
             raise PathError(f"{rel}: cannot read: {exc.strerror}", 404) from None
 
     # ---------------------------------------------------------------- writing
+    def writable(self, rel: Any) -> Path:
+        """The real path of ``rel`` if the studio may write there: under the root and no
+        component, as given or as resolved, starting with ``.``; PathError otherwise."""
+        p = self.resolve(rel)
+        given = PurePosixPath(str(rel).replace("\\", "/")).parts
+        for part in (*given, *p.relative_to(self.path).parts):
+            if part.startswith(".") and part not in (".",):
+                raise PathError(f"{rel}: the studio does not write dot-paths ({part})")
+        return p
+
     def write_text(self, rel: object, text: object, *, overwrite: bool) -> str:
         """Write a text file under the root (folders created); returns its root-relative path.
 
         ``overwrite=False`` refuses an existing file (status 409), so "save as" never replaces
-        a file without the user saying so.
+        a file without the user saying so. Only ``.toml`` files, never a dot-path; an existing
+        file keeps its mode (permission bits).
         """
         if not isinstance(text, str):
             raise PathError("text: must be a string", 400)
         if len(text.encode("utf-8")) > MAX_TEXT_BYTES:
             raise PathError(f"{rel}: larger than {MAX_TEXT_BYTES // 2**20} MiB", 413)
-        p = self.resolve(rel)
+        p = self.writable(rel)
         if p == self.path or p.is_dir():
             raise PathError(f"{rel}: is a folder", 400)
+        if p.suffix != ".toml":
+            raise PathError(f"{rel}: the studio writes .toml files only")
         if p.exists() and not overwrite:
             raise PathError(f"{rel}: exists already", 409)
+        mode = stat.S_IMODE(p.stat().st_mode) if p.exists() else None
         try:
             p.parent.mkdir(parents=True, exist_ok=True)
         except OSError as exc:
@@ -148,13 +162,18 @@ class Root:
 
         try:
             write_atomic(p, text)  # the project's one atomic writer
+            if mode is not None:
+                os.chmod(p, mode)
         except OutputError as exc:
             raise PathError(f"{rel}: {str(exc).split(': ', 1)[-1]}", 400) from None
+        except OSError as exc:
+            raise PathError(f"{rel}: cannot keep its mode: {exc.strerror}", 400) from None
         return self.rel(p)
 
     def output_dir(self, rel: str) -> Path:
-        """A run directory to write under the root (not a file; created by the run)."""
-        p = self.resolve(rel)
+        """A run directory to write under the root (not a file, not a dot-path; created by the
+        run)."""
+        p = self.writable(rel)
         if p == self.path:
             raise PathError("the run directory cannot be the root itself", 400)
         if p.exists() and not p.is_dir():

@@ -26,13 +26,17 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import hmac
 import ipaddress
 import json
+import re
+import secrets
 import socket
 import sys
 import time
 import traceback
 from collections.abc import AsyncIterator
+from http.cookies import SimpleCookie
 from pathlib import Path
 from typing import Any
 
@@ -92,13 +96,40 @@ def own_names(host: str) -> set[str]:
     return names
 
 
-class Guard:
-    """ASGI middleware: Host header, origin and content-type checks, security headers."""
+def cookie_name(port: int | None) -> str:
+    """The token's cookie: one per port (browsers share cookies between the ports of a host)."""
+    return f"lmorph-studio-token-{port}"
 
-    def __init__(self, app: Any, names: set[str], port_ref: dict[str, int]) -> None:
+
+def _refusal(status: int, message: str) -> tuple[int, bytes, bytes]:
+    body = json.dumps({"errors": [{"message": message, "line": None}]}).encode()
+    return status, body, b"application/json"
+
+
+NO_TOKEN_PAGE = (
+    "<!doctype html><meta charset=utf-8><title>lmorph studio</title>"
+    "<p>lmorph studio: this page needs the studio's token. Open the address that "
+    "<code>lmorph studio</code> printed on its first line (it ends in <code>?token=...</code>)."
+)
+
+
+class Guard:
+    """ASGI middleware: the token, the Host header, origin, fetch-site and content-type checks,
+    security headers.
+
+    ``token`` None: no token is required (``--no-token``). Otherwise every request except
+    ``/static/...`` must carry it: ``?token=`` in the query (the first load; the answer then
+    sets an HttpOnly, SameSite=Strict cookie), the cookie, or an ``Authorization: token T``
+    header; compared with :func:`hmac.compare_digest`; else 403.
+    """
+
+    def __init__(
+        self, app: Any, names: set[str], port_ref: dict[str, int], token: str | None = None
+    ) -> None:
         self.app = app
         self.names = names
         self.port_ref = port_ref
+        self.token = token
 
     def allowed_host(self, value: str) -> bool:
         port = self.port_ref.get("port")
@@ -115,46 +146,103 @@ class Guard:
         scheme, sep, rest = origin.partition("://")
         return bool(sep) and scheme == "http" and self.allowed_host(rest)
 
+    def given_token(self, scope: dict, headers: dict[str, str]) -> tuple[str | None, bool]:
+        """The token a request carries, and whether it came in the query string."""
+        query = scope.get("query_string", b"").decode("latin-1")
+        m = re.search(r"(?:^|&)token=([^&]*)", query)
+        if m:
+            from urllib.parse import unquote
+
+            return unquote(m.group(1)), True
+        auth = headers.get("authorization", "")
+        scheme, _, value = auth.partition(" ")
+        if scheme.lower() in ("token", "bearer") and value.strip():
+            return value.strip(), False
+        cookies: SimpleCookie = SimpleCookie()
+        with contextlib.suppress(Exception):
+            cookies.load(headers.get("cookie", ""))
+        morsel = cookies.get(cookie_name(self.port_ref.get("port")))
+        return (morsel.value if morsel is not None else None), False
+
+    def check(self, scope: dict, headers: dict[str, str]) -> tuple[tuple | None, bool]:
+        """A refusal ``(status, body, content type)`` or None; and whether to set the cookie."""
+        host = headers.get("host", "")
+        if not self.allowed_host(host):
+            return _refusal(
+                403, f"refused: Host {host!r} is not this server (DNS rebinding guard)"
+            ), False
+        path = scope.get("path", "")
+        method = scope.get("method", "GET")
+        site = headers.get("sec-fetch-site")
+        navigate = headers.get("sec-fetch-mode") == "navigate" and path == "/"
+        if (
+            scope["type"] == "http"
+            and method in ("GET", "HEAD")
+            and site not in (None, "same-origin", "none")
+            and not navigate
+        ):
+            return _refusal(403, f"refused: a {site} request (Sec-Fetch-Site)"), False
+        set_cookie = False
+        if self.token is not None and not path.startswith("/static/"):
+            given, in_query = self.given_token(scope, headers)
+            if given is None or not hmac.compare_digest(
+                given.encode("utf-8", "replace"), self.token.encode()
+            ):
+                what = "a wrong token" if given is not None else "no token"
+                if path == "/":
+                    return (403, NO_TOKEN_PAGE.encode(), b"text/html; charset=utf-8"), False
+                return _refusal(
+                    403,
+                    f"refused: {what} (open the address lmorph studio printed, with ?token=)",
+                ), False
+            set_cookie = in_query
+        if scope["type"] == "http" and method not in ("GET", "HEAD"):
+            origin = headers.get("origin")
+            ctype = headers.get("content-type", "").split(";")[0].strip().lower()
+            if origin is not None and not self.allowed_origin(origin):
+                return _refusal(403, f"refused: cross-origin request from {origin!r}"), False
+            if ctype != "application/json":
+                return _refusal(415, "refused: requests must be JSON (application/json)"), False
+        return None, set_cookie
+
     async def __call__(self, scope: dict, receive: Any, send: Any) -> None:
         if scope["type"] not in ("http", "websocket"):
             await self.app(scope, receive, send)
             return
         headers = {k.decode("latin-1").lower(): v.decode("latin-1") for k, v in scope["headers"]}
-        host = headers.get("host", "")
-        problem = None
-        if not self.allowed_host(host):
-            problem = (403, f"refused: Host {host!r} is not this server (DNS rebinding guard)")
-        elif scope["type"] == "http" and scope["method"] not in ("GET", "HEAD"):
-            origin = headers.get("origin")
-            ctype = headers.get("content-type", "").split(";")[0].strip().lower()
-            if origin is not None and not self.allowed_origin(origin):
-                problem = (403, f"refused: cross-origin request from {origin!r}")
-            elif ctype != "application/json":
-                problem = (415, "refused: requests must be JSON (application/json)")
+        problem, set_cookie = self.check(scope, headers)
         if problem is not None:
-            body = json.dumps({"errors": [{"message": problem[1], "line": None}]}).encode()
+            status, body, ctype = problem
             await send(
                 {
                     "type": "http.response.start",
-                    "status": problem[0],
+                    "status": status,
                     "headers": [
-                        (b"content-type", b"application/json"),
+                        (b"content-type", ctype),
                         (b"content-length", str(len(body)).encode()),
+                        (b"cache-control", b"no-store"),
                     ],
                 }
             )
             await send({"type": "http.response.body", "body": body})
             return
 
+        extra = [
+            (b"content-security-policy", CSP.encode()),
+            (b"x-content-type-options", b"nosniff"),
+            (b"x-frame-options", b"DENY"),
+            (b"referrer-policy", b"no-referrer"),
+            (b"cache-control", b"no-store"),
+        ]
+        if set_cookie and self.token is not None:
+            cookie = (
+                f"{cookie_name(self.port_ref.get('port'))}={self.token}; Path=/; HttpOnly; "
+                "SameSite=Strict"
+            )
+            extra.append((b"set-cookie", cookie.encode("latin-1")))
+
         async def send_with_headers(message: dict) -> None:
             if message["type"] == "http.response.start":
-                extra = [
-                    (b"content-security-policy", CSP.encode()),
-                    (b"x-content-type-options", b"nosniff"),
-                    (b"x-frame-options", b"DENY"),
-                    (b"referrer-policy", b"no-referrer"),
-                    (b"cache-control", b"no-store"),
-                ]
                 message = {**message, "headers": [*message.get("headers", []), *extra]}
             await send(message)
 
@@ -170,15 +258,28 @@ def _user_error(exc: LmorphError, text: str | None = None, source: str | None = 
     return _errors(status, core.error_list(str(exc), text, source))
 
 
+#: Text the page may send for validation as you type (files are TOML of a few KiB).
+MAX_VALIDATE_BYTES = 512 * 1024
+#: Seconds a validation (or a slider edit, a resolved TOML) may take before it is stopped.
+VALIDATE_TIMEOUT_S = 10.0
+#: Run workers at most (one per browser tab that runs; an idle one is handed on).
+MAX_RUNNERS = 4
+_CLIENT = re.compile(r"[A-Za-z0-9_-]{1,64}")
+TOKEN_RE = re.compile(r"[A-Za-z0-9._~-]{8,256}")
+
+
 class Studio:
-    """The application state: the root, the workers, the jobs."""
+    """The application state: the root, the workers, the jobs, the run folders it made."""
 
     def __init__(self, root: Root, initial: str | None = None) -> None:
         self.root = root
         self.initial = initial
+        self.checker = Worker("check")
         self.interactive = Worker("interactive")
-        self.runner = Worker("run")
+        self.runners: dict[str, Worker] = {}
         self.jobs: dict[str, Job] = {}
+        #: run folders this studio created (the only existing folders a run may write into)
+        self.made: set[Path] = set()
 
     # ---------------------------------------------------------------- helpers
     async def body(self, request: Request) -> dict[str, Any]:
@@ -191,13 +292,27 @@ class Studio:
         return data
 
     @staticmethod
-    def doc(data: dict[str, Any]) -> tuple[str, str, int | None]:
+    def client(data: dict[str, Any]) -> str:
+        """The browser tab a request comes from (its own job channels); '' when none."""
+        c = data.get("client")
+        if c is None or c == "":
+            return ""
+        if not isinstance(c, str) or not _CLIENT.fullmatch(c):
+            raise PathError("client: must be 1 to 64 letters, digits, '-' or '_'", 400)
+        return c
+
+    @staticmethod
+    def doc(data: dict[str, Any], limit: int = MAX_TEXT_BYTES) -> tuple[str, str, int | None]:
         text, seed = data.get("text"), data.get("seed")
         source = data.get("source") or "untitled.toml"
         if not isinstance(text, str):
             raise PathError("text: must be a string", 400)
-        if len(text) > MAX_TEXT_BYTES:
-            raise PathError(f"text: longer than {MAX_TEXT_BYTES // 2**20} MiB", 413)
+        if len(text) > limit:
+            raise PathError(
+                f"text: {len(text):,} characters, more than the {limit // 1024:,} KiB the "
+                "studio checks (files are TOML of a few KiB)",
+                413,
+            )
         if not isinstance(source, str) or len(source) > 500:
             raise PathError("source: must be a short string", 400)
         if seed is not None and (isinstance(seed, bool) or not isinstance(seed, int)):
@@ -210,17 +325,61 @@ class Studio:
         for old in done[:-KEEP_JOBS]:
             self.jobs.pop(old.id, None)
 
-    async def compute(self, worker: Worker, job: Job) -> Response:
-        """Run an interactive job and answer with its result."""
-        worker.cancel_channel(job.channel, SUPERSEDE_AFTER_S)
+    def runner(self, client: str) -> Worker:
+        """The run worker of a browser tab (started on first use)."""
+        w = self.runners.get(client)
+        if w is not None:
+            return w
+        if len(self.runners) >= MAX_RUNNERS:
+            idle = next((k for k, v in self.runners.items() if not v.busy()), None)
+            if idle is None:
+                raise PathError(
+                    f"{MAX_RUNNERS} tabs are running already: wait for one, or cancel it", 429
+                )
+            w = self.runners.pop(idle)
+        else:
+            w = Worker(f"run-{len(self.runners) + 1}")
+            w.start()
+        self.runners[client] = w
+        return w
+
+    async def compute(
+        self, worker: Worker, job: Job, *, timeout: float | None = None, older: float = 0.0
+    ) -> bytes | Response:
+        """Run an interactive job: its JSON result, or the answer that says why not.
+
+        A newer job of the same channel supersedes this one (queued: at once; running: after
+        ``older`` seconds). ``timeout``: the job is stopped after so many seconds.
+        """
+        what = job.channel.rpartition("/")[2] or job.op
+        worker.cancel_channel(job.channel, older, f"superseded by a newer {what} of this tab")
+        timer = None
+        if timeout is not None:
+            reason = f"{what} took longer than {timeout:g} s and was stopped"
+            timer = asyncio.get_running_loop().call_later(timeout, worker.cancel, job, reason)
         try:
-            result = await worker.run(job)
-        except Cancelled:
-            return JSONResponse({"cancelled": True}, status_code=409)
+            return await worker.run(job)
+        except Cancelled as exc:
+            return JSONResponse({"cancelled": True, "reason": exc.reason}, status_code=409)
         except UserError as exc:
             return _errors(400, exc.errors)
         except InternalError as exc:
             return _errors(500, [{"message": f"internal error: {exc}", "line": None}])
+        finally:
+            if timer is not None:
+                timer.cancel()
+
+    async def check(self, op: str, kwargs: dict[str, Any], client: str) -> bytes | Response:
+        """A bounded text job (validation, slider edit, resolved TOML) in the checker."""
+        job = Job(op, kwargs, channel=f"{client}/{op}")
+        return await self.compute(
+            self.checker, job, timeout=VALIDATE_TIMEOUT_S, older=SUPERSEDE_AFTER_S
+        )
+
+    @staticmethod
+    def answer(result: bytes | Response) -> Response:
+        if isinstance(result, Response):
+            return result
         return Response(result, media_type="application/json")
 
     # ---------------------------------------------------------------- routes
@@ -230,12 +389,13 @@ class Studio:
     async def info(self, request: Request) -> Response:
         from lmorph import __version__
 
-        examples: list[str] = []
+        examples: list[dict[str, str | None]] = []
         ex = self.root.path / "examples"
         if ex.is_dir() and self.root.inside(ex):
             for p in sorted(ex.rglob("*.toml")):
-                if self.root.inside(p) and not any(s.startswith(".") for s in p.parts):
-                    examples.append(self.root.rel(p))
+                rel = self.root.rel(p) if self.root.inside(p) else ".outside"
+                if not any(s.startswith(".") for s in rel.split("/")):
+                    examples.append({"path": rel, "kind": core.file_kind(p)})
         return JSONResponse(
             {
                 "version": __version__,
@@ -252,7 +412,10 @@ class Studio:
     async def file_get(self, request: Request) -> Response:
         rel = request.query_params.get("path", "")
         text = await run_in_threadpool(self.root.read_text, rel)
-        return JSONResponse({"path": self.root.rel(self.root.resolve(rel)), "text": text})
+        path = self.root.resolve(rel)
+        return JSONResponse(
+            {"path": self.root.rel(path), "text": text, "kind": core.file_kind(path)}
+        )
 
     async def file_put(self, request: Request) -> Response:
         data = await self.body(request)
@@ -268,29 +431,35 @@ class Studio:
         return JSONResponse({"text": core.default_text(), "source": "paper.toml"})
 
     async def validate(self, request: Request) -> Response:
-        text, source, _ = self.doc(await self.body(request))
-        return JSONResponse(await run_in_threadpool(core.validate, text, source))
+        data = await self.body(request)
+        text, source, _ = self.doc(data, MAX_VALIDATE_BYTES)
+        base = None
+        with contextlib.suppress(LmorphError):
+            base = str(self.root.resolve(source).parent)
+        kwargs = {"text": text, "source": source, "base": base}
+        return self.answer(await self.check("validate", kwargs, self.client(data)))
 
     async def set_value(self, request: Request) -> Response:
         data = await self.body(request)
-        text, _, _ = self.doc(data)
+        text, _, _ = self.doc(data, MAX_VALIDATE_BYTES)
         key, value = data.get("key"), data.get("value")
         if not isinstance(key, str):
             raise PathError("key: must be a string", 400)
-        return JSONResponse({"text": await run_in_threadpool(core.set_value, text, key, value)})
+        kwargs = {"text": text, "key": key, "value": value}
+        return self.answer(await self.check("set", kwargs, self.client(data)))
 
     async def resolved(self, request: Request) -> Response:
-        text, source, seed = self.doc(await self.body(request))
-        try:
-            out = await run_in_threadpool(core.resolved_toml, text, source, seed)
-        except LmorphError as exc:
-            return _user_error(exc, text, source)
-        return JSONResponse({"text": out})
+        data = await self.body(request)
+        text, source, seed = self.doc(data, MAX_VALIDATE_BYTES)
+        kwargs = {"text": text, "source": source, "seed": seed}
+        return self.answer(await self.check("resolved", kwargs, self.client(data)))
 
     async def derive(self, request: Request) -> Response:
-        text, source, seed = self.doc(await self.body(request))
-        job = Job("derive", {"text": text, "source": source, "seed": seed}, channel="derive")
-        return await self.compute(self.interactive, job)
+        data = await self.body(request)
+        text, source, seed = self.doc(data)
+        channel = f"{self.client(data)}/derivation"
+        job = Job("derive", {"text": text, "source": source, "seed": seed}, channel=channel)
+        return self.answer(await self.compute(self.interactive, job, older=SUPERSEDE_AFTER_S))
 
     async def grow(self, request: Request) -> Response:
         data = await self.body(request)
@@ -305,29 +474,43 @@ class Studio:
             "baselines": bool(data.get("baselines")),
             "baseline_seed": bseed,
         }
-        return await self.compute(self.interactive, Job("grow", kwargs, channel="grow"))
+        job = Job("grow", kwargs, channel=f"{self.client(data)}/growth")
+        return self.answer(await self.compute(self.interactive, job, older=SUPERSEDE_AFTER_S))
 
     async def cancel(self, request: Request) -> Response:
         data = await self.body(request)
-        channel = data.get("channel")
-        if channel == "run":
-            for job in list(self.runner.queue):
-                self.runner.cancel(job)
+        client = self.client(data)
+        channel = {"derive": "derivation", "grow": "growth"}.get(str(data.get("channel")))
+        if data.get("channel") == "run":
+            w = self.runners.get(client)
+            if w is not None:
+                for job in [*w.queue, w.job]:
+                    if job is not None:
+                        w.cancel(job, "cancelled by the user")
+        elif channel is not None:
+            self.interactive.cancel_channel(f"{client}/{channel}", 0.0)
         else:
-            self.interactive.cancel_channel(str(channel), 0.0)
+            raise PathError("channel: one of derive, grow, run", 400)
         return JSONResponse({"ok": True})
 
     async def run(self, request: Request) -> Response:
         data = await self.body(request)
         text, source, seed = self.doc(data)
+        client = self.client(data)
         out = data.get("out")
+        if out not in (None, "") and not isinstance(out, str):
+            raise PathError("out: must be a folder path or null", 400)
         out_path = None
         if out not in (None, ""):
             out_path = await run_in_threadpool(self.run_dir, out)
-        try:  # refuse a bad file at once, with its lines
-            await run_in_threadpool(core.build, text, source, seed)
-        except LmorphError as exc:
-            return _user_error(exc, text, source)
+        checked = await self.check(
+            "resolved", {"text": text, "source": source, "seed": seed}, client
+        )
+        if isinstance(checked, Response):  # refuse a bad file at once, with its lines
+            return checked
+        runner = self.runner(client)
+        if out_path is not None:
+            self.made.add(out_path)
         kwargs = {
             "text": text,
             "source": source,
@@ -336,25 +519,31 @@ class Studio:
             "out_label": None if out_path is None else self.root.rel(out_path),
             "gif": bool(data.get("gif")),
         }
-        return self.start(self.runner, Job("run", kwargs, channel="run"), supersede=True)
+        job = Job("run", kwargs, channel=f"{client}/run")
+        return self.start(runner, job, supersede="superseded by a newer run of this tab")
 
     def run_dir(self, rel: str) -> Path:
+        """A run folder to write: a new one, or one this studio made (never a dot-path)."""
         p = self.root.output_dir(rel)
-        if p.is_dir() and any(p.iterdir()) and core.folder_kind(p) != "run":
-            raise PathError(f"{rel}: a folder that is not a run directory (choose another)", 409)
+        if p.exists() and p not in self.made:
+            raise PathError(
+                f"{rel}: exists already (a run writes a new folder; choose another name)", 409
+            )
         return p
 
-    def start(self, worker: Worker, job: Job, *, supersede: bool) -> Response:
-        if supersede:
+    def start(self, worker: Worker, job: Job, *, supersede: str | None) -> Response:
+        if supersede is not None:
             for other in [*worker.queue, worker.job]:
                 if other is not None and other.channel == job.channel:
-                    worker.cancel(other)
+                    worker.cancel(other, supersede)
         self.keep(job)
 
         async def go() -> None:
             with contextlib.suppress(Cancelled, UserError, InternalError):
                 await worker.run(job)
-            job.emit({"type": "end", "state": job.state, "errors": job.errors})
+            job.emit(
+                {"type": "end", "state": job.state, "errors": job.errors, "reason": job.reason}
+            )
 
         job.task = asyncio.get_running_loop().create_task(go())  # type: ignore[attr-defined]
         return JSONResponse({"job": job.id})
@@ -395,13 +584,13 @@ class Studio:
             return Response(job.result, media_type="application/json")
         if job.state == "error":
             return _errors(400, job.errors or [])
-        return JSONResponse({"state": job.state}, status_code=409)
+        return JSONResponse({"state": job.state, "reason": job.reason}, status_code=409)
 
     async def job_cancel(self, request: Request) -> Response:
         job = self.job(request)
-        for worker in (self.runner, self.interactive):
+        for worker in (*self.runners.values(), self.interactive):
             if job in worker.queue or worker.job is job:
-                worker.cancel(job)
+                worker.cancel(job, "cancelled by the user")
         return JSONResponse({"ok": True, "state": job.state})
 
     async def open(self, request: Request) -> Response:
@@ -424,8 +613,9 @@ class Studio:
         path = self.root.resolve(data.get("path"))
         if core.folder_kind(path) != "run":
             raise PathError(f"{data.get('path')}: not a run directory", 404)
-        job = Job("replay", {"path": path, "rel": self.root.rel(path)}, channel="replay")
-        return self.start(self.runner, job, supersede=False)
+        client = self.client(data)
+        job = Job("replay", {"path": path, "rel": self.root.rel(path)}, channel=f"{client}/replay")
+        return self.start(self.runner(client), job, supersede=None)
 
     async def study_experiment(self, request: Request) -> Response:
         data = await self.body(request)
@@ -439,10 +629,15 @@ class Studio:
 
 
 def create_app(
-    root: str | Path, *, initial: str | None = None, host: str = "127.0.0.1", port: int = 8765
+    root: str | Path,
+    *,
+    initial: str | None = None,
+    host: str = "127.0.0.1",
+    port: int = 8765,
+    token: str | None = None,
 ) -> tuple[Starlette, dict[str, int]]:
-    """The ASGI application (wrapped in its :class:`Guard`) and the port cell the guard checks
-    (set it when the port is known)."""
+    """The ASGI application (wrapped in its :class:`Guard`, which requires ``token`` unless it
+    is None) and the port cell the guard checks (set it when the port is known)."""
     studio = Studio(Root(root), initial)
 
     def wrap(fn: Any) -> Any:
@@ -484,18 +679,18 @@ def create_app(
 
     @contextlib.asynccontextmanager
     async def lifespan(app: Starlette) -> AsyncIterator[None]:
+        studio.checker.start()
         studio.interactive.start()
-        studio.runner.start()
         try:
             yield
         finally:
-            studio.interactive.stop()
-            studio.runner.stop()
+            for w in (studio.checker, studio.interactive, *studio.runners.values()):
+                w.stop()
 
     app = Starlette(routes=routes, lifespan=lifespan)
     app.state.studio = studio
     port_ref = {"port": port}
-    return Guard(app, own_names(host), port_ref), port_ref  # type: ignore[return-value]
+    return Guard(app, own_names(host), port_ref, token), port_ref  # type: ignore[return-value]
 
 
 def url_for(host: str, port: int) -> str:
@@ -533,11 +728,26 @@ def serve(
     port: int = 8765,
     root: str = ".",
     browser: bool = True,
+    token: str | None = None,
+    no_token: bool = False,
 ) -> int:
-    """``lmorph studio``: check the arguments, bind, print the URL, open the browser, serve."""
+    """``lmorph studio``: check the arguments, bind, print the URL, open the browser, serve.
+
+    ``token``: the one every request must carry (default: a new random one per start);
+    ``no_token``: none (a warning says what that allows).
+    """
     import uvicorn
 
     from lmorph.errors import ConfigError
+
+    if no_token and token is not None:
+        raise ConfigError("--token and --no-token: give one of them")
+    if token is not None and not TOKEN_RE.fullmatch(token):
+        raise ConfigError(
+            "--token: 8 to 256 letters, digits, '-', '_', '.' or '~' (it goes in URLs and cookies)"
+        )
+    if not no_token and token is None:
+        token = secrets.token_urlsafe(32)
 
     r = Root(root)
     initial = None
@@ -552,10 +762,19 @@ def serve(
         raise ConfigError(f"--port {port}: must be 0..65535")
     sock = bind(host, port)
     actual = sock.getsockname()[1]
-    app, port_ref = create_app(r.path, initial=initial, host=host, port=actual)
+    app, port_ref = create_app(
+        r.path, initial=initial, host=host, port=actual, token=None if no_token else token
+    )
     port_ref["port"] = actual
-    url = url_for(host, actual)
+    url = url_for(host, actual) + ("" if no_token else f"?token={token}")
     print(f"lmorph studio: {url}", flush=True)
+    if no_token:
+        print(
+            "lmorph studio: warning: --no-token: any program or user of this machine that can "
+            f"reach the port can read the files under {r.path} and write its .toml files",
+            file=sys.stderr,
+            flush=True,
+        )
     if not is_loopback(host):
         print(
             f"lmorph studio: warning: listening on {host}, reachable from other machines; "
@@ -569,7 +788,11 @@ def serve(
     )
     server = uvicorn.Server(config)
     if browser:
-        local = url if is_loopback(host) else url_for("127.0.0.1", actual)
+        local = (
+            url
+            if is_loopback(host)
+            else url_for("127.0.0.1", actual) + url[len(url_for(host, actual)) :]
+        )
 
         def open_browser() -> None:
             import webbrowser

@@ -1,10 +1,11 @@
 """A studio server in a child process, for tests and screenshots.
 
 >>> with studio_process(root) as studio:  # doctest: +SKIP
-...     urllib.request.urlopen(studio.url + "api/info")
+...     urllib.request.urlopen(studio.request("api/info"))
 
-The child is ``python -m lmorph studio --no-browser --port 0 --root ROOT``; the URL is read from
-its first line of standard output. Leaving the block stops it (SIGINT, then SIGKILL).
+The child is ``python -m lmorph studio --no-browser --port 0 --root ROOT``; the URL (with its
+token) is read from its first line of standard output. Leaving the block stops it (SIGINT, then
+SIGKILL).
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ import subprocess
 import sys
 import threading
 import time
+import urllib.request
 from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,16 +25,35 @@ from pathlib import Path
 
 @dataclass
 class StudioProcess:
-    """A running ``lmorph studio``: its URL, process and what it printed."""
+    """A running ``lmorph studio``: its URL (``http://127.0.0.1:PORT/``), its token (None with
+    ``--no-token``), the process and what it printed."""
 
     url: str
     proc: subprocess.Popen
+    token: str | None = None
     stdout: list[str] = field(default_factory=list)
     stderr: list[str] = field(default_factory=list)
 
     @property
     def port(self) -> int:
         return int(self.url.rstrip("/").rsplit(":", 1)[1])
+
+    @property
+    def page(self) -> str:
+        """The address to open in a browser (the first line's: with ``?token=``)."""
+        return self.url if self.token is None else f"{self.url}?token={self.token}"
+
+    @property
+    def headers(self) -> dict[str, str]:
+        """``Authorization: token ...`` (empty without a token)."""
+        return {} if self.token is None else {"Authorization": f"token {self.token}"}
+
+    def request(self, path: str, data: bytes | None = None) -> urllib.request.Request:
+        """A request for ``path`` (relative to the URL) that carries the token."""
+        headers = dict(self.headers)
+        if data is not None:
+            headers["Content-Type"] = "application/json"
+        return urllib.request.Request(self.url + path, data=data, headers=headers)
 
 
 def _pump(stream: object, sink: list[str]) -> None:
@@ -47,14 +68,16 @@ def studio_process(
     args: Sequence[str] = (),
     *,
     timeout: float = 60.0,
+    env: dict[str, str] | None = None,
 ) -> Iterator[StudioProcess]:
-    """Start ``lmorph studio`` on a free port of 127.0.0.1 and yield it once it answers."""
+    """Start ``lmorph studio`` on a free port of 127.0.0.1 and yield it once it answers
+    (``env``: variables added to its environment)."""
     cmd = [sys.executable, "-m", "lmorph", "studio", "--no-browser", "--port", "0"]
     root = Path(root).resolve()
     cmd += ["--root", str(root), *args]
     if file is not None:
         cmd.append(file)
-    env = {**os.environ, "PYTHONUNBUFFERED": "1"}
+    env = {**os.environ, **(env or {}), "PYTHONUNBUFFERED": "1"}
     proc = subprocess.Popen(
         cmd,
         stdout=subprocess.PIPE,
@@ -70,7 +93,9 @@ def studio_process(
         if not first.startswith("lmorph studio: http://"):
             err = proc.stderr.read() if proc.stderr else ""
             raise RuntimeError(f"lmorph studio did not start: {first!r} {err}")
-        studio = StudioProcess(url=first.split(": ", 1)[1].strip(), proc=proc, stdout=[first])
+        address = first.split(": ", 1)[1].strip()
+        url, _, query = address.partition("?token=")
+        studio = StudioProcess(url=url, proc=proc, token=query or None, stdout=[first])
         for stream, sink in ((proc.stdout, studio.stdout), (proc.stderr, studio.stderr)):
             threading.Thread(target=_pump, args=(stream, sink), daemon=True).start()
         _wait_ready(studio, timeout)
@@ -88,7 +113,8 @@ def _wait_ready(studio: StudioProcess, timeout: float) -> None:
             raise RuntimeError(f"lmorph studio exited: {''.join(studio.stderr)}")
         try:
             conn = http.client.HTTPConnection("127.0.0.1", studio.port, timeout=5)
-            conn.request("GET", "/api/info", headers={"Host": f"127.0.0.1:{studio.port}"})
+            headers = {"Host": f"127.0.0.1:{studio.port}", **studio.headers}
+            conn.request("GET", "/api/info", headers=headers)
             if conn.getresponse().status == 200:
                 return
         except OSError:

@@ -32,7 +32,12 @@ GRACE_S = 5.0
 
 
 class Cancelled(Exception):
-    """The job was cancelled (by the user, or superseded by a newer one)."""
+    """The job was cancelled (by the user, or superseded by a newer one); ``reason`` says
+    which."""
+
+    def __init__(self, reason: str | None = None) -> None:
+        super().__init__(reason or "cancelled")
+        self.reason = reason or "cancelled"
 
 
 class UserError(Exception):
@@ -51,13 +56,44 @@ def _interrupt(signum: int, frame: Any) -> None:
     raise KeyboardInterrupt
 
 
+def limit_memory() -> int | None:
+    """Cap this process's address space at what it holds now plus lmorph's memory limit
+    (:func:`lmorph.limits.max_memory`, ``lmorph --max-memory``), whatever a file asks for: a
+    job past it fails with MemoryError instead of taking the machine. Returns the cap (bytes),
+    or None where the platform has no ``RLIMIT_AS``."""
+    try:
+        import resource
+    except ImportError:  # pragma: no cover (not POSIX)
+        return None
+    if not hasattr(resource, "RLIMIT_AS"):  # pragma: no cover
+        return None
+    from lmorph.limits import max_memory
+
+    held = 0
+    with contextlib.suppress(OSError, ValueError, IndexError):
+        with open("/proc/self/status", encoding="ascii") as f:
+            for row in f:
+                if row.startswith("VmSize:"):
+                    held = int(row.split()[1]) * 1024
+    cap = held + max_memory()
+    _, hard = resource.getrlimit(resource.RLIMIT_AS)
+    if hard != resource.RLIM_INFINITY:
+        cap = min(cap, hard)
+    resource.setrlimit(resource.RLIMIT_AS, (cap, hard))
+    return cap
+
+
 def worker_main(conn: Any) -> None:
     """The child process: receive ``(op, kwargs)``, run it, send the result; forever."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C stops the server, which stops us
     signal.signal(signal.SIGTERM, _interrupt)
+    import numpy  # noqa: F401  (the libraries every job loads, before the cap is measured)
+
     from lmorph.errors import LmorphError
+    from lmorph.limits import format_bytes, memory_hint
     from lmorph.studio import core
 
+    cap = limit_memory()
     conn.send(("ready",))
     while True:
         try:
@@ -77,6 +113,10 @@ def worker_main(conn: Any) -> None:
         except LmorphError as exc:
             errors = core.error_list(str(exc), kwargs.get("text"), kwargs.get("source"))
             conn.send(("error", errors))
+        except MemoryError:
+            held = "" if cap is None else f" (this worker's cap: {format_bytes(cap)})"
+            msg = f"{op}: ran out of memory: the job needs more than {memory_hint()}{held}"
+            conn.send(("error", [{"message": msg, "key": None, "line": None}]))
         except Exception as exc:
             traceback.print_exc(file=sys.stderr)
             conn.send(("crash", f"{type(exc).__name__}: {exc}"))
@@ -112,6 +152,8 @@ class Job:
     started: float | None = None
     created: float = field(default_factory=time.monotonic)
     cancelled: bool = False
+    #: why it was cancelled ("cancelled by the user", "superseded by a newer ...", ...)
+    reason: str | None = None
     changed: asyncio.Event = field(default_factory=asyncio.Event)
 
     def emit(self, event: dict[str, Any]) -> None:
@@ -191,7 +233,7 @@ class Worker:
             async with self.lock:
                 if job.cancelled:
                     job.state = "cancelled"
-                    raise Cancelled
+                    raise Cancelled(job.reason)
                 self.start()
                 self.job = job
                 job.state, job.started = "running", time.monotonic()
@@ -220,7 +262,7 @@ class Worker:
                         self.proc = self.conn = None
                         if job.cancelled:
                             job.state = "cancelled"
-                            raise Cancelled
+                            raise Cancelled(job.reason)
                         job.state = "error"
                         job.errors = [{"message": "internal error: the worker died", "line": None}]
                         raise InternalError("the worker process died")
@@ -233,25 +275,35 @@ class Worker:
             if job in self.queue:
                 self.queue.remove(job)
 
-    def cancel(self, job: Job) -> None:
-        """Cancel a queued job, or terminate the process running it."""
-        if job.state in ("done", "error", "cancelled"):
+    def busy(self) -> bool:
+        """Whether a job runs or waits here."""
+        return self.job is not None or bool(self.queue)
+
+    def cancel(self, job: Job, reason: str = "cancelled by the user") -> None:
+        """Cancel a queued job, or terminate the process running it; ``reason`` says why."""
+        if job.state in ("done", "error", "cancelled") or job.cancelled:
             return
         job.cancelled = True
+        job.reason = reason
         if self.job is job:
             self._kill()
 
-    def cancel_channel(self, channel: str, running_older_than: float | None = 0.0) -> None:
+    def cancel_channel(
+        self,
+        channel: str,
+        running_older_than: float | None = 0.0,
+        reason: str = "cancelled by the user",
+    ) -> None:
         """Cancel the queued jobs of a channel, and its running job if it has run longer than
         ``running_older_than`` seconds (None: leave it running)."""
         for job in list(self.queue):
             if job.channel != channel or job is self.job:
                 continue
-            self.cancel(job)
+            self.cancel(job, reason)
         running = self.job
         if running is not None and running.channel == channel and running_older_than is not None:
             if (
                 running.started is not None
                 and time.monotonic() - running.started >= running_older_than
             ):
-                self.cancel(running)
+                self.cancel(running, reason)
