@@ -130,7 +130,7 @@ def page(browser, studio, outside):
             else None
         ),
     )
-    pg.goto(studio.url)
+    pg.goto(studio.page)
     expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
     yield pg
     ctx.close()
@@ -312,8 +312,26 @@ def test_slider_edits_the_text_and_reruns(page) -> None:
     expect(pg.locator("#docname")).to_have_class("modified")
 
 
-def test_the_url_restores_the_view(page, browser, outside) -> None:
-    pg = page
+def test_without_the_token_the_page_and_api_refuse(browser, studio, outside) -> None:
+    ctx = guarded_context(browser, outside)
+    pg = ctx.new_page()
+    r = pg.goto(studio.url)  # no ?token=, no cookie
+    assert r.status == 403 and "token" in pg.inner_text("body")
+    r = pg.goto(studio.url + "api/info")
+    assert r.status == 403 and "no token" in pg.inner_text("body")
+    r = pg.goto(studio.url + "?token=wrong-token-123")
+    assert r.status == 403 and not ctx.cookies()
+    # the right one sets the cookie (HttpOnly, SameSite=Strict) and leaves the address bar
+    pg.goto(studio.page)
+    expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
+    (cookie,) = ctx.cookies()
+    assert cookie["httpOnly"] and cookie["sameSite"] == "Strict" and cookie["value"] == studio.token
+    assert "token" not in pg.url
+    assert pg.evaluate("document.cookie") == ""  # not readable by scripts
+    ctx.close()
+
+
+def edit_and_step(pg) -> str:
     open_example(pg, "examples/paper/grammar.toml")
     text = pg.input_value("#code").replace('"B -> abb"', '"B -> aabb"')
     pg.fill("#code", text)
@@ -325,13 +343,42 @@ def test_the_url_restores_the_view(page, browser, outside) -> None:
     expect(pg.locator("#d-after")).to_have_text("aabbBABaabb")
     pg.wait_for_timeout(800)  # the hash is written 0.4 s after the last change
     assert "#s=" in pg.url
-    url = pg.url
+    return text
+
+
+def restored(pg, text: str) -> None:
+    expect(pg.locator("#d-label")).to_have_text("iteration 2 / 8", timeout=20_000)
+    expect(pg.locator("#d-after")).to_have_text("aabbBABaabb")
+    expect(pg.locator("#tabs button.active")).to_have_text("Derive")
+    assert pg.input_value("#code") == text
+    expect(pg.locator("#docname")).to_have_text("examples/paper/grammar.toml")
+
+
+@pytest.mark.slow
+def test_reload_and_a_shared_link_restore_the_state(page, browser, outside, studio) -> None:
+    pg = page
+    text = edit_and_step(pg)
+    state = pg.url[pg.url.index("#") :]
+    pg.reload()
+    restored(pg, text)
+    # the link opened in another browser: with the token it restores the same view
     other = guarded_context(browser, outside).new_page()
-    other.goto(url)
-    expect(other.locator("#d-label")).to_have_text("iteration 2 / 8", timeout=20_000)
-    expect(other.locator("#d-after")).to_have_text("aabbBABaabb")
-    assert other.input_value("#code") == text
+    assert other.goto(studio.url + state).status == 403  # not without the token
+    other.goto(studio.page + state)
+    restored(other, text)
     other.context.close()
+
+
+@pytest.mark.slow
+def test_a_shared_link_opens_on_another_port(page, browser, outside, root: Path) -> None:
+    text = edit_and_step(page)
+    state = page.url[page.url.index("#") :]
+    with studio_process(root) as second:
+        assert second.port != int(urlparse(page.url).port)
+        other = guarded_context(browser, outside).new_page()
+        other.goto(second.page + state)
+        restored(other, text)
+        other.context.close()
 
 
 @pytest.mark.slow
@@ -369,6 +416,53 @@ def test_run_a_short_experiment_and_watch_it(page, root: Path) -> None:
     pg.locator('#f-list div[data-path="runs/short"]').click()
     expect(pg.locator("#r-note")).to_contain_text("masses replayed", timeout=60_000)
     assert pg.evaluate("studio.run.frames.positions !== null")
+    # a reload keeps the tab and step that were shown, not the opened folder's run view
+    pg.click("#tabs button[data-tab=grow]")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 45 / 45")
+    pg.click("#g-first")
+    for _ in range(5):
+        pg.click("#g-next")
+    pg.wait_for_timeout(800)
+    pg.reload()
+    expect(pg.locator("#g-label")).to_contain_text("instruction 5 / 45", timeout=20_000)
+    expect(pg.locator("#tabs button.active")).to_have_text("Grow")
+    pg.click("#tabs button[data-tab=run]")
+    expect(pg.locator("#r-note")).to_contain_text("runs/short", timeout=30_000)
+    pg.fill("#r-frame", str(i))
+    pg.dispatch_event("#r-frame", "input")
+    pg.wait_for_timeout(800)
+    pg.reload()
+    expect(pg.locator("#tabs button.active")).to_have_text("Run", timeout=20_000)
+    expect(pg.locator("#r-frame")).to_have_value(str(i), timeout=30_000)
+    expect(pg.locator("#r-figure line.blowarrow").first).to_be_attached()
+
+
+@pytest.mark.slow
+def test_two_tabs_run_at_once(page, studio) -> None:
+    tabs = [page, page.context.new_page()]
+    tabs[1].goto(studio.page)
+    for pg in tabs:
+        expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
+        open_example(pg, "examples/short.toml")
+        pg.click("#tabs button[data-tab=run]")
+        pg.uncheck("#r-save")
+    for pg in tabs:
+        pg.click("#r-run")
+    for pg in tabs:
+        expect(pg.locator("#r-metrics .verdict")).to_be_visible(timeout=120_000)
+        expect(pg.locator("#r-progress")).to_contain_text("done in")
+        expect(pg.locator("#r-progress")).not_to_contain_text("cancelled")
+    assert tabs[0].evaluate("studio.client") != tabs[1].evaluate("studio.client")
+    # a second run in the same tab supersedes its first one, and says so
+    pg = tabs[0]
+    long = pg.input_value("#code").replace("free_cycles = 2.0", "free_cycles = 400.0")
+    pg.fill("#code", long)
+    pg.click("#r-run")
+    expect(pg.locator("#r-run")).to_have_text("Cancel run")
+    pg.click("#r-run")
+    expect(pg.locator("#r-progress")).to_contain_text("cancelled: cancelled by the user")
+    expect(pg.locator("#view-run .stalenote")).to_contain_text("cancelled by the user")
+    tabs[1].close()
 
 
 def test_open_study_and_evolution_folders(page, root: Path) -> None:

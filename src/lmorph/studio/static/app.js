@@ -45,14 +45,21 @@ function download(name, data, type) {
 function baseName(p) { return (p || "untitled.toml").split("/").pop(); }
 
 // ------------------------------------------------------------------------------------ API
+// Each browser tab is its own client: its derivations, growths, validations and runs supersede
+// only its own (another tab's jobs are left alone). The token came in the first load's query
+// (the server answered with an HttpOnly cookie); it is dropped from the address bar.
+const CLIENT = (() => { const a = new Uint8Array(12); crypto.getRandomValues(a); return "c" + [...a].map((b) => b.toString(16).padStart(2, "0")).join(""); })();
+S.client = CLIENT;
+if (/[?&]token=/.test(location.search)) history.replaceState(null, "", location.pathname + location.hash);
 async function api(path, body, opts = {}) {
+  if (body !== undefined && body !== null && typeof body === "object" && !Array.isArray(body)) body = { client: CLIENT, ...body };
   const init = body === undefined ? {} : { method: "POST", headers: { "Content-Type": "application/json" }, body: JSON.stringify(body) };
   let r;
   try { r = await fetch(path, { ...init, signal: opts.signal }); }
   catch (e) { if (e.name === "AbortError") return { ok: false, status: 0, cancelled: true, data: {} }; return { ok: false, status: 0, data: { errors: [{ message: "the studio server is not reachable" }] } }; }
   let data = {};
   try { data = await r.json(); } catch (e) { data = { errors: [{ message: `bad answer (${r.status})` }] }; }
-  return { ok: r.ok, status: r.status, cancelled: r.status === 409 && data.cancelled, data };
+  return { ok: r.ok, status: r.status, cancelled: r.status === 409 && data.cancelled, reason: data.reason || null, data };
 }
 const busy = { n: 0, channel: null, timer: null };
 function setBusy(label, channel) {
@@ -66,6 +73,16 @@ function clearBusy() {
 $("#btn-cancel").addEventListener("click", () => { if (busy.channel) api("/api/cancel", { channel: busy.channel }); });
 function docBody(extra = {}) { return { text: code.value, source: S.source, seed: seedValue(), ...extra }; }
 function seedValue() { const v = $("#seed").value.trim(); return v === "" ? null : Math.max(0, parseInt(v, 10)); }
+// a view whose request was cancelled (not superseded by a newer one of this tab) keeps its old
+// drawing marked stale, with the reason; an error clears it
+function markStale(view, reason) {
+  const v = $(`#view-${view}`); v.classList.toggle("stale", !!reason);
+  let note = v.querySelector(".stalenote");
+  if (!reason) { if (note) note.remove(); return; }
+  if (!note) { note = el("div", { class: "stalenote" }); v.querySelector(".controls").after(note); }
+  note.textContent = `not up to date: ${reason}`;
+}
+function cancelledHow(r, view) { if (r.reason && !r.reason.startsWith("superseded")) markStale(view, r.reason); }
 function showErrors(target, errors) {
   target.innerHTML = "";
   for (const e of errors || []) target.append(el("div", { class: "errtext", text: (e.line ? `line ${e.line}: ` : "") + e.message }));
@@ -147,8 +164,11 @@ const validate = debounce(async () => {
   const seq = ++valSeq;
   const r = await api("/api/validate", { text: code.value, source: S.source });
   if (seq !== valSeq || !r.ok) return;
+  const wasFileOnly = FILE_ONLY.has(S.kind);
   S.validation = r.data; S.kind = r.data.kind;
   $("#dockind").textContent = r.data.kind || "";
+  if (FILE_ONLY.has(S.kind)) { fileOnlyNote(); if (S.tab === "derive" || S.tab === "grow") setTab("results"); }
+  else if (wasFileOnly) clearFileOnlyNote();
   renderProblems(); renderEditor(); renderSliders();
   if (S.pendingView) { S.pendingView = false; if ($("#autorun").checked) refreshView(); }
 }, 120);
@@ -202,6 +222,7 @@ async function setValue(key, value) {
 async function openFile(path) {
   const r = await api(`/api/file?path=${encodeURIComponent(path)}`);
   if (!r.ok) { toast(r.data.errors.map((e) => e.message).join("\n"), true); return false; }
+  S.kind = r.data.kind || S.kind;
   loadDoc(r.data.text, r.data.path, r.data.text);
   return true;
 }
@@ -273,11 +294,24 @@ function setTab(t) {
   for (const v of document.querySelectorAll(".view")) v.classList.toggle("active", v.id === `view-${t}`);
   if (t === "results" && !$("#f-list").childElementCount) listResults(S.resultsPath);
   if ((t === "derive" || t === "grow") && (!S[t] || (S.stale && S.stale[t]))) refreshView();
-  if (t === "run" && S.run) drawRunFrame();
+  if (t === "run" && S.run) { if (S.errorPlotWidth !== $("#r-error").clientWidth) drawErrorPlot(S.run); drawRunFrame(); }
   saveHash();
 }
 for (const b of document.querySelectorAll("#tabs button")) b.addEventListener("click", () => { if (S.tab === b.dataset.tab && b.dataset.tab !== "results") refreshView(); else setTab(b.dataset.tab); });
+function fileOnlyNote() {
+  // a study, evolution or random-network file is run by its own command; the views say so
+  const k = S.kind, cmd = k === "study" ? "lmorph study" : k === "evolution" ? "lmorph evolve" : null;
+  const text = `${S.source} is a ${k} file` + (cmd ? `: run it with ${cmd} ${S.source} -o DIR, then open DIR in the Results view` : " (a [random] table: a generator genome for lmorph evolve)");
+  for (const v of ["derive", "grow", "run"]) {
+    const box = $(`#view-${v}`); let n = box.querySelector(".kindnote");
+    if (!n) { n = el("div", { class: "note kindnote" }); box.querySelector(".controls").after(n); }
+    n.textContent = text;
+  }
+}
+function clearFileOnlyNote() { for (const n of document.querySelectorAll(".kindnote")) n.remove(); }
 function refreshView() {
+  if (FILE_ONLY.has(S.kind)) { fileOnlyNote(); return; }
+  clearFileOnlyNote();
   if (S.stale) S.stale[S.tab] = false;
   if (S.tab === "derive") runDerive();
   else if (S.tab === "grow") runGrow();
@@ -292,8 +326,10 @@ async function runDerive() {
   const seq = ++deriveSeq; setBusy("deriving", "derive");
   const r = await api("/api/derive", docBody({ channel: "derive" }));
   clearBusy();
-  if (seq !== deriveSeq || r.cancelled) return;
-  if (!r.ok) { S.derive = null; showErrors($("#d-info"), r.data.errors); $("#d-before").textContent = $("#d-after").textContent = ""; return; }
+  if (seq !== deriveSeq) return;
+  if (r.cancelled) { cancelledHow(r, "derive"); return; }
+  markStale("derive", null);
+  if (!r.ok) { S.derive = null; showErrors($("#d-info"), r.data.errors); $("#d-before").textContent = $("#d-after").textContent = ""; $("#d-counts").innerHTML = ""; $("#d-chart").innerHTML = ""; return; }
   S.derive = r.data;
   const n = r.data.iterations;
   $("#d-step").max = n; S.dstep = Math.min(S.dstep, n);
@@ -379,8 +415,10 @@ async function runGrow() {
   const bseed = $("#g-bseed").value.trim();
   const r = await api("/api/grow", docBody({ channel: "grow", baselines: $("#g-baselines").checked, baseline_seed: bseed === "" ? null : parseInt(bseed, 10) }));
   clearBusy();
-  if (seq !== growSeq || r.cancelled) return;
-  if (!r.ok) { S.grow = null; $("#g-figure").innerHTML = ""; showErrors($("#g-figure"), r.data.errors); $("#g-stats").textContent = ""; $("#g-events").innerHTML = ""; return; }
+  if (seq !== growSeq) return;
+  if (r.cancelled) { cancelledHow(r, "grow"); return; }
+  markStale("grow", null);
+  if (!r.ok) { S.grow = null; S.growScene = null; $("#g-figure").innerHTML = ""; showErrors($("#g-figure"), r.data.errors); $("#g-stats").textContent = ""; $("#g-events").innerHTML = ""; $("#g-baseline-row").hidden = true; return; }
   const g = r.data; S.grow = g;
   g.nFixed = g.trace.kinds.filter((k) => k !== 0).length;
   const E = g.events ? g.events.length : 0;
@@ -645,17 +683,22 @@ async function startRun() {
     if (ev.type === "progress") {
       seen.push(ev);
       prog.innerHTML = "";
-      seen.forEach((p, i) => prog.append(el("span", { class: "ph " + (i === seen.length - 1 && p.phase !== "done" ? "now" : "done"), text: `${p.phase === "done" ? "✓ done" : p.phase} ${p.t.toFixed(2)} s` })));
+      // each phase with its duration (the next phase's start minus its own), the total at the end
+      seen.forEach((p, i) => {
+        const next = seen[i + 1], text = p.phase === "done" ? `✓ done in ${p.t.toFixed(2)} s` : next ? `${p.phase} ${(next.t - p.t).toFixed(2)} s` : `${p.phase}…`;
+        prog.append(el("span", { class: "ph " + (!next && p.phase !== "done" ? "now" : "done"), "data-phase": p.phase, text }));
+      });
     } else if (ev.type === "state") {
       prog.append(el("span", { class: "ph now", text: "starting" }));
     } else if (ev.type === "end") {
       es.close(); const id = runJob; runJob = null; setRunButton(false);
       if (ev.state === "done") {
         const res = await api(`/api/jobs/${id}/result`);
-        if (res.ok) { res.data.live = true; showRun(res.data); $("#r-out").value = defaultOut(); }
+        if (res.ok) { res.data.live = true; if (res.data.path) S.opened = res.data.path; showRun(res.data); $("#r-out").value = defaultOut(); }
         prog.append(el("span", { class: "ph done", text: `(${((performance.now() - started) / 1000).toFixed(1)} s)` }));
-      } else if (ev.state === "cancelled") prog.append(el("span", { class: "ph err", text: "cancelled" }));
-      else { prog.append(...(ev.errors || []).map((e) => el("div", { class: "errtext", text: (e.line ? `line ${e.line}: ` : "") + e.message }))); }
+        markStale("run", null);
+      } else if (ev.state === "cancelled") { prog.append(el("span", { class: "ph err", text: `cancelled: ${ev.reason || "cancelled"}` })); if (S.run) markStale("run", `the last run was ${ev.reason || "cancelled"}; this is the one before`); }
+      else { prog.append(...(ev.errors || []).map((e) => el("div", { class: "errtext", text: (e.line ? `line ${e.line}: ` : "") + e.message }))); if (S.run) markStale("run", "the last run failed (see above); this is the one before"); }
     }
   };
   es.onerror = () => { if (runJob === null) es.close(); };
@@ -663,13 +706,14 @@ async function startRun() {
 function setRunButton(running) { const b = $("#r-run"); b.textContent = running ? "Cancel run" : "Run experiment"; b.classList.toggle("running", running); }
 $("#r-run").addEventListener("click", startRun);
 $("#r-save").addEventListener("change", () => { $("#r-out").disabled = !$("#r-save").checked; });
-function showRun(data) {
+function showRun(data, { frame = 0, switchTab = true } = {}) {
   stopRunPlay();
-  S.run = data; S.runFrame = 0;
+  S.run = data; S.runFrame = Math.max(0, Math.min(frame, data.frames.time.length - 1));
   const n = data.frames.time.length;
-  $("#r-frame").max = Math.max(0, n - 1); $("#r-frame").value = 0;
+  $("#r-frame").max = Math.max(0, n - 1); $("#r-frame").value = S.runFrame;
   $("#r-note").textContent = [data.path ? `run directory: ${data.path}` : "not saved", data.note].filter(Boolean).join(" · ");
-  renderMetrics(data); drawErrorPlot(data); buildRunScene(data); drawRunFrame(); setTab("run");
+  if (switchTab) setTab("run");
+  renderMetrics(data); drawErrorPlot(data); buildRunScene(data); drawRunFrame(); saveHash();
 }
 function buildRunScene(d) {
   const box = $("#r-figure");
@@ -735,7 +779,7 @@ function drawRunFrame() {
   $("#r-time").textContent = `t = ${t.toFixed(2)} s · ${phaseAt(d, t)} · frame ${i + 1}/${d.frames.time.length}`;
   moveCursor(t);
 }
-function stopRunPlay() { if (runPlay) { cancelAnimationFrame(runPlay.raf); runPlay = null; } $("#r-play").textContent = "play"; }
+function stopRunPlay() { if (runPlay) { cancelAnimationFrame(runPlay.raf); runPlay = null; saveHash(); } $("#r-play").textContent = "play"; }
 $("#r-play").addEventListener("click", () => {
   const d = S.run; if (!d) return;
   if (runPlay) { stopRunPlay(); return; }
@@ -755,7 +799,7 @@ $("#r-play").addEventListener("click", () => {
   runPlay.raf = requestAnimationFrame(step);
 });
 $("#r-speed").addEventListener("change", () => { if (runPlay) { runPlay.wall = performance.now(); runPlay.t0 = S.run.frames.time[S.runFrame]; } });
-$("#r-frame").addEventListener("input", (e) => { S.runFrame = +e.target.value; if (runPlay) { runPlay.wall = performance.now(); runPlay.t0 = S.run.frames.time[S.runFrame]; } drawRunFrame(); });
+$("#r-frame").addEventListener("input", (e) => { S.runFrame = +e.target.value; if (runPlay) { runPlay.wall = performance.now(); runPlay.t0 = S.run.frames.time[S.runFrame]; } drawRunFrame(); saveHash(); });
 function drawErrorPlot(d) {
   const box = $("#r-error"); box.innerHTML = ""; runPlot = null;
   if (!d.error || !d.error.time || !window.uPlot) return;
@@ -769,7 +813,7 @@ function drawErrorPlot(d) {
     for (const b of blows) band(b.start, b.start + Math.max(b.duration, 0.05), "rgba(198,40,40,.45)");
     ctx.restore();
   };
-  const width = Math.max(300, box.clientWidth - 4);
+  const width = Math.max(300, box.clientWidth - 4); S.errorPlotWidth = box.clientWidth;
   runPlot = new uPlot({
     width, height: 190, title: "error over time (guided | fade | free; blows in red)",
     scales: { x: { time: false }, y: { distr: 3 } },
@@ -825,17 +869,18 @@ async function listResults(path) {
   $("#f-up").disabled = r.data.parent === null; $("#f-up").onclick = () => r.data.parent !== null && listResults(r.data.parent);
 }
 $("#f-refresh").addEventListener("click", () => listResults(S.resultsPath));
-async function openResult(path) {
+async function openResult(path, { frame = 0, switchTab = true } = {}) {
   const r = await api(`/api/open?path=${encodeURIComponent(path)}`);
   const box = $("#f-detail");
   if (!r.ok) { showErrors(box, r.data.errors); return; }
   S.opened = path; saveHash();
-  if (r.data.kind === "run") { showRunDir(r.data); return; }
+  if (r.data.kind === "run") { await showRunDir(r.data, { frame, switchTab }); return; }
+  if (switchTab) setTab("results");
   if (r.data.kind === "study") showStudy(r.data);
   else showEvolution(r.data);
 }
-async function showRunDir(data) {
-  data.live = false; showRun(data);
+async function showRunDir(data, opts = {}) {
+  data.live = false; showRun(data, opts);
   $("#r-note").textContent = `run directory ${data.path} (${(data.meta && data.meta.status) || "?"}) · replaying the masses' positions…`;
   const r = await api("/api/replay", { path: data.path });
   if (!r.ok) { $("#r-note").textContent = r.data.errors[0].message; return; }
@@ -999,7 +1044,7 @@ async function inflate(b64) {
 }
 async function saveHashNow() {
   if (S.restoring) return;
-  const state = { v: 1, path: S.path, source: S.source, text: code.value, seed: seedValue(), tab: S.tab, dstep: S.dstep, gstep: S.gstep, base: $("#g-baselines").checked, opened: S.opened || null };
+  const state = { v: 1, path: S.path, source: S.source, text: code.value, seed: seedValue(), tab: S.tab, dstep: S.dstep, gstep: S.gstep, frame: S.runFrame, base: $("#g-baselines").checked, opened: S.opened || null };
   history.replaceState(null, "", "#s=" + (await deflate(JSON.stringify(state))));
 }
 const saveHash = debounce(saveHashNow, 400);
@@ -1015,19 +1060,20 @@ async function restoreHash() {
   S.dstep = st.dstep || 0; S.gstep = st.gstep || 0;
   markSaved(); $("#r-out").value = defaultOut();
   validate();
-  setTab(st.tab || "derive");
-  if (st.tab === "derive") await runDerive(); else if (st.tab === "grow") await runGrow();
-  if (st.opened) { if (st.tab !== "run") setTab("results"); await openResult(st.opened); }
+  const tab = ["derive", "grow", "run", "results"].includes(st.tab) ? st.tab : "derive";
+  setTab(tab);
+  if (tab === "derive") await runDerive(); else if (tab === "grow") await runGrow();
+  // an opened folder is loaded where it belongs, and the saved tab stays the one shown
+  if (st.opened) await openResult(st.opened, { frame: st.frame || 0, switchTab: false });
   S.restoring = false;
+  setTab(tab);
   return true;
 }
 
 // ------------------------------------------------------------------------------------ start
 (async function start() {
   const info = await api("/api/info");
-  if (info.ok) {
-    for (const p of info.data.examples) $("#examples").append(el("option", { value: p, text: p }));
-  }
+  if (info.ok) fillExamples(info.data.examples);
   S.info = info.data;
   if (await restoreHash()) return;
   const initial = info.ok ? info.data.initial : null;
@@ -1040,8 +1086,21 @@ async function restoreHash() {
   if (!opened) await openDefaultOrExample(info.data);
   setTab("derive");
 })();
+// the Examples menu, grouped by what each file is (the view it opens in)
+const KIND_LABEL = { experiment: "experiments (lmorph run)", growth: "growth files (lmorph grow)", grammar: "grammars (lmorph derive; turtle drawing)", study: "studies (lmorph study)", evolution: "evolutions (lmorph evolve)", random: "random-network tables (generator genomes)" };
+const FILE_ONLY = new Set(["study", "evolution", "random"]);
+function fillExamples(list) {
+  const sel = $("#examples"), groups = new Map();
+  for (const e of list) { const k = e.kind || "other"; if (!groups.has(k)) groups.set(k, []); groups.get(k).push(e.path); }
+  for (const k of [...Object.keys(KIND_LABEL), "other"]) {
+    if (!groups.has(k)) continue;
+    const og = el("optgroup", { label: KIND_LABEL[k] || "other TOML files", "data-kind": k });
+    for (const p of groups.get(k)) og.append(el("option", { value: p, text: p.replace(/^examples\//, "") }));
+    sel.append(og);
+  }
+}
 async function openDefaultOrExample(info) {
-  const paper = (info.examples || []).find((p) => p === "examples/paper/experiment.toml");
-  if (paper) await openFile(paper); else await openDefault();
+  const paper = (info.examples || []).find((e) => e.path === "examples/paper/experiment.toml");
+  if (paper) await openFile(paper.path); else await openDefault();
 }
 window.addEventListener("resize", debounce(() => { if (S.run) drawErrorPlot(S.run), drawRunFrame(); }, 200));
