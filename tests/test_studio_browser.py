@@ -13,8 +13,10 @@ import json
 import os
 import re
 import shutil
+import struct
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 from urllib.parse import urlparse
 
@@ -242,8 +244,10 @@ def test_play_the_growth_and_read_a_spring(page, root: Path) -> None:
     expect(pg.locator("#g-label")).to_contain_text("instruction 7 / 45")
     expect(pg.locator("[data-testid=turtle]")).to_have_count(1)
     expect(pg.locator("#g-figure path.ring")).to_have_count(1)
-    expect(pg.locator("#g-events div.cur")).to_contain_text("6 a")
-    shot(pg, "grow")
+    # one numbering everywhere: the toolbar, the list and the inspector
+    expect(pg.locator("#g-events div.cur")).to_contain_text("7 a")
+    expect(pg.locator("#g-inspect strong")).to_contain_text("instruction 7: a")
+    expect(pg.locator("#g-figure [data-testid=hud-label]")).to_have_text("instruction 7 / 45 · a")
     pg.click("#g-last")
     spring = pg.locator("#g-figure line.spring").nth(20)
     spring.click()
@@ -286,13 +290,6 @@ def test_export_the_network_equals_lmorph_grow(page, root: Path) -> None:
     out = root / "cli-exp.json"
     assert cli("grow", "examples/paper/experiment.toml", "-o", str(out), cwd=root).returncode == 0
     assert got == out.read_bytes()
-    with pg.expect_download() as dl:
-        pg.click("#x-svg")
-    svg = Path(dl.value.path()).read_text()
-    assert svg.startswith("<svg") and "<line" in svg
-    with pg.expect_download() as dl:
-        pg.click("#x-png")
-    assert Path(dl.value.path()).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     with pg.expect_download() as dl:
         pg.click("#x-toml")
     edited = (root / "examples/paper/experiment.toml").read_text()
@@ -381,6 +378,154 @@ def test_a_shared_link_opens_on_another_port(page, browser, outside, root: Path)
         other.context.close()
 
 
+def visible(pg, selector: str) -> list[dict]:
+    """The elements of the page matching ``selector`` that are shown, with their stroke."""
+    return pg.evaluate(
+        """(sel) => [...document.querySelectorAll(sel)]
+        .filter((n) => getComputedStyle(n).display !== "none")
+        .map((n) => ({stroke: getComputedStyle(n).stroke, cls: n.getAttribute("class")}))""",
+        selector,
+    )
+
+
+def test_an_export_is_what_the_view_shows(page) -> None:
+    pg = page
+    open_example(pg, "examples/paper/growth.toml")
+    pg.click("#tabs button[data-tab=grow]")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 45 / 45")
+    pg.fill("#g-step", "7")
+    pg.dispatch_event("#g-step", "input")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 7 / 45")
+    springs = visible(pg, "#g-figure svg > g:not(.hud) line.spring")
+    new = [x for x in springs if "new" in x["cls"]]
+    made = pg.evaluate(
+        "studio.grow.events.slice(0, 7).reduce((a, e) => a + e.new_springs.length, 0)"
+    )
+    assert len(springs) == made and len(new) == 1  # made so far; this instruction's one
+    with pg.expect_download() as dl:
+        pg.click("#x-svg")
+    text = Path(dl.value.path()).read_text()
+    assert "var(" not in text and "class=" in text
+    root = ET.fromstring(text.split("?>", 1)[1])
+    ns = "{http://www.w3.org/2000/svg}"
+
+    def drawn(node, out: list, hud: bool = False) -> list:
+        for kid in node:
+            in_hud = hud or "hud" in (kid.get("class") or "").split()
+            if not in_hud:
+                out.append(kid)
+            drawn(kid, out, in_hud)
+        return out
+
+    figure = [
+        n for n in drawn(root, []) if n.tag == ns + "line" and "spring" in (n.get("class") or "")
+    ]
+    assert len(figure) == len(springs)  # hidden ones (not made yet) are left out
+    style = next(n for n in figure if "new" in n.get("class")).get("style")
+    style = dict(kv.split(":", 1) for kv in style.split(";") if kv)
+    assert style["stroke"] == new[0]["stroke"] == "rgb(27, 106, 201)"
+    ring = [n for n in root.iter(ns + "path") if n.get("class") == "ring"]
+    assert (
+        len(ring) == 1
+        and ring[0].get("d")
+        and "fill:rgba(27, 106, 201, 0.08)" in ring[0].get("style")
+    )
+    assert any(n.get("class") == "turtle" and n.get("d") for n in root.iter(ns + "path"))
+    texts = [t.text for t in root.iter(ns + "text")]
+    assert "instruction 7 / 45 · a" in texts and "input (on the arm)" in texts
+    assert any(t and re.fullmatch(r"[\d.]+ m", t) for t in texts)  # the scale bar
+    width, height = int(root.get("width")), int(root.get("height"))
+    with pg.expect_download() as dl:
+        pg.click("#x-png")
+    png = Path(dl.value.path()).read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert struct.unpack(">II", png[16:24]) == (2 * width, 2 * height)
+    shot(pg, "grow")
+    # with the baselines shown, they are in the export too
+    pg.check("#g-baselines")
+    expect(pg.locator("#g-baseline-row .figure")).to_have_count(3)
+    with pg.expect_download() as dl:
+        pg.click("#x-svg")
+    text = Path(dl.value.path()).read_text()
+    assert text.count("<svg") == 5  # the composite, the growth, three baselines
+    assert "delaunay --like grown" in text
+
+
+def test_pan_zoom_and_fit_keep_masses_in_pixels(page) -> None:
+    pg = page
+    open_example(pg, "examples/paper/growth.toml")
+    pg.click("#tabs button[data-tab=grow]")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 45 / 45")
+    svg = pg.locator("#g-figure svg")
+    box = svg.bounding_box()
+    vb0 = [float(v) for v in svg.get_attribute("viewBox").split()]
+    size = lambda: pg.locator("#g-figure circle.mass").first.bounding_box()["width"]  # noqa: E731
+    r0 = size()
+    pg.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    pg.mouse.wheel(0, -300)  # zoom in
+    vb1 = [float(v) for v in svg.get_attribute("viewBox").split()]
+    assert vb1[2] < 0.7 * vb0[2] and vb1[3] / vb1[2] == pytest.approx(vb0[3] / vb0[2])
+    assert size() == pytest.approx(r0, abs=0.5)  # the mass keeps its pixels
+    # drag pans by the pointer's way, in world units
+    x, y = box["x"] + 100, box["y"] + 100
+    pg.mouse.move(x, y)
+    pg.mouse.down()
+    pg.mouse.move(x + 60, y + 30, steps=4)
+    pg.mouse.up()
+    vb2 = [float(v) for v in svg.get_attribute("viewBox").split()]
+    upp = vb1[2] / box["width"]
+    assert vb2[0] == pytest.approx(vb1[0] - 60 * upp, rel=1e-3, abs=1e-6)
+    assert vb2[1] == pytest.approx(vb1[1] - 30 * upp, rel=1e-3, abs=1e-6)
+    pg.dblclick("#g-figure svg", position={"x": 20, "y": 20})
+    assert [float(v) for v in svg.get_attribute("viewBox").split()] == pytest.approx(vb0)
+    pg.mouse.wheel(0, 300)
+    pg.click("#g-figure .fitbtn")
+    assert [float(v) for v in svg.get_attribute("viewBox").split()] == pytest.approx(vb0)
+
+
+@pytest.mark.slow
+def test_stepping_a_600_mass_growth_touches_o1_nodes(page, root: Path) -> None:
+    pg = page
+    text = (REPO / "examples/paper/growth.toml").read_text()
+    (root / "examples" / "big.toml").write_text(text.replace("iterations = 8 ", "iterations = 300"))
+    pg.reload()
+    expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
+    open_example(pg, "examples/big.toml")
+    pg.click("#tabs button[data-tab=grow]")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 1797 / 1797", timeout=60_000)
+    assert pg.locator("#g-figure svg > g:not(.hud) .mass").count() == 603
+    pg.click("#g-first")
+    res = pg.evaluate(
+        """() => {
+        const fig = document.querySelector('#g-figure');
+        let added = 0, addedFig = 0;
+        const obs = new MutationObserver((ms) => { for (const m of ms) {
+          added += m.addedNodes.length;
+          if (fig.contains(m.target)) addedFig += m.addedNodes.length; } });
+        obs.observe(document.body, {childList: true, subtree: true});
+        const times = [];
+        const next = document.querySelector('#g-next'), prev = document.querySelector('#g-prev');
+        for (let i = 0; i < 1790; i++) next.click();
+        for (let i = 0; i < 100; i++) {
+          const t0 = performance.now();
+          (i % 2 ? next : prev).click();
+          document.body.offsetHeight;
+          times.push(performance.now() - t0);
+        }
+        const visible = [...fig.querySelectorAll('svg > g:not(.hud) .mass')]
+          .filter((n) => n.style.display !== 'none').length;
+        obs.takeRecords().forEach((m) => { added += m.addedNodes.length; });
+        obs.disconnect();
+        times.sort((a, b) => a - b);
+        return {added, addedFig, steps: 1890, median: times[50], visible};
+    }"""
+    )
+    print(f"\nGrow view, 603 masses: {res['median']:.1f} ms per step (median of 100)")
+    assert res["addedFig"] == 0  # the drawing is updated in place
+    assert res["added"] <= 30 * res["steps"]  # the inspector's table: O(1) per step
+    assert res["visible"] > 590
+
+
 @pytest.mark.slow
 def test_run_a_short_experiment_and_watch_it(page, root: Path) -> None:
     pg = page
@@ -395,13 +540,13 @@ def test_run_a_short_experiment_and_watch_it(page, root: Path) -> None:
     expect(pg.locator("#r-error canvas").first).to_be_visible()
     expect(pg.locator("#r-metrics")).to_contain_text("blows")
     before = int(pg.input_value("#r-frame"))
-    t0 = pg.locator("[data-testid=run-time]").text_content()
+    t0 = pg.locator("#r-figure [data-testid=hud-label]").text_content()
     pg.select_option("#r-speed", "2")
     pg.click("#r-play")
     pg.wait_for_timeout(1500)
     after = int(pg.input_value("#r-frame"))
     assert after > before + 10
-    assert pg.locator("[data-testid=run-time]").text_content() != t0
+    assert pg.locator("#r-figure [data-testid=hud-label]").text_content() != t0
     pg.click("#r-play")  # pause
     # scrub into the blow: its arrows are drawn
     times = pg.evaluate("studio.run.frames.time")

@@ -5,6 +5,7 @@
 
 const $ = (sel) => document.querySelector(sel);
 const SVGNS = "http://www.w3.org/2000/svg";
+const CLAMP = 1e-6; // the error plot's floor (log scale): smaller errors are drawn there, and it says so
 const S = {
   path: null, source: "untitled.toml", saved: null, kind: null, tab: "derive",
   validation: null, derive: null, grow: null, run: null, dstep: 0, gstep: 0,
@@ -426,22 +427,137 @@ async function runGrow() {
   S.gstep = S.restoring ? Math.min(S.gstep, E) : E;
   renderEvents(); drawGrow(); renderBaselines(); saveHash();
 }
+// ------------------------------------------------------------------------------------ drawings
+// Every drawing of the world is a WorldView: world coordinates (y up) in the SVG's viewBox, kept
+// at the element's aspect ratio; drag pans, the wheel zooms around the pointer, double-click or
+// "fit" fits. Masses keep MASS_PX pixels whatever the zoom (their geometry is set again when the
+// scale changes, never per step); strokes are in pixels (non-scaling-stroke). The HUD (legend,
+// scale bar in world units, the step or time) is drawn in pixels over the world, transparent to
+// the pointer, and goes into the exports as it is shown.
+const MASS_PX = 4.5;
 function worldBox(points, region, pad = 1.5) {
   let xs = points.map((p) => p[0]), ys = points.map((p) => p[1]);
   if (region) {
     if (region.shape === "disc") { xs.push(region.center[0] - region.radius, region.center[0] + region.radius); ys.push(region.center[1] - region.radius, region.center[1] + region.radius); }
     else { xs.push(region.min[0], region.max[0]); ys.push(region.min[1], region.max[1]); }
   }
+  if (!xs.length) { xs = [-1, 1]; ys = [-1, 1]; }
   const x0 = Math.min(...xs) - pad, x1 = Math.max(...xs) + pad, y0 = Math.min(...ys) - pad, y1 = Math.max(...ys) + pad;
-  return { x0, y0, w: x1 - x0, h: y1 - y0 };
+  return { x0, y0, w: Math.max(x1 - x0, 1e-9), h: Math.max(y1 - y0, 1e-9) };
 }
-function makeWorldSvg(box, b, title) {
-  box.innerHTML = "";
-  const svg = sv("svg", { viewBox: `${b.x0} ${-(b.y0 + b.h)} ${b.w} ${b.h}`, preserveAspectRatio: "xMidYMid meet", class: "viewsvg", "data-title": title }, box);
-  sv("rect", { x: b.x0, y: -(b.y0 + b.h), width: b.w, height: b.h, fill: "#fff" }, svg);
-  const g = sv("g", { transform: "scale(1,-1)" }, svg);
-  return { svg, g, scale: b.w };
+function niceLength(x) { const p = 10 ** Math.floor(Math.log10(x)); for (const m of [1, 2, 5]) if (m * p >= x) return m * p; return 10 * p; }
+class WorldView {
+  constructor(box, bounds, title, { legend = [], unit = "" } = {}) {
+    box.innerHTML = "";
+    this.box = box; this.bounds = bounds; this.legend = legend; this.unit = unit;
+    this.svg = sv("svg", { class: "viewsvg", "data-title": title, preserveAspectRatio: "xMidYMid meet" }, box);
+    this.bg = sv("rect", { class: "bg", fill: "#ffffff" }, this.svg);
+    this.g = sv("g", { transform: "scale(1,-1)" }, this.svg);
+    this.hud = sv("g", { class: "hud" }, this.svg);
+    this.sized = []; this.onscale = []; this.label = "";
+    const fit = el("button", { class: "fitbtn", title: "fit the drawing (or double-click it)", text: "fit", onclick: () => this.fit() });
+    box.append(fit);
+    this.fit();
+    this.hook();
+    // a new size: fitted again if the user has not moved the view, else the same centre and scale
+    this.seen = this.size().join("x");
+    new ResizeObserver(() => {
+      const now = this.size().join("x"); if (now === this.seen || !this.svg.isConnected) return;
+      const [ow] = this.seen.split("x").map(Number); this.seen = now;
+      if (!this.moved) { this.fit(); return; }
+      const [cw, ch] = this.size(), u = this.vb.w / (ow || cw), cx = this.vb.x0 + this.vb.w / 2, cy = this.vb.y0 + this.vb.h / 2;
+      this.vb = { x0: cx - (cw * u) / 2, y0: cy - (ch * u) / 2, w: cw * u, h: ch * u }; this.apply(true);
+    }).observe(this.svg);
+  }
+  size() { const r = this.svg.getBoundingClientRect(); return [r.width || 600, r.height || 400]; }
+  fit() {
+    const b = this.bounds, [cw, ch] = this.size();
+    let w = b.w, h = b.h;
+    if (w / h < cw / ch) w = (h * cw) / ch; else h = (w * ch) / cw;
+    this.vb = { x0: b.x0 - (w - b.w) / 2, y0: b.y0 - (h - b.h) / 2, w, h }; this.moved = false;
+    this.apply(true);
+  }
+  upp() { return this.vb.w / this.size()[0]; } // world units per pixel
+  apply(scaled) {
+    const v = this.vb;
+    this.svg.setAttribute("viewBox", `${v.x0} ${-(v.y0 + v.h)} ${v.w} ${v.h}`);
+    this.bg.setAttribute("x", v.x0); this.bg.setAttribute("y", -(v.y0 + v.h)); this.bg.setAttribute("width", v.w); this.bg.setAttribute("height", v.h);
+    if (scaled) { const r = this.radius(); for (const m of this.sized) placeMass(m, r); for (const f of this.onscale) f(); }
+    this.drawHud();
+  }
+  radius() { return MASS_PX * this.upp(); }
+  world(ev) { // the world point under a pointer event
+    const r = this.svg.getBoundingClientRect(), v = this.vb;
+    return [v.x0 + ((ev.clientX - r.left) / r.width) * v.w, v.y0 + v.h - ((ev.clientY - r.top) / r.height) * v.h];
+  }
+  zoom(f, at) {
+    const v = this.vb, [x, y] = at;
+    this.vb = { x0: x - (x - v.x0) * f, y0: y - (y - v.y0) * f, w: v.w * f, h: v.h * f }; this.moved = true;
+    this.apply(true);
+  }
+  hook() {
+    const svg = this.svg;
+    svg.addEventListener("wheel", (e) => { e.preventDefault(); this.zoom(Math.exp(Math.max(-1, Math.min(1, e.deltaY * 0.002))), this.world(e)); }, { passive: false });
+    svg.addEventListener("dblclick", (e) => { e.preventDefault(); this.fit(); });
+    let drag = null;
+    svg.addEventListener("pointerdown", (e) => { if (e.button !== 0) return; drag = { x: e.clientX, y: e.clientY, vb: { ...this.vb }, moved: false }; });
+    svg.addEventListener("pointermove", (e) => {
+      if (!drag) return;
+      const dx = e.clientX - drag.x, dy = e.clientY - drag.y;
+      if (!drag.moved && Math.hypot(dx, dy) < 3) return;
+      if (!drag.moved) { drag.moved = true; svg.setPointerCapture(e.pointerId); svg.classList.add("panning"); }
+      const u = this.upp();
+      this.vb = { ...drag.vb, x0: drag.vb.x0 - dx * u, y0: drag.vb.y0 + dy * u }; this.moved = true;
+      this.apply(false);
+    });
+    const end = (e) => { if (drag && drag.moved) { svg.classList.remove("panning"); svg.addEventListener("click", (c) => c.stopPropagation(), { capture: true, once: true }); } drag = null; };
+    svg.addEventListener("pointerup", end); svg.addEventListener("pointercancel", end);
+  }
+  setLabel(text) { // edits the text node in place (no node created per step)
+    if (text === this.label) return;
+    this.label = text;
+    if (this.labelNode) { if (this.labelNode.firstChild) this.labelNode.firstChild.data = text; else this.labelNode.textContent = text; }
+  }
+  drawHud() {
+    const v = this.vb, u = this.upp(), [cw, ch] = this.size(), hud = this.hud;
+    hud.setAttribute("transform", `translate(${v.x0},${-(v.y0 + v.h)}) scale(${u})`);
+    hud.textContent = "";
+    // the step or time, top left
+    this.labelNode = sv("text", { x: 8, y: 16, class: "hudlabel", "data-testid": "hud-label" }, hud);
+    this.labelNode.textContent = this.label;
+    // scale bar, bottom left: a round length of about 80 px, in world units
+    const L = niceLength(80 * u), px = L / u;
+    sv("path", { class: "scalebar", d: `M10,${ch - 14} v4 h${px} v-4` }, hud);
+    sv("text", { x: 10 + px / 2, y: ch - 18, "text-anchor": "middle", class: "hudsmall", "data-testid": "scale-bar" }, hud).textContent = `${fmt(L)}${this.unit ? " " + this.unit : ""}`;
+    // legend, top right
+    if (this.legend.length) {
+      const w = 128, x = cw - w - 8, lh = 15;
+      sv("rect", { x, y: 6, width: w, height: this.legend.length * lh + 8, class: "legendbox" }, hud);
+      this.legend.forEach((item, i) => {
+        const y = 14 + i * lh, cx = x + 12;
+        if (item.draw) item.draw(hud, cx, y + 2);
+        sv("text", { x: x + 26, y: y + 6, class: "hudsmall" }, hud).textContent = item.label;
+      });
+    }
+  }
 }
+// legend entries: drawn in pixels
+const LEG = {
+  free: { label: "free mass", draw: (g, x, y) => sv("circle", { class: "mass free", cx: x, cy: y, r: MASS_PX }, g) },
+  input: { label: "input (on the arm)", draw: (g, x, y) => sv("rect", { class: "mass input", x: x - MASS_PX, y: y - MASS_PX, width: 2 * MASS_PX, height: 2 * MASS_PX }, g) },
+  anchor: { label: "anchor", draw: (g, x, y) => sv("path", { class: "mass anchor", d: `M${x - 5},${y + 4} L${x + 5},${y + 4} L${x},${y - 5} Z` }, g) },
+  spring: { label: "spring", draw: (g, x, y) => sv("line", { class: "spring", x1: x - 8, y1: y, x2: x + 8, y2: y }, g) },
+  pruned: { label: "pruned (not in the network)", draw: (g, x, y) => sv("line", { class: "spring", x1: x - 8, y1: y, x2: x + 8, y2: y, "stroke-dasharray": "4 3" }, g) },
+  made: { label: "made by this instruction", draw: (g, x, y) => sv("line", { class: "spring new", x1: x - 8, y1: y, x2: x + 8, y2: y }, g) },
+  ring: { label: "ring searched", draw: (g, x, y) => sv("circle", { class: "ring", cx: x, cy: y, r: 6 }, g) },
+  turtle: { label: "interpreter, heading", draw: (g, x, y) => sv("path", { class: "turtle", d: `M${x + 8},${y} L${x - 4},${y - 5} L${x - 4},${y + 5} Z` }, g) },
+  arm: { label: "arm", draw: (g, x, y) => sv("line", { class: "arm", x1: x - 8, y1: y, x2: x + 8, y2: y }, g) },
+  target: { label: "target path", draw: (g, x, y) => sv("line", { class: "target", x1: x - 8, y1: y, x2: x + 8, y2: y }, g) },
+  trail: { label: "effector path", draw: (g, x, y) => sv("line", { class: "trail", x1: x - 8, y1: y, x2: x + 8, y2: y }, g) },
+  stretched: { label: "stretched +15 %", draw: (g, x, y) => sv("line", { class: "spring", x1: x - 8, y1: y, x2: x + 8, y2: y, style: `stroke:${strainColor(0.15)}` }, g) },
+  compressed: { label: "compressed −15 %", draw: (g, x, y) => sv("line", { class: "spring", x1: x - 8, y1: y, x2: x + 8, y2: y, style: `stroke:${strainColor(-0.15)}` }, g) },
+  blow: { label: "blow (force on masses)", draw: (g, x, y) => sv("line", { class: "blowarrow", x1: x - 8, y1: y, x2: x + 8, y2: y }, g) },
+};
 function armPoints(arm, angles) {
   const [l1, l2] = arm.segments, [sx, sy] = arm.shoulder, t1 = angles[0], t12 = angles[0] + angles[1];
   const ex = sx + l1 * Math.cos(t1), ey = sy + l1 * Math.sin(t1);
@@ -456,10 +572,19 @@ function drawRegion(g, region) {
   if (region.shape === "disc") sv("circle", { class: "region", cx: region.center[0], cy: region.center[1], r: region.radius }, g);
   else sv("rect", { class: "region", x: region.min[0], y: region.min[1], width: region.max[0] - region.min[0], height: region.max[1] - region.min[1] }, g);
 }
-function massShape(g, kind, x, y, r) {
-  if (kind === 0) return sv("circle", { class: "mass free", cx: x, cy: y, r }, g);
-  if (kind === 1) return sv("rect", { class: "mass input", x: x - r, y: y - r, width: 2 * r, height: 2 * r }, g);
-  return sv("path", { class: "mass anchor", d: `M${x - r * 1.2},${y - r} L${x + r * 1.2},${y - r} L${x},${y + r * 1.3} Z` }, g);
+// a mass: {node, kind, x, y}; placeMass sets its geometry for radius r (world units)
+function placeMass(m, r) {
+  const { node, kind, x, y } = m;
+  if (kind === 0) { node.setAttribute("cx", x); node.setAttribute("cy", y); node.setAttribute("r", r); }
+  else if (kind === 1) { node.setAttribute("x", x - r); node.setAttribute("y", y - r); node.setAttribute("width", 2 * r); node.setAttribute("height", 2 * r); }
+  else node.setAttribute("d", `M${x - r * 1.2},${y - r} L${x + r * 1.2},${y - r} L${x},${y + r * 1.3} Z`);
+}
+function massShape(view, kind, x, y) {
+  const tag = kind === 0 ? "circle" : kind === 1 ? "rect" : "path";
+  const node = sv(tag, { class: `mass ${["free", "input", "anchor"][kind]}` }, view.masses || view.g);
+  const m = { node, kind, x, y };
+  placeMass(m, view.radius()); view.sized.push(m);
+  return node;
 }
 const KIND = { free: 0, input: 1, anchor: 2 };
 function currentBefore(g, k) { // the current mass before event k
@@ -469,82 +594,120 @@ function currentBefore(g, k) { // the current mass before event k
   g.trace.positions.slice(0, g.nFixed).forEach((p, i) => { const d = Math.hypot(p[0] - ev.before[0], p[1] - ev.before[1]); if (d < bd) { bd = d; best = i; } });
   return best;
 }
-function drawGrow() {
-  const g = S.grow; if (!g) return;
-  const box = $("#g-figure"), k = S.gstep, E = g.events ? g.events.length : 0;
-  const finished = k >= E;
-  const pos = g.trace.positions;
-  const arm0 = g.grown.network.arm ? armPoints(g.grown.network.arm, g.grown.network.arm.angles_deg.map((a) => (a * Math.PI) / 180)) : [];
-  const b = worldBox(pos.concat(arm0), null, 2);
-  const { g: w, scale } = makeWorldSvg(box, b, "growth");
-  const r = Math.max(0.12, scale / 90);
+// The growth scene is built once per growth: every spring and mass of the finished trace, each
+// shown from the instruction that made it; a step shows or hides only what that instruction made
+// and moves the ring and the interpreter (O(1) nodes touched per step, none created).
+function buildGrowScene(g) {
+  const pos = g.trace.positions, net = g.grown.network;
+  const angles = net.arm ? net.arm.angles_deg.map((a) => (a * Math.PI) / 180) : null;
+  const b = worldBox(pos.concat(net.arm ? armPoints(net.arm, angles) : []), null, 2);
+  const legend = [LEG.input, LEG.anchor, LEG.free, LEG.spring, LEG.pruned, LEG.made, LEG.ring, LEG.turtle];
+  const view = new WorldView($("#g-figure"), b, "growth", { legend, unit: "m" });
+  const w = view.g;
   drawRegion(w, g.region);
-  const net = g.grown.network;
-  if (net.arm) drawArm(w, net.arm, net.arm.angles_deg.map((a) => (a * Math.PI) / 180));
-  // masses and springs present after k events (builder indices)
-  let nm = g.nFixed; const springs = [];
-  const last = finished ? null : g.events[k - 1] || null;
-  if (g.events) for (let i = 0; i < k; i++) { const ev = g.events[i]; if (ev.new_mass !== null) nm = Math.max(nm, ev.new_mass + 1); for (const s of ev.new_springs) springs.push([s, i]); }
-  else { nm = pos.length; g.trace.springs.forEach((s) => springs.push([s, -1])); }
+  if (net.arm) drawArm(w, net.arm, angles);
+  const springLayer = sv("g", {}, w); view.masses = sv("g", {}, w);
   const springIndex = new Map(g.trace.springs.map((s, i) => [s[0] + "," + s[1], i]));
-  for (const [s, i] of springs) {
-    const a = pos[s[0]], c = pos[s[1]], bi = springIndex.get(s[0] + "," + s[1]);
-    const pruned = g.trace.spring_index[bi] < 0;
-    const line = sv("line", { class: "spring" + (last && i === k - 1 ? " new" : ""), x1: a[0], y1: a[1], x2: c[0], y2: c[1], "data-spring": bi, "stroke-dasharray": pruned ? "4 3" : null }, w);
+  const springs = g.trace.springs.map((s, bi) => {
+    const a = pos[s[0]], c = pos[s[1]];
+    const line = sv("line", { class: "spring", x1: a[0], y1: a[1], x2: c[0], y2: c[1], "data-spring": bi, "stroke-dasharray": g.trace.spring_index[bi] < 0 ? "4 3" : null }, springLayer);
     hookInspect(line, () => springInfo(g.grown, g.trace.spring_index[bi], bi, g));
-  }
-  for (let m = 0; m < nm; m++) {
-    const p = pos[m];
-    const shape = massShape(w, g.trace.kinds[m], p[0], p[1], r);
-    if (last && last.new_mass === m) shape.classList.add("new");
+    return line;
+  });
+  const masses = pos.map((p, m) => {
+    const shape = massShape(view, g.trace.kinds[m], p[0], p[1]);
     if (g.trace.network_index[m] < 0) shape.setAttribute("opacity", "0.4");
     shape.setAttribute("data-mass", m);
     hookInspect(shape, () => massInfo(g.grown, g.trace.network_index[m], m, g));
+    return shape;
+  });
+  // what each instruction made (nodes), and how many instructions show each node
+  const made = (g.events || []).map((ev) => [...(ev.new_mass !== null ? [masses[ev.new_mass]] : []), ...ev.new_springs.map((s) => springs[springIndex.get(s[0] + "," + s[1])]).filter(Boolean)]);
+  const count = new Map();
+  const overlay = sv("g", { class: "overlay" }, w); // transparent to the pointer
+  const ring = sv("path", { class: "ring", d: "" }, overlay);
+  const turtle = sv("path", { class: "turtle", d: "", "data-testid": "turtle" }, overlay);
+  const skip = sv("path", { class: "skipmark", d: "" }, overlay);
+  const sc = { g, view, springs, masses, made, count, ring, turtle, skip, k: -1, hot: [], rows: null, curRow: null };
+  if (g.events) {
+    // start: only the fixed masses (inputs, anchors) and nothing made
+    for (const nodes of made) for (const n of nodes) n.style.display = "none";
+    sc.k = 0;
   }
-  // interpreter: ring of the last instruction, position and heading after it
-  if (g.events && E > 0) {
-    const ev = finished ? g.events[E - 1] : g.events[Math.max(0, k - 1)];
-    const shown = k > 0 ? ev : null;
-    if (shown && shown.ring) {
-      const sym = shown.module.split("(")[0], ins = (g.instructions || {})[sym] || {};
-      let c = shown.before;
-      if (shown.op === "spring" && ins.mode !== "ring") c = pos[currentBefore(g, k - 1)] || c;
-      const [r1, r2] = [shown.ring[0], shown.ring[1] === null ? Math.max(b.w, b.h) : shown.ring[1]];
-      if (!finished) sv("path", { class: "ring", d: ringPath(c[0], c[1], r1, r2) }, w);
-    }
-    const at = k > 0 ? ev.after : g.events[0].before, hd = ((k > 0 ? ev.heading_after : g.events[0].heading_before) * Math.PI) / 180;
-    if (!finished) {
-      const L = r * 4.2, W = r * 2;
-      const tip = [at[0] + L * Math.cos(hd), at[1] + L * Math.sin(hd)];
-      const l = [at[0] - W * Math.sin(hd), at[1] + W * Math.cos(hd)], rr = [at[0] + W * Math.sin(hd), at[1] - W * Math.cos(hd)];
-      sv("path", { class: "turtle", d: `M${tip} L${l} L${rr} Z` }, w).setAttribute("data-testid", "turtle");
-      if (shown && shown.skipped) {
-        const q = r * 2.5;
-        sv("path", { class: "skipmark", d: `M${at[0] - q},${at[1] - q} L${at[0] + q},${at[1] + q} M${at[0] - q},${at[1] + q} L${at[0] + q},${at[1] - q}` }, w);
-      }
-    }
+  view.onscale.push(() => placeInterpreter(sc));
+  return sc;
+}
+function showMade(sc, i, on) {
+  for (const n of sc.made[i]) {
+    const c = (sc.count.get(n) || 0) + (on ? 1 : -1);
+    sc.count.set(n, c); n.style.display = c > 0 ? "" : "none";
   }
-  const skipped = g.events ? g.events.slice(0, k).filter((e) => e.skipped).length : 0;
+}
+function placeInterpreter(sc) {
+  const g = sc.g, k = sc.k, E = g.events ? g.events.length : 0;
+  sc.ring.setAttribute("d", ""); sc.turtle.setAttribute("d", ""); sc.skip.setAttribute("d", "");
+  if (!g.events || E === 0 || k >= E) return;
+  const pos = g.trace.positions, r = sc.view.radius();
+  const ev = g.events[Math.max(0, k - 1)], shown = k > 0 ? ev : null;
+  if (shown && shown.ring) {
+    const sym = shown.module.split("(")[0], ins = (g.instructions || {})[sym] || {};
+    let c = shown.before;
+    if (shown.op === "spring" && ins.mode !== "ring") c = pos[currentBefore(g, k - 1)] || c;
+    const b = sc.view.bounds, r2 = shown.ring[1] === null ? 2 * Math.max(b.w, b.h) : shown.ring[1];
+    sc.ring.setAttribute("d", ringPath(c[0], c[1], shown.ring[0], r2));
+  }
+  const at = k > 0 ? ev.after : g.events[0].before, hd = ((k > 0 ? ev.heading_after : g.events[0].heading_before) * Math.PI) / 180;
+  const L = r * 4.2, W = r * 2;
+  const tip = [at[0] + L * Math.cos(hd), at[1] + L * Math.sin(hd)];
+  const l = [at[0] - W * Math.sin(hd), at[1] + W * Math.cos(hd)], rr = [at[0] + W * Math.sin(hd), at[1] - W * Math.cos(hd)];
+  sc.turtle.setAttribute("d", `M${tip} L${l} L${rr} Z`);
+  if (shown && shown.skipped) { const q = r * 2.5; sc.skip.setAttribute("d", `M${at[0] - q},${at[1] - q} L${at[0] + q},${at[1] + q} M${at[0] - q},${at[1] + q} L${at[0] + q},${at[1] - q}`); }
+}
+function drawGrow() {
+  const g = S.grow; if (!g) return;
+  let sc = S.growScene;
+  if (!sc || sc.g !== g || !sc.view.svg.isConnected) sc = S.growScene = buildGrowScene(g);
+  const E = g.events ? g.events.length : 0, k = Math.max(0, Math.min(S.gstep, E));
+  if (g.events) {
+    if (k > sc.k) for (let i = sc.k; i < k; i++) showMade(sc, i, true);
+    else for (let i = sc.k - 1; i >= k; i--) showMade(sc, i, false);
+    for (const n of sc.hot) n.classList.remove("new");
+    sc.hot = k > 0 && k < E ? sc.made[k - 1] : [];
+    for (const n of sc.hot) n.classList.add("new");
+    // the instruction list: only the rows between the old and the new step change
+    const rows = $("#g-events").children;
+    const lo = Math.min(sc.k, k), hi = Math.max(sc.k, k);
+    for (let i = lo; i < hi && i < rows.length; i++) rows[i].classList.toggle("future", i >= k);
+    if (sc.curRow) sc.curRow.classList.remove("cur");
+    sc.curRow = k > 0 ? rows[k - 1] : null;
+    if (sc.curRow) { sc.curRow.classList.add("cur"); sc.curRow.scrollIntoView({ block: "nearest" }); }
+  }
+  sc.k = k;
+  placeInterpreter(sc);
+  const finished = k >= E;
+  const skipped = g.events ? countSkipped(g, k) : 0;
   $("#g-step").value = k;
   const ev = g.events && k > 0 ? g.events[k - 1] : null;
-  $("#g-label").textContent = g.events ? `instruction ${k} / ${E}${ev ? ` · ${ev.module} (${ev.op})${ev.skipped ? " skipped" : ""}` : ""}${skipped ? ` · ${skipped} skipped` : ""}` : `${g.n_events} instructions: too many to animate, finished network shown`;
-  for (const row of document.querySelectorAll("#g-events div")) {
-    const i = +row.dataset.i; row.classList.toggle("cur", i === k - 1); row.classList.toggle("future", i >= k);
-  }
-  const cur = document.querySelector("#g-events div.cur"); if (cur) cur.scrollIntoView({ block: "nearest" });
+  const label = g.events ? `instruction ${k} / ${E}${ev ? ` · ${ev.module} (${ev.op})${ev.skipped ? " skipped" : ""}` : ""}${skipped ? ` · ${skipped} skipped` : ""}` : `${g.n_events} instructions: too many to animate, finished network shown`;
+  $("#g-label").textContent = label;
+  sc.view.setLabel(g.events ? `instruction ${k} / ${E}${ev ? ` · ${ev.module}` : ""}` : "finished network");
   $("#g-stats").textContent = finished ? `finished network (${g.seed_label})\n${g.grown.stats_text}` : "";
   if (S.sel) reselect();
-  else if (ev) showInspect(instructionInfo(ev));
+  else if (ev) showInspect(instructionInfo(ev, k));
   else $("#g-inspect").innerHTML = "<em>Hover or click a mass or spring.</em>";
 }
-function instructionInfo(ev) {
+function countSkipped(g, k) { // skipped instructions among the first k (prefix sums, once)
+  if (!g.skippedPrefix) { g.skippedPrefix = [0]; g.events.forEach((e, i) => g.skippedPrefix.push(g.skippedPrefix[i] + (e.skipped ? 1 : 0))); }
+  return g.skippedPrefix[k];
+}
+function instructionInfo(ev, k = ev.index + 1) { // k: instructions done (numbered from 1)
   const p = (q) => `(${fmt(q[0], 4)}, ${fmt(q[1], 4)})`;
   const rows = [["position", `${p(ev.before)} → ${p(ev.after)}`], ["heading", `${fmt(ev.heading_before, 4)}° → ${fmt(ev.heading_after, 4)}°`], ["current mass", ev.current]];
   if (ev.ring) rows.push(["ring", `${fmt(ev.ring[0])} .. ${ev.ring[1] === null ? "∞" : fmt(ev.ring[1])}`]);
   if (ev.new_mass !== null) rows.push(["made mass", ev.new_mass]);
   if (ev.new_springs.length) rows.push(["made springs", ev.new_springs.map((s) => s.join("–")).join(", ")]);
   if (ev.skipped) rows.push(["skipped", ev.skipped]);
-  return { title: `instruction ${ev.index}: ${ev.module} (${ev.op})`, rows, skipped: !!ev.skipped };
+  return { title: `instruction ${k}: ${ev.module} (${ev.op})`, rows, skipped: !!ev.skipped };
 }
 function ringPath(cx, cy, r1, r2) {
   const c = (r) => `M${cx + r},${cy} A${r},${r} 0 1,0 ${cx - r},${cy} A${r},${r} 0 1,0 ${cx + r},${cy} Z`;
@@ -560,7 +723,7 @@ function renderEvents() {
     else if (ev.new_mass !== null) what = `mass ${ev.new_mass}` + (ev.new_springs.length ? `, spring ${ev.new_springs.map((s) => s.join("–")).join(", ")}` : "");
     else if (ev.new_springs.length) what = `spring ${ev.new_springs.map((s) => s.join("–")).join(", ")}`;
     else if (ev.op === "jump") what = `jump to mass ${ev.current}`;
-    frag.append(el("div", { "data-i": i, class: ev.skipped ? "skip" : "", title: ev.skipped || "", text: `${String(i).padStart(4)} ${ev.module.padEnd(4)} ${what}`, onclick: () => { S.gstep = i + 1; stopGrowPlay(); drawGrow(); saveHash(); } }));
+    frag.append(el("div", { "data-i": i, class: ev.skipped ? "skip" : "", title: ev.skipped || "", text: `${String(i + 1).padStart(4)} ${ev.module.padEnd(4)} ${what}`, onclick: () => { S.gstep = i + 1; stopGrowPlay(); drawGrow(); saveHash(); } }));
   });
   box.append(frag);
 }
@@ -596,7 +759,7 @@ function springInfo(payload, netIndex, builderIndex, g) {
   const s = net.springs[netIndex], a = net.masses[s.a], b = net.masses[s.b];
   const len = Math.hypot(a.x - b.x, a.y - b.y);
   const rows = [["masses", `${s.a} – ${s.b}`], ["rest_length", fmt(s.rest_length, 4)], ["k1", fmt(s.k1, 4)], ["k3", fmt(s.k3, 4)], ["d1", fmt(s.d1, 4)], ["d3", fmt(s.d3, 4)], ["length", fmt(len, 4)]];
-  if (g && builderIndex !== null) { const ev = g.events && g.events.find((e) => e.new_springs.some((p) => p[0] === g.trace.springs[builderIndex][0] && p[1] === g.trace.springs[builderIndex][1])); if (ev) rows.push(["made by", `#${ev.index} ${ev.module}`]); }
+  if (g && builderIndex !== null) { const ev = g.events && g.events.find((e) => e.new_springs.some((p) => p[0] === g.trace.springs[builderIndex][0] && p[1] === g.trace.springs[builderIndex][1])); if (ev) rows.push(["made by", `instruction ${ev.index + 1} (${ev.module})`]); }
   return { title: `spring ${netIndex}`, rows };
 }
 function massInfo(payload, netIndex, builderIndex, g) {
@@ -606,20 +769,21 @@ function massInfo(payload, netIndex, builderIndex, g) {
   const degree = net.springs.filter((s) => s.a === netIndex || s.b === netIndex).length;
   const rows = [["id", m.id], ["kind", m.kind], ["x", fmt(m.x, 4)], ["y", fmt(m.y, 4)], ["m", fmt(m.m)], ["springs", degree]];
   if (m.kind === "input") rows.push(["segment", m.segment], ["at", m.at], ["offset", m.offset]);
-  if (g && builderIndex !== null && g.events) { const ev = g.events.find((e) => e.new_mass === builderIndex); if (ev) rows.push(["made by", `#${ev.index} ${ev.module}`]); }
+  if (g && builderIndex !== null && g.events) { const ev = g.events.find((e) => e.new_mass === builderIndex); if (ev) rows.push(["made by", `instruction ${ev.index + 1} (${ev.module})`]); }
   return { title: `mass ${netIndex}`, rows };
 }
 function drawNetwork(box, payload, title, region) {
   const net = payload.network;
   const pts = net.masses.map((m) => [m.x, m.y]);
   const b = worldBox(pts.concat(net.arm ? armPoints(net.arm, net.arm.angles_deg.map((a) => (a * Math.PI) / 180)) : []), null, 2);
-  const { g: w, scale } = makeWorldSvg(box, b, title);
-  const r = Math.max(0.12, scale / 90);
+  const view = new WorldView(box, b, title, { legend: [LEG.input, LEG.anchor, LEG.free, LEG.spring], unit: "m" });
+  view.setLabel(title);
+  const w = view.g;
   drawRegion(w, region);
   if (net.arm) drawArm(w, net.arm, net.arm.angles_deg.map((a) => (a * Math.PI) / 180));
   net.springs.forEach((s, i) => { const a = net.masses[s.a], c = net.masses[s.b]; hookInspect(sv("line", { class: "spring", x1: a.x, y1: a.y, x2: c.x, y2: c.y, "data-spring": i }, w), () => springInfo(payload, i, null, null)); });
-  net.masses.forEach((m, i) => { const sh = massShape(w, KIND[m.kind], m.x, m.y, r); sh.setAttribute("data-mass", i); hookInspect(sh, () => massInfo(payload, i, null, null)); });
-  return w;
+  net.masses.forEach((m, i) => { const sh = massShape(view, KIND[m.kind], m.x, m.y); sh.setAttribute("data-mass", i); hookInspect(sh, () => massInfo(payload, i, null, null)); });
+  return view;
 }
 function statLine(st) {
   return `${st.masses.total} masses, ${st.springs.total} springs · median length ${fmt(st.length.median)} · mean degree ${fmt(st.degree.all.mean)} · crossings ${st.crossings}`;
@@ -720,20 +884,20 @@ function buildRunScene(d) {
   const net = d.network, pos0 = net.masses.map((m) => [m.x, m.y]);
   const eff = d.frames.effector || [];
   const b = worldBox(pos0.concat(d.target_path, eff.filter((_, i) => i % 10 === 0), [d.arm.shoulder]), null, 2);
-  const { svg, g: w, scale } = makeWorldSvg(box, b, "run");
-  const r = Math.max(0.12, scale / 90);
+  const legend = [LEG.input, LEG.anchor, LEG.free, LEG.stretched, LEG.compressed, LEG.target, LEG.trail, LEG.blow];
+  const view = new WorldView(box, b, "run", { legend, unit: "m" });
+  const w = view.g;
   sv("polygon", { class: "target", points: d.target_path.map((p) => p.join(",")).join(" ") }, w);
   const trail = sv("polyline", { class: "trail", points: "" }, w);
   const arm = sv("polyline", { class: "arm", points: "" }, w);
-  const springs = net.springs.map((s) => sv("line", { class: "spring" }, w));
-  const masses = net.masses.map((m) => sv("circle", { class: `mass ${m.kind}`, r }, w));
-  const blow = sv("g", {}, w);
-  const fs = `font-size:${(b.h / 32).toFixed(3)}px`;
-  const label = sv("text", { x: b.x0 + b.w * 0.02, y: -(b.y0 + b.h) + b.h * 0.05, style: fs, "data-testid": "run-time" }, svg);
-  const blowLabel = sv("text", { class: "blow", x: b.x0 + b.w * 0.02, y: -(b.y0 + b.h) + b.h * 0.1, style: fs }, svg);
+  const springs = net.springs.map((s, k) => { const ln = sv("line", { class: "spring", "data-spring": k }, w); hookRunSpring(ln, k); return ln; });
+  view.masses = sv("g", {}, w);
+  const masses = net.masses.map((m) => massShape(view, 0, m.x, m.y));
+  masses.forEach((node, k) => node.setAttribute("class", `mass ${net.masses[k].kind}`));
+  const blow = sv("g", { class: "overlay" }, w);
   const rest = net.springs.map((s) => s.rest_length);
   const inputs = net.masses.map((m, i) => [m, i]).filter(([m]) => m.kind === "input");
-  S.scene = { svg, trail, arm, springs, masses, blow, label, blowLabel, rest, inputs, r, pos0 };
+  S.scene = { view, trail, arm, springs, masses, blow, rest, inputs, pos0, sel: null };
 }
 function strainColor(e) {
   const t = Math.max(-1, Math.min(1, e / 0.15));
@@ -748,36 +912,77 @@ function attach(arm, angles, m) {
   return [base[0] + L * Math.cos(phi) - m.offset * Math.sin(phi), base[1] + L * Math.sin(phi) + m.offset * Math.cos(phi)];
 }
 function phaseAt(d, t) { const t1 = d.schedule.fade_time || 0; return t < 0 ? "guided" : t < t1 ? "fade" : "free"; }
+function framePositions(d, i) {
+  if (d.frames.positions) return d.frames.positions[i];
+  const sc = S.scene, angles = d.frames.angles ? d.frames.angles[i] : d.arm.angles_deg.map((a) => (a * Math.PI) / 180);
+  const pos = sc.pos0.slice(); for (const [m, k] of sc.inputs) pos[k] = attach(d.arm, angles, m);
+  return pos;
+}
 function drawRunFrame() {
   const d = S.run, sc = S.scene; if (!d || !sc) return;
   const i = Math.min(S.runFrame, d.frames.time.length - 1); if (i < 0) return;
   const t = d.frames.time[i];
   const angles = d.frames.angles ? d.frames.angles[i] : d.arm.angles_deg.map((a) => (a * Math.PI) / 180);
   sc.arm.setAttribute("points", armPoints(d.arm, angles).map((q) => q.join(",")).join(" "));
-  let pos;
-  if (d.frames.positions) pos = d.frames.positions[i];
-  else { pos = sc.pos0.slice(); for (const [m, k] of sc.inputs) pos[k] = attach(d.arm, angles, m); }
+  const pos = framePositions(d, i);
   d.network.springs.forEach((s, k) => {
     const a = pos[s.a], b = pos[s.b], L = Math.hypot(a[0] - b[0], a[1] - b[1]), ln = sc.springs[k];
     ln.setAttribute("x1", a[0]); ln.setAttribute("y1", a[1]); ln.setAttribute("x2", b[0]); ln.setAttribute("y2", b[1]);
     ln.style.stroke = strainColor((L - sc.rest[k]) / sc.rest[k]);
   });
-  pos.forEach((p, k) => { sc.masses[k].setAttribute("cx", p[0]); sc.masses[k].setAttribute("cy", p[1]); });
+  pos.forEach((p, k) => { const m = sc.view.sized[k]; m.x = p[0]; m.y = p[1]; sc.masses[k].setAttribute("cx", p[0]); sc.masses[k].setAttribute("cy", p[1]); });
   if (d.frames.effector) {
     const lo = Math.max(0, i - 600);
     sc.trail.setAttribute("points", d.frames.effector.slice(lo, i + 1).map((p) => p.join(",")).join(" "));
   }
-  sc.blow.innerHTML = "";
+  sc.blow.textContent = "";
   const active = (d.blows || []).find((bl) => t >= bl.start && t <= bl.start + bl.duration);
   if (active) {
-    const f = active.force, n = Math.hypot(f[0], f[1]) || 1, L = sc.r * 6;
+    const f = active.force, n = Math.hypot(f[0], f[1]) || 1, L = sc.view.radius() * 6;
     d.network.masses.forEach((m, k) => { if (m.kind === "free") { const p = pos[k]; sv("line", { class: "blowarrow", x1: p[0] - (L * f[0]) / n, y1: p[1] - (L * f[1]) / n, x2: p[0], y2: p[1] }, sc.blow); } });
   }
-  sc.label.textContent = `t = ${t.toFixed(2)} s (${phaseAt(d, t)})`;
-  sc.blowLabel.textContent = active ? `blow: ${active.force.join(", ")} N for ${active.duration} s` : "";
+  sc.view.setLabel(`t = ${t.toFixed(2)} s (${phaseAt(d, t)})` + (active ? ` · blow ${active.force.join(", ")} N for ${active.duration} s` : ""));
   $("#r-frame").value = i;
   $("#r-time").textContent = `t = ${t.toFixed(2)} s · ${phaseAt(d, t)} · frame ${i + 1}/${d.frames.time.length}`;
   moveCursor(t);
+  if (sc.sel !== null) showRunSpring(sc.sel);
+}
+// hover or click a spring of the run: its strain now and its length over time
+function hookRunSpring(node, k) {
+  node.addEventListener("mouseenter", () => { node.classList.add("hot"); if (S.scene.sel === null) showRunSpring(k); });
+  node.addEventListener("mouseleave", () => { if (S.scene.sel !== k) node.classList.remove("hot"); if (S.scene.sel === null) $("#r-inspect").innerHTML = "<em>Hover or click a spring: its strain and its length over time.</em>"; });
+  node.addEventListener("click", (e) => {
+    e.stopPropagation();
+    const sc = S.scene; if (sc.sel !== null && sc.springs[sc.sel]) sc.springs[sc.sel].classList.remove("hot");
+    sc.sel = sc.sel === k ? null : k; if (sc.sel !== null) node.classList.add("hot");
+    showRunSpring(k);
+  });
+}
+function springLengths(d, k) {
+  const s = d.network.springs[k], out = [];
+  for (let i = 0; i < d.frames.time.length; i++) { const p = framePositions(d, i), a = p[s.a], b = p[s.b]; out.push(Math.hypot(a[0] - b[0], a[1] - b[1])); }
+  return out;
+}
+function showRunSpring(k) {
+  const d = S.run, sc = S.scene, box = $("#r-inspect"); if (!d) return;
+  const s = d.network.springs[k], i = Math.min(S.runFrame, d.frames.time.length - 1);
+  if (!sc.lengths || sc.lengths.k !== k || sc.lengths.positions !== d.frames.positions) sc.lengths = { k, positions: d.frames.positions, v: springLengths(d, k) };
+  const L = sc.lengths.v, now = L[i], strain = (now - s.rest_length) / s.rest_length;
+  box.innerHTML = "";
+  box.append(el("strong", { text: `spring ${k}${sc.sel === k ? " (selected)" : ""}` }));
+  box.append(el("table", {}, ...[["masses", `${s.a} – ${s.b}`], ["rest length", `${fmt(s.rest_length, 4)} m`], ["length now", `${fmt(now, 4)} m`], ["strain now", `${(strain * 100).toFixed(2)} %`], ["k1, k3", `${fmt(s.k1)}, ${fmt(s.k3)}`], ["d1, d3", `${fmt(s.d1)}, ${fmt(s.d3)}`]].map(([a, b]) => el("tr", {}, el("td", { class: "l", text: a }), el("td", { text: b })))));
+  if (!d.frames.positions) { box.append(el("div", { class: "info", text: "free masses not known yet (replaying): lengths shown for the network at rest" })); }
+  // its length over time, the rest length dashed, the current time marked
+  const W = 240, H = 70, t = d.frames.time, lo = Math.min(...L, s.rest_length), hi = Math.max(...L, s.rest_length) + 1e-12;
+  const x = (tv) => 30 + ((tv - t[0]) / (t[t.length - 1] - t[0] || 1)) * (W - 36), y = (v) => H - 14 - ((v - lo) / (hi - lo)) * (H - 22);
+  const svg = sv("svg", { viewBox: `0 0 ${W} ${H}`, class: "spark", "data-testid": "spring-length" });
+  sv("polyline", { class: "sparkline", points: L.map((v, j) => `${x(t[j]).toFixed(1)},${y(v).toFixed(1)}`).join(" ") }, svg);
+  sv("line", { class: "sparkrest", x1: 30, x2: W - 6, y1: y(s.rest_length), y2: y(s.rest_length) }, svg);
+  sv("line", { class: "sparknow", x1: x(t[i]), x2: x(t[i]), y1: 4, y2: H - 14 }, svg);
+  sv("text", { x: 0, y: 10, class: "sparktext" }, svg).textContent = fmt(hi, 3);
+  sv("text", { x: 0, y: H - 14, class: "sparktext" }, svg).textContent = fmt(lo, 3);
+  sv("text", { x: 30, y: H - 2, class: "sparktext" }, svg).textContent = `length (m) over t = ${fmt(t[0])} .. ${fmt(t[t.length - 1])} s`;
+  box.append(svg);
 }
 function stopRunPlay() { if (runPlay) { cancelAnimationFrame(runPlay.raf); runPlay = null; saveHash(); } $("#r-play").textContent = "play"; }
 $("#r-play").addEventListener("click", () => {
@@ -815,12 +1020,12 @@ function drawErrorPlot(d) {
   };
   const width = Math.max(300, box.clientWidth - 4); S.errorPlotWidth = box.clientWidth;
   runPlot = new uPlot({
-    width, height: 190, title: "error over time (guided | fade | free; blows in red)",
+    width, height: 190, title: "error over time (log; below 1e-6 drawn at 1e-6) · guided | fade | free; blows in red",
     scales: { x: { time: false }, y: { distr: 3 } },
     axes: [{ label: "t (s), 0 = start of the fade" }, { label: "error", size: 60, values: (u, vals) => vals.map((v) => (v === null ? "" : v >= 0.01 && v < 1e4 ? String(+v.toPrecision(2)) : v.toExponential(0))) }],
     series: [{}, { label: "shape error", stroke: "#c62828", width: 1 }, { label: "phase error", stroke: "#7e57c2", width: 1 }],
     hooks: { drawClear: [shade] },
-  }, [d.error.time, d.error.shape.map((v) => Math.max(v, 1e-6)), d.error.phase.map((v) => Math.max(v, 1e-6))], box);
+  }, [d.error.time, d.error.shape.map((v) => Math.max(v, CLAMP)), d.error.phase.map((v) => Math.max(v, CLAMP))], box);
   const line = el("div", { class: "cursorline" }); box.append(line); S.cursorLine = line;
 }
 function moveCursor(t) {
@@ -986,32 +1191,104 @@ function showEvolution(d) {
 }
 
 // ------------------------------------------------------------------------------------ export
-function currentSvg() {
-  const v = document.querySelector(".view.active");
-  return v ? v.querySelector("svg.viewsvg") : null;
+// An export is what the view shows: each drawing cloned with its computed style written on every
+// element (no classes or CSS variables needed: the file stands alone), hidden elements left out,
+// the HUD (legend, scale bar, step or time) as shown; the Grow view adds the baselines when they
+// are shown, the Run view the error plot (drawn from its data, same bands and clamp).
+const STYLE_PROPS = ["fill", "fill-opacity", "fill-rule", "stroke", "stroke-width", "stroke-dasharray", "stroke-linecap", "stroke-linejoin", "stroke-opacity", "opacity", "font-family", "font-size", "font-weight", "paint-order", "vector-effect"];
+function inlined(src) {
+  const dst = src.cloneNode(false);
+  if (src.nodeType !== 1) return dst;
+  const cs = getComputedStyle(src);
+  if (cs.display === "none" || cs.visibility === "hidden") return null;
+  if (src.tagName.toLowerCase() !== "svg" || src.ownerSVGElement) {
+    let st = "";
+    for (const p of STYLE_PROPS) { const v = cs.getPropertyValue(p); if (v && v !== "normal") st += `${p}:${v};`; }
+    dst.setAttribute("style", st);
+  }
+  for (const kid of src.childNodes) { const c = inlined(kid); if (c) dst.appendChild(c); }
+  return dst;
 }
-function svgText(svg) {
-  const clone = svg.cloneNode(true);
-  clone.setAttribute("xmlns", SVGNS);
-  const vb = svg.viewBox.baseVal, r = svg.getBoundingClientRect();
-  clone.setAttribute("width", Math.round(r.width)); clone.setAttribute("height", Math.round(r.height));
-  const css = [...document.styleSheets].flatMap((s) => { try { return [...s.cssRules].map((x) => x.cssText).filter((t) => t.startsWith("svg")); } catch (e) { return []; } }).join("\n");
-  const style = document.createElementNS(SVGNS, "style"); style.textContent = css; clone.insertBefore(style, clone.firstChild);
-  if (!vb) clone.setAttribute("viewBox", `0 0 ${r.width} ${r.height}`);
-  return new XMLSerializer().serializeToString(clone);
+function standalone(svg) { // an inlined clone with its pixel size
+  const r = svg.getBoundingClientRect(), c = inlined(svg);
+  c.setAttribute("width", Math.round(r.width)); c.setAttribute("height", Math.round(r.height));
+  if (!c.getAttribute("viewBox")) c.setAttribute("viewBox", `0 0 ${r.width} ${r.height}`);
+  return { node: c, w: Math.round(r.width), h: Math.round(r.height) };
 }
+function compose(parts, title) { // parts: [{node, w, h, caption}] stacked in rows (row: list)
+  const rows = parts.map((row) => (Array.isArray(row) ? row : [row]));
+  const W = Math.max(...rows.map((row) => row.reduce((a, p) => a + p.w + 8, -8)));
+  const out = document.createElementNS(SVGNS, "svg");
+  out.setAttribute("xmlns", SVGNS);
+  let y = 0;
+  const text = (x, yy, s, size = 13) => { const t = document.createElementNS(SVGNS, "text"); t.setAttribute("x", x); t.setAttribute("y", yy); t.setAttribute("style", `font-family:DejaVu Sans,sans-serif;font-size:${size}px;fill:#222`); t.textContent = s; out.append(t); };
+  const bg = document.createElementNS(SVGNS, "rect"); out.append(bg);
+  if (title) { text(4, 15, title); y = 22; }
+  for (const row of rows) {
+    let x = 0, hmax = 0;
+    for (const p of row) {
+      if (p.caption) text(x + 4, y + 13, p.caption, 12);
+      const off = p.caption ? 18 : 0;
+      p.node.setAttribute("x", x); p.node.setAttribute("y", y + off); out.append(p.node);
+      x += p.w + 8; hmax = Math.max(hmax, p.h + off);
+    }
+    y += hmax + 8;
+  }
+  out.setAttribute("width", W); out.setAttribute("height", y); out.setAttribute("viewBox", `0 0 ${W} ${y}`);
+  bg.setAttribute("width", W); bg.setAttribute("height", y); bg.setAttribute("fill", "#ffffff");
+  return { svg: out, w: W, h: y };
+}
+function exportFigure() {
+  const view = document.querySelector(".view.active");
+  const main = view && view.querySelector(".figure svg.viewsvg");
+  if (!main) return null;
+  const title = `${S.source} · ${S.tab}` + (S.seedLabel ? ` · ${S.seedLabel}` : "");
+  const parts = [standalone(main)];
+  if (S.tab === "grow" && !$("#g-baseline-row").hidden) {
+    parts.push([...document.querySelectorAll("#g-baseline-row [data-baseline]")].map((f) => { const s = f.querySelector("svg"); if (!s) return null; const p = standalone(s); p.caption = f.previousElementSibling ? f.previousElementSibling.textContent : f.dataset.baseline; p.w = Math.round(p.w); return p; }).filter(Boolean));
+  }
+  if (S.tab === "run" && S.run && S.run.error && S.run.error.time) parts.push(errorPlotSvg(S.run, Math.max(400, parts[0].w)));
+  return compose(parts, title);
+}
+function svgText(c) { return '<?xml version="1.0" encoding="UTF-8"?>\n' + new XMLSerializer().serializeToString(c.svg); }
 function viewName() { return `${baseName(S.source).replace(/\.toml$/, "")}-${S.tab}`; }
-$("#x-svg").addEventListener("click", () => { const s = currentSvg(); if (!s) return toast("this view has no drawing", true); download(`${viewName()}.svg`, svgText(s), "image/svg+xml"); });
-$("#x-png").addEventListener("click", () => {
-  const s = currentSvg(); if (!s) return toast("this view has no drawing", true);
-  const r = s.getBoundingClientRect(), img = new Image(), k = 2;
+function toPng(c, done) {
+  const img = new Image(), k = 2;
   img.onload = () => {
-    const c = el("canvas", { width: Math.round(r.width * k), height: Math.round(r.height * k) }), ctx = c.getContext("2d");
-    ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, c.width, c.height); ctx.drawImage(img, 0, 0, c.width, c.height);
-    c.toBlob((b) => download(`${viewName()}.png`, b, "image/png"), "image/png");
+    const cv = el("canvas", { width: c.w * k, height: c.h * k }), ctx = cv.getContext("2d");
+    ctx.fillStyle = "#fff"; ctx.fillRect(0, 0, cv.width, cv.height); ctx.drawImage(img, 0, 0, cv.width, cv.height);
+    cv.toBlob(done, "image/png");
   };
-  img.src = URL.createObjectURL(new Blob([svgText(s)], { type: "image/svg+xml" }));
-});
+  img.src = URL.createObjectURL(new Blob([svgText(c)], { type: "image/svg+xml" }));
+}
+$("#x-svg").addEventListener("click", () => { const c = exportFigure(); if (!c) return toast("this view has no drawing", true); download(`${viewName()}.svg`, svgText(c), "image/svg+xml"); });
+$("#x-png").addEventListener("click", () => { const c = exportFigure(); if (!c) return toast("this view has no drawing", true); toPng(c, (b) => download(`${viewName()}.png`, b, "image/png")); });
+window.studioExport = () => { const c = exportFigure(); return c ? svgText(c) : null; };
+// the error plot as SVG, from its data: log scale, the clamp said, phases and blows shaded
+function errorPlotSvg(d, W) {
+  const H = 220, L = 62, R = 10, T = 24, B = 34, e = d.error, t = e.time;
+  const svg = document.createElementNS(SVGNS, "svg"); svg.setAttribute("viewBox", `0 0 ${W} ${H}`);
+  const put = (tag, attrs, txt) => { const n = document.createElementNS(SVGNS, tag); for (const [k, v] of Object.entries(attrs)) n.setAttribute(k, v); if (txt !== undefined) n.textContent = txt; svg.append(n); return n; };
+  const vals = [...e.shape, ...e.phase].map((v) => Math.max(v, CLAMP));
+  const lo = Math.floor(Math.log10(Math.min(...vals))), hi = Math.ceil(Math.log10(Math.max(...vals)) + 1e-9);
+  const t0 = t[0], t1 = t[t.length - 1];
+  const X = (v) => L + ((v - t0) / (t1 - t0 || 1)) * (W - L - R), Y = (v) => T + (1 - (Math.log10(Math.max(v, CLAMP)) - lo) / (hi - lo || 1)) * (H - T - B);
+  put("rect", { x: 0, y: 0, width: W, height: H, fill: "#ffffff" });
+  const band = (a, b, fill) => put("rect", { x: X(Math.max(a, t0)), y: T, width: Math.max(0, X(Math.min(b, t1)) - X(Math.max(a, t0))), height: H - T - B, fill });
+  band(t0, 0, "rgba(120,144,156,0.10)"); band(0, (d.schedule || {}).fade_time || 0, "rgba(255,193,7,0.15)");
+  for (const bl of d.blows || []) band(bl.start, bl.start + Math.max(bl.duration, 0.05), "rgba(198,40,40,0.45)");
+  for (let p = lo; p <= hi; p++) { put("line", { x1: L, x2: W - R, y1: Y(10 ** p), y2: Y(10 ** p), stroke: "#e0e0e0" }); put("text", { x: L - 4, y: Y(10 ** p) + 4, "text-anchor": "end", style: "font:10px sans-serif;fill:#444" }, `1e${p}`); }
+  const line = (ys, color) => put("polyline", { points: ys.map((v, i) => `${X(t[i]).toFixed(1)},${Y(v).toFixed(1)}`).join(" "), fill: "none", stroke: color, "stroke-width": 1 });
+  line(e.shape, "#c62828"); line(e.phase, "#7e57c2");
+  const now = X(d.frames.time[Math.min(S.runFrame, d.frames.time.length - 1)]);
+  put("line", { x1: now, x2: now, y1: T, y2: H - B, stroke: "#222", "stroke-dasharray": "3 2" });
+  put("text", { x: L, y: 14, style: "font:12px sans-serif;fill:#222" }, `error over time (log; values below ${CLAMP.toExponential(0)} drawn at ${CLAMP.toExponential(0)}) · guided | fade | free; blows red`);
+  put("text", { x: (L + W) / 2, y: H - 6, "text-anchor": "middle", style: "font:11px sans-serif;fill:#222" }, "t (s), 0 = start of the fade");
+  for (let s = Math.ceil(t0); s <= t1; s += Math.max(1, Math.round((t1 - t0) / 10))) put("text", { x: X(s), y: H - B + 12, "text-anchor": "middle", style: "font:10px sans-serif;fill:#444" }, String(s));
+  put("line", { x1: W - 150, x2: W - 135, y1: 34, y2: 34, stroke: "#c62828" }); put("text", { x: W - 130, y: 37, style: "font:10px sans-serif" }, "shape error (m)");
+  put("line", { x1: W - 150, x2: W - 135, y1: 48, y2: 48, stroke: "#7e57c2" }); put("text", { x: W - 130, y: 51, style: "font:10px sans-serif" }, "phase error (m)");
+  return { node: svg, w: W, h: H, caption: "" };
+}
 $("#x-net").addEventListener("click", async () => {
   if (!S.grow) { await runGrow(); }
   if (!S.grow) return toast("nothing grown (see the Grow view)", true);
