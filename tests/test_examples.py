@@ -30,9 +30,11 @@ def _load(path: Path) -> object:
         from lmorph.evolve.generator import generator_from_random
 
         return generator_from_random("uniform", table["random"])
-    if set(table) <= {"lsystem"}:
+    if set(table) <= {"lsystem", "turtle"}:  # a grammar, and how the studio draws it
         from lmorph.lsystem import Grammar
+        from lmorph.lsystem.turtle import turtle_section
 
+        turtle_section(table, str(path))
         return Grammar.from_table(table["lsystem"])
     return load_experiment(path)
 

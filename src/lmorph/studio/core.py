@@ -249,6 +249,7 @@ def validate(text: str, source: str, base: str | None = None) -> dict[str, Any]:
     from lmorph.evolve.config import build_evolution
     from lmorph.growth import parse_growth_tables
     from lmorph.lsystem import Grammar
+    from lmorph.lsystem.turtle import turtle_section
     from lmorph.study.config import build_study
     from lmorph.study.evaluate import RandomSection
     from lmorph.validation import parse_section
@@ -282,6 +283,7 @@ def validate(text: str, source: str, base: str | None = None) -> dict[str, Any]:
             if not isinstance(lsys, dict):
                 raise ConfigError(f"{source}: lsystem must be a table, not {type(lsys).__name__}")
             Grammar.from_table(lsys, source=source, key_prefix="lsystem")
+            turtle_section(table, source)
     except LmorphError as exc:
         out["errors"] = error_list(str(exc), text, source)
         return out
@@ -329,10 +331,29 @@ def derive_view(
 ) -> dict[str, Any]:
     """Every word of the derivation with its symbol counts, the predicted lengths and size."""
     from lmorph.lsystem import derive, predicted_lengths, word_to_text
+    from lmorph.lsystem.turtle import MAX_SEGMENTS, interpret, turtle_section
 
     table = parse_text(text, source)
     grammar, gf, dseed = grammar_of(table, source, seed)
     words = derive(grammar, seed=dseed)
+    turtle = None
+    if gf is None:  # a plain grammar: each word drawn by the turtle (ABOP, L-Py)
+        settings = turtle_section(table, source)
+        budget = MAX_SEGMENTS
+        drawings = []
+        for w in words:
+            d = interpret(w, settings, limit=max(budget, 0))
+            budget -= len(d["segments"]) + len(d["moves"])
+            d["segments"] = [[round(v, 5) for v in seg] for seg in d["segments"]]
+            d["moves"] = [[round(v, 5) for v in seg] for seg in d["moves"]]
+            drawings.append(d)
+        turtle = {
+            "angle_deg": settings.angle_deg,
+            "step": settings.step,
+            "heading_deg": settings.heading_deg,
+            "given": "turtle" in table,
+            "steps": drawings,
+        }
     predicted = predicted_lengths(grammar)
     ops = _symbol_ops(gf.growth) if gf is not None else {}
     steps: list[dict[str, Any]] = []
@@ -375,6 +396,8 @@ def derive_view(
         "symbols": ops,
         "network_size": size,
         "modules": list(grammar.modules),
+        "rewritten": sorted({r.predecessor.name for r in grammar.rules}),
+        "turtle": turtle,
     }
 
 
