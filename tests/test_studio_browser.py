@@ -68,6 +68,8 @@ def root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     shutil.copytree(REPO / "examples" / "paper", root / "examples" / "paper")
     shutil.copytree(REPO / "examples" / "lsystem", root / "examples" / "lsystem")
     (root / "examples" / "short.toml").write_text(SHORT)
+    study = (REPO / "examples" / "study" / "small.toml").read_text()
+    (root / "examples" / "st.toml").write_text(study)
     return root
 
 
@@ -294,6 +296,57 @@ def test_export_the_network_equals_lmorph_grow(page, root: Path) -> None:
         pg.click("#x-toml")
     edited = (root / "examples/paper/experiment.toml").read_text()
     assert Path(dl.value.path()).read_text() == edited
+
+
+def turtle_lines(pg) -> list[list[float]]:
+    d = pg.get_attribute("#d-turtle [data-testid=turtle-lines]", "d")
+    return [[float(v) for v in re.split(r"[ ,L]", seg) if v] for seg in d.split("M") if seg]
+
+
+def test_a_grammar_is_drawn_by_the_turtle(page) -> None:
+    pg = page
+    open_example(pg, "examples/lsystem/koch_curve.toml")
+    pg.click("#tabs button[data-tab=derive]")
+    expect(pg.locator("#d-label")).to_have_text("iteration 3 / 3")
+    expect(pg.locator("#d-turtle [data-testid=hud-label]")).to_contain_text("125 lines")
+    segs = turtle_lines(pg)
+    # the quadratic Koch curve: 5^3 unit segments from (0, 0) to (27, 0), 13 high
+    assert len(segs) == 125
+    xs = [v for s in segs for v in (s[0], s[2])]
+    ys = [v for s in segs for v in (s[1], s[3])]
+    assert (min(xs), max(xs), min(ys), max(ys)) == pytest.approx((0, 27, 0, 13), abs=1e-4)
+    assert segs[-1][2:] == pytest.approx([27, 0], abs=1e-4)
+    expect(pg.locator("#d-turtle [data-testid=scale-bar]")).to_contain_text("steps")
+    # keys: Home, then one step; the module rewritten by that step is marked
+    pg.locator("body").press("Home")
+    expect(pg.locator("#d-label")).to_have_text("iteration 0 / 3")
+    assert len(turtle_lines(pg)) == 1
+    pg.locator("body").press("ArrowRight")
+    expect(pg.locator("#d-label")).to_have_text("iteration 1 / 3")
+    assert len(turtle_lines(pg)) == 5
+    expect(pg.locator("#d-before .rw")).to_have_count(1)
+    pg.select_option("#d-speed", "5")
+    pg.locator("body").press("Space")
+    expect(pg.locator("#d-label")).to_have_text("iteration 3 / 3", timeout=5_000)
+    shot(pg, "turtle")
+
+
+def test_the_examples_menu_opens_each_kind_in_its_view(page) -> None:
+    pg = page
+    groups = pg.eval_on_selector_all(
+        "#examples optgroup", "gs => gs.map(g => [g.dataset.kind, g.children.length])"
+    )
+    kinds = dict(groups)
+    assert kinds == {"experiment": 2, "growth": 1, "grammar": 11, "study": 1}
+    pg.select_option("#examples", "examples/lsystem/koch_curve.toml")
+    expect(pg.locator("#dockind")).to_have_text("grammar")
+    # a study file is a study: valid, no derivation or growth attempted
+    pg.select_option("#examples", "examples/st.toml")
+    expect(pg.locator("#problems .ok")).to_contain_text("valid study file")
+    expect(pg.locator("#tabs button.active")).to_have_text("Results")
+    pg.click("#tabs button[data-tab=derive]")
+    expect(pg.locator("#view-derive .kindnote")).to_contain_text("lmorph study examples/st.toml")
+    expect(pg.locator("#d-info .errtext")).to_have_count(0)
 
 
 def test_slider_edits_the_text_and_reruns(page) -> None:

@@ -330,7 +330,7 @@ async function runDerive() {
   if (seq !== deriveSeq) return;
   if (r.cancelled) { cancelledHow(r, "derive"); return; }
   markStale("derive", null);
-  if (!r.ok) { S.derive = null; showErrors($("#d-info"), r.data.errors); $("#d-before").textContent = $("#d-after").textContent = ""; $("#d-counts").innerHTML = ""; $("#d-chart").innerHTML = ""; return; }
+  if (!r.ok) { S.derive = null; $("#d-turtle").hidden = true; showErrors($("#d-info"), r.data.errors); $("#d-before").textContent = $("#d-after").textContent = ""; $("#d-counts").innerHTML = ""; $("#d-chart").innerHTML = ""; return; }
   S.derive = r.data;
   const n = r.data.iterations;
   $("#d-step").max = n; S.dstep = Math.min(S.dstep, n);
@@ -338,7 +338,7 @@ async function runDerive() {
   S.dstepInit = false;
   drawDerive();
 }
-function moduleSpans(text, ops, modules) {
+function moduleSpans(text, ops, modules, rewritten = null) {
   const frag = document.createDocumentFragment();
   const names = [...modules].sort((a, b) => b.length - a.length);
   let i = 0, k = 0;
@@ -346,7 +346,8 @@ function moduleSpans(text, ops, modules) {
     let name = names.find((m) => text.startsWith(m, i)) || text[i];
     let j = i + name.length;
     if (text[j] === "(") { const c = text.indexOf(")", j); j = c < 0 ? text.length : c + 1; }
-    frag.append(el("span", { class: `op-${ops[name] || (/[\[\]]/.test(name) ? "push" : "noop")}`, text: text.slice(i, j) }));
+    const cls = `op-${ops[name] || (/[\[\]]/.test(name) ? "push" : "noop")}` + (rewritten && rewritten.has(name) ? " rw" : "");
+    frag.append(el("span", { class: cls, text: text.slice(i, j) }));
     i = j; k++;
   }
   if (i < text.length) frag.append(document.createTextNode(text.slice(i)));
@@ -365,8 +366,11 @@ function drawDerive() {
   $("#d-after-h").textContent = `word ${i}, ${st.length.toLocaleString()} modules${st.truncated ? " (shown in part)" : ""}`;
   const b = $("#d-before"), a = $("#d-after");
   b.innerHTML = ""; a.innerHTML = "";
-  b.append(moduleSpans(i === 0 ? st.text : prev.text, d.symbols, d.modules));
+  // the modules rewritten by this step are marked in the word before it (a rule's predecessor)
+  const rw = i > 0 ? new Set(d.rewritten || []) : null;
+  b.append(moduleSpans(i === 0 ? st.text : prev.text, d.symbols, d.modules, rw));
   a.append(moduleSpans(st.text, d.symbols, d.modules));
+  drawTurtle(d, i);
   if (st.truncated) a.append(el("span", { class: "info", text: " …" }));
   // counts per iteration
   const syms = [...new Set(d.steps.flatMap((s) => Object.keys(s.counts)))].sort();
@@ -397,6 +401,28 @@ $("#d-step").addEventListener("input", (e) => { S.dstep = +e.target.value; drawD
 $("#d-first").addEventListener("click", () => { S.dstep = 0; drawDerive(); saveHash(); });
 $("#d-prev").addEventListener("click", () => { S.dstep = Math.max(0, S.dstep - 1); drawDerive(); saveHash(); });
 $("#d-next").addEventListener("click", () => { if (S.derive) { S.dstep = Math.min(S.derive.iterations, S.dstep + 1); drawDerive(); saveHash(); } });
+$("#d-last").addEventListener("click", () => { if (S.derive) { S.dstep = S.derive.iterations; drawDerive(); saveHash(); } });
+$("#d-speed").addEventListener("change", () => { if (dTimer) { $("#d-play").click(); $("#d-play").click(); } });
+// a plain grammar's word drawn by the turtle (ABOP, L-Py): one path per kind, updated in place
+function drawTurtle(d, i) {
+  const box = $("#d-turtle");
+  if (!d.turtle) { box.hidden = true; S.turtleView = null; return; }
+  box.hidden = false;
+  const t = d.turtle.steps[i], segs = t.segments, moves = t.moves;
+  const pts = segs.concat(moves).flatMap((s) => [[s[0], s[1]], [s[2], s[3]]]);
+  const b = worldBox(pts.length ? pts : [[0, 0]], null, 0.5);
+  let v = S.turtleView;
+  if (!v || v.d !== d || !v.view.svg.isConnected) {
+    const legend = [{ label: "F: line", draw: (g, x, y) => sv("line", { class: "ttl", x1: x - 8, y1: y, x2: x + 8, y2: y }, g) }, { label: "f: move", draw: (g, x, y) => sv("line", { class: "ttl move", x1: x - 8, y1: y, x2: x + 8, y2: y }, g) }];
+    const view = new WorldView(box, b, "turtle", { legend, unit: "steps" });
+    v = S.turtleView = { d, view, lines: sv("path", { class: "ttl", d: "", "data-testid": "turtle-lines" }, view.g), moves: sv("path", { class: "ttl move", d: "" }, view.g) };
+  }
+  const path = (list) => list.map((s) => `M${s[0]},${s[1]}L${s[2]},${s[3]}`).join("");
+  v.lines.setAttribute("d", path(segs)); v.moves.setAttribute("d", path(moves));
+  v.view.bounds = b; if (!v.view.moved) v.view.fit();
+  const tu = d.turtle;
+  v.view.setLabel(`iteration ${i}: ${segs.length.toLocaleString()} lines · turns of ${fmt(tu.angle_deg)}°${tu.given ? "" : " (no [turtle] table: 90°)"}${t.complete ? "" : " · shown in part"}`);
+}
 let dTimer = null;
 $("#d-play").addEventListener("click", () => {
   if (dTimer) { clearInterval(dTimer); dTimer = null; $("#d-play").textContent = "play"; return; }
@@ -406,7 +432,23 @@ $("#d-play").addEventListener("click", () => {
   dTimer = setInterval(() => {
     if (!S.derive || S.dstep >= S.derive.iterations) { clearInterval(dTimer); dTimer = null; $("#d-play").textContent = "play"; return; }
     S.dstep++; drawDerive();
-  }, 700);
+  }, 1000 / +$("#d-speed").value);
+});
+// keys: space plays or pauses the current view, ← → step, Home End go to the start or the end
+document.addEventListener("keydown", (e) => {
+  const t = e.target;
+  if (e.ctrlKey || e.metaKey || e.altKey || (t && (t.closest("input, textarea, select, dialog") || t.isContentEditable))) return;
+  const ids = { derive: ["d-play", "d-prev", "d-next", "d-first", "d-last"], grow: ["g-play", "g-prev", "g-next", "g-first", "g-last"] }[S.tab];
+  const k = ["Space", "ArrowLeft", "ArrowRight", "Home", "End"].indexOf(e.code === "Space" ? "Space" : e.key);
+  if (k < 0) return;
+  e.preventDefault();
+  if (ids) { $("#" + ids[k]).click(); return; }
+  if (S.tab === "run" && S.run) {
+    if (k === 0) { $("#r-play").click(); return; }
+    const n = S.run.frames.time.length;
+    S.runFrame = k === 1 ? Math.max(0, S.runFrame - 1) : k === 2 ? Math.min(n - 1, S.runFrame + 1) : k === 3 ? 0 : n - 1;
+    drawRunFrame(); saveHash();
+  }
 });
 
 // ------------------------------------------------------------------------------------ grow
