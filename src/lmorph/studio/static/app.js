@@ -722,7 +722,11 @@ function drawGrow() {
     for (let i = lo; i < hi && i < rows.length; i++) rows[i].classList.toggle("future", i >= k);
     if (sc.curRow) sc.curRow.classList.remove("cur");
     sc.curRow = k > 0 ? rows[k - 1] : null;
-    if (sc.curRow) { sc.curRow.classList.add("cur"); sc.curRow.scrollIntoView({ block: "nearest" }); }
+    if (sc.curRow) { // kept in sight (rows are one line each: no scrollIntoView, which costs a layout pass)
+      sc.curRow.classList.add("cur");
+      const box = $("#g-events"), h = sc.rowHeight || (sc.rowHeight = sc.curRow.offsetHeight || 16), top = (k - 1) * h;
+      if (top < box.scrollTop || top + h > box.scrollTop + box.clientHeight) box.scrollTop = Math.max(0, top - box.clientHeight / 2);
+    }
   }
   sc.k = k;
   placeInterpreter(sc);
