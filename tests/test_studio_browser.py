@@ -455,6 +455,14 @@ def test_an_export_is_what_the_view_shows(page) -> None:
         "studio.grow.events.slice(0, 7).reduce((a, e) => a + e.new_springs.length, 0)"
     )
     assert len(springs) == made and len(new) == 1  # made so far; this instruction's one
+    # the ring and the interpreter let the pointer through to what lies under them
+    hit = pg.evaluate(
+        """() => { const t = document.querySelector('#g-figure path.turtle');
+        const r = t.getBoundingClientRect();
+        const e = document.elementFromPoint(r.x + r.width / 2, r.y + r.height / 2);
+        return e.getAttribute('class') || e.tagName; }"""
+    )
+    assert "turtle" not in hit and "ring" not in hit, hit
     with pg.expect_download() as dl:
         pg.click("#x-svg")
     text = Path(dl.value.path()).read_text()
@@ -607,6 +615,33 @@ def test_run_a_short_experiment_and_watch_it(page, root: Path) -> None:
     pg.fill("#r-frame", str(i))
     pg.dispatch_event("#r-frame", "input")
     expect(pg.locator("#r-figure line.blowarrow").first).to_be_attached()
+    # phase durations (not start times): they add up to the total
+    spans = pg.locator("#r-progress .ph[data-phase]").all_inner_texts()
+    durations = [float(re.search(r"([\d.]+) s", t).group(1)) for t in spans[:-1]]
+    total = float(re.search(r"done in ([\d.]+) s", spans[-1]).group(1))
+    assert sum(durations) == pytest.approx(total, abs=0.02 * len(durations))
+    # hover a spring: its strain now and its length over time; click keeps it
+    spring = pg.locator("#r-figure line.spring").nth(5)
+    spring.hover(force=True)
+    expect(pg.locator("#r-inspect strong")).to_have_text("spring 5")
+    spring.click(force=True)
+    expect(pg.locator("#r-inspect strong")).to_have_text("spring 5 (selected)")
+    rows = dict(
+        (r.locator("td").nth(0).inner_text(), r.locator("td").nth(1).inner_text())
+        for r in pg.locator("#r-inspect tr").all()
+    )
+    s5 = pg.evaluate("studio.run.network.springs[5]")
+    assert float(rows["rest length"].split()[0]) == pytest.approx(s5["rest_length"], rel=1e-3)
+    want = pg.evaluate(
+        """() => { const d = studio.run, p = d.frames.positions[+document.querySelector('#r-frame')
+        .value], s = d.network.springs[5]; return Math.hypot(p[s.a][0] - p[s.b][0],
+        p[s.a][1] - p[s.b][1]); }"""
+    )
+    assert float(rows["length now"].split()[0]) == pytest.approx(want, rel=1e-3)
+    length, strain = float(rows["length now"].split()[0]), float(rows["strain now"].split()[0])
+    assert strain == pytest.approx(100 * (length - s5["rest_length"]) / s5["rest_length"], abs=0.05)
+    n = pg.locator("#r-inspect [data-testid=spring-length] polyline").get_attribute("points")
+    assert len(n.split()) == len(times)  # one point per frame
     shot(pg, "run")
     # the run directory opens again from the Results view, masses replayed
     pg.click("#tabs button[data-tab=results]")

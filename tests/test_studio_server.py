@@ -302,7 +302,7 @@ def test_validation_is_bounded_and_superseded_per_tab(studio) -> None:
     # a2 waited behind a1 and was superseded by a3 of the same tab; B's was left alone
     assert out["a2"] == (
         409,
-        {"cancelled": True, "reason": "superseded by a newer validate of this tab"},
+        {"cancelled": True, "reason": "superseded by a newer validation of this tab"},
     )
     assert out["a1"][0] == 200 and out["b"][0] == 200 and out["a3"][0] == 200
     assert out["a3"][1]["ok"] and out["a3"][1]["kind"] == "experiment"

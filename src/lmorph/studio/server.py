@@ -371,7 +371,8 @@ class Studio:
 
     async def check(self, op: str, kwargs: dict[str, Any], client: str) -> bytes | Response:
         """A bounded text job (validation, slider edit, resolved TOML) in the checker."""
-        job = Job(op, kwargs, channel=f"{client}/{op}")
+        label = {"validate": "validation", "set": "slider edit", "resolved": "resolved TOML"}[op]
+        job = Job(op, kwargs, channel=f"{client}/{label}")
         return await self.compute(
             self.checker, job, timeout=VALIDATE_TIMEOUT_S, older=SUPERSEDE_AFTER_S
         )
