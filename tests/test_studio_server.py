@@ -219,6 +219,7 @@ def test_get_routes_refuse_cross_site_fetches(studio) -> None:
     assert raw(studio, "/", nav).status == 403
 
 
+@pytest.mark.slow
 def test_token_options(root: Path) -> None:
     with studio_process(root, args=["--token", "my-secret-token"]) as s:
         assert s.stdout[0].rstrip() == f"lmorph studio: {s.url}?token=my-secret-token"
@@ -274,6 +275,7 @@ def test_runs_write_only_new_folders(studio, root: Path) -> None:
     )
 
 
+@pytest.mark.slow
 def test_validation_is_bounded_and_superseded_per_tab(studio) -> None:
     status, body = request(
         studio, "POST", "/api/validate", {"text": "#" * 600_000, "source": "big.toml"}
@@ -582,6 +584,7 @@ def events(studio, job: str, timeout: float = 120.0) -> list[dict]:
     return out
 
 
+@pytest.mark.slow
 def test_run_streams_progress_and_opens_as_a_run_directory(studio, root: Path) -> None:
     body = {"text": SHORT, "source": "short.toml", "out": "runs/short"}
     status, r = request(studio, "POST", "/api/run", body)

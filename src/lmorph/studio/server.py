@@ -277,6 +277,8 @@ class Studio:
         self.checker = Worker("check")
         self.interactive = Worker("interactive")
         self.runners: dict[str, Worker] = {}
+        #: a run worker started with the server, handed to the first tab that runs
+        self.spare: Worker | None = Worker("run-1")
         self.jobs: dict[str, Job] = {}
         #: run folders this studio created (the only existing folders a run may write into)
         self.made: set[Path] = set()
@@ -330,7 +332,9 @@ class Studio:
         w = self.runners.get(client)
         if w is not None:
             return w
-        if len(self.runners) >= MAX_RUNNERS:
+        if self.spare is not None:
+            w, self.spare = self.spare, None
+        elif len(self.runners) >= MAX_RUNNERS:
             idle = next((k for k, v in self.runners.items() if not v.busy()), None)
             if idle is None:
                 raise PathError(
@@ -338,7 +342,7 @@ class Studio:
                 )
             w = self.runners.pop(idle)
         else:
-            w = Worker(f"run-{len(self.runners) + 1}")
+            w = Worker(f"run-{len(self.runners) + 2}")
             w.start()
         self.runners[client] = w
         return w
@@ -682,10 +686,13 @@ def create_app(
     async def lifespan(app: Starlette) -> AsyncIterator[None]:
         studio.checker.start()
         studio.interactive.start()
+        if studio.spare is not None:
+            studio.spare.start()
         try:
             yield
         finally:
-            for w in (studio.checker, studio.interactive, *studio.runners.values()):
+            spare = [] if studio.spare is None else [studio.spare]
+            for w in (studio.checker, studio.interactive, *studio.runners.values(), *spare):
                 w.stop()
 
     app = Starlette(routes=routes, lifespan=lifespan)
