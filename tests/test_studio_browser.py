@@ -566,7 +566,8 @@ def test_stepping_a_600_mass_growth_touches_o1_nodes(page, root: Path) -> None:
         obs.observe(document.body, {childList: true, subtree: true});
         const times = [];
         const next = document.querySelector('#g-next'), prev = document.querySelector('#g-prev');
-        for (let i = 0; i < 1790; i++) next.click();
+        const slider = document.querySelector('#g-step');  // one jump near the end
+        slider.value = 1790; slider.dispatchEvent(new Event('input'));
         for (let i = 0; i < 100; i++) {
           const t0 = performance.now();
           (i % 2 ? next : prev).click();
@@ -578,7 +579,7 @@ def test_stepping_a_600_mass_growth_touches_o1_nodes(page, root: Path) -> None:
         obs.takeRecords().forEach((m) => { added += m.addedNodes.length; });
         obs.disconnect();
         times.sort((a, b) => a - b);
-        return {added, addedFig, steps: 1890, median: times[50], visible};
+        return {added, addedFig, steps: 101, median: times[50], visible};
     }"""
     )
     print(f"\nGrow view, 603 masses: {res['median']:.1f} ms per step (median of 100)")
