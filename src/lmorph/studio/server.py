@@ -6,18 +6,25 @@ Routes (JSON unless said otherwise; every path is relative to the root):
 - ``GET /api/info``: version, root, the file given on the command line, examples.
 - ``GET /api/files?path=``, ``GET /api/file?path=``, ``POST /api/file`` (save, save as),
   ``GET /api/default``: the embedded default experiment.
-- ``POST /api/validate``, ``POST /api/set`` (slider edits), ``POST /api/resolved``.
-- ``POST /api/derive``, ``POST /api/grow``: computed in the interactive worker; a newer request
-  of the same ``channel`` supersedes an older one; ``POST /api/cancel`` cancels a channel.
-- ``POST /api/run`` starts a run job; ``GET /api/jobs/{id}/events`` streams its progress
-  (server-sent events); ``GET /api/jobs/{id}/result``; ``POST /api/jobs/{id}/cancel``.
+- ``POST /api/validate``, ``POST /api/set`` (slider edits), ``POST /api/resolved``: bounded
+  (text size, time) in the checker worker.
+- ``POST /api/derive``, ``POST /api/grow``: computed in the interactive worker. Every POST may
+  name its ``client`` (a browser tab); a newer request of the same client and kind supersedes an
+  older one; ``POST /api/cancel`` cancels a client's channel. A cancelled job answers 409 with
+  ``{"cancelled": true, "reason": ...}``.
+- ``POST /api/run`` starts a run job in the client's run worker; ``GET /api/jobs/{id}/events``
+  streams its progress (server-sent events, the end with its ``reason`` if cancelled);
+  ``GET /api/jobs/{id}/result``; ``POST /api/jobs/{id}/cancel``.
 - ``GET /api/open?path=``: a run directory, study or evolution folder; ``POST /api/replay``
   starts the job that recomputes a run's mass positions; ``POST /api/study/experiment``.
 
-Security (docs/studio.md): requests whose Host header is not one of the server's own names are
-refused (DNS rebinding); a POST must be JSON and, when it has an Origin, come from the page's
-own origin (no cross-site requests); file access is confined to the root (:mod:`.files`);
-no endpoint evaluates code (grammars are parsed by lmorph's own expression compiler).
+Security (docs/studio.md): every request but ``/static/`` needs the token (query, cookie or
+``Authorization`` header; :class:`Guard`); requests whose Host header is not one of the server's
+own names are refused (DNS rebinding); a GET from another site (``Sec-Fetch-Site``) is refused;
+a POST must be JSON and, when it has an Origin, come from the page's own origin; file access is
+confined to the root and writes to ``.toml`` files and new run folders, never dot-paths
+(:mod:`.files`); the workers run under the memory limit (:func:`.worker.limit_memory`); no
+endpoint evaluates code (grammars are parsed by lmorph's own expression compiler).
 User errors answer 400 with ``{"errors": [{message, key, line}]}``; bugs answer 500 with a
 one-line message and print the traceback on the server's terminal only.
 """
