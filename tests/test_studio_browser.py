@@ -349,6 +349,14 @@ def test_the_examples_menu_opens_each_kind_in_its_view(page) -> None:
     expect(pg.locator("#d-info .errtext")).to_have_count(0)
 
 
+def test_a_text_too_large_to_check_says_so(page) -> None:
+    pg = page
+    open_example(pg, "examples/paper/grammar.toml")
+    pg.fill("#code", pg.input_value("#code") + "#" * 600_000)
+    expect(pg.locator("#problems .p")).to_contain_text("more than the 512 KiB")
+    expect(pg.locator("#problems .ok")).to_have_count(0)
+
+
 def test_slider_edits_the_text_and_reruns(page) -> None:
     pg = page
     open_example(pg, "examples/paper/growth.toml")

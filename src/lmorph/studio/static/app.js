@@ -164,7 +164,9 @@ let valSeq = 0;
 const validate = debounce(async () => {
   const seq = ++valSeq;
   const r = await api("/api/validate", { text: code.value, source: S.source });
-  if (seq !== valSeq || !r.ok) return;
+  if (seq !== valSeq || (r.cancelled && (r.reason || "").startsWith("superseded"))) return;
+  // a text too large to check, or a check stopped for its time, is said (not the old result kept)
+  if (!r.ok) r.data = { ok: false, kind: S.kind, errors: r.cancelled ? [{ message: r.reason }] : r.data.errors || [{ message: `validation failed (${r.status})` }], sliders: [], symbols: {} };
   const wasFileOnly = FILE_ONLY.has(S.kind);
   S.validation = r.data; S.kind = r.data.kind;
   $("#dockind").textContent = r.data.kind || "";
