@@ -344,6 +344,11 @@ def test_the_examples_menu_opens_each_kind_in_its_view(page) -> None:
     pg.select_option("#examples", "examples/st.toml")
     expect(pg.locator("#problems .ok")).to_contain_text("valid study file")
     expect(pg.locator("#tabs button.active")).to_have_text("Results")
+    form = pg.locator("#f-detail [data-testid=file-settings]")
+    expect(form).to_contain_text("grown, delaunay, uniform")
+    expect(pg.locator("#f-detail [data-testid=file-command]")).to_have_text(
+        "lmorph study examples/st.toml -o DIR"
+    )
     pg.click("#tabs button[data-tab=derive]")
     expect(pg.locator("#view-derive .kindnote")).to_contain_text("lmorph study examples/st.toml")
     expect(pg.locator("#d-info .errtext")).to_have_count(0)

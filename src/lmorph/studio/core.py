@@ -243,7 +243,7 @@ def validate(text: str, source: str, base: str | None = None) -> dict[str, Any]:
     ``lmorph study`` does, an evolution file as ``lmorph evolve``, a ``[random]`` table as a
     random family's; ``base`` is the folder its relative paths start from.
     Returns ``{"kind", "ok", "errors": [{message, key, line}], "sliders": [...],
-    "symbols": {symbol: op}}``.
+    "symbols": {symbol: op}}``, and for a study or evolution file its resolved ``settings``.
     """
     from lmorph.config import build_experiment
     from lmorph.evolve.config import build_evolution
@@ -267,9 +267,15 @@ def validate(text: str, source: str, base: str | None = None) -> dict[str, Any]:
     base_dir = None if base is None else Path(base)
     try:
         if kind == "study":
-            build_study(table, source, base_dir)
+            study = build_study(table, source, base_dir)
+            out["settings"] = {
+                **study.settings.model_dump(mode="json"),
+                "variants": [getattr(v, "name", str(v)) for v in study.variants],
+            }
         elif kind == "evolution":
-            build_evolution(table, source, base_dir)
+            out["settings"] = build_evolution(table, source, base_dir).settings.model_dump(
+                mode="json"
+            )
         elif kind == "random":
             parse_section(RandomSection, table["random"], source, "random")
         elif kind == "experiment":

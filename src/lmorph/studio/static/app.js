@@ -170,7 +170,7 @@ const validate = debounce(async () => {
   const wasFileOnly = FILE_ONLY.has(S.kind);
   S.validation = r.data; S.kind = r.data.kind;
   $("#dockind").textContent = r.data.kind || "";
-  if (FILE_ONLY.has(S.kind)) { fileOnlyNote(); if (S.tab === "derive" || S.tab === "grow") setTab("results"); }
+  if (FILE_ONLY.has(S.kind)) { fileOnlyNote(); showFileForm(); if (S.tab === "derive" || S.tab === "grow") setTab("results"); }
   else if (wasFileOnly) clearFileOnlyNote();
   renderProblems(); renderEditor(); renderSliders();
   if (S.pendingView) { S.pendingView = false; if ($("#autorun").checked) refreshView(); }
@@ -310,6 +310,16 @@ function fileOnlyNote() {
     if (!n) { n = el("div", { class: "note kindnote" }); box.querySelector(".controls").after(n); }
     n.textContent = text;
   }
+}
+// a study or evolution file in the Results view: its resolved settings and the command that runs it
+function showFileForm() {
+  const v = S.validation, box = $("#f-detail"); if (!v || !FILE_ONLY.has(v.kind)) return;
+  box.innerHTML = "";
+  const cmd = v.kind === "study" ? "lmorph study" : v.kind === "evolution" ? "lmorph evolve" : null;
+  box.append(el("h3", { text: `${v.kind} file ${S.source}` }));
+  if (cmd) box.append(el("p", { class: "mono", "data-testid": "file-command", text: `${cmd} ${S.source} -o DIR` }), el("p", { class: "info", text: "then open DIR here (the list on the left) for its results" }));
+  if (!v.ok) { showErrors(box, v.errors); return; }
+  if (v.settings) box.append(el("table", { "data-testid": "file-settings" }, ...Object.entries(v.settings).map(([k, x]) => el("tr", {}, el("td", { class: "l", text: k }), el("td", { class: "l", text: Array.isArray(x) ? x.join(", ") : x && typeof x === "object" ? JSON.stringify(x) : fmt(x) })))));
 }
 function clearFileOnlyNote() { for (const n of document.querySelectorAll(".kindnote")) n.remove(); }
 function refreshView() {
