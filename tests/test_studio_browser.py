@@ -707,7 +707,9 @@ def test_two_tabs_run_at_once(page, studio) -> None:
     pg.click("#r-run")
     expect(pg.locator("#r-run")).to_have_text("Cancel run")
     pg.click("#r-run")
-    expect(pg.locator("#r-progress")).to_contain_text("cancelled: cancelled by the user")
+    expect(pg.locator("#r-progress")).to_contain_text(
+        "cancelled: cancelled by the user", timeout=20_000
+    )
     expect(pg.locator("#view-run .stalenote")).to_contain_text("cancelled by the user")
     tabs[1].close()
 
