@@ -13,8 +13,10 @@ import json
 import os
 import re
 import shutil
+import struct
 import subprocess
 import sys
+import xml.etree.ElementTree as ET
 from pathlib import Path
 from urllib.parse import urlparse
 
@@ -66,6 +68,8 @@ def root(tmp_path_factory: pytest.TempPathFactory) -> Path:
     shutil.copytree(REPO / "examples" / "paper", root / "examples" / "paper")
     shutil.copytree(REPO / "examples" / "lsystem", root / "examples" / "lsystem")
     (root / "examples" / "short.toml").write_text(SHORT)
+    study = (REPO / "examples" / "study" / "small.toml").read_text()
+    (root / "examples" / "st.toml").write_text(study)
     return root
 
 
@@ -130,7 +134,7 @@ def page(browser, studio, outside):
             else None
         ),
     )
-    pg.goto(studio.url)
+    pg.goto(studio.page)
     expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
     yield pg
     ctx.close()
@@ -242,8 +246,10 @@ def test_play_the_growth_and_read_a_spring(page, root: Path) -> None:
     expect(pg.locator("#g-label")).to_contain_text("instruction 7 / 45")
     expect(pg.locator("[data-testid=turtle]")).to_have_count(1)
     expect(pg.locator("#g-figure path.ring")).to_have_count(1)
-    expect(pg.locator("#g-events div.cur")).to_contain_text("6 a")
-    shot(pg, "grow")
+    # one numbering everywhere: the toolbar, the list and the inspector
+    expect(pg.locator("#g-events div.cur")).to_contain_text("7 a")
+    expect(pg.locator("#g-inspect strong")).to_contain_text("instruction 7: a")
+    expect(pg.locator("#g-figure [data-testid=hud-label]")).to_have_text("instruction 7 / 45 · a")
     pg.click("#g-last")
     spring = pg.locator("#g-figure line.spring").nth(20)
     spring.click()
@@ -287,16 +293,73 @@ def test_export_the_network_equals_lmorph_grow(page, root: Path) -> None:
     assert cli("grow", "examples/paper/experiment.toml", "-o", str(out), cwd=root).returncode == 0
     assert got == out.read_bytes()
     with pg.expect_download() as dl:
-        pg.click("#x-svg")
-    svg = Path(dl.value.path()).read_text()
-    assert svg.startswith("<svg") and "<line" in svg
-    with pg.expect_download() as dl:
-        pg.click("#x-png")
-    assert Path(dl.value.path()).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    with pg.expect_download() as dl:
         pg.click("#x-toml")
     edited = (root / "examples/paper/experiment.toml").read_text()
     assert Path(dl.value.path()).read_text() == edited
+
+
+def turtle_lines(pg) -> list[list[float]]:
+    d = pg.get_attribute("#d-turtle [data-testid=turtle-lines]", "d")
+    return [[float(v) for v in re.split(r"[ ,L]", seg) if v] for seg in d.split("M") if seg]
+
+
+def test_a_grammar_is_drawn_by_the_turtle(page) -> None:
+    pg = page
+    open_example(pg, "examples/lsystem/koch_curve.toml")
+    pg.click("#tabs button[data-tab=derive]")
+    expect(pg.locator("#d-label")).to_have_text("iteration 3 / 3")
+    expect(pg.locator("#d-turtle [data-testid=hud-label]")).to_contain_text("125 lines")
+    segs = turtle_lines(pg)
+    # the quadratic Koch curve: 5^3 unit segments from (0, 0) to (27, 0), 13 high
+    assert len(segs) == 125
+    xs = [v for s in segs for v in (s[0], s[2])]
+    ys = [v for s in segs for v in (s[1], s[3])]
+    assert (min(xs), max(xs), min(ys), max(ys)) == pytest.approx((0, 27, 0, 13), abs=1e-4)
+    assert segs[-1][2:] == pytest.approx([27, 0], abs=1e-4)
+    expect(pg.locator("#d-turtle [data-testid=scale-bar]")).to_contain_text("steps")
+    # keys: Home, then one step; the module rewritten by that step is marked
+    pg.locator("body").press("Home")
+    expect(pg.locator("#d-label")).to_have_text("iteration 0 / 3")
+    assert len(turtle_lines(pg)) == 1
+    pg.locator("body").press("ArrowRight")
+    expect(pg.locator("#d-label")).to_have_text("iteration 1 / 3")
+    assert len(turtle_lines(pg)) == 5
+    expect(pg.locator("#d-before .rw")).to_have_count(1)
+    pg.select_option("#d-speed", "5")
+    pg.locator("body").press("Space")
+    expect(pg.locator("#d-label")).to_have_text("iteration 3 / 3", timeout=5_000)
+    shot(pg, "turtle")
+
+
+def test_the_examples_menu_opens_each_kind_in_its_view(page) -> None:
+    pg = page
+    groups = pg.eval_on_selector_all(
+        "#examples optgroup", "gs => gs.map(g => [g.dataset.kind, g.children.length])"
+    )
+    kinds = dict(groups)
+    assert kinds == {"experiment": 2, "growth": 1, "grammar": 11, "study": 1}
+    pg.select_option("#examples", "examples/lsystem/koch_curve.toml")
+    expect(pg.locator("#dockind")).to_have_text("grammar")
+    # a study file is a study: valid, no derivation or growth attempted
+    pg.select_option("#examples", "examples/st.toml")
+    expect(pg.locator("#problems .ok")).to_contain_text("valid study file")
+    expect(pg.locator("#tabs button.active")).to_have_text("Results")
+    form = pg.locator("#f-detail [data-testid=file-settings]")
+    expect(form).to_contain_text("grown, delaunay, uniform")
+    expect(pg.locator("#f-detail [data-testid=file-command]")).to_have_text(
+        "lmorph study examples/st.toml -o DIR"
+    )
+    pg.click("#tabs button[data-tab=derive]")
+    expect(pg.locator("#view-derive .kindnote")).to_contain_text("lmorph study examples/st.toml")
+    expect(pg.locator("#d-info .errtext")).to_have_count(0)
+
+
+def test_a_text_too_large_to_check_says_so(page) -> None:
+    pg = page
+    open_example(pg, "examples/paper/grammar.toml")
+    pg.fill("#code", pg.input_value("#code") + "#" * 600_000)
+    expect(pg.locator("#problems .p")).to_contain_text("more than the 512 KiB")
+    expect(pg.locator("#problems .ok")).to_have_count(0)
 
 
 def test_slider_edits_the_text_and_reruns(page) -> None:
@@ -312,8 +375,26 @@ def test_slider_edits_the_text_and_reruns(page) -> None:
     expect(pg.locator("#docname")).to_have_class("modified")
 
 
-def test_the_url_restores_the_view(page, browser, outside) -> None:
-    pg = page
+def test_without_the_token_the_page_and_api_refuse(browser, studio, outside) -> None:
+    ctx = guarded_context(browser, outside)
+    pg = ctx.new_page()
+    r = pg.goto(studio.url)  # no ?token=, no cookie
+    assert r.status == 403 and "token" in pg.inner_text("body")
+    r = pg.goto(studio.url + "api/info")
+    assert r.status == 403 and "no token" in pg.inner_text("body")
+    r = pg.goto(studio.url + "?token=wrong-token-123")
+    assert r.status == 403 and not ctx.cookies()
+    # the right one sets the cookie (HttpOnly, SameSite=Strict) and leaves the address bar
+    pg.goto(studio.page)
+    expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
+    (cookie,) = ctx.cookies()
+    assert cookie["httpOnly"] and cookie["sameSite"] == "Strict" and cookie["value"] == studio.token
+    assert "token" not in pg.url
+    assert pg.evaluate("document.cookie") == ""  # not readable by scripts
+    ctx.close()
+
+
+def edit_and_step(pg) -> str:
     open_example(pg, "examples/paper/grammar.toml")
     text = pg.input_value("#code").replace('"B -> abb"', '"B -> aabb"')
     pg.fill("#code", text)
@@ -325,13 +406,199 @@ def test_the_url_restores_the_view(page, browser, outside) -> None:
     expect(pg.locator("#d-after")).to_have_text("aabbBABaabb")
     pg.wait_for_timeout(800)  # the hash is written 0.4 s after the last change
     assert "#s=" in pg.url
-    url = pg.url
+    return text
+
+
+def restored(pg, text: str) -> None:
+    expect(pg.locator("#d-label")).to_have_text("iteration 2 / 8", timeout=20_000)
+    expect(pg.locator("#d-after")).to_have_text("aabbBABaabb")
+    expect(pg.locator("#tabs button.active")).to_have_text("Derive")
+    assert pg.input_value("#code") == text
+    expect(pg.locator("#docname")).to_have_text("examples/paper/grammar.toml")
+
+
+@pytest.mark.slow
+def test_reload_and_a_shared_link_restore_the_state(page, browser, outside, studio) -> None:
+    pg = page
+    text = edit_and_step(pg)
+    state = pg.url[pg.url.index("#") :]
+    pg.reload()
+    restored(pg, text)
+    # the link opened in another browser: with the token it restores the same view
     other = guarded_context(browser, outside).new_page()
-    other.goto(url)
-    expect(other.locator("#d-label")).to_have_text("iteration 2 / 8", timeout=20_000)
-    expect(other.locator("#d-after")).to_have_text("aabbBABaabb")
-    assert other.input_value("#code") == text
+    assert other.goto(studio.url + state).status == 403  # not without the token
+    other.goto(studio.page + state)
+    restored(other, text)
     other.context.close()
+
+
+@pytest.mark.slow
+def test_a_shared_link_opens_on_another_port(page, browser, outside, root: Path) -> None:
+    text = edit_and_step(page)
+    state = page.url[page.url.index("#") :]
+    with studio_process(root) as second:
+        assert second.port != int(urlparse(page.url).port)
+        other = guarded_context(browser, outside).new_page()
+        other.goto(second.page + state)
+        restored(other, text)
+        other.context.close()
+
+
+def visible(pg, selector: str) -> list[dict]:
+    """The elements of the page matching ``selector`` that are shown, with their stroke."""
+    return pg.evaluate(
+        """(sel) => [...document.querySelectorAll(sel)]
+        .filter((n) => getComputedStyle(n).display !== "none")
+        .map((n) => ({stroke: getComputedStyle(n).stroke, cls: n.getAttribute("class")}))""",
+        selector,
+    )
+
+
+def test_an_export_is_what_the_view_shows(page) -> None:
+    pg = page
+    open_example(pg, "examples/paper/growth.toml")
+    pg.click("#tabs button[data-tab=grow]")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 45 / 45")
+    pg.fill("#g-step", "7")
+    pg.dispatch_event("#g-step", "input")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 7 / 45")
+    springs = visible(pg, "#g-figure svg > g:not(.hud) line.spring")
+    new = [x for x in springs if "new" in x["cls"]]
+    made = pg.evaluate(
+        "studio.grow.events.slice(0, 7).reduce((a, e) => a + e.new_springs.length, 0)"
+    )
+    assert len(springs) == made and len(new) == 1  # made so far; this instruction's one
+    # the ring and the interpreter let the pointer through to what lies under them
+    hit = pg.evaluate(
+        """() => { const t = document.querySelector('#g-figure path.turtle');
+        const r = t.getBoundingClientRect();
+        const e = document.elementFromPoint(r.x + r.width / 2, r.y + r.height / 2);
+        return e.getAttribute('class') || e.tagName; }"""
+    )
+    assert "turtle" not in hit and "ring" not in hit, hit
+    with pg.expect_download() as dl:
+        pg.click("#x-svg")
+    text = Path(dl.value.path()).read_text()
+    assert "var(" not in text and "class=" in text
+    root = ET.fromstring(text.split("?>", 1)[1])
+    ns = "{http://www.w3.org/2000/svg}"
+
+    def drawn(node, out: list, hud: bool = False) -> list:
+        for kid in node:
+            in_hud = hud or "hud" in (kid.get("class") or "").split()
+            if not in_hud:
+                out.append(kid)
+            drawn(kid, out, in_hud)
+        return out
+
+    figure = [
+        n for n in drawn(root, []) if n.tag == ns + "line" and "spring" in (n.get("class") or "")
+    ]
+    assert len(figure) == len(springs)  # hidden ones (not made yet) are left out
+    style = next(n for n in figure if "new" in n.get("class")).get("style")
+    style = dict(kv.split(":", 1) for kv in style.split(";") if kv)
+    assert style["stroke"] == new[0]["stroke"] == "rgb(27, 106, 201)"
+    ring = [n for n in root.iter(ns + "path") if n.get("class") == "ring"]
+    assert (
+        len(ring) == 1
+        and ring[0].get("d")
+        and "fill:rgba(27, 106, 201, 0.08)" in ring[0].get("style")
+    )
+    assert any(n.get("class") == "turtle" and n.get("d") for n in root.iter(ns + "path"))
+    texts = [t.text for t in root.iter(ns + "text")]
+    assert "instruction 7 / 45 · a" in texts and "input (on the arm)" in texts
+    assert any(t and re.fullmatch(r"[\d.]+ m", t) for t in texts)  # the scale bar
+    width, height = int(root.get("width")), int(root.get("height"))
+    with pg.expect_download() as dl:
+        pg.click("#x-png")
+    png = Path(dl.value.path()).read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n"
+    assert struct.unpack(">II", png[16:24]) == (2 * width, 2 * height)
+    shot(pg, "grow")
+    # with the baselines shown, they are in the export too
+    pg.check("#g-baselines")
+    expect(pg.locator("#g-baseline-row .figure")).to_have_count(3)
+    with pg.expect_download() as dl:
+        pg.click("#x-svg")
+    text = Path(dl.value.path()).read_text()
+    assert text.count("<svg") == 5  # the composite, the growth, three baselines
+    assert "delaunay --like grown" in text
+
+
+def test_pan_zoom_and_fit_keep_masses_in_pixels(page) -> None:
+    pg = page
+    open_example(pg, "examples/paper/growth.toml")
+    pg.click("#tabs button[data-tab=grow]")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 45 / 45")
+    svg = pg.locator("#g-figure svg")
+    box = svg.bounding_box()
+    vb0 = [float(v) for v in svg.get_attribute("viewBox").split()]
+    size = lambda: pg.locator("#g-figure circle.mass").first.bounding_box()["width"]  # noqa: E731
+    r0 = size()
+    pg.mouse.move(box["x"] + box["width"] / 2, box["y"] + box["height"] / 2)
+    pg.mouse.wheel(0, -300)  # zoom in
+    vb1 = [float(v) for v in svg.get_attribute("viewBox").split()]
+    assert vb1[2] < 0.7 * vb0[2] and vb1[3] / vb1[2] == pytest.approx(vb0[3] / vb0[2])
+    assert size() == pytest.approx(r0, abs=0.5)  # the mass keeps its pixels
+    # drag pans by the pointer's way, in world units
+    x, y = box["x"] + 100, box["y"] + 100
+    pg.mouse.move(x, y)
+    pg.mouse.down()
+    pg.mouse.move(x + 60, y + 30, steps=4)
+    pg.mouse.up()
+    vb2 = [float(v) for v in svg.get_attribute("viewBox").split()]
+    upp = vb1[2] / box["width"]
+    assert vb2[0] == pytest.approx(vb1[0] - 60 * upp, rel=1e-3, abs=1e-6)
+    assert vb2[1] == pytest.approx(vb1[1] - 30 * upp, rel=1e-3, abs=1e-6)
+    pg.dblclick("#g-figure svg", position={"x": 20, "y": 20})
+    assert [float(v) for v in svg.get_attribute("viewBox").split()] == pytest.approx(vb0)
+    pg.mouse.wheel(0, 300)
+    pg.click("#g-figure .fitbtn")
+    assert [float(v) for v in svg.get_attribute("viewBox").split()] == pytest.approx(vb0)
+
+
+@pytest.mark.slow
+def test_stepping_a_600_mass_growth_touches_o1_nodes(page, root: Path) -> None:
+    pg = page
+    text = (REPO / "examples/paper/growth.toml").read_text()
+    (root / "examples" / "big.toml").write_text(text.replace("iterations = 8 ", "iterations = 300"))
+    pg.reload()
+    expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
+    open_example(pg, "examples/big.toml")
+    pg.click("#tabs button[data-tab=grow]")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 1797 / 1797", timeout=60_000)
+    assert pg.locator("#g-figure svg > g:not(.hud) .mass").count() == 603
+    pg.click("#g-first")
+    res = pg.evaluate(
+        """() => {
+        const fig = document.querySelector('#g-figure');
+        let added = 0, addedFig = 0;
+        const obs = new MutationObserver((ms) => { for (const m of ms) {
+          added += m.addedNodes.length;
+          if (fig.contains(m.target)) addedFig += m.addedNodes.length; } });
+        obs.observe(document.body, {childList: true, subtree: true});
+        const times = [];
+        const next = document.querySelector('#g-next'), prev = document.querySelector('#g-prev');
+        const slider = document.querySelector('#g-step');  // one jump near the end
+        slider.value = 1790; slider.dispatchEvent(new Event('input'));
+        for (let i = 0; i < 100; i++) {
+          const t0 = performance.now();
+          (i % 2 ? next : prev).click();
+          document.body.offsetHeight;
+          times.push(performance.now() - t0);
+        }
+        const visible = [...fig.querySelectorAll('svg > g:not(.hud) .mass')]
+          .filter((n) => n.style.display !== 'none').length;
+        obs.takeRecords().forEach((m) => { added += m.addedNodes.length; });
+        obs.disconnect();
+        times.sort((a, b) => a - b);
+        return {added, addedFig, steps: 101, median: times[50], visible};
+    }"""
+    )
+    print(f"\nGrow view, 603 masses: {res['median']:.1f} ms per step (median of 100)")
+    assert res["addedFig"] == 0  # the drawing is updated in place
+    assert res["added"] <= 30 * res["steps"]  # the inspector's table: O(1) per step
+    assert res["visible"] > 590
 
 
 @pytest.mark.slow
@@ -348,13 +615,13 @@ def test_run_a_short_experiment_and_watch_it(page, root: Path) -> None:
     expect(pg.locator("#r-error canvas").first).to_be_visible()
     expect(pg.locator("#r-metrics")).to_contain_text("blows")
     before = int(pg.input_value("#r-frame"))
-    t0 = pg.locator("[data-testid=run-time]").text_content()
+    t0 = pg.locator("#r-figure [data-testid=hud-label]").text_content()
     pg.select_option("#r-speed", "2")
     pg.click("#r-play")
     pg.wait_for_timeout(1500)
     after = int(pg.input_value("#r-frame"))
     assert after > before + 10
-    assert pg.locator("[data-testid=run-time]").text_content() != t0
+    assert pg.locator("#r-figure [data-testid=hud-label]").text_content() != t0
     pg.click("#r-play")  # pause
     # scrub into the blow: its arrows are drawn
     times = pg.evaluate("studio.run.frames.time")
@@ -362,6 +629,33 @@ def test_run_a_short_experiment_and_watch_it(page, root: Path) -> None:
     pg.fill("#r-frame", str(i))
     pg.dispatch_event("#r-frame", "input")
     expect(pg.locator("#r-figure line.blowarrow").first).to_be_attached()
+    # phase durations (not start times): they add up to the total
+    spans = pg.locator("#r-progress .ph[data-phase]").all_inner_texts()
+    durations = [float(re.search(r"([\d.]+) s", t).group(1)) for t in spans[:-1]]
+    total = float(re.search(r"done in ([\d.]+) s", spans[-1]).group(1))
+    assert sum(durations) == pytest.approx(total, abs=0.02 * len(durations))
+    # hover a spring: its strain now and its length over time; click keeps it
+    spring = pg.locator("#r-figure line.spring").nth(5)
+    spring.hover(force=True)
+    expect(pg.locator("#r-inspect strong")).to_have_text("spring 5")
+    spring.click(force=True)
+    expect(pg.locator("#r-inspect strong")).to_have_text("spring 5 (selected)")
+    rows = dict(
+        (r.locator("td").nth(0).inner_text(), r.locator("td").nth(1).inner_text())
+        for r in pg.locator("#r-inspect tr").all()
+    )
+    s5 = pg.evaluate("studio.run.network.springs[5]")
+    assert float(rows["rest length"].split()[0]) == pytest.approx(s5["rest_length"], rel=1e-3)
+    want = pg.evaluate(
+        """() => { const d = studio.run, p = d.frames.positions[+document.querySelector('#r-frame')
+        .value], s = d.network.springs[5]; return Math.hypot(p[s.a][0] - p[s.b][0],
+        p[s.a][1] - p[s.b][1]); }"""
+    )
+    assert float(rows["length now"].split()[0]) == pytest.approx(want, rel=1e-3)
+    length, strain = float(rows["length now"].split()[0]), float(rows["strain now"].split()[0])
+    assert strain == pytest.approx(100 * (length - s5["rest_length"]) / s5["rest_length"], abs=0.05)
+    n = pg.locator("#r-inspect [data-testid=spring-length] polyline").get_attribute("points")
+    assert len(n.split()) == len(times)  # one point per frame
     shot(pg, "run")
     # the run directory opens again from the Results view, masses replayed
     pg.click("#tabs button[data-tab=results]")
@@ -369,6 +663,55 @@ def test_run_a_short_experiment_and_watch_it(page, root: Path) -> None:
     pg.locator('#f-list div[data-path="runs/short"]').click()
     expect(pg.locator("#r-note")).to_contain_text("masses replayed", timeout=60_000)
     assert pg.evaluate("studio.run.frames.positions !== null")
+    # a reload keeps the tab and step that were shown, not the opened folder's run view
+    pg.click("#tabs button[data-tab=grow]")
+    expect(pg.locator("#g-label")).to_contain_text("instruction 45 / 45")
+    pg.click("#g-first")
+    for _ in range(5):
+        pg.click("#g-next")
+    pg.wait_for_timeout(800)
+    pg.reload()
+    expect(pg.locator("#g-label")).to_contain_text("instruction 5 / 45", timeout=20_000)
+    expect(pg.locator("#tabs button.active")).to_have_text("Grow")
+    pg.click("#tabs button[data-tab=run]")
+    expect(pg.locator("#r-note")).to_contain_text("runs/short", timeout=30_000)
+    pg.fill("#r-frame", str(i))
+    pg.dispatch_event("#r-frame", "input")
+    pg.wait_for_timeout(800)
+    pg.reload()
+    expect(pg.locator("#tabs button.active")).to_have_text("Run", timeout=20_000)
+    expect(pg.locator("#r-frame")).to_have_value(str(i), timeout=30_000)
+    expect(pg.locator("#r-figure line.blowarrow").first).to_be_attached()
+
+
+@pytest.mark.slow
+def test_two_tabs_run_at_once(page, studio) -> None:
+    tabs = [page, page.context.new_page()]
+    tabs[1].goto(studio.page)
+    for pg in tabs:
+        expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
+        open_example(pg, "examples/short.toml")
+        pg.click("#tabs button[data-tab=run]")
+        pg.uncheck("#r-save")
+    for pg in tabs:
+        pg.click("#r-run")
+    for pg in tabs:
+        expect(pg.locator("#r-metrics .verdict")).to_be_visible(timeout=120_000)
+        expect(pg.locator("#r-progress")).to_contain_text("done in")
+        expect(pg.locator("#r-progress")).not_to_contain_text("cancelled")
+    assert tabs[0].evaluate("studio.client") != tabs[1].evaluate("studio.client")
+    # a second run in the same tab supersedes its first one, and says so
+    pg = tabs[0]
+    long = pg.input_value("#code").replace("free_cycles = 2.0", "free_cycles = 400.0")
+    pg.fill("#code", long)
+    pg.click("#r-run")
+    expect(pg.locator("#r-run")).to_have_text("Cancel run")
+    pg.click("#r-run")
+    expect(pg.locator("#r-progress")).to_contain_text(
+        "cancelled: cancelled by the user", timeout=20_000
+    )
+    expect(pg.locator("#view-run .stalenote")).to_contain_text("cancelled by the user")
+    tabs[1].close()
 
 
 def test_open_study_and_evolution_folders(page, root: Path) -> None:
