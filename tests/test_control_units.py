@@ -24,6 +24,7 @@ from lmorph.control import (
 from lmorph.control.fade import FADES
 from lmorph.errors import ConfigError, SimulationError, TrajectoryError
 from lmorph.validation import parse_section
+from tests.helpers import assert_sums_close
 
 ARM = ArmGeometry()
 
@@ -410,15 +411,30 @@ def test_compiled_fit_passes_equal_numpy():
         y = rng.normal(size=(997, 2))
         w = rng.normal(size=(2, cols))
         b = rng.normal(size=2)
-        np.testing.assert_allclose(xt_y(X, y), X.T @ y, rtol=1e-12)
+        # row-order sums against BLAS's blocks: within the rounding bound of sums of `rows`
+        # products (an entry of Xᵀy can almost cancel, so a relative tolerance cannot hold)
+        rows = len(X)
+        ax, ay = np.abs(X), np.abs(y)
+        assert_sums_close(xt_y(X, y), X.T @ y, ax.T @ ay, rows)
+        # residuals: each e = y − X·wᵀ is itself a rounded sum of cols + 1 terms, of scale `big`
         e = y - X @ w.T
+        big = ay + ax @ np.abs(w).T
         xe, sq = xt_residual(X, w, y)
-        np.testing.assert_allclose(xe, X.T @ e, rtol=1e-10, atol=1e-10 * np.abs(X.T @ e).max())
-        np.testing.assert_allclose(sq, (e**2).sum(axis=0), rtol=1e-12)
-        np.testing.assert_allclose(
-            residual_sums(X, w, b, y), ((X @ w.T + b - y) ** 2).sum(axis=0), rtol=1e-12
+        assert_sums_close(xe, X.T @ e, ax.T @ big, rows + cols + 1)
+        assert_sums_close(
+            sq, (e**2).sum(axis=0), ((np.abs(e) + big) ** 2).sum(axis=0), rows + cols + 2
         )
-        np.testing.assert_allclose(centred_sums(y), ((y - y.mean(axis=0)) ** 2).sum(axis=0))
+        big_b = big + np.abs(b)
+        r = X @ w.T + b - y
+        assert_sums_close(
+            residual_sums(X, w, b, y),
+            (r**2).sum(axis=0),
+            ((np.abs(r) + big_b) ** 2).sum(axis=0),
+            rows + cols + 3,
+        )
+        m = y.mean(axis=0)
+        scale = ((np.abs(y - m) + ay + np.abs(m)) ** 2).sum(axis=0)
+        assert_sums_close(centred_sums(y), ((y - m) ** 2).sum(axis=0), scale, 2 * rows + 2)
 
 
 @pytest.mark.parametrize("k", [1, 2, 3])

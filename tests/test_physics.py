@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _physics_nets import one_spring, random_network, smooth_velocity
 from pydantic import ValidationError
 
 from lmorph import seeds as seeds_mod
@@ -25,6 +24,7 @@ from lmorph.physics import (
     simulate_batch,
 )
 from lmorph.physics.reference import simulate_reference
+from tests.helpers import one_spring, random_network, smooth_velocity
 
 FIELDS = ("time", "lengths", "effector", "angles", "omega", "command")
 ROOT = Path(__file__).resolve().parents[1]

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _physics_nets import one_spring, random_network, smooth_velocity
 from scipy.integrate import solve_ivp
 
 from lmorph.arm import attachment_points, attachment_velocities, forward
@@ -18,6 +17,7 @@ from lmorph.physics import (
 )
 from lmorph.physics.kernel import gauss
 from lmorph.physics.reference import gauss_np
+from tests.helpers import one_spring, random_network, smooth_velocity
 
 
 def _crossings(t: np.ndarray, x: np.ndarray) -> np.ndarray:

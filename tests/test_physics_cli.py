@@ -10,9 +10,9 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _physics_nets import random_network
 
 from lmorph.cli import main
+from tests.helpers import random_network
 
 ROOT = Path(__file__).resolve().parents[1]
 

@@ -9,7 +9,6 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _run_files import RUN_FILES
 from scipy.integrate import solve_ivp
 
 from lmorph.arm import ArmGeometry, attachment_points, attachment_velocities, forward
@@ -20,6 +19,7 @@ from lmorph.errors import SimulationError
 from lmorph.experiment import grow_network
 from lmorph.network import FREE, INPUT, Network
 from lmorph.physics import ForceWindow, PhysicsConfig, simulate
+from tests.helpers import RUN_FILES
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "tests" / "data" / "small_experiment.toml"

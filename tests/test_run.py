@@ -6,12 +6,12 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from _run_files import RUN_FILES
 
 from lmorph.cli import main
 from lmorph.config import load_experiment
 from lmorph.experiment import run_experiment
 from lmorph.network import Network
+from tests.helpers import RUN_FILES
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "tests" / "data" / "small_experiment.toml"

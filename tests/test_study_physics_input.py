@@ -6,12 +6,12 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from _physics_nets import one_spring, random_network, smooth_velocity
 
 from lmorph.errors import SimulationError
 from lmorph.network import FREE
 from lmorph.physics import ForceWindow, PhysicsConfig, simulate, simulate_batch
 from lmorph.physics.reference import simulate_reference
+from tests.helpers import one_spring, random_network, smooth_velocity
 
 
 def _inputs(net, steps, seed):
