@@ -2,13 +2,16 @@
 #   make demo   create .venv if missing, install lmorph, run the paper's experiment
 #   make test   create .venv if missing, install lmorph with test tools, run the linters and the whole suite
 #               (the browser tests of lmorph studio need Debian's chromium: apt-get install -y chromium)
+#   make test-portable   the suite on other CPU targets and under load (tests/portable.py; not in CI):
+#               NUMBA_CPU_NAME=generic OPENBLAS_CORETYPE=Prescott, then haswell/Haswell, then with
+#               every core kept busy; PYTEST_ARGS="tests/test_physics.py" runs a part
 
 PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed-stamp
 
-.PHONY: demo test lint bench clean
+.PHONY: demo test test-portable lint bench clean
 
 $(STAMP): pyproject.toml
 	test -x $(BIN)/python || $(PYTHON) -m venv $(VENV)
@@ -25,6 +28,9 @@ test: $(STAMP)
 	$(BIN)/mypy src
 	$(BIN)/python -m pytest -q
 
+test-portable: $(STAMP)
+	$(BIN)/python tests/portable.py -q $(PYTEST_ARGS)
+
 lint: $(STAMP)
 	$(BIN)/ruff check src tests bench
 	$(BIN)/ruff format --check src tests bench
@@ -36,4 +42,4 @@ bench: $(STAMP)
 	$(BIN)/python bench/run.py
 
 clean:
-	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .ruff_cache
+	rm -rf $(VENV) build dist src/*.egg-info .pytest_cache .ruff_cache .numba-portable

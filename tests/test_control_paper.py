@@ -84,8 +84,13 @@ def test_the_documented_seed_reproduces_the_paper():
     net = grow_network(exp)
     m = run_control(net, exp.control, exp.physics, exp.config.seed).metrics.to_json()
     assert m["network"] == {"masses": 19, "springs": 43}
+    # one seed of a closed loop: asserted with margins that the last bits of another CPU's
+    # BLAS or libm cannot cross (the loop settles on a stable cycle; measured: recovery 2.8 s
+    # and 0.5 s of the 15 s allowed, error 1.0 % of the radius, drift 0.027; the same under
+    # NUMBA_CPU_NAME=generic OPENBLAS_CORETYPE=Prescott and haswell/Haswell, make test-portable)
     assert _holds(m), m["lost_control_reason"]
     assert len(m["blows"]) == 2
+    assert all(b["recovery_time"] <= 0.75 * m["trajectory"]["period"] for b in m["blows"])
     assert m["free_run"]["shape_error"]["rel_rmse"] < 0.03
     assert m["free_run"]["max_drift"] < 0.1
 
@@ -113,6 +118,8 @@ def test_the_tube_training_holds_where_the_paper_loses_control(tmp_path):
     # (5 % success over 20), the tube training of examples/improved/ on half (50 %)
     rows = _study("remedies.toml", ["paper", "improved"], tmp_path)
     paper, improved = (sum(r["success"] for r in rows[v]) for v in ("paper", "improved"))
+    # a count over 10 networks with room for networks near their boundary (measured 0 and 7:
+    # three networks may flip on another machine's last bits before this fails)
     assert improved >= paper + 4, (paper, improved)
     assert all(r["trained"] for r in rows["improved"])
 
@@ -124,6 +131,7 @@ def test_ring_sensor_springs_hold_a_small_cycle(tmp_path):
     # runs within a few per cent of the radius, where the tube training alone leaves about 15 %
     rows = _study("sensors.toml", ["improved", "ring2"], tmp_path)
     ring, improved = rows["ring2"], rows["improved"]
+    # counts over 10 networks with room (measured 9 and 7; held errors 0.030 and 0.157)
     assert sum(r["success"] for r in ring) >= max(7, sum(r["success"] for r in improved))
     assert _held_error(ring) < 0.05 < _held_error(improved)
     assert all(r["springs"] > 43 for r in ring)  # the sensors grew

@@ -14,6 +14,7 @@ from lmorph.config import load_experiment
 from lmorph.control import run_control
 from lmorph.control.diagnostics import Statics, control_diagnostics
 from lmorph.network import ANCHOR, FREE, INPUT, pack_network
+from tests.helpers import assert_close_conditioned
 
 ANCHOR_AT = np.array([0.0, 40.0])  # above the arm: the chain is stretched on the whole cycle
 L1, AL = 10.0, 9.0  # upper arm; input 3 sits 0.9 along the 10-long forearm
@@ -91,9 +92,19 @@ def test_statics_equilibrium_and_jacobian_are_the_closed_form(k3):
         x = xe
 
 
+def _assert_same_rounding(batched, single, rates) -> None:
+    """Points or velocities of the paper's arm computed twice (batched, one at a time): within
+    the rounding of a few products of cos/sin with lengths up to the arm's reach (20 + offsets),
+    times the joint rates' size for velocities (batched and single calls of NumPy's cos/sin may
+    run different loops: the same bits are not a contract)."""
+    scale = 25.0 * np.abs(rates).sum(axis=-1, keepdims=True)[..., None] if np.ndim(rates) else 25.0
+    assert_close_conditioned(batched, single, scale, 16)
+
+
 def test_attachment_velocities_for_several_joint_rates_are_the_points_derivative():
     # the Jacobian's columns at once (numpy.eye(2)), as the diagnostics take them: each row
-    # equals its own call bit for bit, and the central difference of the attachment points
+    # equals its own call (within the rounding of the trigonometry: NumPy may take another
+    # cos/sin loop for another shape or stride), and the central difference of the points
     from lmorph.arm import attachment_points, attachment_velocities
 
     net, _ = chain()
@@ -105,7 +116,9 @@ def test_attachment_velocities_for_several_joint_rates_are_the_points_derivative
         both = attachment_velocities(where[0], q, rates, *where[1:])
         assert both.shape == (3, len(i), 2)
         for k in range(3):
-            assert np.array_equal(both[k], attachment_velocities(where[0], q, rates[k], *where[1:]))
+            _assert_same_rounding(
+                both[k], attachment_velocities(where[0], q, rates[k], *where[1:]), rates[k]
+            )
         jac = attachment_velocities(where[0], q, np.eye(2), *where[1:])
         for j in range(2):
             h = 1e-6 * np.eye(2)[j]
@@ -118,7 +131,8 @@ def test_attachment_velocities_for_several_joint_rates_are_the_points_derivative
 
 def test_attachment_points_and_velocities_of_several_poses_are_each_poses_own():
     # the diagnostics take every pose's inputs at once: each pose's rows must equal its own
-    # call bit for bit, for one joint rate and for several, and for any leading shape
+    # call (within the trigonometry's rounding), for one joint rate and for several, and for
+    # any leading shape
     from lmorph.arm import attachment_points, attachment_velocities
 
     net, _ = chain()
@@ -133,12 +147,14 @@ def test_attachment_points_and_velocities_of_several_poses_are_each_poses_own():
     assert pts.shape == (12, len(i), 2) and vel.shape == (12, 3, len(i), 2)
     assert one.shape == (12, len(i), 2)
     for p, q in enumerate(poses):
-        assert np.array_equal(pts[p], attachment_points(arm, q, *where))
-        assert np.array_equal(vel[p], attachment_velocities(arm, q, rates, *where))
-        assert np.array_equal(one[p], attachment_velocities(arm, q, rates[0], *where))
+        _assert_same_rounding(pts[p], attachment_points(arm, q, *where), np.ones(2))
+        _assert_same_rounding(vel[p], attachment_velocities(arm, q, rates, *where), rates)
+        _assert_same_rounding(one[p], attachment_velocities(arm, q, rates[0], *where), rates[0])
     grid = poses.reshape(3, 4, 2)
-    assert np.array_equal(attachment_points(arm, grid, *where).reshape(pts.shape), pts)
-    assert np.array_equal(attachment_velocities(arm, grid, rates, *where).reshape(vel.shape), vel)
+    _assert_same_rounding(attachment_points(arm, grid, *where).reshape(pts.shape), pts, 1.0)
+    _assert_same_rounding(
+        attachment_velocities(arm, grid, rates, *where).reshape(vel.shape), vel, rates
+    )
 
 
 def test_control_diagnostics_of_the_chain():

@@ -30,7 +30,7 @@ from lmorph.network import Network
 ROOT = Path(__file__).resolve().parents[1]
 GROWTH = (ROOT / "examples" / "paper" / "growth.toml").read_text()
 SMALL = (ROOT / "tests" / "data" / "small_experiment.toml").read_text()
-DEADLINE_S = 30  # a case that runs longer is a hang
+DEADLINE_S = 120  # a case that runs longer is a hang (cases take < 2 s; generous under load)
 
 
 def _network() -> dict:
@@ -845,10 +845,10 @@ def test_mutated_experiments_validate_or_fail_cleanly(changes):
         for k in path[:-1]:
             node = node.setdefault(k, {})
         node[path[-1]] = value
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU time: other jobs on the cores stretch only the wall clock
     try:
         build_experiment(table, "x.toml")
     except LmorphError as exc:
         text = str(exc)
         assert "x.toml" in text or "trajectory" in text or "growth" in text, text
-    assert time.perf_counter() - t0 < 5
+    assert time.process_time() - t0 < 5

@@ -27,8 +27,16 @@ def _limited() -> None:
     resource.setrlimit(resource.RLIMIT_AS, (ADDRESS_SPACE, ADDRESS_SPACE))
 
 
-def lmorph(tmp_path: Path, *args: str, timeout: float = 60) -> tuple[int, str, float]:
-    t0 = time.perf_counter()
+def _children_cpu() -> float:
+    use = resource.getrusage(resource.RUSAGE_CHILDREN)
+    return use.ru_utime + use.ru_stime
+
+
+def lmorph(tmp_path: Path, *args: str, timeout: float = 300) -> tuple[int, str, float]:
+    """Run ``python -m lmorph ARGS`` under the address-space limit; (exit code, stderr, CPU
+    seconds the child used). CPU time, not wall-clock time: other jobs on the cores stretch
+    the wall clock, not the work (the timeout only ends a hang)."""
+    cpu = _children_cpu()
     proc = subprocess.run(
         [sys.executable, "-m", "lmorph", *args],
         cwd=tmp_path,
@@ -37,7 +45,7 @@ def lmorph(tmp_path: Path, *args: str, timeout: float = 60) -> tuple[int, str, f
         timeout=timeout,
         preexec_fn=_limited,
     )
-    return proc.returncode, proc.stderr, time.perf_counter() - t0
+    return proc.returncode, proc.stderr, _children_cpu() - cpu
 
 
 WORST = [
@@ -88,7 +96,8 @@ def test_the_worst_inputs_are_refused_at_once(tmp_path, argv, grammar, needle):
     rc, err, seconds = lmorph(tmp_path, *argv)
     assert rc == 2, err
     assert needle in err and "Traceback" not in err and len(err.strip().splitlines()) == 1
-    assert seconds < 20, f"refused only after {seconds:.1f} s"
+    # the imports take about 1 s of CPU, the general engine's budget some 4 s
+    assert seconds < 20, f"refused only after {seconds:.1f} s of CPU"
     assert not (tmp_path / "out").exists()
 
 
@@ -112,10 +121,10 @@ def test_a_d0l_derivation_is_costed_before_it_runs(monkeypatch):
     g = Grammar.from_table(
         {"axiom": "A", "iterations": 30, "rules": ["A -> AB", "B -> A"]}, source="fib.toml"
     )
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU time: the cost is checked before anything is derived
     with pytest.raises(GrammarError, match=r"fib.toml: lsystem.iterations: .*memory limit"):
         derive(g)
-    assert time.perf_counter() - t0 < 1
+    assert time.process_time() - t0 < 1
 
 
 def test_the_general_engine_stops_at_its_budget(monkeypatch):
@@ -179,9 +188,9 @@ def test_show_on_a_100000_mass_network_is_quick(tmp_path, capsys):
     )
     path = tmp_path / "big.json"
     net.save(path)
-    t0 = time.perf_counter()
+    t0 = time.process_time()  # CPU time (other jobs stretch the wall clock, not the work)
     assert main(["show", str(path)]) == 0
-    assert time.perf_counter() - t0 < 30
+    assert time.process_time() - t0 < 60  # about 8 s; counting the crossings would take hours
     out = capsys.readouterr().out
     assert "masses   99856" in out and "not counted" in out
 

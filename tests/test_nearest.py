@@ -8,6 +8,7 @@ from scipy.spatial import cKDTree
 
 from lmorph.control import TrajectorySection, make_trajectory
 from lmorph.control.nearest import PolylineIndex
+from tests.helpers import assert_close_conditioned
 
 
 def _queries(traj, rng: np.random.Generator) -> np.ndarray:
@@ -31,8 +32,10 @@ def test_nearest_vertex_equals_the_kd_tree(kind: str) -> None:
     q = _queries(traj, np.random.default_rng(len(kind)))
     got = PolylineIndex(poly).nearest(q)
     _, ref = cKDTree(poly).query(q)
-    # the same vertex, or one exactly as near (a tie the tree breaks its own way)
-    np.testing.assert_array_equal(np.hypot(*(poly[got] - q).T), np.hypot(*(poly[ref] - q).T))
+    # the same vertex, or one as near within rounding (a tie the tree, which compares squared
+    # distances, breaks its own way): the distances' rounding follows the coordinates' size
+    scale = np.abs(q).sum(axis=1) + np.abs(poly[ref]).sum(axis=1)
+    assert_close_conditioned(np.hypot(*(poly[got] - q).T), np.hypot(*(poly[ref] - q).T), scale, 8)
     assert np.mean(got == ref) > 0.999
 
 
@@ -112,4 +115,5 @@ def test_the_distance_is_the_smaller_of_both_segments_bit_for_bit() -> None:
         )
         index = PolylineIndex(poly)
         got = index.distance(q)
+        # exact: the same NumPy arithmetic on the same numbers (one code path, written out)
         np.testing.assert_array_equal(got, _segment_distance(poly, q, index.nearest(q)))

@@ -56,6 +56,10 @@ def _assert_close(a, b, atol: float) -> None:
 
 
 def _assert_equal(a, b) -> None:
+    """Bit for bit: a contract of one compiled code path (the batch kernel calls the single
+    one; a resumed or split run continues the same arithmetic; the same seed draws the same
+    noise; docs/physics.md), so it holds on every CPU; never used between the kernel and the
+    NumPy reference (:func:`_assert_close`)."""
     for name in (*FIELDS, "positions", "torque"):
         x, y = getattr(a, name), getattr(b, name)
         assert (x is None) == (y is None), name
@@ -63,6 +67,35 @@ def _assert_equal(a, b) -> None:
             assert np.array_equal(x, y), name
     for name in ("positions", "velocities", "angles", "omega"):
         assert np.array_equal(getattr(a.final, name), getattr(b.final, name)), name
+
+
+@pytest.fixture
+def reference_needs(monkeypatch) -> list[float]:
+    """The substeps the reference's stability bound asks for, step by step (not rounded)."""
+    from lmorph.physics import reference
+
+    needs: list[float] = []
+    real = reference.stability_substeps
+
+    def spy(*args, **kwargs):
+        need, worst = real(*args, **kwargs)
+        needs.append(need)
+        return need, worst
+
+    monkeypatch.setattr(reference, "stability_substeps", spy)
+    return needs
+
+
+def _assert_counts_far_from_rounding(needs: list[float], fewest: int) -> None:
+    """The adaptive substep count is an integer decision, max(fewest, ceil(need)), taken by the
+    kernel and the reference from states that agree to about 1e-10: their counts can be
+    compared exactly only while no need lies that close to an integer above ``fewest``. The
+    margin is measured here (it is about 2e-4 relative for these runs) so that the exact
+    comparison of counts cannot hinge on the last bits of one CPU's arithmetic."""
+    n = np.asarray(needs)
+    n = n[n > fewest]
+    if n.size:
+        assert (np.abs(n - np.round(n)) / n).min() > 1e-6
 
 
 CASES = {
@@ -94,7 +127,9 @@ CASES = {
 @pytest.mark.parametrize("integrator", ["semi-implicit", "adaptive"])
 @pytest.mark.parametrize("case", sorted(CASES))
 @pytest.mark.parametrize("seed", [1, 2])
-def test_kernel_matches_numpy_reference(case: str, seed: int, integrator: str) -> None:
+def test_kernel_matches_numpy_reference(
+    case: str, seed: int, integrator: str, reference_needs: list[float]
+) -> None:
     spec = CASES[case]
     net = random_network(seed, n_free=20)
     steps = 2000
@@ -116,12 +151,15 @@ def test_kernel_matches_numpy_reference(case: str, seed: int, integrator: str) -
     assert np.ptp(fast.lengths, axis=0).max() > 1e-3
     assert np.ptp(fast.angles, axis=0).max() > 1e-3
     _assert_close(fast, slow, atol=1e-10)
+    _assert_counts_far_from_rounding(reference_needs, kwargs["config"].substeps)
     assert np.array_equal(fast.substeps, slow.substeps)
     assert fast.substeps_total == slow.substeps_total == int(np.sum(fast.substeps))
 
 
 @pytest.mark.parametrize("arm", ["kinematic", "dynamic"])
-def test_kernel_matches_reference_while_the_adaptive_substeps_vary(arm: str) -> None:
+def test_kernel_matches_reference_while_the_adaptive_substeps_vary(
+    arm: str, reference_needs: list[float]
+) -> None:
     # a sudden start at 0.6 rad/s, then slowing down: the bound asks for many substeps at
     # first, then fewer; a force window starts and ends inside steps of different counts
     net = random_network(3, n_free=15)
@@ -135,6 +173,7 @@ def test_kernel_matches_reference_while_the_adaptive_substeps_vary(arm: str) -> 
     fast = simulate(net, steps, **kwargs)
     slow = simulate_reference(net, steps, **kwargs)
     assert fast.substeps.max() >= 8 and fast.substeps[:-1].min() <= 3
+    _assert_counts_far_from_rounding(reference_needs, 1)
     assert np.array_equal(fast.substeps, slow.substeps)
     _assert_close(fast, slow, atol=1e-10)
 

@@ -17,7 +17,13 @@ from lmorph.physics import (
 )
 from lmorph.physics.kernel import gauss
 from lmorph.physics.reference import gauss_np
-from tests.helpers import one_spring, random_network, smooth_velocity
+from tests.helpers import (
+    assert_close_conditioned,
+    assert_sums_close,
+    one_spring,
+    random_network,
+    smooth_velocity,
+)
 
 
 def _crossings(t: np.ndarray, x: np.ndarray) -> np.ndarray:
@@ -138,12 +144,15 @@ def test_guided_arm_tracks_its_velocity_table() -> None:
     steps, dt = 1000, 1e-3
     vp = smooth_velocity(steps, amp=0.1)
     rec = simulate(net, steps, v_pre=vp)
+    # exact: the guided arm copies its table into the command and the joint rates (no arithmetic)
     np.testing.assert_array_equal(rec.command[:-1], vp)
     np.testing.assert_array_equal(rec.omega[1:], vp)
+    # the angles are running sums of dt·ω (the kernel adds step by step, or substep by substep)
     expect = net.arm.angles + np.concatenate([[[0, 0]], np.cumsum(dt * vp, axis=0)])
-    np.testing.assert_allclose(rec.angles, expect, rtol=0, atol=1e-13)
+    terms = np.abs(net.arm.angles) + np.concatenate([[[0, 0]], np.cumsum(np.abs(dt * vp), axis=0)])
+    assert_sums_close(rec.angles, expect, terms, steps + 1)
     sub = simulate(net, steps, v_pre=vp, config=PhysicsConfig(substeps=4))
-    np.testing.assert_allclose(sub.angles, expect, rtol=0, atol=1e-12)
+    assert_sums_close(sub.angles, expect, terms, 4 * steps + 1)
 
 
 def test_faded_command_and_sensor_noise() -> None:
@@ -156,7 +165,15 @@ def test_faded_command_and_sensor_noise() -> None:
     clean = simulate(net, steps, v_pre=vp, lam=lam, readout=readout)
     w, b = readout.weights, readout.bias
     expect = lam[:, None] * vp + (1 - lam[:, None]) * (clean.lengths[:-1] @ w.T + b)
-    np.testing.assert_allclose(clean.command[:-1], expect, rtol=0, atol=1e-14)
+    # the kernel's readout sum (spring order) against BLAS: bounded by its absolute terms
+    n = net.n_springs + 4
+
+    def terms(lengths):
+        return lam[:, None] * np.abs(vp) + (1 - lam[:, None]) * (
+            np.abs(lengths) @ np.abs(w).T + np.abs(b)
+        )
+
+    assert_sums_close(clean.command[:-1], expect, terms(clean.lengths[:-1]), n)
     sigma, seed = 0.3, 5
     noisy = simulate(net, steps, v_pre=vp, lam=lam, readout=readout, sensor_noise=sigma, seed=seed)
     from lmorph.physics.simulation import noise_key
@@ -167,9 +184,13 @@ def test_faded_command_and_sensor_noise() -> None:
     expect = lam[:, None] * vp + (1 - lam[:, None]) * (
         (noisy.lengths[:-1] + sigma * noise) @ w.T + b
     )
-    np.testing.assert_allclose(noisy.command[:-1], expect, rtol=0, atol=1e-12)
-    # the kernel's generator equals the NumPy one and is standard normal
-    assert gauss(key, 3, 4) == pytest.approx(noise[3, 4], abs=1e-15)
+    # plus the generators' difference (below): at most 16·eps·8.65 per number
+    noisy_terms = terms(np.abs(noisy.lengths[:-1]) + sigma * 8.65)
+    assert_sums_close(noisy.command[:-1], expect, noisy_terms, n + 16)
+    # the kernel's generator equals the NumPy one (libm's log and cos against NumPy's: within
+    # their rounding, r·(a few eps) with r = sqrt(−2·ln u1) at most sqrt(2·ln 2⁵⁴) = 8.65)
+    # and is standard normal
+    assert_close_conditioned(gauss(key, 3, 4), noise[3, 4], 8.65, 16)
     z = noise.ravel()
     assert abs(z.mean()) < 0.02 and abs(z.std() - 1) < 0.02
     assert abs(np.mean(z**4) - 3) < 0.15
@@ -284,9 +305,10 @@ def test_dynamic_motor_tracks_command() -> None:
     rec = simulate(net, 1500, config=config, v_pre=(0.05, -0.05))
     np.testing.assert_allclose(rec.omega[-1], (0.05, -0.05), atol=0.03)
     assert np.abs(rec.omega[-1] - (0.05, -0.05)).max() > 1e-4
-    np.testing.assert_allclose(
+    gain = np.asarray(config.motor_gain)
+    assert_sums_close(
         rec.torque[:-1],
-        np.asarray(config.motor_gain) * (rec.command - rec.omega)[:-1],
-        rtol=1e-12,
-        atol=1e-12,
+        gain * (rec.command - rec.omega)[:-1],
+        gain * (np.abs(rec.command) + np.abs(rec.omega))[:-1],
+        4,
     )

@@ -19,7 +19,7 @@ from lmorph.errors import SimulationError
 from lmorph.experiment import grow_network
 from lmorph.network import FREE, INPUT, Network
 from lmorph.physics import ForceWindow, PhysicsConfig, simulate
-from tests.helpers import RUN_FILES
+from tests.helpers import RUN_FILES, assert_sums_close
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "tests" / "data" / "small_experiment.toml"
@@ -57,9 +57,11 @@ def test_sudden_start_runs_its_2000_steps(params: tuple, velocity: tuple) -> Non
     net = sudden_start_network(*params)
     rec = simulate(net, 2000, v_pre=velocity, record_positions=True)
     assert rec.rows == 2001
-    # the angles are exactly q0 + w·t and the input mass sits on the forward kinematics
+    # the angles are q0 + w·t (summed step by step: within the rounding of 2000 terms) and the
+    # input mass sits on the forward kinematics
     q = net.arm.angles + rec.time[:, None] * np.asarray(velocity)
-    np.testing.assert_allclose(rec.angles, q, rtol=0, atol=1e-12)
+    terms = np.abs(net.arm.angles) + rec.time[:, None] * np.abs(velocity)
+    assert_sums_close(rec.angles, q, terms, 2001)
     np.testing.assert_allclose(rec.positions[:, 0], forward(net.arm, rec.angles), atol=1e-12)
     # the jump to speed took many substeps, the rest of the run few
     assert rec.substeps[0] >= 4 and np.median(rec.substeps[:-1]) == 1

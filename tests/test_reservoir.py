@@ -19,29 +19,15 @@ from lmorph.study.benchmarks import (
     product_of_sines,
     task_signals,
     volterra,
+    volterra_kernel,
 )
+from lmorph.threads import one_blas_thread
+from tests.helpers import assert_close_conditioned, narma10_literal
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
 # ---- generators against their definitions (independent, literal implementations)
-
-
-def _narma10_literal(u: list[float]) -> list[float]:
-    """y(k) = 0.3·y(k−1) + 0.05·y(k−1)·Σ_{i=1..10} y(k−i) + 1.5·u(k−10)·u(k−1) + 0.1,
-    every term of negative index 0."""
-    y: list[float] = []
-
-    def yy(k: int) -> float:
-        return y[k] if k >= 0 else 0.0
-
-    def uu(k: int) -> float:
-        return u[k] if k >= 0 else 0.0
-
-    for k in range(len(u)):
-        s = sum(yy(k - i) for i in range(1, 11))
-        y.append(0.3 * yy(k - 1) + 0.05 * yy(k - 1) * s + 1.5 * uu(k - 10) * uu(k - 1) + 0.1)
-    return y
 
 
 def _volterra_literal(s: list[float], dt: float) -> list[float]:
@@ -68,21 +54,32 @@ def test_product_of_sines_is_its_definition():
             * math.sin(2 * math.pi * 3.73 * t)
             * math.sin(2 * math.pi * 4.33 * t)
         )
-        assert s[k] == pytest.approx(want, abs=1e-15)
+        # NumPy's sin against libm's: a few ulps of each factor (all within [-1, 1])
+        assert_close_conditioned(s[k], want, 1.0, 16)
 
 
 def test_narma10_matches_its_definition():
+    # within the rounding of a step's 14 operations (of the size of its absolute terms), on
+    # each side, carried on by the recurrence (gain below about 0.9 here): 2·14·7 ≈ 200
     rng = np.random.default_rng(3)
-    u = rng.uniform(0, 0.5, 400)  # the classic input range, a harder test than 0.1·s
-    assert np.allclose(narma10(u), _narma10_literal(list(u)), rtol=1e-13, atol=1e-15)
-    u2 = 0.1 * product_of_sines(400, 1e-3)
-    assert np.allclose(narma10(u2), _narma10_literal(list(u2)), rtol=1e-13, atol=1e-15)
+    for u in (
+        rng.uniform(0, 0.5, 400),  # the classic input range, a harder test than 0.1·s
+        np.random.default_rng(0).uniform(0, 0.5, 400),
+        0.1 * product_of_sines(3000, 1e-3),  # the benchmark's own input
+    ):
+        want, scale = narma10_literal(u)
+        assert_close_conditioned(narma10(u), want, scale, 200)
 
 
 def test_volterra_matches_its_definition():
     dt = 2e-3  # 101 taps: the literal double loop stays quick
     s = product_of_sines(600, dt)
-    assert np.allclose(volterra(s, dt), _volterra_literal(list(s), dt), rtol=1e-12, atol=1e-15)
+    # (Σ_j g_j·s_{k−j})²: np.convolve against the loop, bounded by (Σ_j |g_j·s_{k−j}|)²
+    taps = round(0.2 / dt) + 1
+    a = np.convolve(np.abs(s), volterra_kernel(dt))[: len(s)]
+    assert_close_conditioned(
+        volterra(s, dt), _volterra_literal(list(s), dt), dt * a * a, 2 * taps + 8
+    )
 
 
 def test_task_signals_scaling():
@@ -121,7 +118,10 @@ def test_centring_does_not_change_the_fitted_predictions_on_well_conditioned_dat
 
 def test_plain_readout_is_lstsq_without_bias():
     x, y, tr, te = _well_conditioned(1)
-    w, *_ = np.linalg.lstsq(x[tr], y[tr], rcond=None)
+    # the same LAPACK call on one BLAS thread, as the readout makes it (one code path: with
+    # another thread count the weights, and the test error, change in their last bits)
+    with one_blas_thread():
+        w, *_ = np.linalg.lstsq(x[tr], y[tr], rcond=None)
     want = np.mean((x[te] @ w - y[te]) ** 2) / np.var(y[te])
     for readout in ("plain", "centred"):
         score = fit_readouts(x, y, tr, te, readout=readout, noise=(0.0,))

@@ -11,7 +11,7 @@ from lmorph.cli import main
 from lmorph.config import load_experiment
 from lmorph.experiment import run_experiment
 from lmorph.network import Network
-from tests.helpers import RUN_FILES
+from tests.helpers import RUN_FILES, assert_sums_close
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "tests" / "data" / "small_experiment.toml"
@@ -99,8 +99,12 @@ def test_metrics_match_the_recording(run_dir):
     free = np.flatnonzero(rec["lam"] == 0.0)
     free = free[free < len(rec["lengths"])]
     assert free.size > 1000
-    np.testing.assert_allclose(
-        rec["commands"][free], rec["lengths"][free] @ w.T + b, rtol=1e-12, atol=1e-12
+    # the kernel's sum over the springs against BLAS: bounded by the sum of the absolute terms
+    assert_sums_close(
+        rec["commands"][free],
+        rec["lengths"][free] @ w.T + b,
+        np.abs(rec["lengths"][free]) @ np.abs(w).T + np.abs(b),
+        w.shape[1] + 2,
     )
     # the blows of metrics.json are the file's
     assert [(b["start"], b["duration"], b["force"]) for b in metrics["blows"]] == [

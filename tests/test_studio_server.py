@@ -343,9 +343,11 @@ def test_a_long_derivation_can_be_cancelled(studio) -> None:
     # the server stays responsive while the worker derives
     assert request(studio, "GET", "/api/info", timeout=5)[0] == 200
     assert request(studio, "POST", "/api/cancel", {"channel": "derive"})[0] == 200
-    t.join(30)
+    t.join(120)
+    # 409 "cancelled": the worker was stopped, not waited for (a finished derivation answers
+    # 200); the time bound is generous (about 2 s idle) so that a loaded machine passes
     assert result["r"] == (409, {"cancelled": True})
-    assert time.monotonic() - t0 < 15
+    assert time.monotonic() - t0 < 60
     # a fresh worker answers the next request
     text = (PAPER / "grammar.toml").read_text()
     status, d = request(studio, "POST", "/api/derive", {"text": text, "source": "g.toml"})

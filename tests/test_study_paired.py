@@ -22,6 +22,7 @@ from lmorph.study.stats import (
     paired_differences,
     rank_biserial_paired,
 )
+from tests.helpers import sum_rtol
 
 
 def test_mcnemar_exact_known_values():
@@ -88,7 +89,9 @@ def test_wilcoxon_known_values():
     grown = [1.0, 2.0, 1.0, 6.0, 4.0, 5.0, 0.5, 3.0]
     d = np.subtract(other, grown)
     res = compare_paired_continuous(grown, other, bootstrap=0)
-    assert res["p"] == pytest.approx(_exact_signed_rank_p(d), rel=1e-12)
+    # SciPy's exact null distribution against the enumeration: a tail sum of at most
+    # n(n+1)/2 + 1 positive terms
+    assert res["p"] == pytest.approx(_exact_signed_rank_p(d), rel=sum_rtol(8 * 9 / 2 + 1))
     assert res["p"] == pytest.approx(sst.wilcoxon(other, grown, method="exact").pvalue)
     assert (res["grown_better"], res["other_better"], res["ties"]) == (6, 2, 0)
 
@@ -170,7 +173,12 @@ def test_summary_pairs_by_index():
     assert succ["test"] == "mcnemar_exact" and succ["favours"] == "grown"
     err = paired["free_rel_rmse"]
     d = [(i / 10 + 0.5) - i / 10 for i in range(30)]
-    assert err["r"] == 1.0 and err["p"] == pytest.approx(sst.wilcoxon(d).pvalue, rel=1e-12)
+    # the summary hands the same differences to SciPy (one code path): equal up to the rounding
+    # of the n(n+1)/2 rank terms and of the normal tail at z (relative error ~ z²·that)
+    n = len(d)
+    z2 = (n * (n + 1) / 4) ** 2 / (n * (n + 1) * (2 * n + 1) / 24)  # the largest z², n pairs
+    rel = sum_rtol(n * (n + 1) / 2) * (1 + z2)
+    assert err["r"] == 1.0 and err["p"] == pytest.approx(sst.wilcoxon(d).pvalue, rel=rel)
     assert err["favours"] == "grown" and err["sign_p_holm"] >= err["sign_p"]
     unpaired = {c["metric"]: c for c in s["comparisons"]}["free_rel_rmse"]
     assert unpaired["delta"] < 0.5  # unpaired, the overlap hides what the pairs show

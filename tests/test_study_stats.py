@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections import deque
 
 import numpy as np
 import pytest
@@ -14,11 +13,11 @@ from hypothesis import strategies as st
 from lmorph.study import build_study, summarize
 from lmorph.study.benchmarks import (
     Schedule,
-    narma10,
     no_body,
     product_of_sines,
     task_signals,
     volterra,
+    volterra_kernel,
 )
 from lmorph.study.stats import (
     cliffs_delta,
@@ -28,6 +27,7 @@ from lmorph.study.stats import (
     newcombe,
     wilson,
 )
+from tests.helpers import assert_close_conditioned
 
 
 def test_wilson_known_values():
@@ -133,19 +133,6 @@ def test_summary_of_synthetic_rows():
 # ---- benchmark generators against their definitions (plain loops)
 
 
-def _narma_loop(u):
-    hist = deque([0.0] * 10, maxlen=10)  # y(k-10) .. y(k-1)
-    uh = deque([0.0] * 10, maxlen=10)  # u(k-10) .. u(k-1)
-    out = []
-    for uk in u:
-        y1 = hist[-1]
-        yk = 0.3 * y1 + 0.05 * y1 * sum(hist) + 1.5 * uh[0] * uh[-1] + 0.1
-        out.append(yk)
-        hist.append(yk)
-        uh.append(uk)
-    return np.array(out)
-
-
 def _volterra_loop(s, dt):
     """y(t) = Σ_τ1 Σ_τ2 h(τ1, τ2) s(t − τ1) s(t − τ2), h = A·g(τ1)·g(τ2), A = dt."""
     taps = round(0.2 / dt) + 1
@@ -168,21 +155,17 @@ def test_product_of_sines():
         * math.sin(2 * math.pi * 4.33 * x)
         for x in t
     ]
-    np.testing.assert_allclose(product_of_sines(50, 1e-3), want, rtol=1e-12, atol=1e-15)
-
-
-def test_narma10_matches_definition():
-    u = 0.1 * product_of_sines(3000, 1e-3)
-    np.testing.assert_allclose(narma10(u), _narma_loop(u), rtol=1e-12)
-    rng = np.random.default_rng(0)
-    v = rng.uniform(0, 0.5, 400)  # the classic NARMA input range
-    np.testing.assert_allclose(narma10(v), _narma_loop(v), rtol=1e-12)
+    # NumPy's sin against libm's: a few ulps of each factor (all within [-1, 1])
+    assert_close_conditioned(product_of_sines(50, 1e-3), want, 1.0, 16)
 
 
 def test_volterra_matches_definition():
     dt = 0.005  # 41 taps: the double sum stays cheap
     s = product_of_sines(300, dt)
-    np.testing.assert_allclose(volterra(s, dt), _volterra_loop(s, dt), rtol=1e-10, atol=1e-14)
+    # the double sum's taps² terms against np.convolve, bounded by dt·(Σ_j |g_j·s_{k−j}|)²
+    taps = round(0.2 / dt) + 1
+    a = np.convolve(np.abs(s), volterra_kernel(dt))[: len(s)]
+    assert_close_conditioned(volterra(s, dt), _volterra_loop(s, dt), dt * a * a, taps * taps + 8)
 
 
 def test_task_signals_and_no_body():
