@@ -104,8 +104,6 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--only", action="append", choices=sorted(VARIANTS), default=None)
     args, pytest_args = parser.parse_known_args(argv)
-    # SIGTERM ends the run like Ctrl-C, so that the busy processes are ended too
-    signal.signal(signal.SIGTERM, signal.default_int_handler)
     results = {}
     for name in args.only or list(VARIANTS):
         results[name] = run(name, pytest_args or ["-q"])
@@ -115,4 +113,6 @@ def main(argv: list[str] | None = None) -> int:
 
 
 if __name__ == "__main__":
+    # SIGTERM ends the run like Ctrl-C, so that the busy processes are ended too
+    signal.signal(signal.SIGTERM, signal.default_int_handler)
     sys.exit(main())

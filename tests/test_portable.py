@@ -35,3 +35,17 @@ def test_busy_processes_spin_and_are_always_ended():
         assert all(p.poll() is None for p in procs)  # spinning
         raise Stop
     assert all(p.poll() is not None for p in procs)  # killed and waited for
+
+
+def test_main_runs_the_chosen_variants_with_the_pytest_arguments(monkeypatch, capsys):
+    calls = []
+    monkeypatch.setattr(portable, "run", lambda name, args: calls.append((name, args)) or (0, 1.0))
+    assert portable.main(["--only", "generic", "-q", "tests/test_physics.py"]) == 0
+    assert calls == [("generic", ["-q", "tests/test_physics.py"])]
+    calls.clear()
+    monkeypatch.setattr(
+        portable, "run", lambda name, args: calls.append(name) or (int(name == "load"), 1.0)
+    )
+    assert portable.main([]) == 1  # one variant failed
+    assert calls == ["generic", "haswell", "load"]
+    assert "load     FAILED (exit 1)" in capsys.readouterr().out

@@ -60,6 +60,7 @@ def test_constant_input_equals_force_window():
         masses=tuple(int(i) for i in idx),
     )
     ref = simulate(net, steps, forces=[win])
+    # exact: one compiled kernel adds the same products to the same forces either way
     np.testing.assert_array_equal(rec.lengths, ref.lengths)
 
 
@@ -72,6 +73,7 @@ def test_batch_equals_single():
     )
     for net, (u, w), rec in zip(nets, ins, batch, strict=True):
         one = simulate(net, steps, input_signal=u, input_weights=w)
+        # exact: a contract (the batch kernel calls the single one, docs/physics.md)
         np.testing.assert_array_equal(rec.lengths, one.lengths)
 
 

@@ -4,11 +4,12 @@ A multi-threaded BLAS sums in an order that depends on the thread count: the las
 readout's weights change with it, and a closed loop amplifies them. With one thread,
 ``lmorph run``, a study's worker and any machine give the same weights (docs/architecture.md).
 
-The BLAS thread count is a setting of the whole process, so the limit is shared by every thread
-that asks for it: the first to enter sets one thread, the last to leave restores the count it
-found. (A limit per caller, each restoring what it found on entry, breaks when two threads
-overlap, as in a Dask worker with several threads: the first to leave restores the full count
-while the other is still fitting, and that fit's bits change.)
+The BLAS thread count is a setting of the whole process (OpenBLAS's pthreads pool), and
+threadpoolctl lets only one Python thread at a time change it (the "controlling thread"; the
+others' calls are ignored). So the sections that need one thread take turns: a lock around
+each section, which sets the limit and restores the count in the same thread. (Without the
+lock, when two threads of a Dask worker fit side by side, the first to leave restores the full
+count while the other is still fitting, and that fit's bits change.)
 """
 
 from __future__ import annotations
@@ -19,9 +20,7 @@ from collections.abc import Iterator
 from typing import Any
 
 _CONTROLLER: Any = None
-_LOCK = threading.Lock()
-_HOLDERS = 0
-_LIMITER: Any = None
+_LOCK = threading.RLock()
 
 
 def _controller() -> Any:
@@ -37,22 +36,12 @@ def _controller() -> Any:
 
 @contextlib.contextmanager
 def one_blas_thread() -> Iterator[None]:
-    """A context manager that limits every loaded BLAS (numpy's and scipy's) to one thread,
-    for as long as any thread of the process is inside it (it nests, and it is thread-safe).
+    """A context manager that limits every loaded BLAS (numpy's and scipy's) to one thread and
+    restores the count on exit. Thread-safe: the sections of several threads take turns (a
+    re-entrant lock; sections nest).
 
     The libraries are looked up once (``threadpoolctl.threadpool_limits`` looks them up on every
     call, about 1 ms).
     """
-    global _HOLDERS, _LIMITER
-    with _LOCK:
-        if _HOLDERS == 0:
-            _LIMITER = _controller().limit(limits=1, user_api="blas")
-        _HOLDERS += 1
-    try:
+    with _LOCK, _controller().limit(limits=1, user_api="blas"):
         yield
-    finally:
-        with _LOCK:
-            _HOLDERS -= 1
-            if _HOLDERS == 0:
-                _LIMITER.restore_original_limits()
-                _LIMITER = None
