@@ -215,6 +215,7 @@ def test_killed_in_the_middle_of_a_generation_and_rerun_equals_unbroken(
     assert _history(out) == _history(tiny_run)
 
 
+@pytest.mark.slow
 def test_processes_give_the_same_history(tiny_run: Path, tmp_path: Path) -> None:
     from lmorph.study import make_executor
 

@@ -85,9 +85,13 @@ WORST = [
 ]
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize(
-    ("argv", "grammar", "needle"), [w[1:] for w in WORST], ids=[w[0] for w in WORST]
+    ("argv", "grammar", "needle"),
+    [
+        # about 1 s each; the guarded bomb spends the general engine's budget first (some 4 s)
+        pytest.param(*w[1:], id=w[0], marks=[pytest.mark.slow] if "bomb" in w[0] else [])
+        for w in WORST
+    ],
 )
 def test_the_worst_inputs_are_refused_at_once(tmp_path, argv, grammar, needle):
     if grammar is not None:
@@ -190,7 +194,7 @@ def test_show_on_a_100000_mass_network_is_quick(tmp_path, capsys):
     net.save(path)
     t0 = time.process_time()  # CPU time (other jobs stretch the wall clock, not the work)
     assert main(["show", str(path)]) == 0
-    assert time.process_time() - t0 < 60  # about 8 s; counting the crossings would take hours
+    assert time.process_time() - t0 < 60  # a few seconds: the crossings are not counted
     out = capsys.readouterr().out
     assert "masses   99856" in out and "not counted" in out
 

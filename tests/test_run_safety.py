@@ -132,6 +132,7 @@ def test_default_run_directories_are_unique_in_one_second(tmp_path):
     assert a != b and a.is_dir() and b.is_dir() and b.name == a.name + "-2"
 
 
+@pytest.mark.slow
 def test_two_runs_started_together_get_their_own_folders(tmp_path):
     procs = [
         subprocess.Popen(
@@ -180,7 +181,6 @@ def test_a_stale_running_status_reads_as_killed(tmp_path, capsys):
     assert rc == 0 and run_state(folder).complete
 
 
-@pytest.mark.slow
 @pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGTERM])
 def test_a_killed_run_is_recognisable(tmp_path, sig):
     out = tmp_path / "r"

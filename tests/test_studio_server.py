@@ -380,6 +380,7 @@ def events(studio, job: str, timeout: float = 120.0) -> list[dict]:
     return out
 
 
+@pytest.mark.slow
 def test_run_streams_progress_and_opens_as_a_run_directory(studio, root: Path) -> None:
     body = {"text": SHORT, "source": "short.toml", "out": "runs/short"}
     status, r = request(studio, "POST", "/api/run", body)

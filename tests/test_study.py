@@ -45,6 +45,7 @@ def serial_rows(tmp_path_factory):
     return _clean(res.rows)
 
 
+@pytest.mark.slow  # its fixture runs the module's serial study
 def test_rows_and_outputs(serial_rows, tmp_path):
     assert len(serial_rows) == 6
     for task, row in serial_rows.items():
@@ -326,6 +327,7 @@ def test_a_variant_makes_its_random_networks_its_own_way(tmp_path):
         load_study(f2)
 
 
+@pytest.mark.slow
 def test_contrasts_compare_two_groups(tmp_path):
     from lmorph.study.stats import compare_binary, holm
 
