@@ -86,8 +86,9 @@ def test_the_documented_seed_reproduces_the_paper():
     assert m["network"] == {"masses": 19, "springs": 43}
     # one seed of a closed loop: asserted with margins that the last bits of another CPU's
     # BLAS or libm cannot cross (the loop settles on a stable cycle; measured: recovery 2.8 s
-    # and 0.5 s of the 15 s allowed, error 1.0 % of the radius, drift 0.027; the same under
-    # NUMBA_CPU_NAME=generic OPENBLAS_CORETYPE=Prescott and haswell/Haswell, make test-portable)
+    # and 0.5 s of the 15 s allowed, error 1.0 % of the radius, drift 0.027; under
+    # NUMBA_CPU_NAME=generic OPENBLAS_CORETYPE=Prescott the training error differs in its last
+    # bits, the free run's error by 2e-9 of itself, and the outcome is the same)
     assert _holds(m), m["lost_control_reason"]
     assert len(m["blows"]) == 2
     assert all(b["recovery_time"] <= 0.75 * m["trajectory"]["period"] for b in m["blows"])
