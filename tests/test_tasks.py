@@ -182,10 +182,9 @@ def test_motor_work_and_peak_torque_of_a_torque_capped_motor() -> None:
     """The arm alone, elbow held by a strong motor, shoulder motor capped at 40: the shoulder
     accelerates at a constant rate (the cap over the rigid arm's inertia), so its work is
     ½·τ·T·ω(T), the kinetic energy of the rotation, and the peak torque is the cap."""
-    from _physics_nets import random_network
-
     from lmorph.physics import PhysicsConfig, simulate
     from lmorph.tasks.closed_loop import motor_load
+    from tests.helpers import random_network
 
     arm_only = random_network(1, n_free=0, anchors=0)
     config = PhysicsConfig(arm="dynamic", torque_limit=(40.0, 1e5))
