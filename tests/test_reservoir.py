@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from lmorph.study.benchmarks import (
+from lmorph.tasks.benchmarks import (
     NOISE_LEVELS,
     fit_readouts,
     narma10,

@@ -11,14 +11,6 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from lmorph.study import build_study, summarize
-from lmorph.study.benchmarks import (
-    Schedule,
-    no_body,
-    product_of_sines,
-    task_signals,
-    volterra,
-    volterra_kernel,
-)
 from lmorph.study.stats import (
     cliffs_delta,
     compare_binary,
@@ -26,6 +18,14 @@ from lmorph.study.stats import (
     holm,
     newcombe,
     wilson,
+)
+from lmorph.tasks.benchmarks import (
+    Schedule,
+    no_body,
+    product_of_sines,
+    task_signals,
+    volterra,
+    volterra_kernel,
 )
 from tests.helpers import assert_close_conditioned
 

@@ -1,7 +1,7 @@
 """Tasks ``arm_narma10`` and ``arm_volterra``: the reservoir benchmarks driven through the arm.
 
 The input is the arm's own motion, not a force on chosen masses. The benchmark's input
-sequence u_k and target y_k (:func:`lmorph.study.benchmarks.task_signals` on the signal clock
+sequence u_k and target y_k (:func:`lmorph.tasks.benchmarks.task_signals` on the signal clock
 ``speed·step``) are played one sample every ``step`` s of the arm's time: the shoulder's angle
 is ``θ1(0) + amplitude·(u − u_0)/std(u)``, linear between samples, the elbow holds its start
 angle, and the arm (kinematic: an ideal servo; dynamic: torque-limited motors) carries the
@@ -10,7 +10,7 @@ turn at 0.21–0.43 Hz, NARMA-10's ten samples span 0.5 s and the Volterra filte
 signal time 2 s. A length readout (centred, with a bias), sampled at the sample instants and
 fitted on the training span, predicts y on the test span: the body must remember the arm's
 motion and respond to it nonlinearly. The "no body" baseline is the same readout on u alone
-(:func:`lmorph.study.benchmarks.no_body`; the angle is affine in u).
+(:func:`lmorph.tasks.benchmarks.no_body`; the angle is affine in u).
 
 Fields: ``success`` (test NMSE below ``beat_ratio`` × the no-body NMSE and below ``threshold``),
 ``nmse``,
@@ -97,7 +97,7 @@ def _run(name: str) -> Any:
         context: TaskContext,
     ) -> dict[str, Any]:
         from lmorph.physics import simulate, thread_buffers
-        from lmorph.study.benchmarks import Schedule, fit_readouts, no_body, task_signals
+        from lmorph.tasks.benchmarks import Schedule, fit_readouts, no_body, task_signals
 
         physics = experiment.physics
         dt = float(physics.dt)

@@ -52,7 +52,7 @@ class Multitask(ControlTask):
 
 def narma_of_angle(angle: NDArray[np.float64], lo: float, hi: float, every: int) -> np.ndarray:
     """NARMA-10 of a joint angle (rows,) on a clock of ``every`` rows, held: (rows,)."""
-    from lmorph.study.benchmarks import narma10
+    from lmorph.tasks.benchmarks import narma10
 
     u = 0.25 * (np.asarray(angle, dtype=np.float64) - lo) / (hi - lo if hi > lo else 1.0)
     coarse = narma10(np.clip(u[::every], 0.0, 0.25))
@@ -80,7 +80,7 @@ def run(
     config: Multitask,
     context: TaskContext,
 ) -> dict[str, Any]:
-    from lmorph.study.benchmarks import fit_readouts
+    from lmorph.tasks.benchmarks import fit_readouts
 
     exp = task_experiment(experiment, config)
     loop = closed_loop_result(network, exp, context)

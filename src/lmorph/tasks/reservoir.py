@@ -1,5 +1,5 @@
 """Tasks ``narma10`` and ``volterra``: Hauser et al.'s reservoir benchmarks with force inputs
-(:mod:`lmorph.study.benchmarks`), the arm held still, scored as test NMSE over sensor noise.
+(:mod:`lmorph.tasks.benchmarks`), the arm held still, scored as test NMSE over sensor noise.
 
 Their config is the study's ``[reservoir]`` table (:class:`ReservoirSection`); a
 ``[tasks.NAME]`` table of kind ``narma10`` gives keys over it. Row fields are prefixed by the
@@ -119,7 +119,7 @@ class BenchmarkScore(Jsonable):
         noise_nmse: expected test NMSE at each ``[reservoir] noise`` level.
         noise_limit: the noise level (relative to the median rest length) where the network
             stops beating ``beat_ratio`` × the no-body NMSE
-            (:func:`lmorph.study.benchmarks.noise_limit`).
+            (:func:`lmorph.tasks.benchmarks.noise_limit`).
     """
 
     nmse: float | None
@@ -161,7 +161,7 @@ def _benchmark(name: str, index: int) -> Any:
         config: ReservoirSection,
         context: TaskContext,
     ) -> dict[str, Any]:
-        from lmorph.study.benchmarks import (
+        from lmorph.tasks.benchmarks import (
             Schedule,
             input_weights,
             no_body,
@@ -231,8 +231,8 @@ def _success(name: str) -> Any:
 
 def _no_body(name: str) -> Any:
     def no_body(config: ReservoirSection, dt: float, readout: str) -> float:
-        from lmorph.study.benchmarks import Schedule
-        from lmorph.study.benchmarks import no_body as baseline
+        from lmorph.tasks.benchmarks import Schedule
+        from lmorph.tasks.benchmarks import no_body as baseline
 
         return baseline(name, Schedule.from_seconds(*config.schedule(name), dt), dt, readout)
 
