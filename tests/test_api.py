@@ -157,3 +157,32 @@ def test_to_frame_without_pandas_names_the_extra(monkeypatch: pytest.MonkeyPatch
     monkeypatch.setitem(sys.modules, "pandas", None)
     with pytest.raises(ConfigError, match=r"lmorph\[frame\]"):
         to_frame([])
+
+
+def test_to_frame_flattens_a_suite_studys_task_instances() -> None:
+    # the shape of a suite study's row (Evaluation.to_row: "tasks" holds each instance's fields)
+    from lmorph.study.frame import StudyRow, to_frame
+
+    base = {"variant": "v", "family": "grown", "index": 0, "seed": 5, "network_seed": None,
+            "masses": 19, "springs": 43, "error": None, "time_s": 1.0}  # fmt: skip
+    rows = [
+        {**base, "task": "v/grown/0", "tasks": {
+            "paper": {"trained": True, "success": True, "free_rel_rmse": 0.01,
+                      "recovery_times": [2.5, None], "lost_control_reason": None},
+            "arm_narma10": {"success": False, "nmse": 0.4, "steps": 3000}}},
+        {**base, "task": "v/grown/1", "index": 1, "tasks": {
+            "paper": {"trained": False, "success": False, "free_rel_rmse": None,
+                      "recovery_times": None, "lost_control_reason": "diverged"},
+            "arm_narma10": {"success": True, "nmse": 0.1, "steps": 3000}}},
+    ]  # fmt: skip
+    df = to_frame(rows)
+    assert "tasks" not in df.columns
+    dtypes = {k: str(v) for k, v in df.dtypes.items()}
+    assert dtypes["paper.success"] == dtypes["arm_narma10.success"] == "boolean"
+    assert dtypes["paper.free_rel_rmse"] == dtypes["arm_narma10.nmse"] == "float64"
+    assert dtypes["paper.lost_control_reason"] == "string"
+    assert dtypes["paper.recovery_times"] == "object" and dtypes["arm_narma10.steps"] == "Int64"
+    assert df["arm_narma10.success"].tolist() == [False, True]
+    assert df["paper.free_rel_rmse"].isna().tolist() == [False, True]
+    rec = StudyRow.from_row(rows[0])
+    assert rec.tasks["arm_narma10"]["nmse"] == 0.4 and rec.closed_loop is None

@@ -19,19 +19,13 @@ if TYPE_CHECKING:
 
 FRAME_MISSING = "DataFrames need pandas, an optional extra of lmorph: pip install 'lmorph[frame]'"
 
-#: Columns of whole numbers that every row has.
+#: The study's own columns, typed by what they are: whole numbers every row has, whole numbers
+#: that may be missing (a grown network has no ``network_seed``; a network that could not be
+#: made has no size), and labels. Every other column (a task's fields, as the task registry
+#: declares them) is typed by its values: see :func:`to_frame`.
 INT_COLUMNS = ("index", "seed")
-#: Columns of whole numbers that may be missing (a grown network has no ``network_seed``; a
-#: network that could not be made has no size).
 NULLABLE_INT_COLUMNS = ("network_seed", "masses", "springs")
-#: Columns of a few repeated labels.
-CATEGORY_COLUMNS = ("variant", "family", "lost_control_reason")
-#: Yes/no columns (missing where the closed loop was not evaluated).
-BOOL_COLUMNS = ("trained", "success", "held_control")
-#: Columns of free text (None where there is none).
-TEXT_COLUMNS = ("task", "error", "closed_loop_error")
-#: Columns of several numbers per row (kept as tuples).
-TUPLE_COLUMNS = ("recovery_times", "pose_sensitivity")
+CATEGORY_COLUMNS = ("variant", "family")
 
 
 def _tuple(v: Any) -> Any:
@@ -60,6 +54,9 @@ class StudyRow:
         Reservoir benchmark name (``narma10``, ``volterra``) to its scores.
     time_s : float
         Seconds the evaluation took (the only field that is not reproducible).
+    tasks : mapping of str to mapping
+        A suite study's task instances (``[study] tasks``): instance name to its fields, as
+        its task declares them (``lmorph tasks``); empty for a study of ``evaluations``.
     """
 
     task: str
@@ -74,6 +71,7 @@ class StudyRow:
     closed_loop: ClosedLoop | None
     benchmarks: Mapping[str, BenchmarkScore]
     time_s: float
+    tasks: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
 
     @property
     def trained(self) -> bool | None:
@@ -125,6 +123,7 @@ class StudyRow:
             closed_loop=closed_loop,
             benchmarks=benchmarks,
             time_s=float(row.get("time_s") or 0.0),
+            tasks={name: dict(fields) for name, fields in (row.get("tasks") or {}).items()},
         )
 
 
@@ -136,15 +135,47 @@ def _is_benchmark_key(key: str, row: Mapping[str, Any]) -> bool:
     return f"{name}_train_nmse" in row and f"{name}_error" in row
 
 
+def _flat(row: Mapping[str, Any]) -> dict[str, Any]:
+    """A row with its task instances' fields (``row["tasks"]``, a suite study) as columns
+    ``INSTANCE.FIELD``."""
+    out = {k: v for k, v in row.items() if k != "tasks"}
+    for name, fields in (row.get("tasks") or {}).items():
+        for key, value in fields.items():
+            out[f"{name}.{key}"] = value
+    return out
+
+
+def _series(pd: Any, key: str, values: list[Any]) -> Any:
+    """One column, typed by the study's structure or, for a task's field, by its values."""
+    if key in INT_COLUMNS:
+        return pd.Series(values, dtype="int64")
+    if key in NULLABLE_INT_COLUMNS:
+        return pd.Series(values, dtype="Int64")
+    if key in CATEGORY_COLUMNS:
+        return pd.Series(values, dtype="category")
+    present = [v for v in values if v is not None]
+    if present and all(isinstance(v, bool) for v in present):
+        return pd.Series(values, dtype="boolean")
+    if present and all(isinstance(v, str) for v in present):
+        return pd.Series(values, dtype="string")
+    if present and all(isinstance(v, list | tuple) for v in present):
+        return pd.Series([_tuple(v) for v in values], dtype="object")
+    if present and all(isinstance(v, int) and not isinstance(v, bool) for v in present):
+        return pd.Series(values, dtype="Int64")
+    if key == "task" or key == "error" or key.endswith("error"):
+        return pd.Series(values, dtype="string")  # texts that are None in every row
+    return pd.Series([float("nan") if v is None else v for v in values], dtype="float64")
+
+
 def to_frame(rows: Iterable[Mapping[str, Any]]) -> pd.DataFrame:
-    """A study's rows as a DataFrame: one row per evaluation, one column per row key.
+    """A study's rows as a DataFrame: one row per evaluation, one column per row key (a suite
+    study's task instances as ``INSTANCE.FIELD`` columns).
 
     Columns are typed: ``index``, ``seed`` int64; ``network_seed``, ``masses``, ``springs``
-    nullable Int64; ``variant``, ``family``, ``lost_control_reason`` categories; ``trained``,
-    ``success``, ``held_control`` nullable booleans; task and error texts strings; the
-    per-blow ``recovery_times``, ``pose_sensitivity`` and the noise curves ``NAME_noise_nmse``
-    tuples (objects); every other column (NMSEs, RMSEs, diagnostics, ``time_s``) float64, NaN
-    where missing.
+    nullable Int64; ``variant``, ``family`` categories. A task's fields are typed by their
+    values: yes/no fields (``trained``, ``success``, ...) nullable booleans, texts strings, lists
+    (per-blow ``recovery_times``, noise curves) tuples (objects), whole numbers nullable Int64,
+    every other number (NMSEs, RMSEs, diagnostics, ``time_s``) float64, NaN where missing.
 
     Raises
     ------
@@ -155,27 +186,8 @@ def to_frame(rows: Iterable[Mapping[str, Any]]) -> pd.DataFrame:
         import pandas as pd
     except ImportError:
         raise ConfigError(FRAME_MISSING) from None
-    data = [dict(r) for r in rows]
+    data = [_flat(r) for r in rows]
     keys: dict[str, None] = {}
     for r in data:
         keys.update(dict.fromkeys(r))
-    columns: dict[str, Any] = {}
-    for key in keys:
-        values = [r.get(key) for r in data]
-        if key in INT_COLUMNS:
-            columns[key] = pd.Series(values, dtype="int64")
-        elif key in NULLABLE_INT_COLUMNS:
-            columns[key] = pd.Series(values, dtype="Int64")
-        elif key in CATEGORY_COLUMNS:
-            columns[key] = pd.Series(values, dtype="category")
-        elif key in BOOL_COLUMNS:
-            columns[key] = pd.Series(values, dtype="boolean")
-        elif key in TEXT_COLUMNS or key.endswith("_error"):
-            columns[key] = pd.Series(values, dtype="string")
-        elif key in TUPLE_COLUMNS or key.endswith("_noise_nmse"):
-            columns[key] = pd.Series([_tuple(v) for v in values], dtype="object")
-        else:
-            columns[key] = pd.Series(
-                [float("nan") if v is None else v for v in values], dtype="float64"
-            )
-    return pd.DataFrame(columns)
+    return pd.DataFrame({key: _series(pd, key, [r.get(key) for r in data]) for key in keys})
