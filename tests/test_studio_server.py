@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import http.client
 import json
+import math
 import os
 import re
 import shutil
@@ -661,3 +662,120 @@ def test_study_and_evolution_folders(studio, root: Path) -> None:
     assert d["best_experiment"] == "evo/best/experiment.toml" and d["missing"] == ["summary.json"]
     status, _ = request(studio, "GET", "/api/open?path=examples")
     assert status == 404
+
+
+# ------------------------------------------------------------------------------ tasks
+def wilson(k: int, n: int, z: float = 1.959963984540054) -> dict[str, float | int]:
+    """A success entry of summary.json's "tasks": the rate k/n and its Wilson 95 % interval."""
+    p = k / n
+    mid, half = p + z * z / (2 * n), z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n))
+    d = 1 + z * z / n
+    return {"rate": p, "low": (mid - half) / d, "high": (mid + half) / d, "k": k, "n": n}
+
+
+def heat(rate: float) -> str:
+    """report.html's heat map: white (#ffffff) at 0 to green (#2e7d32) at 1, linearly."""
+    return "#" + "".join(f"{round(255 - (255 - c) * rate):02x}" for c in (0x2E, 0x7D, 0x32))
+
+
+#: summary.json of a suite study over two tasks, in the shape ``lmorph study`` writes (a study
+#: of 4 networks per group; "eight" was not run on the uniform networks).
+SUITE_SUMMARY = {
+    "study": "mini",
+    "tasks": {
+        "circle": {
+            "default/grown": {"success": wilson(0, 4), "free_rel_rmse": {"n": 4, "median": 0.4}},
+            "default/delaunay": {"success": wilson(2, 4)},
+            "default/uniform": {"success": wilson(4, 4)},
+        },
+        "eight": {
+            "default/grown": {"success": wilson(3, 4)},
+            "default/delaunay": {"success": wilson(1, 4)},
+        },
+    },
+    "task_comparisons": [
+        {"task": "circle", "variant": "default", "metric": "success", "label": "success",
+         "grown_vs": "delaunay", "test": "mcnemar_exact", "p": 0.5, "difference": -0.5,
+         "difference_ci": [-0.85, 0.15], "p_holm": 1.0, "favours": "neither"},
+        {"task": "eight", "variant": "default", "metric": "free_rel_rmse", "label": "free error",
+         "grown_vs": "delaunay", "test": "wilcoxon", "p": 0.25, "r": 0.6, "r_ci": [-0.2, 1.0],
+         "p_holm": 0.5, "favours": "neither"},
+    ],
+}  # fmt: skip
+
+
+@pytest.mark.slow
+def test_a_suite_study_shows_its_task_table(studio, root: Path) -> None:
+    from lmorph.study.report import _tasks_table
+
+    folder = root / "suite-out"
+    folder.mkdir()
+    (folder / "study.json").write_text(json.dumps({"name": "mini", "variants": {}}))
+    (folder / "summary.json").write_text(json.dumps(SUITE_SUMMARY))
+    status, d = request(studio, "GET", "/api/open?path=suite-out")
+    assert status == 200 and d["kind"] == "study"
+    tab = d["task_table"]
+    assert tab["groups"] == ["default/grown", "default/delaunay", "default/uniform"]
+    assert [r["task"] for r in tab["rows"]] == ["circle", "eight"]
+    report = "".join(_tasks_table(SUITE_SUMMARY))
+    for r in tab["rows"]:
+        for g, cell in zip(tab["groups"], r["cells"], strict=True):
+            entry = SUITE_SUMMARY["tasks"][r["task"]].get(g)
+            if entry is None:
+                assert cell is None
+                continue
+            want = entry["success"]
+            assert {k: cell[k] for k in want} == want
+            assert cell["background"] == heat(want["rate"])
+            assert cell["colour"] == ("#fff" if want["rate"] > 0.6 else "#000")
+            assert f"background:{cell['background']};color:{cell['colour']}" in report
+    assert tab["rows"][0]["cells"][0]["background"] == "#ffffff"
+    assert tab["rows"][0]["cells"][2]["background"] == "#2e7d32"
+    assert [(c["task"], c["group"], c["effect"], c["p_holm"]) for c in tab["comparisons"]] == [
+        ("circle", "default/grown", "Δrate -0.5 [-0.85, 0.15]", 1.0),
+        ("eight", "default/grown", "r 0.6 [-0.2, 1]", 0.5),
+    ]
+
+
+def test_a_study_without_tasks_has_no_task_table() -> None:
+    assert core.study_task_table({"families": {}}) is None
+    assert core.study_task_table(None) is None
+
+
+@pytest.mark.slow
+def test_a_run_can_be_a_task(studio, root: Path) -> None:
+    suite = REPO / "examples" / "suite" / "standard.toml"
+    (root / "examples" / "suite").mkdir(parents=True, exist_ok=True)
+    shutil.copy(suite, root / "examples" / "suite" / "standard.toml")
+    status, d = request(studio, "GET", "/api/tasks")
+    assert status == 200
+    import tomllib
+
+    table = tomllib.loads(suite.read_text())
+    expected = [n for n in table["study"]["tasks"] if table["tasks"][n]["kind"] == "closed_loop"]
+    listed = [(t["name"], t["source"]) for t in d["tasks"]]
+    assert listed == [("closed_loop", None)] + [
+        (n, "examples/suite/standard.toml") for n in expected
+    ]  # multitask and the benchmarks have readouts of their own: a study runs them
+    eight = next(t for t in d["tasks"] if t["name"] == "figure_eight")
+    body = {"text": SHORT, "source": "short.toml", "out": "runs/eight", "task": eight}
+    status, r = request(studio, "POST", "/api/run", body)
+    assert status == 200, r
+    assert events(studio, r["job"])[-1]["state"] == "done"
+    _, res = request(studio, "GET", f"/api/jobs/{r['job']}/result")
+    assert res["task"] == {"name": "figure_eight", "kind": "closed_loop", "config": eight["config"]}
+    traj = tomllib.loads((root / "runs" / "eight" / "config.toml").read_text())["trajectory"]
+    want = table["tasks"]["figure_eight"]["trajectory"]
+    assert {k: traj[k] for k in want} == want and traj["period"] == 4.0  # SHORT's period kept
+    # Gerono's lemniscate (a·sin φ, b·sin φ·cos φ) about the centre: 2a wide, b tall
+    path = res["target_path"]
+    xs, ys = [p[0] for p in path], [p[1] for p in path]
+    (a, b), (cx, cy) = want["radii"], want["center"]
+    assert abs(max(xs) - min(xs) - 2 * a) < 1e-2 * a and abs(max(ys) - min(ys) - b) < 2e-2 * b
+    assert abs((max(xs) + min(xs)) / 2 - cx) < 1e-2 and abs((max(ys) + min(ys)) / 2 - cy) < 1e-2
+    # a task with readouts of its own, or a bad key, is refused at once with its name
+    status, bad = request(studio, "POST", "/api/run", {**body, "task": {"kind": "multitask"}})
+    assert status == 400 and "not a single-run task" in bad["errors"][0]["message"]
+    wrong = {**eight, "config": {"trajectori": {}}}
+    status, bad = request(studio, "POST", "/api/run", {**body, "out": None, "task": wrong})
+    assert status == 400 and "trajectori" in bad["errors"][0]["message"]

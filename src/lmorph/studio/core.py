@@ -497,11 +497,158 @@ def baselines_view(gf: Any, network: Any, seed: int | None, baseline_seed: int |
 
 
 # ------------------------------------------------------------------------------ run
-def build(text: str, source: str, seed: int | None = None) -> Any:
-    """The validated experiment of a document (``lmorph run FILE --seed S``)."""
+def build(
+    text: str, source: str, seed: int | None = None, task: dict[str, Any] | None = None
+) -> Any:
+    """The validated experiment of a document (``lmorph run FILE --seed S``), with a task's
+    overrides (:func:`task_instance`) applied as a study applies them
+    (``lmorph.tasks.closed_loop.task_table``)."""
     from lmorph.config import build_experiment
+    from lmorph.tasks.closed_loop import task_table
 
-    return build_experiment(parse_text(text, source), source, seed=_check_seed(seed))
+    experiment = build_experiment(parse_text(text, source), source, seed=_check_seed(seed))
+    if task is None:
+        return experiment
+    inst = task_instance(task)
+    over = inst.config.overrides()
+    if not over:
+        return experiment
+    base = {k: v for k, v in experiment.raw.items() if k != "seed"}
+    return build_experiment(
+        task_table(base, over), f"{source} (task {inst.name!r})", seed=experiment.config.seed
+    )
+
+
+# ------------------------------------------------------------------------------ tasks
+def single_run_tasks() -> list[Any]:
+    """The registered tasks a single run can be: those whose whole config is overrides of
+    the experiment (``lmorph.tasks.closed_loop.ControlTask`` and nothing more), so the run is
+    ``lmorph run`` of the experiment with them applied (a task with its own readouts, as
+    ``multitask``, needs a study)."""
+    from lmorph.tasks import tasks
+    from lmorph.tasks.closed_loop import ControlTask
+
+    own = set(ControlTask.model_fields)
+    return [
+        t
+        for t in tasks()
+        if issubclass(t.config, ControlTask) and set(t.config.model_fields) <= own
+    ]
+
+
+def task_instance(spec: Any) -> Any:
+    """The task instance a run asks for: ``{"kind", "name", "config"}`` (a registered
+    single-run task, :func:`single_run_tasks`, its instance name and config keys), validated
+    by ``lmorph.tasks.make``.
+
+    Raises:
+        ConfigError: not such a mapping, an unknown or not single-run task, a bad key.
+    """
+    from lmorph.tasks import make
+
+    if not isinstance(spec, dict) or not isinstance(spec.get("kind"), str):
+        raise ConfigError("task: must be {kind, name, config} or null")
+    kind, name, config = spec["kind"], spec.get("name") or spec["kind"], spec.get("config") or {}
+    if not isinstance(name, str) or not isinstance(config, dict):
+        raise ConfigError("task: name must be a string and config a table")
+    kinds = [t.name for t in single_run_tasks()]
+    if kind not in kinds:
+        raise ConfigError(
+            f"task {name!r}: kind {kind!r} is not a single-run task (those are: "
+            f"{', '.join(kinds)}; run the others in a study)"
+        )
+    return make(kind, instance=None if name == kind else name, **config)
+
+
+def _choice(inst: Any, description: str, source: str | None) -> dict[str, Any]:
+    return {
+        "name": inst.name,
+        "kind": inst.kind,
+        "description": description,
+        "config": inst.config.overrides(),
+        "source": source,
+    }
+
+
+def task_choices(studies: list[tuple[Path, str]]) -> list[dict[str, Any]]:
+    """What the Run view's task selector lists: every single-run task of the registry (its
+    defaults), then the single-run instances (``[tasks.NAME]``) of the given study files
+    (``(path, name shown)``, in ``[study] tasks`` order; a file or entry that does not read is
+    left out). Each ``{name, kind, description, config, source}``."""
+    from lmorph.tasks import TaskInstance
+
+    registered = single_run_tasks()
+    kinds = {t.name: t for t in registered}
+    out = [
+        _choice(TaskInstance(t.name, t.name, t.config()), t.description, None) for t in registered
+    ]
+    for path, rel in studies:
+        try:
+            table = tomllib.loads(path.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, tomllib.TOMLDecodeError):
+            continue
+        study, named = table.get("study"), table.get("tasks")
+        if not isinstance(study, dict) or not isinstance(named, dict):
+            continue
+        listed = study.get("tasks")
+        order: list[Any] = listed if isinstance(listed, list) else list(named)
+        for name in order:
+            entry = named.get(name) if isinstance(name, str) else None
+            if not isinstance(entry, dict) or entry.get("kind") not in kinds:
+                continue
+            config = {k: v for k, v in entry.items() if k != "kind"}
+            try:
+                inst = task_instance({"kind": entry["kind"], "name": name, "config": config})
+            except LmorphError:
+                continue
+            out.append(_choice(inst, kinds[entry["kind"]].description, rel))
+    return out
+
+
+def study_task_table(summary: Any) -> dict[str, Any] | None:
+    """A suite study's task × group table (``summary.json``'s ``"tasks"``) as report.html
+    draws it: per task and group (``variant/family``) the success rate, its Wilson interval,
+    k/n and the heat map's colours (``lmorph.study.report.heat_colour``); and the per-task
+    comparisons (``"task_comparisons"``) with their effect text. None without tasks."""
+    from lmorph.study.report import comparison_cells, heat_colour
+
+    tasks = summary.get("tasks") if isinstance(summary, dict) else None
+    if not isinstance(tasks, dict) or not tasks:
+        return None
+    entries = {n: e for n, e in tasks.items() if isinstance(e, dict)}
+    groups = list(dict.fromkeys(g for e in entries.values() for g in e))
+    rows = []
+    for name, entry in entries.items():
+        cells: list[dict[str, Any] | None] = []
+        for g in groups:
+            e = entry.get(g)
+            s = e.get("success") if isinstance(e, dict) else None
+            if not isinstance(s, dict):
+                cells.append(None)
+                continue
+            background, colour = heat_colour(s.get("rate"))
+            cell = {k: s.get(k) for k in ("rate", "low", "high", "k", "n")}
+            cells.append({**cell, "background": background, "colour": colour})
+        rows.append({"task": name, "cells": cells})
+    comparisons = []
+    for c in summary.get("task_comparisons") or []:
+        if not isinstance(c, dict) or "variant" not in c:
+            continue
+        group, effect = comparison_cells(c)
+        comparisons.append(
+            {
+                "task": c.get("task"),
+                "metric": c.get("label", c.get("metric")),
+                "group": group,
+                "against": c.get("grown_vs"),
+                "test": c.get("test"),
+                "effect": effect,
+                "p": c.get("p"),
+                "p_holm": c.get("p_holm"),
+                "favours": c.get("favours"),
+            }
+        )
+    return {"groups": groups, "rows": rows, "comparisons": comparisons}
 
 
 def run_view(
@@ -512,18 +659,21 @@ def run_view(
     gif: bool = False,
     progress: Progress | None = None,
     out_label: str | None = None,
+    task: dict[str, Any] | None = None,
 ) -> dict[str, Any]:
     """Run the experiment (``run_experiment``), reporting each phase, and return the animation.
 
     ``out`` is the run directory (an absolute path the server has checked) or None to compute
-    only; ``out_label`` the name to show for it.
+    only; ``out_label`` the name to show for it; ``task`` a single-run task instance
+    (:func:`task_instance`) whose overrides are applied, named in the result's ``task``.
     """
     import time
 
     from lmorph.experiment import run_experiment, summary_lines
 
     started = time.perf_counter()
-    experiment = build(text, source, seed)
+    experiment = build(text, source, seed, task)
+    inst = None if task is None else task_instance(task)
 
     def on_phase(name: str) -> None:
         if progress is not None:
@@ -557,6 +707,11 @@ def run_view(
     payload["path"] = None if result.path is None else (out_label or str(result.path))
     payload["note"] = note
     payload["timings"] = result.timings
+    payload["task"] = (
+        None
+        if inst is None
+        else {"name": inst.name, "kind": inst.kind, "config": inst.config.overrides()}
+    )
     return payload
 
 
@@ -781,6 +936,7 @@ def open_study(path: Path, rel: str) -> dict[str, Any]:
         "rows": rows,
         "bad_rows": bad,
         "report": (path / "report.html").is_file(),
+        "task_table": study_task_table(summary),
     }
 
 
@@ -866,9 +1022,12 @@ def open_evolution(path: Path, rel: str) -> dict[str, Any]:
     }
 
 
-def resolved_toml(text: str, source: str, seed: int | None = None) -> str:
-    """The resolved experiment, every default filled in (``config.toml`` of a run)."""
-    return build(text, source, seed).to_toml()
+def resolved_toml(
+    text: str, source: str, seed: int | None = None, task: dict[str, Any] | None = None
+) -> str:
+    """The resolved experiment, every default (and a task's overrides) filled in
+    (``config.toml`` of a run)."""
+    return build(text, source, seed, task).to_toml()
 
 
 def default_text() -> str:
@@ -890,9 +1049,13 @@ def _set_op(text: str, key: str, value: object, progress: Progress | None = None
 
 
 def _resolved_op(
-    text: str, source: str, seed: int | None = None, progress: Progress | None = None
+    text: str,
+    source: str,
+    seed: int | None = None,
+    task: dict[str, Any] | None = None,
+    progress: Progress | None = None,
 ) -> dict[str, Any]:
-    return {"text": resolved_toml(text, source, seed)}
+    return {"text": resolved_toml(text, source, seed, task)}
 
 
 OPS: dict[str, Callable[..., dict[str, Any]]] = {

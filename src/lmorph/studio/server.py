@@ -4,6 +4,8 @@ Routes (JSON unless said otherwise; every path is relative to the root):
 
 - ``GET /``, ``GET /static/...``: the page and its scripts (package data, nothing external).
 - ``GET /api/info``: version, root, the file given on the command line, examples.
+- ``GET /api/tasks``: the tasks a run can be (the registry's single-run tasks and the example
+  study files' instances of them); ``POST /api/run`` takes one as ``task``.
 - ``GET /api/files?path=``, ``GET /api/file?path=``, ``POST /api/file`` (save, save as),
   ``GET /api/default``: the embedded default experiment.
 - ``POST /api/validate``, ``POST /api/set`` (slider edits), ``POST /api/resolved``: bounded
@@ -401,21 +403,39 @@ class Studio:
     async def info(self, request: Request) -> Response:
         from lmorph import __version__
 
-        examples: list[dict[str, str | None]] = []
-        ex = self.root.path / "examples"
-        if ex.is_dir() and self.root.inside(ex):
-            for p in sorted(ex.rglob("*.toml")):
-                rel = self.root.rel(p) if self.root.inside(p) else ".outside"
-                if not any(s.startswith(".") for s in rel.split("/")):
-                    examples.append({"path": rel, "kind": core.file_kind(p)})
+        examples = [{"path": rel, "kind": kind} for _, rel, kind in self.examples()]
         return JSONResponse(
             {
                 "version": __version__,
                 "root": str(self.root.path),
                 "initial": self.initial,
-                "examples": examples[:200],
+                "examples": examples,
             }
         )
+
+    def examples(self) -> list[tuple[Path, str, str | None]]:
+        """The root's ``examples/**/*.toml`` (at most 200, no dot-paths, none outside the
+        root): ``(path, name, kind)``."""
+        out: list[tuple[Path, str, str | None]] = []
+        ex = self.root.path / "examples"
+        if ex.is_dir() and self.root.inside(ex):
+            for p in sorted(ex.rglob("*.toml")):
+                if not self.root.inside(p):
+                    continue
+                rel = self.root.rel(p)
+                if not any(s.startswith(".") for s in rel.split("/")):
+                    out.append((p, rel, core.file_kind(p)))
+        return out[:200]
+
+    async def tasks(self, request: Request) -> Response:
+        """The Run view's task choices: the registry's single-run tasks and the single-run
+        instances of the example study files (:func:`core.task_choices`)."""
+
+        def choices() -> list[dict[str, Any]]:
+            studies = [(p, rel) for p, rel, kind in self.examples() if kind == "study"]
+            return core.task_choices(studies)
+
+        return JSONResponse({"tasks": await run_in_threadpool(choices)})
 
     async def files(self, request: Request) -> Response:
         rel = request.query_params.get("path", "")
@@ -515,8 +535,11 @@ class Studio:
         out_path = None
         if out not in (None, ""):
             out_path = await run_in_threadpool(self.run_dir, out)
+        task = data.get("task")
+        if task is not None and not isinstance(task, dict):
+            raise PathError("task: must be {kind, name, config} or null", 400)
         checked = await self.check(
-            "resolved", {"text": text, "source": source, "seed": seed}, client
+            "resolved", {"text": text, "source": source, "seed": seed, "task": task}, client
         )
         if isinstance(checked, Response):  # refuse a bad file at once, with its lines
             return checked
@@ -530,6 +553,7 @@ class Studio:
             "out": None if out_path is None else str(out_path),
             "out_label": None if out_path is None else self.root.rel(out_path),
             "gif": bool(data.get("gif")),
+            "task": task,
         }
         job = Job("run", kwargs, channel=f"{client}/run")
         return self.start(runner, job, supersede="superseded by a newer run of this tab")
@@ -669,6 +693,7 @@ def create_app(
     routes = [
         Route("/", wrap(s.index)),
         Route("/api/info", wrap(s.info)),
+        Route("/api/tasks", wrap(s.tasks)),
         Route("/api/files", wrap(s.files)),
         Route("/api/file", wrap(s.file_get), methods=["GET"]),
         Route("/api/file", wrap(s.file_put), methods=["POST"]),

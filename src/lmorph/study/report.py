@@ -269,13 +269,31 @@ def _diagnostics_table(summary: dict[str, Any], variant: str) -> list[str]:
     return out
 
 
-def _heat(rate: float | None) -> str:
-    """A cell's background for a success rate: white at 0, green at 1."""
+def heat_colour(rate: float | None) -> tuple[str, str]:
+    """A task-table cell's (background, text) colours for a success rate: white at 0, green
+    at 1 (grey when missing), white text on the darker greens (rate > 0.6). The studio's
+    Results view uses the same scale."""
     if rate is None:
-        return "#eee"
+        return "#eee", "#000"
     r = max(0.0, min(1.0, float(rate)))
     red, green, blue = (round(255 - (255 - c) * r) for c in (46, 125, 50))
-    return f"#{red:02x}{green:02x}{blue:02x}"
+    return f"#{red:02x}{green:02x}{blue:02x}", "#fff" if r > 0.6 else "#000"
+
+
+def comparison_cells(c: dict[str, Any]) -> tuple[str, str]:
+    """A per-task comparison's (group, effect text): the group compared and its effect with
+    its 95 % interval (Δrate, rank-biserial r or Cliff's δ)."""
+    if "difference" in c:
+        ci = c.get("difference_ci") or [None, None]
+        eff = f"Δrate {_f(c['difference'])} [{_f(ci[0])}, {_f(ci[1])}]"
+    elif "r" in c:
+        ci = c.get("r_ci") or [None, None]
+        eff = f"r {_f(c['r'])} [{_f(ci[0])}, {_f(ci[1])}]"
+    else:
+        ci = c.get("delta_ci") or [None, None]
+        eff = f"δ {_f(c.get('delta'))} [{_f(ci[0])}, {_f(ci[1])}]"
+    group = c["variant"] if c.get("contrast") else f"{c['variant']}/grown"
+    return group, eff
 
 
 def _tasks_table(summary: dict[str, Any]) -> list[str]:
@@ -295,8 +313,7 @@ def _tasks_table(summary: dict[str, Any]) -> list[str]:
             if not e:
                 cells.append("<td>–</td>")
                 continue
-            colour = _heat(e["rate"])
-            text = "#fff" if (e["rate"] or 0) > 0.6 else "#000"
+            colour, text = heat_colour(e["rate"])
             cells.append(
                 f"<td style='background:{colour};color:{text}'>{e['k']}/{e['n']} = "
                 f"{_f(e['rate'])} [{_f(e['low'])}, {_f(e['high'])}]</td>"
@@ -322,16 +339,7 @@ def _task_comparisons_table(summary: dict[str, Any]) -> list[str]:
         "<th class='l'>favours</th></tr>"
     ]
     for c in rows:
-        if "difference" in c:
-            ci = c.get("difference_ci") or [None, None]
-            eff = f"Δrate {_f(c['difference'])} [{_f(ci[0])}, {_f(ci[1])}]"
-        elif "r" in c:
-            ci = c.get("r_ci") or [None, None]
-            eff = f"r {_f(c['r'])} [{_f(ci[0])}, {_f(ci[1])}]"
-        else:
-            ci = c.get("delta_ci") or [None, None]
-            eff = f"δ {_f(c.get('delta'))} [{_f(ci[0])}, {_f(ci[1])}]"
-        group = c["variant"] if c.get("contrast") else f"{c['variant']}/grown"
+        group, eff = comparison_cells(c)
         fav = c["favours"]
         cls = (
             "r"

@@ -892,7 +892,7 @@ function defaultOut() {
 }
 async function startRun() {
   if (runJob) { api(`/api/jobs/${runJob}/cancel`, {}); return; }
-  const body = docBody({ out: $("#r-save").checked ? $("#r-out").value.trim() : null, gif: $("#r-gif").checked });
+  const body = docBody({ out: $("#r-save").checked ? $("#r-out").value.trim() : null, gif: $("#r-gif").checked, task: chosenTask() });
   const prog = $("#r-progress"); prog.innerHTML = ""; $("#r-note").textContent = "";
   const r = await api("/api/run", body);
   if (!r.ok) { showErrors(prog, r.data.errors); return; }
@@ -925,6 +925,19 @@ async function startRun() {
   };
   es.onerror = () => { if (runJob === null) es.close(); };
 }
+// the task selector: the registry's single-run tasks and the example studies' instances of them
+// (GET /api/tasks; the server reads lmorph.tasks, the page keeps no list of names)
+let TASKS = [];
+function fillTasks(list) {
+  TASKS = list; const sel = $("#r-task"), groups = new Map();
+  list.forEach((t, i) => { const k = t.source || "registered tasks (lmorph tasks)"; if (!groups.has(k)) groups.set(k, []); groups.get(k).push([t, i]); });
+  for (const [k, items] of groups) {
+    const og = el("optgroup", { label: k });
+    for (const [t, i] of items) og.append(el("option", { value: String(i), text: t.name === t.kind ? t.name : `${t.name} (${t.kind})`, title: `${t.description}${Object.keys(t.config).length ? "; " + JSON.stringify(t.config) : "; the experiment as it is"}` }));
+    sel.append(og);
+  }
+}
+function chosenTask() { const v = $("#r-task").value; if (v === "") return null; const t = TASKS[+v]; return { kind: t.kind, name: t.name, config: t.config }; }
 function setRunButton(running) { const b = $("#r-run"); b.textContent = running ? "Cancel run" : "Run experiment"; b.classList.toggle("running", running); }
 $("#r-run").addEventListener("click", startRun);
 $("#r-save").addEventListener("change", () => { $("#r-out").disabled = !$("#r-save").checked; });
@@ -933,7 +946,7 @@ function showRun(data, { frame = 0, switchTab = true } = {}) {
   S.run = data; S.runFrame = Math.max(0, Math.min(frame, data.frames.time.length - 1));
   const n = data.frames.time.length;
   $("#r-frame").max = Math.max(0, n - 1); $("#r-frame").value = S.runFrame;
-  $("#r-note").textContent = [data.path ? `run directory: ${data.path}` : "not saved", data.note].filter(Boolean).join(" · ");
+  $("#r-note").textContent = [data.task ? `task ${data.task.name}${data.task.name === data.task.kind ? "" : ` (${data.task.kind})`}` : null, data.path ? `run directory: ${data.path}` : "not saved", data.note].filter(Boolean).join(" · ");
   if (switchTab) setTab("run");
   renderMetrics(data); drawErrorPlot(data); buildRunScene(data); drawRunFrame(); saveHash();
 }
@@ -1173,12 +1186,18 @@ function showStudy(d) {
     const t = el("table", {}, el("tr", {}, el("th", { class: "l", text: "variant / family" }), ...metrics.map((m) => el("th", { text: m })), el("th", { text: "free_rel_rmse median" })));
     for (const [v, fams] of Object.entries(sum.families)) for (const [f, s] of Object.entries(fams)) t.append(el("tr", {}, el("td", { class: "l", text: `${v} / ${f}` }), ...metrics.map((m) => el("td", { text: rateCell(s[m]) })), el("td", { text: fmt(s.free_rel_rmse && s.free_rel_rmse.median) })));
     box.append(el("h4", { text: "rates (95 % Wilson intervals)" }), t);
-    if (sum.tasks && Object.keys(sum.tasks).length) {
-      const groups = [...new Set(Object.values(sum.tasks).flatMap((e) => Object.keys(e)))];
-      const tt = el("table", {}, el("tr", {}, el("th", { class: "l", text: "task" }), ...groups.map((g) => el("th", { text: g }))));
-      const cell = (x) => x ? `${fmt(x.rate, 2)} (${x.k}/${x.n}) [${fmt(x.low, 2)}, ${fmt(x.high, 2)}]` : "–";
-      for (const [name, e] of Object.entries(sum.tasks)) tt.append(el("tr", {}, el("td", { class: "l", text: name }), ...groups.map((g) => el("td", { text: cell(e[g] && e[g].success) }))));
-      box.append(el("h4", { text: "task success (95 % Wilson intervals)" }), tt);
+    const tab = d.task_table;
+    if (tab) {
+      // tasks × groups, coloured by rate as report.html's table (the colours come from the server)
+      const tt = el("table", { "data-testid": "task-table" }, el("tr", {}, el("th", { class: "l", text: "task" }), ...tab.groups.map((g) => el("th", { text: g }))));
+      const cell = (x) => x ? el("td", { style: `background:${x.background};color:${x.colour}`, "data-rate": String(x.rate), text: `${x.k}/${x.n} = ${fmt(x.rate, 3)} [${fmt(x.low, 3)}, ${fmt(x.high, 3)}]` }) : el("td", { text: "–" });
+      for (const r of tab.rows) tt.append(el("tr", {}, el("td", { class: "l", text: r.task }), ...r.cells.map(cell)));
+      box.append(el("h4", { text: "task success per group (95 % Wilson intervals; colour: the rate)" }), tt);
+      if (tab.comparisons.length) {
+        const ct = el("table", { "data-testid": "task-comparisons" }, el("tr", {}, ...["task", "metric", "group", "against", "test", "effect [95 % CI]", "p", "p (Holm)", "favours"].map((h) => el("th", { text: h }))));
+        for (const c of tab.comparisons) ct.append(el("tr", {}, ...[c.task, c.metric, c.group, c.against, c.test, c.effect].map((v) => el("td", { class: "l", text: fmt(v) })), el("td", { text: fmt(c.p) }), el("td", { text: fmt(c.p_holm) }), el("td", { class: "l", text: fmt(c.favours) })));
+        box.append(el("h4", { text: "per-task comparisons (paired against the random partner; contrasts unpaired; Holm per task)" }), el("div", { class: "tablebox" }, ct));
+      }
     }
   } else box.append(el("div", { class: "errtext", text: "no summary.json (the study has not finished)" }));
   if (sum && sum.comparisons && sum.comparisons.length) {
@@ -1419,6 +1438,7 @@ async function restoreHash() {
   const info = await api("/api/info");
   if (info.ok) fillExamples(info.data.examples);
   S.info = info.data;
+  api("/api/tasks").then((t) => { if (t.ok) fillTasks(t.data.tasks); });
   if (await restoreHash()) return;
   const initial = info.ok ? info.data.initial : null;
   let opened = false;
