@@ -774,3 +774,50 @@ def test_open_study_and_evolution_folders(page, root: Path) -> None:
     expect(detail.locator("canvas").first).to_be_visible()
     detail.locator("button", has_text="best/experiment.toml").click()
     expect(pg.locator("#docname")).to_have_text("results/evo/best/experiment.toml")
+
+
+def test_a_suite_studys_task_table_and_the_task_selector(page, root: Path) -> None:
+    pg = page
+    study = root / "results" / "suite"
+    study.mkdir(parents=True)
+    (study / "study.json").write_text(json.dumps({"name": "suite", "variants": {}}))
+    ok = {"rate": 1.0, "low": 0.51, "high": 1.0, "k": 4, "n": 4}
+    half = {"rate": 0.5, "low": 0.15, "high": 0.85, "k": 2, "n": 4}
+    tasks = {
+        "paper": {"paper/grown": {"success": ok}, "paper/delaunay": {"success": half}},
+        "figure_eight": {"paper/grown": {"success": half}},
+    }
+    (study / "summary.json").write_text(json.dumps({"families": {}, "tasks": tasks}))
+    (root / "examples" / "suite").mkdir(exist_ok=True)
+    shutil.copy(REPO / "examples" / "suite" / "standard.toml", root / "examples" / "suite")
+    pg.click("#tabs button[data-tab=results]")
+    pg.locator('#f-list div[data-path="results"]').click()
+    pg.locator('#f-list div[data-path="results/suite"]').click()
+    table = pg.locator("#f-detail [data-testid=task-table]")
+    expect(table).to_be_visible()
+    expect(table.locator("th")).to_have_text(["task", "paper/grown", "paper/delaunay"])
+    expect(table.locator("tr").nth(1)).to_contain_text("4/4 = 1 [0.51, 1]")
+    expect(table.locator("tr").nth(2).locator("td").nth(2)).to_have_text("–")
+    # the heat map: green at rate 1, white text on it; half way at 0.5
+    cells = table.locator("td[data-rate]")
+    colours = cells.evaluate_all(
+        "cs => cs.map(c => [getComputedStyle(c).backgroundColor, getComputedStyle(c).color])"
+    )
+    assert colours == [
+        ["rgb(46, 125, 50)", "rgb(255, 255, 255)"],
+        ["rgb(150, 190, 152)", "rgb(0, 0, 0)"],
+        ["rgb(150, 190, 152)", "rgb(0, 0, 0)"],
+    ]
+    # the selector reads the registry and the example suite (reload: the suite file is new)
+    pg.reload()
+    expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
+    pg.click("#tabs button[data-tab=run]")
+    select = pg.locator("#r-task")
+    expect(select.locator("optgroup[label='examples/suite/standard.toml'] option")).to_contain_text(
+        ["paper", "ellipse", "figure_eight", "torque_limit"]
+    )
+    names = select.locator("option").all_inner_texts()
+    assert names[:2] == ["the file's experiment", "closed_loop"]
+    assert "multitask" not in " ".join(names) and "arm_narma10" not in " ".join(names)
+    select.select_option(label="figure_eight (closed_loop)")
+    assert "figure-eight" in select.locator("option:checked").get_attribute("title")
