@@ -821,3 +821,14 @@ def test_a_suite_studys_task_table_and_the_task_selector(page, root: Path) -> No
     assert "multitask" not in " ".join(names) and "arm_narma10" not in " ".join(names)
     select.select_option(label="figure_eight (closed_loop)")
     assert "figure-eight" in select.locator("option:checked").get_attribute("title")
+    # a short run as that task: the note names it; a reload keeps the choice
+    open_example(pg, "examples/short.toml")
+    pg.click("#tabs button[data-tab=run]")
+    pg.uncheck("#r-save")
+    pg.click("#r-run")
+    expect(pg.locator("#r-note")).to_contain_text("task figure_eight (closed_loop)", timeout=60_000)
+    assert pg.evaluate("studio.run.task.config.trajectory.kind") == "figure-eight"
+    pg.evaluate("saveHashNow()")  # (the page writes the URL 400 ms after a change)
+    pg.reload()
+    expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
+    expect(pg.locator("#r-task option:checked")).to_have_text("figure_eight (closed_loop)")

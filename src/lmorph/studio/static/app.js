@@ -937,6 +937,13 @@ function fillTasks(list) {
     sel.append(og);
   }
 }
+function chooseTask(task) {
+  const same = (t) => task && t.name === task.name && t.kind === task.kind && JSON.stringify(t.config) === JSON.stringify(task.config);
+  const i = TASKS.findIndex(same);
+  $("#r-task").value = i < 0 ? "" : String(i);
+  if (task && i < 0) toast(`task ${task.name} is not offered by this studio: the file's experiment is run`, true);
+}
+$("#r-task").addEventListener("change", () => saveHash());
 function chosenTask() { const v = $("#r-task").value; if (v === "") return null; const t = TASKS[+v]; return { kind: t.kind, name: t.name, config: t.config }; }
 function setRunButton(running) { const b = $("#r-run"); b.textContent = running ? "Cancel run" : "Run experiment"; b.classList.toggle("running", running); }
 $("#r-run").addEventListener("click", startRun);
@@ -1407,7 +1414,7 @@ async function inflate(b64) {
 }
 async function saveHashNow() {
   if (S.restoring) return;
-  const state = { v: 1, path: S.path, source: S.source, text: code.value, seed: seedValue(), tab: S.tab, dstep: S.dstep, gstep: S.gstep, frame: S.runFrame, base: $("#g-baselines").checked, opened: S.opened || null };
+  const state = { v: 1, path: S.path, source: S.source, text: code.value, seed: seedValue(), tab: S.tab, dstep: S.dstep, gstep: S.gstep, frame: S.runFrame, base: $("#g-baselines").checked, opened: S.opened || null, task: chosenTask() };
   history.replaceState(null, "", "#s=" + (await deflate(JSON.stringify(state))));
 }
 const saveHash = debounce(saveHashNow, 400);
@@ -1421,6 +1428,7 @@ async function restoreHash() {
   $("#docname").textContent = S.source; setText(st.text || "");
   $("#seed").value = st.seed ?? ""; $("#g-baselines").checked = !!st.base;
   S.dstep = st.dstep || 0; S.gstep = st.gstep || 0;
+  chooseTask(st.task || null);
   markSaved(); $("#r-out").value = defaultOut();
   validate();
   const tab = ["derive", "grow", "run", "results"].includes(st.tab) ? st.tab : "derive";
@@ -1438,7 +1446,8 @@ async function restoreHash() {
   const info = await api("/api/info");
   if (info.ok) fillExamples(info.data.examples);
   S.info = info.data;
-  api("/api/tasks").then((t) => { if (t.ok) fillTasks(t.data.tasks); });
+  const tasks = await api("/api/tasks");
+  if (tasks.ok) fillTasks(tasks.data.tasks);
   if (await restoreHash()) return;
   const initial = info.ok ? info.data.initial : null;
   let opened = false;
