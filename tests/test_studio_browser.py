@@ -699,6 +699,9 @@ def test_two_tabs_run_at_once(page, studio) -> None:
         expect(pg.locator("#r-metrics .verdict")).to_be_visible(timeout=120_000)
         expect(pg.locator("#r-progress")).to_contain_text("done in")
         expect(pg.locator("#r-progress")).not_to_contain_text("cancelled")
+        # the job has ended (its last event can come after the verdict is drawn): a click now
+        # starts a new run instead of cancelling the finished one
+        expect(pg.locator("#r-run")).to_have_text("Run experiment", timeout=30_000)
     assert tabs[0].evaluate("studio.client") != tabs[1].evaluate("studio.client")
     # a second run in the same tab supersedes its first one, and says so
     pg = tabs[0]

@@ -300,7 +300,7 @@ function setTab(t) {
   if (t === "run" && S.run) { if (S.errorPlotWidth !== $("#r-error").clientWidth) drawErrorPlot(S.run); drawRunFrame(); }
   saveHash();
 }
-for (const b of document.querySelectorAll("#tabs button")) b.addEventListener("click", () => { if (S.tab === b.dataset.tab && b.dataset.tab !== "results") refreshView(); else setTab(b.dataset.tab); });
+for (const b of document.querySelectorAll("#tabs button")) b.addEventListener("click", () => { S.tabChosen = true; if (S.tab === b.dataset.tab && b.dataset.tab !== "results") refreshView(); else setTab(b.dataset.tab); });
 function fileOnlyNote() {
   // a study, evolution or random-network file is run by its own command; the views say so
   const k = S.kind, cmd = k === "study" ? "lmorph study" : k === "evolution" ? "lmorph evolve" : null;
@@ -905,9 +905,11 @@ async function startRun() {
     if (ev.type === "progress") {
       seen.push(ev);
       prog.innerHTML = "";
-      // each phase with its duration (the next phase's start minus its own), the total at the end
-      seen.forEach((p, i) => {
-        const next = seen[i + 1], text = p.phase === "done" ? `✓ done in ${p.t.toFixed(2)} s` : next ? `${p.phase} ${(next.t - p.t).toFixed(2)} s` : `${p.phase}…`;
+      // each phase with its duration (the next phase's start minus its own), the total at the end;
+      // the time before the first phase (building and checking the experiment) is "prepare"
+      const phases = seen[0].t > 0.005 ? [{ phase: "prepare", t: 0 }, ...seen] : seen;
+      phases.forEach((p, i) => {
+        const next = phases[i + 1], text = p.phase === "done" ? `✓ done in ${p.t.toFixed(2)} s` : next ? `${p.phase} ${(next.t - p.t).toFixed(2)} s` : `${p.phase}…`;
         prog.append(el("span", { class: "ph " + (!next && p.phase !== "done" ? "now" : "done"), "data-phase": p.phase, text }));
       });
     } else if (ev.type === "state") {
@@ -1421,7 +1423,7 @@ const saveHash = debounce(saveHashNow, 400);
 async function restoreHash() {
   const m = /#s=([A-Za-z0-9_-]+)/.exec(location.hash); if (!m) return false;
   let st; try { st = JSON.parse(await inflate(m[1])); } catch (e) { toast("the link's state cannot be read", true); return false; }
-  S.restoring = true;
+  S.restoring = true; S.tabChosen = false;
   S.path = st.path || null; S.source = st.source || st.path || "untitled.toml";
   S.saved = null;
   if (st.path) { const r = await api(`/api/file?path=${encodeURIComponent(st.path)}`); if (r.ok) S.saved = r.data.text; }
@@ -1437,7 +1439,8 @@ async function restoreHash() {
   // an opened folder is loaded where it belongs, and the saved tab stays the one shown
   if (st.opened) await openResult(st.opened, { frame: st.frame || 0, switchTab: false });
   S.restoring = false;
-  setTab(tab);
+  // the saved tab again, unless the user chose another while the folder was loading
+  if (S.tabChosen) saveHash(); else setTab(tab);
   return true;
 }
 
