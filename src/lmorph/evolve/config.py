@@ -61,11 +61,13 @@ class EvolveSection(BaseModel):
     experiment: str | None = Field(
         None, description="base experiment file, relative to this file (default: the paper's)"
     )
-    init: Literal["base", "random"] = Field(
-        "base", description="generation 0: the base grammar and its mutants, or random genomes"
+    init: Literal["base", "paper", "random"] = Field(
+        "base",
+        description="generation 0: the base grammar (or the paper's, whatever the base) and its "
+        "mutants, or random genomes",
     )
     random_share: float = Field(
-        0.25, ge=0, le=1, description="share of random genomes in generation 0 (init = base)"
+        0.25, ge=0, le=1, description="share of random genomes in generation 0 (init = base, paper)"
     )
     elite: int = Field(2, ge=0, description="best genomes kept (and re-evaluated) each generation")
     tournament: int = Field(3, ge=1, description="tournament size of the selection")

@@ -24,11 +24,15 @@ from __future__ import annotations
 import hashlib
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
+
+from lmorph.growth.instructions import OPS as INSTRUCTIONS
+from lmorph.growth.instructions import RADIUS_MAX
+from lmorph.growth.instructions import Gene as InstructionGene
 
 #: Nonterminal and terminal symbols a genome may use (brackets are push and pop).
 NONTERMINALS = "ABCDEF"
@@ -45,13 +49,9 @@ HAUSER_BOUNDS: dict[str, tuple[float, float]] = {
 }
 SPRING_FIELDS = ("k1", "k3", "d1", "d3")
 
-RADIUS_MAX = 20.0  # ring radii (length units); the paper's spring_length tops out at 20
-RADIUS_MIN = 1.0  # smallest outer ring radius (the paper's masses keep 0.5 apart)
 MAX_SUCCESSOR = 12  # symbols of one successor or of the axiom
 MAX_RULES = 10
 MAX_ITERATIONS = 10
-OPS = ("mass", "spring", "jump", "turn", "move", "noop")
-_OP_WEIGHTS = np.array([0.3, 0.35, 0.15, 0.07, 0.05, 0.08])
 
 #: An instruction: an ``[growth.symbols]`` entry, e.g. ``{"op": "mass", "r1": 2.0, "r2": 4.0}``.
 Instruction = dict[str, Any]
@@ -59,12 +59,24 @@ Instruction = dict[str, Any]
 
 @dataclass(frozen=True)
 class Rule:
-    """One production ``predecessor -> successor`` with a weight (used when the predecessor has
-    several rules: a stochastic group)."""
+    """One production ``[left <] predecessor [> right] -> successor`` with a weight (used when
+    the predecessor has several rules: a stochastic group). ``left``, ``right``: a context of
+    one symbol, or empty."""
 
     predecessor: str
     successor: str
     weight: float = 1.0
+    left: str = ""
+    right: str = ""
+
+    def pattern(self) -> str:
+        """The rule's predecessor side as the grammar writes it (``L < A > R``)."""
+        text = self.predecessor
+        if self.left:
+            text = f"{self.left} < {text}"
+        if self.right:
+            text = f"{text} > {self.right}"
+        return text
 
 
 @dataclass(frozen=True)
@@ -119,7 +131,8 @@ class Genome:
 
     # ------------------------------------------------------------------ views
     def used_symbols(self) -> set[str]:
-        """Every non-bracket symbol of the axiom and the rules."""
+        """Every non-bracket symbol of the axiom, the predecessors and the successors (the
+        grammar's symbols; a context names one of them or matches nothing)."""
         text = self.axiom + "".join(r.predecessor + r.successor for r in self.rules)
         return {c for c in text if c not in BRACKETS}
 
@@ -130,7 +143,7 @@ class Genome:
             groups[r.predecessor] = groups.get(r.predecessor, 0) + 1
         rules = []
         for r in self.rules:
-            text = f"{r.predecessor} -> {r.successor}"
+            text = f"{r.pattern()} -> {r.successor}"
             if groups[r.predecessor] > 1:
                 text += f" : {_fmt(r.weight)}"
             rules.append(text)
@@ -174,7 +187,7 @@ class Genome:
     def to_json(self) -> dict[str, Any]:
         return {
             "axiom": self.axiom,
-            "rules": [[r.predecessor, r.successor, r.weight] for r in self.rules],
+            "rules": [_rule_json(r) for r in self.rules],
             "iterations": self.iterations,
             "symbols": {s: dict(ins) for s, ins in self.symbols},
             "start": self.start,
@@ -185,7 +198,10 @@ class Genome:
     def from_json(cls, data: Mapping[str, Any]) -> Genome:
         return cls(
             axiom=str(data["axiom"]),
-            rules=tuple(Rule(str(p), str(s), float(w)) for p, s, w in data["rules"]),
+            rules=tuple(
+                Rule(str(r[0]), str(r[1]), float(r[2]), *(str(c) for c in r[3:5]))
+                for r in data["rules"]
+            ),
             iterations=int(data["iterations"]),
             symbols=tuple(sorted((str(k), dict(v)) for k, v in data["symbols"].items())),
             start=str(data["start"]),
@@ -197,15 +213,18 @@ class Genome:
         """A genome from an experiment's ``[lsystem]`` and ``[growth]`` tables (a seed genome).
 
         Raises:
-            ValueError: a rule with contexts, guards or parameters, multi-character modules, or
-                a symbol outside :data:`ALPHABET` (genomes are plain bracketed 0L systems).
+            ValueError: a rule with guards or parameters, a context longer than one symbol,
+                multi-character modules, or a symbol outside :data:`ALPHABET` (genomes are
+                bracketed L-systems of one-symbol modules).
         """
         rules = []
         for text in lsystem.get("rules", []):
             lhs, _, rhs = str(text).partition("->")
             succ, _, weight = rhs.partition(":")
-            pred = lhs.strip()
-            rules.append(Rule(pred, succ.strip(), float(weight) if weight.strip() else 1.0))
+            left, _, pred = lhs.rpartition("<") if "<" in lhs else ("", "", lhs)
+            pred, _, right = pred.partition(">")
+            w = float(weight) if weight.strip() else 1.0
+            rules.append(Rule(pred.strip(), succ.strip(), w, left.strip(), right.strip()))
         symbols = {
             str(k): _finite_radii(dict(v))
             for k, v in dict(growth.get("symbols", {})).items()
@@ -226,16 +245,25 @@ class Genome:
             start=str(growth.get("start", "input:0")),
             springs=tuple((k, (v[0], v[1])) for k, v in ranges.items()),
         )
-        for c in g.axiom + "".join(r.predecessor + r.successor for r in g.rules):
+        for c in g.axiom + "".join(r.left + r.predecessor + r.right + r.successor for r in g.rules):
             if c not in ALPHABET + BRACKETS:
                 raise ValueError(f"symbol {c!r} is outside the genome alphabet {ALPHABET}")
         for r in g.rules:
             if len(r.predecessor) != 1 or r.predecessor in BRACKETS:
                 raise ValueError(f"rule {r}: a genome rule rewrites one symbol")
+            if len(r.left) > 1 or len(r.right) > 1 or set(r.left + r.right) & set(BRACKETS):
+                raise ValueError(f"rule {r}: a genome rule's context is one symbol")
         missing = g.used_symbols() - set(symbols)
         if missing:
             raise ValueError(f"symbols without an instruction: {sorted(missing)}")
         return g
+
+
+def _rule_json(r: Rule) -> list[Any]:
+    """A rule as JSON: [predecessor, successor, weight] (and left, right when it has a
+    context, so context-free genomes keep their keys)."""
+    out: list[Any] = [r.predecessor, r.successor, r.weight]
+    return [*out, r.left, r.right] if r.left or r.right else out
 
 
 def _finite_radii(ins: dict[str, Any]) -> dict[str, Any]:
@@ -284,6 +312,23 @@ def _groups(word: str) -> list[tuple[int, int]]:
     return spans
 
 
+def _units(word: str) -> list[tuple[int, int]]:
+    """Spans (start, end) of the top-level units of ``word``: symbols and whole groups."""
+    spans, depth, start = [], 0, 0
+    for i, c in enumerate(word):
+        if c == "[":
+            if depth == 0:
+                start = i
+            depth += 1
+        elif c == "]":
+            depth -= 1
+            if depth == 0:
+                spans.append((start, i + 1))
+        elif depth == 0:
+            spans.append((i, i + 1))
+    return spans
+
+
 def random_piece(rng: np.random.Generator, symbols: str, max_len: int = 3) -> str:
     """A short balanced piece: 1..max_len symbols, bracketed with probability 0.3."""
     n = int(rng.integers(1, max_len + 1))
@@ -292,107 +337,97 @@ def random_piece(rng: np.random.Generator, symbols: str, max_len: int = 3) -> st
 
 
 # ----------------------------------------------------------------------- instructions
-def _ring(rng: np.random.Generator) -> tuple[float, float]:
-    r1 = float(rng.uniform(0.0, 10.0))
-    r2 = float(np.clip(r1 + rng.uniform(0.5, 8.0), RADIUS_MIN, RADIUS_MAX))
-    return round(r1, 3), round(r2, 3)
+def _draw_ops() -> tuple[tuple[str, ...], np.ndarray]:
+    names = tuple(n for n, cls in INSTRUCTIONS.items() if cls.DRAW > 0)
+    w = np.array([INSTRUCTIONS[n].DRAW for n in names], dtype=np.float64)
+    return names, w / w.sum()
+
+
+def _active(ins: Mapping[str, Any]) -> dict[str, InstructionGene]:
+    """The genes of ``ins``'s op that are in use (``unless`` fields unset)."""
+    genes = INSTRUCTIONS[ins["op"]].GENES
+    return {k: g for k, g in genes.items() if g.unless is None or ins.get(g.unless) is None}
+
+
+def _repair(ins: dict[str, Any]) -> Instruction:
+    """``ins`` with its op's ordered pairs restored (swapped) and unused genes dropped."""
+    cls = INSTRUCTIONS[ins["op"]]
+    for lo, hi in cls.ORDERED:
+        if lo in ins and hi in ins and ins[lo] > ins[hi]:
+            ins[lo], ins[hi] = ins[hi], ins[lo]
+    for k, gene in cls.GENES.items():
+        if gene.unless is not None and ins.get(gene.unless) is not None:
+            ins.pop(k, None)
+    return ins
+
+
+def _draw_gene(gene: InstructionGene, rng: np.random.Generator, arm: Arm) -> Any:
+    if gene.kind == "real":
+        lo, hi = gene.init or (gene.low, gene.high)
+        return round(float(rng.uniform(lo, hi)), 3)
+    if gene.kind == "flag":
+        return bool(rng.random() < gene.p)
+    if gene.kind == "choice":
+        return gene.choices[int(rng.integers(len(gene.choices)))]
+    targets = arm.targets()
+    return targets[int(rng.integers(len(targets)))]
+
+
+def _step_gene(gene: InstructionGene, value: Any, rng: np.random.Generator, arm: Arm) -> Any:
+    """One change of a gene's value: a Gaussian step (reals), a flip, another choice."""
+    if gene.kind == "real":
+        v = float(value) + float(rng.normal(0.0, gene.sigma))
+        if gene.wrap:
+            v = (v - gene.low) % (gene.high - gene.low) + gene.low
+        return round(float(np.clip(v, gene.low, gene.high)), 3)
+    if gene.kind == "flag":
+        return not bool(value)
+    return _draw_gene(gene, rng, arm)
 
 
 def random_instruction(rng: np.random.Generator, arm: Arm, op: str | None = None) -> Instruction:
-    """A random instruction (``op`` given, or drawn with the weights of :data:`OPS`)."""
+    """A random instruction: ``op`` given, or drawn with the ops' ``DRAW`` weights; every gene
+    drawn inside its declared bounds (:class:`lmorph.growth.instructions.Gene`)."""
     if op is None:
-        op = OPS[int(rng.choice(len(OPS), p=_OP_WEIGHTS / _OP_WEIGHTS.sum()))]
-    if op == "mass":
-        r1, r2 = _ring(rng)
-        return {
-            "op": "mass",
-            "r1": r1,
-            "r2": r2,
-            "spread_deg": float(rng.choice([360.0, 180.0, 90.0])),
-            "link": bool(rng.random() < 0.85),
-            "follow": bool(rng.random() < 0.7),
-        }
-    if op == "spring":
-        if rng.random() < 0.3:
-            targets = arm.targets()
-            return {
-                "op": "spring",
-                "to": targets[int(rng.integers(len(targets)))],
-                "fixed_ends": bool(rng.random() < 0.6),
-            }
-        r1, r2 = _ring(rng)
-        return {
-            "op": "spring",
-            "mode": ("current", "ring", "nearest")[int(rng.integers(3))],
-            "r1": r1,
-            "r2": r2,
-            "fallback": "nearest" if rng.random() < 0.5 else "none",
-        }
-    if op == "jump":
-        targets = arm.targets()
-        return {"op": "jump", "target": targets[int(rng.integers(len(targets)))]}
-    if op == "turn":
-        return {
-            "op": "turn",
-            "angle_deg": round(float(rng.uniform(-180, 180)), 2),
-            "jitter_deg": round(float(rng.choice([0.0, rng.uniform(0, 45)])), 2),
-        }
-    if op == "move":
-        return {"op": "move", "distance": round(float(rng.uniform(0.5, 8.0)), 3)}
-    return {"op": "noop"}
+        names, p = _draw_ops()
+        op = names[int(rng.choice(len(names), p=p))]
+    out: dict[str, Any] = {"op": op}
+    for k, gene in INSTRUCTIONS[op].GENES.items():
+        if gene.unless is not None and out.get(gene.unless) is not None:
+            continue
+        if gene.kind == "target" and rng.random() >= gene.p:
+            continue  # an optional target left unset
+        out[k] = _draw_gene(gene, rng, arm)
+    return _repair(out)
 
 
 def mutate_instruction(ins: Mapping[str, Any], rng: np.random.Generator, arm: Arm) -> Instruction:
-    """One change to an instruction: a Gaussian step of one number, a flip of one choice, or
-    (with probability 0.15) a new instruction of a random op."""
-    if rng.random() < 0.15:
+    """One change to an instruction: one of its active genes stepped (or, for an optional
+    target, set or cleared), or (with probability 0.15, or when it has no genes) a new
+    instruction of a random op."""
+    genes = _active(ins)
+    if rng.random() < 0.15 or not genes:
         return random_instruction(rng, arm)
     out = dict(ins)
-    op = out["op"]
-    if op in ("mass", "spring") and "to" not in out:
-        keys = ["r1", "r2"] + (["spread_deg", "link", "follow"] if op == "mass" else [])
-        keys += ["mode", "fallback"] if op == "spring" else []
-        key = keys[int(rng.integers(len(keys)))]
-        if key in ("r1", "r2"):
-            r1 = float(out.get("r1", 2.0))
-            r2 = float(out.get("r2", 4.0))
-            if key == "r1":
-                r1 = float(np.clip(r1 + rng.normal(0, 1.0), 0.0, RADIUS_MAX - 0.1))
-            else:
-                r2 = float(np.clip(r2 + rng.normal(0, 1.5), RADIUS_MIN, RADIUS_MAX))
-            if not math.isfinite(r2):
-                r2 = RADIUS_MAX
-            out["r1"], out["r2"] = round(min(r1, r2 - 0.1), 3), round(max(r2, r1 + 0.1), 3)
-            out["r1"] = max(out["r1"], 0.0)
-        elif key == "spread_deg":
-            out[key] = float(np.clip(out.get(key, 360.0) + rng.normal(0, 45), 10.0, 360.0))
-        elif key in ("link", "follow"):
-            out[key] = not bool(out.get(key, True))
-        elif key == "mode":
-            out[key] = ("current", "ring", "nearest")[int(rng.integers(3))]
-        else:
-            out[key] = "none" if out.get(key, "none") == "nearest" else "nearest"
-    elif op == "spring":
-        if rng.random() < 0.5:
-            targets = arm.targets()
-            out["to"] = targets[int(rng.integers(len(targets)))]
-        else:
-            out["fixed_ends"] = not bool(out.get("fixed_ends", False))
-    elif op == "jump":
-        targets = arm.targets()
-        out["target"] = targets[int(rng.integers(len(targets)))]
-    elif op == "turn":
-        key = "angle_deg" if rng.random() < 0.7 else "jitter_deg"
-        if key == "angle_deg":
-            out[key] = round(float((out.get(key, 90.0) + rng.normal(0, 20) + 180) % 360 - 180), 2)
-        else:
-            out[key] = round(float(np.clip(out.get(key, 0.0) + rng.normal(0, 10), 0.0, 90.0)), 2)
-    elif op == "move":
-        d = float(out.get("distance", 1.0)) + rng.normal(0, 1)
-        out["distance"] = round(float(np.clip(d, 0.0, 10.0)), 3)
-    else:
-        return random_instruction(rng, arm)
-    return out
+    for k, gene in INSTRUCTIONS[out["op"]].GENES.items():  # optional targets may be set too
+        if gene.kind == "target" and gene.p < 1:
+            genes.setdefault(k, gene)
+    key = sorted(genes)[int(rng.integers(len(genes)))]
+    gene = genes[key]
+    if gene.kind == "target" and gene.p < 1 and out.get(key) is not None and rng.random() < 0.5:
+        del out[key]  # back to the ring
+        for k, g in INSTRUCTIONS[out["op"]].GENES.items():
+            if g.unless == key:
+                out[k] = _draw_gene(g, rng, arm)
+        return _repair(out)
+    default = INSTRUCTIONS[out["op"]].model_fields[key].default
+    value = out.get(key, default)
+    if gene.kind == "real" and not (value is not None and math.isfinite(float(value))):
+        value = gene.high
+    out[key] = (
+        _step_gene(gene, value, rng, arm) if value is not None else _draw_gene(gene, rng, arm)
+    )
+    return _repair(out)
 
 
 # ---------------------------------------------------------------------------- genomes
@@ -445,96 +480,273 @@ def _random_range(rng: np.random.Generator, name: str) -> tuple[float, float]:
     return round(10**a, 4), round(10**b, 4)
 
 
-def _mutate_word(word: str, rng: np.random.Generator, pool: str, allow_empty: bool) -> str:
-    """Substitute, insert or delete, keeping the word balanced (and non-empty if asked)."""
-    kind = rng.choice(["substitute", "insert", "delete"], p=[0.45, 0.3, 0.25])
-    plain = [i for i, c in enumerate(word) if c not in BRACKETS]
-    if kind == "substitute" and plain:
-        i = plain[int(rng.integers(len(plain)))]
-        return word[:i] + pool[int(rng.integers(len(pool)))] + word[i + 1 :]
-    if kind == "delete" and word:
-        spans = _groups(word)
-        a, b = spans[int(rng.integers(len(spans)))]
-        out = word[:a] + word[b:]
-        if out or allow_empty:
-            return out
-    if len(word) < MAX_SUCCESSOR:
-        i = int(rng.integers(len(word) + 1))
-        out = word[:i] + random_piece(rng, pool, 2) + word[i:]
-        if len(out) <= MAX_SUCCESSOR:
-            return out
-    return word
-
-
-def mutate(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome:
-    """One random operator: word edits, rule duplication/removal/addition, instruction, weight,
-    spring-range, iteration or start changes. The result is valid (module docstring)."""
+def _pool(g: Genome, rng: np.random.Generator) -> str:
+    """The symbols an edit may write: the grammar's own and one random terminal."""
     used = g.used_symbols()
     nts = [s for s in NONTERMINALS if s in used] or ["A"]
-    pool = "".join(sorted(used | set(nts))) + TERMINALS[int(rng.integers(len(TERMINALS)))]
-    choice = rng.choice(
-        [
-            "axiom",
-            "successor",
-            "duplicate",
-            "remove",
-            "add",
-            "instruction",
-            "weight",
-            "springs",
-            "iterations",
-            "start",
-        ],
-        p=[0.08, 0.27, 0.07, 0.05, 0.05, 0.28, 0.04, 0.08, 0.05, 0.03],
-    )
+    return "".join(sorted(used | set(nts))) + TERMINALS[int(rng.integers(len(TERMINALS)))]
+
+
+def _pick_word(g: Genome, rng: np.random.Generator) -> int:
+    """-1 (the axiom, one time in five or when there are no rules) or a rule's index."""
+    if not g.rules or rng.random() < 0.2:
+        return -1
+    return int(rng.integers(len(g.rules)))
+
+
+def _with_word(g: Genome, k: int, word: str) -> Genome | None:
+    """``g`` with the axiom (k = -1) or rule k's successor set to ``word``; None when the word
+    breaks a bound (empty axiom, too long, unbalanced) or changes nothing."""
+    old = g.axiom if k < 0 else g.rules[k].successor
+    if word == old or len(word) > MAX_SUCCESSOR or not balanced(word) or (k < 0 and not word):
+        return None
+    if k < 0:
+        return replace(g, axiom=word)
     rules = list(g.rules)
-    if choice == "axiom":
-        g = replace(g, axiom=_mutate_word(g.axiom, rng, pool, allow_empty=False))
-    elif choice == "successor" and rules:
+    rules[k] = replace(rules[k], successor=word)
+    return replace(g, rules=tuple(rules))
+
+
+def _word(g: Genome, k: int) -> str:
+    return g.axiom if k < 0 else g.rules[k].successor
+
+
+def _op_insert(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    """Insert a symbol of the grammar (or a new terminal) into a successor or the axiom."""
+    k = _pick_word(g, rng)
+    w = _word(g, k)
+    pool = _pool(g, rng)
+    i = int(rng.integers(len(w) + 1))
+    return _with_word(g, k, w[:i] + pool[int(rng.integers(len(pool)))] + w[i:])
+
+
+def _op_delete(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    """Delete one symbol (not a bracket) of a successor or the axiom."""
+    k = _pick_word(g, rng)
+    w = _word(g, k)
+    plain = [i for i, c in enumerate(w) if c not in BRACKETS]
+    if not plain:
+        return None
+    i = plain[int(rng.integers(len(plain)))]
+    return _with_word(g, k, w[:i] + w[i + 1 :])
+
+
+def _op_replace(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    """Replace one symbol of a successor or the axiom by another."""
+    k = _pick_word(g, rng)
+    w = _word(g, k)
+    plain = [i for i, c in enumerate(w) if c not in BRACKETS]
+    if not plain:
+        return None
+    i = plain[int(rng.integers(len(plain)))]
+    pool = _pool(g, rng)
+    return _with_word(g, k, w[:i] + pool[int(rng.integers(len(pool)))] + w[i + 1 :])
+
+
+def _op_add_branch(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    """Add a bracketed branch: wrap a run of whole units of a successor in ``[...]``, or insert
+    a new bracketed piece."""
+    k = _pick_word(g, rng)
+    w = _word(g, k)
+    units = _units(w)
+    if units and rng.random() < 0.5:
+        i = int(rng.integers(len(units)))
+        j = int(rng.integers(i, min(len(units), i + 3)))
+        a, b = units[i][0], units[j][1]
+        return _with_word(g, k, w[:a] + "[" + w[a:b] + "]" + w[b:])
+    pool = _pool(g, rng)
+    body = "".join(pool[int(c)] for c in rng.integers(len(pool), size=int(rng.integers(1, 3))))
+    i = units[int(rng.integers(len(units)))][1] if units and rng.random() < 0.9 else 0
+    return _with_word(g, k, w[:i] + "[" + body + "]" + w[i:])
+
+
+def _op_remove_branch(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    """Remove a bracketed branch: delete a whole ``[...]`` group or unwrap it (keep its
+    symbols)."""
+    k = _pick_word(g, rng)
+    w = _word(g, k)
+    groups = [(a, b) for a, b in _groups(w) if w[a] == "["]
+    if not groups:
+        return None
+    a, b = groups[int(rng.integers(len(groups)))]
+    if rng.random() < 0.5:
+        return _with_word(g, k, w[:a] + w[b:])
+    return _with_word(g, k, w[:a] + w[a + 1 : b - 1] + w[b:])
+
+
+def _op_add_rule(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    """A new rule: a copy of a rule with an edited successor (a stochastic alternative), or a
+    rule for a symbol of the grammar, or for a new nonterminal written into a successor."""
+    if len(g.rules) >= MAX_RULES:
+        return None
+    pool = _pool(g, rng)
+    rules = list(g.rules)
+    u = rng.random()
+    if rules and u < 0.4:
         k = int(rng.integers(len(rules)))
-        rules[k] = replace(rules[k], successor=_mutate_word(rules[k].successor, rng, pool, True))
-        g = replace(g, rules=tuple(rules))
-    elif choice == "duplicate" and rules and len(rules) < MAX_RULES:
-        k = int(rng.integers(len(rules)))
-        copy = replace(rules[k], successor=_mutate_word(rules[k].successor, rng, pool, True))
-        rules.insert(k + 1, copy)
-        g = replace(g, rules=tuple(rules))
-    elif choice == "remove" and len(rules) > 1:
-        del rules[int(rng.integers(len(rules)))]
-        g = replace(g, rules=tuple(rules))
-    elif choice == "add" and len(rules) < MAX_RULES:
+        copy = _op_replace(replace(g, rules=(rules[k],), axiom="A"), rng, arm)
+        if copy is None:
+            return None
+        rules.insert(k + 1, replace(copy.rules[0], weight=1.0))
+        return replace(g, rules=tuple(rules))
+    succ = "".join(random_piece(rng, pool, 2) for _ in range(int(rng.integers(1, 3))))
+    if len(succ) > MAX_SUCCESSOR:
+        return None
+    if u < 0.7:
         pred = pool[int(rng.integers(len(pool)))]
-        succ = "".join(random_piece(rng, pool, 2) for _ in range(int(rng.integers(1, 3))))
-        if len(succ) <= MAX_SUCCESSOR:
-            rules.append(Rule(pred, succ, 1.0))
-            g = replace(g, rules=tuple(rules))
-    elif choice == "instruction" and g.symbols:
-        syms = dict(g.symbols)
-        s = sorted(syms)[int(rng.integers(len(syms)))]
-        syms[s] = mutate_instruction(syms[s], rng, arm)
-        g = replace(g, symbols=tuple(sorted(syms.items())))
-    elif choice == "weight" and rules:
-        k = int(rng.integers(len(rules)))
-        w = float(np.clip(rules[k].weight * math.exp(rng.normal(0, 0.5)), 0.05, 20.0))
-        rules[k] = replace(rules[k], weight=round(w, 4))
-        g = replace(g, rules=tuple(rules))
-    elif choice == "springs":
-        springs = dict(g.springs)
-        name = SPRING_FIELDS[int(rng.integers(4))]
-        lo_b, hi_b = (math.log10(v) for v in HAUSER_BOUNDS[name])
-        lo, hi = (math.log10(v) for v in springs[name])
-        end = int(rng.integers(2))
-        vals = [lo, hi]
-        vals[end] = float(np.clip(vals[end] + rng.normal(0, 0.25), lo_b, hi_b))
-        a, b = sorted(vals)
-        springs[name] = (round(10**a, 4), round(10**b, 4))
-        g = replace(g, springs=tuple((k, springs[k]) for k in SPRING_FIELDS))
-    elif choice == "iterations":
-        step = 1 if rng.random() < 0.5 else -1
-        g = replace(g, iterations=int(np.clip(g.iterations + step, 1, MAX_ITERATIONS)))
-    elif choice == "start":
-        starts = arm.starts()
-        g = replace(g, start=starts[int(rng.integers(len(starts)))])
+        return replace(g, rules=(*rules, Rule(pred, succ, 1.0)))
+    free = [s for s in NONTERMINALS if s not in g.used_symbols()]
+    if not free:
+        return None
+    new = free[0]
+    g2 = replace(g, rules=(*rules, Rule(new, succ, 1.0)))
+    k = _pick_word(g, rng)
+    w = _word(g, k)
+    i = int(rng.integers(len(w) + 1))
+    return _with_word(g2, k, w[:i] + new + w[i:])
+
+
+def _op_remove_rule(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    """Remove one rule (a genome keeps at least one)."""
+    if len(g.rules) <= 1:
+        return None
+    rules = list(g.rules)
+    del rules[int(rng.integers(len(rules)))]
+    return replace(g, rules=tuple(rules))
+
+
+def _op_add_symbol(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    """A new terminal with its own random instruction, inserted into a successor or the
+    axiom."""
+    free = [s for s in TERMINALS if s not in g.used_symbols()]
+    if not free:
+        return None
+    new = free[int(rng.integers(len(free)))]
+    k = _pick_word(g, rng)
+    w = _word(g, k)
+    i = int(rng.integers(len(w) + 1))
+    out = _with_word(g, k, w[:i] + new + w[i:])
+    if out is None:
+        return None
+    syms = dict(out.symbols)
+    syms[new] = random_instruction(rng, arm)
+    return replace(out, symbols=tuple(sorted(syms.items())))
+
+
+def _op_context(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    """Set, change or clear a rule's left or right context (one symbol of the grammar)."""
+    if not g.rules:
+        return None
+    k = int(rng.integers(len(g.rules)))
+    r = g.rules[k]
+    side = "left" if rng.random() < 0.5 else "right"
+    pool = "".join(sorted(g.used_symbols()))
+    now = getattr(r, side)
+    value = "" if now and rng.random() < 0.5 else pool[int(rng.integers(len(pool)))]
+    if value == now:
+        return None
+    rules = list(g.rules)
+    rules[k] = replace(r, left=value) if side == "left" else replace(r, right=value)
+    return replace(g, rules=tuple(rules))
+
+
+def _op_instruction(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    syms = dict(g.symbols)
+    if not syms:
+        return None
+    s = sorted(syms)[int(rng.integers(len(syms)))]
+    syms[s] = mutate_instruction(syms[s], rng, arm)
+    return replace(g, symbols=tuple(sorted(syms.items())))
+
+
+def _op_weight(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    if not g.rules:
+        return None
+    rules = list(g.rules)
+    k = int(rng.integers(len(rules)))
+    w = float(np.clip(rules[k].weight * math.exp(rng.normal(0, 0.5)), 0.05, 20.0))
+    rules[k] = replace(rules[k], weight=round(w, 4))
+    return replace(g, rules=tuple(rules))
+
+
+def _op_springs(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    springs = dict(g.springs)
+    name = SPRING_FIELDS[int(rng.integers(4))]
+    lo_b, hi_b = (math.log10(v) for v in HAUSER_BOUNDS[name])
+    vals = [math.log10(v) for v in springs[name]]
+    end = int(rng.integers(2))
+    vals[end] = float(np.clip(vals[end] + rng.normal(0, 0.25), lo_b, hi_b))
+    a, b = sorted(vals)
+    springs[name] = (round(10**a, 4), round(10**b, 4))
+    return replace(g, springs=tuple((k, springs[k]) for k in SPRING_FIELDS))
+
+
+def _op_iterations(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    step = 1 if rng.random() < 0.5 else -1
+    n = int(np.clip(g.iterations + step, 1, MAX_ITERATIONS))
+    return None if n == g.iterations else replace(g, iterations=n)
+
+
+def _op_start(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    starts = arm.starts()
+    return replace(g, start=starts[int(rng.integers(len(starts)))])
+
+
+Operator = Callable[[Genome, np.random.Generator, Arm], "Genome | None"]
+
+#: The structural operators (they change the grammar's rules or symbols) and their weights.
+STRUCTURAL: dict[str, tuple[Operator, float]] = {
+    "insert": (_op_insert, 0.09),
+    "delete": (_op_delete, 0.07),
+    "replace": (_op_replace, 0.09),
+    "add_branch": (_op_add_branch, 0.06),
+    "remove_branch": (_op_remove_branch, 0.04),
+    "add_rule": (_op_add_rule, 0.06),
+    "remove_rule": (_op_remove_rule, 0.04),
+    "add_symbol": (_op_add_symbol, 0.05),
+    "context": (_op_context, 0.04),
+}
+#: The numeric operators (instruction genes, rule weights, spring ranges, iterations, start).
+NUMERIC: dict[str, tuple[Operator, float]] = {
+    "instruction": (_op_instruction, 0.28),
+    "weight": (_op_weight, 0.04),
+    "springs": (_op_springs, 0.08),
+    "iterations": (_op_iterations, 0.03),
+    "start": (_op_start, 0.03),
+}
+OPERATORS: dict[str, tuple[Operator, float]] = {**STRUCTURAL, **NUMERIC}
+_OP_NAMES = tuple(OPERATORS)
+_OP_P = np.array([w for _, w in OPERATORS.values()]) / sum(w for _, w in OPERATORS.values())
+
+
+def apply_operator(
+    name: str, g: Genome, rng: np.random.Generator, arm: Arm, tries: int = 8
+) -> Genome | None:
+    """Operator ``name`` applied to ``g`` (up to ``tries`` draws until it applies and the
+    result stays valid), or None when it never did."""
+    fn = OPERATORS[name][0]
+    for _ in range(tries):
+        out = fn(g, rng, arm)
+        if (
+            out is not None
+            and out.axiom
+            and all(len(r.successor) <= MAX_SUCCESSOR for r in out.rules)
+        ):
+            return _with_symbols(replace(out, _key=""), rng, arm)
+    return None
+
+
+def mutate(g: Genome, rng: np.random.Generator, arm: Arm, op: str | None = None) -> Genome:
+    """One operator (``op``, or one drawn with the weights of :data:`OPERATORS`): structural
+    edits of rules and symbols, or numeric changes. An operator that does not apply (e.g. no
+    branch to remove) is replaced by another draw. The result is valid (module docstring)."""
+    for _ in range(16):
+        name = op if op is not None else _OP_NAMES[int(rng.choice(len(_OP_NAMES), p=_OP_P))]
+        out = apply_operator(name, g, rng, arm)
+        if out is not None:
+            return out
+        if op is not None:
+            break
     return _with_symbols(replace(g, _key=""), rng, arm)
 
 
@@ -554,7 +766,7 @@ def crossover(a: Genome, b: Genome, rng: np.random.Generator, arm: Arm) -> Genom
         rules += mine
         syms = dict(src.symbols)
         for r in mine:
-            for c in r.predecessor + r.successor:
+            for c in r.left + r.predecessor + r.right + r.successor:
                 if c in syms:
                     extra.setdefault(c, syms[c])
     pick = lambda: a if rng.random() < 0.5 else b  # noqa: E731
@@ -588,21 +800,14 @@ class Gene:
 
 def numeric_genes(g: Genome) -> list[Gene]:
     """The genome's continuous parameters in a fixed order (for CMA-ES over a fixed
-    structure): ring radii, spreads, turn angles and jitters, move distances, rule weights, and
-    the spring ranges (log10)."""
+    structure): every instruction's real genes as its op declares them
+    (:attr:`lmorph.growth.instructions.Op.GENES`), rule weights, and the spring ranges
+    (log10)."""
     genes: list[Gene] = []
     for s, ins in g.symbols:
-        op = ins["op"]
-        if op in ("mass", "spring") and "to" not in ins:
-            genes.append(Gene(("symbols", s, "r1"), 0.0, RADIUS_MAX - 0.1))
-            genes.append(Gene(("symbols", s, "r2"), RADIUS_MIN, RADIUS_MAX))
-        if op == "mass":
-            genes.append(Gene(("symbols", s, "spread_deg"), 10.0, 360.0))
-        if op == "turn":
-            genes.append(Gene(("symbols", s, "angle_deg"), -180.0, 180.0))
-            genes.append(Gene(("symbols", s, "jitter_deg"), 0.0, 90.0))
-        if op == "move":
-            genes.append(Gene(("symbols", s, "distance"), 0.0, 10.0))
+        for name, gene in _active(ins).items():
+            if gene.kind == "real":
+                genes.append(Gene(("symbols", s, name), gene.low, gene.high))
     groups: dict[str, int] = {}
     for r in g.rules:
         groups[r.predecessor] = groups.get(r.predecessor, 0) + 1
@@ -623,15 +828,9 @@ def get_vector(g: Genome, genes: Sequence[Gene]) -> np.ndarray:
     for gene in genes:
         kind = gene.path[0]
         if kind == "symbols":
-            default = {
-                "r1": 2.0,
-                "r2": 4.0,
-                "spread_deg": 360.0,
-                "angle_deg": 90.0,
-                "jitter_deg": 0.0,
-                "distance": 1.0,
-            }[gene.path[2]]
-            v = float(syms[gene.path[1]].get(gene.path[2], default))
+            ins = syms[gene.path[1]]
+            default = INSTRUCTIONS[ins["op"]].model_fields[gene.path[2]].default
+            v = float(ins.get(gene.path[2], default))
             v = min(v, gene.hi) if math.isfinite(v) else gene.hi
         elif kind == "rules":
             v = math.log10(g.rules[gene.path[1]].weight)
@@ -657,10 +856,7 @@ def set_vector(g: Genome, genes: Sequence[Gene], x: Sequence[float]) -> Genome:
         else:
             springs[gene.path[1]][gene.path[2]] = round(10**v, 5)
     for ins in syms.values():
-        if "r1" in ins and "r2" in ins and ins["r1"] > ins["r2"]:
-            ins["r1"], ins["r2"] = ins["r2"], ins["r1"]
-        if "r2" in ins and ins["r2"] < RADIUS_MIN:
-            ins["r2"] = RADIUS_MIN
+        _repair(ins)
     for k in springs:
         springs[k] = sorted(springs[k])
     return replace(

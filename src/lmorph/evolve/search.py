@@ -201,6 +201,10 @@ class _Search:
         gf = exp.growth_file
         self.arm = Arm(inputs=len(gf.arm.inputs), anchors=len(gf.arm.anchors))
         base_tables = evo.structure if evo.structure is not None else evo.base
+        if self.s.init == "paper" and evo.structure is None:
+            from lmorph.config import default_table
+
+            base_tables = default_table()
         self.base_genome: Genome | None = None
         if self.s.space == "grammar":
             try:
@@ -208,7 +212,7 @@ class _Search:
                     base_tables["lsystem"], base_tables.get("growth", {})
                 )
             except (ValueError, KeyError) as exc:
-                if self.s.init == "base" or self.s.algorithm == "cmaes":
+                if self.s.init != "random" or self.s.algorithm == "cmaes":
                     raise ConfigError(
                         f"{evo.source}: the base grammar cannot be a genome ({exc}); set "
                         "evolve.init = 'random' or give evolve.structure"
@@ -249,7 +253,7 @@ class _Search:
                 for _ in range(n)
             ]
         out: list[Individual] = []
-        if self.s.init == "base" and self.s.algorithm == "ga":
+        if self.s.init in ("base", "paper") and self.s.algorithm == "ga":
             base = self.base_genome
             assert base is not None
             out.append(Individual(base, origin="seed"))

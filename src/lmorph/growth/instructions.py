@@ -58,6 +58,39 @@ class Outcome(NamedTuple):
 NOTHING = Outcome()
 
 
+class Gene(NamedTuple):
+    """One mutable field of an instruction, for evolution (``lmorph.evolve.genome``).
+
+    ``kind``: ``"real"`` (a number in ``low..high``, Gaussian steps of ``sigma``, fresh draws in
+    ``init`` or ``low..high``; ``wrap``: the range is periodic), ``"flag"`` (a bool; fresh draws
+    True with probability ``p``), ``"choice"`` (one of ``choices``) or ``"target"`` (an input or
+    anchor of the arm; when ``p < 1`` the field is left unset with probability ``1 - p`` on a
+    fresh draw). ``unless``: the gene is unused while that field is set (a spring ``to`` a
+    target has no ring).
+    """
+
+    kind: Literal["real", "flag", "choice", "target"]
+    low: float = 0.0
+    high: float = 1.0
+    sigma: float = 0.0
+    init: tuple[float, float] | None = None
+    wrap: bool = False
+    p: float = 0.5
+    choices: tuple[str, ...] = ()
+    unless: str | None = None
+
+
+def _real(
+    low: float, high: float, sigma: float, init: tuple[float, float] | None = None, **kw: Any
+) -> Gene:
+    return Gene("real", low, high, sigma, init, **kw)
+
+
+#: ring radii's range for evolution (the paper's spring_length tops out at 20)
+RADIUS_MAX = 20.0
+RADIUS_MIN = 1.0  # smallest outer ring radius (the paper's masses keep 0.5 apart)
+
+
 class Op(BaseModel):
     """Common base of the instructions.
 
@@ -66,6 +99,11 @@ class Op(BaseModel):
         COUNTED: the op is counted in ``meta.attempted`` and ``meta.skipped`` of the network.
         DISPLACES: the op moves the interpreter off the current mass (so a linked mass's spring
             need not lie in its ring).
+        GENES: the fields evolution may change, with their bounds (:class:`Gene`); an op
+            without genes is all structure (push, pop, noop).
+        ORDERED: pairs of fields that must stay ordered (``r1 <= r2``).
+        DRAW: the op's relative frequency when evolution draws a new symbol's instruction (0:
+            never; brackets are push and pop).
 
     ``params`` (a key of every op) names the instruction parameters module parameters set,
     instead of ``PARAMS``'s order.
@@ -76,6 +114,9 @@ class Op(BaseModel):
     PARAMS: ClassVar[tuple[str, ...]] = ()
     COUNTED: ClassVar[bool] = False
     DISPLACES: ClassVar[bool] = False
+    GENES: ClassVar[dict[str, Gene]] = {}
+    ORDERED: ClassVar[tuple[tuple[str, str], ...]] = ()
+    DRAW: ClassVar[float] = 0.0
     params: tuple[str, ...] | None = None
 
     @field_validator("params")
@@ -143,6 +184,7 @@ class _RingOp(Op):
 
     r1: Finite = Field(default=2.0, ge=0.0)
     r2: float = Field(default=4.0, gt=0.0)  # may be inf
+    ORDERED: ClassVar[tuple[tuple[str, str], ...]] = (("r1", "r2"),)
 
     @field_validator("r2")
     @classmethod
@@ -161,6 +203,14 @@ class MassOp(_RingOp):
     op: Literal["mass"]
     PARAMS: ClassVar[tuple[str, ...]] = ("r1", "r2", "spread_deg", "m")
     COUNTED: ClassVar[bool] = True
+    DRAW: ClassVar[float] = 0.3
+    GENES: ClassVar[dict[str, Gene]] = {
+        "r1": _real(0.0, RADIUS_MAX - 0.1, 1.0, (0.0, 10.0)),
+        "r2": _real(RADIUS_MIN, RADIUS_MAX, 1.5, (1.0, 14.0)),
+        "spread_deg": _real(10.0, 360.0, 45.0),
+        "link": Gene("flag", p=0.85),
+        "follow": Gene("flag", p=0.7),
+    }
     link: bool = True
     follow: bool = True
     spread_deg: Finite = Field(default=360.0, gt=0.0, le=360.0)
@@ -199,6 +249,15 @@ class SpringOp(_RingOp):
     op: Literal["spring"]
     PARAMS: ClassVar[tuple[str, ...]] = ("r1", "r2")
     COUNTED: ClassVar[bool] = True
+    DRAW: ClassVar[float] = 0.35
+    GENES: ClassVar[dict[str, Gene]] = {
+        "to": Gene("target", p=0.3),
+        "r1": _real(0.0, RADIUS_MAX - 0.1, 1.0, (0.0, 10.0), unless="to"),
+        "r2": _real(RADIUS_MIN, RADIUS_MAX, 1.5, (1.0, 14.0), unless="to"),
+        "mode": Gene("choice", choices=("current", "ring", "nearest"), unless="to"),
+        "fallback": Gene("choice", choices=("none", "nearest"), unless="to"),
+        "fixed_ends": Gene("flag", p=0.6),
+    }
     mode: Literal["current", "ring", "nearest"] = "current"
     fallback: Literal["none", "nearest"] = "none"
     #: a spring from the current mass to this input or anchor (``input:K``, ``anchor:K``,
@@ -286,6 +345,8 @@ class MoveOp(Op):
     op: Literal["move"]
     PARAMS: ClassVar[tuple[str, ...]] = ("distance",)
     DISPLACES: ClassVar[bool] = True
+    DRAW: ClassVar[float] = 0.05
+    GENES: ClassVar[dict[str, Gene]] = {"distance": _real(0.0, 10.0, 1.0, (0.5, 8.0))}
     distance: Finite = 1.0
 
     def apply(self, g: Growth) -> Outcome:
@@ -301,6 +362,11 @@ class TurnOp(Op):
 
     op: Literal["turn"]
     PARAMS: ClassVar[tuple[str, ...]] = ("angle_deg", "jitter_deg")
+    DRAW: ClassVar[float] = 0.07
+    GENES: ClassVar[dict[str, Gene]] = {
+        "angle_deg": _real(-180.0, 180.0, 20.0, wrap=True),
+        "jitter_deg": _real(0.0, 90.0, 10.0, (0.0, 45.0)),
+    }
     angle_deg: Finite = 90.0
     jitter_deg: Finite = Field(default=0.0, ge=0.0)
 
@@ -320,6 +386,8 @@ class JumpOp(Op):
 
     op: Literal["jump"]
     PARAMS: ClassVar[tuple[str, ...]] = ("index",)
+    DRAW: ClassVar[float] = 0.15
+    GENES: ClassVar[dict[str, Gene]] = {"target": Gene("target", p=1.0)}
     target: str = "next_input"
     index: int | None = Field(default=None, ge=0)
     _t = field_validator("target")(check_target)
@@ -363,6 +431,7 @@ class NoopOp(Op):
     """Do nothing (a nonterminal such as the paper's A and B)."""
 
     op: Literal["noop"]
+    DRAW: ClassVar[float] = 0.08
 
     def apply(self, g: Growth) -> Outcome:
         return NOTHING
