@@ -37,6 +37,7 @@ from lmorph.errors import ConfigError, LmorphError
 from lmorph.limits import MAX_EVOLVE_EVALUATIONS, check_count
 from lmorph.seeds import MAX_SEED
 from lmorph.study.evaluate import FAMILIES, RANDOM_FAMILIES
+from lmorph.tasks import TaskInstance
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
 
@@ -93,6 +94,27 @@ class EvolveSection(BaseModel):
     final_networks: int = Field(
         32, ge=1, le=10_000, description="networks of the final round (the same for every finalist)"
     )
+    tasks: tuple[str, ...] = Field(
+        (),
+        description="training tasks: registered task names or [tasks.NAME] instances (default: "
+        "the closed-loop task, its fields flat in each row)",
+    )
+    held_out: tuple[str, ...] = Field(
+        (),
+        description="held-out tasks (names or [tasks.NAME] instances): never evaluated during "
+        "the search, only in the held-out study best/study.toml",
+    )
+    aggregate: Literal["mean", "min", "weighted"] = Field(
+        "mean", description="how the training tasks' success rates make one rate (OBJECTIVES)"
+    )
+    weights: dict[str, float] = Field(
+        default_factory=dict, description="aggregate = 'weighted': task -> weight (default 1)"
+    )
+    costs: dict[str, float] = Field(
+        default_factory=dict,
+        description="'TASK.METRIC' -> c: c x the metric's median over the networks is subtracted "
+        "from the score (e.g. the dynamic arm's motor_work or peak_torque)",
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> EvolveSection:
@@ -102,6 +124,19 @@ class EvolveSection(BaseModel):
                 raise ValueError(f"{name} must be [lo, hi] with 0 <= lo <= hi, got {[lo, hi]}")
         if self.elite >= self.population:
             raise ValueError(f"elite = {self.elite} must be below population = {self.population}")
+        both = set(self.tasks) & set(self.held_out)
+        if both:
+            raise ValueError(f"tasks {sorted(both)} are both training and held-out tasks")
+        for name, w in self.weights.items():
+            if name not in self.tasks:
+                raise ValueError(f"weights.{name}: not a training task (evolve.tasks)")
+            if not (w >= 0 and w < float("inf")):
+                raise ValueError(f"weights.{name}: must be a finite number >= 0, got {w}")
+        if self.weights and self.aggregate != "weighted":
+            raise ValueError("weights are given but aggregate is not 'weighted'")
+        if self.aggregate == "weighted" and self.tasks:
+            if sum(self.weights.get(t, 1.0) for t in self.tasks) <= 0:
+                raise ValueError("weights: the training tasks' weights sum to 0")
         if self.space == "generator" and self.algorithm == "ga":
             raise ValueError(
                 "space = 'generator' has only numbers to search: use 'cmaes' or 'random'"
@@ -138,6 +173,10 @@ class EvolveFile(BaseModel):
     evolve: EvolveSection = EvolveSection()
     experiment: dict[str, Any] = Field(default_factory=dict)
     holdout: HoldoutSection = HoldoutSection()
+    tasks: dict[str, dict[str, Any]] = Field(
+        default_factory=dict,
+        description="[tasks.NAME] instances: kind = 'REGISTERED_NAME' and its config keys",
+    )
 
 
 @dataclass(frozen=True)
@@ -150,6 +189,8 @@ class Evolution:
             seed); ``lmorph.config.build_experiment(base)`` makes it whole.
         structure: the raw tables of ``evolve.structure`` (cmaes), or None.
         fingerprint: a hash of everything that decides the history.
+        train: the training task instances (empty: the closed-loop task, flat rows).
+        held: the held-out task instances.
     """
 
     file: EvolveFile
@@ -158,6 +199,8 @@ class Evolution:
     base: dict[str, Any]
     structure: dict[str, Any] | None
     fingerprint: str
+    train: tuple[TaskInstance, ...] = ()
+    held: tuple[TaskInstance, ...] = ()
 
     @property
     def settings(self) -> EvolveSection:
@@ -171,6 +214,8 @@ class Evolution:
             "fingerprint": self.fingerprint,
             "evolve": self.file.evolve.model_dump(mode="json"),
             "holdout": self.file.holdout.model_dump(mode="json"),
+            "tasks": {i.name: i.to_json() for i in self.train},
+            "held_out": {i.name: i.to_json() for i in self.held},
             "base": self.base,
             "structure": self.structure,
         }
@@ -236,7 +281,25 @@ def build_evolution(
                 raise ConfigError(f"{source}: evolve.structure: {s.structure} has no [{key}]")
     if s.space == "generator" and s.family not in RANDOM_FAMILIES:  # pragma: no cover
         raise ConfigError(f"{source}: evolve.family: {s.family!r} is not a random family")
+    from lmorph.study.config import task_instances
+
+    for key in ef.tasks:
+        if key not in s.tasks and key not in s.held_out:
+            raise ConfigError(f"{source}: tasks.{key}: not named in evolve.tasks or held_out")
+    train, held = (
+        task_instances(
+            names, {k: v for k, v in ef.tasks.items() if k in names}, lambda _t: {}, source, key
+        )
+        for names, key in ((s.tasks, "evolve.tasks"), (s.held_out, "evolve.held_out"))
+    )
+    _check_costs(s, train, source)
     name = s.name or (Path(source).stem if not source.startswith("<") else "evolve")
+    # the objective's keys join the fingerprint only when set (earlier runs keep theirs); the
+    # held-out tasks never decide the history
+    new_keys = {"tasks", "aggregate", "weights", "costs"}
+    unset = {k for k in new_keys if k not in s.model_fields_set or not getattr(s, k)}
+    if s.aggregate == "mean":
+        unset.add("aggregate")
     digest = hashlib.sha256(
         json.dumps(
             {
@@ -244,8 +307,11 @@ def build_evolution(
                 # resumes into a final round, and earlier runs keep their fingerprints
                 "evolve": s.model_dump(
                     mode="json",
-                    exclude={"name", "experiment", "structure", "final", "final_networks"},
+                    exclude={"name", "experiment", "structure", "final", "final_networks"}
+                    | unset
+                    | {"held_out"},
                 ),
+                **({"instances": [i.to_json() for i in train]} if train else {}),
                 "base": resolved,
                 "structure": structure,
             },
@@ -253,8 +319,35 @@ def build_evolution(
         ).encode()
     ).hexdigest()[:16]
     return Evolution(
-        file=ef, source=source, name=name, base=resolved, structure=structure, fingerprint=digest
+        file=ef,
+        source=source,
+        name=name,
+        base=resolved,
+        structure=structure,
+        fingerprint=digest,
+        train=train,
+        held=held,
     )
+
+
+def _check_costs(s: EvolveSection, train: tuple[TaskInstance, ...], source: str) -> None:
+    """Every cost names a training task and a numeric metric it declares."""
+    by_name = {i.name: i for i in train}
+    for key, c in s.costs.items():
+        task, _, metric = key.partition(".")
+        where = f"{source}: evolve.costs.{key}"
+        if task not in by_name:
+            raise ConfigError(f"{where}: {task!r} is not a training task (evolve.tasks)")
+        declared = {m.name: m for m in by_name[task].task.metrics}
+        m = declared.get(metric)
+        if m is None or m.binary or m.kind == "curve":
+            numeric = [n for n, m in declared.items() if not m.binary and m.kind != "curve"]
+            raise ConfigError(
+                f"{where}: {metric!r} is not a numeric metric of task {by_name[task].kind!r} "
+                f"(its numeric metrics: {', '.join(numeric)})"
+            )
+        if not (c >= 0 and c < float("inf")):
+            raise ConfigError(f"{where}: must be a finite number >= 0, got {c}")
 
 
 def load_evolution(

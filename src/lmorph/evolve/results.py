@@ -32,17 +32,10 @@ import numpy as np
 from lmorph import seeds
 from lmorph.config import build_experiment, merge
 from lmorph.evolve.config import Evolution
+from lmorph.evolve.fitness import rank
 from lmorph.evolve.generator import GeneratorGenome
 from lmorph.evolve.genome import Genome
 from lmorph.fileio import write_atomic
-from lmorph.study.stats import wilson
-
-
-def rank_row(row: Mapping[str, Any]) -> tuple[float, float]:
-    """A history row's rank: the Wilson lower bound of its pooled success rate, then its
-    pooled score (like :func:`lmorph.evolve.search._rank`)."""
-    p = row["pooled"]
-    return (wilson(p["success"], p["networks"])[0] if p["networks"] else -1.0, p["score"])
 
 
 def best_row(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
@@ -51,13 +44,13 @@ def best_row(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
     most-evaluated row."""
     final = [r for r in rows if r.get("origin") == "final"]
     if final:
-        return max(final, key=rank_row)
+        return max(final, key=lambda r: rank(r["pooled"]))
     latest: dict[str, Mapping[str, Any]] = {}
     for r in rows:
         old = latest.get(r["key"])
         if old is None or r["pooled"]["networks"] >= old["pooled"]["networks"]:
             latest[r["key"]] = r
-    return max(latest.values(), key=rank_row)
+    return max(latest.values(), key=lambda r: rank(r["pooled"]))
 
 
 def genome_of(row: Mapping[str, Any]) -> Genome | GeneratorGenome:
@@ -178,6 +171,13 @@ def _study_toml(evo: Evolution, genome: Genome | GeneratorGenome) -> str:
             "experiment": "experiment.toml",
         }
     }
+    if evo.held:  # the held-out tasks: evaluated here and nowhere in the search
+        table["study"]["tasks"] = [i.name for i in evo.held]
+        if "evaluations" not in h.model_fields_set:
+            del table["study"]["evaluations"]
+        tables = {i.name: i.to_json() for i in evo.held if i.name in evo.file.tasks}
+        if tables:
+            table["tasks"] = tables
     if isinstance(genome, GeneratorGenome):
         table["study"]["families"] = ["grown", genome.family]
         table["random"] = genome.random_section().model_dump(mode="json", exclude_none=True)

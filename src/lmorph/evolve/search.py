@@ -14,9 +14,9 @@ Output folder ``DIR``:
   ends exactly like an unbroken run;
 - ``summary.json``, ``report.html``, ``best/`` (written at the end; see :mod:`.results`).
 
-The final round (``final`` > 0): after the last generation the ``final`` best genomes (by the
-ranking of :func:`_rank` over their pooled fitness) are evaluated on ``final_networks`` fresh
-networks, the same for each (:func:`lmorph.evolve.fitness.final_seeds`, a stream no generation
+The final round (``final`` > 0): after the last generation the ``final`` best genomes (by
+:func:`lmorph.evolve.fitness.rank` of their pooled fitness) are evaluated on ``final_networks``
+fresh networks, the same for each (:func:`lmorph.evolve.fitness.final_seeds`, a stream no generation
 and no held-out study draws from; tasks ``final/KEY/KK``, history rows ``final/KEY`` with
 ``origin = "final"``), and the best genome is the best of the finalists *on those networks
 alone*: the evaluations that selected them are biased upwards (the winner's curse), a fresh
@@ -61,7 +61,14 @@ import numpy as np
 from lmorph import __version__, seeds
 from lmorph.errors import ConfigError
 from lmorph.evolve.config import Evolution
-from lmorph.evolve.fitness import Fitness, diagnostics, final_seeds, generation_seeds, specs
+from lmorph.evolve.fitness import (
+    Fitness,
+    diagnostics,
+    final_seeds,
+    generation_seeds,
+    rank,
+    specs,
+)
 from lmorph.evolve.generator import (
     GeneratorGenome,
     default_generator,
@@ -108,13 +115,7 @@ class Individual:
         return {
             "genome": self.genome.to_json(),
             "kind": "generator" if isinstance(self.genome, GeneratorGenome) else "grammar",
-            "fitness": {
-                "networks": f.networks,
-                "feasible": f.feasible,
-                "success": f.success,
-                "held": f.held,
-                "errors": list(f.errors),
-            },
+            "fitness": f.state(),
             "origin": self.origin,
             "parents": list(self.parents),
             "born": self.born,
@@ -129,13 +130,7 @@ class Individual:
         f = data["fitness"]
         return cls(
             genome=genome,
-            fitness=Fitness(
-                networks=f["networks"],
-                feasible=f["feasible"],
-                success=f["success"],
-                held=f["held"],
-                errors=tuple(f["errors"]),
-            ),
+            fitness=Fitness.from_state(f),
             origin=data["origin"],
             parents=tuple(data["parents"]),
             born=data["born"],
@@ -331,8 +326,8 @@ class _Search:
     ) -> list[Individual]:
         from deap import base, creator, tools
 
-        if not hasattr(creator, "LmorphFitness"):
-            creator.create("LmorphFitness", base.Fitness, weights=(1.0,))
+        if not hasattr(creator, "LmorphRank"):  # selection ranks like elitism: fitness.rank
+            creator.create("LmorphRank", base.Fitness, weights=(1.0, 1.0))
         ranked = sorted(pop, key=_rank, reverse=True)
         out = [
             Individual(i.genome, i.fitness, i.origin, i.parents, i.born)
@@ -342,7 +337,7 @@ class _Search:
         wrapped = []
         for k, ind in enumerate(pop):
             w = _Wrapped(k)
-            w.fitness = creator.LmorphFitness((ind.fitness.score,))
+            w.fitness = creator.LmorphRank(_rank(ind))
             wrapped.append(w)
         state = pyrandom.getstate()
         pyrandom.seed(int(rng.integers(2**63)))
@@ -429,12 +424,8 @@ class _Wrapped:
 
 
 def _rank(ind: Individual) -> tuple[float, float]:
-    """Ranking of genomes: the Wilson lower bound of the success rate (more evidence ranks a
-    rate higher), then the score."""
-    from lmorph.study.stats import wilson
-
-    f = ind.fitness
-    return (wilson(f.success, f.networks)[0] if f.networks else -1.0, f.score)
+    """An individual's rank: :func:`lmorph.evolve.fitness.rank` of its pooled fitness."""
+    return rank(ind.fitness.to_json())
 
 
 def _template_box(experiment: Any) -> tuple[float, float, float, float]:
@@ -592,7 +583,7 @@ def _evaluate_generation(
     pending = _run_pending(plans, ex, evals, bar)
     for i, (ind, plan) in enumerate(zip(pop, plans, strict=True)):
         rows = [_strip(evals.rows[sp.task]) for sp in plan]
-        now = Fitness.of(rows)
+        now = Fitness.of(rows, evo)
         ind.fitness = ind.fitness + now
         ind.last = now
         task = f"g{g:04d}/i{i:04d}"
@@ -632,9 +623,7 @@ def finalists(evo: Evolution, rows: Sequence[dict[str, Any]]) -> list[dict[str, 
         old = latest.get(r["key"])
         if old is None or r["pooled"]["networks"] >= old["pooled"]["networks"]:
             latest[r["key"]] = r
-    from lmorph.evolve.results import rank_row
-
-    ranked = sorted(latest.values(), key=lambda r: (rank_row(r), r["key"]), reverse=True)
+    ranked = sorted(latest.values(), key=lambda r: (rank(r["pooled"]), r["key"]), reverse=True)
     return ranked[: evo.settings.final]
 
 
@@ -650,18 +639,18 @@ def _final_round(
     chosen = finalists(evo, list(history.rows.values()))
     plans = [specs(genome_of(r), evo, net_seeds, task=f"final/{r['key']}") for r in chosen]
     pending = _run_pending(plans, ex, evals, bar)
-    for rank, (r, plan) in enumerate(zip(chosen, plans, strict=True)):
+    for place, (r, plan) in enumerate(zip(chosen, plans, strict=True)):
         task = f"final/{r['key']}"
         if task in history:
             continue
         rows = [_strip(evals.rows[sp.task]) for sp in plan]
-        now = Fitness.of(rows)
+        now = Fitness.of(rows, evo)
         history.append(
             {
                 **{k: r[k] for k in ("key", "kind", "parents", "born", "genome", "text")},
                 "task": task,
                 "generation": s.generations,
-                "index": rank,
+                "index": place,
                 "origin": "final",
                 "seeds": net_seeds,
                 "fitness": now.to_json(),

@@ -41,6 +41,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -375,9 +376,27 @@ def build_study(
 
 
 def _task_instances(sf: StudyFile, source: str) -> tuple[TaskInstance, ...]:
-    """The instances of ``study.tasks``: each a ``[tasks.NAME]`` table (``kind`` and its
-    config keys, over the study table the task reads, e.g. ``[reservoir]``) or a registered
-    task's name with its defaults.
+    """The instances of ``study.tasks`` (:func:`task_instances`; a task's study table, e.g.
+    ``[reservoir]``, gives its defaults)."""
+    return task_instances(
+        sf.study.tasks,
+        sf.tasks,
+        lambda table: getattr(sf, table).model_dump(mode="json", exclude_none=True),
+        source,
+        "study.tasks",
+    )
+
+
+def task_instances(
+    listed: Sequence[str],
+    tables: Mapping[str, Any],
+    defaults: Callable[[str], dict[str, Any]],
+    source: str,
+    key: str,
+) -> tuple[TaskInstance, ...]:
+    """Task instances named in ``listed`` (the list at ``key``): each a ``[tasks.NAME]`` table
+    of ``tables`` (``kind`` and its config keys, over ``defaults(task.study_table)`` where the
+    task reads such a table) or a registered task's name with its defaults.
 
     Raises:
         ConfigError: naming the task and the key.
@@ -385,16 +404,15 @@ def _task_instances(sf: StudyFile, source: str) -> tuple[TaskInstance, ...]:
     from lmorph.config import merge as merge_tables
 
     out = []
-    listed = set(sf.study.tasks)
-    for name in sf.tasks:
+    for name in tables:
         if name not in listed:
-            raise ConfigError(f"{source}: tasks.{name}: not named in study.tasks")
-    for i, name in enumerate(sf.study.tasks):
-        table = sf.tasks.get(name)
+            raise ConfigError(f"{source}: tasks.{name}: not named in {key}")
+    for i, name in enumerate(listed):
+        table = tables.get(name)
         if table is None:
             if name not in task_names():
                 raise ConfigError(
-                    f"{source}: study.tasks[{i}]: {name!r} is neither a [tasks.{name}] table "
+                    f"{source}: {key}[{i}]: {name!r} is neither a [tasks.{name}] table "
                     f"nor a registered task (registered: {', '.join(task_names())})"
                 )
             kind, overrides = name, {}
@@ -413,8 +431,7 @@ def _task_instances(sf: StudyFile, source: str) -> tuple[TaskInstance, ...]:
             overrides = {k: v for k, v in table.items() if k != "kind"}
         task = get_task(kind)
         if task.study_table is not None:
-            base = getattr(sf, task.study_table).model_dump(mode="json", exclude_none=True)
-            overrides = merge_tables(base, overrides)
+            overrides = merge_tables(defaults(task.study_table), overrides)
         try:
             config = task.config.model_validate(overrides)
         except ValidationError as exc:

@@ -1,0 +1,154 @@
+"""Fitness over tasks (evolve.tasks, aggregate, weights, costs), one ranking, held-out tasks."""
+
+from __future__ import annotations
+
+import json
+import statistics
+from pathlib import Path
+
+import pytest
+
+from lmorph.cli import main
+from lmorph.errors import ConfigError
+from lmorph.evolve import load_evolution
+from lmorph.evolve.fitness import OBJECTIVES, Fitness, rank
+from lmorph.evolve.search import run_evolution
+from lmorph.study.config import load_study
+from lmorph.study.stats import wilson
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ROOT / "examples" / "evolve" / "small.toml"
+SUITE = ROOT / "examples" / "evolve" / "suite-small.toml"
+
+
+def _rows(outcomes: list[tuple[bool, bool]], work: list[float]) -> list[dict]:
+    """Rows of networks on tasks circle and ellipse (success per task), circle's motor work."""
+    return [
+        {
+            "error": None,
+            "tasks": {
+                "circle": {
+                    "success": a,
+                    "held_control": a,
+                    "free_rel_rmse": 0.1,
+                    "motor_work": w,
+                },
+                "ellipse": {"success": b, "held_control": b},
+            },
+        }
+        for (a, b), w in zip(outcomes, work, strict=True)
+    ]
+
+
+OUTCOMES = [(True, False), (True, True), (False, False), (True, False)]
+WORK = [1.0, 3.0, 2.0, 10.0]
+
+
+@pytest.mark.parametrize(
+    ("aggregate", "weights", "want"),
+    [
+        ("mean", {}, (3 / 4 + 1 / 4) / 2),
+        ("min", {}, 1 / 4),
+        ("weighted", {"circle": 3.0}, (3 * 3 / 4 + 1 / 4) / 4),
+    ],
+)
+def test_objectives_aggregate_the_tasks_success_rates(
+    aggregate: str, weights: dict, want: float
+) -> None:
+    sets = [
+        f"evolve.tasks={json.dumps(['circle', 'ellipse'])}",
+        f"evolve.aggregate={json.dumps(aggregate)}",
+        "tasks.circle={kind = 'closed_loop'}",
+        "tasks.ellipse={kind = 'closed_loop'}",
+        "evolve.costs={'circle.motor_work' = 0.01}",
+    ]
+    if weights:
+        sets.append("evolve.weights={" + ", ".join(f"{k} = {v}" for k, v in weights.items()) + "}")
+    evo = load_evolution(SMALL, overrides=sets)
+    f = Fitness.of(_rows(OUTCOMES, WORK), evo)
+    assert f.success_rate == pytest.approx(want, rel=1e-12)
+    assert f.success == 1  # networks that succeeded on every training task
+    assert f.cost == pytest.approx(0.01 * statistics.median(WORK))
+    want_score = want + 0.1 * 3 / 4 + 0.01 * (1 - 0.1) - 0.01 * 2.5
+    assert f.score == pytest.approx(want_score, rel=1e-12)
+    assert rank(f.to_json()) == (wilson(want * 4, 4)[0], f.score)  # type: ignore[arg-type]
+    # pooling two generations is the fitness of their rows together
+    a, b = _rows(OUTCOMES[:2], WORK[:2]), _rows(OUTCOMES[2:], WORK[2:])
+    pooled = Fitness.of(a, evo) + Fitness.of(b, evo)
+    assert pooled.to_json() == f.to_json()
+    assert Fitness.from_state(json.loads(json.dumps(f.state()))) == f
+    assert set(OBJECTIVES) >= {"mean", "min", "weighted"}
+
+
+def test_the_closed_loop_fitness_and_its_rank_are_unchanged_without_tasks() -> None:
+    rows = [
+        {"error": None, "trained": True, "success": s, "held_control": s, "free_rel_rmse": 0.2}
+        for s in (True, False, True)
+    ]
+    f = Fitness.of(rows, load_evolution(SMALL))
+    assert f == Fitness.of(rows)
+    assert f.success_rate == 2 / 3 and "tasks" not in f.to_json()
+    assert rank(f.to_json()) == (wilson(2, 3)[0], f.score)
+    # earlier runs keep their fingerprints (the value of the code before evolve.tasks)
+    assert load_evolution(SMALL).fingerprint == "4c37a0ba89e7acec"
+    held = load_evolution(SUITE)
+    other = load_evolution(SUITE, overrides=["tasks.figure_eight={kind = 'closed_loop'}"])
+    assert held.fingerprint == other.fingerprint  # held-out tasks never decide the history
+
+
+@pytest.mark.parametrize(
+    ("sets", "message"),
+    [
+        (["evolve.held_out=['circle']"], "both training and held-out"),
+        (["evolve.weights={circle = 2.0}"], "aggregate is not 'weighted'"),
+        (["evolve.aggregate='weighted'", "evolve.weights={paper = 2.0}"], "weights.paper"),
+        (["evolve.costs={'circle.success' = 1.0}"], "not a numeric metric"),
+        (["evolve.costs={'nope.motor_work' = 1.0}"], "'nope' is not a training task"),
+        (["evolve.tasks=['circle', 'ellipse', 'nope']"], "evolve.tasks[2]: 'nope'"),
+        (["evolve.held_out=['figure_eight', 'nope']"], "evolve.held_out[1]: 'nope'"),
+        (["evolve.held_out=[]"], "tasks.figure_eight: not named in evolve.tasks or held_out"),
+    ],
+)
+def test_bad_task_settings_are_named(sets: list[str], message: str) -> None:
+    with pytest.raises(ConfigError, match=r"suite-small\.toml") as err:
+        load_evolution(SUITE, overrides=sets)
+    assert message in str(err.value)
+
+
+def test_bad_task_settings_exit_2(capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    argv = ["evolve", str(SUITE), "-o", str(tmp_path / "x"), "--set", "evolve.held_out=['circle']"]
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert "both training and held-out" in err and "Traceback" not in err
+
+
+@pytest.mark.slow
+def test_held_out_tasks_are_never_evaluated_in_the_search_only_in_the_held_out_study(
+    tmp_path: Path,
+) -> None:
+    sets = [
+        "evolve.generations=2",
+        "evolve.population=3",
+        "evolve.networks=1",
+        "evolve.final=2",
+        "evolve.final_networks=1",
+    ]
+    out = tmp_path / "run"
+    run_evolution(load_evolution(SUITE, overrides=sets), out, progress=False)
+    rows = [json.loads(line) for line in (out / "evaluations.jsonl").read_text().splitlines()]
+    counts: dict[str, int] = {}
+    for r in rows:
+        for name in r.get("tasks", {}):
+            counts[name] = counts.get(name, 0) + 1
+    assert counts == {"circle": len(rows), "ellipse": len(rows)}  # figure_eight: 0
+    assert len(rows) == 2 * 3 + 2
+    history = [json.loads(line) for line in (out / "history.jsonl").read_text().splitlines()]
+    assert all(set(h["pooled"]["tasks"]) == {"circle", "ellipse"} for h in history)
+    # the held-out study: the best genome on the held-out task alone, and it runs
+    study = load_study(out / "best" / "study.toml", overrides=["study.networks=1"])
+    assert [i.name for i in study.tasks] == ["figure_eight"] and not study.evaluations
+    hold = tmp_path / "holdout"
+    argv = ["study", str(out / "best" / "study.toml"), "-o", str(hold), "--set", "study.networks=1"]
+    assert main([*argv, "--set", "study.families=['grown']"]) == 0
+    done = [json.loads(line) for line in (hold / "results.jsonl").read_text().splitlines()]
+    assert done and all(set(r["tasks"]) == {"figure_eight"} for r in done)
