@@ -152,3 +152,46 @@ def test_held_out_tasks_are_never_evaluated_in_the_search_only_in_the_held_out_s
     assert main([*argv, "--set", "study.families=['grown']"]) == 0
     done = [json.loads(line) for line in (hold / "results.jsonl").read_text().splitlines()]
     assert done and all(set(r["tasks"]) == {"figure_eight"} for r in done)
+
+
+@pytest.mark.slow
+def test_repeats_are_independent_resumable_searches_with_a_summary(tmp_path: Path) -> None:
+    from lmorph import seeds
+    from lmorph.evolve.repeats import run_repeats
+
+    sets = ["evolve.generations=1", "evolve.population=2", "evolve.networks=1"]
+    evo = load_evolution(SUITE, overrides=[*sets, "evolve.repeats=2"])
+    assert evo.fingerprint == load_evolution(SUITE, overrides=sets).fingerprint
+    out = tmp_path / "rep"
+    first = run_repeats(evo, out, progress=False)
+    want = [seeds.child_seed(evo.settings.seed, "evolve.repeat", r) for r in range(2)]
+    assert [r["seed"] for r in first.summary["runs"]] == want
+    histories = []
+    for r in range(2):
+        sub = out / f"repeat-{r:02d}"
+        meta = json.loads((sub / "evolve.json").read_text())
+        assert meta["evolve"]["seed"] == want[r] and meta["evolve"]["repeats"] == 1
+        histories.append((sub / "history.jsonl").read_text())
+        assert (sub / "best" / "study.toml").exists()
+    assert histories[0] != histories[1]  # their own seed streams
+    rates = [res.best["fitness"]["success_rate"] for res in first.results]
+    d = first.summary["best_success_rate"]
+    assert (d["n"], d["min"], d["max"]) == (2, min(rates), max(rates))
+    # the held-out study of repeat 0, then the same command again: nothing re-evaluated, and
+    # the summary gives the held-out rates of the repeats whose study was run
+    sub = out / "repeat-00"
+    argv = ["study", str(sub / "best" / "study.toml"), "-o", str(sub / "holdout")]
+    assert main([*argv, "--set", "study.networks=2", "--set", "study.families=['grown']"]) == 0
+    study = json.loads((sub / "holdout" / "summary.json").read_text())
+    rate = study["tasks"]["figure_eight"]["default/grown"]["success"]["rate"]
+    again = run_repeats(evo, out, progress=False)
+    assert [res.ran for res in again.results] == [0, 0]
+    assert [r["holdout"] for r in again.summary["runs"]] == [{"figure_eight": rate}, None]
+    assert again.summary["holdout_success_rate"]["figure_eight"]["n"] == 1
+    assert json.loads((out / "repeats.json").read_text())["runs"] == again.summary["runs"]
+
+
+def test_repeats_on_the_command_line(tmp_path: Path, capsys: pytest.CaptureFixture[str]) -> None:
+    argv = ["evolve", str(SMALL), "-o", str(tmp_path / "r"), "--repeats", "0"]
+    assert main(argv) == 2
+    assert "--repeats 0: must be >= 1" in capsys.readouterr().err

@@ -52,6 +52,7 @@ STREAMS: dict[str, str] = {
     "evolve.genome": "network seeds of an evolution's generations (index: generation, network)",
     "evolve.holdout": "held-out network seeds of an evolution's answer",
     "evolve.final": "network seeds of an evolution's final round (index: the network)",
+    "evolve.repeat": "the seed of an evolution's independent search (index: the repeat)",
 }
 
 _CODES: dict[str, int] = {name: zlib.crc32(name.encode("ascii")) for name in STREAMS}

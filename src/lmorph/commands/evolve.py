@@ -60,6 +60,14 @@ def register(subparsers: Any) -> None:
         help="override one key of the evolution file, value in TOML syntax (repeatable), e.g. "
         "--set evolve.generations=5 --set experiment.learning.noise=0.01",
     )
+    p.add_argument(
+        "--repeats",
+        type=int,
+        default=None,
+        metavar="R",
+        help="independent searches (evolve.repeats), each with its own seed stream, into "
+        "DIR/repeat-RR/; DIR/repeats.json gives the distribution over them",
+    )
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
     p.set_defaults(func=run)
 
@@ -74,9 +82,16 @@ def run(args: argparse.Namespace) -> int:
 
     if args.seed is not None and args.seed < 0:
         raise ConfigError(f"--seed {args.seed}: must be >= 0")
-    evo = load_evolution(args.evolve, overrides=args.overrides, seed=args.seed)
+    if args.repeats is not None and args.repeats < 1:
+        raise ConfigError(f"--repeats {args.repeats}: must be >= 1")
+    overrides = list(args.overrides)
+    if args.repeats is not None:
+        overrides.append(f"evolve.repeats={args.repeats}")
+    evo = load_evolution(args.evolve, overrides=overrides, seed=args.seed)
     out = Path(args.output) if args.output else Path("runs") / evo.name
     s = evo.settings
+    if s.repeats > 1:
+        return _run_repeats(args, evo, out)
     t0 = time.perf_counter()
     with make_executor(args.workers, args.scheduler) as (executor, where):
         print(
@@ -101,4 +116,45 @@ def run(args: argparse.Namespace) -> int:
     print(f"experiment     {out / 'best' / 'experiment.toml'}")
     print(f"held-out study lmorph study {out / 'best' / 'study.toml'}")
     print(f"report         {out / 'report.html'}")
+    return 0
+
+
+def _run_repeats(args: argparse.Namespace, evo: Any, out: Path) -> int:
+    from lmorph.evolve.repeats import repeat_folder, run_repeats
+    from lmorph.study import make_executor
+
+    s = evo.settings
+    t0 = time.perf_counter()
+    with make_executor(args.workers, args.scheduler) as (executor, where):
+        print(
+            f"evolve         {evo.name}: {s.repeats} repeats of {s.algorithm} over {s.space}, "
+            f"{s.generations} generations of {s.population}, {s.networks} networks each, on "
+            f"{where}",
+            file=sys.stderr,
+        )
+
+        def one(r: int, res: Any) -> None:
+            f = res.best["fitness"]
+            print(
+                f"repeat {r:<7} {res.best['key']}: {f['success']}/{f['networks']} networks "
+                f"succeeded (rate {f['success_rate']:.3g}), {res.ran} evaluations run now"
+            )
+
+        result = run_repeats(
+            evo,
+            out,
+            executor=executor,
+            progress=False if args.no_progress else None,
+            on_repeat=one,
+        )
+    d = result.summary["best_success_rate"]
+    print(
+        f"best rates     median {d['median']:.3g} (min {d['min']:.3g}, max {d['max']:.3g}) over "
+        f"{d['n']} repeats in {time.perf_counter() - t0:.1f} s"
+    )
+    print(f"summary        {out / 'repeats.json'}")
+    print(
+        f"held-out       lmorph study {repeat_folder(out, 0) / 'best' / 'study.toml'} -o "
+        f"{repeat_folder(out, 0) / 'holdout'} (each repeat's; rerun this command to summarise)"
+    )
     return 0

@@ -110,6 +110,12 @@ class EvolveSection(BaseModel):
     weights: dict[str, float] = Field(
         default_factory=dict, description="aggregate = 'weighted': task -> weight (default 1)"
     )
+    repeats: int = Field(
+        1,
+        ge=1,
+        le=1000,
+        description="independent searches, each with its own seed stream and subfolder",
+    )
     costs: dict[str, float] = Field(
         default_factory=dict,
         description="'TASK.METRIC' -> c: c x the metric's median over the networks is subtracted "
@@ -201,6 +207,24 @@ class Evolution:
     fingerprint: str
     train: tuple[TaskInstance, ...] = ()
     held: tuple[TaskInstance, ...] = ()
+    raw: dict[str, Any] | None = None
+    base_dir: Path | None = None
+
+    def repeat(self, r: int) -> Evolution:
+        """Independent search ``r`` of ``evolve.repeats``: this evolution with seed
+        ``lmorph.seeds.child_seed(seed, "evolve.repeat", r)`` and one repeat (its own
+        fingerprint, history and checkpoint)."""
+        from lmorph import seeds
+
+        s = self.settings
+        if not 0 <= r < s.repeats:
+            raise ValueError(f"repeat {r} of {s.repeats}")
+        raw = json.loads(json.dumps(self.raw or {}))
+        ev = raw.setdefault("evolve", {})
+        ev["seed"] = seeds.child_seed(s.seed, "evolve.repeat", r)
+        ev["repeats"] = 1
+        ev["name"] = f"{self.name}-r{r:02d}"
+        return build_evolution(raw, self.source, self.base_dir)
 
     @property
     def settings(self) -> EvolveSection:
@@ -256,10 +280,11 @@ def build_evolution(
         raise ConfigError(format_validation_error(exc, source)) from None
     s = ef.evolve
     check_count(
-        s.generations * s.population * s.networks + s.final * s.final_networks,
+        s.repeats * (s.generations * s.population * s.networks + s.final * s.final_networks),
         MAX_EVOLVE_EVALUATIONS,
-        f"{source}: evolve.generations x population x networks + final x final_networks = "
-        f"{s.generations} x {s.population} x {s.networks} + {s.final} x {s.final_networks}: "
+        f"{source}: evolve.repeats x (generations x population x networks + final x "
+        f"final_networks) = {s.repeats} x ({s.generations} x {s.population} x {s.networks} + "
+        f"{s.final} x {s.final_networks}): "
         "network evaluations",
         "MAX_EVOLVE_EVALUATIONS",
     )
@@ -309,7 +334,7 @@ def build_evolution(
                     mode="json",
                     exclude={"name", "experiment", "structure", "final", "final_networks"}
                     | unset
-                    | {"held_out"},
+                    | {"held_out", "repeats"},
                 ),
                 **({"instances": [i.to_json() for i in train]} if train else {}),
                 "base": resolved,
@@ -327,6 +352,8 @@ def build_evolution(
         fingerprint=digest,
         train=train,
         held=held,
+        raw=raw,
+        base_dir=base_dir,
     )
 
 
