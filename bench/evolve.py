@@ -7,7 +7,10 @@ loop (``lmorph.study.evaluate``, serial), and the extrapolated time of a 3,000-e
 
 An *evaluation* is one network's closed-loop run (a genome of K networks costs K). The GA's
 own work (operators, selection, bookkeeping, the history on disk) and the workers' start-up are
-inside the measured wall time.
+inside the measured wall time. The breeding line times one generation's breeding alone
+(selection, crossover, the structural and numeric operators, each child's size check by
+derivation and growth) against the time that generation's evaluations take at the measured
+rate.
 """
 
 from __future__ import annotations
@@ -48,6 +51,40 @@ def evolve_rate(
     return 60.0 * res.evaluations / wall, res.evaluations
 
 
+def breeding_seconds(population: int, networks: int, repeats: int = 5) -> tuple[float, float]:
+    """(seconds to breed one GA generation of ``population`` children, of which the children's
+    size checks: derivation and growth), means of ``repeats`` generations."""
+    import numpy as np
+
+    from lmorph.evolve import Fitness, build_evolution
+    from lmorph.evolve.search import _Search
+
+    evo = build_evolution(
+        {"evolve": {"seed": 1, "population": population, "networks": networks}}, "<bench>"
+    )
+    search = _Search(evo)
+    pop = search.initial()
+    checks = [0.0]
+    grows = search._grows
+
+    def timed(g: object, generation: int) -> bool:
+        t = time.perf_counter()
+        try:
+            return grows(g, generation)  # type: ignore[arg-type]
+        finally:
+            checks[0] += time.perf_counter() - t
+
+    search._grows = timed  # type: ignore[method-assign]
+    rng = np.random.default_rng(0)
+    for ind in pop:
+        k = int(rng.integers(networks + 1))
+        ind.fitness = Fitness(networks=networks, feasible=networks, success=k, held=k)
+    t = time.perf_counter()
+    for g in range(1, repeats + 1):
+        search.next(g, pop)
+    return (time.perf_counter() - t) / repeats, checks[0] / repeats
+
+
 def loop_rate(count: int) -> float:
     """Evaluations per minute of a serial loop over :func:`lmorph.study.evaluate` (warm)."""
     from lmorph.config import default_table
@@ -73,7 +110,12 @@ def main() -> None:
     args = ap.parse_args()
     loop = loop_rate(args.loop)
     rate, n = evolve_rate(args.generations, args.population, args.networks, args.workers)
+    breed, checks = breeding_seconds(args.population, args.networks)
+    generation = args.population * args.networks / (rate / 60.0)
     out = {
+        "breeding_s_per_generation": breed,
+        "breeding_share": breed / generation,
+        "operators_share": (breed - checks) / generation,
         "serial_loop_per_min": loop,
         "evolve_per_min": rate,
         "workers": args.workers,
@@ -90,6 +132,15 @@ def main() -> None:
     )
     print(f"parallel efficiency            : {rate / (args.workers * loop):7.2f}")
     print(f"3,000 evaluations (extrapolated): {3000 / rate:5.1f} min (goal: within 30 min)")
+    print(
+        f"breeding one generation        : {breed:7.3f} s, {100 * breed / generation:.1f} % of "
+        f"its {args.population * args.networks} evaluations ({generation:.1f} s)"
+    )
+    print(
+        f"  operators and selection      : {breed - checks:7.3f} s, "
+        f"{100 * (breed - checks) / generation:.2f} % (goal: < 5 %); the rest: the children's "
+        "size checks"
+    )
 
 
 if __name__ == "__main__":

@@ -155,7 +155,9 @@ def test_held_out_tasks_are_never_evaluated_in_the_search_only_in_the_held_out_s
 
 
 @pytest.mark.slow
-def test_repeats_are_independent_resumable_searches_with_a_summary(tmp_path: Path) -> None:
+def test_repeats_are_independent_resumable_searches_with_a_summary(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     from lmorph import seeds
     from lmorph.evolve.repeats import run_repeats
 
@@ -186,6 +188,9 @@ def test_repeats_are_independent_resumable_searches_with_a_summary(tmp_path: Pat
     rate = study["tasks"]["figure_eight"]["default/grown"]["success"]["rate"]
     again = run_repeats(evo, out, progress=False)
     assert [res.ran for res in again.results] == [0, 0]
+    cli = ["evolve", str(SUITE), "-o", str(out), "--repeats", "2", "--workers", "1"]
+    assert main([*cli, *(x for s in sets for x in ("--set", s))]) == 0  # resumes: nothing new
+    assert capsys.readouterr().out.count("0 evaluations run now") == 2
     assert [r["holdout"] for r in again.summary["runs"]] == [{"figure_eight": rate}, None]
     assert again.summary["holdout_success_rate"]["figure_eight"]["n"] == 1
     assert json.loads((out / "repeats.json").read_text())["runs"] == again.summary["runs"]
@@ -195,3 +200,11 @@ def test_repeats_on_the_command_line(tmp_path: Path, capsys: pytest.CaptureFixtu
     argv = ["evolve", str(SMALL), "-o", str(tmp_path / "r"), "--repeats", "0"]
     assert main(argv) == 2
     assert "--repeats 0: must be >= 1" in capsys.readouterr().err
+
+
+def test_one_search_refuses_an_evolution_of_several_repeats(tmp_path: Path) -> None:
+    evo = load_evolution(SMALL, overrides=["evolve.repeats=3"])
+    with pytest.raises(ConfigError, match=r"evolve\.repeats = 3: run the repeats"):
+        run_evolution(evo, tmp_path / "x", progress=False)
+    assert not (tmp_path / "x").exists()
+    assert evo.repeat(2).settings.repeats == 1 and evo.repeat(2).name == "small-r02"

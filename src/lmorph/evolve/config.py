@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
@@ -41,7 +42,7 @@ from lmorph.tasks import TaskInstance
 from lmorph.tomlio import load_toml
 from lmorph.validation import format_validation_error
 
-Algorithm = Literal["ga", "cmaes", "random"]
+Algorithm = Literal["ga", "cmaes", "random", "map_elites"]
 Space = Literal["grammar", "generator"]
 
 
@@ -143,7 +144,7 @@ class EvolveSection(BaseModel):
         if self.aggregate == "weighted" and self.tasks:
             if sum(self.weights.get(t, 1.0) for t in self.tasks) <= 0:
                 raise ValueError("weights: the training tasks' weights sum to 0")
-        if self.space == "generator" and self.algorithm == "ga":
+        if self.space == "generator" and self.algorithm in ("ga", "map_elites"):
             raise ValueError(
                 "space = 'generator' has only numbers to search: use 'cmaes' or 'random'"
             )
@@ -172,6 +173,55 @@ class HoldoutSection(BaseModel):
         return v
 
 
+class ArchiveSection(BaseModel):
+    """The ``[archive]`` table of ``algorithm = "map_elites"``: a pyribs GridArchive over two
+    descriptors of the history rows' diagnostics (medians over a genome's networks)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    descriptors: tuple[str, str] = Field(
+        ("springs", "pose_sensitivity_min"),
+        description="two diagnostics (docs/evolution.md): masses, springs, train_nrmse, "
+        "free_rel_rmse, max_drift, worst_recovery, pose_sensitivity_min, readout_norm, "
+        "blow_gain, field_divergence",
+    )
+    bins: tuple[int, int] = Field((8, 8), description="cells per descriptor")
+    ranges: tuple[tuple[float, float], tuple[float, float]] | None = Field(
+        None,
+        description="[[lo, hi], [lo, hi]] of the descriptors (default: evolve.masses or "
+        "evolve.springs for those, [0, 1] for the others)",
+    )
+
+    @field_validator("descriptors")
+    @classmethod
+    def _known(cls, v: tuple[str, str]) -> tuple[str, str]:
+        from lmorph.evolve.fitness import DIAGNOSTICS
+
+        known = [d for d in DIAGNOSTICS if d != "pose_sensitivity"]
+        for name in v:
+            if name not in known:
+                raise ValueError(f"unknown descriptor {name!r} (known: {', '.join(known)})")
+        if v[0] == v[1]:
+            raise ValueError(f"the two descriptors are the same ({v[0]!r})")
+        return v
+
+    @field_validator("bins")
+    @classmethod
+    def _bins(cls, v: tuple[int, int]) -> tuple[int, int]:
+        if not all(1 <= b <= 1000 for b in v):
+            raise ValueError(f"each must be in 1..1000, got {list(v)}")
+        return v
+
+    @field_validator("ranges")
+    @classmethod
+    def _ranges(
+        cls, v: tuple[tuple[float, float], tuple[float, float]] | None
+    ) -> tuple[tuple[float, float], tuple[float, float]] | None:
+        for lo, hi in v or ():
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"each must be [lo, hi] with finite lo < hi, got {[lo, hi]}")
+        return v
+
+
 class EvolveFile(BaseModel):
     """A whole evolution file, validated."""
 
@@ -179,6 +229,7 @@ class EvolveFile(BaseModel):
     evolve: EvolveSection = EvolveSection()
     experiment: dict[str, Any] = Field(default_factory=dict)
     holdout: HoldoutSection = HoldoutSection()
+    archive: ArchiveSection = ArchiveSection()
     tasks: dict[str, dict[str, Any]] = Field(
         default_factory=dict,
         description="[tasks.NAME] instances: kind = 'REGISTERED_NAME' and its config keys",
@@ -337,6 +388,11 @@ def build_evolution(
                     | {"held_out", "repeats"},
                 ),
                 **({"instances": [i.to_json() for i in train]} if train else {}),
+                **(
+                    {"archive": ef.archive.model_dump(mode="json")}
+                    if s.algorithm == "map_elites"
+                    else {}
+                ),
                 "base": resolved,
                 "structure": structure,
             },

@@ -10,15 +10,17 @@ from lmorph.evolve.config import Evolution, load_evolution
 from lmorph.evolve.search import EvolutionResult, run_evolution
 
 EVOLVE_MISSING = (
-    "lmorph evolve needs DEAP and pycma, an optional extra of lmorph: pip install 'lmorph[evolve]'"
+    "lmorph evolve needs DEAP, pycma and pyribs, an optional extra of lmorph: "
+    "pip install 'lmorph[evolve]'"
 )
 
 
 def check_installed() -> None:
-    """Raise :class:`ConfigError` naming the extra when DEAP or pycma is missing."""
+    """Raise :class:`ConfigError` naming the extra when DEAP, pycma or pyribs is missing."""
     try:
         import cma  # noqa: F401
         import deap  # noqa: F401
+        import ribs  # noqa: F401
     except ImportError:
         raise ConfigError(EVOLVE_MISSING) from None
 

@@ -351,11 +351,23 @@ def _median(vals: Sequence[Any]) -> float | None:
     return statistics.median(finite) if finite else None
 
 
+def _flat(row: Mapping[str, Any]) -> dict[str, Any]:
+    """A row's own fields and, where it has none of that name, its task instances' fields
+    (the first task first)."""
+    out = dict(row)
+    for fields in (row.get("tasks") or {}).values():
+        for k, v in (fields or {}).items():
+            out.setdefault(k, v)
+    return out
+
+
 def diagnostics(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Median over the rows of every :data:`DIAGNOSTICS` field they have (a list of two
-    medians for ``pose_sensitivity``)."""
+    medians for ``pose_sensitivity``); with task instances, the first task's fields that the
+    row itself does not have."""
     from lmorph.study.stats import row_value
 
+    rows = [_flat(r) for r in rows]
     out: dict[str, Any] = {}
     for name in DIAGNOSTICS:
         if name == "pose_sensitivity_min":

@@ -212,7 +212,12 @@ def write_results(
     write_atomic(folder / "genome.toml", genome.text())
     write_atomic(folder / "study.toml", _study_toml(evo, genome))
     write_atomic(out / "summary.json", json.dumps(summary, indent=1) + "\n")
-    _write_report(evo, out, rows, summary, genome)
+    archive = None
+    if evo.settings.algorithm == "map_elites":
+        from lmorph.evolve.archive import write_archive
+
+        archive = write_archive(evo, out, rows)
+    _write_report(evo, out, rows, summary, genome, archive)
 
 
 def _write_report(
@@ -221,6 +226,7 @@ def _write_report(
     rows: Sequence[Mapping[str, Any]],
     summary: Mapping[str, Any],
     genome: Genome | GeneratorGenome,
+    archive: Mapping[str, Any] | None = None,
 ) -> None:
     import base64
 
@@ -255,6 +261,16 @@ def _write_report(
     ax2.legend(loc="upper left", fontsize="small")
     fig.tight_layout()
     images = [("Fitness over generations; diversity of the population", _png(fig))]
+    if archive is not None:
+        from lmorph.evolve.archive import heatmap_png
+
+        images.append(
+            (
+                f"The MAP-Elites archive (archive.json, archive.csv): each cell's elite score, "
+                f"{archive['filled']} cells filled",
+                heatmap_png(archive),
+            )
+        )
     net_png = _network_png(evo, genome)
     if net_png is not None:
         images.append(("The best genome's network (held-out seed)", net_png))

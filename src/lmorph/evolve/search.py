@@ -231,6 +231,8 @@ class _Search:
         self.template_box = _template_box(exp)
         self.genes = numeric_genes(self.base_genome) if self.base_genome is not None else []
         self.es: Any = None
+        #: the history rows so far (map_elites builds its archive from them)
+        self.rows: Callable[[], list[dict[str, Any]]] = list
 
     # ------------------------------------------------------------- generations
     def rng(self, generation: int) -> np.random.Generator:
@@ -248,7 +250,7 @@ class _Search:
                 for _ in range(n)
             ]
         out: list[Individual] = []
-        if self.s.init in ("base", "paper") and self.s.algorithm == "ga":
+        if self.s.init in ("base", "paper") and self.s.algorithm in ("ga", "map_elites"):
             base = self.base_genome
             assert base is not None
             out.append(Individual(base, origin="seed"))
@@ -319,7 +321,42 @@ class _Search:
                 )
                 for _ in range(self.s.population)
             ]
+        if self.s.algorithm == "map_elites":
+            return self._from_archive(generation, pop, rng)
         return self._breed(generation, pop, rng)
+
+    def _from_archive(
+        self, generation: int, pop: list[Individual], rng: np.random.Generator
+    ) -> list[Individual]:
+        """MAP-Elites: ``population`` children of elites drawn uniformly from the archive of
+        the history so far (:mod:`lmorph.evolve.archive`); the population itself when no row
+        has both descriptors yet."""
+        from lmorph.evolve.archive import elites
+        from lmorph.evolve.results import genome_of
+
+        parents = [genome_of(e["row"]) for e in elites(self.evo, self.rows())]
+        pool = [p for p in parents if isinstance(p, Genome)] or [
+            i.genome for i in pop if isinstance(i.genome, Genome)
+        ]
+        out: list[Individual] = []
+        while len(out) < self.s.population:
+            pair: tuple[Genome, Genome | None]
+            if len(pool) > 1 and rng.random() < self.s.crossover:
+                i, j = rng.choice(len(pool), size=2, replace=False)
+                pair = (pool[int(i)], pool[int(j)])
+                keys: tuple[str, ...] = (pair[0].key, pair[1].key)
+                origin = "crossover"
+            else:
+                pair = (pool[int(rng.integers(len(pool)))], None)
+                keys, origin = (pair[0].key,), "mutant"
+
+            def make(pair: tuple[Genome, Genome | None] = pair) -> Genome:
+                a, b = pair
+                return self._mutant(a if b is None else crossover(a, b, rng, self.arm), rng)
+
+            child = self._viable(generation, make)
+            out.append(Individual(child, origin=origin, parents=keys, born=generation))
+        return out
 
     def _breed(
         self, generation: int, pop: list[Individual], rng: np.random.Generator
@@ -488,6 +525,11 @@ def run_evolution(
 
     from lmorph.study.executors import SerialExecutor
 
+    if evo.settings.repeats > 1:
+        raise ConfigError(
+            f"{evo.source}: evolve.repeats = {evo.settings.repeats}: run the repeats with "
+            "lmorph.evolve.repeats.run_repeats (or lmorph evolve), or one with evo.repeat(r)"
+        )
     out = make_dir(out, "evolution folder")
     s = evo.settings
     search = _Search(evo)
@@ -508,6 +550,7 @@ def run_evolution(
             ResultsLog(out / "history.jsonl") as history,
         ):
             ran = 0
+            search.rows = lambda: list(history.rows.values())
             bar = tqdm(
                 total=total,
                 initial=min(len(evals.rows), total),
