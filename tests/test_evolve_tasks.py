@@ -208,3 +208,28 @@ def test_one_search_refuses_an_evolution_of_several_repeats(tmp_path: Path) -> N
         run_evolution(evo, tmp_path / "x", progress=False)
     assert not (tmp_path / "x").exists()
     assert evo.repeat(2).settings.repeats == 1 and evo.repeat(2).name == "small-r02"
+
+
+def test_a_cost_on_the_dynamic_arms_peak_torque_is_taken_off_the_score(tmp_path: Path) -> None:
+    sets = [
+        "evolve.generations=1",
+        "evolve.population=2",
+        "evolve.networks=2",
+        "evolve.tasks=['dyn']",
+        "evolve.held_out=[]",
+        "tasks={dyn = {kind = 'closed_loop', physics = {arm = 'dynamic', motor_gain = 1000.0, "
+        "torque_limit = 300.0}}}",
+        "evolve.costs={'dyn.peak_torque' = 0.001}",
+    ]
+    out = tmp_path / "dyn"
+    run_evolution(load_evolution(SUITE, overrides=sets), out, progress=False)
+    rows = [json.loads(line) for line in (out / "history.jsonl").read_text().splitlines()]
+    for r in rows:
+        torques = [n["tasks"]["dyn"]["peak_torque"] for n in r["networks"]]
+        assert all(t is not None and t > 0 for t in torques)
+        p = r["pooled"]
+        assert p["costs"]["dyn.peak_torque"]["median"] == pytest.approx(statistics.median(torques))
+        assert p["cost"] == pytest.approx(0.001 * statistics.median(torques))
+        n = p["networks"]
+        free = p["success_rate"] + 0.1 * p["held"] / n + 0.01 * (1 - min(p["median_error"], 1))
+        assert p["score"] == pytest.approx(free - (n - p["feasible"]) / n - p["cost"])
