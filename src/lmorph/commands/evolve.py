@@ -1,5 +1,5 @@
 """``lmorph evolve EVOLVE.toml [-o DIR] [--workers N] [--scheduler ADDRESS] [--seed S]
-[--set key.path=value ...] [--no-progress]``: evolve grammars (docs/evolution.md)."""
+[--set key.path=value ...] [--repeats R] [--no-progress]``: evolve grammars (docs/evolution.md)."""
 
 from __future__ import annotations
 
