@@ -26,11 +26,12 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
+from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from lmorph.config import (
     apply_override,
@@ -44,11 +45,11 @@ from lmorph.errors import ConfigError, LmorphError
 from lmorph.limits import MAX_EVOLVE_EVALUATIONS, check_count
 from lmorph.seeds import MAX_SEED
 from lmorph.study.evaluate import FAMILIES, RANDOM_FAMILIES
-from lmorph.tasks import TaskName
+from lmorph.tasks import TaskInstance, TaskName
 from lmorph.tomlio import check_file_kind, load_toml
 from lmorph.validation import format_validation_error, refuse_coerced_bool
 
-Algorithm = Literal["ga", "cmaes", "random"]
+Algorithm = Literal["ga", "cmaes", "random", "map_elites"]
 Space = Literal["grammar", "generator"]
 
 
@@ -69,11 +70,13 @@ class EvolveSection(BaseModel):
     experiment: str | None = Field(
         None, description="base experiment file, relative to this file (default: the paper's)"
     )
-    init: Literal["base", "random"] = Field(
-        "base", description="generation 0: the base grammar and its mutants, or random genomes"
+    init: Literal["base", "paper", "random"] = Field(
+        "base",
+        description="generation 0: the base grammar (or the paper's, whatever the base) and its "
+        "mutants, or random genomes",
     )
     random_share: float = Field(
-        0.25, ge=0, le=1, description="share of random genomes in generation 0 (init = base)"
+        0.25, ge=0, le=1, description="share of random genomes in generation 0 (init = base, paper)"
     )
     elite: int = Field(2, ge=0, description="best genomes kept (and re-evaluated) each generation")
     tournament: int = Field(3, ge=1, description="tournament size of the selection")
@@ -99,6 +102,33 @@ class EvolveSection(BaseModel):
     final_networks: int = Field(
         32, ge=1, le=10_000, description="networks of the final round (the same for every finalist)"
     )
+    tasks: tuple[str, ...] = Field(
+        (),
+        description="training tasks: registered task names or [tasks.NAME] instances (default: "
+        "the closed-loop task, its fields flat in each row)",
+    )
+    held_out: tuple[str, ...] = Field(
+        (),
+        description="held-out tasks (names or [tasks.NAME] instances): never evaluated during "
+        "the search, only in the held-out study best/study.toml",
+    )
+    aggregate: Literal["mean", "min", "weighted"] = Field(
+        "mean", description="how the training tasks' success rates make one rate (OBJECTIVES)"
+    )
+    weights: dict[str, float] = Field(
+        default_factory=dict, description="aggregate = 'weighted': task -> weight (default 1)"
+    )
+    repeats: int = Field(
+        1,
+        ge=1,
+        le=1000,
+        description="independent searches, each with its own seed stream and subfolder",
+    )
+    costs: dict[str, float] = Field(
+        default_factory=dict,
+        description="'TASK.METRIC' -> c: c x the metric's median over the networks is subtracted "
+        "from the score (e.g. the dynamic arm's motor_work or peak_torque)",
+    )
 
     @model_validator(mode="after")
     def _consistent(self) -> EvolveSection:
@@ -108,7 +138,20 @@ class EvolveSection(BaseModel):
                 raise ValueError(f"{name} must be [lo, hi] with 0 <= lo <= hi, got {[lo, hi]}")
         if self.elite >= self.population:
             raise ValueError(f"elite = {self.elite} must be below population = {self.population}")
-        if self.space == "generator" and self.algorithm == "ga":
+        both = set(self.tasks) & set(self.held_out)
+        if both:
+            raise ValueError(f"tasks {sorted(both)} are both training and held-out tasks")
+        for name, w in self.weights.items():
+            if name not in self.tasks:
+                raise ValueError(f"weights.{name}: not a training task (evolve.tasks)")
+            if not (w >= 0 and w < float("inf")):
+                raise ValueError(f"weights.{name}: must be a finite number >= 0, got {w}")
+        if self.weights and self.aggregate != "weighted":
+            raise ValueError("weights are given but aggregate is not 'weighted'")
+        if self.aggregate == "weighted" and self.tasks:
+            if sum(self.weights.get(t, 1.0) for t in self.tasks) <= 0:
+                raise ValueError("weights: the training tasks' weights sum to 0")
+        if self.space == "generator" and self.algorithm in ("ga", "map_elites"):
             raise ValueError(
                 "space = 'generator' has only numbers to search: use 'cmaes' or 'random'"
             )
@@ -126,6 +169,55 @@ class HoldoutSection(BaseModel):
     )
 
 
+class ArchiveSection(BaseModel):
+    """The ``[archive]`` table of ``algorithm = "map_elites"``: a pyribs GridArchive over two
+    descriptors of the history rows' diagnostics (medians over a genome's networks)."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    descriptors: tuple[str, str] = Field(
+        ("springs", "pose_sensitivity_min"),
+        description="two diagnostics (docs/evolution.md): masses, springs, train_nrmse, "
+        "free_rel_rmse, max_drift, worst_recovery, pose_sensitivity_min, readout_norm, "
+        "blow_gain, field_divergence",
+    )
+    bins: tuple[int, int] = Field((8, 8), description="cells per descriptor")
+    ranges: tuple[tuple[float, float], tuple[float, float]] | None = Field(
+        None,
+        description="[[lo, hi], [lo, hi]] of the descriptors (default: evolve.masses or "
+        "evolve.springs for those, [0, 1] for the others)",
+    )
+
+    @field_validator("descriptors")
+    @classmethod
+    def _known(cls, v: tuple[str, str]) -> tuple[str, str]:
+        from lmorph.evolve.fitness import DIAGNOSTICS
+
+        known = [d for d in DIAGNOSTICS if d != "pose_sensitivity"]
+        for name in v:
+            if name not in known:
+                raise ValueError(f"unknown descriptor {name!r} (known: {', '.join(known)})")
+        if v[0] == v[1]:
+            raise ValueError(f"the two descriptors are the same ({v[0]!r})")
+        return v
+
+    @field_validator("bins")
+    @classmethod
+    def _bins(cls, v: tuple[int, int]) -> tuple[int, int]:
+        if not all(1 <= b <= 1000 for b in v):
+            raise ValueError(f"each must be in 1..1000, got {list(v)}")
+        return v
+
+    @field_validator("ranges")
+    @classmethod
+    def _ranges(
+        cls, v: tuple[tuple[float, float], tuple[float, float]] | None
+    ) -> tuple[tuple[float, float], tuple[float, float]] | None:
+        for lo, hi in v or ():
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo < hi):
+                raise ValueError(f"each must be [lo, hi] with finite lo < hi, got {[lo, hi]}")
+        return v
+
+
 class EvolveFile(BaseModel):
     """A whole evolution file, validated."""
 
@@ -133,6 +225,11 @@ class EvolveFile(BaseModel):
     evolve: EvolveSection = EvolveSection()
     experiment: dict[str, Any] = Field(default_factory=dict)
     holdout: HoldoutSection = HoldoutSection()
+    archive: ArchiveSection = ArchiveSection()
+    tasks: dict[str, dict[str, Any]] = Field(
+        default_factory=dict,
+        description="[tasks.NAME] instances: kind = 'REGISTERED_NAME' and its config keys",
+    )
 
 
 @dataclass(frozen=True)
@@ -145,6 +242,8 @@ class Evolution:
             seed); ``lmorph.config.build_experiment(base)`` makes it whole.
         structure: the raw tables of ``evolve.structure`` (cmaes), or None.
         fingerprint: a hash of everything that decides the history.
+        train: the training task instances (empty: the closed-loop task, flat rows).
+        held: the held-out task instances.
     """
 
     file: EvolveFile
@@ -153,6 +252,26 @@ class Evolution:
     base: dict[str, Any]
     structure: dict[str, Any] | None
     fingerprint: str
+    train: tuple[TaskInstance, ...] = ()
+    held: tuple[TaskInstance, ...] = ()
+    raw: dict[str, Any] | None = None
+    base_dir: Path | None = None
+
+    def repeat(self, r: int) -> Evolution:
+        """Independent search ``r`` of ``evolve.repeats``: this evolution with seed
+        ``lmorph.seeds.child_seed(seed, "evolve.repeat", r)`` and one repeat (its own
+        fingerprint, history and checkpoint)."""
+        from lmorph import seeds
+
+        s = self.settings
+        if not 0 <= r < s.repeats:
+            raise ValueError(f"repeat {r} of {s.repeats}")
+        raw = json.loads(json.dumps(self.raw or {}))
+        ev = raw.setdefault("evolve", {})
+        ev["seed"] = seeds.child_seed(s.seed, "evolve.repeat", r)
+        ev["repeats"] = 1
+        ev["name"] = f"{self.name}-r{r:02d}"
+        return build_evolution(raw, self.source, self.base_dir)
 
     @property
     def settings(self) -> EvolveSection:
@@ -166,6 +285,8 @@ class Evolution:
             "fingerprint": self.fingerprint,
             "evolve": self.file.evolve.model_dump(mode="json"),
             "holdout": self.file.holdout.model_dump(mode="json"),
+            "tasks": {i.name: i.to_json() for i in self.train},
+            "held_out": {i.name: i.to_json() for i in self.held},
             "base": self.base,
             "structure": self.structure,
         }
@@ -212,10 +333,11 @@ def build_evolution(
     refuse_experiment_seed(ef.experiment, source, "experiment.seed", "evolve.seed")
     s = ef.evolve
     check_count(
-        s.generations * s.population * s.networks + s.final * s.final_networks,
+        s.repeats * (s.generations * s.population * s.networks + s.final * s.final_networks),
         MAX_EVOLVE_EVALUATIONS,
-        f"{source}: evolve.generations x population x networks + final x final_networks = "
-        f"{s.generations} x {s.population} x {s.networks} + {s.final} x {s.final_networks}: "
+        f"{source}: evolve.repeats x (generations x population x networks + final x "
+        f"final_networks) = {s.repeats} x ({s.generations} x {s.population} x {s.networks} + "
+        f"{s.final} x {s.final_networks}): "
         "network evaluations",
         "MAX_EVOLVE_EVALUATIONS",
     )
@@ -241,7 +363,25 @@ def build_evolution(
                 raise ConfigError(f"{source}: evolve.structure: {s.structure} has no [{key}]")
     if s.space == "generator" and s.family not in RANDOM_FAMILIES:  # pragma: no cover
         raise ConfigError(f"{source}: evolve.family: {s.family!r} is not a random family")
+    from lmorph.study.config import task_instances
+
+    for key in ef.tasks:
+        if key not in s.tasks and key not in s.held_out:
+            raise ConfigError(f"{source}: tasks.{key}: not named in evolve.tasks or held_out")
+    train, held = (
+        task_instances(
+            names, {k: v for k, v in ef.tasks.items() if k in names}, lambda _t: {}, source, key
+        )
+        for names, key in ((s.tasks, "evolve.tasks"), (s.held_out, "evolve.held_out"))
+    )
+    _check_costs(s, train, source)
     name = s.name or (Path(source).stem if not source.startswith("<") else "evolve")
+    # the objective's keys join the fingerprint only when set (earlier runs keep theirs); the
+    # held-out tasks never decide the history
+    new_keys = {"tasks", "aggregate", "weights", "costs"}
+    unset = {k for k in new_keys if k not in s.model_fields_set or not getattr(s, k)}
+    if s.aggregate == "mean":
+        unset.add("aggregate")
     digest = hashlib.sha256(
         json.dumps(
             {
@@ -249,7 +389,15 @@ def build_evolution(
                 # resumes into a final round, and earlier runs keep their fingerprints
                 "evolve": s.model_dump(
                     mode="json",
-                    exclude={"name", "experiment", "structure", "final", "final_networks"},
+                    exclude={"name", "experiment", "structure", "final", "final_networks"}
+                    | unset
+                    | {"held_out", "repeats"},
+                ),
+                **({"instances": [i.to_json() for i in train]} if train else {}),
+                **(
+                    {"archive": ef.archive.model_dump(mode="json")}
+                    if s.algorithm == "map_elites"
+                    else {}
                 ),
                 "base": resolved,
                 "structure": structure,
@@ -258,8 +406,37 @@ def build_evolution(
         ).encode()
     ).hexdigest()[:16]
     return Evolution(
-        file=ef, source=source, name=name, base=resolved, structure=structure, fingerprint=digest
+        file=ef,
+        source=source,
+        name=name,
+        base=resolved,
+        structure=structure,
+        fingerprint=digest,
+        train=train,
+        held=held,
+        raw=raw,
+        base_dir=base_dir,
     )
+
+
+def _check_costs(s: EvolveSection, train: tuple[TaskInstance, ...], source: str) -> None:
+    """Every cost names a training task and a numeric metric it declares."""
+    by_name = {i.name: i for i in train}
+    for key, c in s.costs.items():
+        task, _, metric = key.partition(".")
+        where = f"{source}: evolve.costs.{key}"
+        if task not in by_name:
+            raise ConfigError(f"{where}: {task!r} is not a training task (evolve.tasks)")
+        declared = {m.name: m for m in by_name[task].task.metrics}
+        m = declared.get(metric)
+        if m is None or m.binary or m.kind == "curve":
+            numeric = [n for n, m in declared.items() if not m.binary and m.kind != "curve"]
+            raise ConfigError(
+                f"{where}: {metric!r} is not a numeric metric of task {by_name[task].kind!r} "
+                f"(its numeric metrics: {', '.join(numeric)})"
+            )
+        if not (c >= 0 and c < float("inf")):
+            raise ConfigError(f"{where}: must be a finite number >= 0, got {c}")
 
 
 def load_evolution(

@@ -18,9 +18,9 @@ Output folder ``DIR``:
   lost history row written again), so the result still equals an unbroken run;
 - ``summary.json``, ``report.html``, ``best/`` (written at the end; see :mod:`.results`).
 
-The final round (``final`` > 0): after the last generation the ``final`` best genomes (by the
-ranking of :func:`_rank` over their pooled fitness) are evaluated on ``final_networks`` fresh
-networks, the same for each (:func:`lmorph.evolve.fitness.final_seeds`, a stream no generation
+The final round (``final`` > 0): after the last generation the ``final`` best genomes (by
+:func:`lmorph.evolve.fitness.rank` of their pooled fitness) are evaluated on ``final_networks``
+fresh networks, the same for each (:func:`lmorph.evolve.fitness.final_seeds`, a stream no generation
 and no held-out study draws from; tasks ``final/KEY/KK``, history rows ``final/KEY`` with
 ``origin = "final"``), and the best genome is the best of the finalists *on those networks
 alone*: the evaluations that selected them are biased upwards (the winner's curse), a fresh
@@ -65,7 +65,14 @@ import numpy as np
 from lmorph import __version__, seeds
 from lmorph.errors import ConfigError
 from lmorph.evolve.config import Evolution
-from lmorph.evolve.fitness import Fitness, diagnostics, final_seeds, generation_seeds, specs
+from lmorph.evolve.fitness import (
+    Fitness,
+    diagnostics,
+    final_seeds,
+    generation_seeds,
+    rank,
+    specs,
+)
 from lmorph.evolve.generator import (
     GeneratorGenome,
     default_generator,
@@ -112,13 +119,7 @@ class Individual:
         return {
             "genome": self.genome.to_json(),
             "kind": "generator" if isinstance(self.genome, GeneratorGenome) else "grammar",
-            "fitness": {
-                "networks": f.networks,
-                "feasible": f.feasible,
-                "success": f.success,
-                "held": f.held,
-                "errors": list(f.errors),
-            },
+            "fitness": f.state(),
             "origin": self.origin,
             "parents": list(self.parents),
             "born": self.born,
@@ -133,13 +134,7 @@ class Individual:
         f = data["fitness"]
         return cls(
             genome=genome,
-            fitness=Fitness(
-                networks=f["networks"],
-                feasible=f["feasible"],
-                success=f["success"],
-                held=f["held"],
-                errors=tuple(f["errors"]),
-            ),
+            fitness=Fitness.from_state(f),
             origin=data["origin"],
             parents=tuple(data["parents"]),
             born=data["born"],
@@ -205,6 +200,10 @@ class _Search:
         gf = exp.growth_file
         self.arm = Arm(inputs=len(gf.arm.inputs), anchors=len(gf.arm.anchors))
         base_tables = evo.structure if evo.structure is not None else evo.base
+        if self.s.init == "paper" and evo.structure is None:
+            from lmorph.config import default_table
+
+            base_tables = default_table()
         self.base_genome: Genome | None = None
         if self.s.space == "grammar":
             try:
@@ -212,7 +211,7 @@ class _Search:
                     base_tables["lsystem"], base_tables.get("growth", {})
                 )
             except (ValueError, KeyError) as exc:
-                if self.s.init == "base" or self.s.algorithm == "cmaes":
+                if self.s.init != "random" or self.s.algorithm == "cmaes":
                     raise ConfigError(
                         f"{evo.source}: the base grammar cannot be a genome ({exc}); set "
                         "evolve.init = 'random' or give evolve.structure"
@@ -236,6 +235,8 @@ class _Search:
         self.template_box = _template_box(exp)
         self.genes = numeric_genes(self.base_genome) if self.base_genome is not None else []
         self.es: Any = None
+        #: the history rows so far (map_elites builds its archive from them)
+        self.rows: Callable[[], list[dict[str, Any]]] = list
 
     # ------------------------------------------------------------- generations
     def rng(self, generation: int) -> np.random.Generator:
@@ -253,7 +254,7 @@ class _Search:
                 for _ in range(n)
             ]
         out: list[Individual] = []
-        if self.s.init == "base" and self.s.algorithm == "ga":
+        if self.s.init in ("base", "paper") and self.s.algorithm in ("ga", "map_elites"):
             base = self.base_genome
             assert base is not None
             out.append(Individual(base, origin="seed"))
@@ -324,15 +325,50 @@ class _Search:
                 )
                 for _ in range(self.s.population)
             ]
+        if self.s.algorithm == "map_elites":
+            return self._from_archive(generation, pop, rng)
         return self._breed(generation, pop, rng)
+
+    def _from_archive(
+        self, generation: int, pop: list[Individual], rng: np.random.Generator
+    ) -> list[Individual]:
+        """MAP-Elites: ``population`` children of elites drawn uniformly from the archive of
+        the history so far (:mod:`lmorph.evolve.archive`); the population itself when no row
+        has both descriptors yet."""
+        from lmorph.evolve.archive import elites
+        from lmorph.evolve.results import genome_of
+
+        parents = [genome_of(e["row"]) for e in elites(self.evo, self.rows())]
+        pool = [p for p in parents if isinstance(p, Genome)] or [
+            i.genome for i in pop if isinstance(i.genome, Genome)
+        ]
+        out: list[Individual] = []
+        while len(out) < self.s.population:
+            pair: tuple[Genome, Genome | None]
+            if len(pool) > 1 and rng.random() < self.s.crossover:
+                i, j = rng.choice(len(pool), size=2, replace=False)
+                pair = (pool[int(i)], pool[int(j)])
+                keys: tuple[str, ...] = (pair[0].key, pair[1].key)
+                origin = "crossover"
+            else:
+                pair = (pool[int(rng.integers(len(pool)))], None)
+                keys, origin = (pair[0].key,), "mutant"
+
+            def make(pair: tuple[Genome, Genome | None] = pair) -> Genome:
+                a, b = pair
+                return self._mutant(a if b is None else crossover(a, b, rng, self.arm), rng)
+
+            child = self._viable(generation, make)
+            out.append(Individual(child, origin=origin, parents=keys, born=generation))
+        return out
 
     def _breed(
         self, generation: int, pop: list[Individual], rng: np.random.Generator
     ) -> list[Individual]:
         from deap import base, creator, tools
 
-        if not hasattr(creator, "LmorphFitness"):
-            creator.create("LmorphFitness", base.Fitness, weights=(1.0,))
+        if not hasattr(creator, "LmorphRank"):  # selection ranks like elitism: fitness.rank
+            creator.create("LmorphRank", base.Fitness, weights=(1.0, 1.0))
         ranked = sorted(pop, key=_rank, reverse=True)
         out = [
             Individual(i.genome, i.fitness, i.origin, i.parents, i.born)
@@ -342,7 +378,7 @@ class _Search:
         wrapped = []
         for k, ind in enumerate(pop):
             w = _Wrapped(k)
-            w.fitness = creator.LmorphFitness((ind.fitness.score,))
+            w.fitness = creator.LmorphRank(_rank(ind))
             wrapped.append(w)
         state = pyrandom.getstate()
         pyrandom.seed(int(rng.integers(2**63)))
@@ -429,12 +465,8 @@ class _Wrapped:
 
 
 def _rank(ind: Individual) -> tuple[float, float]:
-    """Ranking of genomes: the Wilson lower bound of the success rate (more evidence ranks a
-    rate higher), then the score."""
-    from lmorph.study.stats import wilson
-
-    f = ind.fitness
-    return (wilson(f.success, f.networks)[0] if f.networks else -1.0, f.score)
+    """An individual's rank: :func:`lmorph.evolve.fitness.rank` of its pooled fitness."""
+    return rank(ind.fitness.to_json())
 
 
 def _template_box(experiment: Any) -> tuple[float, float, float, float]:
@@ -497,6 +529,11 @@ def run_evolution(
 
     from lmorph.study.executors import SerialExecutor
 
+    if evo.settings.repeats > 1:
+        raise ConfigError(
+            f"{evo.source}: evolve.repeats = {evo.settings.repeats}: run the repeats with "
+            "lmorph.evolve.repeats.run_repeats (or lmorph evolve), or one with evo.repeat(r)"
+        )
     out = make_dir(out, "evolution folder")
     s = evo.settings
     search = _Search(evo)
@@ -513,6 +550,7 @@ def run_evolution(
         ):
             start, pop = _resume_point(ckpt, evo, search, history)
             ran = 0
+            search.rows = lambda: list(history.rows.values())
             bar = tqdm(
                 total=total,
                 initial=min(len(evals.rows), total),
@@ -640,7 +678,7 @@ def _evaluate_generation(
     pending = _run_pending(plans, ex, evals, bar)
     for i, (ind, plan) in enumerate(zip(pop, plans, strict=True)):
         rows = [_strip(evals.rows[sp.task]) for sp in plan]
-        now = Fitness.of(rows)
+        now = Fitness.of(rows, evo)
         ind.fitness = ind.fitness + now
         ind.last = now
         task = f"g{g:04d}/i{i:04d}"
@@ -680,9 +718,7 @@ def finalists(evo: Evolution, rows: Sequence[dict[str, Any]]) -> list[dict[str, 
         old = latest.get(r["key"])
         if old is None or r["pooled"]["networks"] >= old["pooled"]["networks"]:
             latest[r["key"]] = r
-    from lmorph.evolve.results import rank_row
-
-    ranked = sorted(latest.values(), key=lambda r: (rank_row(r), r["key"]), reverse=True)
+    ranked = sorted(latest.values(), key=lambda r: (rank(r["pooled"]), r["key"]), reverse=True)
     return ranked[: evo.settings.final]
 
 
@@ -698,18 +734,18 @@ def _final_round(
     chosen = finalists(evo, list(history.rows.values()))
     plans = [specs(genome_of(r), evo, net_seeds, task=f"final/{r['key']}") for r in chosen]
     pending = _run_pending(plans, ex, evals, bar)
-    for rank, (r, plan) in enumerate(zip(chosen, plans, strict=True)):
+    for place, (r, plan) in enumerate(zip(chosen, plans, strict=True)):
         task = f"final/{r['key']}"
         if task in history:
             continue
         rows = [_strip(evals.rows[sp.task]) for sp in plan]
-        now = Fitness.of(rows)
+        now = Fitness.of(rows, evo)
         history.append(
             {
                 **{k: r[k] for k in ("key", "kind", "parents", "born", "genome", "text")},
                 "task": task,
                 "generation": s.generations,
-                "index": rank,
+                "index": place,
                 "origin": "final",
                 "seeds": net_seeds,
                 "fitness": now.to_json(),
