@@ -132,7 +132,7 @@ def test_evolved_genomes_are_grammar_files_lmorph_derive_and_grow_read(
             capped += 1
             continue
         assert rc == 0, err
-        rc = main(["grow", str(path), "-o", str(tmp_path / "net.json")])
+        rc = main(["grow", str(path), "-o", str(tmp_path / f"net{step}.json")])
         err = capsys.readouterr().err
         assert rc == 0, f"{child.text()}\n{err}"
         grown += 1
