@@ -169,7 +169,7 @@ def one_spring(
 
 
 #: The files of a complete run directory (`lmorph run`), written out here as the tests' own
-#: truth rather than read from lmorph.rundir (a test of the writer must not take its list).
+#: truth rather than read from lmorph.io.rundir (a test of the writer must not take its list).
 RUN_FILES = (
     "config.toml",
     "meta.json",

@@ -98,8 +98,8 @@ def test_the_documented_seed_reproduces_the_paper():
 
 def _study(file: str, variants: list[str], tmp_path: Path, networks: int = 10) -> dict:
     """Rows by variant of a docs/control.md study file, on its first ``networks`` networks."""
+    from lmorph.io.tomlio import load_toml
     from lmorph.study import build_study, run_study
-    from lmorph.tomlio import load_toml
 
     path = ROOT / "examples" / "control" / file
     table = load_toml(path)

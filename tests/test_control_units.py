@@ -23,7 +23,7 @@ from lmorph.control import (
 )
 from lmorph.control.fade import FADES
 from lmorph.errors import ConfigError, SimulationError, TrajectoryError
-from lmorph.validation import parse_section
+from lmorph.io.validation import parse_section
 from tests.helpers import assert_sums_close
 
 ARM = ArmGeometry()

@@ -29,8 +29,8 @@ from lmorph.evolve.genome import (
 from lmorph.evolve.search import run_evolution
 from lmorph.experiment import grow_network
 from lmorph.growth import parse_growth_tables
+from lmorph.io.tomlio import load_toml
 from lmorph.study.stats import wilson
-from lmorph.tomlio import load_toml
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "examples" / "evolve" / "small.toml"

@@ -18,8 +18,8 @@ def _load(path: Path) -> object:
     """The loader of the command that reads ``path``, chosen by its top-level tables."""
     from lmorph.config import load_experiment
     from lmorph.evolve.config import load_evolution
+    from lmorph.io.tomlio import load_toml
     from lmorph.study import load_study
-    from lmorph.tomlio import load_toml
 
     table = load_toml(path)
     if "evolve" in table:
@@ -73,8 +73,8 @@ def test_the_evolved_example_is_the_holdout_variant() -> None:
 def test_the_evolved_grammar_holds_where_the_paper_grammar_does_not(tmp_path: Path) -> None:
     # docs/evolution.md: on held-out seeds the evolved grammar's networks succeed about 9 times
     # in 10, the paper grammar's less than once; here the first 10 networks of the answer's study
+    from lmorph.io.tomlio import load_toml
     from lmorph.study import build_study, run_study
-    from lmorph.tomlio import load_toml
 
     path = EXAMPLES / "evolve" / "answer-holdout.toml"
     study = build_study(

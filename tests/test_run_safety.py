@@ -17,7 +17,7 @@ import pytest
 
 from lmorph.cli import main
 from lmorph.errors import OutputError
-from lmorph.rundir import RunDirectory, run_state, unique_run_path
+from lmorph.io.rundir import RunDirectory, run_state, unique_run_path
 
 ROOT = Path(__file__).resolve().parents[1]
 SMALL = ROOT / "tests" / "data" / "small_experiment.toml"

@@ -5,8 +5,8 @@ import json
 import numpy as np
 import pytest
 
-from lmorph.report import write_report
-from lmorph.rundir import RunDirectory
+from lmorph.io.report import write_report
+from lmorph.io.rundir import RunDirectory
 
 
 def test_complete_run_is_marked_and_files_are_whole(tmp_path):

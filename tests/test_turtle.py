@@ -8,9 +8,9 @@ from pathlib import Path
 import pytest
 
 from lmorph.errors import ConfigError
+from lmorph.io.tomlio import load_toml
 from lmorph.lsystem import Grammar, derive, parse_word
 from lmorph.lsystem.turtle import TurtleSection, interpret, turtle_section
-from lmorph.tomlio import load_toml
 
 EXAMPLES = Path(__file__).resolve().parents[1] / "examples" / "lsystem"
 

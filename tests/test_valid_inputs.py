@@ -120,11 +120,11 @@ def test_a_run_directory_config_reruns_to_the_same_metrics(tmp_path):
 
 
 def test_the_one_bounded_reader_names_path_and_key(tmp_path, monkeypatch):
-    # lmorph.fileio.read_text serves the TOML, CSV and network readers: each failure is the
+    # lmorph.io.fileio.read_text serves the TOML, CSV and network readers: each failure is the
     # caller's error class, one line, naming the path (after the key when one is given)
     from lmorph import limits
     from lmorph.errors import ConfigError
-    from lmorph.fileio import read_text
+    from lmorph.io.fileio import read_text
 
     good = tmp_path / "a.txt"
     good.write_text("1,2\n", encoding="utf-8")

@@ -38,11 +38,11 @@ from lmorph.control.pipeline import check_control, check_run_size
 from lmorph.errors import ConfigError, LimitError, TrajectoryError
 from lmorph.growth import ArmSection, GrowthFile, GrowthSection, make_growth_file
 from lmorph.growth.config import clean_validation_error
+from lmorph.io.tomlio import check_file_kind, load_toml
+from lmorph.io.validation import format_validation_error, refuse_coerced_bool
 from lmorph.lsystem import Grammar, LSystemSection
 from lmorph.physics import PhysicsConfig
 from lmorph.seeds import MAX_SEED
-from lmorph.tomlio import check_file_kind, load_toml
-from lmorph.validation import format_validation_error, refuse_coerced_bool
 
 if TYPE_CHECKING:
     from lmorph.experiment import RunResult

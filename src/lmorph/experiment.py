@@ -29,9 +29,9 @@ from lmorph import __version__
 from lmorph.config import Experiment
 from lmorph.control import ControlMetrics, ControlResult, run_control
 from lmorph.growth import grow_network
+from lmorph.io.rundir import RunDirectory
 from lmorph.network import Network
 from lmorph.physics import Recording
-from lmorph.rundir import RunDirectory
 
 LIBRARIES: tuple[str, ...] = ("numpy", "scipy", "numba", "matplotlib", "pydantic", "networkx")
 PHASES: tuple[str, ...] = ("grow", "learn and run", "metrics", "figures", "animation", "report")
@@ -183,7 +183,7 @@ def run_experiment(
     out : path or None
         The run directory, or None to only compute. An earlier run there is replaced only
         when this one completes; a folder that is not a run directory is refused unless
-        ``force`` (see :mod:`lmorph.rundir`).
+        ``force`` (see :mod:`lmorph.io.rundir`).
     animation : bool
         Write ``animation.gif`` (the slowest part).
     progress : bool, optional
@@ -365,7 +365,7 @@ def _write_run(
         )
 
     phase("report")
-    from lmorph.report import write_report
+    from lmorph.io.report import write_report
 
     with rd.atomic("report.html") as tmp:
         write_report(

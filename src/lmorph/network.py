@@ -33,8 +33,8 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_valida
 
 from lmorph.arm import ArmGeometry, attachment_points
 from lmorph.errors import GrowthError, LmorphError
+from lmorph.io.validation import format_validation_error
 from lmorph.limits import MAX_MASSES, MAX_SPRINGS, check_count
-from lmorph.validation import format_validation_error
 
 FREE, INPUT, ANCHOR = 0, 1, 2
 KIND_NAMES: tuple[str, str, str] = ("free", "input", "anchor")
@@ -395,14 +395,14 @@ class Network:
         Raises:
             OutputError: the file cannot be written (naming the path).
         """
-        from lmorph.fileio import write_atomic
+        from lmorph.io.fileio import write_atomic
 
         write_atomic(path, json.dumps(self.to_json(), indent=1) + "\n")
 
     @classmethod
     def load(cls, path: str | Path) -> Network:
         """Read and validate a network JSON file; errors name the file and the key."""
-        from lmorph.fileio import read_text
+        from lmorph.io.fileio import read_text
 
         p = Path(path)
         text = read_text(p, "network file", GrowthError, limit="MAX_NETWORK_FILE_BYTES")

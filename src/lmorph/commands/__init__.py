@@ -10,7 +10,7 @@ def warn_incomplete(path: object) -> None:
     still writing, killed, or failed): its files are whole, but the run is not."""
     import sys
 
-    from lmorph.rundir import incomplete_note
+    from lmorph.io.rundir import incomplete_note
 
     note = incomplete_note(str(path))
     if note:

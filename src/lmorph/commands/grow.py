@@ -10,7 +10,7 @@ import argparse
 from typing import Any
 
 from lmorph.errors import OutputError
-from lmorph.fileio import check_output_path, output_path
+from lmorph.io.fileio import check_output_path, output_path
 
 
 def add_force_arg(p: argparse.ArgumentParser) -> None:
@@ -110,8 +110,8 @@ def load_tables(path: str, seed: int | None) -> tuple[Any, int | None]:
     from lmorph.config import default_table, merge
     from lmorph.errors import ConfigError
     from lmorph.growth import parse_growth_tables
+    from lmorph.io.tomlio import check_file_kind, load_toml
     from lmorph.seeds import MAX_SEED
-    from lmorph.tomlio import check_file_kind, load_toml
 
     if seed is not None and not 0 <= seed <= MAX_SEED:
         raise ConfigError(f"--seed must be >= 0 and <= 2**63 - 1, got {seed}")

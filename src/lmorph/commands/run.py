@@ -73,8 +73,8 @@ def run(args: argparse.Namespace) -> int:
     from lmorph.config import load_experiment
     from lmorph.errors import ConfigError
     from lmorph.experiment import run_experiment, summary_lines
-    from lmorph.fileio import output_path
-    from lmorph.rundir import unique_run_path
+    from lmorph.io.fileio import output_path
+    from lmorph.io.rundir import unique_run_path
 
     if args.seed is not None and args.seed < 0:
         raise ConfigError(f"--seed {args.seed}: must be >= 0")

@@ -198,7 +198,7 @@ def run(args: argparse.Namespace) -> int:
     import numpy as np
 
     from lmorph.commands import warn_incomplete
-    from lmorph.fileio import check_output_path, open_atomic
+    from lmorph.io.fileio import check_output_path, open_atomic
     from lmorph.network import Network
     from lmorph.physics import simulate
 

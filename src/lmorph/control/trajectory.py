@@ -263,7 +263,7 @@ def _shared(kind: str, period: float, knots: bytes) -> Trajectory:
 def _csv_path(path: Path, resample: str, m: int) -> FloatArray:
     from scipy.interpolate import CubicSpline
 
-    from lmorph.fileio import read_text
+    from lmorph.io.fileio import read_text
     from lmorph.limits import MAX_CSV_ROWS
 
     text = read_text(path, "CSV file", TrajectoryError, key="trajectory.file")

@@ -161,7 +161,7 @@ def heatmap_png(data: Mapping[str, Any]) -> bytes:
 
 def write_archive(evo: Evolution, out: Any, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
     """Write ``archive.json`` and ``archive.csv`` into ``out``; return the JSON."""
-    from lmorph.fileio import write_atomic
+    from lmorph.io.fileio import write_atomic
 
     data = archive_json(evo, rows)
     write_atomic(out / "archive.json", json.dumps(data, indent=1) + "\n")

@@ -42,12 +42,12 @@ from lmorph.config import (
     resolve_trajectory_file,
 )
 from lmorph.errors import ConfigError, LmorphError
+from lmorph.io.tomlio import check_file_kind, load_toml
+from lmorph.io.validation import format_validation_error, refuse_coerced_bool
 from lmorph.limits import MAX_EVOLVE_EVALUATIONS, check_count
 from lmorph.seeds import MAX_SEED
 from lmorph.study.evaluate import FAMILIES, RANDOM_FAMILIES
 from lmorph.tasks import TaskInstance, TaskName
-from lmorph.tomlio import check_file_kind, load_toml
-from lmorph.validation import format_validation_error, refuse_coerced_bool
 
 Algorithm = Literal["ga", "cmaes", "random", "map_elites"]
 Space = Literal["grammar", "generator"]

@@ -20,7 +20,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from lmorph.fileio import write_atomic
+from lmorph.io.fileio import write_atomic
 
 if TYPE_CHECKING:
     from lmorph.evolve.config import Evolution

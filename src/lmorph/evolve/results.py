@@ -35,7 +35,7 @@ from lmorph.evolve.config import Evolution
 from lmorph.evolve.fitness import rank
 from lmorph.evolve.generator import GeneratorGenome
 from lmorph.evolve.genome import Genome
-from lmorph.fileio import write_atomic
+from lmorph.io.fileio import write_atomic
 
 
 def best_row(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
@@ -233,7 +233,7 @@ def _write_report(
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from lmorph.report import STYLE
+    from lmorph.io.report import STYLE
 
     per = summary["per_generation"]
     g = [p["generation"] for p in per]

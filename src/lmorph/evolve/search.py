@@ -90,7 +90,7 @@ from lmorph.evolve.genome import (
     random_genome,
     set_vector,
 )
-from lmorph.fileio import FolderLock, check_own_folder, make_dir, write_atomic
+from lmorph.io.fileio import FolderLock, check_own_folder, make_dir, write_atomic
 from lmorph.study.evaluate import EvaluationSpec, evaluate
 from lmorph.study.results import ResultsLog, read_rows
 
@@ -617,7 +617,7 @@ def _resume_point(
     s = evo.settings
     if not ckpt.exists() and not ckpt.is_symlink():
         return 0, None
-    from lmorph.fileio import read_json
+    from lmorph.io.fileio import read_json
 
     try:
         data = read_json(ckpt, "checkpoint")
@@ -804,7 +804,7 @@ def _drain(futures: dict[Future, str], log: ResultsLog, bar: Any, *, block: bool
 def _check_meta(out: Path, evo: Evolution) -> None:
     meta = out / "evolve.json"
     if meta.exists() or meta.is_symlink():
-        from lmorph.fileio import read_json
+        from lmorph.io.fileio import read_json
 
         try:
             old = read_json(meta, "evolve.json")

@@ -17,12 +17,12 @@ from numpy.typing import NDArray
 from pydantic import BaseModel, Field, ValidationError, field_validator, model_validator
 from pydantic_core import InitErrorDetails, PydanticCustomError
 
-from lmorph import validation
 from lmorph.arm import ArmGeometry, attachment_points, default_inputs
 from lmorph.growth.fields import STRICT as _STRICT
 from lmorph.growth.fields import Finite
 from lmorph.growth.fields import pair as _pair
 from lmorph.growth.instructions import OP_NAMES, Instruction
+from lmorph.io import validation
 
 
 # ------------------------------------------------------------------------------------------ arm

@@ -10,9 +10,9 @@ import numpy as np
 from lmorph.errors import ConfigError
 from lmorph.growth.config import ArmSection, GrowthSection, parse_section
 from lmorph.growth.interpreter import check_compatible, grow
+from lmorph.io.tomlio import load_toml
 from lmorph.lsystem import Grammar, derive
 from lmorph.network import Network
-from lmorph.tomlio import load_toml
 
 
 class GrowthFile(NamedTuple):

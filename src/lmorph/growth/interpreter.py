@@ -24,8 +24,8 @@ from lmorph.growth.config import ArmSection, GrowthSection
 from lmorph.growth.geometry import crosses
 from lmorph.growth.instructions import COUNTED, Op
 from lmorph.growth.trace import Recorder
+from lmorph.io.validation import key_path
 from lmorph.network import ANCHOR, FREE, INPUT, Network, pack_network
-from lmorph.validation import key_path
 
 
 class ModuleLike(Protocol):

@@ -12,6 +12,8 @@ from pydantic import BaseModel, ConfigDict, Field, StrictStr, field_validator
 from pydantic_core import PydanticCustomError
 
 from lmorph.errors import GrammarError, LmorphError
+from lmorph.io.tomlio import check_file_kind, load_toml
+from lmorph.io.validation import parse_section
 from lmorph.lsystem.expr import ExprError, compile_expr
 from lmorph.lsystem.rules import Rule, RuleError, arities, parse_rule
 from lmorph.lsystem.word import (
@@ -21,8 +23,6 @@ from lmorph.lsystem.word import (
     Word,
     build_word,
 )
-from lmorph.tomlio import check_file_kind, load_toml
-from lmorph.validation import parse_section
 
 __all__ = ["DEFAULT_MAX_SYMBOLS", "Grammar", "LSystemSection", "load_grammar"]
 

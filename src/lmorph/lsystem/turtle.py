@@ -42,7 +42,7 @@ def turtle_section(table: dict[str, Any], source: str) -> TurtleSection:
     Raises:
         ConfigError: naming ``source`` and ``turtle.KEY``.
     """
-    from lmorph.validation import parse_section
+    from lmorph.io.validation import parse_section
 
     return parse_section(TurtleSection, table.get("turtle"), source, "turtle")
 

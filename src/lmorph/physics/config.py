@@ -16,7 +16,7 @@ from typing import Any, Literal
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator, model_validator
 
 from lmorph.errors import ConfigError
-from lmorph.validation import format_validation_error
+from lmorph.io.validation import format_validation_error
 
 ArmMode = Literal["kinematic", "dynamic"]
 Integrator = Literal["semi-implicit", "adaptive"]

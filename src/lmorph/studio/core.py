@@ -248,11 +248,11 @@ def validate(text: str, source: str, base: str | None = None) -> dict[str, Any]:
     from lmorph.config import build_experiment
     from lmorph.evolve.config import build_evolution
     from lmorph.growth import parse_growth_tables
+    from lmorph.io.validation import parse_section
     from lmorph.lsystem import Grammar
     from lmorph.lsystem.turtle import turtle_section
     from lmorph.study.config import build_study
     from lmorph.study.evaluate import RandomSection
-    from lmorph.validation import parse_section
 
     out: dict[str, Any] = {"kind": None, "ok": False, "errors": [], "sliders": [], "symbols": {}}
     try:
@@ -832,7 +832,7 @@ def folder_kind(path: Path) -> str | None:
 
 
 def _read_json(path: Path) -> Any:
-    from lmorph.fileio import read_json
+    from lmorph.io.fileio import read_json
 
     try:
         return read_json(path, "JSON file")
@@ -841,7 +841,7 @@ def _read_json(path: Path) -> Any:
 
 
 def _read_jsonl(path: Path, limit: int = 20_000) -> tuple[list[dict], int]:
-    from lmorph.fileio import check_regular
+    from lmorph.io.fileio import check_regular
 
     rows: list[dict] = []
     bad = 0
@@ -878,7 +878,7 @@ def open_run(path: Path, rel: str) -> dict[str, Any]:
         raise ConfigError(f"{rel}: no metrics.json (status: {meta.get('status', 'unknown')})")
     network = Network.load(path / "network.json")
     experiment = load_run_config(path, rel)
-    from lmorph.fileio import check_regular
+    from lmorph.io.fileio import check_regular
 
     check_regular(path / "recording.npz", "recording", ConfigError)
     try:
@@ -910,7 +910,7 @@ def load_run_config(path: Path, rel: str) -> Any:
 
 def replay_run(path: Path, rel: str, progress: Progress | None = None) -> dict[str, Any]:
     """The mass positions of a run directory's exploitation run (frames of :func:`open_run`)."""
-    from lmorph.fileio import check_regular
+    from lmorph.io.fileio import check_regular
 
     experiment = load_run_config(path, rel)
     check_regular(path / "recording.npz", "recording", ConfigError)

@@ -158,7 +158,7 @@ class Root:
         if not self.inside(p.parent):  # pragma: no cover (resolve checked it)
             raise PathError(f"{rel}: leads outside the root")
         from lmorph.errors import OutputError
-        from lmorph.fileio import write_atomic
+        from lmorph.io.fileio import write_atomic
 
         try:
             write_atomic(p, text)  # the project's one atomic writer

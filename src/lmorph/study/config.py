@@ -57,6 +57,8 @@ from lmorph.config import (
     resolve_trajectory_file,
 )
 from lmorph.errors import ConfigError, LmorphError
+from lmorph.io.tomlio import check_file_kind, load_toml
+from lmorph.io.validation import format_validation_error, refuse_coerced_bool
 from lmorph.limits import MAX_STEPS, MAX_STUDY_TASKS, check_count
 from lmorph.study.evaluate import (
     FAMILIES,
@@ -68,8 +70,6 @@ from lmorph.study.evaluate import (
 from lmorph.tasks import TaskInstance, TaskName
 from lmorph.tasks import get as get_task
 from lmorph.tasks import names as task_names
-from lmorph.tomlio import check_file_kind, load_toml
-from lmorph.validation import format_validation_error, refuse_coerced_bool
 
 _TASK_NAME = r"^[A-Za-z][A-Za-z0-9_.-]{0,63}$"
 

@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, cast
 
 from lmorph.errors import OutputError
-from lmorph.report import STYLE
+from lmorph.io.report import STYLE
 from lmorph.study.stats import task_metrics
 
 if TYPE_CHECKING:

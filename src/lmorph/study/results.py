@@ -27,7 +27,7 @@ def read_rows(path: str | Path, *, repair: bool = False) -> dict[str, dict[str, 
     Raises:
         ConfigError: a damaged line other than the last, a row without a task id, a duplicate.
     """
-    from lmorph.fileio import read_bytes
+    from lmorph.io.fileio import read_bytes
 
     p = Path(path)
     if not p.exists() and not p.is_symlink():
@@ -67,7 +67,7 @@ class ResultsLog:
     """
 
     def __init__(self, path: str | Path) -> None:
-        from lmorph.fileio import make_dir
+        from lmorph.io.fileio import make_dir
 
         self.path = Path(path)
         make_dir(self.path.parent)

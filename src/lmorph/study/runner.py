@@ -20,7 +20,7 @@ from typing import TYPE_CHECKING, Any
 
 from lmorph import __version__, seeds
 from lmorph.errors import ConfigError
-from lmorph.fileio import FolderLock, atomic_path, check_own_folder, make_dir, write_atomic
+from lmorph.io.fileio import FolderLock, atomic_path, check_own_folder, make_dir, write_atomic
 from lmorph.study.config import Study
 from lmorph.study.evaluate import RANDOM_FAMILIES, EvaluationSpec, evaluate
 from lmorph.study.results import ResultsLog
@@ -139,7 +139,7 @@ class _MemoryLog:
 def _check_study_file(out: Path, study: Study) -> None:
     meta = out / "study.json"
     if meta.exists() or meta.is_symlink():
-        from lmorph.fileio import read_json
+        from lmorph.io.fileio import read_json
 
         try:
             old = read_json(meta, "study.json")

@@ -25,7 +25,7 @@ from typing import TYPE_CHECKING, Annotated, Any, Literal
 from pydantic import AfterValidator, BaseModel, ConfigDict, ValidationError
 
 from lmorph.errors import ConfigError, LmorphError
-from lmorph.validation import format_validation_error
+from lmorph.io.validation import format_validation_error
 
 if TYPE_CHECKING:
     from lmorph.config import Experiment

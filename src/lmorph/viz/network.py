@@ -130,7 +130,7 @@ def plot_network(
     if path is not None:
         from matplotlib.backends.backend_agg import FigureCanvasAgg
 
-        from lmorph.fileio import atomic_path
+        from lmorph.io.fileio import atomic_path
 
         FigureCanvasAgg(fig)
         with atomic_path(path) as tmp:  # OutputError naming the path when it cannot be written

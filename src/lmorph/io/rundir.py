@@ -17,7 +17,7 @@ Rules (docs/experiment.md, "Run directory safety"):
   (:func:`run_state`). At the end ``meta.json`` says ``complete`` or ``incomplete`` (with the
   reason).
 - Every file is written under a temporary name and renamed when complete
-  (:mod:`lmorph.fileio`); no file other than ``meta.json`` ever exists half-written.
+  (:mod:`lmorph.io.fileio`); no file other than ``meta.json`` ever exists half-written.
 """
 
 from __future__ import annotations
@@ -41,7 +41,7 @@ import numpy as np
 
 from lmorph import __version__
 from lmorph.errors import OutputError
-from lmorph.fileio import FolderLock, atomic_path, is_locked, make_dir, open_atomic, output_path
+from lmorph.io.fileio import FolderLock, atomic_path, is_locked, make_dir, open_atomic, output_path
 
 # Everything a run writes (besides meta.json): the files a rerun replaces.
 OUTPUTS: tuple[str, ...] = (
@@ -67,7 +67,7 @@ def _read_meta(folder: Path) -> dict[str, Any] | None:
     """``folder/meta.json`` if it is a run directory's (a JSON object with ``lmorph`` and
     ``status``), else None."""
     from lmorph.errors import LmorphError
-    from lmorph.fileio import read_json
+    from lmorph.io.fileio import read_json
 
     try:  # a damaged meta.json, or a FIFO in its place (never opened): not a run directory
         meta = read_json(folder / "meta.json", "meta.json")
@@ -78,7 +78,7 @@ def _read_meta(folder: Path) -> dict[str, Any] | None:
     return None
 
 
-_TEMPORARY = re.compile(r"\..+\.tmp-\d+-[0-9a-f]+(\.\w+)?")  # lmorph.fileio.temporary_name
+_TEMPORARY = re.compile(r"\..+\.tmp-\d+-[0-9a-f]+(\.\w+)?")  # lmorph.io.fileio.temporary_name
 
 
 def foreign_files(folder: str | Path) -> list[Path]:

@@ -11,7 +11,7 @@ from lmorph.errors import ConfigError
 
 def load_toml(path: str | Path) -> dict[str, Any]:
     """Read a TOML file into a dict; a missing or malformed file raises :class:`ConfigError`."""
-    from lmorph.fileio import read_text
+    from lmorph.io.fileio import read_text
 
     p = Path(path)
     if str(path).strip() == "":
