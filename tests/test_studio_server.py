@@ -781,3 +781,36 @@ def test_a_run_can_be_a_task(studio, root: Path) -> None:
     wrong = {**eight, "config": {"trajectori": {}}}
     status, bad = request(studio, "POST", "/api/run", {**body, "out": None, "task": wrong})
     assert status == 400 and "trajectori" in bad["errors"][0]["message"]
+
+
+def test_a_result_that_arrives_after_its_cancel_is_dropped() -> None:
+    # a cancel asked while the worker's compiled code runs (its SIGTERM waits for the code to
+    # return) may meet the job's answer on the way: the job is cancelled, its result dropped,
+    # and the process is replaced for the next job
+    import asyncio
+
+    from lmorph.studio.worker import Cancelled, Job, Worker
+
+    w = Worker("test")
+    starts: list[int] = []
+    w.start = lambda: starts.append(1)  # type: ignore[method-assign]
+
+    class Conn:
+        def send(self, msg: object) -> None:
+            pass
+
+    w.conn = Conn()
+    job = Job("run", {})
+    answers = iter([("progress", {"phase": "grow", "t": 0.1}), ("done", b"{}")])
+
+    def recv() -> object:
+        msg = next(answers)
+        if msg[0] == "done":  # the user's cancel lands just before the answer is read
+            w.cancel(job, "cancelled by the user")
+        return msg
+
+    w._recv = recv  # type: ignore[method-assign]
+    with pytest.raises(Cancelled):
+        asyncio.run(w.run(job))
+    assert job.state == "cancelled" and job.reason == "cancelled by the user"
+    assert job.result is None and w.proc is None and w.conn is None and len(starts) == 2

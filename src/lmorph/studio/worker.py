@@ -215,6 +215,15 @@ class Worker:
 
         threading.Thread(target=hard_kill, daemon=True).start()
 
+    def _drop(self) -> None:
+        """End the process now (it is being cancelled) and forget it; the next job starts a new
+        one."""
+        proc = self.proc
+        if proc is not None and proc.is_alive():
+            proc.kill()
+            proc.join(GRACE_S)
+        self.proc = self.conn = None
+
     def _recv(self) -> Any:
         conn = self.conn
         try:
@@ -248,6 +257,12 @@ class Worker:
                         if kind == "progress":
                             job.emit({"type": "progress", **msg[1]})
                             continue
+                        if job.cancelled and kind in ("done", "error", "crash"):
+                            # the cancel came while compiled code ran (SIGTERM waits for it):
+                            # the late answer is dropped, the process ended for a fresh one
+                            self._drop()
+                            job.state = "cancelled"
+                            raise Cancelled(job.reason)
                         if kind == "done":
                             job.state, job.result = "done", msg[1]
                             return msg[1]
