@@ -365,3 +365,19 @@ def test_the_tuned_suite_has_the_suites_tasks_and_the_tuned_generators() -> None
     for name in ("tuned2_uniform", "tuned2_delaunay"):
         assert tuned.random_of(name) == holdout.random_of(name)
         assert tuned.variants[name] == suite.variants["paper"]
+
+
+def test_the_listing_order_does_not_depend_on_what_was_imported_first() -> None:
+    # a process that imports a task module before the registry lists the package's tasks in
+    # the order of its task modules all the same (lmorph tasks, error messages, reports)
+    import subprocess
+    import sys
+
+    code = (
+        "import lmorph.tasks.multitask, lmorph.tasks.reservoir\n"
+        "from lmorph import tasks\n"
+        "print(','.join(tasks.names()))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    want = "closed_loop,narma10,volterra,arm_narma10,arm_volterra,multitask"
+    assert out.stdout.strip() == want

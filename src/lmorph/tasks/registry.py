@@ -346,10 +346,17 @@ def get(name: str) -> Task:
 
 
 def names() -> list[str]:
-    """Every registered task's name, the package's first, in registration order."""
+    """Every registered task's name: the package's first, in the order of its task modules
+    (whichever of them was imported first), then the others in registration order."""
     _builtins()
     _load_entry_points()
-    return list(_REGISTRY)
+    order = {module: i for i, module in enumerate(_BUILTIN_MODULES)}
+
+    def rank(item: tuple[int, str]) -> tuple[int, int]:
+        module = getattr(_REGISTRY[item[1]].run, "__module__", "")
+        return order.get(module, len(order)), item[0]
+
+    return [name for _, name in sorted(enumerate(_REGISTRY), key=rank)]
 
 
 def tasks() -> list[Task]:
