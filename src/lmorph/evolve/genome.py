@@ -520,25 +520,32 @@ def _op_insert(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
     return _with_word(g, k, w[:i] + pool[int(rng.integers(len(pool)))] + w[i:])
 
 
-def _op_delete(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
-    """Delete one symbol (not a bracket) of a successor or the axiom."""
+def _plain_symbol(g: Genome, rng: np.random.Generator) -> tuple[Any, str, int] | None:
+    """A successor or the axiom (its key and word) and the index of one of its symbols that is
+    not a bracket; None when it has none."""
     k = _pick_word(g, rng)
     w = _word(g, k)
     plain = [i for i, c in enumerate(w) if c not in BRACKETS]
     if not plain:
         return None
-    i = plain[int(rng.integers(len(plain)))]
+    return k, w, plain[int(rng.integers(len(plain)))]
+
+
+def _op_delete(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    """Delete one symbol (not a bracket) of a successor or the axiom."""
+    picked = _plain_symbol(g, rng)
+    if picked is None:
+        return None
+    k, w, i = picked
     return _with_word(g, k, w[:i] + w[i + 1 :])
 
 
 def _op_replace(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
     """Replace one symbol of a successor or the axiom by another."""
-    k = _pick_word(g, rng)
-    w = _word(g, k)
-    plain = [i for i, c in enumerate(w) if c not in BRACKETS]
-    if not plain:
+    picked = _plain_symbol(g, rng)
+    if picked is None:
         return None
-    i = plain[int(rng.integers(len(plain)))]
+    k, w, i = picked
     pool = _pool(g, rng)
     return _with_word(g, k, w[:i] + pool[int(rng.integers(len(pool)))] + w[i + 1 :])
 

@@ -50,6 +50,19 @@ def _kind_of(mode: int) -> str:
     return "not a regular file"
 
 
+@contextlib.contextmanager
+def _read_errors(head: str, error: type[LmorphError]) -> Iterator[None]:
+    """An ``OSError`` while a file is looked at or read, as ``error`` naming ``head``."""
+    try:
+        yield
+    except FileNotFoundError:
+        raise error(f"{head}: no such file") from None
+    except NotADirectoryError:
+        raise error(f"{head}: no such file (a part of the path is not a folder)") from None
+    except OSError as exc:
+        raise error(f"{head}: cannot read: {exc.strerror}") from None
+
+
 def check_regular(
     path: str | Path, what: str, error: type[LmorphError], *, key: str | None = None
 ) -> Path:
@@ -59,14 +72,8 @@ def check_regular(
     calls it first."""
     p = Path(path)
     head = f"{key}: {p}" if key else str(p)
-    try:
+    with _read_errors(head, error):
         mode = os.stat(p).st_mode
-    except FileNotFoundError:
-        raise error(f"{head}: no such file") from None
-    except NotADirectoryError:
-        raise error(f"{head}: no such file (a part of the path is not a folder)") from None
-    except OSError as exc:
-        raise error(f"{head}: cannot read: {exc.strerror}") from None
     if not stat.S_ISREG(mode):
         raise error(f"{head}: is {_kind_of(mode)}, not a {what}")
     return p
@@ -103,7 +110,7 @@ def read_bytes(
         )
 
     check_regular(p, what, error, key=key)
-    try:
+    with _read_errors(head, error):
         fd = os.open(p, os.O_RDONLY | os.O_NONBLOCK | getattr(os, "O_CLOEXEC", 0))
         try:
             st = os.fstat(fd)
@@ -122,12 +129,6 @@ def read_bytes(
                 chunks.append(chunk)
         finally:
             os.close(fd)
-    except FileNotFoundError:
-        raise error(f"{head}: no such file") from None
-    except NotADirectoryError:
-        raise error(f"{head}: no such file (a part of the path is not a folder)") from None
-    except OSError as exc:
-        raise error(f"{head}: cannot read: {exc.strerror}") from None
     return b"".join(chunks)
 
 
