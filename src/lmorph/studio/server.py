@@ -627,6 +627,8 @@ class Studio:
         for worker in (*self.runners.values(), self.interactive):
             if job in worker.queue or worker.job is job:
                 worker.cancel(job, "cancelled by the user")
+        if job.state == "queued" and not job.cancelled:  # not yet handed to its worker: it
+            job.cancelled, job.reason = True, "cancelled by the user"  # stops when it gets there
         return JSONResponse({"ok": True, "state": job.state})
 
     async def open(self, request: Request) -> Response:
