@@ -340,7 +340,7 @@ def test_processes_give_the_same_history(tiny_run: Path, tmp_path: Path) -> None
 def test_dask_gives_the_same_history(tiny_run: Path, tmp_path: Path) -> None:
     distributed = pytest.importorskip("distributed")
     with distributed.LocalCluster(
-        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None
+        n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0"
     ) as cluster:
         from lmorph.study import make_executor
 

@@ -100,7 +100,7 @@ def test_same_rows_on_dask(serial_rows, tmp_path):
         processes=False,
         host="127.0.0.1",
         protocol="tcp",
-        dashboard_address=None,
+        dashboard_address=":0",
     ) as cluster:
         with make_executor(scheduler=cluster.scheduler_address) as (ex, where):
             assert "Dask" in where
