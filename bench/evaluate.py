@@ -25,9 +25,9 @@ evaluations and the floor alike. Per family the best of ``--reps``:
 from __future__ import annotations
 
 import argparse
-import importlib
 import json
 import os
+import pickle
 import sys
 import time
 from collections import defaultdict
@@ -79,7 +79,6 @@ def _instrument() -> Timers:
     import lmorph.experiment as experiment
     import lmorph.physics as physics
 
-    evaluate = importlib.import_module("lmorph.study.evaluate")  # the module, not the function
     timers = Timers()
 
     def updates(args: Any, kwargs: Any, rec: Any) -> int:
@@ -92,7 +91,6 @@ def _instrument() -> Timers:
     timers.wrap(pipeline, "control_metrics", "other metrics")
     timers.wrap(diagnostics, "control_diagnostics", "diagnostics")
     timers.wrap(experiment, "grow_network", "growth")
-    timers.wrap(evaluate, "experiment_of", "experiment build")
     return timers
 
 
@@ -100,14 +98,14 @@ def measure(reps: int) -> list[dict[str, Any]]:
     import numpy as np
 
     from lmorph.config import default_table
-    from lmorph.study import EvaluationSpec, evaluate
-    from lmorph.tasks.closed_loop import experiment_of as cached_experiment
+    from lmorph.study import EvaluationSpec, evaluate, evaluation_experiment
 
     timers = _instrument()
     table = default_table()
     table.pop("seed", None)
-    evaluate(EvaluationSpec(experiment=table, seed=1))  # warm-up: compilation and caches
-    evaluate(EvaluationSpec(experiment=table, seed=1, family="delaunay"))
+    exp, _ = evaluation_experiment(table)
+    evaluate(EvaluationSpec(experiment=exp, seed=1))  # warm-up: compilation and caches
+    evaluate(EvaluationSpec(experiment=exp, seed=1, family="delaunay"))
     net = test_network(100, np.random.default_rng(0))
     floor_ns = np.inf
     best: dict[str, dict[str, Any]] = {}
@@ -118,10 +116,8 @@ def measure(reps: int) -> list[dict[str, Any]]:
             floor_ns = min(floor_ns, time_floor(net, 100_000, 3) / 100 * 1e9)
             timers.seconds.clear()
             timers.updates = 0
-            # the experiment is built from its table, as in a study, where every evaluation
-            # has its own seed (a repeated seed would find it in the cache)
-            cached_experiment.cache_clear()
-            spec = EvaluationSpec(experiment=table, seed=7, family=family)
+            # the experiment arrives pickled, as in a study's worker (its path made again)
+            spec = EvaluationSpec(experiment=pickle.loads(pickle.dumps(exp)), seed=7, family=family)
             t = time.perf_counter()
             evaluate(spec)
             wall = time.perf_counter() - t

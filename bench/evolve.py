@@ -88,14 +88,15 @@ def breeding_seconds(population: int, networks: int, repeats: int = 5) -> tuple[
 def loop_rate(count: int) -> float:
     """Evaluations per minute of a serial loop over :func:`lmorph.study.evaluate` (warm)."""
     from lmorph.config import default_table
-    from lmorph.study import EvaluationSpec, evaluate
+    from lmorph.study import EvaluationSpec, evaluate, evaluation_experiment
 
     table = default_table()
     table.pop("seed", None)
-    evaluate(EvaluationSpec(experiment=table, seed=10_000))  # warm-up (compilation, caches)
+    exp, _ = evaluation_experiment(table)
+    evaluate(EvaluationSpec(experiment=exp, seed=10_000))  # warm-up (compilation, caches)
     t = time.perf_counter()
     for s in range(count):
-        evaluate(EvaluationSpec(experiment=table, seed=s))
+        evaluate(EvaluationSpec(experiment=exp, seed=s))
     return 60.0 * count / (time.perf_counter() - t)
 
 

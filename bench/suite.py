@@ -26,6 +26,7 @@ import argparse
 import dataclasses
 import json
 import os
+import pickle
 import sys
 import time
 from pathlib import Path
@@ -77,18 +78,17 @@ def _instrument(clock: Clock, instances: Any) -> None:
 
 def measure(suite: Path, variant: str | None, seed: int, family: str) -> dict[str, Any]:
     from lmorph.study import EvaluationSpec, evaluate, load_study
-    from lmorph.tasks.closed_loop import experiment_of
 
     study = load_study(suite)
     name = variant or next(iter(study.variants))
-    table = study.variants[name]
+    experiment = study.experiments[name]
     instances = study.tasks
     clock = Clock()
     _instrument(clock, instances)
 
     def spec(chosen: tuple[Any, ...]) -> Any:
         return EvaluationSpec(
-            experiment=table,
+            experiment=pickle.loads(pickle.dumps(experiment)),  # as a worker gets it
             seed=seed,
             family=family,
             evaluations=(),
@@ -98,7 +98,6 @@ def measure(suite: Path, variant: str | None, seed: int, family: str) -> dict[st
         )
 
     evaluate(spec(instances))  # warm-up: compilation, paths, guidance
-    experiment_of.cache_clear()
     clock.runs.clear()
     t = time.perf_counter()
     evaluate(spec(instances))
@@ -106,7 +105,6 @@ def measure(suite: Path, variant: str | None, seed: int, family: str) -> dict[st
     in_suite = {i.name: clock.runs.get(id(i.config), 0.0) for i in instances}
     rows = []
     for inst in instances:
-        experiment_of.cache_clear()
         clock.kernel = 0.0
         t = time.perf_counter()
         evaluate(spec((inst,)))

@@ -186,3 +186,38 @@ def test_to_frame_flattens_a_suite_studys_task_instances() -> None:
     assert df["paper.free_rel_rmse"].isna().tolist() == [False, True]
     rec = StudyRow.from_row(rows[0])
     assert rec.tasks["arm_narma10"]["nmse"] == 0.4 and rec.closed_loop is None
+
+
+def test_a_spec_carries_a_validated_experiment_that_pickles() -> None:
+    # an EvaluationSpec holds the Experiment; pickled (as to a worker) it evaluates the same
+    import pickle
+
+    from lmorph.study import EvaluationSpec, evaluate, evaluation_experiment
+
+    table = {k: v for k, v in load_experiment().raw.items() if k != "seed"}
+    exp, why = evaluation_experiment(table)
+    assert exp is not None and why is None and exp.source == "<evaluation>"
+    back = pickle.loads(pickle.dumps(exp))
+    assert (back.config, back.raw, back.source) == (exp.config, exp.raw, exp.source)
+    assert back.grammar.axiom == exp.grammar.axiom and back.growth_file[1:] == exp.growth_file[1:]
+    assert len(pickle.dumps(exp)) < 20_000  # the tables, not the compiled grammar or the path
+    # with_seed changes the seed alone: the same as a whole build with that seed
+    seeded, whole = exp.with_seed(77), build_experiment(table, "<evaluation>", seed=77)
+    assert (seeded.config, seeded.raw) == (whole.config, whole.raw) and exp.seed == 38
+    with pytest.raises(ConfigError, match=r"<evaluation>: seed: must be a whole number"):
+        exp.with_seed(-1)
+    spec = EvaluationSpec(experiment=exp, seed=5, family="delaunay", evaluations=())
+    rows = [evaluate(s).to_row() for s in (spec, pickle.loads(pickle.dumps(spec)))]
+    for r in rows:
+        r.pop("time_s")
+    assert rows[0] == rows[1] and rows[0]["masses"] == lmorph.grow(exp, seed=5).n_masses
+
+
+def test_a_spec_whose_experiment_does_not_validate_is_an_error_row() -> None:
+    from lmorph.study import EvaluationSpec, evaluate, evaluation_experiment
+
+    exp, why = evaluation_experiment({"learning": {"cycles": -1}})
+    assert exp is None and why is not None
+    assert why.startswith("ConfigError: <evaluation>: learning.cycles")
+    row = evaluate(EvaluationSpec(experiment=None, invalid=why, seed=3)).to_row()
+    assert row["error"] == why and row["masses"] is None and row["trained"] is False

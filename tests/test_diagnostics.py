@@ -208,9 +208,7 @@ def test_diagnostics_in_study_rows_and_cost():
     from lmorph.study.evaluate import EvaluationSpec, evaluate
 
     exp = load_experiment()
-    table = dict(exp.raw)
-    table.pop("seed", None)
-    spec = EvaluationSpec(experiment=table, seed=11, family="grown", evaluations=("closed_loop",))
+    spec = EvaluationSpec(experiment=exp, seed=11, family="grown", evaluations=("closed_loop",))
     row = evaluate(spec).to_row()
     assert row["trained"]
     assert len(row["pose_sensitivity"]) == 2 and all(v > 0 for v in row["pose_sensitivity"])

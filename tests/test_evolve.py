@@ -409,6 +409,7 @@ def test_a_final_round_picks_the_best_on_fresh_networks(tiny_run: Path, tmp_path
     # evolve.final: the best genomes evaluated again on fresh networks, the choice made on them
     # alone; it can be added to a finished run (the generations resume, only it runs)
     from lmorph.evolve.fitness import final_seeds, generation_seeds
+    from lmorph.evolve.history import history_rows
     from lmorph.evolve.search import finalists
 
     out = tmp_path / "run"
@@ -422,7 +423,7 @@ def test_a_final_round_picks_the_best_on_fresh_networks(tiny_run: Path, tmp_path
     assert rows[:10] == _history(tiny_run)
     fin = rows[10:]
     assert [r["origin"] for r in fin] == ["final"] * 3 and [r["index"] for r in fin] == [0, 1, 2]
-    assert [r["key"] for r in fin] == [r["key"] for r in finalists(evo, rows[:10])]
+    assert [r["key"] for r in fin] == [r.key for r in finalists(evo, history_rows(rows[:10]))]
     assert len({r["key"] for r in fin}) == 3
     seeds = final_seeds(evo.settings.seed, 2)
     assert all(r["seeds"] == seeds and r["pooled"] == r["fitness"] for r in fin)

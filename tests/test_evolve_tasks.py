@@ -11,9 +11,11 @@ import pytest
 from lmorph.cli import main
 from lmorph.errors import ConfigError
 from lmorph.evolve import load_evolution
-from lmorph.evolve.fitness import OBJECTIVES, Fitness, rank
+from lmorph.evolve.fitness import OBJECTIVES, Fitness, diagnostics, rank
 from lmorph.evolve.search import run_evolution
 from lmorph.study.config import load_study
+from lmorph.study.evaluate import ClosedLoop
+from lmorph.study.frame import StudyRow
 from lmorph.study.stats import wilson
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -21,22 +23,40 @@ SMALL = ROOT / "examples" / "evolve" / "small.toml"
 SUITE = ROOT / "examples" / "evolve" / "suite-small.toml"
 
 
-def _rows(outcomes: list[tuple[bool, bool]], work: list[float]) -> list[dict]:
+def _loop(ok: bool, error: float) -> dict:
+    """A closed-loop task's fields: trained, succeeded and held control or not."""
+    return ClosedLoop(
+        trained=True,
+        success=ok,
+        held_control=ok,
+        lost_control_reason=None if ok else "drift",
+        closed_loop_error=None,
+        train_nrmse=0.05,
+        free_rel_rmse=error,
+        max_drift=0.01,
+        worst_recovery=None,
+        recovery_times=(),
+    ).to_json()
+
+
+def _record(k: int, flat: dict | None = None, tasks: dict | None = None) -> StudyRow:
+    """An evolution's network row read by field."""
+    row = {"task": f"g0000/i0000/{k:02d}", "variant": "evolve", "family": "grown", "index": k}
+    row |= {"seed": k, "network_seed": None, "masses": 20, "springs": 40, "error": None}
+    return StudyRow.from_row({**row, **(flat or {}), **({"tasks": tasks} if tasks else {})})
+
+
+def _rows(outcomes: list[tuple[bool, bool]], work: list[float]) -> list[StudyRow]:
     """Rows of networks on tasks circle and ellipse (success per task), circle's motor work."""
     return [
-        {
-            "error": None,
-            "tasks": {
-                "circle": {
-                    "success": a,
-                    "held_control": a,
-                    "free_rel_rmse": 0.1,
-                    "motor_work": w,
-                },
-                "ellipse": {"success": b, "held_control": b},
+        _record(
+            k,
+            tasks={
+                "circle": {**_loop(a, 0.1), "motor_work": w},
+                "ellipse": _loop(b, 0.3),
             },
-        }
-        for (a, b), w in zip(outcomes, work, strict=True)
+        )
+        for k, ((a, b), w) in enumerate(zip(outcomes, work, strict=True))
     ]
 
 
@@ -81,10 +101,7 @@ def test_objectives_aggregate_the_tasks_success_rates(
 
 
 def test_the_closed_loop_fitness_and_its_rank_are_unchanged_without_tasks() -> None:
-    rows = [
-        {"error": None, "trained": True, "success": s, "held_control": s, "free_rel_rmse": 0.2}
-        for s in (True, False, True)
-    ]
+    rows = [_record(k, flat=_loop(s, 0.2)) for k, s in enumerate((True, False, True))]
     f = Fitness.of(rows, load_evolution(SMALL))
     assert f == Fitness.of(rows)
     assert f.success_rate == 2 / 3 and "tasks" not in f.to_json()
@@ -233,3 +250,57 @@ def test_a_cost_on_the_dynamic_arms_peak_torque_is_taken_off_the_score(tmp_path:
         n = p["networks"]
         free = p["success_rate"] + 0.1 * p["held"] / n + 0.01 * (1 - min(p["median_error"], 1))
         assert p["score"] == pytest.approx(free - (n - p["feasible"]) / n - p["cost"])
+
+
+def test_diagnostics_are_the_medians_of_what_the_tasks_declare() -> None:
+    # the closed loop: each number it records, the pose sensitivities as the list of their two
+    # medians, the derived pose_sensitivity_min; no rate (success, held_control, trained)
+    pairs = [(1.0, 4.0), (3.0, 2.0), (5.0, 9.0)]
+    rows = [
+        _record(k, flat={**_loop(True, 0.1 * (k + 1)), "pose_sensitivity": list(p)})
+        for k, p in enumerate(pairs)
+    ]
+    d = diagnostics(rows, load_evolution(SMALL))
+    assert d["pose_sensitivity"] == [3.0, 4.0]
+    assert d["pose_sensitivity_min"] == statistics.median(min(p) for p in pairs) == 2.0
+    assert d["free_rel_rmse"] == pytest.approx(0.2) and d["masses"] == 20
+    assert not {"success", "held_control", "trained"} & set(d)
+    # a reservoir task trained on: its numbers (not its rate, not its noise curve)
+    evo = load_evolution(SMALL, overrides=["evolve.tasks=['narma10']"])
+    nmse = [0.5, 0.2, 0.9]
+    fields = [
+        {
+            "narma10_nmse": v,
+            "narma10_train_nmse": v / 2,
+            "narma10_noise_limit": 1.0,
+            "narma10_plain_nmse": 2 * v,
+            "narma10_noise_nmse": [v, v],
+            "narma10_error": None,
+        }
+        for v in nmse
+    ]
+    d = diagnostics([_record(k, tasks={"narma10": f}) for k, f in enumerate(fields)], evo)
+    assert d == {
+        "masses": 20,
+        "springs": 40,
+        "narma10_nmse": 0.5,
+        "narma10_noise_limit": 1.0,
+        "narma10_plain_nmse": 1.0,
+    }
+
+
+def test_archive_descriptors_are_the_diagnostics_of_the_evolutions_tasks(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    mape = ROOT / "examples" / "evolve" / "map-elites-small.toml"
+    sets = ["evolve.tasks=['narma10']", "archive.ranges=[[10.0, 60.0], [0.0, 1.0]]"]
+    with pytest.raises(ConfigError, match=r"map-elites-small\.toml: archive\.descriptors") as e:
+        load_evolution(mape, overrides=sets)  # the default pose_sensitivity_min: no closed loop
+    assert "'pose_sensitivity_min'" in str(e.value) and "narma10_nmse" in str(e.value)
+    evo = load_evolution(mape, overrides=[*sets, "archive.descriptors=['springs', 'narma10_nmse']"])
+    assert evo.file.archive.descriptors == ("springs", "narma10_nmse")
+    capsys.readouterr()
+    assert main(["evolve", str(mape), "-o", str(tmp_path / "o"), "--set", sets[0]]) == 2
+    err = capsys.readouterr().err
+    assert "archive.descriptors: unknown descriptor 'pose_sensitivity_min'" in err
+    assert "Traceback" not in err and not (tmp_path / "o").exists()

@@ -11,6 +11,8 @@ whole. ``--set key.path=value`` overrides are applied last, before validation.
 from __future__ import annotations
 
 import copy
+import dataclasses
+import json
 import re
 import tomllib
 from collections.abc import Iterable, Mapping
@@ -129,8 +131,35 @@ class Experiment:
         return build_experiment(self.raw, self.source, overrides=texts, values=values)
 
     def with_seed(self, seed: int) -> Experiment:
-        """This experiment with another top-level ``seed`` (validated)."""
-        return build_experiment(self.raw, self.source, seed=seed)
+        """This experiment with another top-level ``seed`` (validated; nothing else changes, so
+        nothing else is validated again: a study's evaluations make one per network).
+
+        Raises
+        ------
+        ConfigError
+            ``seed`` is not a whole number in 0..2**63 - 1.
+        """
+        if seed == self.seed and type(seed) is int:
+            return self
+        if not isinstance(seed, int) or isinstance(seed, bool) or not 0 <= seed <= MAX_SEED:
+            raise ConfigError(
+                f"{self.source}: seed: must be a whole number in 0..{MAX_SEED}, got {seed!r}"
+            )
+        out = dataclasses.replace(
+            self,
+            config=self.config.model_copy(update={"seed": int(seed)}),
+            raw={**self.raw, "seed": int(seed)},
+        )
+        made = self.__dict__.get("_trajectory")
+        if made is not None:  # the same path: the seed does not change it
+            object.__setattr__(out, "_trajectory", made)
+        return out
+
+    def __reduce__(self) -> tuple[Any, ...]:
+        """Pickled as its validated tables (a study's worker processes get experiments): the
+        compiled grammar holds closures, so it is compiled again from them on unpickling (not
+        validated again), and the target path is made again where it is first used."""
+        return (_unpickle_experiment, (self.config, self.source, self.raw))
 
     def run(
         self,
@@ -218,6 +247,29 @@ class Experiment:
                 trajectory = t.model_copy(update={"file": str(path)})
                 config = config.model_copy(update={"trajectory": trajectory})
         return dump_toml(config)
+
+
+def _unpickle_experiment(config: ExperimentConfig, source: str, raw: dict[str, Any]) -> Experiment:
+    """The :class:`Experiment` of validated tables (:meth:`Experiment.__reduce__`): its
+    grammar and growth tables made as :func:`build_experiment` makes them."""
+    grammar = Grammar.from_section(config.lsystem, source, "lsystem")
+    growth_file = make_growth_file(grammar, config.arm, config.growth, source)
+    return Experiment(config=config, growth_file=growth_file, source=source, raw=raw)
+
+
+def canonical_experiment(
+    table: Mapping[str, Any], source: str = "<evaluation>", *, seed: int | None = None
+) -> Experiment:
+    """:func:`build_experiment` of a raw table's canonical JSON form (sorted keys, lists for
+    tuples): the experiment a study or an evolution evaluates, the same (errors included)
+    whatever the order of the table's keys.
+
+    Raises
+    ------
+    ConfigError
+        As :func:`build_experiment`, naming ``source``.
+    """
+    return build_experiment(json.loads(json.dumps(table, sort_keys=True)), source, seed=seed)
 
 
 @cache

@@ -17,6 +17,7 @@ from lmorph.evolve.facade import evolve
 from lmorph.evolve.fitness import Fitness, generation_seeds
 from lmorph.evolve.generator import GeneratorGenome
 from lmorph.evolve.genome import Arm, Genome, Rule, crossover, mutate, random_genome
+from lmorph.evolve.history import HistoryRow
 from lmorph.evolve.search import EvolutionResult, run_evolution
 
 __all__ = [
@@ -27,6 +28,7 @@ __all__ = [
     "Fitness",
     "GeneratorGenome",
     "Genome",
+    "HistoryRow",
     "Rule",
     "build_evolution",
     "crossover",

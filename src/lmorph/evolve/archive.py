@@ -26,6 +26,7 @@ import numpy as np
 
 if TYPE_CHECKING:
     from lmorph.evolve.config import Evolution
+    from lmorph.evolve.history import HistoryRow
 
 
 def archive_ranges(evo: Evolution) -> list[tuple[float, float]]:
@@ -43,16 +44,15 @@ def archive_ranges(evo: Evolution) -> list[tuple[float, float]]:
     return out
 
 
-def measures(evo: Evolution, row: Mapping[str, Any]) -> tuple[float, float] | None:
+def measures(evo: Evolution, row: HistoryRow) -> tuple[float, float] | None:
     """A history row's two descriptors (None when one is missing or not finite)."""
-    d = row.get("diagnostics", {})
-    vals = [d.get(name) for name in evo.file.archive.descriptors]
+    vals: list[Any] = [row.diagnostics.get(name) for name in evo.file.archive.descriptors]
     if not all(isinstance(v, int | float) and math.isfinite(float(v)) for v in vals):
         return None
     return float(vals[0]), float(vals[1])
 
 
-def build_archive(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> Any:
+def build_archive(evo: Evolution, rows: Sequence[HistoryRow]) -> Any:
     """The GridArchive of the generation rows of ``rows`` (history order); solution: the row's
     index in ``rows``."""
     from ribs.archives import GridArchive
@@ -62,18 +62,18 @@ def build_archive(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> Any:
         solution_dim=1, dims=list(a.bins), ranges=archive_ranges(evo), dtype=np.float64
     )
     for j, row in enumerate(rows):
-        if row.get("origin") == "final":
+        if row.final:
             continue
         m = measures(evo, row)
-        score = row["pooled"]["score"]
+        score = row.pooled["score"]
         if m is None or not math.isfinite(score):
             continue
         archive.add(np.array([[float(j)]]), np.array([score]), np.array([m]))
     return archive
 
 
-def elites(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> list[dict[str, Any]]:
-    """The archive's elites, best score first: ``{"row": history row, "cell": [i, j],
+def elites(evo: Evolution, rows: Sequence[HistoryRow]) -> list[dict[str, Any]]:
+    """The archive's elites, best score first: ``{"row": HistoryRow, "cell": [i, j],
     "objective", "measures"}``."""
     archive = build_archive(evo, rows)
     data = archive.data()
@@ -90,11 +90,11 @@ def elites(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> list[dict[str, 
                 "measures": [float(x) for x in meas],
             }
         )
-    out.sort(key=lambda e: (-e["objective"], e["row"]["key"]))
+    out.sort(key=lambda e: (-e["objective"], e["row"].key))
     return out
 
 
-def archive_json(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+def archive_json(evo: Evolution, rows: Sequence[HistoryRow]) -> dict[str, Any]:
     """``DIR/archive.json``: the grid and every elite (key, cell, score, descriptors, text)."""
     a = evo.file.archive
     els = elites(evo, rows)
@@ -107,15 +107,15 @@ def archive_json(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> dict[str,
         "coverage": len(els) / cells,
         "elites": [
             {
-                "key": e["row"]["key"],
-                "task": e["row"]["task"],
-                "generation": e["row"]["generation"],
+                "key": e["row"].key,
+                "task": e["row"].task,
+                "generation": e["row"].generation,
                 "cell": e["cell"],
                 "score": e["objective"],
                 "measures": e["measures"],
-                "success_rate": e["row"]["pooled"]["success_rate"],
-                "networks": e["row"]["pooled"]["networks"],
-                "text": e["row"]["text"],
+                "success_rate": e["row"].pooled["success_rate"],
+                "networks": e["row"].pooled["networks"],
+                "text": e["row"].text,
             }
             for e in els
         ],
@@ -159,7 +159,7 @@ def heatmap_png(data: Mapping[str, Any]) -> bytes:
     return buf.getvalue()
 
 
-def write_archive(evo: Evolution, out: Any, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+def write_archive(evo: Evolution, out: Any, rows: Sequence[HistoryRow]) -> dict[str, Any]:
     """Write ``archive.json`` and ``archive.csv`` into ``out``; return the JSON."""
     from lmorph.io.fileio import write_atomic
 

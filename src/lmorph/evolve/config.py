@@ -176,9 +176,9 @@ class ArchiveSection(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
     descriptors: tuple[str, str] = Field(
         ("springs", "pose_sensitivity_min"),
-        description="two diagnostics (docs/evolution.md): masses, springs, train_nrmse, "
-        "free_rel_rmse, max_drift, worst_recovery, pose_sensitivity_min, readout_norm, "
-        "blow_gain, field_divergence",
+        description="two one-number diagnostics of the history rows (docs/evolution.md): "
+        "the networks' masses or springs, or a number the evolution's tasks record (its "
+        "metrics and derived values, lmorph tasks), e.g. pose_sensitivity_min",
     )
     bins: tuple[int, int] = Field((8, 8), description="cells per descriptor")
     ranges: tuple[tuple[float, float], tuple[float, float]] | None = Field(
@@ -190,12 +190,7 @@ class ArchiveSection(BaseModel):
     @field_validator("descriptors")
     @classmethod
     def _known(cls, v: tuple[str, str]) -> tuple[str, str]:
-        from lmorph.evolve.fitness import DIAGNOSTICS
-
-        known = [d for d in DIAGNOSTICS if d != "pose_sensitivity"]
-        for name in v:
-            if name not in known:
-                raise ValueError(f"unknown descriptor {name!r} (known: {', '.join(known)})")
+        # the names are checked against the evolution's tasks in build_evolution
         if v[0] == v[1]:
             raise ValueError(f"the two descriptors are the same ({v[0]!r})")
         return v
@@ -405,7 +400,7 @@ def build_evolution(
             sort_keys=True,
         ).encode()
     ).hexdigest()[:16]
-    return Evolution(
+    evo = Evolution(
         file=ef,
         source=source,
         name=name,
@@ -417,6 +412,17 @@ def build_evolution(
         raw=raw,
         base_dir=base_dir,
     )
+    if s.algorithm == "map_elites" or "descriptors" in ef.archive.model_fields_set:
+        from lmorph.evolve.fitness import diagnostic_names
+
+        known = diagnostic_names(evo)
+        for d in ef.archive.descriptors:
+            if d not in known:
+                raise ConfigError(
+                    f"{source}: archive.descriptors: unknown descriptor {d!r} (the one-number "
+                    f"diagnostics of this evolution's tasks: {', '.join(known)})"
+                )
+    return evo
 
 
 def _check_costs(s: EvolveSection, train: tuple[TaskInstance, ...], source: str) -> None:

@@ -30,27 +30,12 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 from lmorph import seeds
 from lmorph.config import merge
-from lmorph.study.evaluate import EvaluationSpec, RandomSection
+from lmorph.study.evaluate import ClosedLoop, EvaluationSpec, RandomSection, evaluation_experiment
+from lmorph.tasks import MetricSpec, Task
 
 if TYPE_CHECKING:
     from lmorph.evolve.config import Evolution
-
-#: Row fields summarised (median over the networks) in each genome's diagnostics
-#: (docs/study.md, "Diagnostics"): ``pose_sensitivity`` gives the two medians of its two
-#: numbers, ``pose_sensitivity_min`` the median of the smaller of each row's two.
-DIAGNOSTICS: tuple[str, ...] = (
-    "masses",
-    "springs",
-    "train_nrmse",
-    "free_rel_rmse",
-    "max_drift",
-    "worst_recovery",
-    "pose_sensitivity",
-    "pose_sensitivity_min",
-    "readout_norm",
-    "blow_gain",
-    "field_divergence",
-)
+    from lmorph.study.frame import StudyRow
 
 
 class Candidate(Protocol):
@@ -84,17 +69,19 @@ def specs(
 
     s = evo.settings
     masses, springs = s.masses, s.springs
-    evaluations: tuple[str, ...] = () if evo.train else ("closed_loop",)
     family, random = "grown", RandomSection()
-    experiment = merge(dict(evo.base), candidate.tables(s.max_symbols))
+    experiment, invalid = evaluation_experiment(
+        merge(dict(evo.base), candidate.tables(s.max_symbols))
+    )
     if isinstance(candidate, GeneratorGenome):
         family, random = candidate.family, candidate.random_section()
     return [
         EvaluationSpec(
             experiment=experiment,
+            invalid=invalid,
             seed=int(s),
             family=family,
-            evaluations=evaluations,
+            evaluations=flat_evaluations(evo),
             tasks=evo.train,
             random=random,
             masses=masses,
@@ -105,6 +92,13 @@ def specs(
         )
         for k, s in enumerate(net_seeds)
     ]
+
+
+def flat_evaluations(evo: Evolution) -> tuple[str, ...]:
+    """The tasks whose fields go flat into an evolution's network rows: none with training
+    tasks (``evolve.tasks``: their fields go under the row's ``tasks``), else the evolution's
+    default task, the paper's closed loop."""
+    return () if evo.train else ("closed_loop",)
 
 
 #: An objective: the training tasks' success rates and their weights -> one rate in [0, 1].
@@ -162,45 +156,46 @@ class Fitness:
     costs: tuple[tuple[str, float, tuple[float, ...]], ...] = ()
 
     @classmethod
-    def of(cls, rows: Sequence[Mapping[str, Any]], evo: Evolution | None = None) -> Fitness:
-        """The fitness of evaluation rows (:meth:`lmorph.study.Evaluation.to_row`) under
+    def of(cls, rows: Sequence[StudyRow], evo: Evolution | None = None) -> Fitness:
+        """The fitness of evaluation rows (:class:`lmorph.study.frame.StudyRow`) under
         ``evo``'s training tasks, objective and costs (None: the closed-loop task's flat
         fields)."""
         if evo is None or not evo.train:
-            feasible = [r for r in rows if r.get("error") is None and r.get("trained") is not None]
-            flat = list(rows)
+            loops = [r.closed_loop for r in rows]
             return cls(
                 networks=len(rows),
-                feasible=len(feasible),
-                success=sum(bool(r.get("success")) for r in rows),
-                held=sum(bool(r.get("held_control")) for r in flat),
-                errors=_errors(flat),
+                feasible=sum(r.error is None and r.trained is not None for r in rows),
+                success=sum(bool(r.success) for r in rows),
+                held=sum(bool(r.held_control) for r in rows),
+                errors=_errors(loops),
             )
         s = evo.settings
-        fields = [
-            {i.name: dict(r.get("tasks", {}).get(i.name) or {}) for i in evo.train} for r in rows
+        train = evo.train
+        ok = [
+            [bool(i.task.value(r.task_fields(i.name), i.task.success)) for i in train] for r in rows
         ]
-        ok = [[bool(f[i.name].get(i.task.success)) for i in evo.train] for f in fields]
+        # holding control and the error: from the first task that runs a closed loop
         control = next(
-            (i.name for i in evo.train if any("held_control" in f[i.name] for f in fields)), None
+            (i.name for i in train if any(r.task_closed_loop(i.name) is not None for r in rows)),
+            None,
         )
-        flat = [f[control] for f in fields] if control is not None else []
+        loops = [r.task_closed_loop(control) for r in rows] if control is not None else []
         costs = []
         for key, c in sorted(s.costs.items()):
             name, _, metric = key.partition(".")
-            inst = next(i for i in evo.train if i.name == name)
+            inst = next(i for i in train if i.name == name)
             spec = inst.task.metric(metric)
-            vals = [spec.value(f[name]) for f in fields]
+            vals = [spec.value(r.task_fields(name)) for r in rows]
             costs.append((key, c, tuple(float(v) for v in vals if _finite(v))))
         return cls(
             networks=len(rows),
-            feasible=sum(r.get("error") is None for r in rows),
+            feasible=sum(r.error is None for r in rows),
             success=sum(all(o) for o in ok),
-            held=sum(bool(f.get("held_control")) for f in flat),
-            errors=_errors(flat),
-            tasks=tuple((i.name, sum(o[k] for o in ok)) for k, i in enumerate(evo.train)),
+            held=sum(bool(cl is not None and cl.held_control) for cl in loops),
+            errors=_errors(loops),
+            tasks=tuple((i.name, sum(o[k] for o in ok)) for k, i in enumerate(train)),
             objective=s.aggregate,
-            weights=tuple(float(s.weights.get(i.name, 1.0)) for i in evo.train),
+            weights=tuple(float(s.weights.get(i.name, 1.0)) for i in train),
             costs=tuple(costs),
         )
 
@@ -338,11 +333,12 @@ def _finite(v: Any) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(float(v))
 
 
-def _errors(rows: Sequence[Mapping[str, Any]]) -> tuple[float, ...]:
+def _errors(loops: Sequence[ClosedLoop | None]) -> tuple[float, ...]:
+    """The free-run shape errors / scale of the networks that held control."""
     return tuple(
-        float(r["free_rel_rmse"])
-        for r in rows
-        if r.get("held_control") and r.get("free_rel_rmse") is not None
+        float(cl.free_rel_rmse)
+        for cl in loops
+        if cl is not None and cl.held_control and cl.free_rel_rmse is not None
     )
 
 
@@ -351,34 +347,74 @@ def _median(vals: Sequence[Any]) -> float | None:
     return statistics.median(finite) if finite else None
 
 
-def _flat(row: Mapping[str, Any]) -> dict[str, Any]:
-    """A row's own fields and, where it has none of that name, its task instances' fields
-    (the first task first)."""
-    out = dict(row)
-    for fields in (row.get("tasks") or {}).values():
-        for k, v in (fields or {}).items():
-            out.setdefault(k, v)
+#: A diagnostic: how it is read from a task's fields (a metric, the metrics that are the
+#: components of one list-valued field, or a derived value).
+_Reader = MetricSpec | tuple[MetricSpec, ...] | Callable[[Mapping[str, Any]], Any]
+
+
+def _task_diagnostics(task: Task) -> dict[str, _Reader]:
+    """A task's diagnostics, from its declarations: each number it records (every metric not
+    a rate nor a curve; the components of a list-valued field as that field), then each
+    derived value."""
+    out: dict[str, _Reader] = {}
+    for m in task.metrics:
+        if m.binary or m.kind == "curve":
+            continue
+        if m.component is None:
+            out[m.name] = m
+        else:
+            group = out.get(m.component[0], ())
+            assert isinstance(group, tuple)
+            out[m.component[0]] = tuple(sorted((*group, m), key=lambda x: x.component or ()))
+    out.update(task.derived)
     return out
 
 
-def diagnostics(rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
-    """Median over the rows of every :data:`DIAGNOSTICS` field they have (a list of two
-    medians for ``pose_sensitivity``); with task instances, the first task's fields that the
-    row itself does not have."""
-    from lmorph.study.stats import row_value
+def _sources(evo: Evolution | None) -> list[tuple[str | None, Task]]:
+    """Where an evolution's network rows keep each task's fields: ``(None, task)`` for the
+    flat evaluations, ``(instance, task)`` for each training task, in order."""
+    from lmorph.tasks import get
 
-    rows = [_flat(r) for r in rows]
-    out: dict[str, Any] = {}
-    for name in DIAGNOSTICS:
-        if name == "pose_sensitivity_min":
-            if any("pose_sensitivity" in r for r in rows):
-                out[name] = _median([row_value(dict(r), name) for r in rows])
-            continue
-        if not any(name in r for r in rows):
-            continue
-        if name == "pose_sensitivity":
-            meds = [_median([row_value(dict(r), f"{name}_{j}") for r in rows]) for j in (1, 2)]
-            out[name] = None if None in meds else meds
-        else:
-            out[name] = _median([r.get(name) for r in rows])
+    if evo is None:
+        return [(None, get("closed_loop"))]
+    return [(None, get(n)) for n in flat_evaluations(evo)] + [(i.name, i.task) for i in evo.train]
+
+
+def diagnostic_names(evo: Evolution) -> list[str]:
+    """The one-number diagnostics of ``evo``'s history rows (``[archive] descriptors``): the
+    networks' ``masses`` and ``springs``, then each of its tasks' (:func:`diagnostics`)."""
+    names = ["masses", "springs"]
+    for _where, task in _sources(evo):
+        for name, reader in _task_diagnostics(task).items():
+            if not isinstance(reader, tuple) and name not in names:
+                names.append(name)
+    return names
+
+
+def diagnostics(rows: Sequence[StudyRow], evo: Evolution | None = None) -> dict[str, Any]:
+    """Medians over the rows of the networks' size (``masses``, ``springs``) and of every
+    diagnostic the evolution's tasks declare (:mod:`lmorph.tasks`: each number a task
+    records, a list-valued field as the list of its components' medians, each derived
+    value), each from the first task whose rows have it (None: the closed-loop task's flat
+    fields)."""
+    out: dict[str, Any] = {
+        "masses": _median([r.masses for r in rows]),
+        "springs": _median([r.springs for r in rows]),
+    }
+    for where, task in _sources(evo):
+        fields = [r.task_fields(where) for r in rows]
+        for name, reader in _task_diagnostics(task).items():
+            if name in out:
+                continue
+            if isinstance(reader, MetricSpec):
+                if reader.derive is None and not any(name in f for f in fields):
+                    continue
+                out[name] = _median([reader.value(f) for f in fields])
+            elif isinstance(reader, tuple):
+                if not any(name in f for f in fields):
+                    continue
+                meds = [_median([m.value(f) for f in fields]) for m in reader]
+                out[name] = None if None in meds else meds
+            elif fields:
+                out[name] = _median([reader(f) for f in fields])
     return out

@@ -35,28 +35,23 @@ from lmorph.evolve.config import Evolution
 from lmorph.evolve.fitness import rank
 from lmorph.evolve.generator import GeneratorGenome
 from lmorph.evolve.genome import Genome
+from lmorph.evolve.history import HistoryRow
 from lmorph.io.fileio import write_atomic
 
 
-def best_row(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
+def best_row(rows: Sequence[HistoryRow]) -> HistoryRow:
     """The history row of the best genome: the best final-round row where the run had a final
     round (ranked on the final networks alone), else the best of every genome's latest,
     most-evaluated row."""
-    final = [r for r in rows if r.get("origin") == "final"]
+    final = [r for r in rows if r.final]
     if final:
-        return max(final, key=lambda r: rank(r["pooled"]))
-    latest: dict[str, Mapping[str, Any]] = {}
+        return max(final, key=lambda r: rank(r.pooled))
+    latest: dict[str, HistoryRow] = {}
     for r in rows:
-        old = latest.get(r["key"])
-        if old is None or r["pooled"]["networks"] >= old["pooled"]["networks"]:
-            latest[r["key"]] = r
-    return max(latest.values(), key=lambda r: rank(r["pooled"]))
-
-
-def genome_of(row: Mapping[str, Any]) -> Genome | GeneratorGenome:
-    if row["kind"] == "generator":
-        return GeneratorGenome.from_json(row["genome"])
-    return Genome.from_json(row["genome"])
+        old = latest.get(r.key)
+        if old is None or r.pooled["networks"] >= old.pooled["networks"]:
+            latest[r.key] = r
+    return max(latest.values(), key=lambda r: rank(r.pooled))
 
 
 def _diversity(texts: Sequence[str], rng: np.random.Generator, pairs: int = 60) -> float:
@@ -70,17 +65,17 @@ def _diversity(texts: Sequence[str], rng: np.random.Generator, pairs: int = 60) 
     return 1.0 - float(np.mean(sims))
 
 
-def summarize(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> dict[str, Any]:
+def summarize(evo: Evolution, rows: Sequence[HistoryRow]) -> dict[str, Any]:
     """The statistics of an evolution's history rows (``summary.json``)."""
     s = evo.settings
     per_gen = []
-    final = [r for r in rows if r.get("origin") == "final"]
-    gens = sorted({int(r["generation"]) for r in rows if r.get("origin") != "final"})
+    final = [r for r in rows if r.final]
+    gens = sorted({r.generation for r in rows if not r.final})
     rng = seeds.generator(s.seed, "evolve.search", 10**6)  # for the diversity sample only
     for g in gens:
-        rs = [r for r in rows if r["generation"] == g and r.get("origin") != "final"]
-        scores = [r["fitness"]["score"] for r in rs]
-        rates = [r["fitness"]["success_rate"] for r in rs]
+        rs = [r for r in rows if r.generation == g and not r.final]
+        scores = [r.fitness["score"] for r in rs]
+        rates = [r.fitness["success_rate"] for r in rs]
         top = max(scores)  # gens come from the rows: no generation is empty
         q = np.quantile(scores, [0.25, 0.5, 0.75])
         per_gen.append(
@@ -93,8 +88,8 @@ def summarize(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> dict[str, An
                 "q3_score": float(q[2]),
                 "best_success_rate": max(rates),
                 "median_success_rate": statistics.median(rates),
-                "distinct": len({r["key"] for r in rs}),
-                "diversity": _diversity([r["text"] for r in rs], rng),
+                "distinct": len({r.key for r in rs}),
+                "diversity": _diversity([r.text for r in rs], rng),
             }
         )
     best = best_row(rows) if rows else None
@@ -104,36 +99,36 @@ def summarize(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> dict[str, An
         "algorithm": s.algorithm,
         "space": s.space,
         "generations": len(gens),
-        "evaluations": sum(r["fitness"]["networks"] for r in rows),
+        "evaluations": sum(r.fitness["networks"] for r in rows),
         "genomes": len(rows),
         "networks_per_genome": s.networks,
         "best": None
         if best is None
         else {
-            "fitness": best["pooled"],
-            "score": best["score"],
-            "key": best["key"],
-            "generation": best["generation"],
-            "index": best["index"],
-            "origin": best["origin"],
-            "kind": best["kind"],
-            "text": best["text"],
-            "genome": best["genome"],
-            "diagnostics": best["diagnostics"],
+            "fitness": best.pooled,
+            "score": best.score,
+            "key": best.key,
+            "generation": best.generation,
+            "index": best.index,
+            "origin": best.origin,
+            "kind": best.kind,
+            "text": best.text,
+            "genome": best.genome,
+            "diagnostics": best.diagnostics,
         },
         "per_generation": per_gen,
         "final": None
         if not final
         else {
             "networks": s.final_networks,
-            "seeds": final[0]["seeds"],
+            "seeds": list(final[0].seeds),
             "finalists": [
                 {
-                    "key": r["key"],
-                    "evolution": r["evolution_pooled"],
-                    "final": r["fitness"],
+                    "key": r.key,
+                    "evolution": r.evolution_pooled,
+                    "final": r.fitness,
                 }
-                for r in sorted(final, key=lambda r: r["index"])
+                for r in sorted(final, key=lambda r: r.index)
             ],
         },
         "holdout": {
@@ -190,19 +185,19 @@ def _study_toml(evo: Evolution, genome: Genome | GeneratorGenome) -> str:
 
 
 def write_results(
-    evo: Evolution, out: Path, rows: Sequence[Mapping[str, Any]], summary: Mapping[str, Any]
+    evo: Evolution, out: Path, rows: Sequence[HistoryRow], summary: Mapping[str, Any]
 ) -> None:
     """Write ``summary.json``, ``best/`` and ``report.html`` into ``out``."""
     best = best_row(rows)
-    genome = genome_of(best)
+    genome = best.genome_of()
     folder = out / "best"
     folder.mkdir(exist_ok=True)
     where = (
-        f"the final round, {best['pooled']['success']}/{best['pooled']['networks']} of its "
+        f"the final round, {best.pooled['success']}/{best.pooled['networks']} of its "
         "fresh networks succeeded"
-        if best["origin"] == "final"
-        else f"generation {best['generation']}, "
-        f"{best['pooled']['success']}/{best['pooled']['networks']} networks succeeded"
+        if best.final
+        else f"generation {best.generation}, "
+        f"{best.pooled['success']}/{best.pooled['networks']} networks succeeded"
     )
     write_atomic(
         folder / "experiment.toml",
@@ -223,7 +218,7 @@ def write_results(
 def _write_report(
     evo: Evolution,
     out: Path,
-    rows: Sequence[Mapping[str, Any]],
+    rows: Sequence[HistoryRow],
     summary: Mapping[str, Any],
     genome: Genome | GeneratorGenome,
     archive: Mapping[str, Any] | None = None,

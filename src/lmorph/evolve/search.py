@@ -90,8 +90,10 @@ from lmorph.evolve.genome import (
     random_genome,
     set_vector,
 )
+from lmorph.evolve.history import HistoryRow, history_rows
 from lmorph.io.fileio import FolderLock, check_own_folder, make_dir, write_atomic
 from lmorph.study.evaluate import EvaluationSpec, evaluate
+from lmorph.study.frame import StudyRow
 from lmorph.study.results import ResultsLog, read_rows
 
 if TYPE_CHECKING:
@@ -169,6 +171,12 @@ class EvolutionResult:
     best: dict[str, Any]
     summary: dict[str, Any]
 
+    @property
+    def history(self) -> list[HistoryRow]:
+        """The lines of ``history.jsonl`` read by field, in file order (one per genome and
+        generation; :class:`lmorph.evolve.history.HistoryRow`)."""
+        return history_rows(read_rows(self.path / "history.jsonl").values())
+
     def best_experiment(self) -> Experiment:
         """The best genome's complete experiment (``best/experiment.toml``, written with the
         report), ready to :meth:`~lmorph.config.Experiment.run`."""
@@ -236,7 +244,7 @@ class _Search:
         self.genes = numeric_genes(self.base_genome) if self.base_genome is not None else []
         self.es: Any = None
         #: the history rows so far (map_elites builds its archive from them)
-        self.rows: Callable[[], list[dict[str, Any]]] = list
+        self.rows: Callable[[], list[HistoryRow]] = list
 
     # ------------------------------------------------------------- generations
     def rng(self, generation: int) -> np.random.Generator:
@@ -336,9 +344,8 @@ class _Search:
         the history so far (:mod:`lmorph.evolve.archive`); the population itself when no row
         has both descriptors yet."""
         from lmorph.evolve.archive import elites
-        from lmorph.evolve.results import genome_of
 
-        parents = [genome_of(e["row"]) for e in elites(self.evo, self.rows())]
+        parents = [e["row"].genome_of() for e in elites(self.evo, self.rows())]
         pool = [p for p in parents if isinstance(p, Genome)] or [
             i.genome for i in pop if isinstance(i.genome, Genome)
         ]
@@ -550,7 +557,7 @@ def run_evolution(
         ):
             start, pop = _resume_point(ckpt, evo, search, history)
             ran = 0
-            search.rows = lambda: list(history.rows.values())
+            search.rows = lambda: history_rows(history.rows.values())
             bar = tqdm(
                 total=total,
                 initial=min(len(evals.rows), total),
@@ -589,7 +596,7 @@ def run_evolution(
                     ran += _final_round(evo, ex, evals, history, bar)
             finally:
                 bar.close()
-            rows = list(history.rows.values())
+            rows = history_rows(history.rows.values())
     from lmorph.evolve.results import summarize, write_results
 
     summary = summarize(evo, rows)
@@ -678,7 +685,8 @@ def _evaluate_generation(
     pending = _run_pending(plans, ex, evals, bar)
     for i, (ind, plan) in enumerate(zip(pop, plans, strict=True)):
         rows = [_strip(evals.rows[sp.task]) for sp in plan]
-        now = Fitness.of(rows, evo)
+        records = [StudyRow.from_row(evals.rows[sp.task]) for sp in plan]
+        now = Fitness.of(records, evo)
         ind.fitness = ind.fitness + now
         ind.last = now
         task = f"g{g:04d}/i{i:04d}"
@@ -701,24 +709,24 @@ def _evaluate_generation(
                 "fitness": now.to_json(),
                 "pooled": ind.fitness.to_json(),
                 "score": ind.fitness.score,
-                "diagnostics": diagnostics(rows),
+                "diagnostics": diagnostics(records, evo),
                 "networks": rows,
             }
         )
     return len(pending)
 
 
-def finalists(evo: Evolution, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
+def finalists(evo: Evolution, rows: Sequence[HistoryRow]) -> list[HistoryRow]:
     """The ``final`` best genomes of the generations' history rows (each genome's latest,
     most-evaluated row, ranked like the search ranks), best first."""
-    latest: dict[str, dict[str, Any]] = {}
+    latest: dict[str, HistoryRow] = {}
     for r in rows:
-        if r.get("origin") == "final":
+        if r.final:
             continue
-        old = latest.get(r["key"])
-        if old is None or r["pooled"]["networks"] >= old["pooled"]["networks"]:
-            latest[r["key"]] = r
-    ranked = sorted(latest.values(), key=lambda r: (rank(r["pooled"]), r["key"]), reverse=True)
+        old = latest.get(r.key)
+        if old is None or r.pooled["networks"] >= old.pooled["networks"]:
+            latest[r.key] = r
+    ranked = sorted(latest.values(), key=lambda r: (rank(r.pooled), r.key), reverse=True)
     return ranked[: evo.settings.final]
 
 
@@ -727,22 +735,26 @@ def _final_round(
 ) -> int:
     """Evaluate the finalists on the final networks; append their ``final/KEY`` history rows.
     Returns the number of network evaluations run now."""
-    from lmorph.evolve.results import genome_of
-
     s = evo.settings
     net_seeds = final_seeds(s.seed, s.final_networks)
-    chosen = finalists(evo, list(history.rows.values()))
-    plans = [specs(genome_of(r), evo, net_seeds, task=f"final/{r['key']}") for r in chosen]
+    chosen = finalists(evo, history_rows(history.rows.values()))
+    plans = [specs(r.genome_of(), evo, net_seeds, task=f"final/{r.key}") for r in chosen]
     pending = _run_pending(plans, ex, evals, bar)
     for place, (r, plan) in enumerate(zip(chosen, plans, strict=True)):
-        task = f"final/{r['key']}"
+        task = f"final/{r.key}"
         if task in history:
             continue
         rows = [_strip(evals.rows[sp.task]) for sp in plan]
-        now = Fitness.of(rows, evo)
+        records = [StudyRow.from_row(evals.rows[sp.task]) for sp in plan]
+        now = Fitness.of(records, evo)
         history.append(
             {
-                **{k: r[k] for k in ("key", "kind", "parents", "born", "genome", "text")},
+                "key": r.key,
+                "kind": r.kind,
+                "parents": list(r.parents),
+                "born": r.born,
+                "genome": r.genome,
+                "text": r.text,
                 "task": task,
                 "generation": s.generations,
                 "index": place,
@@ -750,9 +762,9 @@ def _final_round(
                 "seeds": net_seeds,
                 "fitness": now.to_json(),
                 "pooled": now.to_json(),  # the final choice rests on the final round alone
-                "evolution_pooled": r["pooled"],
+                "evolution_pooled": r.pooled,
                 "score": now.score,
-                "diagnostics": diagnostics(rows),
+                "diagnostics": diagnostics(records, evo),
                 "networks": rows,
             }
         )

@@ -23,6 +23,7 @@ from lmorph.study.evaluate import (
     ReservoirSection,
     derived_seeds,
     evaluate,
+    evaluation_experiment,
 )
 from lmorph.study.executors import SerialExecutor, make_executor
 from lmorph.study.facade import study
@@ -55,6 +56,7 @@ __all__ = [
     "build_study",
     "derived_seeds",
     "evaluate",
+    "evaluation_experiment",
     "load_study",
     "make_executor",
     "network_seeds",

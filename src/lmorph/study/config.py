@@ -49,8 +49,10 @@ from typing import Any
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
 from lmorph.config import (
+    Experiment,
     apply_override,
     build_experiment,
+    canonical_experiment,
     merge,
     parse_override,
     refuse_experiment_seed,
@@ -177,10 +179,13 @@ class Study:
         file: the validated study file; source: where it came from.
         name: the study's name; variants: variant name → the raw experiment table (the
             default merged with the base, the inline tables and the overrides; no seed), in
-            file order; ``lmorph.config.build_experiment(table, seed=s)`` makes it whole.
+            file order (the study's fingerprint and ``study.json`` hold them).
         fingerprint: a hash of everything that decides the rows (not of workers or schedulers).
         randoms: variant name → how its random families are made (the study's ``[random]``
             with the variant's keys over it).
+        experiments: variant name → its validated experiment, as the evaluations take it
+            (:func:`lmorph.study.evaluate.evaluation_experiment` of its table; each network
+            puts its own seed in).
     """
 
     file: StudyFile
@@ -191,6 +196,7 @@ class Study:
     randoms: dict[str, RandomSection] = field(default_factory=dict)
     flat: tuple[TaskInstance, ...] = ()
     tasks: tuple[TaskInstance, ...] = ()
+    experiments: dict[str, Experiment] = field(default_factory=dict)
 
     @property
     def evaluations(self) -> tuple[str, ...]:
@@ -324,6 +330,7 @@ def build_study(
         resolve_trajectory_file(base, path.parent)  # relative to the experiment file
     base = merge(base, sf.experiment)
     variants: dict[str, dict[str, Any]] = {}
+    experiments: dict[str, Experiment] = {}
     for v in sf.variant or (VariantSection(name="default"),):
         where = f"{source}: variant {v.name!r}" if sf.variant else source
         table_v = merge(base, v.experiment)
@@ -358,6 +365,7 @@ def build_study(
             if task.steps is not None:
                 check_count(task.steps(inst.config, exp), MAX_STEPS, f"{at}: steps", "MAX_STEPS")
         variants[v.name] = resolved
+        experiments[v.name] = canonical_experiment(resolved)
     name = sf.study.name or (
         Path(source).stem if source and not source.startswith("<") else "study"
     )
@@ -386,6 +394,7 @@ def build_study(
         randoms=randoms,
         flat=flat,
         tasks=named,
+        experiments=experiments,
     )
 
 

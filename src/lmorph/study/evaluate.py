@@ -1,8 +1,8 @@
 """The evaluator: one network, from an :class:`EvaluationSpec` to an :class:`Evaluation`.
 
 This is the seam every population runs through (``lmorph study``, and any search over grammars):
-:func:`evaluate` is a pure function of its spec (apart from ``time_s``). It builds the spec's
-experiment with the spec's seed, grows the network, makes the random network matched to it
+:func:`evaluate` is a pure function of its spec (apart from ``time_s``). It takes the spec's
+validated experiment with the spec's seed, grows the network, makes the random network matched to it
 (same numbers of masses and springs, same extent) for a random family, and runs the named
 evaluations. ``lmorph run --seed SEED`` with the same experiment reproduces a grown
 evaluation's closed-loop numbers, and ``lmorph random --kind KIND --like grown.json --seed
@@ -16,7 +16,6 @@ grown partner's noise streams).
 
 from __future__ import annotations
 
-import json
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
@@ -29,7 +28,7 @@ from lmorph.errors import ConfigError, LmorphError
 from lmorph.growth.config import Region, SpringRanges
 from lmorph.tasks import TaskContext, TaskInstance, TaskUnavailable
 from lmorph.tasks import get as get_task
-from lmorph.tasks.closed_loop import ClosedLoop, closed_loop_result, experiment_of
+from lmorph.tasks.closed_loop import ClosedLoop, closed_loop_result
 from lmorph.tasks.reservoir import BenchmarkScore, BenchmarkSection, ReservoirSection
 
 if TYPE_CHECKING:
@@ -54,6 +53,7 @@ __all__ = [
     "closed_loop",
     "derived_seeds",
     "evaluate",
+    "evaluation_experiment",
     "flat_instances",
     "size_problem",
 ]
@@ -102,8 +102,11 @@ class EvaluationSpec:
     """What to evaluate: one network of one family of one experiment, and its seed.
 
     Attributes:
-        experiment: a raw experiment table (as :func:`lmorph.config.build_experiment` takes
-            it: merged over the embedded default; JSON-ready, no ``seed``).
+        experiment: the validated experiment (:func:`evaluation_experiment` makes it from a
+            raw table); its own ``seed`` is not used, the spec's replaces it. None when the
+            experiment did not validate (a search's made-up one): ``invalid`` says why, and
+            the evaluation is that error. It pickles as its validated tables (a few kB), so
+            specs travel to worker processes and Dask workers.
         seed: the network's seed (the experiment's top-level seed).
         family: ``"grown"`` or a random family matched to the grown network.
         evaluations: registered task names (:mod:`lmorph.tasks`) whose fields go flat into
@@ -119,9 +122,10 @@ class EvaluationSpec:
             ``variant/family/index``); they are copied into the result.
         tasks: named task instances (a study's ``tasks``), their fields under the row's
             ``"tasks"``.
+        invalid: why the experiment did not validate (``experiment`` is then None).
     """
 
-    experiment: Mapping[str, Any] = field(hash=False, compare=False)
+    experiment: Experiment | None = field(hash=False, compare=False)
     seed: int
     family: str = "grown"
     evaluations: tuple[str, ...] = ("closed_loop",)
@@ -133,6 +137,23 @@ class EvaluationSpec:
     variant: str = "default"
     index: int = 0
     tasks: tuple[TaskInstance, ...] = ()
+    invalid: str | None = None
+
+
+def evaluation_experiment(table: Mapping[str, Any]) -> tuple[Experiment | None, str | None]:
+    """The experiment of an :class:`EvaluationSpec` from a raw experiment table (merged over
+    the embedded default; JSON-ready), as ``(experiment, None)``, or ``(None, why)`` when the
+    table does not validate (``why``: the error's type and message, the row's ``error``).
+
+    Built by :func:`lmorph.config.canonical_experiment` (named ``<evaluation>``), so one
+    table gives one experiment whatever the order of its keys.
+    """
+    from lmorph.config import canonical_experiment
+
+    try:
+        return canonical_experiment(table), None
+    except LmorphError as exc:  # an experiment a search made up may not validate
+        return None, f"{type(exc).__name__}: {exc}"
 
 
 @dataclass(frozen=True)
@@ -300,10 +321,10 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
     network: Network | None = None
     flat = flat_instances(spec.evaluations, {"reservoir": spec.reservoir})
     experiment: Experiment | None = None
-    try:
-        experiment = experiment_of(json.dumps(spec.experiment, sort_keys=True), seed)
-    except LmorphError as exc:  # an experiment a search made up may not validate
-        error = f"{type(exc).__name__}: {exc}"
+    if spec.experiment is None:
+        error = spec.invalid or "no experiment"
+    else:
+        experiment = spec.experiment.with_seed(seed)
     rnd = spec.random
     if experiment is not None:
         try:

@@ -57,6 +57,10 @@ class StudyRow:
     tasks : mapping of str to mapping
         A suite study's task instances (``[study] tasks``): instance name to its fields, as
         its task declares them (``lmorph tasks``); empty for a study of ``evaluations``.
+    fields : mapping of str to object
+        Every field of the row's ``evaluations`` as written (the closed loop's, the
+        benchmarks', any registered task's), for reading through the tasks' metric
+        declarations (:meth:`lmorph.tasks.MetricSpec.value`).
     """
 
     task: str
@@ -72,6 +76,19 @@ class StudyRow:
     benchmarks: Mapping[str, BenchmarkScore]
     time_s: float
     tasks: Mapping[str, Mapping[str, Any]] = dataclasses.field(default_factory=dict)
+    fields: Mapping[str, Any] = dataclasses.field(default_factory=dict)
+
+    def task_fields(self, instance: str | None = None) -> Mapping[str, Any]:
+        """The fields of task instance ``instance`` (``tasks``; empty when the row has none of
+        that name), or with None the flat ``fields``."""
+        if instance is None:
+            return self.fields
+        return self.tasks.get(instance) or {}
+
+    def task_closed_loop(self, instance: str) -> ClosedLoop | None:
+        """Task instance ``instance``'s closed-loop result, when its fields are a closed
+        loop's (a ``closed_loop`` task's), else None."""
+        return _closed_loop(self.task_fields(instance))
 
     @property
     def trained(self) -> bool | None:
@@ -97,13 +114,10 @@ class StudyRow:
         ConfigError
             A row without the identity keys (task, variant, family, index, seed).
         """
-        missing = [k for k in ("task", "variant", "family", "index", "seed") if k not in row]
+        missing = [k for k in IDENTITY if k not in row]
         if missing:
             raise ConfigError(f"study row {row.get('task')!r}: no {', '.join(missing)}")
-        loop_fields = [f.name for f in dataclasses.fields(ClosedLoop)]
-        closed_loop = None
-        if "trained" in row:
-            closed_loop = ClosedLoop(**{k: _tuple(row[k]) for k in loop_fields if k in row})
+        closed_loop = _closed_loop(row)
         score_fields = [f.name for f in dataclasses.fields(BenchmarkScore)]
         names = [k[: -len("_nmse")] for k in row if _is_benchmark_key(k, row)]
         benchmarks = {
@@ -124,7 +138,24 @@ class StudyRow:
             benchmarks=benchmarks,
             time_s=float(row.get("time_s") or 0.0),
             tasks={name: dict(fields) for name, fields in (row.get("tasks") or {}).items()},
+            fields={k: v for k, v in row.items() if k not in _NOT_FIELDS},
         )
+
+
+#: The identity keys every row has.
+IDENTITY = ("task", "variant", "family", "index", "seed")
+#: A row's keys that are not its evaluations' fields.
+_NOT_FIELDS = frozenset(
+    (*IDENTITY, "network_seed", "masses", "springs", "error", "tasks", "time_s")
+)
+
+
+def _closed_loop(fields: Mapping[str, Any]) -> ClosedLoop | None:
+    """The :class:`ClosedLoop` of fields that hold one (its ``trained``), else None."""
+    if "trained" not in fields:
+        return None
+    names = [f.name for f in dataclasses.fields(ClosedLoop)]
+    return ClosedLoop(**{k: _tuple(fields[k]) for k in names if k in fields})
 
 
 def _is_benchmark_key(key: str, row: Mapping[str, Any]) -> bool:

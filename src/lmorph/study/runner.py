@@ -60,12 +60,12 @@ def plan(study: Study) -> list[EvaluationSpec]:
     """
     s = study.settings
     out = []
-    for variant, table in study.variants.items():
+    for variant, experiment in study.experiments.items():
         for i, seed in enumerate(network_seeds(s.seed, s.networks)):
             for fam in s.families:
                 out.append(
                     EvaluationSpec(
-                        experiment=table,
+                        experiment=experiment,
                         seed=seed,
                         family=fam,
                         evaluations=study.evaluations,
@@ -593,8 +593,8 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
     r = study.file.reservoir
     with_baseline = [i for i in study.flat if i.task.no_body is not None]
     if with_baseline:
-        for variant, table in study.variants.items():
-            dt = float(table.get("physics", {}).get("dt", 1e-3))
+        for variant, experiment in study.experiments.items():
+            dt = float(experiment.physics.dt)
             baselines[variant] = {
                 i.name: i.task.no_body(i.config, dt, r.readout)  # type: ignore[misc]
                 for i in with_baseline

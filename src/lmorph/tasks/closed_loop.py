@@ -17,7 +17,6 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
-from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -75,22 +74,16 @@ def task_table(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any
     return merge(out, top)
 
 
-@lru_cache(maxsize=32)
-def experiment_of(table_json: str, seed: int) -> Experiment:
-    """The experiment of a raw table (JSON text, sorted keys) with ``seed``, made once."""
-    from lmorph.config import build_experiment
-
-    return build_experiment(json.loads(table_json), "<evaluation>", seed=seed)
-
-
 def task_experiment(experiment: Experiment, config: ControlTask) -> Experiment:
     """``experiment`` with ``config``'s overrides (the same object when there are none)."""
+    from lmorph.config import canonical_experiment
+
     over = config.overrides()
     if not over:
         return experiment
     base = {k: v for k, v in experiment.raw.items() if k != "seed"}
     table = task_table(base, over)
-    return experiment_of(json.dumps(table, sort_keys=True), experiment.config.seed)
+    return canonical_experiment(table, experiment.source, seed=experiment.config.seed)
 
 
 @dataclass(frozen=True)
@@ -266,8 +259,24 @@ CONTROL_METRICS: tuple[MetricSpec, ...] = (
 
 #: Described (median, quartiles), not tested: the diagnostics and the motors' load.
 CONTROL_DESCRIBED: tuple[MetricSpec, ...] = (
-    MetricSpec("pose_sensitivity_1", "pose sensitivity ‖∂L/∂θ1‖", "norm", "max", False, _pose(1)),
-    MetricSpec("pose_sensitivity_2", "pose sensitivity ‖∂L/∂θ2‖", "norm", "max", False, _pose(2)),
+    MetricSpec(
+        "pose_sensitivity_1",
+        "pose sensitivity ‖∂L/∂θ1‖",
+        "norm",
+        "max",
+        False,
+        _pose(1),
+        ("pose_sensitivity", 0),
+    ),
+    MetricSpec(
+        "pose_sensitivity_2",
+        "pose sensitivity ‖∂L/∂θ2‖",
+        "norm",
+        "max",
+        False,
+        _pose(2),
+        ("pose_sensitivity", 1),
+    ),
     MetricSpec("readout_norm", "readout norm ‖W‖", "norm", "min", False),
     MetricSpec("blow_gain", "blow gain max|W·ΔL| / rms(v_pre)", "score", "min", False),
     MetricSpec("field_divergence", "learned-field divergence, 1/s", "score", "min", False),

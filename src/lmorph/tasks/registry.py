@@ -56,6 +56,9 @@ class MetricSpec:
         direction: ``"max"`` (higher is better) or ``"min"``.
         tested: compared between groups with the project's tests (else only described).
         derive: computes the value from a row's fields instead of reading field ``name``.
+        component: ``(field, i)`` when the metric is component ``i`` of the list-valued row
+            field ``field`` (its ``derive`` reads it): an evolution's diagnostics summarise
+            the field as the list of its components' medians.
     """
 
     name: str
@@ -64,6 +67,7 @@ class MetricSpec:
     direction: Direction
     tested: bool = True
     derive: Callable[[Mapping[str, Any]], Any] | None = field(default=None, compare=False)
+    component: tuple[str, int] | None = None
 
     @property
     def binary(self) -> bool:
