@@ -94,11 +94,15 @@ def specs(
     ]
 
 
-def flat_evaluations(evo: Evolution) -> tuple[str, ...]:
+#: The task of an evolution without training tasks (``evolve.tasks``): the paper's closed loop.
+DEFAULT_TASK = "closed_loop"
+
+
+def flat_evaluations(evo: Evolution | None) -> tuple[str, ...]:
     """The tasks whose fields go flat into an evolution's network rows: none with training
-    tasks (``evolve.tasks``: their fields go under the row's ``tasks``), else the evolution's
-    default task, the paper's closed loop."""
-    return () if evo.train else ("closed_loop",)
+    tasks (``evolve.tasks``: their fields go under the row's ``tasks``), else
+    :data:`DEFAULT_TASK` (also for ``evo`` None)."""
+    return () if evo is not None and evo.train else (DEFAULT_TASK,)
 
 
 #: An objective: the training tasks' success rates and their weights -> one rate in [0, 1].
@@ -375,9 +379,8 @@ def _sources(evo: Evolution | None) -> list[tuple[str | None, Task]]:
     flat evaluations, ``(instance, task)`` for each training task, in order."""
     from lmorph.tasks import get
 
-    if evo is None:
-        return [(None, get("closed_loop"))]
-    return [(None, get(n)) for n in flat_evaluations(evo)] + [(i.name, i.task) for i in evo.train]
+    train = evo.train if evo is not None else ()
+    return [(None, get(n)) for n in flat_evaluations(evo)] + [(i.name, i.task) for i in train]
 
 
 def diagnostic_names(evo: Evolution) -> list[str]:
