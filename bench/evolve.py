@@ -10,7 +10,10 @@ own work (operators, selection, bookkeeping, the history on disk) and the worker
 inside the measured wall time. The breeding line times one generation's breeding alone
 (selection, crossover, the structural and numeric operators, each child's size check by
 derivation and growth) against the time that generation's evaluations take at the measured
-rate.
+rate. The MAP-Elites line does the same for one generation of ``algorithm = "map_elites"``
+bred from the archive of a history of ``--history`` generations (synthetic rows: the paper's
+grammar mutated, random descriptors and scores), the archive's rebuilding from the history
+timed on its own.
 """
 
 from __future__ import annotations
@@ -51,6 +54,22 @@ def evolve_rate(
     return 60.0 * res.evaluations / wall, res.evaluations
 
 
+def _timed_checks(search: object) -> list[float]:
+    """Wrap ``search._grows`` so that its seconds add up in the returned one-element list."""
+    checks = [0.0]
+    grows = search._grows  # type: ignore[attr-defined]
+
+    def timed(g: object, generation: int) -> bool:
+        t = time.perf_counter()
+        try:
+            return grows(g, generation)  # type: ignore[no-any-return]
+        finally:
+            checks[0] += time.perf_counter() - t
+
+    search._grows = timed  # type: ignore[attr-defined]
+    return checks
+
+
 def breeding_seconds(population: int, networks: int, repeats: int = 5) -> tuple[float, float]:
     """(seconds to breed one GA generation of ``population`` children, of which the children's
     size checks: derivation and growth), means of ``repeats`` generations."""
@@ -64,17 +83,7 @@ def breeding_seconds(population: int, networks: int, repeats: int = 5) -> tuple[
     )
     search = _Search(evo)
     pop = search.initial()
-    checks = [0.0]
-    grows = search._grows
-
-    def timed(g: object, generation: int) -> bool:
-        t = time.perf_counter()
-        try:
-            return grows(g, generation)  # type: ignore[arg-type]
-        finally:
-            checks[0] += time.perf_counter() - t
-
-    search._grows = timed  # type: ignore[method-assign]
+    checks = _timed_checks(search)
     rng = np.random.default_rng(0)
     for ind in pop:
         k = int(rng.integers(networks + 1))
@@ -83,6 +92,80 @@ def breeding_seconds(population: int, networks: int, repeats: int = 5) -> tuple[
     for g in range(1, repeats + 1):
         search.next(g, pop)
     return (time.perf_counter() - t) / repeats, checks[0] / repeats
+
+
+def map_elites_seconds(
+    population: int, networks: int, history: int, repeats: int = 3
+) -> tuple[float, float, float]:
+    """(seconds to breed one MAP-Elites generation of ``population`` children from the archive
+    of ``history`` generations, of which the size checks, of which the archive's rebuilding),
+    means of ``repeats`` generations."""
+    import numpy as np
+
+    import lmorph.evolve.archive as archive
+    from lmorph.evolve import build_evolution
+    from lmorph.evolve.genome import mutate
+    from lmorph.evolve.search import _Search
+
+    evo = build_evolution(
+        {
+            "evolve": {
+                "seed": 1,
+                "algorithm": "map_elites",
+                "population": population,
+                "networks": networks,
+            }
+        },
+        "<bench>",
+    )
+    search = _Search(evo)
+    rng = np.random.default_rng(0)
+    assert search.base_genome is not None
+    rows, g = [], search.base_genome
+    (lo0, hi0), (lo1, hi1) = archive.archive_ranges(evo)
+    for j in range(history * population):
+        g = mutate(search.base_genome if j % 3 == 0 else g, rng, search.arm)
+        rows.append(
+            {
+                "task": f"g{j // population:04d}/i{j % population:04d}",
+                "origin": "mutant",
+                "key": g.key,
+                "kind": "grammar",
+                "genome": g.to_json(),
+                "diagnostics": {
+                    name: float(rng.uniform(lo, hi))
+                    for name, (lo, hi) in zip(
+                        evo.file.archive.descriptors, ((lo0, hi0), (lo1, hi1)), strict=True
+                    )
+                },
+                "pooled": {"score": float(rng.random())},
+            }
+        )
+    search.rows = lambda: rows
+    checks = _timed_checks(search)
+    spent = [0.0]
+    elites = archive.elites
+
+    def timed_elites(*args: object) -> object:
+        t = time.perf_counter()
+        try:
+            return elites(*args)  # type: ignore[arg-type]
+        finally:
+            spent[0] += time.perf_counter() - t
+
+    archive.elites = timed_elites  # type: ignore[assignment]
+    try:
+        pop = search.initial()
+        archive.build_archive(evo, rows[:1])  # pyribs' import (numba: seconds, once a process)
+        spent[0] = 0.0
+        checks[0] = 0.0
+        t = time.perf_counter()
+        for gen in range(1, repeats + 1):
+            search.next(gen, pop)
+        total = time.perf_counter() - t
+    finally:
+        archive.elites = elites
+    return total / repeats, checks[0] / repeats, spent[0] / repeats
 
 
 def loop_rate(count: int) -> float:
@@ -106,16 +189,22 @@ def main() -> None:
     ap.add_argument("--networks", type=int, default=4)
     ap.add_argument("--workers", type=int, default=2)
     ap.add_argument("--loop", type=int, default=10, help="evaluations of the serial loop")
+    ap.add_argument("--history", type=int, default=20, help="generations of the MAP-Elites history")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     args = ap.parse_args()
     loop = loop_rate(args.loop)
     rate, n = evolve_rate(args.generations, args.population, args.networks, args.workers)
     breed, checks = breeding_seconds(args.population, args.networks)
+    me, me_checks, me_archive = map_elites_seconds(args.population, args.networks, args.history)
     generation = args.population * args.networks / (rate / 60.0)
     out = {
         "breeding_s_per_generation": breed,
         "breeding_share": breed / generation,
         "operators_share": (breed - checks) / generation,
+        "size_checks_share": checks / generation,
+        "map_elites_s_per_generation": me,
+        "map_elites_share": me / generation,
+        "archive_share": me_archive / generation,
         "serial_loop_per_min": loop,
         "evolve_per_min": rate,
         "workers": args.workers,
@@ -133,13 +222,21 @@ def main() -> None:
     print(f"parallel efficiency            : {rate / (args.workers * loop):7.2f}")
     print(f"3,000 evaluations (extrapolated): {3000 / rate:5.1f} min (goal: within 30 min)")
     print(
-        f"breeding one generation        : {breed:7.3f} s, {100 * breed / generation:.1f} % of "
-        f"its {args.population * args.networks} evaluations ({generation:.1f} s)"
+        f"breeding one generation        : {breed:7.3f} s, {100 * breed / generation:.2f} % of "
+        f"its {args.population * args.networks} evaluations ({generation:.1f} s; goal: < 5 %)"
     )
     print(
         f"  operators and selection      : {breed - checks:7.3f} s, "
-        f"{100 * (breed - checks) / generation:.2f} % (goal: < 5 %); the rest: the children's "
-        "size checks"
+        f"{100 * (breed - checks) / generation:.2f} %"
+    )
+    print(f"  children's size checks       : {checks:7.3f} s, {100 * checks / generation:.2f} %")
+    print(
+        f"MAP-Elites generation          : {me:7.3f} s, {100 * me / generation:.2f} % "
+        f"(a history of {args.history} generations; goal: < 5 %)"
+    )
+    print(
+        f"  the archive from the history : {me_archive:7.3f} s, "
+        f"{100 * me_archive / generation:.2f} %; size checks {100 * me_checks / generation:.2f} %"
     )
 
 

@@ -10,10 +10,12 @@ import pytest
 
 from lmorph.errors import ConfigError
 from lmorph.evolve import load_evolution
-from lmorph.evolve.search import run_evolution
+from lmorph.evolve.fitness import rank
+from lmorph.evolve.search import _Search, run_evolution
 
 ROOT = Path(__file__).resolve().parents[1]
 MAPE = ROOT / "examples" / "evolve" / "map-elites-small.toml"
+SMALL = ROOT / "examples" / "evolve" / "small.toml"
 CUT = ["evolve.generations=2", "evolve.population=4", "evolve.networks=1"]
 
 
@@ -61,6 +63,19 @@ def test_map_elites_keeps_the_best_genome_of_each_cell_and_breeds_from_the_elite
     # rerun: resumes with nothing to do, the archive rebuilt from the history is the same
     assert run_evolution(evo, out, progress=False).ran == 0
     assert json.loads((out / "archive.json").read_text())["elites"] == data["elites"]
+    # best/ is the best-ranked elite (the archive keeps each cell's highest score)
+    by_key = {r["key"]: r for r in rows}
+    elite_rows = [by_key[e["key"]] for e in data["elites"]]
+    best = max(elite_rows, key=lambda r: rank(r["pooled"]))
+    assert json.loads((out / "summary.json").read_text())["best"]["key"] == best["key"]
+    # the elites seed a GA: generation 0 is the elites, best first, then their mutants
+    ga = load_evolution(SMALL, overrides=[f"evolve.seeds={str(out)!r}", "evolve.population=9"])
+    pop = _Search(ga).initial()
+    keys = [e["key"] for e in data["elites"]]
+    n = min(len(keys), 9)
+    assert [i.genome.key for i in pop[:n]] == keys[:n]
+    assert all(i.origin == "seed" for i in pop[:n])
+    assert all(i.origin == "mutant" and set(i.parents) <= set(keys) for i in pop[n:])
 
 
 @pytest.mark.parametrize(
@@ -76,3 +91,27 @@ def test_bad_archive_settings_are_named(sets: list[str], message: str) -> None:
     with pytest.raises(ConfigError, match=r"map-elites-small\.toml") as err:
         load_evolution(MAPE, overrides=sets)
     assert message in str(err.value) and "archive." in str(err.value)
+
+
+def test_seeds_must_name_a_finished_map_elites_run(tmp_path: Path) -> None:
+    """evolve.seeds names its key and the folder's flaw: not a folder, not a run, a run of
+    another algorithm, a MAP-Elites run without its archive; and it seeds only GA or
+    MAP-Elites over grammars."""
+    ga_run = tmp_path / "ga"
+    ga_run.mkdir()
+    (ga_run / "evolve.json").write_text(json.dumps({"evolve": {"algorithm": "ga"}}))
+    me_run = tmp_path / "me"
+    me_run.mkdir()
+    (me_run / "evolve.json").write_text(json.dumps({"evolve": {"algorithm": "map_elites"}}))
+    for folder, message in [
+        (tmp_path / "none", "not a folder"),
+        (tmp_path, "no evolve.json"),
+        (ga_run, "not a MAP-Elites run"),
+        (me_run, "no archive.json"),
+    ]:
+        with pytest.raises(ConfigError, match=r"small\.toml: evolve\.seeds: ") as err:
+            load_evolution(SMALL, overrides=[f"evolve.seeds={str(folder)!r}"])
+        assert message in str(err.value)
+    for sets in (["evolve.algorithm=cmaes"], ["evolve.init=random"]):
+        with pytest.raises(ConfigError, match=r"evolve\.seeds: "):
+            load_evolution(SMALL, overrides=[f"evolve.seeds={str(me_run)!r}", *sets])

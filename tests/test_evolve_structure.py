@@ -155,3 +155,42 @@ def test_init_paper_seeds_the_search_with_the_papers_grammar_whatever_the_base()
     assert pop[0].genome == paper_genome() and pop[0].origin == "seed"
     rand = _Search(load_evolution(small, overrides=[*other, "evolve.init=random"]))
     assert all(i.origin == "random" for i in rand.initial())
+
+
+def test_the_size_check_decides_like_growing_each_child_fully() -> None:
+    """The children's size check (a bound from the derived word, a growth stopped once too
+    many masses or springs join the arm, one answer per genome and generation) gives the
+    answer of growing the network fully and counting (the plain check), over genomes of every
+    size: too small, in range, far too large."""
+    from lmorph.config import build_experiment
+    from lmorph.errors import LmorphError
+    from lmorph.evolve import build_evolution
+    from lmorph.evolve.fitness import generation_seeds
+    from lmorph.evolve.search import _Search
+    from lmorph.growth import grow_network
+    from lmorph.study.evaluate import size_problem
+
+    evo = build_evolution({"evolve": {"seed": 4, "masses": [12, 22], "springs": [20, 50]}}, "<t>")
+    search = _Search(evo)
+
+    def plain(g: Genome) -> bool:
+        seed = generation_seeds(evo.settings.seed, 1, 1)[0]
+        try:
+            exp = build_experiment(merge(dict(evo.base), g.tables(5000)), "<g>", seed=seed)
+            net = grow_network(exp)
+        except LmorphError:
+            return False
+        return size_problem(net, evo.settings.masses, evo.settings.springs) is None
+
+    answers = {True: 0, False: 0}
+    stopped = small = 0
+    for g, _rng in _genomes(24):
+        for it in (g.iterations, g.iterations + 2):
+            h = Genome.from_json({**g.to_json(), "iterations": min(it, 10)})
+            expected = plain(h)
+            small += search._too_small(h, 1)
+            stopped += not expected and not search._too_small(h, 1)
+            assert search._grows(h, 1) is expected, h.text()
+            assert search._grows(h, 1) is expected  # the kept answer
+            answers[expected] += 1
+    assert answers[True] >= 5 and answers[False] >= 20 and small >= 10 and stopped >= 5

@@ -10,7 +10,12 @@ the row's number in the history), so a resumed run rebuilds the same archive fro
 elites (uniformly, with the run's ``evolve.search`` stream) by the structural and numeric
 operators and crossover (:mod:`lmorph.evolve.genome`), since grammars are of variable
 structure. Written to ``DIR/archive.json`` and ``DIR/archive.csv``; report.html shows it as a
-heat map; the best elite is ``best/`` (the best genome of the run).
+heat map; ``best/`` is the best of the elites by :func:`lmorph.evolve.fitness.rank` (the
+ranking of every algorithm; the archive keeps each cell's highest score, which need not be its
+best-ranked genome), and with a final round its finalists are the best-ranked elites. A
+finished run's
+elites seed a GA or another MAP-Elites run: ``[evolve] seeds = "RUN_FOLDER"``
+(:func:`seed_genomes`).
 """
 
 from __future__ import annotations
@@ -20,6 +25,7 @@ import io
 import json
 import math
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -167,3 +173,57 @@ def write_archive(evo: Evolution, out: Any, rows: Sequence[Mapping[str, Any]]) -
     write_atomic(out / "archive.json", json.dumps(data, indent=1) + "\n")
     write_atomic(out / "archive.csv", archive_csv(data))
     return data
+
+
+def seed_genomes(folder: str | Path, where: str) -> list[dict[str, Any]]:
+    """The elites of the finished MAP-Elites run in ``folder`` as genome JSON
+    (:meth:`lmorph.evolve.genome.Genome.to_json`), best first (``archive.json``'s order: score,
+    then key), one per genome; their genomes are those of the run's ``history.jsonl``.
+
+    ``where`` names the key in errors (``evolve.toml: evolve.seeds``).
+
+    Raises:
+        ConfigError: ``folder`` is not a folder of a MAP-Elites run written to its end
+            (``evolve.json`` with ``algorithm = "map_elites"``, ``archive.json``,
+            ``history.jsonl`` holding every elite), or its archive has no elite.
+    """
+    from lmorph.errors import ConfigError
+    from lmorph.io.fileio import read_json
+    from lmorph.study.results import read_rows
+
+    path = Path(folder)
+    if not path.is_dir():
+        raise ConfigError(f"{where}: {path}: not a folder (a MAP-Elites run folder is needed)")
+    meta = path / "evolve.json"
+    if not meta.is_file():
+        raise ConfigError(f"{where}: {path}: not an evolution run folder (it has no evolve.json)")
+    resolved = read_json(meta, "evolve.json")
+    algorithm = resolved.get("evolve", {}).get("algorithm") if isinstance(resolved, dict) else None
+    if algorithm != "map_elites":
+        raise ConfigError(
+            f"{where}: {path}: a run of algorithm {algorithm!r}, not a MAP-Elites run "
+            '(algorithm = "map_elites")'
+        )
+    if not (path / "archive.json").is_file():
+        raise ConfigError(
+            f"{where}: {path}: has no archive.json (the MAP-Elites run has not been run to its "
+            "end: rerun its lmorph evolve command)"
+        )
+    data = read_json(path / "archive.json", "archive.json")
+    els = data.get("elites") if isinstance(data, dict) else None
+    if not isinstance(els, list) or not els:
+        raise ConfigError(f"{where}: {path / 'archive.json'}: the archive has no elite")
+    history = read_rows(path / "history.jsonl")
+    out: list[dict[str, Any]] = []
+    seen: set[str] = set()
+    for e in els:
+        row = history.get(str(e.get("task"))) if isinstance(e, dict) else None
+        if row is None or row.get("key") != e.get("key") or row.get("kind") != "grammar":
+            raise ConfigError(
+                f"{where}: {path}: elite {e.get('key') if isinstance(e, dict) else e!r} of "
+                "archive.json is not a grammar row of history.jsonl"
+            )
+        if row["key"] not in seen:
+            seen.add(row["key"])
+            out.append(row["genome"])
+    return out

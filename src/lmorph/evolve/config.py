@@ -75,6 +75,11 @@ class EvolveSection(BaseModel):
         description="generation 0: the base grammar (or the paper's, whatever the base) and its "
         "mutants, or random genomes",
     )
+    seeds: str | None = Field(
+        None,
+        description="generation 0 from the elites of a finished MAP-Elites run: its folder, "
+        "relative to this file (algorithm ga or map_elites; in place of init)",
+    )
     random_share: float = Field(
         0.25, ge=0, le=1, description="share of random genomes in generation 0 (init = base, paper)"
     )
@@ -256,6 +261,8 @@ class Evolution:
     held: tuple[TaskInstance, ...] = ()
     raw: dict[str, Any] | None = None
     base_dir: Path | None = None
+    #: ``evolve.seeds``: the MAP-Elites run's elites (genome JSON), best first
+    seeds: tuple[dict[str, Any], ...] = ()
 
     def repeat(self, r: int) -> Evolution:
         """Independent search ``r`` of ``evolve.repeats``: this evolution with seed
@@ -375,6 +382,7 @@ def build_evolution(
         for names, key in ((s.tasks, "evolve.tasks"), (s.held_out, "evolve.held_out"))
     )
     _check_costs(s, train, source)
+    seed_genomes = _seed_genomes(s, base_dir, source, resolved)
     name = s.name or (Path(source).stem if not source.startswith("<") else "evolve")
     # the objective's keys join the fingerprint only when set (earlier runs keep theirs); the
     # held-out tasks never decide the history
@@ -389,7 +397,7 @@ def build_evolution(
                 # resumes into a final round, and earlier runs keep their fingerprints
                 "evolve": s.model_dump(
                     mode="json",
-                    exclude={"name", "experiment", "structure", "final", "final_networks"}
+                    exclude={"name", "experiment", "structure", "final", "final_networks", "seeds"}
                     | unset
                     | {"held_out", "repeats"},
                 ),
@@ -401,6 +409,7 @@ def build_evolution(
                 ),
                 "base": resolved,
                 "structure": structure,
+                **({"seeds": list(seed_genomes)} if seed_genomes else {}),
             },
             sort_keys=True,
         ).encode()
@@ -416,7 +425,44 @@ def build_evolution(
         held=held,
         raw=raw,
         base_dir=base_dir,
+        seeds=seed_genomes,
     )
+
+
+def _seed_genomes(
+    s: EvolveSection, base_dir: Path | None, source: str, base: dict[str, Any]
+) -> tuple[dict[str, Any], ...]:
+    """``evolve.seeds``: the elites of the MAP-Elites run folder it names (relative to the
+    file), each checked to make a valid experiment over ``base``."""
+    if s.seeds is None:
+        return ()
+    where = f"{source}: evolve.seeds"
+    if s.algorithm not in ("ga", "map_elites") or s.space != "grammar":
+        raise ConfigError(
+            f"{where}: seeds a grammar search (algorithm 'ga' or 'map_elites', space "
+            f"'grammar'), not algorithm {s.algorithm!r} over space {s.space!r}"
+        )
+    if "init" in s.model_fields_set and s.init != "base":
+        raise ConfigError(f"{where}: generation 0 comes from the seeds; remove evolve.init")
+    from lmorph.evolve.archive import seed_genomes
+
+    path = Path(s.seeds)
+    if not path.is_absolute() and base_dir is not None:
+        path = base_dir / path
+    from lmorph.evolve.genome import Genome
+
+    out = seed_genomes(path, where)
+    for data in out:
+        try:
+            genome = Genome.from_json(data)
+            build_experiment(merge(base, genome.tables(s.max_symbols)), f"{where}: {path}")
+        except LmorphError as exc:
+            raise ConfigError(f"{where}: elite {genome.key}: {exc}") from None
+        except (KeyError, TypeError, ValueError) as exc:
+            raise ConfigError(
+                f"{where}: {path}: an elite's genome cannot be read ({exc})"
+            ) from None
+    return tuple(out)
 
 
 def _check_costs(s: EvolveSection, train: tuple[TaskInstance, ...], source: str) -> None:

@@ -38,13 +38,17 @@ from lmorph.evolve.genome import Genome
 from lmorph.io.fileio import write_atomic
 
 
-def best_row(rows: Sequence[Mapping[str, Any]]) -> Mapping[str, Any]:
+def best_row(rows: Sequence[Mapping[str, Any]], evo: Evolution | None = None) -> Mapping[str, Any]:
     """The history row of the best genome: the best final-round row where the run had a final
     round (ranked on the final networks alone), else the best of every genome's latest,
-    most-evaluated row."""
+    most-evaluated row (of a MAP-Elites run's elites, given its ``evo``)."""
     final = [r for r in rows if r.get("origin") == "final"]
     if final:
         return max(final, key=lambda r: rank(r["pooled"]))
+    if evo is not None and evo.settings.algorithm == "map_elites":
+        from lmorph.evolve.archive import elites
+
+        rows = [e["row"] for e in elites(evo, rows)] or rows
     latest: dict[str, Mapping[str, Any]] = {}
     for r in rows:
         old = latest.get(r["key"])
@@ -97,7 +101,7 @@ def summarize(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> dict[str, An
                 "diversity": _diversity([r["text"] for r in rs], rng),
             }
         )
-    best = best_row(rows) if rows else None
+    best = best_row(rows, evo) if rows else None
     return {
         "name": evo.name,
         "fingerprint": evo.fingerprint,
@@ -193,7 +197,7 @@ def write_results(
     evo: Evolution, out: Path, rows: Sequence[Mapping[str, Any]], summary: Mapping[str, Any]
 ) -> None:
     """Write ``summary.json``, ``best/`` and ``report.html`` into ``out``."""
-    best = best_row(rows)
+    best = best_row(rows, evo)
     genome = genome_of(best)
     folder = out / "best"
     folder.mkdir(exist_ok=True)

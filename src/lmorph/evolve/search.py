@@ -90,7 +90,10 @@ from lmorph.evolve.genome import (
     random_genome,
     set_vector,
 )
+from lmorph.growth.interpreter import Builder
+from lmorph.growth.trace import Recorder
 from lmorph.io.fileio import FolderLock, check_own_folder, make_dir, write_atomic
+from lmorph.network import FREE
 from lmorph.study.evaluate import EvaluationSpec, evaluate
 from lmorph.study.results import ResultsLog, read_rows
 
@@ -101,6 +104,86 @@ AnyGenome = Genome | GeneratorGenome
 #: Draws of a child (or random genome) until one grows within the size range.
 REDRAWS = 10
 REDRAWS_RANDOM = 50
+#: Growth instructions that place no mass and no spring (the size check's bound, _too_small).
+_PLACES_NOTHING = frozenset({"move", "turn", "jump", "push", "pop", "noop"})
+
+
+class _TooBig(Exception):
+    """Internal: a growth watched by :class:`_SizeWatch` went past the size range."""
+
+
+class _SizeWatch(Recorder):
+    """Stops a growth (raises :class:`_TooBig`) once more than ``masses`` masses or
+    ``springs`` springs are joined to an input or anchor. Growth only adds masses and springs
+    and its pruning removes only what is not joined to one, so these are in the final network:
+    a stopped growth is one whose network is too large. Records nothing."""
+
+    def __init__(self, masses: int, springs: int) -> None:
+        super().__init__()
+        self.max_masses, self.max_springs = masses, springs
+        self.parent: list[int] = []
+        self.size: list[int] = []
+        self.links: list[int] = []  # springs of each component (at its root)
+        self.rooted: list[bool] = []
+        self.n_masses = self.n_springs = 0  # of the rooted components
+        self.seen = self.seen_springs = 0
+
+    def _find(self, i: int) -> int:
+        parent = self.parent
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    def start(self, b: Builder) -> None:
+        self.seen_springs = 0
+        self._add_masses(b)
+
+    def _add_masses(self, b: Builder) -> None:
+        for i in range(self.seen, b.n):
+            fixed = b.kinds[i] != FREE
+            self.parent.append(i)
+            self.size.append(1)
+            self.links.append(0)
+            self.rooted.append(fixed)
+            self.n_masses += fixed
+        self.seen = b.n
+
+    def event(
+        self,
+        index: int,
+        mod: Any,
+        op: str,
+        before: Any,
+        after: Any,
+        b: Builder,
+        *args: Any,
+        **kwargs: Any,
+    ) -> None:
+        self._add_masses(b)
+        for a, c in b.springs[self.seen_springs :]:
+            ra, rc = self._find(a), self._find(c)
+            if ra == rc:
+                self.links[ra] += 1
+                self.n_springs += self.rooted[ra]
+            else:
+                for r in (ra, rc):
+                    if self.rooted[r]:
+                        self.n_masses -= self.size[r]
+                        self.n_springs -= self.links[r]
+                self.parent[ra] = rc
+                self.size[rc] += self.size[ra]
+                self.links[rc] += self.links[ra] + 1
+                self.rooted[rc] = self.rooted[rc] or self.rooted[ra]
+                if self.rooted[rc]:
+                    self.n_masses += self.size[rc]
+                    self.n_springs += self.links[rc]
+        self.seen_springs = len(b.springs)
+        if self.n_masses > self.max_masses or self.n_springs > self.max_springs:
+            raise _TooBig
+
+    def finish(self, b: Builder, network: Any) -> None:
+        pass
 
 
 @dataclass
@@ -237,6 +320,8 @@ class _Search:
         self.es: Any = None
         #: the history rows so far (map_elites builds its archive from them)
         self.rows: Callable[[], list[dict[str, Any]]] = list
+        #: (genome key, generation) -> whether it grows within the size range
+        self._checked: dict[tuple[str, int], bool] = {}
 
     # ------------------------------------------------------------- generations
     def rng(self, generation: int) -> np.random.Generator:
@@ -254,6 +339,14 @@ class _Search:
                 for _ in range(n)
             ]
         out: list[Individual] = []
+        if self.evo.seeds:  # evolve.seeds: a MAP-Elites run's elites, then their mutants
+            elites = [Genome.from_json(d) for d in self.evo.seeds]
+            out = [Individual(g, origin="seed") for g in elites[:n]]
+            while len(out) < n:
+                parent = elites[int(rng.integers(len(elites)))]
+                g = self._viable(0, lambda p=parent: self._mutant(p, rng))  # type: ignore[misc]
+                out.append(Individual(g, origin="mutant", parents=(parent.key,)))
+            return out
         if self.s.init in ("base", "paper") and self.s.algorithm in ("ga", "map_elites"):
             base = self.base_genome
             assert base is not None
@@ -283,11 +376,61 @@ class _Search:
         return g
 
     def _grows(self, g: Genome, generation: int) -> bool:
-        """Whether ``g`` grows a network of the allowed size for the generation's first seed
-        (derivation and growth only: milliseconds)."""
+        """Whether ``g`` grows a network of the allowed size for the generation's first seed.
+
+        Decided by the derivation alone when it can be (:meth:`_too_small`: the word cannot
+        place enough masses or springs), else by growing the network; each genome's answer is
+        kept for its generation (a redrawn child is often a genome already checked). The
+        answer is always that of growing the network, so the draws do not depend on the
+        shortcut."""
+        memo_key = (g.key, generation)
+        known = self._checked.get(memo_key)
+        if known is None:
+            known = not self._too_small(g, generation) and self._grows_fully(g, generation)
+            if len(self._checked) > 4096:
+                self._checked.clear()
+            self._checked[memo_key] = known
+        return known
+
+    def _too_small(self, g: Genome, generation: int) -> bool:
+        """Whether ``g``'s derived word (for the generation's first seed) cannot grow a network
+        of the allowed size: every mass beyond the arm's comes from a ``mass`` module, every
+        spring from a ``mass`` module that links or a ``spring`` module, and pruning only
+        removes, so their counts bound the network from above. False when the derivation
+        fails (growing decides then)."""
+        from collections import Counter
+
+        from lmorph.errors import LmorphError
+        from lmorph.lsystem import Grammar, derive
+
+        seed = generation_seeds(self.s.seed, generation, 1)[0]
+        try:  # an experiment's [lsystem] and growth.symbols are the genome's (replaced whole)
+            grammar = Grammar.from_table(g.tables(self.s.max_symbols)["lsystem"], "<genome>")
+            word = derive(grammar, seed=seed)[-1]
+        except LmorphError:
+            return False
+        counts = Counter(m.name for m in word)
+        masses = self.arm.inputs + self.arm.anchors
+        springs = 0
+        for sym, ins in g.symbols:
+            n = counts.get(sym, 0)
+            if ins["op"] == "mass":
+                masses += n
+                springs += n if ins.get("link", True) else 0
+            elif ins["op"] == "spring":
+                springs += n
+            elif ins["op"] not in _PLACES_NOTHING and n:
+                return False  # an op this bound does not know: growing decides
+        return masses < self.s.masses[0] or springs < self.s.springs[0]
+
+    def _grows_fully(self, g: Genome, generation: int) -> bool:
+        """:meth:`_grows` by deriving and growing the network; the growth stops as soon as
+        the masses and springs already joined to the arm exceed the size range
+        (:class:`_SizeWatch`)."""
         from lmorph.config import build_experiment, merge
         from lmorph.errors import LmorphError
-        from lmorph.growth import grow_network
+        from lmorph.growth import grow
+        from lmorph.lsystem import derive
         from lmorph.study.evaluate import size_problem
 
         seed = generation_seeds(self.s.seed, generation, 1)[0]
@@ -295,8 +438,12 @@ class _Search:
             exp = build_experiment(
                 merge(dict(self.evo.base), g.tables(self.s.max_symbols)), "<genome>", seed=seed
             )
-            net = grow_network(exp)
-        except LmorphError:
+            gf = exp.growth_file
+            word = derive(gf.grammar, seed=seed)[-1]  # as grow_network derives and grows
+            net = grow(
+                word, gf.arm, gf.growth, seed, trace=_SizeWatch(self.s.masses[1], self.s.springs[1])
+            )
+        except (LmorphError, _TooBig):
             return False
         return size_problem(net, self.s.masses, self.s.springs) is None
 
@@ -710,8 +857,13 @@ def _evaluate_generation(
 
 def finalists(evo: Evolution, rows: Sequence[dict[str, Any]]) -> list[dict[str, Any]]:
     """The ``final`` best genomes of the generations' history rows (each genome's latest,
-    most-evaluated row, ranked like the search ranks), best first."""
+    most-evaluated row, ranked like the search ranks; of a MAP-Elites run, its elites), best
+    first."""
     latest: dict[str, dict[str, Any]] = {}
+    if evo.settings.algorithm == "map_elites":  # the finalists are elites
+        from lmorph.evolve.archive import elites
+
+        rows = [e["row"] for e in elites(evo, rows)] or rows
     for r in rows:
         if r.get("origin") == "final":
             continue
