@@ -5,11 +5,12 @@ from __future__ import annotations
 import json
 import statistics
 from pathlib import Path
+from typing import Any
 
 import pytest
 
 from lmorph.cli import main
-from lmorph.errors import ConfigError
+from lmorph.errors import ConfigError, LmorphError
 from lmorph.evolve import load_evolution
 from lmorph.evolve.fitness import OBJECTIVES, Fitness, rank
 from lmorph.evolve.search import run_evolution
@@ -233,3 +234,75 @@ def test_a_cost_on_the_dynamic_arms_peak_torque_is_taken_off_the_score(tmp_path:
         n = p["networks"]
         free = p["success_rate"] + 0.1 * p["held"] / n + 0.01 * (1 - min(p["median_error"], 1))
         assert p["score"] == pytest.approx(free - (n - p["feasible"]) / n - p["cost"])
+
+
+def _grown_row(spec: Any) -> dict[str, Any]:
+    """A stand-in for a network's evaluation, decided by its grown network alone (cheap, and
+    a function of the genome and the seed like the real one): the scheduling under test does
+    not look inside rows."""
+    from lmorph.config import build_experiment
+    from lmorph.growth import grow_network
+
+    try:
+        net = grow_network(build_experiment(dict(spec.experiment), "<t>", seed=spec.seed))
+    except LmorphError as exc:
+        return {"task": spec.task, "seed": spec.seed, "error": str(exc)}
+    return {
+        "task": spec.task,
+        "seed": spec.seed,
+        "error": None,
+        "trained": True,
+        "success": net.n_springs % 3 != 0,
+        "held_control": net.n_masses % 2 == 0,
+        "free_rel_rmse": net.n_masses / 100,
+        "masses": net.n_masses,
+        "springs": net.n_springs,
+    }
+
+
+def test_repeats_run_side_by_side_each_as_alone_and_resume_after_a_kill(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """Repeats driven together on one executor: generation 0 of every repeat is submitted
+    before any repeat's generation 1 (side by side, not one after another); killed in the
+    middle of a generation and rerun, every repeat's history equals that repeat run alone."""
+    import lmorph.evolve.search as search
+    from lmorph.evolve.repeats import run_repeats
+    from lmorph.study.executors import SerialExecutor
+
+    monkeypatch.setattr(search, "_eval_row", _grown_row)
+    sets = ["evolve.generations=2", "evolve.population=3", "evolve.networks=1"]
+    final = ["evolve.final=1", "evolve.final_networks=1"]
+    evo = load_evolution(SMALL, overrides=[*sets, *final, "evolve.repeats=2"])
+    alone, best = [], []
+    for r in range(2):
+        res = run_evolution(evo.repeat(r), tmp_path / f"alone-{r}", progress=False, report=False)
+        alone.append((tmp_path / f"alone-{r}" / "history.jsonl").read_text())
+        best.append(res.best["key"])
+    assert len(set(alone)) == 2
+
+    class Killed(SerialExecutor):
+        """Records the tasks submitted; raises KeyboardInterrupt at submission ``at``."""
+
+        def __init__(self, at: int | None) -> None:
+            self.at, self.tasks = at, []
+
+        def submit(self, fn: Any, /, *args: Any, **kwargs: Any) -> Any:
+            if len(self.tasks) == self.at:
+                raise KeyboardInterrupt
+            self.tasks.append(args[0].task)
+            return super().submit(fn, *args, **kwargs)
+
+    out = tmp_path / "together"
+    killed = Killed(at=8)  # in generation 1: both repeats' 6 of generation 0, then 2 more
+    with pytest.raises(KeyboardInterrupt):
+        run_repeats(evo, out, executor=killed, progress=False, report=False)
+    assert [t[:5] for t in killed.tasks] == ["g0000"] * 6 + ["g0001"] * 2
+    assert not (out / "repeats.json").exists()
+    again = Killed(at=None)
+    res = run_repeats(evo, out, executor=again, progress=False, report=False)
+    assert sum(r.ran for r in res.results) == 2 * (2 * 3 + 1) - 8 == len(again.tasks)
+    for r in range(2):
+        assert (out / f"repeat-{r:02d}" / "history.jsonl").read_text() == alone[r]
+    assert [x.best["key"] for x in res.results] == best
+    assert [run["best"]["key"] for run in res.summary["runs"]] == best

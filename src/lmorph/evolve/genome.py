@@ -24,9 +24,10 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field, replace
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 
@@ -68,15 +69,35 @@ class Rule:
     weight: float = 1.0
     left: str = ""
     right: str = ""
+    #: a parametric predecessor's parameter name (its symbol is in ``Genome.parametric``)
+    param: str = ""
+    #: a condition on ``param`` (safe expression text, e.g. ``x < 3``), or empty
+    guard: str = ""
+    #: one expression per successor symbol (of ``param``; empty for a plain symbol or a
+    #: bracket); empty when the genome has no parametric symbol
+    args: tuple[str, ...] = ()
 
-    def pattern(self) -> str:
-        """The rule's predecessor side as the grammar writes it (``L < A > R``)."""
-        text = self.predecessor
+    def pattern(self, parametric: str = "") -> str:
+        """The rule's predecessor side as the grammar writes it (``L < A(x) > R : guard``);
+        ``parametric``: the genome's symbols with a parameter."""
+        text = f"{self.predecessor}({self.param})" if self.param else self.predecessor
         if self.left:
-            text = f"{self.left} < {text}"
+            left = f"{self.left}(l)" if self.left in parametric else self.left
+            text = f"{left} < {text}"
         if self.right:
-            text = f"{text} > {self.right}"
+            right = f"{self.right}(r)" if self.right in parametric else self.right
+            text = f"{text} > {right}"
+        if self.guard:
+            text = f"{text} : {self.guard}"
         return text
+
+    def successor_text(self) -> str:
+        """The successor as the grammar writes it, with its parameter expressions."""
+        if not self.args:
+            return self.successor
+        return "".join(
+            f"{c}({a})" if a else c for c, a in zip(self.successor, self.args, strict=True)
+        )
 
 
 @dataclass(frozen=True)
@@ -114,6 +135,11 @@ class Genome:
         symbols: symbol -> instruction, sorted by symbol; exactly the grammar's symbols.
         start: the growth's start (``"input:K"`` or ``"anchor:K"``).
         springs: k1, k3, d1, d3 -> (lo, hi), drawn log-uniformly per spring.
+        parametric: the symbols that carry one parameter (sorted; empty: a genome without
+            parameters, guards or expressions). Their parameters are the grammar's own (guards
+            test them, successors compute them); growth ignores them (``params = []``).
+        axiom_args: one constant per axiom symbol (text; empty for plain symbols and
+            brackets), when ``parametric``.
     """
 
     axiom: str
@@ -127,6 +153,8 @@ class Genome:
         ("d1", (1.0, 10.0)),
         ("d3", (100.0, 200.0)),
     )
+    parametric: str = ""
+    axiom_args: tuple[str, ...] = ()
     _key: str = field(default="", compare=False, repr=False)
 
     # ------------------------------------------------------------------ views
@@ -143,17 +171,25 @@ class Genome:
             groups[r.predecessor] = groups.get(r.predecessor, 0) + 1
         rules = []
         for r in self.rules:
-            text = f"{r.pattern()} -> {r.successor}"
+            text = f"{r.pattern(self.parametric)} -> {r.successor_text()}"
             if groups[r.predecessor] > 1:
                 text += f" : {_fmt(r.weight)}"
             rules.append(text)
         symbols: dict[str, Any] = {s: dict(ins) for s, ins in self.symbols}
+        for s in self.parametric:  # a parameter is the grammar's: growth does not read it
+            if s in symbols and INSTRUCTIONS[symbols[s]["op"]].PARAMS:
+                symbols[s]["params"] = []
+        axiom = self.axiom
+        if self.axiom_args:
+            axiom = "".join(
+                f"{c}({a})" if a else c for c, a in zip(self.axiom, self.axiom_args, strict=True)
+            )
         for b, op in (("[", "push"), ("]", "pop")):
             if b in self.axiom or any(b in r.successor for r in self.rules):
                 symbols[b] = {"op": op}
         return {
             "lsystem": {
-                "axiom": self.axiom,
+                "axiom": axiom,
                 "rules": rules,
                 "iterations": self.iterations,
                 "max_symbols": max_symbols,
@@ -185,7 +221,7 @@ class Genome:
 
     # ------------------------------------------------------------------- JSON
     def to_json(self) -> dict[str, Any]:
-        return {
+        out = {
             "axiom": self.axiom,
             "rules": [_rule_json(r) for r in self.rules],
             "iterations": self.iterations,
@@ -193,32 +229,59 @@ class Genome:
             "start": self.start,
             "springs": {k: list(v) for k, v in self.springs},
         }
+        if self.parametric:  # only then: genomes without parameters keep their keys
+            out["parametric"] = self.parametric
+            out["axiom_args"] = list(self.axiom_args)
+        return out
 
     @classmethod
     def from_json(cls, data: Mapping[str, Any]) -> Genome:
+        rules = []
+        for r in data["rules"]:
+            extra = dict(r[5]) if len(r) > 5 else {}
+            rules.append(
+                Rule(
+                    str(r[0]),
+                    str(r[1]),
+                    float(r[2]),
+                    str(r[3]) if len(r) > 3 else "",
+                    str(r[4]) if len(r) > 4 else "",
+                    param=str(extra.get("param", "")),
+                    guard=str(extra.get("guard", "")),
+                    args=tuple(str(a) for a in extra.get("args", ())),
+                )
+            )
         return cls(
             axiom=str(data["axiom"]),
-            rules=tuple(
-                Rule(str(r[0]), str(r[1]), float(r[2]), *(str(c) for c in r[3:5]))
-                for r in data["rules"]
-            ),
+            rules=tuple(rules),
             iterations=int(data["iterations"]),
             symbols=tuple(sorted((str(k), dict(v)) for k, v in data["symbols"].items())),
             start=str(data["start"]),
             springs=tuple((k, (float(v[0]), float(v[1]))) for k, v in data["springs"].items()),
+            parametric=str(data.get("parametric", "")),
+            axiom_args=tuple(str(a) for a in data.get("axiom_args", ())),
         )
 
     @classmethod
     def from_tables(cls, lsystem: Mapping[str, Any], growth: Mapping[str, Any]) -> Genome:
         """A genome from an experiment's ``[lsystem]`` and ``[growth]`` tables (a seed genome).
 
+        A parametric grammar (modules with parameters, guards, expressions) makes a genome with
+        :attr:`parametric` symbols of one parameter each.
+
         Raises:
-            ValueError: a rule with guards or parameters, a context longer than one symbol,
-                multi-character modules, or a symbol outside :data:`ALPHABET` (genomes are
-                bracketed L-systems of one-symbol modules).
+            ValueError: a context longer than one symbol, multi-character modules, a symbol
+                outside :data:`ALPHABET` (genomes are bracketed L-systems of one-symbol
+                modules), a symbol of more than one parameter, a context whose parameter is
+                used, or a parametric symbol whose instruction reads its parameter.
         """
-        rules = []
-        for text in lsystem.get("rules", []):
+        parametric, axiom = "", str(lsystem["axiom"])
+        axiom_args: tuple[str, ...] = ()
+        rules: list[Rule] = []
+        with_params = "(" in axiom + "".join(str(t) for t in lsystem.get("rules", []))
+        if with_params:
+            parametric, axiom, axiom_args, rules = _parametric_grammar(lsystem)
+        for text in lsystem.get("rules", []) if not with_params else ():
             lhs, _, rhs = str(text).partition("->")
             succ, _, weight = rhs.partition(":")
             left, _, pred = lhs.rpartition("<") if "<" in lhs else ("", "", lhs)
@@ -237,13 +300,26 @@ class Genome:
                 SPRING_FIELDS, ((1, 10), (100, 200), (1, 10), (100, 200)), strict=True
             )
         }
+        for sym in parametric:  # growth ignores a parametric symbol's parameter
+            ins = symbols.get(sym)
+            if ins is None:
+                continue
+            if ins.get("params") == []:
+                del ins["params"]
+            elif INSTRUCTIONS[ins["op"]].PARAMS:
+                raise ValueError(
+                    f"symbol {sym!r} has a parameter and its instruction ({ins['op']}) would "
+                    "read it: a genome's parameters are the grammar's own; give it params = []"
+                )
         g = cls(
-            axiom=str(lsystem["axiom"]),
+            axiom=axiom,
             rules=tuple(rules),
             iterations=int(lsystem.get("iterations", 0)),
             symbols=tuple(sorted(symbols.items())),
             start=str(growth.get("start", "input:0")),
             springs=tuple((k, (v[0], v[1])) for k, v in ranges.items()),
+            parametric=parametric,
+            axiom_args=axiom_args,
         )
         for c in g.axiom + "".join(r.left + r.predecessor + r.right + r.successor for r in g.rules):
             if c not in ALPHABET + BRACKETS:
@@ -261,9 +337,136 @@ class Genome:
 
 def _rule_json(r: Rule) -> list[Any]:
     """A rule as JSON: [predecessor, successor, weight] (and left, right when it has a
-    context, so context-free genomes keep their keys)."""
+    context, and then {param, guard, args} when it has parameters, so genomes without them
+    keep their keys)."""
     out: list[Any] = [r.predecessor, r.successor, r.weight]
+    if r.param or r.guard or r.args:
+        return [*out, r.left, r.right, {"param": r.param, "guard": r.guard, "args": list(r.args)}]
     return [*out, r.left, r.right] if r.left or r.right else out
+
+
+def _parametric_grammar(
+    lsystem: Mapping[str, Any],
+) -> tuple[str, str, tuple[str, ...], list[Rule]]:
+    """(parametric symbols, axiom, axiom constants, rules) of a parametric ``[lsystem]``
+    table, parsed by the grammar's own parser (:class:`lmorph.lsystem.Grammar`)."""
+    from lmorph.errors import LmorphError
+    from lmorph.lsystem import Grammar
+    from lmorph.lsystem.word import format_number
+
+    try:
+        grammar = Grammar.from_table(dict(lsystem), "<genome>")
+    except LmorphError as exc:
+        raise ValueError(str(exc)) from None
+    arity: dict[str, int] = {}
+    for m in grammar.axiom:
+        arity[m.name] = len(m.params)
+    for r in grammar.rules:
+        for pat in (*r.left, r.predecessor, *r.right):
+            arity.setdefault(pat.name, len(pat.params))
+        for name, exprs in r.successor:
+            arity.setdefault(name, len(exprs))
+    many = sorted(n for n, k in arity.items() if k > 1)
+    if many:
+        raise ValueError(
+            f"symbol {many[0]!r} has {arity[many[0]]} parameters (a genome's have one)"
+        )
+    parametric = "".join(sorted(n for n, k in arity.items() if k == 1))
+    axiom = "".join(m.name for m in grammar.axiom)
+    axiom_args = tuple(format_number(m.params[0]) if m.params else "" for m in grammar.axiom)
+    rules = []
+    for r in grammar.rules:
+        if len(r.left) > 1 or len(r.right) > 1:
+            raise ValueError(f"rule {r.text!r}: a genome rule's context is one symbol")
+        context = {p for pat in (*r.left, *r.right) for p in pat.params}
+        used = [r.guard or ""] + [e for _n, texts in r.successor for e in texts]
+        if context & {n for e in used for n in _names(e)}:
+            raise ValueError(f"rule {r.text!r}: a genome rule does not use its context's parameter")
+        rules.append(
+            Rule(
+                r.predecessor.name,
+                "".join(n for n, _e in r.successor),
+                1.0 if r.weight is None else float(r.weight),
+                r.left[0].name if r.left else "",
+                r.right[0].name if r.right else "",
+                param=r.predecessor.params[0] if r.predecessor.params else "",
+                guard=(r.guard or "").strip(),
+                args=tuple(es[0].strip() if es else "" for _n, es in r.successor),
+            )
+        )
+    return parametric, axiom, axiom_args, rules
+
+
+def _names(expr: str) -> set[str]:
+    """The names an expression text uses."""
+    import ast
+
+    try:
+        return {n.id for n in ast.walk(ast.parse(expr, mode="eval")) if isinstance(n, ast.Name)}
+    except SyntaxError:
+        return set()
+
+
+def _valid_expr(text: str, param: str, condition: bool) -> bool:
+    """Whether ``text`` is a valid successor parameter (or, ``condition``, a guard) of a rule
+    whose predecessor's parameter is ``param`` (none: ``""``), by the grammar's own safe
+    expression compiler (:func:`lmorph.lsystem.expr.compile_expr`)."""
+    from lmorph.lsystem.expr import ExprError, compile_expr
+
+    try:
+        compile_expr(text, {param: 0} if param else {}, condition=condition)
+    except ExprError:
+        return False
+    return True
+
+
+def _fill(word: str, args: Sequence[str], parametric: str, param: str) -> tuple[str, ...]:
+    """One expression per symbol of ``word``: its own where valid (``args`` aligned with
+    ``word``), else ``param`` (passed on) or ``0`` for a parametric symbol; empty for the
+    others."""
+    if len(args) != len(word):
+        args = ("",) * len(word)
+    default = param or "0"
+    return tuple(
+        (a if a and _valid_expr(a, param, False) else default) if c in parametric else ""
+        for c, a in zip(word, args, strict=True)
+    )
+
+
+def _realign(old: str, old_args: Sequence[str], new: str) -> tuple[str, ...]:
+    """The expressions of ``old``'s symbols carried over to the symbols of ``new`` that an edit
+    kept (``difflib``'s matching; the new symbols get none: :func:`_fill` gives them one)."""
+    import difflib
+
+    out = [""] * len(new)
+    if len(old_args) != len(old):
+        return tuple(out)
+    for tag, i1, i2, j1, j2 in difflib.SequenceMatcher(
+        None, old, new, autojunk=False
+    ).get_opcodes():
+        if tag == "equal":
+            out[j1:j2] = old_args[i1:i2]
+    return tuple(out)
+
+
+def _fix_params(g: Genome) -> Genome:
+    """``g`` with every parametric symbol given a valid expression (constant in the axiom),
+    every rule of a parametric symbol its parameter (``x`` unless it has one) and only valid
+    guards; nothing changes in a genome without parametric symbols."""
+    if not g.parametric:
+        return g
+    par = g.parametric
+    rules = []
+    for r in g.rules:
+        param = (r.param or "x") if r.predecessor in par else ""
+        guard = r.guard if param and r.guard and _valid_expr(r.guard, param, True) else ""
+        args = _fill(r.successor, r.args, par, param)
+        rules.append(replace(r, param=param, guard=guard, args=args))
+    axiom_args = tuple(
+        (a if a and _valid_expr(a, "", False) and not _names(a) else "0") if c in par else ""
+        for c, a in zip(g.axiom, _fill(g.axiom, g.axiom_args, par, ""), strict=True)
+    )
+    return replace(g, rules=tuple(rules), axiom_args=axiom_args)
 
 
 def _finite_radii(ins: dict[str, Any]) -> dict[str, Any]:
@@ -449,7 +652,7 @@ def _with_symbols(
             out[s] = dict(extra[s])
         else:
             out[s] = {"op": "noop"} if s in NONTERMINALS else random_instruction(rng, arm)
-    return replace(g, symbols=tuple(sorted(out.items())), _key="")
+    return _fix_params(replace(g, symbols=tuple(sorted(out.items())), _key=""))
 
 
 def random_genome(rng: np.random.Generator, arm: Arm) -> Genome:
@@ -501,9 +704,15 @@ def _with_word(g: Genome, k: int, word: str) -> Genome | None:
     if word == old or len(word) > MAX_SUCCESSOR or not balanced(word) or (k < 0 and not word):
         return None
     if k < 0:
+        if g.parametric:
+            return replace(g, axiom=word, axiom_args=_realign(old, g.axiom_args, word))
         return replace(g, axiom=word)
     rules = list(g.rules)
-    rules[k] = replace(rules[k], successor=word)
+    if g.parametric:
+        args = _realign(old, rules[k].args, word)
+        rules[k] = replace(rules[k], successor=word, args=args)
+    else:
+        rules[k] = replace(rules[k], successor=word)
     return replace(g, rules=tuple(rules))
 
 
@@ -699,6 +908,97 @@ def _op_start(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
     return replace(g, start=starts[int(rng.integers(len(starts)))])
 
 
+_COMPARE = ("<", "<=", ">", ">=")
+_SIMPLE_GUARD = re.compile(r"^\s*([A-Za-z_]\w*)\s*(<=|>=|<|>)\s*(-?[0-9.]+(?:[eE]-?\d+)?)\s*$")
+
+
+def _op_guard(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    """Set, change or clear the guard of a parametric rule: a guard ``x OP c`` gets another
+    comparison or its threshold stepped (Gaussian, sd 1); a rule without one (or with another
+    kind of condition) gets a new ``x OP c`` (c uniform in [0, 6])."""
+    ks = [k for k, r in enumerate(g.rules) if r.param]
+    if not ks:
+        return None
+    k = ks[int(rng.integers(len(ks)))]
+    r = g.rules[k]
+    m = _SIMPLE_GUARD.match(r.guard)
+    simple = m is not None and m.group(1) == r.param
+    u = rng.random()
+    if r.guard and u < 0.15:
+        guard = ""
+    elif m is not None and simple and u < 0.55:
+        guard = f"{r.param} {_COMPARE[int(rng.integers(len(_COMPARE)))]} {m.group(3)}"
+    elif m is not None and simple:
+        c = round(float(m.group(3)) + float(rng.normal(0.0, 1.0)), 1)
+        guard = f"{r.param} {m.group(2)} {_fmt(c)}"
+    else:
+        c = round(float(rng.uniform(0.0, 6.0)), 1)
+        guard = f"{r.param} {_COMPARE[int(rng.integers(len(_COMPARE)))]} {_fmt(c)}"
+    if guard == r.guard or (guard and not _valid_expr(guard, r.param, True)):
+        return None
+    rules = list(g.rules)
+    rules[k] = replace(r, guard=guard)
+    return replace(g, rules=tuple(rules))
+
+
+def _random_expr(param: str, rng: np.random.Generator) -> str:
+    """A parameter expression: ``p``, ``p + c``, ``p - c``, ``p * m`` or ``c`` (c in 1..3, m in
+    {0.5, 1.5, 2}); a constant alone without a parameter. No division: never undefined."""
+    c = int(rng.integers(1, 4))
+    if not param:
+        return str(c)
+    forms = (
+        param,
+        f"{param} + {c}",
+        f"{param} - {c}",
+        f"{param} * {(0.5, 1.5, 2)[int(rng.integers(3))]}",
+        str(c),
+    )
+    return forms[int(rng.integers(len(forms)))]
+
+
+def _step_constants(expr: str, rng: np.random.Generator) -> str | None:
+    """``expr`` with each numeric constant stepped (Gaussian, sd 0.5, to 0.1), or None."""
+    import ast
+
+    try:
+        tree = ast.parse(expr, mode="eval")
+    except SyntaxError:
+        return None
+    found = False
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Constant) and type(node.value) in (int, float):
+            node.value = round(float(cast(float, node.value)) + float(rng.normal(0.0, 0.5)), 1)
+            found = True
+    return ast.unparse(tree) if found else None
+
+
+def _op_expression(g: Genome, rng: np.random.Generator, arm: Arm) -> Genome | None:
+    """Change one parameter expression of a successor (or a constant of the axiom): a new one
+    (:func:`_random_expr`) or, half the time, its constants stepped."""
+    spots = [(k, i) for k, r in enumerate(g.rules) for i, a in enumerate(r.args) if a]
+    spots += [(-1, i) for i, a in enumerate(g.axiom_args) if a]
+    if not spots:
+        return None
+    k, i = spots[int(rng.integers(len(spots)))]
+    old = g.axiom_args[i] if k < 0 else g.rules[k].args[i]
+    param = "" if k < 0 else g.rules[k].param
+    new = _step_constants(old, rng) if rng.random() < 0.5 else None
+    if new is None:
+        new = _random_expr(param, rng)
+    if new == old or not _valid_expr(new, param, False):
+        return None
+    if k < 0:
+        axiom_args = list(g.axiom_args)
+        axiom_args[i] = new
+        return replace(g, axiom_args=tuple(axiom_args))
+    rules = list(g.rules)
+    args = list(rules[k].args)
+    args[i] = new
+    rules[k] = replace(rules[k], args=tuple(args))
+    return replace(g, rules=tuple(rules))
+
+
 Operator = Callable[[Genome, np.random.Generator, Arm], "Genome | None"]
 
 #: The structural operators (they change the grammar's rules or symbols) and their weights.
@@ -721,9 +1021,19 @@ NUMERIC: dict[str, tuple[Operator, float]] = {
     "iterations": (_op_iterations, 0.03),
     "start": (_op_start, 0.03),
 }
+#: The operators of parametric rules, drawn (with these weights) only for a genome with
+#: parametric symbols, so the draws over genomes without them are those of the others alone.
+PARAMETRIC: dict[str, tuple[Operator, float]] = {
+    "guard": (_op_guard, 0.06),
+    "expression": (_op_expression, 0.08),
+}
 OPERATORS: dict[str, tuple[Operator, float]] = {**STRUCTURAL, **NUMERIC}
 _OP_NAMES = tuple(OPERATORS)
 _OP_P = np.array([w for _, w in OPERATORS.values()]) / sum(w for _, w in OPERATORS.values())
+_ALL_OPERATORS: dict[str, tuple[Operator, float]] = {**OPERATORS, **PARAMETRIC}
+_PAR_NAMES = tuple(_ALL_OPERATORS)
+_PAR_P = np.array([w for _, w in _ALL_OPERATORS.values()])
+_PAR_P = _PAR_P / _PAR_P.sum()
 
 
 def apply_operator(
@@ -731,7 +1041,7 @@ def apply_operator(
 ) -> Genome | None:
     """Operator ``name`` applied to ``g`` (up to ``tries`` draws until it applies and the
     result stays valid), or None when it never did."""
-    fn = OPERATORS[name][0]
+    fn = _ALL_OPERATORS[name][0]
     for _ in range(tries):
         out = fn(g, rng, arm)
         if (
@@ -744,11 +1054,13 @@ def apply_operator(
 
 
 def mutate(g: Genome, rng: np.random.Generator, arm: Arm, op: str | None = None) -> Genome:
-    """One operator (``op``, or one drawn with the weights of :data:`OPERATORS`): structural
-    edits of rules and symbols, or numeric changes. An operator that does not apply (e.g. no
+    """One operator (``op``, or one drawn with the weights of :data:`OPERATORS`, and of
+    :data:`PARAMETRIC` for a genome with parametric symbols): structural edits of rules and
+    symbols, guards and expressions, or numeric changes. An operator that does not apply (e.g. no
     branch to remove) is replaced by another draw. The result is valid (module docstring)."""
+    names, p = (_PAR_NAMES, _PAR_P) if g.parametric else (_OP_NAMES, _OP_P)
     for _ in range(16):
-        name = op if op is not None else _OP_NAMES[int(rng.choice(len(_OP_NAMES), p=_OP_P))]
+        name = op if op is not None else names[int(rng.choice(len(names), p=p))]
         out = apply_operator(name, g, rng, arm)
         if out is not None:
             return out
@@ -789,6 +1101,8 @@ def crossover(a: Genome, b: Genome, rng: np.random.Generator, arm: Arm) -> Genom
         symbols=(),
         start=pick().start,
         springs=pick().springs,
+        parametric="".join(sorted(set(a.parametric) | set(b.parametric))),
+        axiom_args=base.axiom_args,
     )
     return _with_symbols(child, rng, arm, extra)
 

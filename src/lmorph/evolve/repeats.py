@@ -2,10 +2,12 @@
 
 Repeat r is the evolution with seed ``lmorph.seeds.child_seed(seed, "evolve.repeat", r)``
 (:meth:`lmorph.evolve.config.Evolution.repeat`), run into ``DIR/repeat-RR/`` as a whole run of
-its own (history, checkpoint, best/, report): rerunning the command resumes every repeat where
-it stopped. ``DIR/repeats.json`` gives each repeat's best genome and the distribution over the
-repeats of their best success rates (the final round's where there was one) and, for every
-repeat whose held-out study was run into ``DIR/repeat-RR/holdout/``
+its own (history, checkpoint, best/, report); the repeats run side by side on one executor
+(their evaluations submitted together), each one's history the same as if it ran alone, and
+rerunning the command resumes every repeat where it stopped. ``DIR/repeats.json`` gives each
+repeat's best genome and the distribution over the repeats of their best success rates (the
+final round's where there was one) and, for every repeat whose held-out study was run into
+``DIR/repeat-RR/holdout/``
 (``lmorph study DIR/repeat-RR/best/study.toml -o DIR/repeat-RR/holdout``), of the held-out
 tasks' success rates of its grown networks.
 """
@@ -47,21 +49,37 @@ def run_repeats(
     *,
     executor: Executor | None = None,
     progress: bool | None = None,
+    report: bool = True,
     on_repeat: Callable[[int, EvolutionResult], None] | None = None,
 ) -> RepeatsResult:
     """Run (or resume) the ``evolve.repeats`` independent searches of ``evo`` into ``out``,
-    one after another on ``executor``; write ``out/repeats.json``."""
-    from lmorph.evolve.search import run_evolution
+    side by side on ``executor`` (:func:`lmorph.evolve.search.run_side_by_side`: their
+    evaluations submitted together, each repeat going on as soon as its own are done); write
+    ``out/repeats.json``. ``report``: each repeat's ``summary.json``, ``report.html`` and
+    ``best/``. ``on_repeat`` is called for each repeat, in order, once all are done."""
+    from lmorph.evolve.search import (
+        evolution_steps,
+        planned_evaluations,
+        progress_bar,
+        run_side_by_side,
+    )
 
     out = Path(out)
     out.mkdir(parents=True, exist_ok=True)
-    results = []
-    for r in range(evo.settings.repeats):
-        res = run_evolution(
-            evo.repeat(r), repeat_folder(out, r), executor=executor, progress=progress
-        )
-        results.append(res)
-        if on_repeat is not None:
+    R = evo.settings.repeats
+    runs = [evo.repeat(r) for r in range(R)]
+    total = sum(planned_evaluations(run) for run in runs)
+    bar = progress_bar(f"lmorph evolve {evo.name} ({R} repeats)", total, progress)
+    try:
+        steps = [
+            evolution_steps(run, repeat_folder(out, r), bar, report=report)
+            for r, run in enumerate(runs)
+        ]
+        results = run_side_by_side(steps, executor, bar)
+    finally:
+        bar.close()
+    if on_repeat is not None:
+        for r, res in enumerate(results):
             on_repeat(r, res)
     summary = summarize_repeats(evo, out, results)
     write_atomic(out / "repeats.json", json.dumps(summary, indent=1) + "\n")

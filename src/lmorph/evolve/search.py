@@ -54,7 +54,8 @@ import math
 import pickle
 import random as pyrandom
 import sys
-from collections.abc import Callable, Sequence
+from collections import deque
+from collections.abc import Callable, Generator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -634,6 +635,18 @@ def _eval_row(spec: EvaluationSpec) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------- the loop
+@dataclass
+class _Batch:
+    """Evaluations a run waits for before it goes on: its specs not yet in its log."""
+
+    specs: list[EvaluationSpec]
+    evals: ResultsLog
+
+
+#: A run as steps: it yields the evaluations it waits for and returns its result.
+Steps = Generator[_Batch, None, EvolutionResult]
+
+
 def run_evolution(
     evo: Evolution,
     out: str | Path,
@@ -672,24 +685,61 @@ def run_evolution(
     ConfigError
         ``out`` holds another evolution, or is in use.
     """
-    from tqdm import tqdm
-
-    from lmorph.study.executors import SerialExecutor
-
     if evo.settings.repeats > 1:
         raise ConfigError(
             f"{evo.source}: evolve.repeats = {evo.settings.repeats}: run the repeats with "
             "lmorph.evolve.repeats.run_repeats (or lmorph evolve), or one with evo.repeat(r)"
         )
-    out = make_dir(out, "evolution folder")
+    bar = progress_bar(f"lmorph evolve {evo.name}", planned_evaluations(evo), progress)
+    try:
+        steps = evolution_steps(evo, out, bar, report=report, on_generation=on_generation)
+        (result,) = run_side_by_side([steps], executor, bar)
+    finally:
+        bar.close()
+    return result
+
+
+def planned_evaluations(evo: Evolution) -> int:
+    """The network evaluations of one run of ``evo`` (generations and final round)."""
     s = evo.settings
+    return s.generations * s.population * s.networks + s.final * s.final_networks
+
+
+def progress_bar(desc: str, total: int, progress: bool | None) -> Any:
+    """A tqdm bar on stderr (``progress`` None: on a terminal only)."""
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total,
+        desc=desc,
+        unit="eval",
+        file=sys.stderr,
+        smoothing=0.05,
+        dynamic_ncols=True,
+        disable=(not progress) if progress is not None else None,
+    )
+
+
+def evolution_steps(
+    evo: Evolution,
+    out: str | Path,
+    bar: Any,
+    *,
+    report: bool = True,
+    on_generation: Callable[[int], None] | None = None,
+) -> Steps:
+    """The run of :func:`run_evolution` as steps: each generation (and the final round) yields
+    the evaluations it lacks, as a :class:`_Batch`, and goes on once the driver
+    (:func:`run_side_by_side`) has appended them all to its log. The folder is locked from the
+    first step to the last (closing the steps releases it)."""
+    s = evo.settings
+    out = make_dir(out, "evolution folder")
     search = _Search(evo)
-    ex = executor if executor is not None else SerialExecutor()
     check_own_folder(out, "evolve.json", "lmorph evolve")  # before the lock file is made there
     with FolderLock(out, "lmorph evolve"):
         _check_meta(out, evo)
         ckpt = out / "checkpoint.json"
-        total = s.generations * s.population * s.networks + s.final * s.final_networks
+        total = planned_evaluations(evo)
         read_rows(out / "history.jsonl")  # a damaged history is refused before anything is made
         with (
             ResultsLog(out / "evaluations.jsonl") as evals,
@@ -698,44 +748,36 @@ def run_evolution(
             start, pop = _resume_point(ckpt, evo, search, history)
             ran = 0
             search.rows = lambda: list(history.rows.values())
-            bar = tqdm(
-                total=total,
-                initial=min(len(evals.rows), total),
-                desc=f"lmorph evolve {evo.name}",
-                unit="eval",
-                file=sys.stderr,
-                smoothing=0.05,
-                dynamic_ncols=True,
-                disable=(not progress) if progress is not None else None,
-            )
-            try:
-                for g in range(start, s.generations):
-                    pop = search.initial() if g == 0 or pop is None else search.next(g, pop)
-                    ran += _evaluate_generation(g, pop, evo, ex, evals, history, bar)
-                    search.tell([i.last.score for i in pop])
-                    write_atomic(
-                        ckpt,
-                        json.dumps(
-                            {
-                                "generation": g,
-                                "population": [i.to_json() for i in pop],
-                                "cmaes": search.state(),
-                                "lmorph": __version__,
-                            }
-                        )
-                        + "\n",
+            if not bar.disable:  # the evaluations resumed: counted, not part of the rate
+                done = min(len(evals.rows), total)
+                bar.initial += done
+                bar.n += done
+                bar.refresh()
+            for g in range(start, s.generations):
+                pop = search.initial() if g == 0 or pop is None else search.next(g, pop)
+                ran += yield from _evaluate_generation(g, pop, evo, evals, history)
+                search.tell([i.last.score for i in pop])
+                write_atomic(
+                    ckpt,
+                    json.dumps(
+                        {
+                            "generation": g,
+                            "population": [i.to_json() for i in pop],
+                            "cmaes": search.state(),
+                            "lmorph": __version__,
+                        }
                     )
-                    best = max(pop, key=_rank)
-                    bar.set_postfix_str(
-                        f"gen {g + 1}/{s.generations} best {best.fitness.success}/"
-                        f"{best.fitness.networks}"
-                    )
-                    if on_generation is not None:
-                        on_generation(g)
-                if s.final:
-                    ran += _final_round(evo, ex, evals, history, bar)
-            finally:
-                bar.close()
+                    + "\n",
+                )
+                best = max(pop, key=_rank)
+                bar.set_postfix_str(
+                    f"{evo.name} gen {g + 1}/{s.generations} best {best.fitness.success}/"
+                    f"{best.fitness.networks}"
+                )
+                if on_generation is not None:
+                    on_generation(g)
+            if s.final:
+                ran += yield from _final_round(evo, evals, history)
             rows = list(history.rows.values())
     from lmorph.evolve.results import summarize, write_results
 
@@ -750,6 +792,72 @@ def run_evolution(
         best=summary["best"],
         summary=summary,
     )
+
+
+def run_side_by_side(
+    runs: Sequence[Steps], executor: Executor | None = None, bar: Any = None
+) -> list[EvolutionResult]:
+    """Drive ``runs`` (:func:`evolution_steps`) together on one executor: every run's waiting
+    evaluations are submitted as soon as it yields them, so R runs keep the workers busy at
+    once; each row is appended to its run's log as it finishes (a serial executor runs and
+    appends each at once), and a run goes on once its batch is complete. Each run's history
+    depends only on its own evaluations, so it is the same as run alone. On an error or an
+    interrupt the queued evaluations are cancelled and every run closed (its folder unlocked).
+
+    Returns
+    -------
+    list of EvolutionResult
+        In the order of ``runs``.
+    """
+    from lmorph.study.executors import SerialExecutor
+
+    ex = executor if executor is not None else SerialExecutor()
+    serial = isinstance(ex, SerialExecutor)
+    results: list[EvolutionResult | None] = [None] * len(runs)
+    waiting = [0] * len(runs)
+    futures: dict[Future, tuple[int, str, ResultsLog]] = {}
+    ready = deque(range(len(runs)))
+
+    def collect(block: bool) -> None:
+        done = [f for f in futures if f.done()]
+        if not done and block:
+            done = list(wait(list(futures), return_when=FIRST_COMPLETED).done)
+        for f in done:
+            r, task, log = futures.pop(f)
+            row = f.result()
+            if row.get("task") != task:
+                raise RuntimeError(f"evaluation of {task} returned a row for {row.get('task')}")
+            log.append(row)
+            if bar is not None:
+                bar.update(1)
+            waiting[r] -= 1
+            if not waiting[r]:
+                ready.append(r)
+
+    try:
+        while ready or futures:
+            while ready:
+                r = ready.popleft()
+                try:
+                    batch = next(runs[r])
+                except StopIteration as stop:
+                    results[r] = stop.value
+                    continue
+                waiting[r] = len(batch.specs)
+                for sp in batch.specs:
+                    futures[ex.submit(_eval_row, sp)] = (r, sp.task, batch.evals)
+                    if serial:
+                        collect(block=False)
+            if futures:
+                collect(block=True)
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        for run in runs:
+            run.close()
+        raise
+    assert all(res is not None for res in results)
+    return [res for res in results if res is not None]
 
 
 def _resume_point(
@@ -808,11 +916,9 @@ def _evaluate_generation(
     g: int,
     pop: list[Individual],
     evo: Evolution,
-    ex: Executor,
     evals: ResultsLog,
     history: ResultsLog,
-    bar: Any,
-) -> int:
+) -> Generator[_Batch, None, int]:
     """Evaluate generation ``g`` (reusing the evaluations already on disk), pool the fitness
     into the individuals (and ``generation_score``), append the history rows. Returns the
     number of network evaluations run now."""
@@ -822,7 +928,7 @@ def _evaluate_generation(
     plans = [
         specs(ind.genome, evo, net_seeds, task=f"g{g:04d}/i{i:04d}") for i, ind in enumerate(pop)
     ]
-    pending = _run_pending(plans, ex, evals, bar)
+    pending = yield from _pending(plans, evals)
     for i, (ind, plan) in enumerate(zip(pop, plans, strict=True)):
         rows = [_strip(evals.rows[sp.task]) for sp in plan]
         now = Fitness.of(rows, evo)
@@ -875,8 +981,8 @@ def finalists(evo: Evolution, rows: Sequence[dict[str, Any]]) -> list[dict[str, 
 
 
 def _final_round(
-    evo: Evolution, ex: Executor, evals: ResultsLog, history: ResultsLog, bar: Any
-) -> int:
+    evo: Evolution, evals: ResultsLog, history: ResultsLog
+) -> Generator[_Batch, None, int]:
     """Evaluate the finalists on the final networks; append their ``final/KEY`` history rows.
     Returns the number of network evaluations run now."""
     from lmorph.evolve.results import genome_of
@@ -885,7 +991,7 @@ def _final_round(
     net_seeds = final_seeds(s.seed, s.final_networks)
     chosen = finalists(evo, list(history.rows.values()))
     plans = [specs(genome_of(r), evo, net_seeds, task=f"final/{r['key']}") for r in chosen]
-    pending = _run_pending(plans, ex, evals, bar)
+    pending = yield from _pending(plans, evals)
     for place, (r, plan) in enumerate(zip(chosen, plans, strict=True)):
         task = f"final/{r['key']}"
         if task in history:
@@ -911,46 +1017,20 @@ def _final_round(
     return len(pending)
 
 
-def _run_pending(
-    plans: Sequence[Sequence[EvaluationSpec]], ex: Executor, evals: ResultsLog, bar: Any
-) -> list[EvaluationSpec]:
-    """Evaluate every spec of ``plans`` not yet in ``evals`` on ``ex``, each row appended as it
-    finishes (a serial executor drains as it goes); returns the specs run now. On an error or
-    an interrupt the evaluations still queued are cancelled."""
-    from lmorph.study.executors import SerialExecutor
-
+def _pending(
+    plans: Sequence[Sequence[EvaluationSpec]], evals: ResultsLog
+) -> Generator[_Batch, None, list[EvaluationSpec]]:
+    """Yield the specs of ``plans`` not yet in ``evals`` (when there are any) for the driver to
+    evaluate into it; returns them."""
     pending = [sp for plan in plans for sp in plan if sp.task not in evals]
-    futures: dict[Future, str] = {}
-    try:
-        for sp in pending:
-            futures[ex.submit(_eval_row, sp)] = sp.task
-            if isinstance(ex, SerialExecutor):
-                _drain(futures, evals, bar, block=False)
-        while futures:
-            _drain(futures, evals, bar, block=True)
-    except BaseException:
-        for f in futures:
-            f.cancel()
-        raise
+    if pending:
+        yield _Batch(pending, evals)
     return pending
 
 
 def _strip(row: dict[str, Any]) -> dict[str, Any]:
     """A network row without what is not reproducible (``time_s``) or redundant."""
     return {k: v for k, v in row.items() if k not in ("time_s", "variant")}
-
-
-def _drain(futures: dict[Future, str], log: ResultsLog, bar: Any, *, block: bool) -> None:
-    done = [f for f in futures if f.done()]
-    if not done and block:
-        done = list(wait(list(futures), return_when=FIRST_COMPLETED).done)
-    for f in done:
-        task = futures.pop(f)
-        row = f.result()
-        if row.get("task") != task:
-            raise RuntimeError(f"evaluation of {task} returned a row for {row.get('task')}")
-        log.append(row)
-        bar.update(1)
 
 
 def _check_meta(out: Path, evo: Evolution) -> None:
