@@ -12,8 +12,10 @@ inside the measured wall time. The breeding line times one generation's breeding
 derivation and growth) against the time that generation's evaluations take at the measured
 rate. The MAP-Elites line does the same for one generation of ``algorithm = "map_elites"``
 bred from the archive of a history of ``--history`` generations (synthetic rows: the paper's
-grammar mutated, random descriptors and scores), the archive's rebuilding from the history
-timed on its own.
+grammar mutated and size-checked as a run's genomes are, random descriptors and scores), the
+archive's rebuilding from the history timed on its own. The shares are of the generation's
+time at the measured ``lmorph evolve`` rate and, steadier on a shared machine, of its
+evaluations' time at the serial loop's rate spread over the workers (``*_of_loop``).
 """
 
 from __future__ import annotations
@@ -123,8 +125,9 @@ def map_elites_seconds(
     assert search.base_genome is not None
     rows, g = [], search.base_genome
     (lo0, hi0), (lo1, hi1) = archive.archive_ranges(evo)
-    for j in range(history * population):
-        g = mutate(search.base_genome if j % 3 == 0 else g, rng, search.arm)
+    for j in range(history * population):  # genomes as a run keeps them: sized by the check
+        parent = search.base_genome if j % 3 == 0 else g
+        g = search._viable(j // population, lambda p=parent: mutate(p, rng, search.arm))
         rows.append(
             {
                 "task": f"g{j // population:04d}/i{j % population:04d}",
@@ -197,6 +200,7 @@ def main() -> None:
     breed, checks = breeding_seconds(args.population, args.networks)
     me, me_checks, me_archive = map_elites_seconds(args.population, args.networks, args.history)
     generation = args.population * args.networks / (rate / 60.0)
+    ideal = args.population * args.networks / args.workers / (loop / 60.0)
     out = {
         "breeding_s_per_generation": breed,
         "breeding_share": breed / generation,
@@ -205,6 +209,8 @@ def main() -> None:
         "map_elites_s_per_generation": me,
         "map_elites_share": me / generation,
         "archive_share": me_archive / generation,
+        "breeding_share_of_loop": breed / ideal,
+        "map_elites_share_of_loop": me / ideal,
         "serial_loop_per_min": loop,
         "evolve_per_min": rate,
         "workers": args.workers,
@@ -231,6 +237,10 @@ def main() -> None:
     )
     print(f"  children's size checks       : {checks:7.3f} s, {100 * checks / generation:.2f} %")
     print(
+        f"  of the loop's {ideal:.1f} s          : {100 * breed / ideal:.2f} % (the serial loop's "
+        f"rate on {args.workers} workers)"
+    )
+    print(
         f"MAP-Elites generation          : {me:7.3f} s, {100 * me / generation:.2f} % "
         f"(a history of {args.history} generations; goal: < 5 %)"
     )
@@ -238,6 +248,7 @@ def main() -> None:
         f"  the archive from the history : {me_archive:7.3f} s, "
         f"{100 * me_archive / generation:.2f} %; size checks {100 * me_checks / generation:.2f} %"
     )
+    print(f"  of the loop's {ideal:.1f} s          : {100 * me / ideal:.2f} %")
 
 
 if __name__ == "__main__":

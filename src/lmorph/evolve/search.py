@@ -323,6 +323,10 @@ class _Search:
         self.rows: Callable[[], list[dict[str, Any]]] = list
         #: (genome key, generation) -> whether it grows within the size range
         self._checked: dict[tuple[str, int], bool] = {}
+        #: (grammar table, seed) -> (grammar, derived word, symbol counts) or None
+        self._words: dict[tuple[str, int], tuple[Any, Any, Any] | None] = {}
+        self._base_growth: dict[str, Any] = dict(evo.base.get("growth", {}))
+        self._base_arm = gf.arm
 
     # ------------------------------------------------------------- generations
     def rng(self, generation: int) -> np.random.Generator:
@@ -393,24 +397,39 @@ class _Search:
             self._checked[memo_key] = known
         return known
 
-    def _too_small(self, g: Genome, generation: int) -> bool:
-        """Whether ``g``'s derived word (for the generation's first seed) cannot grow a network
-        of the allowed size: every mass beyond the arm's comes from a ``mass`` module, every
-        spring from a ``mass`` module that links or a ``spring`` module, and pruning only
-        removes, so their counts bound the network from above. False when the derivation
-        fails (growing decides then)."""
+    def _derived(self, g: Genome, generation: int) -> tuple[Any, Any, Any] | None:
+        """The grammar of ``g``, its derived word for the generation's first seed and the word's
+        symbol counts, or None when the grammar or its derivation is refused. Kept per grammar
+        and generation: the numeric operators leave a child's grammar as its parent's."""
         from collections import Counter
 
         from lmorph.errors import LmorphError
         from lmorph.lsystem import Grammar, derive
 
         seed = generation_seeds(self.s.seed, generation, 1)[0]
-        try:  # an experiment's [lsystem] and growth.symbols are the genome's (replaced whole)
-            grammar = Grammar.from_table(g.tables(self.s.max_symbols)["lsystem"], "<genome>")
-            word = derive(grammar, seed=seed)[-1]
-        except LmorphError:
+        table = g.tables(self.s.max_symbols)["lsystem"]  # an experiment's [lsystem] (whole)
+        key = (json.dumps(table, sort_keys=True), seed)
+        if key not in self._words:
+            try:
+                grammar = Grammar.from_table(table, "<genome>")
+                word = derive(grammar, seed=seed)[-1]  # as grow_network derives
+                self._words[key] = (grammar, word, Counter(m.name for m in word))
+            except LmorphError:
+                self._words[key] = None
+            if len(self._words) > 512:
+                self._words.pop(next(iter(self._words)))
+        return self._words[key]
+
+    def _too_small(self, g: Genome, generation: int) -> bool:
+        """Whether ``g``'s derived word (for the generation's first seed) cannot grow a network
+        of the allowed size: every mass beyond the arm's comes from a ``mass`` module, every
+        spring from a ``mass`` module that links or a ``spring`` module, and pruning only
+        removes, so their counts bound the network from above. False when the derivation
+        fails (growing decides then)."""
+        derived = self._derived(g, generation)
+        if derived is None:
             return False
-        counts = Counter(m.name for m in word)
+        counts = derived[2]
         masses = self.arm.inputs + self.arm.anchors
         springs = 0
         for sym, ins in g.symbols:
@@ -425,25 +444,28 @@ class _Search:
         return masses < self.s.masses[0] or springs < self.s.springs[0]
 
     def _grows_fully(self, g: Genome, generation: int) -> bool:
-        """:meth:`_grows` by deriving and growing the network; the growth stops as soon as
-        the masses and springs already joined to the arm exceed the size range
-        (:class:`_SizeWatch`)."""
-        from lmorph.config import build_experiment, merge
+        """:meth:`_grows` by growing the network of the derived word over the base's arm and
+        growth tables (as :func:`lmorph.config.build_experiment` and
+        :func:`lmorph.growth.grow_network` would); the growth stops as soon as the masses and
+        springs already joined to the arm exceed the size range (:class:`_SizeWatch`)."""
+        from lmorph.config import merge
         from lmorph.errors import LmorphError
         from lmorph.growth import grow
-        from lmorph.lsystem import derive
+        from lmorph.growth.config import GrowthSection, parse_section
+        from lmorph.growth.files import make_growth_file
         from lmorph.study.evaluate import size_problem
 
+        derived = self._derived(g, generation)
+        if derived is None:
+            return False
+        grammar, word, _counts = derived
         seed = generation_seeds(self.s.seed, generation, 1)[0]
+        table = merge(self._base_growth, g.tables(self.s.max_symbols)["growth"], ("growth",))
         try:
-            exp = build_experiment(
-                merge(dict(self.evo.base), g.tables(self.s.max_symbols)), "<genome>", seed=seed
-            )
-            gf = exp.growth_file
-            word = derive(gf.grammar, seed=seed)[-1]  # as grow_network derives and grows
-            net = grow(
-                word, gf.arm, gf.growth, seed, trace=_SizeWatch(self.s.masses[1], self.s.springs[1])
-            )
+            growth = parse_section(GrowthSection, table, "<genome>", "growth")
+            gf = make_growth_file(grammar, self._base_arm, growth, "<genome>")
+            watch = _SizeWatch(self.s.masses[1], self.s.springs[1])
+            net = grow(word, gf.arm, gf.growth, seed, trace=watch)
         except (LmorphError, _TooBig):
             return False
         return size_problem(net, self.s.masses, self.s.springs) is None
