@@ -115,3 +115,43 @@ def test_seeds_must_name_a_finished_map_elites_run(tmp_path: Path) -> None:
     for sets in (["evolve.algorithm=cmaes"], ["evolve.init=random"]):
         with pytest.raises(ConfigError, match=r"evolve\.seeds: "):
             load_evolution(SMALL, overrides=[f"evolve.seeds={str(me_run)!r}", *sets])
+
+
+def test_the_archive_keeps_what_adding_the_rows_one_by_one_keeps() -> None:
+    """build_archive adds each cell's winner at once; pyribs' own adds of every row in history
+    order (a row enters only with a higher score) keep the same elites, ties included."""
+    import numpy as np
+    from ribs.archives import GridArchive
+
+    from lmorph.evolve import build_evolution
+    from lmorph.evolve.archive import archive_ranges, build_archive, measures
+
+    evo = build_evolution(
+        {
+            "evolve": {"algorithm": "map_elites"},
+            "archive": {"bins": [5, 4], "ranges": [[0, 1]] * 2},
+        },
+        "<t>",
+    )
+    rng = np.random.default_rng(3)
+    rows = [
+        {
+            "origin": "final" if k % 50 == 7 else "mutant",
+            "diagnostics": {
+                "springs": float(rng.uniform(-0.2, 1.2)),
+                "pose_sensitivity_min": float(rng.uniform(-0.2, 1.2)),
+            },
+            "pooled": {"score": float(rng.integers(0, 4)) / 3},
+        }
+        for k in range(400)
+    ]
+    one_by_one = GridArchive(solution_dim=1, dims=[5, 4], ranges=archive_ranges(evo))
+    for j, r in enumerate(rows):
+        if r["origin"] != "final":
+            one_by_one.add([[float(j)]], [r["pooled"]["score"]], [measures(evo, r)])
+
+    def cells(a: object) -> list:
+        d = a.data()  # type: ignore[attr-defined]
+        return sorted(zip(d["index"].tolist(), d["solution"][:, 0].tolist(), strict=True))
+
+    assert cells(build_archive(evo, rows)) == cells(one_by_one) and len(cells(one_by_one)) == 20

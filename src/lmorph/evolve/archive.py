@@ -4,17 +4,16 @@ The archive has ``[archive] bins`` cells over two descriptors (``[archive] descr
 over a genome's networks of its history row's diagnostics, e.g. the springs and the smaller pose
 sensitivity) in ``[archive] ranges``; each cell keeps its elite, the genome with the highest
 score (:attr:`lmorph.evolve.fitness.Fitness.score`). The archive is a function of the history:
-:func:`build_archive` adds every generation row in order (one ``add`` per row; the solution is
-the row's number in the history), so a resumed run rebuilds the same archive from
-``history.jsonl`` and no checkpoint holds it. Each generation's children are drawn from the
-elites (uniformly, with the run's ``evolve.search`` stream) by the structural and numeric
-operators and crossover (:mod:`lmorph.evolve.genome`), since grammars are of variable
-structure. Written to ``DIR/archive.json`` and ``DIR/archive.csv``; report.html shows it as a
+:func:`build_archive` keeps what adding every generation row in order would keep (each cell's
+first row of the highest score; the solution is the row's number in the history), in one
+``add``, so a resumed run rebuilds the same archive from ``history.jsonl`` and no checkpoint
+holds it. Each generation's children are drawn from the elites (uniformly, with the run's
+``evolve.search`` stream) by the structural and numeric operators and crossover
+(:mod:`lmorph.evolve.genome`), since grammars are of variable structure. Written to ``DIR/archive.json`` and ``DIR/archive.csv``; report.html shows it as a
 heat map; ``best/`` is the best of the elites by :func:`lmorph.evolve.fitness.rank` (the
 ranking of every algorithm; the archive keeps each cell's highest score, which need not be its
 best-ranked genome), and with a final round its finalists are the best-ranked elites. A
-finished run's
-elites seed a GA or another MAP-Elites run: ``[evolve] seeds = "RUN_FOLDER"``
+finished run's elites seed a GA or another MAP-Elites run: ``[evolve] seeds = "RUN_FOLDER"``
 (:func:`seed_genomes`).
 """
 
@@ -67,6 +66,7 @@ def build_archive(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> Any:
     archive = GridArchive(
         solution_dim=1, dims=list(a.bins), ranges=archive_ranges(evo), dtype=np.float64
     )
+    kept = []
     for j, row in enumerate(rows):
         if row.get("origin") == "final":
             continue
@@ -74,7 +74,22 @@ def build_archive(evo: Evolution, rows: Sequence[Mapping[str, Any]]) -> Any:
         score = row["pooled"]["score"]
         if m is None or not math.isfinite(score):
             continue
-        archive.add(np.array([[float(j)]]), np.array([score]), np.array([m]))
+        kept.append((j, float(score), m))
+    if not kept:
+        return archive
+    # one add of each cell's winner: the first row of the highest score, as adding the rows
+    # one by one in order keeps (a row enters only with a higher score than the cell's)
+    cells = archive.index_of(np.array([m for _j, _s, m in kept]))
+    best: dict[int, tuple[int, float, tuple[float, float]]] = {}
+    for cell, item in zip(cells.tolist(), kept, strict=True):
+        if cell not in best or item[1] > best[cell][1]:
+            best[cell] = item
+    won = sorted(best.values())
+    archive.add(
+        np.array([[float(j)] for j, _s, _m in won]),
+        np.array([sc for _j, sc, _m in won]),
+        np.array([m for _j, _s, m in won]),
+    )
     return archive
 
 
