@@ -28,7 +28,11 @@ sample is not. It resumes like a generation, and it can be added to a finished r
 
 Generation g draws its operators from ``lmorph.seeds.generator(seed, "evolve.search", g)`` and
 its networks from :func:`lmorph.evolve.fitness.generation_seeds`, so nothing depends on the
-number of workers or the order in which evaluations finish.
+number of workers or the order in which evaluations finish. A run is a sequence of steps
+(:func:`evolution_steps`: each generation yields the evaluations it lacks); one driver,
+:func:`run_side_by_side`, submits the evaluations of one run or of several (the repeats of
+:mod:`lmorph.evolve.repeats`) to one executor, so several runs use the workers at once and each
+ends as it would alone.
 
 Algorithms:
 
@@ -40,7 +44,9 @@ Algorithms:
 
 In both, a child or random genome whose network for the generation's first seed cannot be
 grown within ``masses`` is drawn again (up to :data:`REDRAWS` times; :data:`REDRAWS_RANDOM`
-for random genomes), so evaluations are spent on genomes of the size the comparison needs.
+for random genomes), so evaluations are spent on genomes of the size the comparison needs. The
+check (:meth:`_Search._grows`) refuses a word too short for the range from its derivation and
+stops a growth once too much of it is joined to the arm: the answers of growing fully, cheaper.
 - ``cmaes``: CMA-ES (pycma) over the continuous parameters in [0, 1] of a fixed grammar
   structure (space ``grammar``) or of a random generator (space ``generator``); the
   generation's score is its fitness.
