@@ -9,12 +9,12 @@ first row of the highest score; the solution is the row's number in the history)
 ``add``, so a resumed run rebuilds the same archive from ``history.jsonl`` and no checkpoint
 holds it. Each generation's children are drawn from the elites (uniformly, with the run's
 ``evolve.search`` stream) by the structural and numeric operators and crossover
-(:mod:`lmorph.evolve.genome`), since grammars are of variable structure. Written to ``DIR/archive.json`` and ``DIR/archive.csv``; report.html shows it as a
-heat map; ``best/`` is the best of the elites by :func:`lmorph.evolve.fitness.rank` (the
-ranking of every algorithm; the archive keeps each cell's highest score, which need not be its
-best-ranked genome), and with a final round its finalists are the best-ranked elites. A
-finished run's elites seed a GA or another MAP-Elites run: ``[evolve] seeds = "RUN_FOLDER"``
-(:func:`seed_genomes`).
+(:mod:`lmorph.evolve.genome`), since grammars are of variable structure. Written to
+``DIR/archive.json`` and ``DIR/archive.csv``; report.html shows it as a heat map. ``best/`` is
+the best of the elites by :func:`lmorph.evolve.fitness.rank` (the ranking of every algorithm;
+the archive keeps each cell's highest score, which need not be its best-ranked genome), and
+with a final round its finalists are the best-ranked elites. A finished run's elites seed a
+GA or another MAP-Elites run: ``[evolve] seeds = "RUN_FOLDER"`` (:func:`seed_genomes`).
 """
 
 from __future__ import annotations

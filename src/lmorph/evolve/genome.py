@@ -81,11 +81,12 @@ class Rule:
         """The rule's predecessor side as the grammar writes it (``L < A(x) > R : guard``);
         ``parametric``: the genome's symbols with a parameter."""
         text = f"{self.predecessor}({self.param})" if self.param else self.predecessor
+        names = [n for n in ("l", "r", "l_", "r_") if n != self.param]  # the contexts' (unused)
         if self.left:
-            left = f"{self.left}(l)" if self.left in parametric else self.left
+            left = f"{self.left}({names[0]})" if self.left in parametric else self.left
             text = f"{left} < {text}"
         if self.right:
-            right = f"{self.right}(r)" if self.right in parametric else self.right
+            right = f"{self.right}({names[1]})" if self.right in parametric else self.right
             text = f"{text} > {right}"
         if self.guard:
             text = f"{text} : {self.guard}"
