@@ -8,6 +8,7 @@ from pathlib import Path
 
 import pytest
 
+from lmorph.cli import main
 from lmorph.errors import ConfigError
 from lmorph.evolve import load_evolution
 from lmorph.evolve.fitness import rank
@@ -93,7 +94,9 @@ def test_bad_archive_settings_are_named(sets: list[str], message: str) -> None:
     assert message in str(err.value) and "archive." in str(err.value)
 
 
-def test_seeds_must_name_a_finished_map_elites_run(tmp_path: Path) -> None:
+def test_seeds_must_name_a_finished_map_elites_run(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
     """evolve.seeds names its key and the folder's flaw: not a folder, not a run, a run of
     another algorithm, a MAP-Elites run without its archive; and it seeds only GA or
     MAP-Elites over grammars."""
@@ -115,6 +118,11 @@ def test_seeds_must_name_a_finished_map_elites_run(tmp_path: Path) -> None:
     for sets in (["evolve.algorithm=cmaes"], ["evolve.init=random"]):
         with pytest.raises(ConfigError, match=r"evolve\.seeds: "):
             load_evolution(SMALL, overrides=[f"evolve.seeds={str(me_run)!r}", *sets])
+    # the command line: exit code 2, the key named, nothing made
+    argv = ["evolve", str(SMALL), "-o", str(tmp_path / "out"), "--set"]
+    assert main([*argv, f"evolve.seeds={str(ga_run)!r}"]) == 2
+    err = capsys.readouterr().err
+    assert "evolve.seeds" in err and "Traceback" not in err and not (tmp_path / "out").exists()
 
 
 def test_the_archive_keeps_what_adding_the_rows_one_by_one_keeps() -> None:
