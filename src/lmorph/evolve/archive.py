@@ -4,13 +4,17 @@ The archive has ``[archive] bins`` cells over two descriptors (``[archive] descr
 over a genome's networks of its history row's diagnostics, e.g. the springs and the smaller pose
 sensitivity) in ``[archive] ranges``; each cell keeps its elite, the genome with the highest
 score (:attr:`lmorph.evolve.fitness.Fitness.score`). The archive is a function of the history:
-:func:`build_archive` adds every generation row in order (one ``add`` per row; the solution is
-the row's number in the history), so a resumed run rebuilds the same archive from
-``history.jsonl`` and no checkpoint holds it. Each generation's children are drawn from the
-elites (uniformly, with the run's ``evolve.search`` stream) by the structural and numeric
-operators and crossover (:mod:`lmorph.evolve.genome`), since grammars are of variable
-structure. Written to ``DIR/archive.json`` and ``DIR/archive.csv``; report.html shows it as a
-heat map; the best elite is ``best/`` (the best genome of the run).
+:func:`build_archive` keeps what adding every generation row in order would keep (each cell's
+first row of the highest score; the solution is the row's number in the history), in one
+``add``, so a resumed run rebuilds the same archive from ``history.jsonl`` and no checkpoint
+holds it. Each generation's children are drawn from the elites (uniformly, with the run's
+``evolve.search`` stream) by the structural and numeric operators and crossover
+(:mod:`lmorph.evolve.genome`), since grammars are of variable structure. Written to
+``DIR/archive.json`` and ``DIR/archive.csv``; report.html shows it as a heat map. ``best/`` is
+the best of the elites by :func:`lmorph.evolve.fitness.rank` (the ranking of every algorithm;
+the archive keeps each cell's highest score, which need not be its best-ranked genome), and
+with a final round its finalists are the best-ranked elites. A finished run's elites seed a
+GA or another MAP-Elites run: ``[evolve] seeds = "RUN_FOLDER"`` (:func:`seed_genomes`).
 """
 
 from __future__ import annotations
@@ -20,6 +24,7 @@ import io
 import json
 import math
 from collections.abc import Mapping, Sequence
+from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -61,6 +66,7 @@ def build_archive(evo: Evolution, rows: Sequence[HistoryRow]) -> Any:
     archive = GridArchive(
         solution_dim=1, dims=list(a.bins), ranges=archive_ranges(evo), dtype=np.float64
     )
+    kept = []
     for j, row in enumerate(rows):
         if row.final:
             continue
@@ -68,7 +74,22 @@ def build_archive(evo: Evolution, rows: Sequence[HistoryRow]) -> Any:
         score = row.pooled["score"]
         if m is None or not math.isfinite(score):
             continue
-        archive.add(np.array([[float(j)]]), np.array([score]), np.array([m]))
+        kept.append((j, float(score), m))
+    if not kept:
+        return archive
+    # one add of each cell's winner: the first row of the highest score, as adding the rows
+    # one by one in order keeps (a row enters only with a higher score than the cell's)
+    cells = archive.index_of(np.array([m for _j, _s, m in kept]))
+    best: dict[int, tuple[int, float, tuple[float, float]]] = {}
+    for cell, item in zip(cells.tolist(), kept, strict=True):
+        if cell not in best or item[1] > best[cell][1]:
+            best[cell] = item
+    won = sorted(best.values())
+    archive.add(
+        np.array([[float(j)] for j, _s, _m in won]),
+        np.array([sc for _j, sc, _m in won]),
+        np.array([m for _j, _s, m in won]),
+    )
     return archive
 
 
@@ -167,3 +188,57 @@ def write_archive(evo: Evolution, out: Any, rows: Sequence[HistoryRow]) -> dict[
     write_atomic(out / "archive.json", json.dumps(data, indent=1) + "\n")
     write_atomic(out / "archive.csv", archive_csv(data))
     return data
+
+
+def seed_genomes(folder: str | Path, where: str) -> list[dict[str, Any]]:
+    """The elites of the finished MAP-Elites run in ``folder`` as genome JSON
+    (:meth:`lmorph.evolve.genome.Genome.to_json`), best first (``archive.json``'s order: score,
+    then key), one per genome; their genomes are those of the run's ``history.jsonl``.
+
+    ``where`` names the key in errors (``evolve.toml: evolve.seeds``).
+
+    Raises:
+        ConfigError: ``folder`` is not a folder of a MAP-Elites run written to its end
+            (``evolve.json`` with ``algorithm = "map_elites"``, ``archive.json``,
+            ``history.jsonl`` holding every elite), or its archive has no elite.
+    """
+    from lmorph.errors import ConfigError
+    from lmorph.io.fileio import read_json
+    from lmorph.study.results import read_rows
+
+    path = Path(folder)
+    if not path.is_dir():
+        raise ConfigError(f"{where}: {path}: not a folder (a MAP-Elites run folder is needed)")
+    meta = path / "evolve.json"
+    if not meta.is_file():
+        raise ConfigError(f"{where}: {path}: not an evolution run folder (it has no evolve.json)")
+    resolved = read_json(meta, "evolve.json")
+    algorithm = resolved.get("evolve", {}).get("algorithm") if isinstance(resolved, dict) else None
+    if algorithm != "map_elites":
+        raise ConfigError(
+            f"{where}: {path}: a run of algorithm {algorithm!r}, not a MAP-Elites run "
+            '(algorithm = "map_elites")'
+        )
+    if not (path / "archive.json").is_file():
+        raise ConfigError(
+            f"{where}: {path}: has no archive.json (the MAP-Elites run has not been run to its "
+            "end: rerun its lmorph evolve command)"
+        )
+    data = read_json(path / "archive.json", "archive.json")
+    els = data.get("elites") if isinstance(data, dict) else None
+    if not isinstance(els, list) or not els:
+        raise ConfigError(f"{where}: {path / 'archive.json'}: the archive has no elite")
+    history = read_rows(path / "history.jsonl")
+    out: list[dict[str, Any]] = []
+    seen: set[str] = set()
+    for e in els:
+        row = history.get(str(e.get("task"))) if isinstance(e, dict) else None
+        if row is None or row.get("key") != e.get("key") or row.get("kind") != "grammar":
+            raise ConfigError(
+                f"{where}: {path}: elite {e.get('key') if isinstance(e, dict) else e!r} of "
+                "archive.json is not a grammar row of history.jsonl"
+            )
+        if row["key"] not in seen:
+            seen.add(row["key"])
+            out.append(row["genome"])
+    return out

@@ -39,13 +39,17 @@ from lmorph.evolve.history import HistoryRow
 from lmorph.io.fileio import write_atomic
 
 
-def best_row(rows: Sequence[HistoryRow]) -> HistoryRow:
+def best_row(rows: Sequence[HistoryRow], evo: Evolution | None = None) -> HistoryRow:
     """The history row of the best genome: the best final-round row where the run had a final
     round (ranked on the final networks alone), else the best of every genome's latest,
-    most-evaluated row."""
+    most-evaluated row (of a MAP-Elites run's elites, given its ``evo``)."""
     final = [r for r in rows if r.final]
     if final:
         return max(final, key=lambda r: rank(r.pooled))
+    if evo is not None and evo.settings.algorithm == "map_elites":
+        from lmorph.evolve.archive import elites
+
+        rows = [e["row"] for e in elites(evo, rows)] or rows
     latest: dict[str, HistoryRow] = {}
     for r in rows:
         old = latest.get(r.key)
@@ -92,7 +96,7 @@ def summarize(evo: Evolution, rows: Sequence[HistoryRow]) -> dict[str, Any]:
                 "diversity": _diversity([r.text for r in rs], rng),
             }
         )
-    best = best_row(rows) if rows else None
+    best = best_row(rows, evo) if rows else None
     return {
         "name": evo.name,
         "fingerprint": evo.fingerprint,
@@ -188,7 +192,7 @@ def write_results(
     evo: Evolution, out: Path, rows: Sequence[HistoryRow], summary: Mapping[str, Any]
 ) -> None:
     """Write ``summary.json``, ``best/`` and ``report.html`` into ``out``."""
-    best = best_row(rows)
+    best = best_row(rows, evo)
     genome = best.genome_of()
     folder = out / "best"
     folder.mkdir(exist_ok=True)

@@ -28,7 +28,11 @@ sample is not. It resumes like a generation, and it can be added to a finished r
 
 Generation g draws its operators from ``lmorph.seeds.generator(seed, "evolve.search", g)`` and
 its networks from :func:`lmorph.evolve.fitness.generation_seeds`, so nothing depends on the
-number of workers or the order in which evaluations finish.
+number of workers or the order in which evaluations finish. A run is a sequence of steps
+(:func:`evolution_steps`: each generation yields the evaluations it lacks); one driver,
+:func:`run_side_by_side`, submits the evaluations of one run or of several (the repeats of
+:mod:`lmorph.evolve.repeats`) to one executor, so several runs use the workers at once and each
+ends as it would alone.
 
 Algorithms:
 
@@ -40,7 +44,9 @@ Algorithms:
 
 In both, a child or random genome whose network for the generation's first seed cannot be
 grown within ``masses`` is drawn again (up to :data:`REDRAWS` times; :data:`REDRAWS_RANDOM`
-for random genomes), so evaluations are spent on genomes of the size the comparison needs.
+for random genomes), so evaluations are spent on genomes of the size the comparison needs. The
+check (:meth:`_Search._grows`) refuses a word too short for the range from its derivation and
+stops a growth once too much of it is joined to the arm: the answers of growing fully, cheaper.
 - ``cmaes``: CMA-ES (pycma) over the continuous parameters in [0, 1] of a fixed grammar
   structure (space ``grammar``) or of a random generator (space ``generator``); the
   generation's score is its fitness.
@@ -54,7 +60,8 @@ import math
 import pickle
 import random as pyrandom
 import sys
-from collections.abc import Callable, Sequence
+from collections import deque
+from collections.abc import Callable, Generator, Sequence
 from concurrent.futures import FIRST_COMPLETED, Executor, Future, wait
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -91,7 +98,10 @@ from lmorph.evolve.genome import (
     set_vector,
 )
 from lmorph.evolve.history import HistoryRow, history_rows
+from lmorph.growth.interpreter import Builder
+from lmorph.growth.trace import Recorder
 from lmorph.io.fileio import FolderLock, check_own_folder, make_dir, write_atomic
+from lmorph.network import FREE
 from lmorph.study.evaluate import EvaluationSpec, evaluate
 from lmorph.study.frame import StudyRow
 from lmorph.study.results import ResultsLog, read_rows
@@ -103,6 +113,86 @@ AnyGenome = Genome | GeneratorGenome
 #: Draws of a child (or random genome) until one grows within the size range.
 REDRAWS = 10
 REDRAWS_RANDOM = 50
+#: Growth instructions that place no mass and no spring (the size check's bound, _too_small).
+_PLACES_NOTHING = frozenset({"move", "turn", "jump", "push", "pop", "noop"})
+
+
+class _TooBig(Exception):
+    """Internal: a growth watched by :class:`_SizeWatch` went past the size range."""
+
+
+class _SizeWatch(Recorder):
+    """Stops a growth (raises :class:`_TooBig`) once more than ``masses`` masses or
+    ``springs`` springs are joined to an input or anchor. Growth only adds masses and springs
+    and its pruning removes only what is not joined to one, so these are in the final network:
+    a stopped growth is one whose network is too large. Records nothing."""
+
+    def __init__(self, masses: int, springs: int) -> None:
+        super().__init__()
+        self.max_masses, self.max_springs = masses, springs
+        self.parent: list[int] = []
+        self.size: list[int] = []
+        self.links: list[int] = []  # springs of each component (at its root)
+        self.rooted: list[bool] = []
+        self.n_masses = self.n_springs = 0  # of the rooted components
+        self.seen = self.seen_springs = 0
+
+    def _find(self, i: int) -> int:
+        parent = self.parent
+        while parent[i] != i:
+            parent[i] = parent[parent[i]]
+            i = parent[i]
+        return i
+
+    def start(self, b: Builder) -> None:
+        self.seen_springs = 0
+        self._add_masses(b)
+
+    def _add_masses(self, b: Builder) -> None:
+        for i in range(self.seen, b.n):
+            fixed = b.kinds[i] != FREE
+            self.parent.append(i)
+            self.size.append(1)
+            self.links.append(0)
+            self.rooted.append(fixed)
+            self.n_masses += fixed
+        self.seen = b.n
+
+    def event(
+        self,
+        index: int,
+        mod: Any,
+        op: str,
+        before: Any,
+        after: Any,
+        b: Builder,
+        *args: Any,
+        **kwargs: Any,
+    ) -> None:
+        self._add_masses(b)
+        for a, c in b.springs[self.seen_springs :]:
+            ra, rc = self._find(a), self._find(c)
+            if ra == rc:
+                self.links[ra] += 1
+                self.n_springs += self.rooted[ra]
+            else:
+                for r in (ra, rc):
+                    if self.rooted[r]:
+                        self.n_masses -= self.size[r]
+                        self.n_springs -= self.links[r]
+                self.parent[ra] = rc
+                self.size[rc] += self.size[ra]
+                self.links[rc] += self.links[ra] + 1
+                self.rooted[rc] = self.rooted[rc] or self.rooted[ra]
+                if self.rooted[rc]:
+                    self.n_masses += self.size[rc]
+                    self.n_springs += self.links[rc]
+        self.seen_springs = len(b.springs)
+        if self.n_masses > self.max_masses or self.n_springs > self.max_springs:
+            raise _TooBig
+
+    def finish(self, b: Builder, network: Any) -> None:
+        pass
 
 
 @dataclass
@@ -245,6 +335,12 @@ class _Search:
         self.es: Any = None
         #: the history rows so far (map_elites builds its archive from them)
         self.rows: Callable[[], list[HistoryRow]] = list
+        #: (genome key, generation) -> whether it grows within the size range
+        self._checked: dict[tuple[str, int], bool] = {}
+        #: (grammar table, seed) -> (grammar, derived word, symbol counts) or None
+        self._words: dict[tuple[str, int], tuple[Any, Any, Any] | None] = {}
+        self._base_growth: dict[str, Any] = dict(evo.base.get("growth", {}))
+        self._base_arm = gf.arm
 
     # ------------------------------------------------------------- generations
     def rng(self, generation: int) -> np.random.Generator:
@@ -262,6 +358,14 @@ class _Search:
                 for _ in range(n)
             ]
         out: list[Individual] = []
+        if self.evo.seeds:  # evolve.seeds: a MAP-Elites run's elites, then their mutants
+            elites = [Genome.from_json(d) for d in self.evo.seeds]
+            out = [Individual(g, origin="seed") for g in elites[:n]]
+            while len(out) < n:
+                parent = elites[int(rng.integers(len(elites)))]
+                g = self._viable(0, lambda p=parent: self._mutant(p, rng))  # type: ignore[misc]
+                out.append(Individual(g, origin="mutant", parents=(parent.key,)))
+            return out
         if self.s.init in ("base", "paper") and self.s.algorithm in ("ga", "map_elites"):
             base = self.base_genome
             assert base is not None
@@ -291,20 +395,92 @@ class _Search:
         return g
 
     def _grows(self, g: Genome, generation: int) -> bool:
-        """Whether ``g`` grows a network of the allowed size for the generation's first seed
-        (derivation and growth only: milliseconds)."""
-        from lmorph.config import build_experiment, merge
+        """Whether ``g`` grows a network of the allowed size for the generation's first seed.
+
+        Decided by the derivation alone when it can be (:meth:`_too_small`: the word cannot
+        place enough masses or springs), else by growing the network; each genome's answer is
+        kept for its generation (a redrawn child is often a genome already checked). The
+        answer is always that of growing the network, so the draws do not depend on the
+        shortcut."""
+        memo_key = (g.key, generation)
+        known = self._checked.get(memo_key)
+        if known is None:
+            known = not self._too_small(g, generation) and self._grows_fully(g, generation)
+            if len(self._checked) > 4096:
+                self._checked.clear()
+            self._checked[memo_key] = known
+        return known
+
+    def _derived(self, g: Genome, generation: int) -> tuple[Any, Any, Any] | None:
+        """The grammar of ``g``, its derived word for the generation's first seed and the word's
+        symbol counts, or None when the grammar or its derivation is refused. Kept per grammar
+        and generation: the numeric operators leave a child's grammar as its parent's."""
+        from collections import Counter
+
         from lmorph.errors import LmorphError
-        from lmorph.growth import grow_network
-        from lmorph.study.evaluate import size_problem
+        from lmorph.lsystem import Grammar, derive
 
         seed = generation_seeds(self.s.seed, generation, 1)[0]
+        table = g.tables(self.s.max_symbols)["lsystem"]  # an experiment's [lsystem] (whole)
+        key = (json.dumps(table, sort_keys=True), seed)
+        if key not in self._words:
+            try:
+                grammar = Grammar.from_table(table, "<genome>")
+                word = derive(grammar, seed=seed)[-1]  # as grow_network derives
+                self._words[key] = (grammar, word, Counter(m.name for m in word))
+            except LmorphError:
+                self._words[key] = None
+            if len(self._words) > 512:
+                self._words.pop(next(iter(self._words)))
+        return self._words[key]
+
+    def _too_small(self, g: Genome, generation: int) -> bool:
+        """Whether ``g``'s derived word (for the generation's first seed) cannot grow a network
+        of the allowed size: every mass beyond the arm's comes from a ``mass`` module, every
+        spring from a ``mass`` module that links or a ``spring`` module, and pruning only
+        removes, so their counts bound the network from above. False when the derivation
+        fails (growing decides then)."""
+        derived = self._derived(g, generation)
+        if derived is None:
+            return False
+        counts = derived[2]
+        masses = self.arm.inputs + self.arm.anchors
+        springs = 0
+        for sym, ins in g.symbols:
+            n = counts.get(sym, 0)
+            if ins["op"] == "mass":
+                masses += n
+                springs += n if ins.get("link", True) else 0
+            elif ins["op"] == "spring":
+                springs += n
+            elif ins["op"] not in _PLACES_NOTHING and n:
+                return False  # an op this bound does not know: growing decides
+        return masses < self.s.masses[0] or springs < self.s.springs[0]
+
+    def _grows_fully(self, g: Genome, generation: int) -> bool:
+        """:meth:`_grows` by growing the network of the derived word over the base's arm and
+        growth tables (as :func:`lmorph.config.build_experiment` and
+        :func:`lmorph.growth.grow_network` would); the growth stops as soon as the masses and
+        springs already joined to the arm exceed the size range (:class:`_SizeWatch`)."""
+        from lmorph.config import merge
+        from lmorph.errors import LmorphError
+        from lmorph.growth import grow
+        from lmorph.growth.config import GrowthSection, parse_section
+        from lmorph.growth.files import make_growth_file
+        from lmorph.study.evaluate import size_problem
+
+        derived = self._derived(g, generation)
+        if derived is None:
+            return False
+        grammar, word, _counts = derived
+        seed = generation_seeds(self.s.seed, generation, 1)[0]
+        table = merge(self._base_growth, g.tables(self.s.max_symbols)["growth"], ("growth",))
         try:
-            exp = build_experiment(
-                merge(dict(self.evo.base), g.tables(self.s.max_symbols)), "<genome>", seed=seed
-            )
-            net = grow_network(exp)
-        except LmorphError:
+            growth = parse_section(GrowthSection, table, "<genome>", "growth")
+            gf = make_growth_file(grammar, self._base_arm, growth, "<genome>")
+            watch = _SizeWatch(self.s.masses[1], self.s.springs[1])
+            net = grow(word, gf.arm, gf.growth, seed, trace=watch)
+        except (LmorphError, _TooBig):
             return False
         return size_problem(net, self.s.masses, self.s.springs) is None
 
@@ -494,6 +670,18 @@ def _eval_row(spec: EvaluationSpec) -> dict[str, Any]:
 
 
 # ------------------------------------------------------------------------- the loop
+@dataclass
+class _Batch:
+    """Evaluations a run waits for before it goes on: its specs not yet in its log."""
+
+    specs: list[EvaluationSpec]
+    evals: ResultsLog
+
+
+#: A run as steps: it yields the evaluations it waits for and returns its result.
+Steps = Generator[_Batch, None, EvolutionResult]
+
+
 def run_evolution(
     evo: Evolution,
     out: str | Path,
@@ -532,24 +720,61 @@ def run_evolution(
     ConfigError
         ``out`` holds another evolution, or is in use.
     """
-    from tqdm import tqdm
-
-    from lmorph.study.executors import SerialExecutor
-
     if evo.settings.repeats > 1:
         raise ConfigError(
             f"{evo.source}: evolve.repeats = {evo.settings.repeats}: run the repeats with "
             "lmorph.evolve.repeats.run_repeats (or lmorph evolve), or one with evo.repeat(r)"
         )
-    out = make_dir(out, "evolution folder")
+    bar = progress_bar(f"lmorph evolve {evo.name}", planned_evaluations(evo), progress)
+    try:
+        steps = evolution_steps(evo, out, bar, report=report, on_generation=on_generation)
+        (result,) = run_side_by_side([steps], executor, bar)
+    finally:
+        bar.close()
+    return result
+
+
+def planned_evaluations(evo: Evolution) -> int:
+    """The network evaluations of one run of ``evo`` (generations and final round)."""
     s = evo.settings
+    return s.generations * s.population * s.networks + s.final * s.final_networks
+
+
+def progress_bar(desc: str, total: int, progress: bool | None) -> Any:
+    """A tqdm bar on stderr (``progress`` None: on a terminal only)."""
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total,
+        desc=desc,
+        unit="eval",
+        file=sys.stderr,
+        smoothing=0.05,
+        dynamic_ncols=True,
+        disable=(not progress) if progress is not None else None,
+    )
+
+
+def evolution_steps(
+    evo: Evolution,
+    out: str | Path,
+    bar: Any,
+    *,
+    report: bool = True,
+    on_generation: Callable[[int], None] | None = None,
+) -> Steps:
+    """The run of :func:`run_evolution` as steps: each generation (and the final round) yields
+    the evaluations it lacks, as a :class:`_Batch`, and goes on once the driver
+    (:func:`run_side_by_side`) has appended them all to its log. The folder is locked from the
+    first step to the last (closing the steps releases it)."""
+    s = evo.settings
+    out = make_dir(out, "evolution folder")
     search = _Search(evo)
-    ex = executor if executor is not None else SerialExecutor()
     check_own_folder(out, "evolve.json", "lmorph evolve")  # before the lock file is made there
     with FolderLock(out, "lmorph evolve"):
         _check_meta(out, evo)
         ckpt = out / "checkpoint.json"
-        total = s.generations * s.population * s.networks + s.final * s.final_networks
+        total = planned_evaluations(evo)
         read_rows(out / "history.jsonl")  # a damaged history is refused before anything is made
         with (
             ResultsLog(out / "evaluations.jsonl") as evals,
@@ -558,44 +783,36 @@ def run_evolution(
             start, pop = _resume_point(ckpt, evo, search, history)
             ran = 0
             search.rows = lambda: history_rows(history.rows.values())
-            bar = tqdm(
-                total=total,
-                initial=min(len(evals.rows), total),
-                desc=f"lmorph evolve {evo.name}",
-                unit="eval",
-                file=sys.stderr,
-                smoothing=0.05,
-                dynamic_ncols=True,
-                disable=(not progress) if progress is not None else None,
-            )
-            try:
-                for g in range(start, s.generations):
-                    pop = search.initial() if g == 0 or pop is None else search.next(g, pop)
-                    ran += _evaluate_generation(g, pop, evo, ex, evals, history, bar)
-                    search.tell([i.last.score for i in pop])
-                    write_atomic(
-                        ckpt,
-                        json.dumps(
-                            {
-                                "generation": g,
-                                "population": [i.to_json() for i in pop],
-                                "cmaes": search.state(),
-                                "lmorph": __version__,
-                            }
-                        )
-                        + "\n",
+            if not bar.disable:  # the evaluations resumed: counted, not part of the rate
+                done = min(len(evals.rows), total)
+                bar.initial += done
+                bar.n += done
+                bar.refresh()
+            for g in range(start, s.generations):
+                pop = search.initial() if g == 0 or pop is None else search.next(g, pop)
+                ran += yield from _evaluate_generation(g, pop, evo, evals, history)
+                search.tell([i.last.score for i in pop])
+                write_atomic(
+                    ckpt,
+                    json.dumps(
+                        {
+                            "generation": g,
+                            "population": [i.to_json() for i in pop],
+                            "cmaes": search.state(),
+                            "lmorph": __version__,
+                        }
                     )
-                    best = max(pop, key=_rank)
-                    bar.set_postfix_str(
-                        f"gen {g + 1}/{s.generations} best {best.fitness.success}/"
-                        f"{best.fitness.networks}"
-                    )
-                    if on_generation is not None:
-                        on_generation(g)
-                if s.final:
-                    ran += _final_round(evo, ex, evals, history, bar)
-            finally:
-                bar.close()
+                    + "\n",
+                )
+                best = max(pop, key=_rank)
+                bar.set_postfix_str(
+                    f"{evo.name} gen {g + 1}/{s.generations} best {best.fitness.success}/"
+                    f"{best.fitness.networks}"
+                )
+                if on_generation is not None:
+                    on_generation(g)
+            if s.final:
+                ran += yield from _final_round(evo, evals, history)
             rows = history_rows(history.rows.values())
     from lmorph.evolve.results import summarize, write_results
 
@@ -610,6 +827,72 @@ def run_evolution(
         best=summary["best"],
         summary=summary,
     )
+
+
+def run_side_by_side(
+    runs: Sequence[Steps], executor: Executor | None = None, bar: Any = None
+) -> list[EvolutionResult]:
+    """Drive ``runs`` (:func:`evolution_steps`) together on one executor: every run's waiting
+    evaluations are submitted as soon as it yields them, so R runs keep the workers busy at
+    once; each row is appended to its run's log as it finishes (a serial executor runs and
+    appends each at once), and a run goes on once its batch is complete. Each run's history
+    depends only on its own evaluations, so it is the same as run alone. On an error or an
+    interrupt the queued evaluations are cancelled and every run closed (its folder unlocked).
+
+    Returns
+    -------
+    list of EvolutionResult
+        In the order of ``runs``.
+    """
+    from lmorph.study.executors import SerialExecutor
+
+    ex = executor if executor is not None else SerialExecutor()
+    serial = isinstance(ex, SerialExecutor)
+    results: list[EvolutionResult | None] = [None] * len(runs)
+    waiting = [0] * len(runs)
+    futures: dict[Future, tuple[int, str, ResultsLog]] = {}
+    ready = deque(range(len(runs)))
+
+    def collect(block: bool) -> None:
+        done = [f for f in futures if f.done()]
+        if not done and block:
+            done = list(wait(list(futures), return_when=FIRST_COMPLETED).done)
+        for f in done:
+            r, task, log = futures.pop(f)
+            row = f.result()
+            if row.get("task") != task:
+                raise RuntimeError(f"evaluation of {task} returned a row for {row.get('task')}")
+            log.append(row)
+            if bar is not None:
+                bar.update(1)
+            waiting[r] -= 1
+            if not waiting[r]:
+                ready.append(r)
+
+    try:
+        while ready or futures:
+            while ready:
+                r = ready.popleft()
+                try:
+                    batch = next(runs[r])
+                except StopIteration as stop:
+                    results[r] = stop.value
+                    continue
+                waiting[r] = len(batch.specs)
+                for sp in batch.specs:
+                    futures[ex.submit(_eval_row, sp)] = (r, sp.task, batch.evals)
+                    if serial:
+                        collect(block=False)
+            if futures:
+                collect(block=True)
+    except BaseException:
+        for f in futures:
+            f.cancel()
+        for run in runs:
+            run.close()
+        raise
+    assert all(res is not None for res in results)
+    return [res for res in results if res is not None]
 
 
 def _resume_point(
@@ -668,11 +951,9 @@ def _evaluate_generation(
     g: int,
     pop: list[Individual],
     evo: Evolution,
-    ex: Executor,
     evals: ResultsLog,
     history: ResultsLog,
-    bar: Any,
-) -> int:
+) -> Generator[_Batch, None, int]:
     """Evaluate generation ``g`` (reusing the evaluations already on disk), pool the fitness
     into the individuals (and ``generation_score``), append the history rows. Returns the
     number of network evaluations run now."""
@@ -682,7 +963,7 @@ def _evaluate_generation(
     plans = [
         specs(ind.genome, evo, net_seeds, task=f"g{g:04d}/i{i:04d}") for i, ind in enumerate(pop)
     ]
-    pending = _run_pending(plans, ex, evals, bar)
+    pending = yield from _pending(plans, evals)
     for i, (ind, plan) in enumerate(zip(pop, plans, strict=True)):
         rows = [_strip(evals.rows[sp.task]) for sp in plan]
         records = [StudyRow.from_row(evals.rows[sp.task]) for sp in plan]
@@ -718,8 +999,13 @@ def _evaluate_generation(
 
 def finalists(evo: Evolution, rows: Sequence[HistoryRow]) -> list[HistoryRow]:
     """The ``final`` best genomes of the generations' history rows (each genome's latest,
-    most-evaluated row, ranked like the search ranks), best first."""
+    most-evaluated row, ranked like the search ranks; of a MAP-Elites run, its elites), best
+    first."""
     latest: dict[str, HistoryRow] = {}
+    if evo.settings.algorithm == "map_elites":  # the finalists are elites
+        from lmorph.evolve.archive import elites
+
+        rows = [e["row"] for e in elites(evo, rows)] or rows
     for r in rows:
         if r.final:
             continue
@@ -731,15 +1017,15 @@ def finalists(evo: Evolution, rows: Sequence[HistoryRow]) -> list[HistoryRow]:
 
 
 def _final_round(
-    evo: Evolution, ex: Executor, evals: ResultsLog, history: ResultsLog, bar: Any
-) -> int:
+    evo: Evolution, evals: ResultsLog, history: ResultsLog
+) -> Generator[_Batch, None, int]:
     """Evaluate the finalists on the final networks; append their ``final/KEY`` history rows.
     Returns the number of network evaluations run now."""
     s = evo.settings
     net_seeds = final_seeds(s.seed, s.final_networks)
     chosen = finalists(evo, history_rows(history.rows.values()))
     plans = [specs(r.genome_of(), evo, net_seeds, task=f"final/{r.key}") for r in chosen]
-    pending = _run_pending(plans, ex, evals, bar)
+    pending = yield from _pending(plans, evals)
     for place, (r, plan) in enumerate(zip(chosen, plans, strict=True)):
         task = f"final/{r.key}"
         if task in history:
@@ -771,46 +1057,20 @@ def _final_round(
     return len(pending)
 
 
-def _run_pending(
-    plans: Sequence[Sequence[EvaluationSpec]], ex: Executor, evals: ResultsLog, bar: Any
-) -> list[EvaluationSpec]:
-    """Evaluate every spec of ``plans`` not yet in ``evals`` on ``ex``, each row appended as it
-    finishes (a serial executor drains as it goes); returns the specs run now. On an error or
-    an interrupt the evaluations still queued are cancelled."""
-    from lmorph.study.executors import SerialExecutor
-
+def _pending(
+    plans: Sequence[Sequence[EvaluationSpec]], evals: ResultsLog
+) -> Generator[_Batch, None, list[EvaluationSpec]]:
+    """Yield the specs of ``plans`` not yet in ``evals`` (when there are any) for the driver to
+    evaluate into it; returns them."""
     pending = [sp for plan in plans for sp in plan if sp.task not in evals]
-    futures: dict[Future, str] = {}
-    try:
-        for sp in pending:
-            futures[ex.submit(_eval_row, sp)] = sp.task
-            if isinstance(ex, SerialExecutor):
-                _drain(futures, evals, bar, block=False)
-        while futures:
-            _drain(futures, evals, bar, block=True)
-    except BaseException:
-        for f in futures:
-            f.cancel()
-        raise
+    if pending:
+        yield _Batch(pending, evals)
     return pending
 
 
 def _strip(row: dict[str, Any]) -> dict[str, Any]:
     """A network row without what is not reproducible (``time_s``) or redundant."""
     return {k: v for k, v in row.items() if k not in ("time_s", "variant")}
-
-
-def _drain(futures: dict[Future, str], log: ResultsLog, bar: Any, *, block: bool) -> None:
-    done = [f for f in futures if f.done()]
-    if not done and block:
-        done = list(wait(list(futures), return_when=FIRST_COMPLETED).done)
-    for f in done:
-        task = futures.pop(f)
-        row = f.result()
-        if row.get("task") != task:
-            raise RuntimeError(f"evaluation of {task} returned a row for {row.get('task')}")
-        log.append(row)
-        bar.update(1)
 
 
 def _check_meta(out: Path, evo: Evolution) -> None:
