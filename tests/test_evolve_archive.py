@@ -143,6 +143,7 @@ def test_the_archive_keeps_what_adding_the_rows_one_by_one_keeps() -> None:
         "<t>",
     )
     rng = np.random.default_rng(3)
+
     def row(k: int) -> HistoryRow:
         score = float(rng.integers(0, 4)) / 3
         return HistoryRow(
