@@ -685,12 +685,6 @@ def test_run_a_short_experiment_and_watch_it(page, root: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=False,
-    reason="known flaky on an idle machine (about 1 run in 2): a cancel clicked right after a "
-    "short run starts is sometimes not honoured and the run ends 'done'; cause not found yet "
-    "(docs/status.md)",
-)
 def test_two_tabs_run_at_once(page, studio) -> None:
     tabs = [page, page.context.new_page()]
     tabs[1].goto(studio.page)
@@ -709,17 +703,28 @@ def test_two_tabs_run_at_once(page, studio) -> None:
         # starts a new run instead of cancelling the finished one
         expect(pg.locator("#r-run")).to_have_text("Run experiment", timeout=30_000)
     assert tabs[0].evaluate("studio.client") != tabs[1].evaluate("studio.client")
-    # a second run in the same tab supersedes its first one, and says so
+    # an edit re-runs a live run by itself (auto-run): the button turns to "Cancel run" before
+    # the job's id is known, and a click then cancels that run, which is not started again
     pg = tabs[0]
     long = pg.input_value("#code").replace("free_cycles = 2.0", "free_cycles = 400.0")
     pg.fill("#code", long)
-    pg.click("#r-run")
     expect(pg.locator("#r-run")).to_have_text("Cancel run")
     pg.click("#r-run")
     expect(pg.locator("#r-progress")).to_contain_text(
         "cancelled: cancelled by the user", timeout=20_000
     )
     expect(pg.locator("#view-run .stalenote")).to_contain_text("cancelled by the user")
+    expect(pg.locator("#r-run")).to_have_text("Run experiment")
+    # with auto-run off, a click starts the edited run and the next click cancels it
+    pg.uncheck("#autorun")
+    pg.fill("#code", long.replace("free_cycles = 400.0", "free_cycles = 401.0"))
+    pg.click("#r-run")
+    expect(pg.locator("#r-run")).to_have_text("Cancel run")
+    pg.click("#r-run")
+    expect(pg.locator("#r-progress")).to_contain_text(
+        "cancelled: cancelled by the user", timeout=20_000
+    )
+    expect(pg.locator("#r-run")).to_have_text("Run experiment")
     tabs[1].close()
 
 
@@ -830,14 +835,28 @@ def test_a_suite_studys_task_table_and_the_task_selector(page, root: Path) -> No
     assert "multitask" not in " ".join(names) and "arm_narma10" not in " ".join(names)
     select.select_option(label="figure_eight (closed_loop)")
     assert "figure-eight" in select.locator("option:checked").get_attribute("title")
-    # a short run as that task: the note names it; a reload keeps the choice
+    # a short run as that task, saved: the note and the drawing name it; a reload keeps the
+    # choice; the run folder reopened names the task it ran (its meta.json records it)
     open_example(pg, "examples/short.toml")
     pg.click("#tabs button[data-tab=run]")
-    pg.uncheck("#r-save")
+    pg.fill("#r-out", "runs/eight")
     pg.click("#r-run")
     expect(pg.locator("#r-note")).to_contain_text("task figure_eight (closed_loop)", timeout=60_000)
+    hud = pg.locator("#r-figure [data-testid=hud-label]")
+    expect(hud).to_contain_text("task figure_eight (closed_loop)")
     assert pg.evaluate("studio.run.task.config.trajectory.kind") == "figure-eight"
     pg.evaluate("saveHashNow()")  # (the page writes the URL 400 ms after a change)
     pg.reload()
     expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
     expect(pg.locator("#r-task option:checked")).to_have_text("figure_eight (closed_loop)")
+    pg.click("#tabs button[data-tab=results]")
+    while pg.locator("#f-up").is_enabled():
+        pg.click("#f-up")
+    pg.locator('#f-list div[data-path="runs"]').click()
+    pg.locator('#f-list div[data-path="runs/eight"]').click()
+    expect(pg.locator("#r-note")).to_contain_text(
+        "task figure_eight (closed_loop) · run directory runs/eight (complete)"
+    )
+    expect(hud).to_contain_text("task figure_eight (closed_loop)")
+    expect(pg.locator("#r-note")).to_contain_text("masses replayed", timeout=30_000)
+    expect(pg.locator("#r-note")).to_contain_text("task figure_eight (closed_loop)")

@@ -605,6 +605,9 @@ def test_run_streams_progress_and_opens_as_a_run_directory(studio, root: Path) -
     assert status == 200 and opened["kind"] == "run"
     assert opened["frames"]["time"] == res["frames"]["time"]
     assert opened["metrics"] == res["metrics"]
+    assert opened["task"] is None and "task" not in json.loads(
+        (root / "runs" / "short" / "meta.json").read_text()
+    )  # a run of the file's own experiment
     status, job = request(studio, "POST", "/api/replay", {"path": "runs/short"})
     assert events(studio, job["job"])[-1]["state"] == "done"
     _, replay = request(studio, "GET", f"/api/jobs/{job['job']}/result")
@@ -766,6 +769,10 @@ def test_a_run_can_be_a_task(studio, root: Path) -> None:
     assert events(studio, r["job"])[-1]["state"] == "done"
     _, res = request(studio, "GET", f"/api/jobs/{r['job']}/result")
     assert res["task"] == {"name": "figure_eight", "kind": "closed_loop", "config": eight["config"]}
+    # the run folder records the task (meta.json) and, reopened, names it
+    assert json.loads((root / "runs" / "eight" / "meta.json").read_text())["task"] == res["task"]
+    status, opened = request(studio, "GET", "/api/open?path=runs/eight")
+    assert status == 200 and opened["task"] == res["task"]
     traj = tomllib.loads((root / "runs" / "eight" / "config.toml").read_text())["trajectory"]
     want = table["tasks"]["figure_eight"]["trajectory"]
     assert {k: traj[k] for k in want} == want and traj["period"] == 4.0  # SHORT's period kept

@@ -16,7 +16,7 @@ import platform
 import subprocess
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -173,6 +173,7 @@ def run_experiment(
     on_phase: Callable[[str], None] | None = None,
     record_positions: bool | None = None,
     force: bool = False,
+    task: Mapping[str, Any] | None = None,
 ) -> RunResult:
     """Run one experiment and, with ``out``, write its run directory.
 
@@ -198,6 +199,10 @@ def run_experiment(
         them).
     force : bool
         Replace ``out`` even when it is not a run directory of lmorph.
+    task : mapping, optional
+        The task the experiment is an instance of (``{"name", "kind", "config"}``, the
+        config's overrides already applied to ``experiment``), recorded in ``meta.json`` as
+        ``task`` so that a reopened run names it (the studio's runs as a task).
 
     Returns
     -------
@@ -228,6 +233,8 @@ def run_experiment(
         "command_line": list(command_line) if command_line is not None else None,
         "libraries": library_versions(),
     }
+    if task is not None:
+        meta["task"] = dict(task)
     directory = (
         RunDirectory(out, meta, force=force, inputs=experiment.input_files())
         if out is not None

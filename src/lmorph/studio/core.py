@@ -674,6 +674,11 @@ def run_view(
     started = time.perf_counter()
     experiment = build(text, source, seed, task)
     inst = None if task is None else task_instance(task)
+    named = (
+        None
+        if inst is None
+        else {"name": inst.name, "kind": inst.kind, "config": inst.config.overrides()}
+    )
 
     def on_phase(name: str) -> None:
         if progress is not None:
@@ -687,6 +692,7 @@ def run_view(
         command_line=["lmorph", "studio"],
         on_phase=on_phase,
         record_positions=True,
+        task=named,
     )
     control = result.control
     ex = control.exploitation
@@ -707,11 +713,7 @@ def run_view(
     payload["path"] = None if result.path is None else (out_label or str(result.path))
     payload["note"] = note
     payload["timings"] = result.timings
-    payload["task"] = (
-        None
-        if inst is None
-        else {"name": inst.name, "kind": inst.kind, "config": inst.config.overrides()}
-    )
+    payload["task"] = named
     return payload
 
 
@@ -898,7 +900,19 @@ def open_run(path: Path, rel: str) -> dict[str, Any]:
     payload["meta"] = meta
     payload["path"] = rel
     payload["note"] = None
+    payload["task"] = _run_task(meta.get("task"))
     return payload
+
+
+def _run_task(task: Any) -> dict[str, Any] | None:
+    """The task a run directory's ``meta.json`` names (``{"name", "kind", "config"}``), or None
+    (a run of the file's experiment, or a meta.json without a readable task)."""
+    if not isinstance(task, dict):
+        return None
+    name, kind, config = task.get("name"), task.get("kind"), task.get("config")
+    if not isinstance(name, str) or not isinstance(kind, str):
+        return None
+    return {"name": name, "kind": kind, "config": config if isinstance(config, dict) else {}}
 
 
 def load_run_config(path: Path, rel: str) -> Any:

@@ -328,7 +328,7 @@ function refreshView() {
   if (S.stale) S.stale[S.tab] = false;
   if (S.tab === "derive") runDerive();
   else if (S.tab === "grow") runGrow();
-  else if (S.tab === "run" && $("#autorun").checked && S.run && S.run.live) startRun();
+  else if (S.tab === "run" && $("#autorun").checked && S.run && S.run.live) startRun(true);
 }
 $("#seed").addEventListener("change", () => { S.derive = S.grow = null; saveHash(); refreshView(); });
 $("#autorun").addEventListener("change", () => { if ($("#autorun").checked) refreshView(); });
@@ -884,24 +884,38 @@ $("#g-speed").addEventListener("change", () => { if (gTimer) { stopGrowPlay(); $
 
 // ------------------------------------------------------------------------------------ run
 const PHASES = ["grow", "learn and run", "metrics", "figures", "animation", "report", "positions"];
-let runJob = null, runPlay = null, runPlot = null;
+// runJob: the tab's current run job id ("" while its POST is on its way, null when none);
+// runKey: what the last run started here was asked to compute (an auto-run after an edit starts
+// only when that changed, so a run the user just started or cancelled is not started again)
+let runJob = null, runKey = null, runSeq = 0, runCancel = false, runPlay = null, runPlot = null;
 function defaultOut() {
   const d = new Date(), p = (n) => String(n).padStart(2, "0");
   const stem = baseName(S.source).replace(/\.toml$/, "");
   return `runs/studio-${stem}-${d.getFullYear()}${p(d.getMonth() + 1)}${p(d.getDate())}-${p(d.getHours())}${p(d.getMinutes())}${p(d.getSeconds())}`;
 }
-async function startRun() {
-  if (runJob) { api(`/api/jobs/${runJob}/cancel`, {}); return; }
+// the Run button toggles: a click while a run starts or runs cancels it (a click before the
+// job's id is known cancels it as soon as it is); an auto-run (auto = true) supersedes the
+// running one only when the text or settings changed since it was started
+async function startRun(auto = false) {
   const body = docBody({ out: $("#r-save").checked ? $("#r-out").value.trim() : null, gif: $("#r-gif").checked, task: chosenTask() });
+  const key = JSON.stringify({ ...body, out: body.out === null ? null : "" });
+  if (auto && key === runKey) return;
+  if (!auto && runJob !== null) { if (runJob) api(`/api/jobs/${runJob}/cancel`, {}); else runCancel = true; return; }
+  const mine = ++runSeq;
+  runKey = key; runJob = ""; runCancel = false; setRunButton(true);
   const prog = $("#r-progress"); prog.innerHTML = ""; $("#r-note").textContent = "";
   const r = await api("/api/run", body);
-  if (!r.ok) { showErrors(prog, r.data.errors); return; }
-  runJob = r.data.job; setRunButton(true);
+  if (mine !== runSeq) return; // a newer start of this tab took over (the server superseded this one)
+  if (!r.ok) { runJob = null; setRunButton(false); showErrors(prog, r.data.errors); return; }
+  const id = r.data.job;
+  runJob = id;
+  if (runCancel) api(`/api/jobs/${id}/cancel`, {});
   const started = performance.now();
   const seen = [];
-  const es = new EventSource(`/api/jobs/${runJob}/events`);
+  const es = new EventSource(`/api/jobs/${id}/events`);
   es.onmessage = async (m) => {
     const ev = JSON.parse(m.data);
+    if (runJob !== id) { es.close(); return; } // superseded by a newer run of this tab
     if (ev.type === "progress") {
       seen.push(ev);
       prog.innerHTML = "";
@@ -915,7 +929,7 @@ async function startRun() {
     } else if (ev.type === "state") {
       prog.append(el("span", { class: "ph now", text: "starting" }));
     } else if (ev.type === "end") {
-      es.close(); const id = runJob; runJob = null; setRunButton(false);
+      es.close(); runJob = null; setRunButton(false);
       if (ev.state === "done") {
         const res = await api(`/api/jobs/${id}/result`);
         if (res.ok) { res.data.live = true; if (res.data.path) S.opened = res.data.path; showRun(res.data); $("#r-out").value = defaultOut(); }
@@ -925,7 +939,7 @@ async function startRun() {
       else { prog.append(...(ev.errors || []).map((e) => el("div", { class: "errtext", text: (e.line ? `line ${e.line}: ` : "") + e.message }))); if (S.run) markStale("run", "the last run failed (see above); this is the one before"); }
     }
   };
-  es.onerror = () => { if (runJob === null) es.close(); };
+  es.onerror = () => { if (runJob !== id) es.close(); };
 }
 // the task selector: the registry's single-run tasks and the example studies' instances of them
 // (GET /api/tasks; the server reads lmorph.tasks, the page keeps no list of names)
@@ -948,14 +962,17 @@ function chooseTask(task) {
 $("#r-task").addEventListener("change", () => saveHash());
 function chosenTask() { const v = $("#r-task").value; if (v === "") return null; const t = TASKS[+v]; return { kind: t.kind, name: t.name, config: t.config }; }
 function setRunButton(running) { const b = $("#r-run"); b.textContent = running ? "Cancel run" : "Run experiment"; b.classList.toggle("running", running); }
-$("#r-run").addEventListener("click", startRun);
+$("#r-run").addEventListener("click", () => startRun());
 $("#r-save").addEventListener("change", () => { $("#r-out").disabled = !$("#r-save").checked; });
+// the task a run is (named in its note and on its drawing; a reopened run folder's meta.json
+// names it), or null for the file's own experiment
+function taskText(task) { return task ? `task ${task.name}${task.name === task.kind ? "" : ` (${task.kind})`}` : null; }
 function showRun(data, { frame = 0, switchTab = true } = {}) {
   stopRunPlay();
   S.run = data; S.runFrame = Math.max(0, Math.min(frame, data.frames.time.length - 1));
   const n = data.frames.time.length;
   $("#r-frame").max = Math.max(0, n - 1); $("#r-frame").value = S.runFrame;
-  $("#r-note").textContent = [data.task ? `task ${data.task.name}${data.task.name === data.task.kind ? "" : ` (${data.task.kind})`}` : null, data.path ? `run directory: ${data.path}` : "not saved", data.note].filter(Boolean).join(" · ");
+  $("#r-note").textContent = [taskText(data.task), data.path ? `run directory: ${data.path}` : "not saved", data.note].filter(Boolean).join(" · ");
   if (switchTab) setTab("run");
   renderMetrics(data); drawErrorPlot(data); buildRunScene(data); drawRunFrame(); saveHash();
 }
@@ -1021,7 +1038,7 @@ function drawRunFrame() {
     const f = active.force, n = Math.hypot(f[0], f[1]) || 1, L = sc.view.radius() * 6;
     d.network.masses.forEach((m, k) => { if (m.kind === "free") { const p = pos[k]; sv("line", { class: "blowarrow", x1: p[0] - (L * f[0]) / n, y1: p[1] - (L * f[1]) / n, x2: p[0], y2: p[1] }, sc.blow); } });
   }
-  sc.view.setLabel(`t = ${t.toFixed(2)} s (${phaseAt(d, t)})` + (active ? ` · blow ${active.force.join(", ")} N for ${active.duration} s` : ""));
+  sc.view.setLabel(`t = ${t.toFixed(2)} s (${phaseAt(d, t)})` + (active ? ` · blow ${active.force.join(", ")} N for ${active.duration} s` : "") + (d.task ? ` · ${taskText(d.task)}` : ""));
   $("#r-frame").value = i;
   $("#r-time").textContent = `t = ${t.toFixed(2)} s · ${phaseAt(d, t)} · frame ${i + 1}/${d.frames.time.length}`;
   moveCursor(t);
@@ -1166,18 +1183,19 @@ async function openResult(path, { frame = 0, switchTab = true } = {}) {
 }
 async function showRunDir(data, opts = {}) {
   data.live = false; showRun(data, opts);
-  $("#r-note").textContent = `run directory ${data.path} (${(data.meta && data.meta.status) || "?"}) · replaying the masses' positions…`;
+  const head = [taskText(data.task), `run directory ${data.path} (${(data.meta && data.meta.status) || "?"})`].filter(Boolean).join(" · ");
+  $("#r-note").textContent = `${head} · replaying the masses' positions…`;
   const r = await api("/api/replay", { path: data.path });
   if (!r.ok) { $("#r-note").textContent = r.data.errors[0].message; return; }
   const es = new EventSource(`/api/jobs/${r.data.job}/events`);
   es.onmessage = async (m) => {
     const ev = JSON.parse(m.data); if (ev.type !== "end") return;
     es.close();
-    if (ev.state !== "done") { $("#r-note").textContent = `run directory ${data.path} · replay ${ev.state}`; return; }
+    if (ev.state !== "done") { $("#r-note").textContent = `${head} · replay ${ev.state}`; return; }
     const res = await api(`/api/jobs/${r.data.job}/result`);
     if (res.ok && S.run === data) {
       if (res.data.positions) data.frames.positions = res.data.positions;
-      $("#r-note").textContent = `run directory ${data.path} (${(data.meta && data.meta.status) || "?"})` + (res.data.note ? ` · ${res.data.note}` : " · masses replayed (same end-effector path bit for bit)");
+      $("#r-note").textContent = head + (res.data.note ? ` · ${res.data.note}` : " · masses replayed (same end-effector path bit for bit)");
       drawRunFrame();
     }
   };
