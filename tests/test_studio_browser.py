@@ -298,8 +298,8 @@ def test_export_the_network_equals_lmorph_grow(page, root: Path) -> None:
     assert Path(dl.value.path()).read_text() == edited
 
 
-def turtle_lines(pg) -> list[list[float]]:
-    d = pg.get_attribute("#d-turtle [data-testid=turtle-lines]", "d")
+def turtle_lines(pg, which: str = "turtle-lines") -> list[list[float]]:
+    d = pg.get_attribute(f"#d-turtle [data-testid={which}]", "d")
     return [[float(v) for v in re.split(r"[ ,L]", seg) if v] for seg in d.split("M") if seg]
 
 
@@ -320,11 +320,16 @@ def test_a_grammar_is_drawn_by_the_turtle(page) -> None:
     # keys: Home, then one step; the module rewritten by that step is marked
     pg.locator("body").press("Home")
     expect(pg.locator("#d-label")).to_have_text("iteration 0 / 3")
-    assert len(turtle_lines(pg)) == 1
+    assert len(turtle_lines(pg)) == 1 and turtle_lines(pg, "turtle-new") == []
     pg.locator("body").press("ArrowRight")
     expect(pg.locator("#d-label")).to_have_text("iteration 1 / 3")
     assert len(turtle_lines(pg)) == 5
     expect(pg.locator("#d-before .rw")).to_have_count(1)
+    # on the drawing, what the rewrite of F made: F+F-F-F+F from (0, 0) heading +x, whose
+    # first line is the axiom's F; the other four are new (ABOP Fig. 1.9)
+    new = [[1, 0, 1, 1], [1, 1, 2, 1], [2, 1, 2, 0], [2, 0, 3, 0]]  # [x0, y0, x1, y1]
+    assert turtle_lines(pg, "turtle-new") == [pytest.approx(s, abs=1e-4) for s in new]
+    expect(pg.locator("#d-turtle [data-testid=hud-label]")).to_contain_text("5 lines, 4 new")
     pg.select_option("#d-speed", "5")
     pg.locator("body").press("Space")
     expect(pg.locator("#d-label")).to_have_text("iteration 3 / 3", timeout=5_000)

@@ -425,15 +425,21 @@ function drawTurtle(d, i) {
   const b = worldBox(pts.length ? pts : [[0, 0]], null, 0.5);
   let v = S.turtleView;
   if (!v || v.d !== d || !v.view.svg.isConnected) {
-    const legend = [{ label: "F: line", draw: (g, x, y) => sv("line", { class: "ttl", x1: x - 8, y1: y, x2: x + 8, y2: y }, g) }, { label: "f: move", draw: (g, x, y) => sv("line", { class: "ttl move", x1: x - 8, y1: y, x2: x + 8, y2: y }, g) }];
+    const line = (cls) => (g, x, y) => sv("line", { class: cls, x1: x - 8, y1: y, x2: x + 8, y2: y }, g);
+    const legend = [{ label: "F: line", draw: line("ttl") }, { label: "new this step", draw: line("ttl rewritten") }, { label: "f: move", draw: line("ttl move") }];
     const view = new WorldView(box, b, "turtle", { legend, unit: "steps" });
-    v = S.turtleView = { d, view, lines: sv("path", { class: "ttl", d: "", "data-testid": "turtle-lines" }, view.g), moves: sv("path", { class: "ttl move", d: "" }, view.g) };
+    v = S.turtleView = { d, view, lines: sv("path", { class: "ttl", d: "", "data-testid": "turtle-lines" }, view.g), fresh: sv("path", { class: "ttl rewritten", d: "", "data-testid": "turtle-new" }, view.g), moves: sv("path", { class: "ttl move", d: "" }, view.g) };
   }
   const path = (list) => list.map((s) => `M${s[0]},${s[1]}L${s[2]},${s[3]}`).join("");
-  v.lines.setAttribute("d", path(segs)); v.moves.setAttribute("d", path(moves));
+  // the rewritten modules on the drawing: the lines step i drew that the word before it did not
+  // (either direction; the turtle's counterpart of the modules marked in the word before)
+  const key = (s) => `${s[0]},${s[1]},${s[2]},${s[3]}`, back = (s) => `${s[2]},${s[3]},${s[0]},${s[1]}`;
+  let fresh = [];
+  if (i > 0) { const old = new Set(d.turtle.steps[i - 1].segments.map(key)); fresh = segs.filter((s) => !old.has(key(s)) && !old.has(back(s))); }
+  v.lines.setAttribute("d", path(segs)); v.fresh.setAttribute("d", path(fresh)); v.moves.setAttribute("d", path(moves));
   v.view.bounds = b; if (!v.view.moved) v.view.fit();
   const tu = d.turtle;
-  v.view.setLabel(`iteration ${i}: ${segs.length.toLocaleString()} lines · turns of ${fmt(tu.angle_deg)}°${tu.given ? "" : " (no [turtle] table: 90°)"}${t.complete ? "" : " · shown in part"}`);
+  v.view.setLabel(`iteration ${i}: ${segs.length.toLocaleString()} lines${i > 0 ? `, ${fresh.length.toLocaleString()} new` : ""} · turns of ${fmt(tu.angle_deg)}°${tu.given ? "" : " (no [turtle] table: 90°)"}${t.complete ? "" : " · shown in part"}`);
 }
 let dTimer = null;
 $("#d-play").addEventListener("click", () => {
