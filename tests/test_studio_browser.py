@@ -317,7 +317,17 @@ def test_a_grammar_is_drawn_by_the_turtle(page) -> None:
     assert (min(xs), max(xs), min(ys), max(ys)) == pytest.approx((0, 27, 0, 13), abs=1e-4)
     assert segs[-1][2:] == pytest.approx([27, 0], abs=1e-4)
     expect(pg.locator("#d-turtle [data-testid=scale-bar]")).to_contain_text("steps")
-    # keys: Home, then one step; the module rewritten by that step is marked
+    # the length chart zooms about the pointer (its text keeps its size), keeps the zoom while
+    # stepping (the current bar follows) and fits again on a double-click
+    chart = pg.locator("#d-chart svg")
+    bar = lambda j: chart.locator(f"rect[data-iteration='{j}']")  # noqa: E731
+    w0, font0 = bar(3).bounding_box()["width"], chart.locator("text").last.bounding_box()["height"]
+    box = chart.bounding_box()
+    pg.mouse.move(box["x"] + box["width"] * 0.8, box["y"] + box["height"] / 2)
+    pg.mouse.wheel(0, -300)
+    w1 = bar(3).bounding_box()["width"]
+    assert w1 > 1.5 * w0 and bar(0).count() == 0  # iteration 0 is out of view (clipped away)
+    assert chart.locator("text").last.bounding_box()["height"] == pytest.approx(font0, abs=0.5)
     pg.locator("body").press("Home")
     expect(pg.locator("#d-label")).to_have_text("iteration 0 / 3")
     assert len(turtle_lines(pg)) == 1 and turtle_lines(pg, "turtle-new") == []
@@ -325,6 +335,10 @@ def test_a_grammar_is_drawn_by_the_turtle(page) -> None:
     expect(pg.locator("#d-label")).to_have_text("iteration 1 / 3")
     assert len(turtle_lines(pg)) == 5
     expect(pg.locator("#d-before .rw")).to_have_count(1)
+    assert bar(1).get_attribute("fill") == "#1b6ac9" and bar(3).get_attribute("fill") != "#1b6ac9"
+    assert bar(3).bounding_box()["width"] == pytest.approx(w1, abs=0.5)  # the zoom is kept
+    pg.dblclick("#d-chart svg")
+    assert bar(0).count() == 1 and bar(3).bounding_box()["width"] == pytest.approx(w0, abs=0.5)
     # on the drawing, what the rewrite of F made: F+F-F-F+F from (0, 0) heading +x, whose
     # first line is the axiom's F; the other four are new (ABOP Fig. 1.9)
     new = [[1, 0, 1, 1], [1, 1, 2, 1], [2, 1, 2, 0], [2, 0, 3, 0]]  # [x0, y0, x1, y1]
@@ -782,6 +796,18 @@ def test_open_study_and_evolution_folders(page, root: Path) -> None:
     expect(detail.locator("h3")).to_have_text("study st")
     expect(detail).to_contain_text("0.5 (1/2) [0.09, 0.91]")
     expect(detail.locator("svg circle")).to_have_count(4)
+    # the strip plot zooms along its axis about the pointer; the points keep their size
+    dots = detail.locator("svg circle")
+    spread = lambda: (lambda xs: max(xs) - min(xs))(  # noqa: E731
+        [b["x"] for b in (dots.nth(i).bounding_box() for i in range(4))]
+    )
+    s0, r0 = spread(), dots.first.bounding_box()["width"]
+    box = detail.locator("svg.viewsvg").bounding_box()
+    pg.mouse.move(box["x"] + box["width"] * 0.6, box["y"] + box["height"] / 2)
+    pg.mouse.wheel(0, -200)
+    assert spread() > 1.3 * s0 and dots.first.bounding_box()["width"] == pytest.approx(r0, abs=0.3)
+    detail.locator(".fitbtn").click()
+    assert spread() == pytest.approx(s0, abs=0.5)
     detail.locator("button", has_text="edit").first.click()
     expect(pg.locator("#docname")).to_contain_text("results/st/default-10.toml")
     assert "seed = 10" in pg.input_value("#code")

@@ -395,19 +395,31 @@ function drawDerive() {
   drawLengthChart(d, i);
 }
 function drawLengthChart(d, cur) {
-  const box = $("#d-chart"); box.innerHTML = "";
-  const W = 360, H = 200, n = d.steps.length, maxL = Math.max(...d.steps.map((s) => s.length), 1);
-  const log = maxL > 1000;
-  const y = (v) => H - 24 - (H - 40) * (log ? Math.log10(Math.max(v, 1)) / Math.log10(maxL) : v / maxL);
-  const svg = sv("svg", { viewBox: `0 0 ${W} ${H}`, class: "viewsvg", "data-title": "derivation" }, box);
-  sv("rect", { x: 0, y: 0, width: W, height: H, fill: "#fff" }, svg);
-  const bw = (W - 50) / n;
-  d.steps.forEach((s, j) => {
-    const r = sv("rect", { x: 40 + j * bw + 1, y: y(s.length), width: Math.max(1, bw - 2), height: H - 24 - y(s.length), fill: j === cur ? "#1b6ac9" : "#90caf9" }, svg);
-    r.addEventListener("click", () => { S.dstep = j; drawDerive(); });
-    if (n <= 20) sv("text", { x: 40 + (j + 0.5) * bw, y: H - 10, "text-anchor": "middle" }, svg).textContent = j;
-  });
-  sv("text", { x: 4, y: 14 }, svg).textContent = `word length${log ? " (log)" : ""}, max ${maxL.toLocaleString()}`;
+  // one chart per derivation, kept while stepping (its zoom too): only the bars are redrawn
+  const box = $("#d-chart");
+  let c = S.lengthChart;
+  if (!c || c.d !== d || !c.view.svg.isConnected) {
+    box.innerHTML = "";
+    const W = 360, H = 200, n = d.steps.length, maxL = Math.max(...d.steps.map((s) => s.length), 1);
+    const log = maxL > 1000, val = (v) => (log ? Math.log10(Math.max(v, 1)) : v), top = val(maxL);
+    c = S.lengthChart = { d, cur, view: null };
+    c.view = new ChartView(box, {
+      W, H, title: "derivation", axes: "xy", plot: { x0: 40, y0: 24, x1: W - 10, y1: H - 24 },
+      domain: { x: [-0.5, n - 0.5], y: [0, top * 1.02] },
+      draw: (v) => {
+        const base = v.Y(0), bw = v.X(1) - v.X(0);
+        d.steps.forEach((s, j) => {
+          const x = v.X(j - 0.5), y = v.Y(val(s.length));
+          if (x + bw < v.plot.x0 || x > v.plot.x1) return;
+          const r = sv("rect", { x: x + 1, y: Math.min(y, base), width: Math.max(1, bw - 2), height: Math.abs(base - y), fill: j === c.cur ? "#1b6ac9" : "#90caf9", "data-iteration": j }, v.marks);
+          r.addEventListener("click", () => { S.dstep = j; drawDerive(); saveHash(); });
+          if (bw >= 12) sv("text", { x: x + bw / 2, y: H - 10, "text-anchor": "middle" }, v.axis).textContent = j;
+        });
+      },
+    });
+    sv("text", { x: 4, y: 14 }, c.view.fixed).textContent = `word length${log ? " (log)" : ""}, max ${maxL.toLocaleString()}`;
+  }
+  if (c.cur !== cur) { c.cur = cur; c.view.redraw(); }
 }
 $("#d-step").addEventListener("input", (e) => { S.dstep = +e.target.value; drawDerive(); saveHash(); });
 $("#d-first").addEventListener("click", () => { S.dstep = 0; drawDerive(); saveHash(); });
@@ -599,6 +611,61 @@ class WorldView {
         sv("text", { x: x + 26, y: y + 6, class: "hudsmall" }, hud).textContent = item.label;
       });
     }
+  }
+}
+// a chart (the derivation's word lengths, a study's strip plot): pan (drag), zoom (wheel) and fit
+// (double-click, the fit button) along its data axes ("x" or "xy"), as a WorldView does for a
+// drawing; the marks are drawn again from the visible domain on each change, so points and text
+// keep their size in pixels; the plot area is clipped. ``draw(view)`` fills ``view.marks`` with
+// ``view.X`` / ``view.Y`` (data to chart units); a click that ends a drag is swallowed.
+let chartIds = 0;
+class ChartView {
+  constructor(box, { W, H, plot, domain, axes = "xy", draw, title }) {
+    this.W = W; this.H = H; this.plot = plot; this.home = { x: [...domain.x], y: [...domain.y] }; this.axes = axes; this.drawMarks = draw;
+    this.svg = sv("svg", { viewBox: `0 0 ${W} ${H}`, class: "viewsvg", "data-title": title }, box);
+    sv("rect", { x: 0, y: 0, width: W, height: H, fill: "#fff" }, this.svg);
+    const id = `clip${++chartIds}`;
+    sv("rect", { x: plot.x0, y: plot.y0, width: plot.x1 - plot.x0, height: plot.y1 - plot.y0 }, sv("clipPath", { id }, sv("defs", {}, this.svg)));
+    this.fixed = sv("g", {}, this.svg); // titles and labels outside the plot area (drawn once)
+    this.axis = sv("g", {}, this.svg); // ticks, drawn with the marks
+    this.marks = sv("g", { "clip-path": `url(#${id})` }, this.svg);
+    box.append(el("button", { class: "fitbtn", title: "fit the chart (or double-click it)", text: "fit", onclick: () => this.fit() }));
+    this.fit();
+    this.hook();
+  }
+  X(v) { const p = this.plot, [a, b] = this.dom.x; return p.x0 + ((v - a) / (b - a)) * (p.x1 - p.x0); }
+  Y(v) { const p = this.plot, [a, b] = this.dom.y; return p.y1 - ((v - a) / (b - a)) * (p.y1 - p.y0); }
+  fit() { this.dom = { x: [...this.home.x], y: [...this.home.y] }; this.moved = false; this.redraw(); }
+  redraw() { this.marks.textContent = ""; this.axis.textContent = ""; this.drawMarks(this); }
+  at(ev) { // the chart point (chart units) under a pointer event
+    const r = this.svg.getBoundingClientRect(), k = Math.min(r.width / this.W, r.height / this.H);
+    return [(ev.clientX - r.left - (r.width - this.W * k) / 2) / k, (ev.clientY - r.top - (r.height - this.H * k) / 2) / k, k];
+  }
+  zoom(f, ev) {
+    const [cx, cy] = this.at(ev), p = this.plot, d = this.dom;
+    const ax = d.x[0] + ((cx - p.x0) / (p.x1 - p.x0)) * (d.x[1] - d.x[0]);
+    this.dom.x = [ax - (ax - d.x[0]) * f, ax + (d.x[1] - ax) * f];
+    if (this.axes === "xy") { const ay = d.y[0] + ((p.y1 - cy) / (p.y1 - p.y0)) * (d.y[1] - d.y[0]); this.dom.y = [ay - (ay - d.y[0]) * f, ay + (d.y[1] - ay) * f]; }
+    this.moved = true; this.redraw();
+  }
+  hook() {
+    const svg = this.svg;
+    svg.addEventListener("wheel", (e) => { e.preventDefault(); this.zoom(Math.exp(Math.max(-1, Math.min(1, e.deltaY * 0.002))), e); }, { passive: false });
+    svg.addEventListener("dblclick", (e) => { e.preventDefault(); this.fit(); });
+    let drag = null;
+    svg.addEventListener("pointerdown", (e) => { if (e.button !== 0) return; drag = { x: e.clientX, y: e.clientY, dom: { x: [...this.dom.x], y: [...this.dom.y] }, moved: false }; });
+    svg.addEventListener("pointermove", (e) => {
+      if (!drag) return;
+      const k = this.at(e)[2], dx = (e.clientX - drag.x) / k, dy = (e.clientY - drag.y) / k;
+      if (!drag.moved && Math.hypot(dx * k, dy * k) < 3) return;
+      if (!drag.moved) { drag.moved = true; svg.setPointerCapture(e.pointerId); svg.classList.add("panning"); }
+      const p = this.plot, d = drag.dom, ux = (d.x[1] - d.x[0]) / (p.x1 - p.x0), uy = (d.y[1] - d.y[0]) / (p.y1 - p.y0);
+      this.dom.x = [d.x[0] - dx * ux, d.x[1] - dx * ux];
+      if (this.axes === "xy") this.dom.y = [d.y[0] + dy * uy, d.y[1] + dy * uy];
+      this.moved = true; this.redraw();
+    });
+    const end = () => { if (drag && drag.moved) { svg.classList.remove("panning"); svg.addEventListener("click", (c) => c.stopPropagation(), { capture: true, once: true }); } drag = null; };
+    svg.addEventListener("pointerup", end); svg.addEventListener("pointercancel", end);
   }
 }
 // legend entries: drawn in pixels
@@ -1164,8 +1231,11 @@ function renderMetrics(d) {
 }
 
 // ------------------------------------------------------------------------------------ results
+let listSeq = 0, openSeq = 0; // an older listing or opening answered late is dropped
 async function listResults(path) {
+  const seq = ++listSeq;
   const r = await api(`/api/files?path=${encodeURIComponent(path)}`);
+  if (seq !== listSeq) return;
   if (!r.ok) { toast(r.data.errors[0].message, true); return; }
   S.resultsPath = r.data.path; $("#f-path").textContent = "/" + r.data.path;
   const box = $("#f-list"); box.innerHTML = "";
@@ -1178,7 +1248,9 @@ async function listResults(path) {
 }
 $("#f-refresh").addEventListener("click", () => listResults(S.resultsPath));
 async function openResult(path, { frame = 0, switchTab = true } = {}) {
+  const seq = ++openSeq;
   const r = await api(`/api/open?path=${encodeURIComponent(path)}`);
+  if (seq !== openSeq) return;
   const box = $("#f-detail");
   if (!r.ok) { showErrors(box, r.data.errors); return; }
   S.opened = path; saveHash();
@@ -1238,28 +1310,37 @@ function showStudy(d) {
     for (const c of sum.comparisons) t.append(el("tr", {}, el("td", { class: "l", text: c.variant }), el("td", { class: "l", text: c.metric }), el("td", { class: "l", text: c.grown_vs }), el("td", { class: "l", text: c.test }), el("td", { text: fmt(c.p) }), el("td", { text: fmt(c.p_holm) }), el("td", { text: fmt(c.difference ?? c.delta) }), el("td", { class: "l", text: c.favours })));
     box.append(el("h4", { text: "grown against random" }), t);
   }
-  // strip plot of one metric per family
+  // strip plot of one metric per family (pan and zoom along the metric's axis)
   const metric = "free_rel_rmse";
   const fams = [...new Set(d.rows.map((r) => `${r.variant}/${r.family}`))];
   if (fams.length) {
     const W = 520, H = 40 + 28 * fams.length, vals = d.rows.map((r) => r[metric]).filter((v) => typeof v === "number" && v > 0);
     if (vals.length) {
-      const lo = Math.log10(Math.min(...vals)), hi = Math.log10(Math.max(...vals)) + 1e-9;
-      const x = (v) => 130 + ((Math.log10(v) - lo) / (hi - lo)) * (W - 150);
+      const lo = Math.log10(Math.min(...vals)), hi = Math.log10(Math.max(...vals)) + 1e-9, pad = Math.max(0.05 * (hi - lo), 0.05);
       const fig = el("div", { class: "figure" });
-      const svg = sv("svg", { viewBox: `0 0 ${W} ${H}`, class: "viewsvg", "data-title": "study" }, fig);
-      sv("rect", { width: W, height: H, fill: "#fff" }, svg);
-      sv("text", { x: 6, y: 16 }, svg).textContent = `${metric} (log scale; ✕ = failed run)`;
-      fams.forEach((f, j) => {
-        const y = 40 + j * 28;
-        sv("text", { x: 6, y: y + 4 }, svg).textContent = f;
-        d.rows.filter((r) => `${r.variant}/${r.family}` === f).forEach((r) => {
-          const v = r[metric];
-          if (typeof v === "number" && v > 0) sv("circle", { cx: x(v), cy: y + (Math.random() - 0.5) * 10, r: 3, fill: r.success ? "#2e7d32" : "#e53935", opacity: 0.7 }, svg).append(Object.assign(document.createElementNS(SVGNS, "title"), { textContent: `${r.task}: ${v}` }));
-          else sv("text", { x: W - 14, y: y + 4, fill: "#e53935" }, svg).textContent = "✕";
-        });
-      });
       box.append(el("h4", { text: "per network" }), fig);
+      const view = new ChartView(fig, {
+        W, H, title: "study", axes: "x", plot: { x0: 130, y0: 24, x1: W - 24, y1: H - 14 },
+        domain: { x: [lo - pad, hi + pad], y: [0, 1] },
+        draw: (v) => {
+          // decades (and 2, 5 between them when few are in view) along the top
+          const [a, b] = v.dom.x, ticks = [];
+          for (let k = Math.floor(a); k <= Math.ceil(b); k++) for (const m of b - a < 2 ? [1, 2, 5] : [1]) { const t = k + Math.log10(m); if (t >= a && t <= b) ticks.push(t); }
+          for (const t of ticks) { sv("line", { x1: v.X(t), x2: v.X(t), y1: 24, y2: H - 14, stroke: "#eee" }, v.marks); sv("text", { x: v.X(t), y: 32, "text-anchor": "middle", class: "hudsmall" }, v.axis).textContent = fmt(10 ** t, 2); }
+          fams.forEach((f, j) => {
+            const y = 48 + j * 28;
+            d.rows.forEach((r, k) => {
+              if (`${r.variant}/${r.family}` !== f) return;
+              const val = r[metric];
+              // a fixed jitter per row (the golden ratio's multiples): the same plot every time
+              if (typeof val === "number" && val > 0) sv("circle", { cx: v.X(Math.log10(val)), cy: y + (((k * 0.618034) % 1) - 0.5) * 10, r: 3, fill: r.success ? "#2e7d32" : "#e53935", opacity: 0.7 }, v.marks).append(Object.assign(document.createElementNS(SVGNS, "title"), { textContent: `${r.task}: ${val}` }));
+              else sv("text", { x: W - 14, y: y + 4, fill: "#e53935" }, v.axis).textContent = "✕";
+            });
+          });
+        },
+      });
+      sv("text", { x: 6, y: 16 }, view.fixed).textContent = `${metric} (log scale; ✕ = failed run)`;
+      fams.forEach((f, j) => { sv("text", { x: 6, y: 52 + j * 28 }, view.fixed).textContent = f; });
     }
   }
   const t = el("table", {}, el("tr", {}, ...["task", "seed", "masses", "springs", "success", "free_rel_rmse", "worst_recovery", ""].map((h) => el("th", { text: h }))));
