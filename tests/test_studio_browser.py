@@ -366,7 +366,7 @@ def test_the_examples_menu_opens_each_kind_in_its_view(page) -> None:
     form = pg.locator("#f-detail [data-testid=file-settings]")
     expect(form).to_contain_text("grown, delaunay, uniform")
     expect(pg.locator("#f-detail [data-testid=file-command]")).to_have_text(
-        "lmorph study examples/st.toml -o DIR"
+        "lmorph study examples/st.toml -o results/st"
     )
     pg.click("#tabs button[data-tab=derive]")
     expect(pg.locator("#view-derive .kindnote")).to_contain_text("lmorph study examples/st.toml")
@@ -789,10 +789,45 @@ def test_open_study_and_evolution_folders(page, root: Path) -> None:
     (evo / "summary.json").write_text(
         json.dumps({"generations": 4, "evaluations": 4, "best": {"score": 0.75}})
     )
+    # a study file opens as a form: its keys edited in the text in place, the CLI's errors at
+    # their keys, saved with its mode kept, and its results folder opened from it
+    sfile = root / "results" / "small.toml"
+    sfile.write_text((REPO / "examples/study/small.toml").read_text())
+    sfile.chmod(0o640)
+    bad = root / "results" / "bad-study.toml"
+    bad.write_text(sfile.read_text().replace("networks = 3", "networks = 0"))
+    want = cli("study", "results/bad-study.toml", "-o", "x", cwd=root).stderr.strip()
+    want = want.removeprefix("lmorph: error: ").replace("bad-study.toml", "small.toml")
+    bad.unlink()
     pg.click("#tabs button[data-tab=results]")
     pg.locator('#f-list div[data-path="results"]').click()
-    pg.locator('#f-list div[data-path="results/st"]').click()
+    pg.locator('#f-list div[data-path="results/small.toml"]').click()
     detail = pg.locator("#f-detail")
+    expect(detail.locator("h3")).to_have_text("study file results/small.toml")
+    field = lambda k: detail.locator(f'input[data-key="{k}"]')  # noqa: E731
+    expect(field("study.networks")).to_have_value("3")
+    field("study.networks").fill("0")
+    field("study.networks").press("Tab")
+    expect(detail.locator('tr[data-key="study.networks"] .errtext')).to_have_text(want)
+    assert "networks = 0" in pg.input_value("#code")
+    field("study.networks").fill("2")
+    field("study.networks").press("Tab")
+    expect(detail.locator("tr.bad")).to_have_count(0)
+    field("study.families").fill('["grown", "delaunay"]')
+    field("study.families").press("Tab")
+    expect(detail.locator("[data-testid=file-settings]")).to_contain_text("grown, delaunay")
+    detail.locator("button", has_text="Save").click()
+    expect(pg.locator("#docname")).not_to_have_class("modified")
+    saved = sfile.read_text()
+    assert "networks = 2" in saved and 'families = ["grown", "delaunay"]' in saved
+    assert saved.startswith("# A tiny study") and (sfile.stat().st_mode & 0o777) == 0o640
+    detail.locator("#ff-out").fill("results/st")
+    expect(detail.locator("[data-testid=file-command]")).to_have_text(
+        "lmorph study results/small.toml -o results/st"
+    )
+    detail.locator("button", has_text="open results").click()
+    expect(detail.locator("h3")).to_have_text("study st")
+    pg.locator('#f-list div[data-path="results/st"]').click()
     expect(detail.locator("h3")).to_have_text("study st")
     expect(detail).to_contain_text("0.5 (1/2) [0.09, 0.91]")
     expect(detail.locator("svg circle")).to_have_count(4)

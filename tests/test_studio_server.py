@@ -500,6 +500,35 @@ def test_slider_edit_keeps_comments(studio) -> None:
     assert len(new.splitlines()) == len(text.splitlines())
 
 
+def test_the_form_of_a_study_file_lists_and_sets_its_written_keys() -> None:
+    from lmorph.errors import ConfigError
+    from lmorph.studio import core
+    from lmorph.studio.tomlmap import key_lines
+
+    text = (
+        '# top\n[study]\nname = "s"  # its name\nfamilies = ["grown"]\n'
+        "[experiment]\ntrajectory = { period = 4.0 }\n[[experiment.perturbation]]\n"
+        "start = 3.0\nforce = [1.0, 0.0]\n"
+    )
+    fields = core.form_fields(core.parse_text(text, "s.toml"), key_lines(text))
+    assert [(f["key"], f["value"], f["line"]) for f in fields] == [
+        ("study.name", "s", 3),
+        ("study.families", ["grown"], 4),
+        ("experiment.trajectory.period", 4.0, 6),
+        ("experiment.perturbation[0].start", 3.0, 8),
+        ("experiment.perturbation[0].force", [1.0, 0.0], 9),
+    ]
+    new = core.set_value(text, "study.name", "t")
+    new = core.set_value(new, "study.families", ["grown", "delaunay"])
+    new = core.set_value(new, "experiment.perturbation[0].force", [2.0, 0.5])
+    assert new == text.replace('"s"', '"t"').replace('["grown"]', '["grown", "delaunay"]').replace(
+        "[1.0, 0.0]", "[2.0, 0.5]"
+    )
+    for value in ({"a": 1}, float("nan"), [1.0, None]):
+        with pytest.raises(ConfigError, match=r"study\.name: a value must be"):
+            core.set_value(text, "study.name", value)
+
+
 # ------------------------------------------------------------------------------ results
 def test_grow_equals_lmorph_grow(studio, root: Path) -> None:
     path = root / "examples" / "paper" / "growth.toml"

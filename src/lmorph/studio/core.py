@@ -243,7 +243,8 @@ def validate(text: str, source: str, base: str | None = None) -> dict[str, Any]:
     ``lmorph study`` does, an evolution file as ``lmorph evolve``, a ``[random]`` table as a
     random family's; ``base`` is the folder its relative paths start from.
     Returns ``{"kind", "ok", "errors": [{message, key, line}], "sliders": [...],
-    "symbols": {symbol: op}}``, and for a study or evolution file its resolved ``settings``.
+    "symbols": {symbol: op}}``, and for a study or evolution file its form's ``fields``
+    (:func:`form_fields`, also when it does not validate) and its resolved ``settings``.
     """
     from lmorph.config import build_experiment
     from lmorph.evolve.config import build_evolution
@@ -266,6 +267,8 @@ def validate(text: str, source: str, base: str | None = None) -> dict[str, Any]:
     out["sliders"] = sliders(table, lines)
     base_dir = None if base is None else Path(base)
     try:
+        if kind in ("study", "evolution"):
+            out["fields"] = form_fields(table, lines)
         if kind == "study":
             study = build_study(table, source, base_dir)
             out["settings"] = {
@@ -301,16 +304,50 @@ def _symbol_ops(growth: Any) -> dict[str, str]:
     return {sym: ins.op for sym, ins in growth.symbols.items()}
 
 
+def _plain_value(value: object, lists: bool = False) -> bool:
+    """A finite number, a string or a boolean (or, with ``lists``, a list of them)."""
+    if lists and isinstance(value, list):
+        return all(_plain_value(x) for x in value)
+    if isinstance(value, float):
+        return math.isfinite(value)
+    return isinstance(value, bool | int | str)
+
+
+def form_fields(table: dict[str, Any], lines: dict[str, int]) -> list[dict[str, Any]]:
+    """The form of a study or evolution file: every value written in the text that is a
+    number, string, boolean or list of them, as ``{key, value, line}`` in the text's order
+    (key paths as :func:`set_value` takes them; tables of tables flattened with dots)."""
+    out: list[dict[str, Any]] = []
+
+    def walk(node: Any, prefix: str) -> None:
+        if isinstance(node, dict):
+            for k, v in node.items():
+                walk(v, f"{prefix}.{k}" if prefix else str(k))
+        elif isinstance(node, list) and node and all(isinstance(x, dict) for x in node):
+            for i, v in enumerate(node):
+                walk(v, f"{prefix}[{i}]")
+        elif prefix in lines and _plain_value(node, lists=True):
+            out.append({"key": prefix, "value": node, "line": lines[prefix]})
+
+    walk(table, "")
+    return sorted(out, key=lambda f: f["line"])
+
+
 def set_value(text: str, key: str, value: object) -> str:
-    """The text with one number changed in place (comments and layout kept), for the sliders.
+    """The text with one value changed in place (comments and layout kept), for the sliders and
+    the study and evolution forms.
 
     ``key`` is a key path of the text (``growth.symbols.a.r1``, ``growth.springs.k1[0]``,
-    ``perturbation[0].start``); only keys already written can be set.
+    ``perturbation[0].start``, ``study.families``); only keys already written can be set;
+    ``value`` a finite number, a string, a boolean or a list of them.
     """
     import tomlkit
 
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{key}: a slider value must be a finite number, got {value!r}")
+    if not _plain_value(value, lists=True):
+        raise ConfigError(
+            f"{key}: a value must be a finite number, a string, true/false or a list of them, "
+            f"got {value!r}"
+        )
     doc = tomlkit.parse(text)
     parts = [p for p in key.replace("[", ".[").split(".") if p]
     node: Any = doc

@@ -311,15 +311,60 @@ function fileOnlyNote() {
     n.textContent = text;
   }
 }
-// a study or evolution file in the Results view: its resolved settings and the command that runs it
+// a study or evolution file in the Results view: an editable form of the keys its text writes
+// (each edit goes into the text in place, comments kept, and is checked as the CLI checks it: the
+// errors stand at their keys), Save (the studio's write rules), the command that runs it and the
+// folder it writes, which opens here once it exists; then its resolved settings
+function formText(v) { return Array.isArray(v) || typeof v === "string" ? JSON.stringify(v) : String(v); }
+async function setFormValue(key, value) {
+  const r = await api("/api/set", { text: code.value, key, value });
+  if (r.ok) { setText(r.data.text, { keepUndo: true }); changed(); }
+  else toast(r.data.errors.map((e) => e.message).join("\n"), true);
+}
 function showFileForm() {
   const v = S.validation, box = $("#f-detail"); if (!v || !FILE_ONLY.has(v.kind)) return;
+  const focus = document.activeElement && document.activeElement.dataset ? document.activeElement.dataset.key : null;
   box.innerHTML = "";
   const cmd = v.kind === "study" ? "lmorph study" : v.kind === "evolution" ? "lmorph evolve" : null;
   box.append(el("h3", { text: `${v.kind} file ${S.source}` }));
-  if (cmd) box.append(el("p", { class: "mono", "data-testid": "file-command", text: `${cmd} ${S.source} -o DIR` }), el("p", { class: "info", text: "then open DIR here (the list on the left) for its results" }));
-  if (!v.ok) { showErrors(box, v.errors); return; }
-  if (v.settings) box.append(el("table", { "data-testid": "file-settings" }, ...Object.entries(v.settings).map(([k, x]) => el("tr", {}, el("td", { class: "l", text: k }), el("td", { class: "l", text: Array.isArray(x) ? x.join(", ") : x && typeof x === "object" ? JSON.stringify(x) : fmt(x) })))));
+  const fields = v.fields || [], keys = new Set(fields.map((f) => f.key));
+  // an error stands at the field it names (or the field under the table it names), else above
+  const at = new Map(), loose = [];
+  for (const e of v.errors || []) {
+    const k = e.key && (keys.has(e.key) ? e.key : fields.map((f) => f.key).find((f) => f.startsWith(e.key + ".") || f.startsWith(e.key + "[")));
+    if (k) { if (!at.has(k)) at.set(k, []); at.get(k).push(e); } else loose.push(e);
+  }
+  if (loose.length) showErrors(box, loose);
+  if (fields.length) {
+    const rows = fields.map((f) => {
+      const typed = typeof f.value, inp = typed === "boolean" ? el("input", { type: "checkbox", "data-key": f.key }) : el("input", { type: "text", class: "mono", "data-key": f.key, value: formText(f.value), spellcheck: "false" });
+      if (typed === "boolean") inp.checked = f.value;
+      inp.addEventListener("change", () => {
+        let value;
+        if (typed === "boolean") value = inp.checked;
+        else if (typed === "number") { value = Number(inp.value.trim()); if (inp.value.trim() === "" || !Number.isFinite(value)) { toast(`${f.key}: not a number: ${inp.value}`, true); return; } }
+        else if (typed === "string") value = inp.value;
+        else { try { value = JSON.parse(inp.value); } catch (err) { toast(`${f.key}: not a list: ${inp.value} (write it as in TOML: ["a", "b"])`, true); return; } }
+        setFormValue(f.key, value);
+      });
+      const errs = at.get(f.key) || [];
+      return el("tr", { class: errs.length ? "bad" : "", "data-key": f.key },
+        el("td", { class: "l mono", title: `line ${f.line}`, text: f.key, onclick: () => gotoLine(f.line) }), el("td", { class: "l" }, inp),
+        el("td", { class: "l" }, ...errs.map((e) => el("div", { class: "errtext", text: e.message }))));
+    });
+    box.append(el("table", { class: "fileform", "data-testid": "file-form" }, ...rows));
+    if (focus) { const again = box.querySelector(`input[data-key="${CSS.escape(focus)}"]`); if (again) again.focus(); }
+  }
+  const save_ = el("button", { class: "primary", text: "Save", title: "save the file (.toml files only; its mode is kept)", onclick: () => save(false) });
+  if (!cmd) { box.append(el("p", {}, save_)); return; }
+  const stem = baseName(S.source).replace(/\.toml$/, "");
+  const out = el("input", { type: "text", class: "mono", id: "ff-out", value: S.formOut || `results/${stem}`, title: "the folder the command writes (-o)" });
+  const line = el("span", { class: "mono", "data-testid": "file-command" });
+  const say = () => { S.formOut = out.value.trim(); line.textContent = `${cmd} ${S.source} -o ${S.formOut || "DIR"}`; };
+  out.addEventListener("input", say); say();
+  box.append(el("p", {}, save_, " ", el("button", { text: "open results", title: "open the folder the command wrote", onclick: () => S.formOut && openResult(S.formOut) }), " ", out));
+  box.append(el("p", { class: "info" }, "run it: ", line, " (in a terminal), then open its folder here"));
+  if (v.ok && v.settings) box.append(el("h4", { text: "resolved settings" }), el("table", { "data-testid": "file-settings" }, ...Object.entries(v.settings).map(([k, x]) => el("tr", {}, el("td", { class: "l", text: k }), el("td", { class: "l", text: Array.isArray(x) ? x.join(", ") : x && typeof x === "object" ? JSON.stringify(x) : fmt(x) })))));
 }
 function clearFileOnlyNote() { for (const n of document.querySelectorAll(".kindnote")) n.remove(); }
 function refreshView() {
