@@ -37,7 +37,9 @@ if CHROMIUM is None or sync_playwright is None:
         allow_module_level=True,
     )
 
+from lmorph.errors import ConfigError  # noqa: E402
 from lmorph.studio.testing import studio_process  # noqa: E402
+from lmorph.study import load_study  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SHOTS = os.environ.get("LMORPH_STUDIO_SCREENSHOTS")
@@ -796,8 +798,9 @@ def test_open_study_and_evolution_folders(page, root: Path) -> None:
     sfile.chmod(0o640)
     bad = root / "results" / "bad-study.toml"
     bad.write_text(sfile.read_text().replace("networks = 3", "networks = 0"))
-    want = cli("study", "results/bad-study.toml", "-o", "x", cwd=root).stderr.strip()
-    want = want.removeprefix("lmorph: error: ").replace("bad-study.toml", "small.toml")
+    with pytest.raises(ConfigError) as refused:  # what lmorph study says (commands/study.py)
+        load_study(bad)
+    want = str(refused.value).replace(str(bad), "results/small.toml")
     bad.unlink()
     pg.click("#tabs button[data-tab=results]")
     pg.locator('#f-list div[data-path="results"]').click()
@@ -810,17 +813,29 @@ def test_open_study_and_evolution_folders(page, root: Path) -> None:
     field("study.networks").press("Tab")
     expect(detail.locator('tr[data-key="study.networks"] .errtext')).to_have_text(want)
     assert "networks = 0" in pg.input_value("#code")
-    field("study.networks").fill("2")
+    field("study.networks").fill("1")
     field("study.networks").press("Tab")
     expect(detail.locator("tr.bad")).to_have_count(0)
     field("study.families").fill('["grown", "delaunay"]')
     field("study.families").press("Tab")
     expect(detail.locator("[data-testid=file-settings]")).to_contain_text("grown, delaunay")
+    field("study.evaluations").fill('["closed_loop"]')
+    field("study.evaluations").press("Tab")
+    expect(detail.locator("[data-testid=file-settings]")).not_to_contain_text("narma10")
     detail.locator("button", has_text="Save").click()
     expect(pg.locator("#docname")).not_to_have_class("modified")
     saved = sfile.read_text()
-    assert "networks = 2" in saved and 'families = ["grown", "delaunay"]' in saved
+    assert "networks = 1" in saved and 'families = ["grown", "delaunay"]' in saved
     assert saved.startswith("# A tiny study") and (sfile.stat().st_mode & 0o777) == 0o640
+    # run it here (lmorph study, serially): one network of each family, then its results open
+    detail.locator("#ff-out").fill("results/small-out")
+    detail.locator("#ff-run").click()
+    expect(detail.locator("h3")).to_have_text("study small", timeout=90_000)
+    expect(detail.locator(".info").first).to_contain_text("2 rows · results/small-out")
+    rows = (root / "results/small-out/results.jsonl").read_text().splitlines()
+    assert sorted(json.loads(r)["family"] for r in rows) == ["delaunay", "grown"]
+    pg.locator('#f-list div[data-path="results/small.toml"]').click()
+    expect(detail.locator("h3")).to_have_text("study file results/small.toml")
     detail.locator("#ff-out").fill("results/st")
     expect(detail.locator("[data-testid=file-command]")).to_have_text(
         "lmorph study results/small.toml -o results/st"

@@ -178,6 +178,7 @@ def test_every_route_needs_the_token(studio) -> None:
         ("POST", "/api/file", {"path": "t.toml", "text": "x", "overwrite": True}),
         ("POST", "/api/derive", {"text": "", "source": "x.toml"}),
         ("POST", "/api/run", {"text": "", "source": "x.toml"}),
+        ("POST", "/api/runfile", {"text": "", "source": "x.toml", "out": "o"}),
         ("POST", "/api/cancel", {"channel": "run"}),
     ]
     for method, path, body in routes:
@@ -271,8 +272,11 @@ def test_runs_write_only_new_folders(studio, root: Path) -> None:
     (root / "mine").mkdir(exist_ok=True)
     for out in ("mine", ".runs/a", "examples/paper"):
         body = {"text": SHORT, "source": "s.toml", "out": out}
-        status, answer = request(studio, "POST", "/api/run", body)
-        assert status in (403, 409), (out, status, answer)
+        for route in ("/api/run", "/api/runfile"):  # a run; a study or evolution file's run
+            status, answer = request(studio, "POST", route, body)
+            assert status in (403, 409), (route, out, status, answer)
+    status, answer = request(studio, "POST", "/api/runfile", {"text": SHORT, "source": "s.toml"})
+    assert status == 400 and "out: the folder to write is needed" in answer["errors"][0]["message"]
     assert sorted(p.name for p in (root / "examples" / "paper").iterdir()) == sorted(
         p.name for p in PAPER.iterdir()
     )

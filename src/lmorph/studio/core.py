@@ -1088,6 +1088,67 @@ def default_text() -> str:
     return resources.files("lmorph").joinpath("data/paper.toml").read_text(encoding="utf-8")
 
 
+def run_file(
+    text: str,
+    source: str,
+    out: str,
+    out_label: str,
+    base: str | None = None,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
+    """``lmorph study FILE -o OUT`` or ``lmorph evolve FILE -o OUT`` of a study or evolution
+    file's text (its kind says which), serially in this process, reporting each network kept
+    (a study: ``{"phase": "networks", "done", "total", "t"}``) or generation ended (an
+    evolution: ``{"phase": "generations", ...}``); an earlier run of the same file in ``out``
+    resumes, as the CLI's does. ``base`` is the file's folder (its relative paths).
+
+    Returns ``{"kind": "study" | "evolution", "path": out_label}``.
+    """
+    import time
+
+    from lmorph.evolve.config import build_evolution
+    from lmorph.evolve.search import run_evolution
+    from lmorph.study.config import build_study
+    from lmorph.study.runner import plan, run_study
+
+    started = time.perf_counter()
+    table = parse_text(text, source)
+    kind = table_kind(table)
+    base_dir = None if base is None else Path(base)
+
+    def tell(phase: str, done: int, total: int) -> None:
+        if progress is not None:
+            t = time.perf_counter() - started
+            progress({"phase": phase, "done": done, "total": total, "t": t})
+
+    if kind == "study":
+        study = build_study(table, source, base_dir)
+        total, kept = len(plan(study)), [0]
+
+        def on_row(row: dict[str, Any]) -> None:
+            kept[0] += 1
+            tell("networks", kept[0], total)
+
+        tell("networks", 0, total)
+        run_study(study, out, progress=False, on_row=on_row)
+    elif kind == "evolution":
+        from lmorph.evolve.facade import check_installed
+
+        check_installed()
+        evo = build_evolution(table, source, base_dir)
+        generations = evo.settings.generations
+        tell("generations", 0, generations)
+        run_evolution(
+            evo,
+            out,
+            progress=False,
+            on_generation=lambda g: tell("generations", g + 1, generations),
+        )
+    else:
+        raise ConfigError(f"{source}: a {kind} file, not a study or evolution file")
+    return {"kind": kind, "path": out_label}
+
+
 #: The operations a worker process may run, by name (no other code is ever called).
 def _validate_op(
     text: str, source: str, base: str | None = None, progress: Progress | None = None
@@ -1117,4 +1178,5 @@ OPS: dict[str, Callable[..., dict[str, Any]]] = {
     "grow": grow_view,
     "run": run_view,
     "replay": replay_run,
+    "run_file": run_file,
 }

@@ -17,6 +17,8 @@ Routes (JSON unless said otherwise; every path is relative to the root):
 - ``POST /api/run`` starts a run job in the client's run worker; ``GET /api/jobs/{id}/events``
   streams its progress (server-sent events, the end with its ``reason`` if cancelled);
   ``GET /api/jobs/{id}/result``; ``POST /api/jobs/{id}/cancel``.
+- ``POST /api/runfile`` runs a study or evolution file (``lmorph study`` / ``lmorph evolve``)
+  into a new folder, a job as a run's.
 - ``GET /api/open?path=``: a run directory, study or evolution folder; ``POST /api/replay``
   starts the job that recomputes a run's mass positions; ``POST /api/study/experiment``.
 
@@ -558,6 +560,32 @@ class Studio:
         job = Job("run", kwargs, channel=f"{client}/run")
         return self.start(runner, job, supersede="superseded by a newer run of this tab")
 
+    async def run_file(self, request: Request) -> Response:
+        """``POST /api/runfile`` {text, source, out}: ``lmorph study`` or ``lmorph evolve`` of
+        a study or evolution file into a new folder ``out`` (or one this studio made, where it
+        resumes), in the tab's run worker; a job as a run's."""
+        data = await self.body(request)
+        text, source, _ = self.doc(data)
+        client = self.client(data)
+        out = data.get("out")
+        if not isinstance(out, str) or not out.strip():
+            raise PathError("out: the folder to write is needed", 400)
+        out_path = await run_in_threadpool(self.run_dir, out.strip())
+        base = None
+        with contextlib.suppress(LmorphError):
+            base = str(self.root.resolve(source).parent)
+        self.made.add(out_path)
+        kwargs = {
+            "text": text,
+            "source": source,
+            "out": str(out_path),
+            "out_label": self.root.rel(out_path),
+            "base": base,
+        }
+        job = Job("run_file", kwargs, channel=f"{client}/run")
+        runner = self.runner(client)
+        return self.start(runner, job, supersede="superseded by a newer run of this tab")
+
     def run_dir(self, rel: str) -> Path:
         """A run folder to write: a new one, or one this studio made (never a dot-path)."""
         p = self.root.output_dir(rel)
@@ -707,6 +735,7 @@ def create_app(
         Route("/api/grow", wrap(s.grow), methods=["POST"]),
         Route("/api/cancel", wrap(s.cancel), methods=["POST"]),
         Route("/api/run", wrap(s.run), methods=["POST"]),
+        Route("/api/runfile", wrap(s.run_file), methods=["POST"]),
         Route("/api/jobs/{id}/events", wrap(s.job_events)),
         Route("/api/jobs/{id}/result", wrap(s.job_result)),
         Route("/api/jobs/{id}/cancel", wrap(s.job_cancel), methods=["POST"]),

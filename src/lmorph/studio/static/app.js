@@ -321,6 +321,28 @@ async function setFormValue(key, value) {
   if (r.ok) { setText(r.data.text, { keepUndo: true }); changed(); }
   else toast(r.data.errors.map((e) => e.message).join("\n"), true);
 }
+// a study or evolution run from its form: one per tab, its progress kept over the form's redraws
+const fileJob = { id: null, status: "" };
+function fileStatus(text) { fileJob.status = text; const n = $("#ff-status"); if (n) n.textContent = text; const b = $("#ff-run"); if (b) b.textContent = fileJob.id !== null ? "Cancel" : "Run"; }
+async function runFile() {
+  if (fileJob.id) { api(`/api/jobs/${fileJob.id}/cancel`, {}); return; }
+  if (fileJob.id !== null) return; // (its POST is on its way)
+  fileJob.id = ""; fileStatus("starting…");
+  const out = S.formOut, r = await api("/api/runfile", { text: code.value, source: S.source, out });
+  if (!r.ok) { fileJob.id = null; fileStatus(r.data.errors.map((e) => e.message).join("\n")); return; }
+  const id = fileJob.id = r.data.job; fileStatus("running…");
+  const es = new EventSource(`/api/jobs/${id}/events`);
+  es.onmessage = async (m) => {
+    const ev = JSON.parse(m.data);
+    if (ev.type === "progress") fileStatus(`${ev.phase} ${ev.done} / ${ev.total} · ${ev.t.toFixed(1)} s`);
+    if (ev.type !== "end") return;
+    es.close(); fileJob.id = null;
+    if (ev.state === "done") { fileStatus(`done: ${out}`); openResult(out); }
+    else if (ev.state === "cancelled") fileStatus(`cancelled: ${ev.reason || "cancelled"} (${out} resumes where it stopped)`);
+    else fileStatus((ev.errors || []).map((e) => e.message).join("\n"));
+  };
+  es.onerror = () => { if (fileJob.id !== id) es.close(); };
+}
 function showFileForm() {
   const v = S.validation, box = $("#f-detail"); if (!v || !FILE_ONLY.has(v.kind)) return;
   const focus = document.activeElement && document.activeElement.dataset ? document.activeElement.dataset.key : null;
@@ -362,8 +384,9 @@ function showFileForm() {
   const line = el("span", { class: "mono", "data-testid": "file-command" });
   const say = () => { S.formOut = out.value.trim(); line.textContent = `${cmd} ${S.source} -o ${S.formOut || "DIR"}`; };
   out.addEventListener("input", say); say();
-  box.append(el("p", {}, save_, " ", el("button", { text: "open results", title: "open the folder the command wrote", onclick: () => S.formOut && openResult(S.formOut) }), " ", out));
-  box.append(el("p", { class: "info" }, "run it: ", line, " (in a terminal), then open its folder here"));
+  const runb = el("button", { id: "ff-run", text: fileJob.id !== null ? "Cancel" : "Run", title: `${cmd} in this studio (serially, in this tab's run worker), then its results open here` , onclick: () => runFile() });
+  box.append(el("p", {}, save_, " ", runb, " ", el("button", { text: "open results", title: "open the folder the command wrote", onclick: () => S.formOut && openResult(S.formOut) }), " ", out));
+  box.append(el("p", { class: "info" }, "the same from a terminal: ", line), el("div", { id: "ff-status", class: "note", text: fileJob.status }));
   if (v.ok && v.settings) box.append(el("h4", { text: "resolved settings" }), el("table", { "data-testid": "file-settings" }, ...Object.entries(v.settings).map(([k, x]) => el("tr", {}, el("td", { class: "l", text: k }), el("td", { class: "l", text: Array.isArray(x) ? x.join(", ") : x && typeof x === "object" ? JSON.stringify(x) : fmt(x) })))));
 }
 function clearFileOnlyNote() { for (const n of document.querySelectorAll(".kindnote")) n.remove(); }
