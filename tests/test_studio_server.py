@@ -531,6 +531,10 @@ def test_the_form_of_a_study_file_lists_and_sets_its_written_keys() -> None:
     for value in ({"a": 1}, float("nan"), [1.0, None]):
         with pytest.raises(ConfigError, match=r"study\.name: a value must be"):
             core.set_value(text, "study.name", value)
+    # only a study or evolution file runs from a form (an experiment runs in the Run view)
+    msg = r"short\.toml: an experiment file, not a study or evolution file"
+    with pytest.raises(ConfigError, match=msg):
+        core.run_file(SHORT, "short.toml", "unused", "unused")
 
 
 # ------------------------------------------------------------------------------ results

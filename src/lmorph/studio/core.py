@@ -1145,7 +1145,8 @@ def run_file(
             on_generation=lambda g: tell("generations", g + 1, generations),
         )
     else:
-        raise ConfigError(f"{source}: a {kind} file, not a study or evolution file")
+        an = "an" if str(kind)[:1] in "aeiou" else "a"
+        raise ConfigError(f"{source}: {an} {kind} file, not a study or evolution file")
     return {"kind": kind, "path": out_label}
 
 
