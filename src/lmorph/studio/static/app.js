@@ -182,6 +182,7 @@ function renderProblems() {
   for (const e of v.errors) box.append(el("div", { class: "p", "data-line": e.line || "", text: (e.line ? `line ${e.line}: ` : "") + e.message, onclick: () => e.line && gotoLine(e.line) }));
 }
 function changed() {
+  S.resultShown = false; // the text changed: a study or evolution file's form shows it again
   markSaved(); validate(); saveHash();
   S.pendingView = true; S.stale = { derive: true, grow: true };
 }
@@ -315,7 +316,8 @@ function fileOnlyNote() {
 // (each edit goes into the text in place, comments kept, and is checked as the CLI checks it: the
 // errors stand at their keys), Save (the studio's write rules), the command that runs it and the
 // folder it writes, which opens here once it exists; then its resolved settings
-function formText(v) { return Array.isArray(v) || typeof v === "string" ? JSON.stringify(v) : String(v); }
+// a value in its field: a string as it is, a list as TOML writes it (read back with JSON.parse)
+function formText(v) { return Array.isArray(v) ? `[${v.map((x) => JSON.stringify(x)).join(", ")}]` : String(v); }
 async function setFormValue(key, value) {
   const r = await api("/api/set", { text: code.value, key, value });
   if (r.ok) { setText(r.data.text, { keepUndo: true }); changed(); }
@@ -344,7 +346,8 @@ async function runFile() {
   es.onerror = () => { if (fileJob.id !== id) es.close(); };
 }
 function showFileForm() {
-  const v = S.validation, box = $("#f-detail"); if (!v || !FILE_ONLY.has(v.kind)) return;
+  // (a result folder opened since the file was: a late validation leaves its view alone)
+  const v = S.validation, box = $("#f-detail"); if (!v || !FILE_ONLY.has(v.kind) || S.resultShown) return;
   const focus = document.activeElement && document.activeElement.dataset ? document.activeElement.dataset.key : null;
   box.innerHTML = "";
   const cmd = v.kind === "study" ? "lmorph study" : v.kind === "evolution" ? "lmorph evolve" : null;
@@ -371,8 +374,8 @@ function showFileForm() {
       });
       const errs = at.get(f.key) || [];
       return el("tr", { class: errs.length ? "bad" : "", "data-key": f.key },
-        el("td", { class: "l mono", title: `line ${f.line}`, text: f.key, onclick: () => gotoLine(f.line) }), el("td", { class: "l" }, inp),
-        el("td", { class: "l" }, ...errs.map((e) => el("div", { class: "errtext", text: e.message }))));
+        el("td", { class: "l mono", title: `line ${f.line}`, text: f.key, onclick: () => gotoLine(f.line) }),
+        el("td", { class: "l" }, inp, ...errs.map((e) => el("div", { class: "errtext", text: e.message }))));
     });
     box.append(el("table", { class: "fileform", "data-testid": "file-form" }, ...rows));
     if (focus) { const again = box.querySelector(`input[data-key="${CSS.escape(focus)}"]`); if (again) again.focus(); }
@@ -697,7 +700,7 @@ class ChartView {
     this.fixed = sv("g", {}, this.svg); // titles and labels outside the plot area (drawn once)
     this.axis = sv("g", {}, this.svg); // ticks, drawn with the marks
     this.marks = sv("g", { "clip-path": `url(#${id})` }, this.svg);
-    box.append(el("button", { class: "fitbtn", title: "fit the chart (or double-click it)", text: "fit", onclick: () => this.fit() }));
+    box.append(el("button", { class: "fitbtn top", title: "fit the chart (or double-click it)", text: "fit", onclick: () => this.fit() }));
     this.fit();
     this.hook();
   }
@@ -1322,6 +1325,7 @@ async function openResult(path, { frame = 0, switchTab = true } = {}) {
   const box = $("#f-detail");
   if (!r.ok) { showErrors(box, r.data.errors); return; }
   S.opened = path; saveHash();
+  S.resultShown = r.data.kind !== "run";
   if (r.data.kind === "run") { await showRunDir(r.data, { frame, switchTab }); return; }
   if (switchTab) setTab("results");
   if (r.data.kind === "study") showStudy(r.data);
