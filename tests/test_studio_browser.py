@@ -937,8 +937,10 @@ def test_a_suite_studys_task_table_and_the_task_selector(page, root: Path) -> No
     expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
     expect(pg.locator("#r-task option:checked")).to_have_text("figure_eight (closed_loop)")
     pg.click("#tabs button[data-tab=results]")
-    while pg.locator("#f-up").is_enabled():
-        pg.click("#f-up")
+    expect(pg.locator("#f-path")).to_have_text(re.compile("^/"))  # (listed)
+    while (here := pg.locator("#f-path").inner_text()) != "/":  # up to the root, one listing
+        pg.click("#f-up")  # at a time
+        expect(pg.locator("#f-path")).not_to_have_text(here)
     pg.locator('#f-list div[data-path="runs"]').click()
     pg.locator('#f-list div[data-path="runs/eight"]').click()
     expect(pg.locator("#r-note")).to_contain_text(

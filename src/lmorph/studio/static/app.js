@@ -232,6 +232,7 @@ async function openFile(path) {
 }
 function loadDoc(text, path, saved) {
   S.path = path; S.source = path || "untitled.toml"; S.saved = saved;
+  S.formOut = null; if (fileJob.id === null) fileJob.status = ""; // a study form's folder is per file
   $("#docname").textContent = S.source; setText(text); S.derive = S.grow = null; S.dstepInit = true;
   $("#r-out").value = defaultOut();
   changed();
