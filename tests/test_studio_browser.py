@@ -37,7 +37,9 @@ if CHROMIUM is None or sync_playwright is None:
         allow_module_level=True,
     )
 
+from lmorph.errors import ConfigError  # noqa: E402
 from lmorph.studio.testing import studio_process  # noqa: E402
+from lmorph.study import load_study  # noqa: E402
 
 REPO = Path(__file__).resolve().parents[1]
 SHOTS = os.environ.get("LMORPH_STUDIO_SCREENSHOTS")
@@ -298,8 +300,8 @@ def test_export_the_network_equals_lmorph_grow(page, root: Path) -> None:
     assert Path(dl.value.path()).read_text() == edited
 
 
-def turtle_lines(pg) -> list[list[float]]:
-    d = pg.get_attribute("#d-turtle [data-testid=turtle-lines]", "d")
+def turtle_lines(pg, which: str = "turtle-lines") -> list[list[float]]:
+    d = pg.get_attribute(f"#d-turtle [data-testid={which}]", "d")
     return [[float(v) for v in re.split(r"[ ,L]", seg) if v] for seg in d.split("M") if seg]
 
 
@@ -317,14 +319,33 @@ def test_a_grammar_is_drawn_by_the_turtle(page) -> None:
     assert (min(xs), max(xs), min(ys), max(ys)) == pytest.approx((0, 27, 0, 13), abs=1e-4)
     assert segs[-1][2:] == pytest.approx([27, 0], abs=1e-4)
     expect(pg.locator("#d-turtle [data-testid=scale-bar]")).to_contain_text("steps")
-    # keys: Home, then one step; the module rewritten by that step is marked
+    # the length chart zooms about the pointer (its text keeps its size), keeps the zoom while
+    # stepping (the current bar follows) and fits again on a double-click
+    chart = pg.locator("#d-chart svg")
+    bar = lambda j: chart.locator(f"rect[data-iteration='{j}']")  # noqa: E731
+    w0, font0 = bar(3).bounding_box()["width"], chart.locator("text").last.bounding_box()["height"]
+    box = chart.bounding_box()
+    pg.mouse.move(box["x"] + box["width"] * 0.8, box["y"] + box["height"] / 2)
+    pg.mouse.wheel(0, -300)
+    w1 = bar(3).bounding_box()["width"]
+    assert w1 > 1.5 * w0 and bar(0).count() == 0  # iteration 0 is out of view (clipped away)
+    assert chart.locator("text").last.bounding_box()["height"] == pytest.approx(font0, abs=0.5)
     pg.locator("body").press("Home")
     expect(pg.locator("#d-label")).to_have_text("iteration 0 / 3")
-    assert len(turtle_lines(pg)) == 1
+    assert len(turtle_lines(pg)) == 1 and turtle_lines(pg, "turtle-new") == []
     pg.locator("body").press("ArrowRight")
     expect(pg.locator("#d-label")).to_have_text("iteration 1 / 3")
     assert len(turtle_lines(pg)) == 5
     expect(pg.locator("#d-before .rw")).to_have_count(1)
+    assert bar(1).get_attribute("fill") == "#1b6ac9" and bar(3).get_attribute("fill") != "#1b6ac9"
+    assert bar(3).bounding_box()["width"] == pytest.approx(w1, abs=0.5)  # the zoom is kept
+    pg.dblclick("#d-chart svg")
+    assert bar(0).count() == 1 and bar(3).bounding_box()["width"] == pytest.approx(w0, abs=0.5)
+    # on the drawing, what the rewrite of F made: F+F-F-F+F from (0, 0) heading +x, whose
+    # first line is the axiom's F; the other four are new (ABOP Fig. 1.9)
+    new = [[1, 0, 1, 1], [1, 1, 2, 1], [2, 1, 2, 0], [2, 0, 3, 0]]  # [x0, y0, x1, y1]
+    assert turtle_lines(pg, "turtle-new") == [pytest.approx(s, abs=1e-4) for s in new]
+    expect(pg.locator("#d-turtle [data-testid=hud-label]")).to_contain_text("5 lines, 4 new")
     pg.select_option("#d-speed", "5")
     pg.locator("body").press("Space")
     expect(pg.locator("#d-label")).to_have_text("iteration 3 / 3", timeout=5_000)
@@ -347,7 +368,7 @@ def test_the_examples_menu_opens_each_kind_in_its_view(page) -> None:
     form = pg.locator("#f-detail [data-testid=file-settings]")
     expect(form).to_contain_text("grown, delaunay, uniform")
     expect(pg.locator("#f-detail [data-testid=file-command]")).to_have_text(
-        "lmorph study examples/st.toml -o DIR"
+        "lmorph study examples/st.toml -o results/st"
     )
     pg.click("#tabs button[data-tab=derive]")
     expect(pg.locator("#view-derive .kindnote")).to_contain_text("lmorph study examples/st.toml")
@@ -685,12 +706,6 @@ def test_run_a_short_experiment_and_watch_it(page, root: Path) -> None:
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(
-    strict=False,
-    reason="known flaky on an idle machine (about 1 run in 2): a cancel clicked right after a "
-    "short run starts is sometimes not honoured and the run ends 'done'; cause not found yet "
-    "(docs/status.md)",
-)
 def test_two_tabs_run_at_once(page, studio) -> None:
     tabs = [page, page.context.new_page()]
     tabs[1].goto(studio.page)
@@ -709,17 +724,28 @@ def test_two_tabs_run_at_once(page, studio) -> None:
         # starts a new run instead of cancelling the finished one
         expect(pg.locator("#r-run")).to_have_text("Run experiment", timeout=30_000)
     assert tabs[0].evaluate("studio.client") != tabs[1].evaluate("studio.client")
-    # a second run in the same tab supersedes its first one, and says so
+    # an edit re-runs a live run by itself (auto-run): the button turns to "Cancel run" before
+    # the job's id is known, and a click then cancels that run, which is not started again
     pg = tabs[0]
     long = pg.input_value("#code").replace("free_cycles = 2.0", "free_cycles = 400.0")
     pg.fill("#code", long)
-    pg.click("#r-run")
     expect(pg.locator("#r-run")).to_have_text("Cancel run")
     pg.click("#r-run")
     expect(pg.locator("#r-progress")).to_contain_text(
         "cancelled: cancelled by the user", timeout=20_000
     )
     expect(pg.locator("#view-run .stalenote")).to_contain_text("cancelled by the user")
+    expect(pg.locator("#r-run")).to_have_text("Run experiment")
+    # with auto-run off, a click starts the edited run and the next click cancels it
+    pg.uncheck("#autorun")
+    pg.fill("#code", long.replace("free_cycles = 400.0", "free_cycles = 401.0"))
+    pg.click("#r-run")
+    expect(pg.locator("#r-run")).to_have_text("Cancel run")
+    pg.click("#r-run")
+    expect(pg.locator("#r-progress")).to_contain_text(
+        "cancelled: cancelled by the user", timeout=20_000
+    )
+    expect(pg.locator("#r-run")).to_have_text("Run experiment")
     tabs[1].close()
 
 
@@ -765,13 +791,79 @@ def test_open_study_and_evolution_folders(page, root: Path) -> None:
     (evo / "summary.json").write_text(
         json.dumps({"generations": 4, "evaluations": 4, "best": {"score": 0.75}})
     )
+    # a study file opens as a form: its keys edited in the text in place, the CLI's errors at
+    # their keys, saved with its mode kept, and its results folder opened from it
+    sfile = root / "results" / "small.toml"
+    sfile.write_text((REPO / "examples/study/small.toml").read_text())
+    sfile.chmod(0o640)
+    bad = root / "results" / "bad-study.toml"
+    bad.write_text(sfile.read_text().replace("networks = 3", "networks = 0"))
+    with pytest.raises(ConfigError) as refused:  # what lmorph study says (commands/study.py)
+        load_study(bad)
+    want = str(refused.value).replace(str(bad), "results/small.toml")
+    bad.unlink()
     pg.click("#tabs button[data-tab=results]")
     pg.locator('#f-list div[data-path="results"]').click()
-    pg.locator('#f-list div[data-path="results/st"]').click()
+    pg.locator('#f-list div[data-path="results/small.toml"]').click()
     detail = pg.locator("#f-detail")
+    expect(detail.locator("h3")).to_have_text("study file results/small.toml")
+    field = lambda k: detail.locator(f'input[data-key="{k}"]')  # noqa: E731
+    expect(field("study.networks")).to_have_value("3")
+    field("study.networks").fill("0")
+    field("study.networks").press("Tab")
+    expect(detail.locator('tr[data-key="study.networks"] .errtext')).to_have_text(want)
+    assert "networks = 0" in pg.input_value("#code")
+    shot(pg, "form")
+    field("study.networks").fill("1")
+    field("study.networks").press("Tab")
+    expect(detail.locator("tr.bad")).to_have_count(0)
+    expect(field("study.name")).to_have_value("small")
+    field("study.name").fill("tiny")
+    field("study.name").press("Tab")
+    expect(pg.locator("#code")).to_have_value(re.compile(r'\nname = "tiny"\n'))
+    expect(field("study.families")).to_have_value('["grown", "delaunay", "uniform"]')
+    field("study.families").fill('["grown", "delaunay"]')
+    field("study.families").press("Tab")
+    expect(detail.locator("[data-testid=file-settings]")).to_contain_text("grown, delaunay")
+    field("study.evaluations").fill('["closed_loop"]')
+    field("study.evaluations").press("Tab")
+    expect(detail.locator("[data-testid=file-settings]")).not_to_contain_text("narma10")
+    detail.locator("button", has_text="Save").click()
+    expect(pg.locator("#docname")).not_to_have_class("modified")
+    saved = sfile.read_text()
+    assert "networks = 1" in saved and 'families = ["grown", "delaunay"]' in saved
+    assert saved.startswith("# A tiny study") and (sfile.stat().st_mode & 0o777) == 0o640
+    # run it here (lmorph study, serially): one network of each family, then its results open
+    detail.locator("#ff-out").fill("results/small-out")
+    detail.locator("#ff-run").click()
+    expect(detail.locator("h3")).to_have_text("study tiny", timeout=90_000)
+    expect(detail.locator(".info").first).to_contain_text("2 rows · results/small-out")
+    rows = (root / "results/small-out/results.jsonl").read_text().splitlines()
+    assert sorted(json.loads(r)["family"] for r in rows) == ["delaunay", "grown"]
+    pg.locator('#f-list div[data-path="results/small.toml"]').click()
+    expect(detail.locator("h3")).to_have_text("study file results/small.toml")
+    detail.locator("#ff-out").fill("results/st")
+    expect(detail.locator("[data-testid=file-command]")).to_have_text(
+        "lmorph study results/small.toml -o results/st"
+    )
+    detail.locator("button", has_text="open results").click()
+    expect(detail.locator("h3")).to_have_text("study st")
+    pg.locator('#f-list div[data-path="results/st"]').click()
     expect(detail.locator("h3")).to_have_text("study st")
     expect(detail).to_contain_text("0.5 (1/2) [0.09, 0.91]")
     expect(detail.locator("svg circle")).to_have_count(4)
+    # the strip plot zooms along its axis about the pointer; the points keep their size
+    dots = detail.locator("svg circle")
+    spread = lambda: (lambda xs: max(xs) - min(xs))(  # noqa: E731
+        [b["x"] for b in (dots.nth(i).bounding_box() for i in range(4))]
+    )
+    s0, r0 = spread(), dots.first.bounding_box()["width"]
+    box = detail.locator("svg.viewsvg").bounding_box()
+    pg.mouse.move(box["x"] + box["width"] * 0.6, box["y"] + box["height"] / 2)
+    pg.mouse.wheel(0, -200)
+    assert spread() > 1.3 * s0 and dots.first.bounding_box()["width"] == pytest.approx(r0, abs=0.3)
+    detail.locator(".fitbtn").click()
+    assert spread() == pytest.approx(s0, abs=0.5)
     detail.locator("button", has_text="edit").first.click()
     expect(pg.locator("#docname")).to_contain_text("results/st/default-10.toml")
     assert "seed = 10" in pg.input_value("#code")
@@ -830,14 +922,30 @@ def test_a_suite_studys_task_table_and_the_task_selector(page, root: Path) -> No
     assert "multitask" not in " ".join(names) and "arm_narma10" not in " ".join(names)
     select.select_option(label="figure_eight (closed_loop)")
     assert "figure-eight" in select.locator("option:checked").get_attribute("title")
-    # a short run as that task: the note names it; a reload keeps the choice
+    # a short run as that task, saved: the note and the drawing name it; a reload keeps the
+    # choice; the run folder reopened names the task it ran (its meta.json records it)
     open_example(pg, "examples/short.toml")
     pg.click("#tabs button[data-tab=run]")
-    pg.uncheck("#r-save")
+    pg.fill("#r-out", "runs/eight")
     pg.click("#r-run")
     expect(pg.locator("#r-note")).to_contain_text("task figure_eight (closed_loop)", timeout=60_000)
+    hud = pg.locator("#r-figure [data-testid=hud-label]")
+    expect(hud).to_contain_text("task figure_eight (closed_loop)")
     assert pg.evaluate("studio.run.task.config.trajectory.kind") == "figure-eight"
     pg.evaluate("saveHashNow()")  # (the page writes the URL 400 ms after a change)
     pg.reload()
     expect(pg.locator("#problems .ok")).to_be_visible(timeout=20_000)
     expect(pg.locator("#r-task option:checked")).to_have_text("figure_eight (closed_loop)")
+    pg.click("#tabs button[data-tab=results]")
+    expect(pg.locator("#f-path")).to_have_text(re.compile("^/"))  # (listed)
+    while (here := pg.locator("#f-path").inner_text()) != "/":  # up to the root, one listing
+        pg.click("#f-up")  # at a time
+        expect(pg.locator("#f-path")).not_to_have_text(here)
+    pg.locator('#f-list div[data-path="runs"]').click()
+    pg.locator('#f-list div[data-path="runs/eight"]').click()
+    expect(pg.locator("#r-note")).to_contain_text(
+        "task figure_eight (closed_loop) · run directory runs/eight (complete)"
+    )
+    expect(hud).to_contain_text("task figure_eight (closed_loop)")
+    expect(pg.locator("#r-note")).to_contain_text("masses replayed", timeout=30_000)
+    expect(pg.locator("#r-note")).to_contain_text("task figure_eight (closed_loop)")

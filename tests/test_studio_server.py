@@ -178,6 +178,7 @@ def test_every_route_needs_the_token(studio) -> None:
         ("POST", "/api/file", {"path": "t.toml", "text": "x", "overwrite": True}),
         ("POST", "/api/derive", {"text": "", "source": "x.toml"}),
         ("POST", "/api/run", {"text": "", "source": "x.toml"}),
+        ("POST", "/api/runfile", {"text": "", "source": "x.toml", "out": "o"}),
         ("POST", "/api/cancel", {"channel": "run"}),
     ]
     for method, path, body in routes:
@@ -271,8 +272,11 @@ def test_runs_write_only_new_folders(studio, root: Path) -> None:
     (root / "mine").mkdir(exist_ok=True)
     for out in ("mine", ".runs/a", "examples/paper"):
         body = {"text": SHORT, "source": "s.toml", "out": out}
-        status, answer = request(studio, "POST", "/api/run", body)
-        assert status in (403, 409), (out, status, answer)
+        for route in ("/api/run", "/api/runfile"):  # a run; a study or evolution file's run
+            status, answer = request(studio, "POST", route, body)
+            assert status in (403, 409), (route, out, status, answer)
+    status, answer = request(studio, "POST", "/api/runfile", {"text": SHORT, "source": "s.toml"})
+    assert status == 400 and "out: the folder to write is needed" in answer["errors"][0]["message"]
     assert sorted(p.name for p in (root / "examples" / "paper").iterdir()) == sorted(
         p.name for p in PAPER.iterdir()
     )
@@ -500,6 +504,39 @@ def test_slider_edit_keeps_comments(studio) -> None:
     assert len(new.splitlines()) == len(text.splitlines())
 
 
+def test_the_form_of_a_study_file_lists_and_sets_its_written_keys() -> None:
+    from lmorph.errors import ConfigError
+    from lmorph.studio import core
+    from lmorph.studio.tomlmap import key_lines
+
+    text = (
+        '# top\n[study]\nname = "s"  # its name\nfamilies = ["grown"]\n'
+        "[experiment]\ntrajectory = { period = 4.0 }\n[[experiment.perturbation]]\n"
+        "start = 3.0\nforce = [1.0, 0.0]\n"
+    )
+    fields = core.form_fields(core.parse_text(text, "s.toml"), key_lines(text))
+    assert [(f["key"], f["value"], f["line"]) for f in fields] == [
+        ("study.name", "s", 3),
+        ("study.families", ["grown"], 4),
+        ("experiment.trajectory.period", 4.0, 6),
+        ("experiment.perturbation[0].start", 3.0, 8),
+        ("experiment.perturbation[0].force", [1.0, 0.0], 9),
+    ]
+    new = core.set_value(text, "study.name", "t")
+    new = core.set_value(new, "study.families", ["grown", "delaunay"])
+    new = core.set_value(new, "experiment.perturbation[0].force", [2.0, 0.5])
+    assert new == text.replace('"s"', '"t"').replace('["grown"]', '["grown", "delaunay"]').replace(
+        "[1.0, 0.0]", "[2.0, 0.5]"
+    )
+    for value in ({"a": 1}, float("nan"), [1.0, None]):
+        with pytest.raises(ConfigError, match=r"study\.name: a value must be"):
+            core.set_value(text, "study.name", value)
+    # only a study or evolution file runs from a form (an experiment runs in the Run view)
+    msg = r"short\.toml: an experiment file, not a study or evolution file"
+    with pytest.raises(ConfigError, match=msg):
+        core.run_file(SHORT, "short.toml", "unused", "unused")
+
+
 # ------------------------------------------------------------------------------ results
 def test_grow_equals_lmorph_grow(studio, root: Path) -> None:
     path = root / "examples" / "paper" / "growth.toml"
@@ -605,6 +642,9 @@ def test_run_streams_progress_and_opens_as_a_run_directory(studio, root: Path) -
     assert status == 200 and opened["kind"] == "run"
     assert opened["frames"]["time"] == res["frames"]["time"]
     assert opened["metrics"] == res["metrics"]
+    assert opened["task"] is None and "task" not in json.loads(
+        (root / "runs" / "short" / "meta.json").read_text()
+    )  # a run of the file's own experiment
     status, job = request(studio, "POST", "/api/replay", {"path": "runs/short"})
     assert events(studio, job["job"])[-1]["state"] == "done"
     _, replay = request(studio, "GET", f"/api/jobs/{job['job']}/result")
@@ -766,6 +806,10 @@ def test_a_run_can_be_a_task(studio, root: Path) -> None:
     assert events(studio, r["job"])[-1]["state"] == "done"
     _, res = request(studio, "GET", f"/api/jobs/{r['job']}/result")
     assert res["task"] == {"name": "figure_eight", "kind": "closed_loop", "config": eight["config"]}
+    # the run folder records the task (meta.json) and, reopened, names it
+    assert json.loads((root / "runs" / "eight" / "meta.json").read_text())["task"] == res["task"]
+    status, opened = request(studio, "GET", "/api/open?path=runs/eight")
+    assert status == 200 and opened["task"] == res["task"]
     traj = tomllib.loads((root / "runs" / "eight" / "config.toml").read_text())["trajectory"]
     want = table["tasks"]["figure_eight"]["trajectory"]
     assert {k: traj[k] for k in want} == want and traj["period"] == 4.0  # SHORT's period kept

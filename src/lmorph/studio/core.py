@@ -243,7 +243,8 @@ def validate(text: str, source: str, base: str | None = None) -> dict[str, Any]:
     ``lmorph study`` does, an evolution file as ``lmorph evolve``, a ``[random]`` table as a
     random family's; ``base`` is the folder its relative paths start from.
     Returns ``{"kind", "ok", "errors": [{message, key, line}], "sliders": [...],
-    "symbols": {symbol: op}}``, and for a study or evolution file its resolved ``settings``.
+    "symbols": {symbol: op}}``, and for a study or evolution file its form's ``fields``
+    (:func:`form_fields`, also when it does not validate) and its resolved ``settings``.
     """
     from lmorph.config import build_experiment
     from lmorph.evolve.config import build_evolution
@@ -266,6 +267,8 @@ def validate(text: str, source: str, base: str | None = None) -> dict[str, Any]:
     out["sliders"] = sliders(table, lines)
     base_dir = None if base is None else Path(base)
     try:
+        if kind in ("study", "evolution"):
+            out["fields"] = form_fields(table, lines)
         if kind == "study":
             study = build_study(table, source, base_dir)
             out["settings"] = {
@@ -301,16 +304,50 @@ def _symbol_ops(growth: Any) -> dict[str, str]:
     return {sym: ins.op for sym, ins in growth.symbols.items()}
 
 
+def _plain_value(value: object, lists: bool = False) -> bool:
+    """A finite number, a string or a boolean (or, with ``lists``, a list of them)."""
+    if lists and isinstance(value, list):
+        return all(_plain_value(x) for x in value)
+    if isinstance(value, float):
+        return math.isfinite(value)
+    return isinstance(value, bool | int | str)
+
+
+def form_fields(table: dict[str, Any], lines: dict[str, int]) -> list[dict[str, Any]]:
+    """The form of a study or evolution file: every value written in the text that is a
+    number, string, boolean or list of them, as ``{key, value, line}`` in the text's order
+    (key paths as :func:`set_value` takes them; tables of tables flattened with dots)."""
+    out: list[dict[str, Any]] = []
+
+    def walk(node: Any, prefix: str) -> None:
+        if isinstance(node, dict):
+            for k, v in node.items():
+                walk(v, f"{prefix}.{k}" if prefix else str(k))
+        elif isinstance(node, list) and node and all(isinstance(x, dict) for x in node):
+            for i, v in enumerate(node):
+                walk(v, f"{prefix}[{i}]")
+        elif prefix in lines and _plain_value(node, lists=True):
+            out.append({"key": prefix, "value": node, "line": lines[prefix]})
+
+    walk(table, "")
+    return sorted(out, key=lambda f: f["line"])
+
+
 def set_value(text: str, key: str, value: object) -> str:
-    """The text with one number changed in place (comments and layout kept), for the sliders.
+    """The text with one value changed in place (comments and layout kept), for the sliders and
+    the study and evolution forms.
 
     ``key`` is a key path of the text (``growth.symbols.a.r1``, ``growth.springs.k1[0]``,
-    ``perturbation[0].start``); only keys already written can be set.
+    ``perturbation[0].start``, ``study.families``); only keys already written can be set;
+    ``value`` a finite number, a string, a boolean or a list of them.
     """
     import tomlkit
 
-    if isinstance(value, bool) or not isinstance(value, int | float) or not math.isfinite(value):
-        raise ConfigError(f"{key}: a slider value must be a finite number, got {value!r}")
+    if not _plain_value(value, lists=True):
+        raise ConfigError(
+            f"{key}: a value must be a finite number, a string, true/false or a list of them, "
+            f"got {value!r}"
+        )
     doc = tomlkit.parse(text)
     parts = [p for p in key.replace("[", ".[").split(".") if p]
     node: Any = doc
@@ -674,6 +711,11 @@ def run_view(
     started = time.perf_counter()
     experiment = build(text, source, seed, task)
     inst = None if task is None else task_instance(task)
+    named = (
+        None
+        if inst is None
+        else {"name": inst.name, "kind": inst.kind, "config": inst.config.overrides()}
+    )
 
     def on_phase(name: str) -> None:
         if progress is not None:
@@ -687,6 +729,7 @@ def run_view(
         command_line=["lmorph", "studio"],
         on_phase=on_phase,
         record_positions=True,
+        task=named,
     )
     control = result.control
     ex = control.exploitation
@@ -707,11 +750,7 @@ def run_view(
     payload["path"] = None if result.path is None else (out_label or str(result.path))
     payload["note"] = note
     payload["timings"] = result.timings
-    payload["task"] = (
-        None
-        if inst is None
-        else {"name": inst.name, "kind": inst.kind, "config": inst.config.overrides()}
-    )
+    payload["task"] = named
     return payload
 
 
@@ -898,7 +937,19 @@ def open_run(path: Path, rel: str) -> dict[str, Any]:
     payload["meta"] = meta
     payload["path"] = rel
     payload["note"] = None
+    payload["task"] = _run_task(meta.get("task"))
     return payload
+
+
+def _run_task(task: Any) -> dict[str, Any] | None:
+    """The task a run directory's ``meta.json`` names (``{"name", "kind", "config"}``), or None
+    (a run of the file's experiment, or a meta.json without a readable task)."""
+    if not isinstance(task, dict):
+        return None
+    name, kind, config = task.get("name"), task.get("kind"), task.get("config")
+    if not isinstance(name, str) or not isinstance(kind, str):
+        return None
+    return {"name": name, "kind": kind, "config": config if isinstance(config, dict) else {}}
 
 
 def load_run_config(path: Path, rel: str) -> Any:
@@ -1037,6 +1088,68 @@ def default_text() -> str:
     return resources.files("lmorph").joinpath("data/paper.toml").read_text(encoding="utf-8")
 
 
+def run_file(
+    text: str,
+    source: str,
+    out: str,
+    out_label: str,
+    base: str | None = None,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
+    """``lmorph study FILE -o OUT`` or ``lmorph evolve FILE -o OUT`` of a study or evolution
+    file's text (its kind says which), serially in this process, reporting each network kept
+    (a study: ``{"phase": "networks", "done", "total", "t"}``) or generation ended (an
+    evolution: ``{"phase": "generations", ...}``); an earlier run of the same file in ``out``
+    resumes, as the CLI's does. ``base`` is the file's folder (its relative paths).
+
+    Returns ``{"kind": "study" | "evolution", "path": out_label}``.
+    """
+    import time
+
+    from lmorph.evolve.config import build_evolution
+    from lmorph.evolve.search import run_evolution
+    from lmorph.study.config import build_study
+    from lmorph.study.runner import plan, run_study
+
+    started = time.perf_counter()
+    table = parse_text(text, source)
+    kind = table_kind(table)
+    base_dir = None if base is None else Path(base)
+
+    def tell(phase: str, done: int, total: int) -> None:
+        if progress is not None:
+            t = time.perf_counter() - started
+            progress({"phase": phase, "done": done, "total": total, "t": t})
+
+    if kind == "study":
+        study = build_study(table, source, base_dir)
+        total, kept = len(plan(study)), [0]
+
+        def on_row(row: dict[str, Any]) -> None:
+            kept[0] += 1
+            tell("networks", kept[0], total)
+
+        tell("networks", 0, total)
+        run_study(study, out, progress=False, on_row=on_row)
+    elif kind == "evolution":
+        from lmorph.evolve.facade import check_installed
+
+        check_installed()
+        evo = build_evolution(table, source, base_dir)
+        generations = evo.settings.generations
+        tell("generations", 0, generations)
+        run_evolution(
+            evo,
+            out,
+            progress=False,
+            on_generation=lambda g: tell("generations", g + 1, generations),
+        )
+    else:
+        an = "an" if str(kind)[:1] in "aeiou" else "a"
+        raise ConfigError(f"{source}: {an} {kind} file, not a study or evolution file")
+    return {"kind": kind, "path": out_label}
+
+
 #: The operations a worker process may run, by name (no other code is ever called).
 def _validate_op(
     text: str, source: str, base: str | None = None, progress: Progress | None = None
@@ -1066,4 +1179,5 @@ OPS: dict[str, Callable[..., dict[str, Any]]] = {
     "grow": grow_view,
     "run": run_view,
     "replay": replay_run,
+    "run_file": run_file,
 }

@@ -182,6 +182,7 @@ function renderProblems() {
   for (const e of v.errors) box.append(el("div", { class: "p", "data-line": e.line || "", text: (e.line ? `line ${e.line}: ` : "") + e.message, onclick: () => e.line && gotoLine(e.line) }));
 }
 function changed() {
+  S.resultShown = false; // the text changed: a study or evolution file's form shows it again
   markSaved(); validate(); saveHash();
   S.pendingView = true; S.stale = { derive: true, grow: true };
 }
@@ -231,6 +232,7 @@ async function openFile(path) {
 }
 function loadDoc(text, path, saved) {
   S.path = path; S.source = path || "untitled.toml"; S.saved = saved;
+  S.formOut = null; if (fileJob.id === null) fileJob.status = ""; // a study form's folder is per file
   $("#docname").textContent = S.source; setText(text); S.derive = S.grow = null; S.dstepInit = true;
   $("#r-out").value = defaultOut();
   changed();
@@ -311,15 +313,85 @@ function fileOnlyNote() {
     n.textContent = text;
   }
 }
-// a study or evolution file in the Results view: its resolved settings and the command that runs it
+// a study or evolution file in the Results view: an editable form of the keys its text writes
+// (each edit goes into the text in place, comments kept, and is checked as the CLI checks it: the
+// errors stand at their keys), Save (the studio's write rules), the command that runs it and the
+// folder it writes, which opens here once it exists; then its resolved settings
+// a value in its field: a string as it is, a list as TOML writes it (read back with JSON.parse)
+function formText(v) { return Array.isArray(v) ? `[${v.map((x) => JSON.stringify(x)).join(", ")}]` : String(v); }
+async function setFormValue(key, value) {
+  const r = await api("/api/set", { text: code.value, key, value });
+  if (r.ok) { setText(r.data.text, { keepUndo: true }); changed(); }
+  else toast(r.data.errors.map((e) => e.message).join("\n"), true);
+}
+// a study or evolution run from its form: one per tab, its progress kept over the form's redraws
+const fileJob = { id: null, status: "" };
+function fileStatus(text) { fileJob.status = text; const n = $("#ff-status"); if (n) n.textContent = text; const b = $("#ff-run"); if (b) b.textContent = fileJob.id !== null ? "Cancel" : "Run"; }
+async function runFile() {
+  if (fileJob.id) { api(`/api/jobs/${fileJob.id}/cancel`, {}); return; }
+  if (fileJob.id !== null) return; // (its POST is on its way)
+  fileJob.id = ""; fileStatus("starting…");
+  const out = S.formOut, r = await api("/api/runfile", { text: code.value, source: S.source, out });
+  if (!r.ok) { fileJob.id = null; fileStatus(r.data.errors.map((e) => e.message).join("\n")); return; }
+  const id = fileJob.id = r.data.job; fileStatus("running…");
+  const es = new EventSource(`/api/jobs/${id}/events`);
+  es.onmessage = async (m) => {
+    const ev = JSON.parse(m.data);
+    if (ev.type === "progress") fileStatus(`${ev.phase} ${ev.done} / ${ev.total} · ${ev.t.toFixed(1)} s`);
+    if (ev.type !== "end") return;
+    es.close(); fileJob.id = null;
+    if (ev.state === "done") { fileStatus(`done: ${out}`); openResult(out); }
+    else if (ev.state === "cancelled") fileStatus(`cancelled: ${ev.reason || "cancelled"} (${out} resumes where it stopped)`);
+    else fileStatus((ev.errors || []).map((e) => e.message).join("\n"));
+  };
+  es.onerror = () => { if (fileJob.id !== id) es.close(); };
+}
 function showFileForm() {
-  const v = S.validation, box = $("#f-detail"); if (!v || !FILE_ONLY.has(v.kind)) return;
+  // (a result folder opened since the file was: a late validation leaves its view alone)
+  const v = S.validation, box = $("#f-detail"); if (!v || !FILE_ONLY.has(v.kind) || S.resultShown) return;
+  const focus = document.activeElement && document.activeElement.dataset ? document.activeElement.dataset.key : null;
   box.innerHTML = "";
   const cmd = v.kind === "study" ? "lmorph study" : v.kind === "evolution" ? "lmorph evolve" : null;
   box.append(el("h3", { text: `${v.kind} file ${S.source}` }));
-  if (cmd) box.append(el("p", { class: "mono", "data-testid": "file-command", text: `${cmd} ${S.source} -o DIR` }), el("p", { class: "info", text: "then open DIR here (the list on the left) for its results" }));
-  if (!v.ok) { showErrors(box, v.errors); return; }
-  if (v.settings) box.append(el("table", { "data-testid": "file-settings" }, ...Object.entries(v.settings).map(([k, x]) => el("tr", {}, el("td", { class: "l", text: k }), el("td", { class: "l", text: Array.isArray(x) ? x.join(", ") : x && typeof x === "object" ? JSON.stringify(x) : fmt(x) })))));
+  const fields = v.fields || [], keys = new Set(fields.map((f) => f.key));
+  // an error stands at the field it names (or the field under the table it names), else above
+  const at = new Map(), loose = [];
+  for (const e of v.errors || []) {
+    const k = e.key && (keys.has(e.key) ? e.key : fields.map((f) => f.key).find((f) => f.startsWith(e.key + ".") || f.startsWith(e.key + "[")));
+    if (k) { if (!at.has(k)) at.set(k, []); at.get(k).push(e); } else loose.push(e);
+  }
+  if (loose.length) showErrors(box, loose);
+  if (fields.length) {
+    const rows = fields.map((f) => {
+      const typed = typeof f.value, inp = typed === "boolean" ? el("input", { type: "checkbox", "data-key": f.key }) : el("input", { type: "text", class: "mono", "data-key": f.key, value: formText(f.value), spellcheck: "false" });
+      if (typed === "boolean") inp.checked = f.value;
+      inp.addEventListener("change", () => {
+        let value;
+        if (typed === "boolean") value = inp.checked;
+        else if (typed === "number") { value = Number(inp.value.trim()); if (inp.value.trim() === "" || !Number.isFinite(value)) { toast(`${f.key}: not a number: ${inp.value}`, true); return; } }
+        else if (typed === "string") value = inp.value;
+        else { try { value = JSON.parse(inp.value); } catch (err) { toast(`${f.key}: not a list: ${inp.value} (write it as in TOML: ["a", "b"])`, true); return; } }
+        setFormValue(f.key, value);
+      });
+      const errs = at.get(f.key) || [];
+      return el("tr", { class: errs.length ? "bad" : "", "data-key": f.key },
+        el("td", { class: "l mono", title: `line ${f.line}`, text: f.key, onclick: () => gotoLine(f.line) }),
+        el("td", { class: "l" }, inp, ...errs.map((e) => el("div", { class: "errtext", text: e.message }))));
+    });
+    box.append(el("table", { class: "fileform", "data-testid": "file-form" }, ...rows));
+    if (focus) { const again = box.querySelector(`input[data-key="${CSS.escape(focus)}"]`); if (again) again.focus(); }
+  }
+  const save_ = el("button", { class: "primary", text: "Save", title: "save the file (.toml files only; its mode is kept)", onclick: () => save(false) });
+  if (!cmd) { box.append(el("p", {}, save_)); return; }
+  const stem = baseName(S.source).replace(/\.toml$/, "");
+  const out = el("input", { type: "text", class: "mono", id: "ff-out", value: S.formOut || `results/${stem}`, title: "the folder the command writes (-o)" });
+  const line = el("span", { class: "mono", "data-testid": "file-command" });
+  const say = () => { S.formOut = out.value.trim(); line.textContent = `${cmd} ${S.source} -o ${S.formOut || "DIR"}`; };
+  out.addEventListener("input", say); say();
+  const runb = el("button", { id: "ff-run", text: fileJob.id !== null ? "Cancel" : "Run", title: `${cmd} in this studio (serially, in this tab's run worker), then its results open here` , onclick: () => runFile() });
+  box.append(el("p", {}, save_, " ", runb, " ", el("button", { text: "open results", title: "open the folder the command wrote", onclick: () => S.formOut && openResult(S.formOut) }), " ", out));
+  box.append(el("p", { class: "info" }, "the same from a terminal: ", line), el("div", { id: "ff-status", class: "note", text: fileJob.status }));
+  if (v.ok && v.settings) box.append(el("h4", { text: "resolved settings" }), el("table", { "data-testid": "file-settings" }, ...Object.entries(v.settings).map(([k, x]) => el("tr", {}, el("td", { class: "l", text: k }), el("td", { class: "l", text: Array.isArray(x) ? x.join(", ") : x && typeof x === "object" ? JSON.stringify(x) : fmt(x) })))));
 }
 function clearFileOnlyNote() { for (const n of document.querySelectorAll(".kindnote")) n.remove(); }
 function refreshView() {
@@ -328,7 +400,7 @@ function refreshView() {
   if (S.stale) S.stale[S.tab] = false;
   if (S.tab === "derive") runDerive();
   else if (S.tab === "grow") runGrow();
-  else if (S.tab === "run" && $("#autorun").checked && S.run && S.run.live) startRun();
+  else if (S.tab === "run" && $("#autorun").checked && S.run && S.run.live) startRun(true);
 }
 $("#seed").addEventListener("change", () => { S.derive = S.grow = null; saveHash(); refreshView(); });
 $("#autorun").addEventListener("change", () => { if ($("#autorun").checked) refreshView(); });
@@ -395,19 +467,31 @@ function drawDerive() {
   drawLengthChart(d, i);
 }
 function drawLengthChart(d, cur) {
-  const box = $("#d-chart"); box.innerHTML = "";
-  const W = 360, H = 200, n = d.steps.length, maxL = Math.max(...d.steps.map((s) => s.length), 1);
-  const log = maxL > 1000;
-  const y = (v) => H - 24 - (H - 40) * (log ? Math.log10(Math.max(v, 1)) / Math.log10(maxL) : v / maxL);
-  const svg = sv("svg", { viewBox: `0 0 ${W} ${H}`, class: "viewsvg", "data-title": "derivation" }, box);
-  sv("rect", { x: 0, y: 0, width: W, height: H, fill: "#fff" }, svg);
-  const bw = (W - 50) / n;
-  d.steps.forEach((s, j) => {
-    const r = sv("rect", { x: 40 + j * bw + 1, y: y(s.length), width: Math.max(1, bw - 2), height: H - 24 - y(s.length), fill: j === cur ? "#1b6ac9" : "#90caf9" }, svg);
-    r.addEventListener("click", () => { S.dstep = j; drawDerive(); });
-    if (n <= 20) sv("text", { x: 40 + (j + 0.5) * bw, y: H - 10, "text-anchor": "middle" }, svg).textContent = j;
-  });
-  sv("text", { x: 4, y: 14 }, svg).textContent = `word length${log ? " (log)" : ""}, max ${maxL.toLocaleString()}`;
+  // one chart per derivation, kept while stepping (its zoom too): only the bars are redrawn
+  const box = $("#d-chart");
+  let c = S.lengthChart;
+  if (!c || c.d !== d || !c.view.svg.isConnected) {
+    box.innerHTML = "";
+    const W = 360, H = 200, n = d.steps.length, maxL = Math.max(...d.steps.map((s) => s.length), 1);
+    const log = maxL > 1000, val = (v) => (log ? Math.log10(Math.max(v, 1)) : v), top = val(maxL);
+    c = S.lengthChart = { d, cur, view: null };
+    c.view = new ChartView(box, {
+      W, H, title: "derivation", axes: "xy", plot: { x0: 40, y0: 24, x1: W - 10, y1: H - 24 },
+      domain: { x: [-0.5, n - 0.5], y: [0, top * 1.02] },
+      draw: (v) => {
+        const base = v.Y(0), bw = v.X(1) - v.X(0);
+        d.steps.forEach((s, j) => {
+          const x = v.X(j - 0.5), y = v.Y(val(s.length));
+          if (x + bw < v.plot.x0 || x > v.plot.x1) return;
+          const r = sv("rect", { x: x + 1, y: Math.min(y, base), width: Math.max(1, bw - 2), height: Math.abs(base - y), fill: j === c.cur ? "#1b6ac9" : "#90caf9", "data-iteration": j }, v.marks);
+          r.addEventListener("click", () => { S.dstep = j; drawDerive(); saveHash(); });
+          if (bw >= 12) sv("text", { x: x + bw / 2, y: H - 10, "text-anchor": "middle" }, v.axis).textContent = j;
+        });
+      },
+    });
+    sv("text", { x: 4, y: 14 }, c.view.fixed).textContent = `word length${log ? " (log)" : ""}, max ${maxL.toLocaleString()}`;
+  }
+  if (c.cur !== cur) { c.cur = cur; c.view.redraw(); }
 }
 $("#d-step").addEventListener("input", (e) => { S.dstep = +e.target.value; drawDerive(); saveHash(); });
 $("#d-first").addEventListener("click", () => { S.dstep = 0; drawDerive(); saveHash(); });
@@ -425,15 +509,21 @@ function drawTurtle(d, i) {
   const b = worldBox(pts.length ? pts : [[0, 0]], null, 0.5);
   let v = S.turtleView;
   if (!v || v.d !== d || !v.view.svg.isConnected) {
-    const legend = [{ label: "F: line", draw: (g, x, y) => sv("line", { class: "ttl", x1: x - 8, y1: y, x2: x + 8, y2: y }, g) }, { label: "f: move", draw: (g, x, y) => sv("line", { class: "ttl move", x1: x - 8, y1: y, x2: x + 8, y2: y }, g) }];
+    const line = (cls) => (g, x, y) => sv("line", { class: cls, x1: x - 8, y1: y, x2: x + 8, y2: y }, g);
+    const legend = [{ label: "F: line", draw: line("ttl") }, { label: "new this step", draw: line("ttl rewritten") }, { label: "f: move", draw: line("ttl move") }];
     const view = new WorldView(box, b, "turtle", { legend, unit: "steps" });
-    v = S.turtleView = { d, view, lines: sv("path", { class: "ttl", d: "", "data-testid": "turtle-lines" }, view.g), moves: sv("path", { class: "ttl move", d: "" }, view.g) };
+    v = S.turtleView = { d, view, lines: sv("path", { class: "ttl", d: "", "data-testid": "turtle-lines" }, view.g), fresh: sv("path", { class: "ttl rewritten", d: "", "data-testid": "turtle-new" }, view.g), moves: sv("path", { class: "ttl move", d: "" }, view.g) };
   }
   const path = (list) => list.map((s) => `M${s[0]},${s[1]}L${s[2]},${s[3]}`).join("");
-  v.lines.setAttribute("d", path(segs)); v.moves.setAttribute("d", path(moves));
+  // the rewritten modules on the drawing: the lines step i drew that the word before it did not
+  // (either direction; the turtle's counterpart of the modules marked in the word before)
+  const key = (s) => `${s[0]},${s[1]},${s[2]},${s[3]}`, back = (s) => `${s[2]},${s[3]},${s[0]},${s[1]}`;
+  let fresh = [];
+  if (i > 0) { const old = new Set(d.turtle.steps[i - 1].segments.map(key)); fresh = segs.filter((s) => !old.has(key(s)) && !old.has(back(s))); }
+  v.lines.setAttribute("d", path(segs)); v.fresh.setAttribute("d", path(fresh)); v.moves.setAttribute("d", path(moves));
   v.view.bounds = b; if (!v.view.moved) v.view.fit();
   const tu = d.turtle;
-  v.view.setLabel(`iteration ${i}: ${segs.length.toLocaleString()} lines · turns of ${fmt(tu.angle_deg)}°${tu.given ? "" : " (no [turtle] table: 90°)"}${t.complete ? "" : " · shown in part"}`);
+  v.view.setLabel(`iteration ${i}: ${segs.length.toLocaleString()} lines${i > 0 ? `, ${fresh.length.toLocaleString()} new` : ""} · turns of ${fmt(tu.angle_deg)}°${tu.given ? "" : " (no [turtle] table: 90°)"}${t.complete ? "" : " · shown in part"}`);
 }
 let dTimer = null;
 $("#d-play").addEventListener("click", () => {
@@ -593,6 +683,61 @@ class WorldView {
         sv("text", { x: x + 26, y: y + 6, class: "hudsmall" }, hud).textContent = item.label;
       });
     }
+  }
+}
+// a chart (the derivation's word lengths, a study's strip plot): pan (drag), zoom (wheel) and fit
+// (double-click, the fit button) along its data axes ("x" or "xy"), as a WorldView does for a
+// drawing; the marks are drawn again from the visible domain on each change, so points and text
+// keep their size in pixels; the plot area is clipped. ``draw(view)`` fills ``view.marks`` with
+// ``view.X`` / ``view.Y`` (data to chart units); a click that ends a drag is swallowed.
+let chartIds = 0;
+class ChartView {
+  constructor(box, { W, H, plot, domain, axes = "xy", draw, title }) {
+    this.W = W; this.H = H; this.plot = plot; this.home = { x: [...domain.x], y: [...domain.y] }; this.axes = axes; this.drawMarks = draw;
+    this.svg = sv("svg", { viewBox: `0 0 ${W} ${H}`, class: "viewsvg", "data-title": title }, box);
+    sv("rect", { x: 0, y: 0, width: W, height: H, fill: "#fff" }, this.svg);
+    const id = `clip${++chartIds}`;
+    sv("rect", { x: plot.x0, y: plot.y0, width: plot.x1 - plot.x0, height: plot.y1 - plot.y0 }, sv("clipPath", { id }, sv("defs", {}, this.svg)));
+    this.fixed = sv("g", {}, this.svg); // titles and labels outside the plot area (drawn once)
+    this.axis = sv("g", {}, this.svg); // ticks, drawn with the marks
+    this.marks = sv("g", { "clip-path": `url(#${id})` }, this.svg);
+    box.append(el("button", { class: "fitbtn top", title: "fit the chart (or double-click it)", text: "fit", onclick: () => this.fit() }));
+    this.fit();
+    this.hook();
+  }
+  X(v) { const p = this.plot, [a, b] = this.dom.x; return p.x0 + ((v - a) / (b - a)) * (p.x1 - p.x0); }
+  Y(v) { const p = this.plot, [a, b] = this.dom.y; return p.y1 - ((v - a) / (b - a)) * (p.y1 - p.y0); }
+  fit() { this.dom = { x: [...this.home.x], y: [...this.home.y] }; this.moved = false; this.redraw(); }
+  redraw() { this.marks.textContent = ""; this.axis.textContent = ""; this.drawMarks(this); }
+  at(ev) { // the chart point (chart units) under a pointer event
+    const r = this.svg.getBoundingClientRect(), k = Math.min(r.width / this.W, r.height / this.H);
+    return [(ev.clientX - r.left - (r.width - this.W * k) / 2) / k, (ev.clientY - r.top - (r.height - this.H * k) / 2) / k, k];
+  }
+  zoom(f, ev) {
+    const [cx, cy] = this.at(ev), p = this.plot, d = this.dom;
+    const ax = d.x[0] + ((cx - p.x0) / (p.x1 - p.x0)) * (d.x[1] - d.x[0]);
+    this.dom.x = [ax - (ax - d.x[0]) * f, ax + (d.x[1] - ax) * f];
+    if (this.axes === "xy") { const ay = d.y[0] + ((p.y1 - cy) / (p.y1 - p.y0)) * (d.y[1] - d.y[0]); this.dom.y = [ay - (ay - d.y[0]) * f, ay + (d.y[1] - ay) * f]; }
+    this.moved = true; this.redraw();
+  }
+  hook() {
+    const svg = this.svg;
+    svg.addEventListener("wheel", (e) => { e.preventDefault(); this.zoom(Math.exp(Math.max(-1, Math.min(1, e.deltaY * 0.002))), e); }, { passive: false });
+    svg.addEventListener("dblclick", (e) => { e.preventDefault(); this.fit(); });
+    let drag = null;
+    svg.addEventListener("pointerdown", (e) => { if (e.button !== 0) return; drag = { x: e.clientX, y: e.clientY, dom: { x: [...this.dom.x], y: [...this.dom.y] }, moved: false }; });
+    svg.addEventListener("pointermove", (e) => {
+      if (!drag) return;
+      const k = this.at(e)[2], dx = (e.clientX - drag.x) / k, dy = (e.clientY - drag.y) / k;
+      if (!drag.moved && Math.hypot(dx * k, dy * k) < 3) return;
+      if (!drag.moved) { drag.moved = true; svg.setPointerCapture(e.pointerId); svg.classList.add("panning"); }
+      const p = this.plot, d = drag.dom, ux = (d.x[1] - d.x[0]) / (p.x1 - p.x0), uy = (d.y[1] - d.y[0]) / (p.y1 - p.y0);
+      this.dom.x = [d.x[0] - dx * ux, d.x[1] - dx * ux];
+      if (this.axes === "xy") this.dom.y = [d.y[0] + dy * uy, d.y[1] + dy * uy];
+      this.moved = true; this.redraw();
+    });
+    const end = () => { if (drag && drag.moved) { svg.classList.remove("panning"); svg.addEventListener("click", (c) => c.stopPropagation(), { capture: true, once: true }); } drag = null; };
+    svg.addEventListener("pointerup", end); svg.addEventListener("pointercancel", end);
   }
 }
 // legend entries: drawn in pixels
@@ -884,24 +1029,38 @@ $("#g-speed").addEventListener("change", () => { if (gTimer) { stopGrowPlay(); $
 
 // ------------------------------------------------------------------------------------ run
 const PHASES = ["grow", "learn and run", "metrics", "figures", "animation", "report", "positions"];
-let runJob = null, runPlay = null, runPlot = null;
+// runJob: the tab's current run job id ("" while its POST is on its way, null when none);
+// runKey: what the last run started here was asked to compute (an auto-run after an edit starts
+// only when that changed, so a run the user just started or cancelled is not started again)
+let runJob = null, runKey = null, runSeq = 0, runCancel = false, runPlay = null, runPlot = null;
 function defaultOut() {
   const d = new Date(), p = (n) => String(n).padStart(2, "0");
   const stem = baseName(S.source).replace(/\.toml$/, "");
   return `runs/studio-${stem}-${d.getFullYear()}${p(d.getMonth() + 1)}${p(d.getDate())}-${p(d.getHours())}${p(d.getMinutes())}${p(d.getSeconds())}`;
 }
-async function startRun() {
-  if (runJob) { api(`/api/jobs/${runJob}/cancel`, {}); return; }
+// the Run button toggles: a click while a run starts or runs cancels it (a click before the
+// job's id is known cancels it as soon as it is); an auto-run (auto = true) supersedes the
+// running one only when the text or settings changed since it was started
+async function startRun(auto = false) {
   const body = docBody({ out: $("#r-save").checked ? $("#r-out").value.trim() : null, gif: $("#r-gif").checked, task: chosenTask() });
+  const key = JSON.stringify({ ...body, out: body.out === null ? null : "" });
+  if (auto && key === runKey) return;
+  if (!auto && runJob !== null) { if (runJob) api(`/api/jobs/${runJob}/cancel`, {}); else runCancel = true; return; }
+  const mine = ++runSeq;
+  runKey = key; runJob = ""; runCancel = false; setRunButton(true);
   const prog = $("#r-progress"); prog.innerHTML = ""; $("#r-note").textContent = "";
   const r = await api("/api/run", body);
-  if (!r.ok) { showErrors(prog, r.data.errors); return; }
-  runJob = r.data.job; setRunButton(true);
+  if (mine !== runSeq) return; // a newer start of this tab took over (the server superseded this one)
+  if (!r.ok) { runJob = null; setRunButton(false); showErrors(prog, r.data.errors); return; }
+  const id = r.data.job;
+  runJob = id;
+  if (runCancel) api(`/api/jobs/${id}/cancel`, {});
   const started = performance.now();
   const seen = [];
-  const es = new EventSource(`/api/jobs/${runJob}/events`);
+  const es = new EventSource(`/api/jobs/${id}/events`);
   es.onmessage = async (m) => {
     const ev = JSON.parse(m.data);
+    if (runJob !== id) { es.close(); return; } // superseded by a newer run of this tab
     if (ev.type === "progress") {
       seen.push(ev);
       prog.innerHTML = "";
@@ -915,7 +1074,7 @@ async function startRun() {
     } else if (ev.type === "state") {
       prog.append(el("span", { class: "ph now", text: "starting" }));
     } else if (ev.type === "end") {
-      es.close(); const id = runJob; runJob = null; setRunButton(false);
+      es.close(); runJob = null; setRunButton(false);
       if (ev.state === "done") {
         const res = await api(`/api/jobs/${id}/result`);
         if (res.ok) { res.data.live = true; if (res.data.path) S.opened = res.data.path; showRun(res.data); $("#r-out").value = defaultOut(); }
@@ -925,7 +1084,7 @@ async function startRun() {
       else { prog.append(...(ev.errors || []).map((e) => el("div", { class: "errtext", text: (e.line ? `line ${e.line}: ` : "") + e.message }))); if (S.run) markStale("run", "the last run failed (see above); this is the one before"); }
     }
   };
-  es.onerror = () => { if (runJob === null) es.close(); };
+  es.onerror = () => { if (runJob !== id) es.close(); };
 }
 // the task selector: the registry's single-run tasks and the example studies' instances of them
 // (GET /api/tasks; the server reads lmorph.tasks, the page keeps no list of names)
@@ -948,14 +1107,17 @@ function chooseTask(task) {
 $("#r-task").addEventListener("change", () => saveHash());
 function chosenTask() { const v = $("#r-task").value; if (v === "") return null; const t = TASKS[+v]; return { kind: t.kind, name: t.name, config: t.config }; }
 function setRunButton(running) { const b = $("#r-run"); b.textContent = running ? "Cancel run" : "Run experiment"; b.classList.toggle("running", running); }
-$("#r-run").addEventListener("click", startRun);
+$("#r-run").addEventListener("click", () => startRun());
 $("#r-save").addEventListener("change", () => { $("#r-out").disabled = !$("#r-save").checked; });
+// the task a run is (named in its note and on its drawing; a reopened run folder's meta.json
+// names it), or null for the file's own experiment
+function taskText(task) { return task ? `task ${task.name}${task.name === task.kind ? "" : ` (${task.kind})`}` : null; }
 function showRun(data, { frame = 0, switchTab = true } = {}) {
   stopRunPlay();
   S.run = data; S.runFrame = Math.max(0, Math.min(frame, data.frames.time.length - 1));
   const n = data.frames.time.length;
   $("#r-frame").max = Math.max(0, n - 1); $("#r-frame").value = S.runFrame;
-  $("#r-note").textContent = [data.task ? `task ${data.task.name}${data.task.name === data.task.kind ? "" : ` (${data.task.kind})`}` : null, data.path ? `run directory: ${data.path}` : "not saved", data.note].filter(Boolean).join(" · ");
+  $("#r-note").textContent = [taskText(data.task), data.path ? `run directory: ${data.path}` : "not saved", data.note].filter(Boolean).join(" · ");
   if (switchTab) setTab("run");
   renderMetrics(data); drawErrorPlot(data); buildRunScene(data); drawRunFrame(); saveHash();
 }
@@ -1021,7 +1183,7 @@ function drawRunFrame() {
     const f = active.force, n = Math.hypot(f[0], f[1]) || 1, L = sc.view.radius() * 6;
     d.network.masses.forEach((m, k) => { if (m.kind === "free") { const p = pos[k]; sv("line", { class: "blowarrow", x1: p[0] - (L * f[0]) / n, y1: p[1] - (L * f[1]) / n, x2: p[0], y2: p[1] }, sc.blow); } });
   }
-  sc.view.setLabel(`t = ${t.toFixed(2)} s (${phaseAt(d, t)})` + (active ? ` · blow ${active.force.join(", ")} N for ${active.duration} s` : ""));
+  sc.view.setLabel(`t = ${t.toFixed(2)} s (${phaseAt(d, t)})` + (active ? ` · blow ${active.force.join(", ")} N for ${active.duration} s` : "") + (d.task ? ` · ${taskText(d.task)}` : ""));
   $("#r-frame").value = i;
   $("#r-time").textContent = `t = ${t.toFixed(2)} s · ${phaseAt(d, t)} · frame ${i + 1}/${d.frames.time.length}`;
   moveCursor(t);
@@ -1141,8 +1303,11 @@ function renderMetrics(d) {
 }
 
 // ------------------------------------------------------------------------------------ results
+let listSeq = 0, openSeq = 0; // an older listing or opening answered late is dropped
 async function listResults(path) {
+  const seq = ++listSeq;
   const r = await api(`/api/files?path=${encodeURIComponent(path)}`);
+  if (seq !== listSeq) return;
   if (!r.ok) { toast(r.data.errors[0].message, true); return; }
   S.resultsPath = r.data.path; $("#f-path").textContent = "/" + r.data.path;
   const box = $("#f-list"); box.innerHTML = "";
@@ -1155,10 +1320,13 @@ async function listResults(path) {
 }
 $("#f-refresh").addEventListener("click", () => listResults(S.resultsPath));
 async function openResult(path, { frame = 0, switchTab = true } = {}) {
+  const seq = ++openSeq;
   const r = await api(`/api/open?path=${encodeURIComponent(path)}`);
+  if (seq !== openSeq) return;
   const box = $("#f-detail");
   if (!r.ok) { showErrors(box, r.data.errors); return; }
   S.opened = path; saveHash();
+  S.resultShown = r.data.kind !== "run";
   if (r.data.kind === "run") { await showRunDir(r.data, { frame, switchTab }); return; }
   if (switchTab) setTab("results");
   if (r.data.kind === "study") showStudy(r.data);
@@ -1166,18 +1334,19 @@ async function openResult(path, { frame = 0, switchTab = true } = {}) {
 }
 async function showRunDir(data, opts = {}) {
   data.live = false; showRun(data, opts);
-  $("#r-note").textContent = `run directory ${data.path} (${(data.meta && data.meta.status) || "?"}) · replaying the masses' positions…`;
+  const head = [taskText(data.task), `run directory ${data.path} (${(data.meta && data.meta.status) || "?"})`].filter(Boolean).join(" · ");
+  $("#r-note").textContent = `${head} · replaying the masses' positions…`;
   const r = await api("/api/replay", { path: data.path });
   if (!r.ok) { $("#r-note").textContent = r.data.errors[0].message; return; }
   const es = new EventSource(`/api/jobs/${r.data.job}/events`);
   es.onmessage = async (m) => {
     const ev = JSON.parse(m.data); if (ev.type !== "end") return;
     es.close();
-    if (ev.state !== "done") { $("#r-note").textContent = `run directory ${data.path} · replay ${ev.state}`; return; }
+    if (ev.state !== "done") { $("#r-note").textContent = `${head} · replay ${ev.state}`; return; }
     const res = await api(`/api/jobs/${r.data.job}/result`);
     if (res.ok && S.run === data) {
       if (res.data.positions) data.frames.positions = res.data.positions;
-      $("#r-note").textContent = `run directory ${data.path} (${(data.meta && data.meta.status) || "?"})` + (res.data.note ? ` · ${res.data.note}` : " · masses replayed (same end-effector path bit for bit)");
+      $("#r-note").textContent = head + (res.data.note ? ` · ${res.data.note}` : " · masses replayed (same end-effector path bit for bit)");
       drawRunFrame();
     }
   };
@@ -1214,28 +1383,37 @@ function showStudy(d) {
     for (const c of sum.comparisons) t.append(el("tr", {}, el("td", { class: "l", text: c.variant }), el("td", { class: "l", text: c.metric }), el("td", { class: "l", text: c.grown_vs }), el("td", { class: "l", text: c.test }), el("td", { text: fmt(c.p) }), el("td", { text: fmt(c.p_holm) }), el("td", { text: fmt(c.difference ?? c.delta) }), el("td", { class: "l", text: c.favours })));
     box.append(el("h4", { text: "grown against random" }), t);
   }
-  // strip plot of one metric per family
+  // strip plot of one metric per family (pan and zoom along the metric's axis)
   const metric = "free_rel_rmse";
   const fams = [...new Set(d.rows.map((r) => `${r.variant}/${r.family}`))];
   if (fams.length) {
     const W = 520, H = 40 + 28 * fams.length, vals = d.rows.map((r) => r[metric]).filter((v) => typeof v === "number" && v > 0);
     if (vals.length) {
-      const lo = Math.log10(Math.min(...vals)), hi = Math.log10(Math.max(...vals)) + 1e-9;
-      const x = (v) => 130 + ((Math.log10(v) - lo) / (hi - lo)) * (W - 150);
+      const lo = Math.log10(Math.min(...vals)), hi = Math.log10(Math.max(...vals)) + 1e-9, pad = Math.max(0.05 * (hi - lo), 0.05);
       const fig = el("div", { class: "figure" });
-      const svg = sv("svg", { viewBox: `0 0 ${W} ${H}`, class: "viewsvg", "data-title": "study" }, fig);
-      sv("rect", { width: W, height: H, fill: "#fff" }, svg);
-      sv("text", { x: 6, y: 16 }, svg).textContent = `${metric} (log scale; ✕ = failed run)`;
-      fams.forEach((f, j) => {
-        const y = 40 + j * 28;
-        sv("text", { x: 6, y: y + 4 }, svg).textContent = f;
-        d.rows.filter((r) => `${r.variant}/${r.family}` === f).forEach((r) => {
-          const v = r[metric];
-          if (typeof v === "number" && v > 0) sv("circle", { cx: x(v), cy: y + (Math.random() - 0.5) * 10, r: 3, fill: r.success ? "#2e7d32" : "#e53935", opacity: 0.7 }, svg).append(Object.assign(document.createElementNS(SVGNS, "title"), { textContent: `${r.task}: ${v}` }));
-          else sv("text", { x: W - 14, y: y + 4, fill: "#e53935" }, svg).textContent = "✕";
-        });
-      });
       box.append(el("h4", { text: "per network" }), fig);
+      const view = new ChartView(fig, {
+        W, H, title: "study", axes: "x", plot: { x0: 130, y0: 24, x1: W - 24, y1: H - 14 },
+        domain: { x: [lo - pad, hi + pad], y: [0, 1] },
+        draw: (v) => {
+          // decades (and 2, 5 between them when few are in view) along the top
+          const [a, b] = v.dom.x, ticks = [];
+          for (let k = Math.floor(a); k <= Math.ceil(b); k++) for (const m of b - a < 2 ? [1, 2, 5] : [1]) { const t = k + Math.log10(m); if (t >= a && t <= b) ticks.push(t); }
+          for (const t of ticks) { sv("line", { x1: v.X(t), x2: v.X(t), y1: 24, y2: H - 14, stroke: "#eee" }, v.marks); sv("text", { x: v.X(t), y: 32, "text-anchor": "middle", class: "hudsmall" }, v.axis).textContent = fmt(10 ** t, 2); }
+          fams.forEach((f, j) => {
+            const y = 48 + j * 28;
+            d.rows.forEach((r, k) => {
+              if (`${r.variant}/${r.family}` !== f) return;
+              const val = r[metric];
+              // a fixed jitter per row (the golden ratio's multiples): the same plot every time
+              if (typeof val === "number" && val > 0) sv("circle", { cx: v.X(Math.log10(val)), cy: y + (((k * 0.618034) % 1) - 0.5) * 10, r: 3, fill: r.success ? "#2e7d32" : "#e53935", opacity: 0.7 }, v.marks).append(Object.assign(document.createElementNS(SVGNS, "title"), { textContent: `${r.task}: ${val}` }));
+              else sv("text", { x: W - 14, y: y + 4, fill: "#e53935" }, v.axis).textContent = "✕";
+            });
+          });
+        },
+      });
+      sv("text", { x: 6, y: 16 }, view.fixed).textContent = `${metric} (log scale; ✕ = failed run)`;
+      fams.forEach((f, j) => { sv("text", { x: 6, y: 52 + j * 28 }, view.fixed).textContent = f; });
     }
   }
   const t = el("table", {}, el("tr", {}, ...["task", "seed", "masses", "springs", "success", "free_rel_rmse", "worst_recovery", ""].map((h) => el("th", { text: h }))));
