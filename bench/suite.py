@@ -5,7 +5,8 @@ suite in one evaluation against its tasks evaluated one by one.
         [--variant paper] [--seed 7] [--family grown]
 
 One network (the suite's first variant, grown from ``--seed``; or its random partner), after
-a warm-up (compilation, the shared paths and guidance), BLAS and Numba pinned to one thread,
+a warm-up (compilation, the shared paths and guidance, the experiment tables validated: a
+study's worker does each once for all its networks), BLAS and Numba pinned to one thread,
 one run:
 
 - ``suite_s``: one :func:`lmorph.study.evaluate` of every task of the suite (the network grown
@@ -77,7 +78,6 @@ def _instrument(clock: Clock, instances: Any) -> None:
 
 def measure(suite: Path, variant: str | None, seed: int, family: str) -> dict[str, Any]:
     from lmorph.study import EvaluationSpec, evaluate, load_study
-    from lmorph.tasks.closed_loop import experiment_of
 
     study = load_study(suite)
     name = variant or next(iter(study.variants))
@@ -97,8 +97,7 @@ def measure(suite: Path, variant: str | None, seed: int, family: str) -> dict[st
             tasks=chosen,
         )
 
-    evaluate(spec(instances))  # warm-up: compilation, paths, guidance
-    experiment_of.cache_clear()
+    evaluate(spec(instances))  # warm-up: compilation, paths, guidance, validated tables
     clock.runs.clear()
     t = time.perf_counter()
     evaluate(spec(instances))
@@ -106,7 +105,6 @@ def measure(suite: Path, variant: str | None, seed: int, family: str) -> dict[st
     in_suite = {i.name: clock.runs.get(id(i.config), 0.0) for i in instances}
     rows = []
     for inst in instances:
-        experiment_of.cache_clear()
         clock.kernel = 0.0
         t = time.perf_counter()
         evaluate(spec((inst,)))

@@ -381,3 +381,50 @@ def test_the_listing_order_does_not_depend_on_what_was_imported_first() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     want = "closed_loop,narma10,volterra,arm_narma10,arm_volterra,multitask"
     assert out.stdout.strip() == want
+
+
+def test_suite_rows_replay_bit_for_bit() -> None:
+    """Two rows of the 100-network run of examples/suite/tuned.toml (its results.jsonl, made
+    before the suite's evaluation was made faster; tests/data/suite_tuned_rows.json) come out
+    of today's code equal to the last bit: a grown network on two non-circle shape errors
+    (ellipse, figure-eight) and a reservoir task driven through the arm, its tuned random
+    partner on the multitask. The speed work keeps every number of that run."""
+    import dataclasses
+
+    from lmorph.study import evaluate, load_study
+    from lmorph.study.runner import plan
+
+    expected = json.loads((ROOT / "tests" / "data" / "suite_tuned_rows.json").read_text())
+    study = load_study(ROOT / "examples" / "suite" / "tuned.toml")
+    specs = {s.task: s for s in plan(study)}
+    for task_id, want in expected.items():
+        spec = specs[task_id]
+        spec = dataclasses.replace(
+            spec, tasks=tuple(i for i in spec.tasks if i.name in want["tasks"])
+        )
+        row = evaluate(spec).to_row()
+        assert (row["seed"], row["masses"], row["springs"]) == (
+            want["seed"],
+            want["masses"],
+            want["springs"],
+        )
+        assert row["tasks"] == want["tasks"], task_id
+
+
+def test_a_seed_of_a_validated_table_is_the_table_built_with_that_seed() -> None:
+    """experiment_of validates a table once and copies it for each seed: the copy equals a
+    full build with that seed (config, raw table, path); a seed out of range is the build's
+    error."""
+    from lmorph.config import build_experiment
+    from lmorph.errors import ConfigError
+    from lmorph.tasks.closed_loop import experiment_of
+
+    table = {"trajectory": {"kind": "ellipse", "radii": [4.0, 2.0]}, "learning": {"cycles": 2.0}}
+    text = json.dumps(table, sort_keys=True)
+    for seed in (0, 5, 38, 2**63 - 1):
+        made, full = experiment_of(text, seed), build_experiment(table, "<evaluation>", seed=seed)
+        assert made.config == full.config and made.raw == full.raw and made.seed == seed
+        assert list(made.raw) == list(full.raw)
+        assert np.array_equal(made.trajectory().knots, full.trajectory().knots)
+    with pytest.raises(ConfigError, match="seed"):
+        experiment_of(text, -1)

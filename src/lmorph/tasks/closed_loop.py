@@ -76,11 +76,37 @@ def task_table(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any
 
 
 @lru_cache(maxsize=32)
-def experiment_of(table_json: str, seed: int) -> Experiment:
-    """The experiment of a raw table (JSON text, sorted keys) with ``seed``, made once."""
+def _validated(table_json: str) -> Experiment:
+    """The experiment of a raw table (JSON text, sorted keys), validated once per process."""
     from lmorph.config import build_experiment
 
-    return build_experiment(json.loads(table_json), "<evaluation>", seed=seed)
+    return build_experiment(json.loads(table_json), "<evaluation>")
+
+
+def experiment_of(table_json: str, seed: int) -> Experiment:
+    """The experiment of a raw table (JSON text, sorted keys) with ``seed``: the table is
+    validated once (:func:`_validated`, the last 32 tables), each seed is a copy of it with
+    that seed. Nothing else of an experiment depends on its seed (the seed's range is its only
+    check), so the copy equals ``build_experiment(table, seed=seed)``; a study's evaluations
+    (one seed per network) and a suite's task experiments are then no longer validated again
+    for every network."""
+    import dataclasses
+
+    from lmorph.config import build_experiment
+    from lmorph.seeds import MAX_SEED
+
+    if type(seed) is not int or not 0 <= seed <= MAX_SEED:  # the full build names the error
+        return build_experiment(json.loads(table_json), "<evaluation>", seed=seed)
+    base = _validated(table_json)
+    if base.config.seed == seed and base.raw.get("seed") == seed:
+        return base
+    out = dataclasses.replace(
+        base, config=base.config.model_copy(update={"seed": seed}), raw={**base.raw, "seed": seed}
+    )
+    made = base.__dict__.get("_trajectory")
+    if made is not None:  # the same path: a seed does not change it
+        object.__setattr__(out, "_trajectory", made)
+    return out
 
 
 def task_experiment(experiment: Experiment, config: ControlTask) -> Experiment:
