@@ -428,3 +428,11 @@ def test_a_seed_of_a_validated_table_is_the_table_built_with_that_seed() -> None
         assert np.array_equal(made.trajectory().knots, full.trajectory().knots)
     with pytest.raises(ConfigError, match="seed"):
         experiment_of(text, -1)
+    # a task's experiment (its overrides over the evaluation's) is the full build of its table
+    from lmorph.tasks.closed_loop import task_experiment, task_table
+
+    eight = tasks.make("closed_loop", trajectory={"kind": "figure-eight", "radii": [3.0, 2.0]})
+    made = task_experiment(experiment_of(text, 7), eight.config)
+    base = {k: v for k, v in build_experiment(table, seed=7).raw.items() if k != "seed"}
+    full = build_experiment(task_table(base, eight.config.overrides()), seed=7)
+    assert made.config == full.config and made.raw == full.raw

@@ -83,7 +83,17 @@ def _validated(table_json: str) -> Experiment:
     return build_experiment(json.loads(table_json), "<evaluation>")
 
 
-def experiment_of(table_json: str, seed: int) -> Experiment:
+def table_json(experiment: Experiment) -> str:
+    """``experiment.raw`` without its ``seed`` as JSON text (sorted keys), made once per
+    experiment (a content key: equal texts, equal experiments but for the seed)."""
+    made: str | None = experiment.__dict__.get("_table_json")
+    if made is None:
+        made = json.dumps({k: v for k, v in experiment.raw.items() if k != "seed"}, sort_keys=True)
+        object.__setattr__(experiment, "_table_json", made)
+    return made
+
+
+def experiment_of(table_json_text: str, seed: int) -> Experiment:
     """The experiment of a raw table (JSON text, sorted keys) with ``seed``: the table is
     validated once (:func:`_validated`, the last 32 tables), each seed is a copy of it with
     that seed. Nothing else of an experiment depends on its seed (the seed's range is its only
@@ -96,17 +106,26 @@ def experiment_of(table_json: str, seed: int) -> Experiment:
     from lmorph.seeds import MAX_SEED
 
     if type(seed) is not int or not 0 <= seed <= MAX_SEED:  # the full build names the error
-        return build_experiment(json.loads(table_json), "<evaluation>", seed=seed)
-    base = _validated(table_json)
+        return build_experiment(json.loads(table_json_text), "<evaluation>", seed=seed)
+    base = _validated(table_json_text)
     if base.config.seed == seed and base.raw.get("seed") == seed:
         return base
     out = dataclasses.replace(
         base, config=base.config.model_copy(update={"seed": seed}), raw={**base.raw, "seed": seed}
     )
-    made = base.__dict__.get("_trajectory")
-    if made is not None:  # the same path: a seed does not change it
-        object.__setattr__(out, "_trajectory", made)
+    # what does not depend on the seed, made once: the path and the table's text
+    table_json(base)
+    for made in ("_trajectory", "_table_json"):
+        if made in base.__dict__:
+            object.__setattr__(out, made, base.__dict__[made])
     return out
+
+
+@lru_cache(maxsize=64)
+def _task_table_json(base_json: str, overrides_json: str) -> str:
+    """:func:`task_table` of JSON texts (sorted keys), as JSON text: made once per pair."""
+    table = task_table(json.loads(base_json), json.loads(overrides_json))
+    return json.dumps(table, sort_keys=True)
 
 
 def task_experiment(experiment: Experiment, config: ControlTask) -> Experiment:
@@ -114,9 +133,8 @@ def task_experiment(experiment: Experiment, config: ControlTask) -> Experiment:
     over = config.overrides()
     if not over:
         return experiment
-    base = {k: v for k, v in experiment.raw.items() if k != "seed"}
-    table = task_table(base, over)
-    return experiment_of(json.dumps(table, sort_keys=True), experiment.config.seed)
+    text = _task_table_json(table_json(experiment), json.dumps(over, sort_keys=True))
+    return experiment_of(text, experiment.config.seed)
 
 
 @dataclass(frozen=True)
@@ -209,7 +227,7 @@ def control_run(
         except LmorphError as exc:
             return ClosedLoop.failed("training failed", str(exc))
 
-    key = ("control", json.dumps(experiment.raw, sort_keys=True), experiment.config.seed)
+    key = ("control", table_json(experiment), experiment.config.seed)
     return context.shared(key, make, exclusive=True)
 
 
