@@ -472,3 +472,24 @@ def test_guidance_head_is_the_shorter_guidance():
         for name in ("time", "angles", "v_pre", "target"):
             np.testing.assert_array_equal(getattr(head, name), getattr(short, name))
         assert (head.approach_steps, head.path_t0) == (short.approach_steps, short.path_t0)
+
+
+def test_guidance_memo_keeps_a_suites_paths_and_gives_heads_of_the_longest():
+    """The memo keeps one motion per path (the longest asked for; a shorter request is the
+    shorter guidance exactly), and more paths than a suite has stay in it."""
+    from lmorph.arm import ArmGeometry
+    from lmorph.control import TrajectorySection, guidance, make_trajectory
+    from lmorph.control.guidance import guidance_memo
+
+    arm = ArmGeometry()
+    paths = [
+        make_trajectory(TrajectorySection(period=2.0, radius=1.0 + 0.1 * k)) for k in range(12)
+    ]
+    first = [guidance_memo(arm, t, 3000, 1e-3) for t in paths]
+    assert all(guidance_memo(arm, t, 3000, 1e-3) is g for t, g in zip(paths, first, strict=True))
+    short, exact = guidance_memo(arm, paths[0], 700, 1e-3), guidance(arm, paths[0], 700, 1e-3)
+    for name in ("time", "angles", "v_pre", "target"):
+        np.testing.assert_array_equal(getattr(short, name), getattr(exact, name))
+    assert guidance_memo(arm, paths[0], 3000, 1e-3) is first[0]  # the shorter one replaced none
+    with pytest.raises(TrajectoryError, match="at least one step"):
+        guidance_memo(arm, paths[0], 0, 1e-3)

@@ -84,7 +84,14 @@ def path_angles(
 
 
 _MEMO: dict[tuple[Any, ...], Guidance] = {}
-_MEMO_SIZE = 4
+#: The memo's budget, bytes: about 30 guided motions of the paper's run (67,000 steps, 3.7 MB
+#: each), so that a suite's paths (each task's, for each arm of a study) all stay in it; at
+#: most an eighth of :func:`lmorph.limits.max_memory`.
+MEMO_BYTES = 128 * 2**20
+
+
+def _nbytes(g: Guidance) -> int:
+    return g.time.nbytes + g.angles.nbytes + g.v_pre.nbytes + g.target.nbytes
 
 
 def guidance_memo(
@@ -97,19 +104,29 @@ def guidance_memo(
     approach: float = 2.0,
     singularity: float = 0.05,
 ) -> Guidance:
-    """:func:`guidance`, remembered for the last few (arm, path, steps, dt, options): every
-    network of a study or an evolution is guided along the same motion (values are read-only,
-    so they are shared safely)."""
-    key = (arm, traj.key, int(steps), float(dt), elbow, float(approach), float(singularity))
-    hit = _MEMO.get(key)
-    if hit is None:
+    """:func:`guidance`, remembered for the last (arm, path, dt, options) within
+    :data:`MEMO_BYTES`: every network of a study or an evolution is guided along the same
+    motions (values are read-only, so they are shared safely). One motion is kept per key, the
+    longest asked for; a shorter one is its :meth:`Guidance.head` (the same numbers)."""
+    if steps < 1:
+        # refused there
+        return guidance(
+            arm, traj, steps, dt, elbow=elbow, approach=approach, singularity=singularity
+        )
+    key = (arm, traj.key, float(dt), elbow, float(approach), float(singularity))
+    hit = _MEMO.pop(key, None)
+    if hit is None or len(hit.v_pre) < steps:
         hit = guidance(
             arm, traj, steps, dt, elbow=elbow, approach=approach, singularity=singularity
         )
-        if len(_MEMO) >= _MEMO_SIZE:
-            _MEMO.pop(next(iter(_MEMO)))
-        _MEMO[key] = hit
-    return hit
+    _MEMO[key] = hit  # the most recently used last
+    from lmorph.limits import max_memory
+
+    budget = min(MEMO_BYTES, max_memory() // 8)
+    total = sum(_nbytes(g) for g in _MEMO.values())
+    while len(_MEMO) > 1 and total > budget:
+        total -= _nbytes(_MEMO.pop(next(iter(_MEMO))))
+    return hit if len(hit.v_pre) == steps else hit.head(steps)
 
 
 def guidance(

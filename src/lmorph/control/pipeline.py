@@ -365,11 +365,14 @@ def check_control(control: ControlConfig, dt: float, arm: ArmGeometry, traj: Tra
 
 
 _TARGETS: dict[tuple[str, float], tuple[FloatArray, FloatArray]] = {}
+#: Paths whose exploitation targets are remembered (a suite's tasks each have their own).
+_TARGETS_SIZE = 16
 
 
 def _target(traj: Trajectory, time: FloatArray, path_t0: float) -> FloatArray:
-    """``traj.at_time(time, t0=path_t0)``, read-only, remembered for the last few paths: the
-    exploitation runs of a study share their clock (a run stopped early, a prefix of it)."""
+    """``traj.at_time(time, t0=path_t0)``, read-only, remembered for the last
+    :data:`_TARGETS_SIZE` paths: the exploitation runs of a study share their clock (a run
+    stopped early, a prefix of it)."""
     key = (traj.key, float(path_t0))
     hit = _TARGETS.get(key)
     if hit is not None:
@@ -378,7 +381,7 @@ def _target(traj: Trajectory, time: FloatArray, path_t0: float) -> FloatArray:
             return target[: len(time)]
     target = traj.at_time(time, t0=path_t0)
     target.setflags(write=False)
-    if len(_TARGETS) >= 4:
+    if len(_TARGETS) >= _TARGETS_SIZE:
         _TARGETS.pop(next(iter(_TARGETS)))
     _TARGETS[key] = (np.array(time), target)
     return target
