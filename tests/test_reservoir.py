@@ -71,6 +71,32 @@ def test_narma10_matches_its_definition():
         assert_close_conditioned(narma10(u), want, scale, 200)
 
 
+def test_compiled_narma10_is_the_numpy_recurrence_bit_for_bit():
+    """The compiled series is the recurrence as it was written with NumPy (``numpy.sum`` of
+    the last ten outputs), to the last bit: the results of earlier studies stay valid."""
+
+    def numpy_narma10(u: np.ndarray) -> np.ndarray:
+        n = u.shape[0]
+        y = np.zeros(n + 10)
+        up = np.concatenate([np.zeros(10), u])
+        for k in range(n):
+            j = k + 10
+            prev = y[j - 1]
+            s = np.sum(y[j - 10 : j])
+            y[j] = 0.3 * prev + 0.05 * prev * s + 1.5 * up[j - 10] * up[j - 1] + 0.1
+        return y[10:]
+
+    rng = np.random.default_rng(5)
+    for u in (
+        rng.uniform(0, 0.5, 500),
+        rng.uniform(0, 0.25, 700),  # the multitask's range
+        0.1 * product_of_sines(2000, 1e-3),
+        np.zeros(0),
+        rng.uniform(0, 0.5, 7),
+    ):
+        np.testing.assert_array_equal(narma10(u), numpy_narma10(u))
+
+
 def test_volterra_matches_its_definition():
     dt = 2e-3  # 101 taps: the literal double loop stays quick
     s = product_of_sines(600, dt)

@@ -176,3 +176,24 @@ def first_held(tw: np.ndarray, ok: np.ndarray, after: float, hold: float) -> int
         if tw[i] >= after - 1e-9 and ok[i] and ok[j] and bad_until < i:
             return i
     return -1
+
+
+@njit(cache=True, error_model="numpy")
+def narma10_series(u: np.ndarray) -> np.ndarray:
+    """NARMA-10 ``y(k) = 0.3·y(k−1) + 0.05·y(k−1)·Σ_{i=1..10} y(k−i) + 1.5·u(k−10)·u(k−1) +
+    0.1`` of u (steps,), terms of negative index 0: (steps,). The ten-term sum in NumPy's
+    pairwise order for ten values (eight partial sums combined pairwise, then the last two), so
+    the series is that of the same recurrence written with ``numpy.sum``, bit for bit."""
+    n = u.shape[0]
+    y = np.zeros(n + 10)  # y[k + 10] = y(k); y[0:10] are the zero history
+    up = np.zeros(n + 10)
+    up[10:] = u
+    for k in range(n):
+        j = k + 10
+        w = y[j - 10 : j]
+        s = ((w[0] + w[1]) + (w[2] + w[3])) + ((w[4] + w[5]) + (w[6] + w[7]))
+        s += w[8]
+        s += w[9]
+        prev = y[j - 1]
+        y[j] = 0.3 * prev + 0.05 * prev * s + 1.5 * up[j - 10] * up[j - 1] + 0.1
+    return y[10:].copy()

@@ -69,16 +69,11 @@ def product_of_sines(steps: int, dt: float) -> FloatArray:
 
 
 def narma10(u: FloatArray) -> FloatArray:
-    """The NARMA-10 output for input ``u`` (steps,), terms of negative index 0."""
-    u = np.asarray(u, dtype=np.float64)
-    n = u.shape[0]
-    y = np.zeros(n + 10)  # y[k + 10] = y(k); y[0:10] are the zero history
-    up = np.concatenate([np.zeros(10), u])
-    for k in range(n):
-        j = k + 10
-        prev = y[j - 1]
-        y[j] = 0.3 * prev + 0.05 * prev * np.sum(y[j - 10 : j]) + 1.5 * up[j - 10] * up[j - 1] + 0.1
-    return y[10:]
+    """The NARMA-10 output for input ``u`` (steps,), terms of negative index 0 (compiled:
+    :func:`lmorph.control.passes.narma10_series`)."""
+    from lmorph.control.passes import narma10_series
+
+    return narma10_series(np.ascontiguousarray(u, dtype=np.float64))
 
 
 def volterra_kernel(dt: float) -> FloatArray:
