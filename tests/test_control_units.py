@@ -283,6 +283,12 @@ def test_noise_is_seeded_and_shrinks_weights():
     assert np.all(a.nrmse > clean.nrmse)
     with pytest.raises(ValueError):
         fit_readout(L, v, noise=0.1)
+    # the noise is rng.normal(0, σ) of the lengths after the washout, to the last bit
+    rows = L[300:]
+    noisy = rows + np.random.default_rng(3).normal(0.0, 0.5, size=rows.shape)
+    ref = fit_readout(noisy, v[300:], washout=0)
+    for name in ("weights", "bias", "nrmse"):
+        np.testing.assert_array_equal(getattr(a, name), getattr(ref, name))
 
 
 def test_ridge_matches_closed_form_and_bias_not_penalised():

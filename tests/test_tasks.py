@@ -388,7 +388,8 @@ def test_suite_rows_replay_bit_for_bit() -> None:
     before the suite's evaluation was made faster; tests/data/suite_tuned_rows.json) come out
     of today's code equal to the last bit: a grown network on two non-circle shape errors
     (ellipse, figure-eight) and a reservoir task driven through the arm, its tuned random
-    partner on the multitask. The speed work keeps every number of that run."""
+    partner on the multitask and on noisy lengths. The speed work keeps every number of that
+    run."""
     import dataclasses
 
     from lmorph.study import evaluate, load_study

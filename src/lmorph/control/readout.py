@@ -184,7 +184,12 @@ def fit_readout(
     if noise > 0:
         if rng is None:
             raise ValueError("noise > 0 needs an rng")
-        Ln = np.ascontiguousarray(L + rng.normal(0.0, noise, size=L.shape))
+        # rng.normal(0, σ) draws 0 + σ·z of the same standard normals z; written into one
+        # array, in place (the fill is faster than normal's per-element loop): the same noisy
+        # lengths bit for bit (0 + σ·z differs from σ·z only at −0, which moves no length)
+        Ln = rng.standard_normal(size=L.shape)
+        np.multiply(Ln, noise, out=Ln)
+        np.add(L, Ln, out=Ln)
     else:
         Ln = L
     # one BLAS thread: a multi-threaded BLAS sums in an order that depends on the thread count,
