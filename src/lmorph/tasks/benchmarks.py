@@ -183,10 +183,11 @@ def fit_readouts(
             test_e = nmse(y_test, x_test @ w0 + my)
         else:
             train_e, test_e = plain_train, plain_test
-        u, sv, vt = np.linalg.svd(rx)
-        uz = u.T @ z
-        var = float(np.var(y_test))
         curve = []
+        if any(level != 0 for level in noise):  # the noisy readouts need the SVD of R
+            u, sv, vt = np.linalg.svd(rx)
+            uz = u.T @ z
+            var = float(np.var(y_test))
         for level in noise:
             if level == 0:
                 curve.append(test_e)
