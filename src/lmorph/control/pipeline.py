@@ -319,6 +319,9 @@ def check_run_size(
         )
 
 
+#: (arm, path key, elbow, singularity) of the paths :func:`check_control` found reachable
+_REACHABLE: set[tuple[Any, ...]] = set()
+
 #: The smallest path lmorph follows: its scale (RMS distance from its centroid), length units.
 MIN_PATH_SCALE = 1e-6
 
@@ -352,7 +355,12 @@ def check_control(control: ControlConfig, dt: float, arm: ArmGeometry, traj: Tra
             f"{traj.scale:.3g}, under {MIN_PATH_SCALE:g} length units: nothing to follow"
         )
     t = control.trajectory
-    path_angles(arm, traj, np.arange(2048) / 2048, t.elbow, t.singularity)
+    key = (arm, traj.key, t.elbow, float(t.singularity))
+    if key not in _REACHABLE:  # every run of a study checks the same few paths
+        path_angles(arm, traj, np.arange(2048) / 2048, t.elbow, t.singularity)
+        if len(_REACHABLE) >= 64:
+            _REACHABLE.clear()
+        _REACHABLE.add(key)
     end = (exploitation.fade_cycles + exploitation.free_cycles) * T
     for k, b in enumerate(control.perturbation):
         if b.start + b.duration > end:
