@@ -41,10 +41,12 @@ from numpy.typing import NDArray
 
 #: Vertices per chunk and per sub-chunk (each with a capsule), chunks per group (with a circle).
 CHUNK = 32
-SUB = 4
+SUB = 8
 GROUP = 8
-#: The neighbour list's skin, as a share of the polyline's bounding-box diagonal.
-SKIN = 0.02
+#: The neighbour list's skin, as a share of the polyline's bounding-box diagonal. SUB and SKIN
+#: change the work only, not the answer: on the standard suite's exploitation runs (67,000
+#: points, 8,192 vertices) 8 and 0.01 took 8 % less time than 4 and 0.02.
+SKIN = 0.01
 
 
 @njit(cache=True, error_model="numpy")
