@@ -5,10 +5,11 @@
 One default evaluation (``lmorph.study.evaluate``: the paper's experiment, training, fade,
 free run with both blows, diagnostics) of a grown network and of its size-matched Delaunay
 partner, in one process, after a warm-up, BLAS and Numba pinned to one thread. Each
-repetition builds its experiment from the table, as every evaluation of a study does (its own
-seed), the two families alternate, and the floor is measured again before each evaluation
-(its best kept): this machine's speed drifts within minutes, and this way a drift moves the
-evaluations and the floor alike. Per family the best of ``--reps``:
+repetition takes its experiment from the table as every evaluation of a study does (the table
+validated once per process, copied with the evaluation's seed), the two families alternate,
+and the floor is measured again before each evaluation (its best kept): this machine's speed
+drifts within minutes, and this way a drift moves the evaluations and the floor alike. Per
+family the best of ``--reps``:
 
 - ``evaluation_s``: the whole :func:`lmorph.study.evaluate` call;
 - ``kernel_s``: the time inside the compiled kernel calls (``lmorph.physics.simulation``);
@@ -101,7 +102,6 @@ def measure(reps: int) -> list[dict[str, Any]]:
 
     from lmorph.config import default_table
     from lmorph.study import EvaluationSpec, evaluate
-    from lmorph.tasks.closed_loop import experiment_of as cached_experiment
 
     timers = _instrument()
     table = default_table()
@@ -118,9 +118,6 @@ def measure(reps: int) -> list[dict[str, Any]]:
             floor_ns = min(floor_ns, time_floor(net, 100_000, 3) / 100 * 1e9)
             timers.seconds.clear()
             timers.updates = 0
-            # the experiment is built from its table, as in a study, where every evaluation
-            # has its own seed (a repeated seed would find it in the cache)
-            cached_experiment.cache_clear()
             spec = EvaluationSpec(experiment=table, seed=7, family=family)
             t = time.perf_counter()
             evaluate(spec)
