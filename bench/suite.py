@@ -5,7 +5,8 @@ suite in one evaluation against its tasks evaluated one by one.
         [--variant paper] [--seed 7] [--family grown]
 
 One network (the suite's first variant, grown from ``--seed``; or its random partner), after
-a warm-up (compilation, the shared paths and guidance), BLAS and Numba pinned to one thread,
+a warm-up (compilation, the shared paths and guidance, the experiment tables validated: a
+study's worker does each once for all its networks), BLAS and Numba pinned to one thread,
 one run:
 
 - ``suite_s``: one :func:`lmorph.study.evaluate` of every task of the suite (the network grown
@@ -97,7 +98,7 @@ def measure(suite: Path, variant: str | None, seed: int, family: str) -> dict[st
             tasks=chosen,
         )
 
-    evaluate(spec(instances))  # warm-up: compilation, paths, guidance
+    evaluate(spec(instances))  # warm-up: compilation, paths, guidance, validated tables
     clock.runs.clear()
     t = time.perf_counter()
     evaluate(spec(instances))

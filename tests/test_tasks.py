@@ -8,6 +8,7 @@ import json
 import math
 import textwrap
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -381,3 +382,75 @@ def test_the_listing_order_does_not_depend_on_what_was_imported_first() -> None:
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     want = "closed_loop,narma10,volterra,arm_narma10,arm_volterra,multitask"
     assert out.stdout.strip() == want
+
+
+def test_suite_rows_replay() -> None:
+    """Two rows of the 100-network run of examples/suite/tuned.toml (its results.jsonl, made
+    before the suite's evaluation was made faster; tests/data/suite_tuned_rows.json) come out
+    of today's code with every outcome, count and message equal and every number within a
+    relative 1e-4: a grown network on two non-circle shape errors (ellipse, figure-eight) and a
+    reservoir task driven through the arm, its tuned random partner on the multitask and on
+    noisy lengths. On the CPU that made them they come out equal to the last bit; on another
+    (other SIMD widths in the compiled kernel, another BLAS blocking) a closed loop's free run
+    amplifies last-bit differences over its cycles: 6e-7 relative at most between two AMD
+    EPYC machines here (the ellipse's drift), the fits' numbers 1e-11. A change that computes
+    something else moves them by far more. The speed work keeps every number of that run."""
+    import dataclasses
+
+    from lmorph.study import evaluate, load_study
+    from lmorph.study.runner import plan
+
+    expected = json.loads((ROOT / "tests" / "data" / "suite_tuned_rows.json").read_text())
+    study = load_study(ROOT / "examples" / "suite" / "tuned.toml")
+    specs = {s.task: s for s in plan(study)}
+    for task_id, want in expected.items():
+        spec = specs[task_id]
+        spec = dataclasses.replace(
+            spec, tasks=tuple(i for i in spec.tasks if i.name in want["tasks"])
+        )
+        row = evaluate(spec).to_row()
+        assert (row["seed"], row["masses"], row["springs"]) == (
+            want["seed"],
+            want["masses"],
+            want["springs"],
+        )
+        _assert_fields_close(row["tasks"], want["tasks"], task_id)
+
+
+def _assert_fields_close(got: Any, want: Any, path: str) -> None:
+    """Nested rows equal but for their floats, which agree within a relative 1e-4."""
+    if isinstance(want, float) and isinstance(got, float):
+        assert got == pytest.approx(want, rel=1e-4, abs=1e-12), path
+    elif isinstance(want, dict) and isinstance(got, dict):
+        assert sorted(got) == sorted(want), path
+        for k in want:
+            _assert_fields_close(got[k], want[k], f"{path}.{k}")
+    elif isinstance(want, list) and isinstance(got, list | tuple):
+        assert len(got) == len(want), path
+        for i, (g, w) in enumerate(zip(got, want, strict=True)):
+            _assert_fields_close(g, w, f"{path}[{i}]")
+    else:
+        assert got == want, path
+
+
+def test_a_task_experiment_is_the_full_build_of_its_table_for_every_seed() -> None:
+    """A task's experiment (its overrides over the evaluation's) is validated once per (table,
+    overrides) and copied for each seed: every copy equals a full build of the task's table with
+    that seed (config, raw table, path), and copies of one seed share the seedless table text."""
+    from lmorph.config import build_experiment
+    from lmorph.tasks.closed_loop import table_json, task_experiment, task_table
+
+    table = {"trajectory": {"kind": "ellipse", "radii": [4.0, 2.0]}, "learning": {"cycles": 2.0}}
+    eight = tasks.make("closed_loop", trajectory={"kind": "figure-eight", "radii": [3.0, 2.0]})
+    base = build_experiment(table, "<evaluation>")
+    for seed in (0, 5, 38, 2**63 - 1):
+        made = task_experiment(base.with_seed(seed), eight.config)
+        raw = {k: v for k, v in build_experiment(table, seed=seed).raw.items() if k != "seed"}
+        full = build_experiment(task_table(raw, eight.config.overrides()), seed=seed)
+        assert made.config == full.config and made.raw == full.raw and made.seed == seed
+        assert np.array_equal(made.trajectory().knots, full.trajectory().knots)
+        assert table_json(made) == table_json(full)
+        assert (
+            made.with_seed(seed + 1 if seed < 2**63 - 1 else 0).__dict__["_table_json"]
+            is (made.__dict__["_table_json"])
+        )

@@ -70,6 +70,12 @@ class ExperimentConfig(BaseModel):
     perturbation: tuple[PerturbationSection, ...] = PAPER_BLOWS
 
 
+#: What an experiment makes once and keeps on itself that its seed does not change (its target
+#: path; the seedless table text that keys a task's shared work, :mod:`lmorph.tasks.closed_loop`):
+#: :meth:`Experiment.with_seed` hands them to the copy.
+_SEEDLESS = ("_trajectory", "_table_json")
+
+
 @dataclass(frozen=True)
 class Experiment:
     """A validated experiment, its parsed grammar and growth tables, and where it came from.
@@ -150,9 +156,10 @@ class Experiment:
             config=self.config.model_copy(update={"seed": int(seed)}),
             raw={**self.raw, "seed": int(seed)},
         )
-        made = self.__dict__.get("_trajectory")
-        if made is not None:  # the same path: the seed does not change it
-            object.__setattr__(out, "_trajectory", made)
+        for name in _SEEDLESS:  # made once: the seed does not change them
+            made = self.__dict__.get(name)
+            if made is not None:
+                object.__setattr__(out, name, made)
         return out
 
     def __reduce__(self) -> tuple[Any, ...]:

@@ -319,6 +319,9 @@ def check_run_size(
         )
 
 
+#: (arm, path key, elbow, singularity) of the paths :func:`check_control` found reachable
+_REACHABLE: set[tuple[Any, ...]] = set()
+
 #: The smallest path lmorph follows: its scale (RMS distance from its centroid), length units.
 MIN_PATH_SCALE = 1e-6
 
@@ -352,7 +355,12 @@ def check_control(control: ControlConfig, dt: float, arm: ArmGeometry, traj: Tra
             f"{traj.scale:.3g}, under {MIN_PATH_SCALE:g} length units: nothing to follow"
         )
     t = control.trajectory
-    path_angles(arm, traj, np.arange(2048) / 2048, t.elbow, t.singularity)
+    key = (arm, traj.key, t.elbow, float(t.singularity))
+    if key not in _REACHABLE:  # every run of a study checks the same few paths
+        path_angles(arm, traj, np.arange(2048) / 2048, t.elbow, t.singularity)
+        if len(_REACHABLE) >= 64:
+            _REACHABLE.clear()
+        _REACHABLE.add(key)
     end = (exploitation.fade_cycles + exploitation.free_cycles) * T
     for k, b in enumerate(control.perturbation):
         if b.start + b.duration > end:
@@ -365,11 +373,14 @@ def check_control(control: ControlConfig, dt: float, arm: ArmGeometry, traj: Tra
 
 
 _TARGETS: dict[tuple[str, float], tuple[FloatArray, FloatArray]] = {}
+#: Paths whose exploitation targets are remembered (a suite's tasks each have their own).
+_TARGETS_SIZE = 16
 
 
 def _target(traj: Trajectory, time: FloatArray, path_t0: float) -> FloatArray:
-    """``traj.at_time(time, t0=path_t0)``, read-only, remembered for the last few paths: the
-    exploitation runs of a study share their clock (a run stopped early, a prefix of it)."""
+    """``traj.at_time(time, t0=path_t0)``, read-only, remembered for the last
+    :data:`_TARGETS_SIZE` paths: the exploitation runs of a study share their clock (a run
+    stopped early, a prefix of it)."""
     key = (traj.key, float(path_t0))
     hit = _TARGETS.get(key)
     if hit is not None:
@@ -378,7 +389,7 @@ def _target(traj: Trajectory, time: FloatArray, path_t0: float) -> FloatArray:
             return target[: len(time)]
     target = traj.at_time(time, t0=path_t0)
     target.setflags(write=False)
-    if len(_TARGETS) >= 4:
+    if len(_TARGETS) >= _TARGETS_SIZE:
         _TARGETS.pop(next(iter(_TARGETS)))
     _TARGETS[key] = (np.array(time), target)
     return target

@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import json
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
@@ -74,16 +75,38 @@ def task_table(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any
     return merge(out, top)
 
 
-def task_experiment(experiment: Experiment, config: ControlTask) -> Experiment:
-    """``experiment`` with ``config``'s overrides (the same object when there are none)."""
+def table_json(experiment: Experiment) -> str:
+    """``experiment.raw`` without its ``seed`` as JSON text (sorted keys), made once per
+    experiment and kept by its seed's copies (:meth:`lmorph.config.Experiment.with_seed`): a
+    content key (equal texts, equal experiments but for the seed)."""
+    made: str | None = experiment.__dict__.get("_table_json")
+    if made is None:
+        made = json.dumps({k: v for k, v in experiment.raw.items() if k != "seed"}, sort_keys=True)
+        object.__setattr__(experiment, "_table_json", made)
+    return made
+
+
+@lru_cache(maxsize=64)
+def _task_experiment(base_json: str, overrides_json: str, source: str) -> Experiment:
+    """The validated experiment of :func:`task_table` of JSON texts (sorted keys), made once
+    per (base table, overrides) in a process: a suite's task experiments are then copies with
+    each network's seed, not validated again for every network."""
     from lmorph.config import canonical_experiment
 
+    return canonical_experiment(
+        task_table(json.loads(base_json), json.loads(overrides_json)), source
+    )
+
+
+def task_experiment(experiment: Experiment, config: ControlTask) -> Experiment:
+    """``experiment`` with ``config``'s overrides (the same object when there are none)."""
     over = config.overrides()
     if not over:
         return experiment
-    base = {k: v for k, v in experiment.raw.items() if k != "seed"}
-    table = task_table(base, over)
-    return canonical_experiment(table, experiment.source, seed=experiment.config.seed)
+    made = _task_experiment(
+        table_json(experiment), json.dumps(over, sort_keys=True), experiment.source
+    )
+    return made.with_seed(experiment.config.seed)
 
 
 @dataclass(frozen=True)
@@ -176,7 +199,7 @@ def control_run(
         except LmorphError as exc:
             return ClosedLoop.failed("training failed", str(exc))
 
-    key = ("control", json.dumps(experiment.raw, sort_keys=True), experiment.config.seed)
+    key = ("control", table_json(experiment), experiment.config.seed)
     return context.shared(key, make, exclusive=True)
 
 
