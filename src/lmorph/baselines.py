@@ -15,6 +15,19 @@ masses, and draw k1, k3, d1, d3 log-uniformly from ``growth.springs``; unlike gr
 ignore the other growth constraints. Counts: ``n_masses`` counts inputs and anchors too. With
 ``like=`` and no ``region``, the free masses go into like's bounding box (same extent).
 
+**The mixture generator** (the rich random generator, issue 27): ``mixture=`` places each free
+mass in one of several discs around points of the arm at its initial pose (``shoulder``,
+``elbow``, ``tip``: the end effector, ``input:K``, ``anchor:K``, each plus an ``offset``),
+the disc drawn with probability proportional to its ``weight``, the point uniform by area in it
+(stream ``baseline.place``; the ``min_mass_distance`` rejection redraws both). ``tether=p``
+(uniform family only) makes each spring a *tether* (a free mass joined to an input or anchor,
+the fixed mass uniform among them) with probability p, else a spring between two free masses,
+independently: in the tree stage each free mass after the first is tied to a fixed mass with
+probability p, else to a random free mass already attached (the first has only fixed masses
+to tie to); in the remaining springs each is a tether with probability p (a drawn pair already
+taken is drawn again within its kind; when every pair of the drawn kind is taken, the other
+kind). Without ``mixture`` and ``tether`` nothing changes: the same draws as before.
+
 ``fixed="extremes"`` makes Hauser et al.'s networks instead: no arm; all ``n_masses`` (default
 30) masses are placed uniformly in the region (default the 10 × 10 square from the origin), and
 the leftmost and the rightmost become anchors (the springs between them, if any, dropped).
@@ -23,13 +36,20 @@ the leftmost and the rightmost become anchors (the springs between them, if any,
 from __future__ import annotations
 
 import math
+import re
+from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Literal
 
 import numpy as np
+from numpy.typing import NDArray
+from pydantic import BaseModel, ConfigDict, Field, field_validator
 
 from lmorph import seeds
+from lmorph.arm import joint_positions
 from lmorph.errors import GrowthError
 from lmorph.growth.config import ArmSection, BoxRegion, DiscRegion, GrowthSection
+from lmorph.growth.fields import Finite
 from lmorph.network import ANCHOR, FREE, INPUT, Network, pack_network
 
 KINDS: tuple[str, ...] = ("delaunay", "uniform")
@@ -38,8 +58,112 @@ FIXED: tuple[str, ...] = ("arm", "extremes")
 HAUSER_SQUARE = BoxRegion(shape="box", min=(0.0, 0.0), max=(10.0, 10.0))
 
 
+_POINT = re.compile(r"^(shoulder|elbow|tip)$|^(input|anchor):(\d+)$")
+
+
+class MixtureComponent(BaseModel):
+    """One region of the mixture generator: a disc of ``radius`` around an arm point.
+
+    Attributes:
+        at: ``"shoulder"``, ``"elbow"``, ``"tip"`` (the end effector), ``"input:K"`` or
+            ``"anchor:K"``, at the arm's initial pose.
+        offset: (dx, dy) of the disc's centre from the point, length units.
+        radius: the disc's radius, length units, > 0.
+        weight: the share of the free masses drawn into it (relative to the other components'),
+            >= 0.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+    at: str
+    offset: tuple[Finite, Finite] = (0.0, 0.0)
+    radius: Finite = Field(gt=0)
+    weight: Finite = Field(1.0, ge=0)
+
+    @field_validator("at")
+    @classmethod
+    def _point(cls, v: str) -> str:
+        if not _POINT.match(v):
+            raise ValueError(
+                f"{v!r} is not an arm point: use 'shoulder', 'elbow', 'tip', 'input:K' or "
+                "'anchor:K'"
+            )
+        return v
+
+    @field_validator("offset", mode="before")
+    @classmethod
+    def _pair(cls, v: object) -> object:
+        return tuple(v) if isinstance(v, list) else v
+
+
+def arm_point(arm: ArmSection, at: str) -> NDArray[np.float64]:
+    """The position (2,) of an arm point (:class:`MixtureComponent` ``at``) at the initial pose.
+
+    Raises:
+        GrowthError: an input or anchor index the arm does not have.
+    """
+    m = _POINT.match(at)
+    if m is None:
+        raise GrowthError(f"random network: {at!r} is not an arm point")
+    if m.group(1):
+        g = arm.geometry()
+        return joint_positions(g, g.angles)[("shoulder", "elbow", "tip").index(m.group(1))]
+    kind, k = m.group(2), int(m.group(3))
+    pts = arm.input_positions() if kind == "input" else arm.anchor_positions()
+    if k >= len(pts):
+        raise GrowthError(f"random network: mixture point {at!r}: the arm has {len(pts)} {kind}s")
+    return np.asarray(pts[k], dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class Mixture:
+    """The mixture generator's region: discs (centres (m, 2), radii (m,)) drawn with
+    probabilities (m,); :meth:`sample` and :attr:`area` as a region's."""
+
+    centers: NDArray[np.float64]
+    radii: NDArray[np.float64]
+    probabilities: NDArray[np.float64]
+
+    @classmethod
+    def of(cls, arm: ArmSection, components: Sequence[MixtureComponent]) -> Mixture:
+        """The discs of ``components`` on ``arm``.
+
+        Raises:
+            GrowthError: no component, or no component of positive weight.
+        """
+        if not components:
+            raise GrowthError("random network: the mixture has no component")
+        w = np.array([c.weight for c in components], dtype=np.float64)
+        if not w.sum() > 0:
+            raise GrowthError("random network: the mixture's weights are all 0")
+        centers = np.array([arm_point(arm, c.at) + np.asarray(c.offset) for c in components])
+        radii = np.array([c.radius for c in components], dtype=np.float64)
+        return cls(centers.reshape(-1, 2), radii, w / w.sum())
+
+    def sample(self, rng: np.random.Generator, n: int) -> NDArray[np.float64]:
+        """``n`` points, shape (n, 2): a component each (by the probabilities), then a point
+        uniform by area in its disc."""
+        k = rng.choice(len(self.radii), size=n, p=self.probabilities)
+        r = self.radii[k] * np.sqrt(rng.random(n))
+        phi = rng.uniform(0.0, 2.0 * np.pi, n)
+        return self.centers[k] + np.stack([r * np.cos(phi), r * np.sin(phi)], axis=-1)
+
+    def contains(self, p: NDArray[np.float64], tol: float = 1e-9) -> NDArray[np.bool_]:
+        """Whether points (..., 2) lie in the components of positive probability, shape (...,)."""
+        q = np.asarray(p, dtype=np.float64)[..., None, :]
+        d = np.hypot(*np.moveaxis(q - self.centers, -1, 0))
+        return np.any((d <= self.radii + tol) & (self.probabilities > 0), axis=-1)
+
+    @property
+    def area(self) -> float:
+        """The components' summed area (an upper bound of their union's)."""
+        return float(np.sum(np.pi * self.radii**2 * (self.probabilities > 0)))
+
+    def describe(self) -> str:
+        return f"mixture of {len(self.radii)} discs around arm points"
+
+
 def _place(
-    region: DiscRegion | BoxRegion,
+    region: DiscRegion | BoxRegion | Mixture,
     fixed: np.ndarray,
     n_free: int,
     dmin: float,
@@ -115,6 +239,8 @@ def random_network(
     *,
     fixed: Literal["arm", "extremes"] = "arm",
     min_distance: float | None = None,
+    mixture: Sequence[MixtureComponent] | None = None,
+    tether: float | None = None,
 ) -> Network:
     """A random baseline network attached to the arm's inputs and anchors.
 
@@ -133,6 +259,10 @@ def random_network(
             leftmost and rightmost masses anchored; see the module docstring).
         min_distance: least distance between masses (default
             ``growth.constraints.min_mass_distance``).
+        mixture: the mixture generator's components (module docstring): where the free
+            masses go, instead of ``region`` or like's bounding box (``fixed="arm"`` only).
+        tether: the probability that a spring is a tether (module docstring; the uniform
+            family only).
 
     Raises:
         GrowthError: impossible counts (fewer masses than fixed nodes, more springs than the
@@ -143,6 +273,13 @@ def random_network(
     if fixed not in FIXED:
         raise GrowthError(f"random network: unknown fixed {fixed!r} (one of {', '.join(FIXED)})")
     dmin = growth.constraints.min_mass_distance if min_distance is None else float(min_distance)
+    if tether is not None and (kind != "uniform" or not 0.0 <= tether <= 1.0):
+        raise GrowthError(
+            f"random network: tether = {tether!r}: a probability in [0, 1], for the uniform "
+            "family only (Delaunay's springs come from the triangulation)"
+        )
+    if mixture is not None and (fixed != "arm" or region is not None):
+        raise GrowthError("random network: a mixture is on the arm, instead of a region")
     if fixed == "extremes":
         return _extremes_network(
             kind, growth, seed, 30 if n_masses is None else int(n_masses), n_springs, region, dmin
@@ -175,7 +312,9 @@ def random_network(
     if region is None and like is not None and like.n_masses:
         lo, hi = like.positions.min(axis=0), like.positions.max(axis=0)
         region = BoxRegion(shape="box", min=tuple(lo - 1e-6), max=tuple(hi + 1e-6))
-    reg = region or growth.constraints.region_for(arm)
+    reg: DiscRegion | BoxRegion | Mixture = region or growth.constraints.region_for(arm)
+    if mixture is not None:
+        reg = Mixture.of(arm, mixture)
     _check_size(n_masses, n_free, n_springs, reg, dmin)
     free_pos = _place(reg, fixed_pos, n_free, dmin, place_rng, growth.max_tries)
     pos = np.concatenate([fixed_pos, free_pos])
@@ -183,7 +322,7 @@ def random_network(
     if kind == "delaunay":
         edges = _delaunay(pos, is_fixed, n_springs, spring_rng)
     else:
-        edges = _uniform(n_masses, n_fixed, n_springs, spring_rng)
+        edges = _uniform(n_masses, n_fixed, n_springs, spring_rng, tether)
     sp = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
     kinds = np.full(n_masses, FREE, dtype=np.int8)
     kinds[: len(arm.inputs)] = INPUT
@@ -268,7 +407,11 @@ JAMMING = 0.547
 
 
 def _check_size(
-    n_masses: int, n_free: int, n_springs: int, region: DiscRegion | BoxRegion, dmin: float
+    n_masses: int,
+    n_free: int,
+    n_springs: int,
+    region: DiscRegion | BoxRegion | Mixture,
+    dmin: float,
 ) -> None:
     """Refuse, before placing anything, a random network above the limits of
     :mod:`lmorph.limits` or with more free masses than the region holds at ``dmin``."""
@@ -351,7 +494,11 @@ def _delaunay(
 
 
 def _uniform(
-    n: int, n_fixed: int, n_springs: int, rng: np.random.Generator
+    n: int,
+    n_fixed: int,
+    n_springs: int,
+    rng: np.random.Generator,
+    tether: float | None = None,
 ) -> list[tuple[int, int]]:
     n_free = n - n_fixed
     possible = n_free * (n_free - 1) // 2 + n_free * n_fixed
@@ -362,6 +509,8 @@ def _uniform(
         )
     if n_fixed == 0 and n_free:
         raise GrowthError("random network: needs at least one input or anchor")
+    if tether is not None:
+        return _tethered(n, n_fixed, n_springs, rng, tether)
     attached = list(range(n_fixed))
     edges: list[tuple[int, int]] = []
     pairs: set[tuple[int, int]] = set()
@@ -380,4 +529,38 @@ def _uniform(
             continue
         pairs.add(e)
         edges.append(e)
+    return edges
+
+
+def _tethered(
+    n: int, n_fixed: int, n_springs: int, rng: np.random.Generator, p: float
+) -> list[tuple[int, int]]:
+    """The uniform family's springs with tether probability ``p`` (module docstring)."""
+    n_free = n - n_fixed
+    left = {True: n_free * n_fixed, False: n_free * (n_free - 1) // 2}  # pairs of each kind
+    edges: list[tuple[int, int]] = []
+    pairs: set[tuple[int, int]] = set()
+
+    def add(e: tuple[int, int], kind: bool) -> None:
+        edges.append(e)
+        pairs.add(e)
+        left[kind] -= 1
+
+    attached: list[int] = []
+    for i in (int(x) for x in rng.permutation(np.arange(n_fixed, n))):
+        is_tether = bool(rng.random() < p) or not attached
+        j = int(rng.integers(n_fixed)) if is_tether else attached[int(rng.integers(len(attached)))]
+        add((min(i, j), max(i, j)), is_tether)
+        attached.append(i)
+    while len(edges) < n_springs:
+        is_tether = bool(rng.random() < p)
+        if not left[is_tether]:
+            is_tether = not is_tether
+        while True:
+            a = n_fixed + int(rng.integers(n_free))
+            b = int(rng.integers(n_fixed)) if is_tether else n_fixed + int(rng.integers(n_free))
+            e = (min(a, b), max(a, b))
+            if a != b and e not in pairs:
+                break
+        add(e, is_tether)
     return edges

@@ -86,6 +86,12 @@ class EvolveSection(BaseModel):
     family: Literal["delaunay", "uniform"] = Field(
         "delaunay", description="space = generator: the random family whose parameters evolve"
     )
+    generator: Literal["box", "mixture"] = Field(
+        "box",
+        description="space = generator: 'box' (spring ranges and the box of the free masses) or "
+        "'mixture' (spring ranges, a tether probability, and discs around the shoulder, "
+        "elbow, forearm tip and inputs: the rich random generator)",
+    )
     structure: str | None = Field(
         None,
         description="cmaes over a grammar: a genome or experiment file whose structure stays "
@@ -151,6 +157,8 @@ class EvolveSection(BaseModel):
         if self.aggregate == "weighted" and self.tasks:
             if sum(self.weights.get(t, 1.0) for t in self.tasks) <= 0:
                 raise ValueError("weights: the training tasks' weights sum to 0")
+        if self.generator != "box" and self.space != "generator":
+            raise ValueError("generator = 'mixture' is a space = 'generator' setting")
         if self.space == "generator" and self.algorithm in ("ga", "map_elites"):
             raise ValueError(
                 "space = 'generator' has only numbers to search: use 'cmaes' or 'random'"
@@ -382,6 +390,8 @@ def build_evolution(
     unset = {k for k in new_keys if k not in s.model_fields_set or not getattr(s, k)}
     if s.aggregate == "mean":
         unset.add("aggregate")
+    if s.generator == "box":  # earlier runs keep their fingerprints
+        unset.add("generator")
     digest = hashlib.sha256(
         json.dumps(
             {

@@ -75,10 +75,9 @@ from lmorph.evolve.fitness import (
 )
 from lmorph.evolve.generator import (
     GeneratorGenome,
-    default_generator,
+    GeneratorSpace,
     generator_from_random,
-    generator_from_vector,
-    generator_vector,
+    mixture_points,
 )
 from lmorph.evolve.genome import (
     Arm,
@@ -224,7 +223,14 @@ class _Search:
             ("d3", (100.0, 200.0)),
         ):
             springs.setdefault(k, v)
-        self.base_generator = default_generator(self.s.family, springs)
+        self.template_box = _template_box(exp)
+        self.gspace = GeneratorSpace(
+            self.s.family,
+            self.s.generator,
+            mixture_points(len(gf.arm.inputs)),
+            self.template_box,
+        )
+        self.base_generator = self.gspace.base(springs)
         if self.s.space == "generator" and evo.structure is not None:
             try:
                 self.base_generator = generator_from_random(self.s.family, evo.structure["random"])
@@ -232,7 +238,6 @@ class _Search:
                 raise ConfigError(
                     f"{evo.source}: evolve.structure: not a generator genome ({exc})"
                 ) from None
-        self.template_box = _template_box(exp)
         self.genes = numeric_genes(self.base_genome) if self.base_genome is not None else []
         self.es: Any = None
         #: the history rows so far (map_elites builds its archive from them)
@@ -250,7 +255,7 @@ class _Search:
             return self._ask()
         if self.s.space == "generator":  # random search over generators
             return [
-                Individual(generator_from_vector(self.s.family, rng.random(12)), origin="random")
+                Individual(self.gspace.genome(rng.random(self.gspace.size)), origin="random")
                 for _ in range(n)
             ]
         out: list[Individual] = []
@@ -309,7 +314,7 @@ class _Search:
             if self.s.space == "generator":
                 return [
                     Individual(
-                        generator_from_vector(self.s.family, rng.random(12)),
+                        self.gspace.genome(rng.random(self.gspace.size)),
                         origin="random",
                         born=generation,
                     )
@@ -412,7 +417,7 @@ class _Search:
         import cma
 
         if self.s.space == "generator":
-            x0 = generator_vector(self.base_generator, self.template_box)
+            x0 = self.gspace.vector(self.base_generator)
         else:
             assert self.base_genome is not None
             x0 = get_vector(self.base_genome, self.genes)
@@ -434,7 +439,7 @@ class _Search:
         out = []
         for x in xs:
             if self.s.space == "generator":
-                g: AnyGenome = generator_from_vector(self.s.family, x)
+                g: AnyGenome = self.gspace.genome(x)
             else:
                 assert self.base_genome is not None
                 g = set_vector(self.base_genome, self.genes, x)

@@ -232,6 +232,12 @@ def _check_random(sf: StudyFile, source: str, rnd: RandomSection, key: str = "ra
             f"{source}: study.families: must include 'grown' (the random families are matched "
             f"to it), or set {key}.masses for random networks of a fixed size"
         )
+    if rnd.tether is not None and "delaunay" in sf.study.families:
+        raise ConfigError(
+            f"{source}: {key}.tether: only the uniform family draws its springs pair by pair "
+            "(Delaunay's come from the triangulation): remove 'delaunay' from study.families, "
+            "or the tether"
+        )
     if rnd.fixed == "extremes":
         if rnd.masses is None:
             raise ConfigError(

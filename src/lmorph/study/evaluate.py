@@ -22,9 +22,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from lmorph import seeds
+from lmorph.baselines import MixtureComponent
 from lmorph.errors import ConfigError, LmorphError
 from lmorph.growth.config import Region, SpringRanges
 from lmorph.tasks import TaskContext, TaskInstance, TaskUnavailable
@@ -87,14 +88,32 @@ class RandomSection(BaseModel):
             ``masses``; benchmarks only, no closed loop).
         min_distance: least distance between masses; default the experiment's
             ``growth.constraints.min_mass_distance``.
+        mixture: the mixture generator (:mod:`lmorph.baselines`): a list of ``{at, offset,
+            radius, weight}`` discs around arm points that the free masses go into, instead
+            of ``region``.
+        tether: the probability that a spring of the uniform family is a tether (a free mass
+            joined to an input or anchor); default: the uniform family's own rule.
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     region: Region | None = None
+    mixture: tuple[MixtureComponent, ...] | None = Field(None, min_length=1)
+    tether: float | None = Field(None, ge=0, le=1, allow_inf_nan=False)
     springs: SpringRanges | None = None
     masses: int | None = Field(None, ge=3, le=100_000)
     fixed: Literal["arm", "extremes"] = "arm"
     min_distance: float | None = Field(None, ge=0, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _one_region(self) -> RandomSection:
+        if self.mixture is not None:
+            if self.region is not None:
+                raise ValueError("give region or mixture, not both")
+            if self.fixed != "arm":
+                raise ValueError("a mixture places masses around the arm: fixed must be 'arm'")
+            if not sum(c.weight for c in self.mixture) > 0:
+                raise ValueError("mixture: the weights are all 0")
+        return self
 
 
 @dataclass(frozen=True)
@@ -324,6 +343,8 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
                     region=rnd.region,
                     fixed=rnd.fixed,
                     min_distance=rnd.min_distance,
+                    mixture=rnd.mixture,
+                    tether=rnd.tether,
                 )
             else:
                 network = grow_network(experiment)
