@@ -392,6 +392,114 @@ class _GuidanceOptions(TypedDict):
     singularity: float
 
 
+def _train(
+    network: Network,
+    control: ControlConfig,
+    cfg: PhysicsConfig,
+    seed: Seed,
+    traj: Trajectory,
+    kw: _GuidanceOptions,
+    buffers: RecordingBuffers | None,
+) -> tuple[Recording, Guidance, Guidance, Fit, int, FloatArray]:
+    """The training run and its readout fit (run_control's step 1): the recording, its
+    guidance, the guidance of both runs, the fit, the exploitation's step count and the
+    lengths fitted (rows after the approach, springs)."""
+    from lmorph.physics import simulate
+
+    learning, exploitation = control.learning, control.exploitation
+    arm = network.arm
+    assert arm is not None
+    dt = float(cfg.dt)
+    steps_per_cycle = round(traj.period / dt)
+    n_cyc = round(learning.cycles * steps_per_cycle)
+    g0 = guidance_memo(arm, traj, 1, dt, **kw)
+    n_train = g0.approach_steps + n_cyc
+    n_guided = round(exploitation.guided_cycles * steps_per_cycle)
+    n_after = round((exploitation.fade_cycles + exploitation.free_cycles) * steps_per_cycle)
+    n_exp = g0.approach_steps + n_guided + n_after
+    # one guided motion for both runs: each is a prefix of the longer one (Guidance.head)
+    g_all = guidance_memo(arm, traj, max(n_train, n_exp), dt, **kw)
+    gt = g_all.head(n_train)
+    drive = gt.v_pre
+    if learning.drive_noise > 0:
+        dev = np.zeros((n_train + 1, 2))
+        dev[gt.approach_steps :] = _drive_perturbation(
+            n_cyc + 1,
+            dt,
+            learning.drive_noise,
+            learning.drive_tau,
+            seeds.generator(seed, "control.drive"),
+        )
+        drive = np.diff(gt.angles + dev, axis=0) / dt
+    rec_t = simulate(
+        network,
+        n_train,
+        config=cfg,
+        v_pre=drive,
+        buffers=None if buffers is None else buffers.part("training"),
+    )
+    start = gt.approach_steps
+    L = rec_t.lengths[start:n_train]
+    if learning.target == "corrective":
+        off = gt.angles[start:n_train] - np.asarray(rec_t.angles)[start:n_train]
+        y = gt.v_pre[start:] + learning.gain * off
+    elif learning.target == "attractor":
+        y = attractor_targets(
+            arm,
+            gt.angles[start : start + steps_per_cycle + 1],
+            np.asarray(rec_t.angles)[start:n_train],
+            learning.gain,
+            dt,
+        )
+    else:
+        y = gt.v_pre[start:]
+    fit = fit_readout(
+        L,
+        y,
+        noise=learning.noise,
+        washout=learning.washout,
+        ridge=learning.ridge,
+        bias=learning.bias,
+        rng=seeds.generator(seed, "control.noise"),
+    )
+    return rec_t, gt, g_all, fit, n_exp, L
+
+
+def train_readout(
+    network: Network,
+    control: ControlConfig | None = None,
+    physics: PhysicsConfig | None = None,
+    seed: Seed = 0,
+    *,
+    trajectory: Trajectory | None = None,
+) -> tuple[Fit, FloatArray]:
+    """The readout :func:`run_control` fits on ``network`` (the same numbers), without the
+    exploitation run: the fit and the training run's spring lengths after the approach,
+    shape (rows, springs) (the fit's washout not yet dropped).
+
+    Raises:
+        as :func:`run_control`'s training run.
+    """
+    from lmorph.physics import PhysicsConfig
+
+    control = ControlConfig() if control is None else control
+    cfg = PhysicsConfig() if physics is None else physics
+    topt = control.trajectory
+    traj = make_trajectory(topt) if trajectory is None else trajectory
+    if network.arm is None:
+        raise SimulationError("the network has no arm: nothing for the readout to drive")
+    check_control(control, float(cfg.dt), network.arm, traj)
+    if network.n_springs < 1:
+        raise SimulationError("the network has no springs: nothing for a readout to read")
+    kw: _GuidanceOptions = {
+        "elbow": topt.elbow,
+        "approach": topt.approach,
+        "singularity": topt.singularity,
+    }
+    _, _, _, fit, _, lengths = _train(network, control, cfg, seed, traj, kw, None)
+    return fit, np.asarray(lengths)
+
+
 def run_control(
     network: Network,
     control: ControlConfig | None = None,
@@ -463,57 +571,8 @@ def run_control(
     }
 
     # ---- 1. training run
-    n_cyc = round(learning.cycles * steps_per_cycle)
-    g0 = guidance_memo(arm, traj, 1, dt, **kw)
-    n_train = g0.approach_steps + n_cyc
     n_guided = round(exploitation.guided_cycles * steps_per_cycle)
-    n_after = round((exploitation.fade_cycles + exploitation.free_cycles) * steps_per_cycle)
-    n_exp = g0.approach_steps + n_guided + n_after
-    # one guided motion for both runs: each is a prefix of the longer one (Guidance.head)
-    g_all = guidance_memo(arm, traj, max(n_train, n_exp), dt, **kw)
-    gt = g_all.head(n_train)
-    drive = gt.v_pre
-    if learning.drive_noise > 0:
-        dev = np.zeros((n_train + 1, 2))
-        dev[gt.approach_steps :] = _drive_perturbation(
-            n_cyc + 1,
-            dt,
-            learning.drive_noise,
-            learning.drive_tau,
-            seeds.generator(seed, "control.drive"),
-        )
-        drive = np.diff(gt.angles + dev, axis=0) / dt
-    rec_t = simulate(
-        network,
-        n_train,
-        config=cfg,
-        v_pre=drive,
-        buffers=None if buffers is None else buffers.part("training"),
-    )
-    start = gt.approach_steps
-    L = rec_t.lengths[start:n_train]
-    if learning.target == "corrective":
-        off = gt.angles[start:n_train] - np.asarray(rec_t.angles)[start:n_train]
-        y = gt.v_pre[start:] + learning.gain * off
-    elif learning.target == "attractor":
-        y = attractor_targets(
-            arm,
-            gt.angles[start : start + steps_per_cycle + 1],
-            np.asarray(rec_t.angles)[start:n_train],
-            learning.gain,
-            dt,
-        )
-    else:
-        y = gt.v_pre[start:]
-    fit = fit_readout(
-        L,
-        y,
-        noise=learning.noise,
-        washout=learning.washout,
-        ridge=learning.ridge,
-        bias=learning.bias,
-        rng=seeds.generator(seed, "control.noise"),
-    )
+    rec_t, gt, g_all, fit, n_exp, _ = _train(network, control, cfg, seed, traj, kw, buffers)
     readout = Readout(weights=np.array(fit.weights), bias=np.array(fit.bias))
 
     # ---- 2. exploitation run
@@ -636,4 +695,5 @@ __all__ = [
     "check_run_size",
     "run_control",
     "run_size",
+    "train_readout",
 ]

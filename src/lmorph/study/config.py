@@ -44,7 +44,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
@@ -144,6 +144,11 @@ class VariantSection(BaseModel):
         default_factory=dict,
         description="[random] keys over the study's, for this variant's random families",
     )
+    ablation: Literal["passive_tail", "tethers"] | None = Field(
+        None,
+        description="the grown networks without their passive tail or their tethers "
+        "(lmorph.study.ablation); the random families are matched to the ablated networks",
+    )
 
 
 class StudyFile(BaseModel):
@@ -190,6 +195,8 @@ class Study:
     fingerprint: str
     randoms: dict[str, RandomSection] = field(default_factory=dict)
     flat: tuple[TaskInstance, ...] = ()
+    #: variant name -> its ablation (only the variants that have one)
+    ablations: dict[str, str] = field(default_factory=dict)
     tasks: tuple[TaskInstance, ...] = ()
 
     @property
@@ -221,6 +228,7 @@ class Study:
                 for v, r in self.randoms.items()
                 if r != self.file.random
             },
+            **({"ablations": self.ablations} if self.ablations else {}),
         }
 
 
@@ -382,6 +390,9 @@ def build_study(
         }
     if named:
         decides["tasks"] = {i.name: i.to_json() for i in named}
+    ablations: dict[str, str] = {v.name: v.ablation for v in sf.variant if v.ablation is not None}
+    if ablations:  # likewise
+        decides["ablations"] = ablations
     digest = hashlib.sha256(json.dumps(decides, sort_keys=True).encode()).hexdigest()[:16]
     return Study(
         file=sf,
@@ -392,6 +403,7 @@ def build_study(
         randoms=randoms,
         flat=flat,
         tasks=named,
+        ablations=ablations,
     )
 
 

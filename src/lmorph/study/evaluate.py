@@ -93,12 +93,15 @@ class RandomSection(BaseModel):
             of ``region``.
         tether: the probability that a spring of the uniform family is a tether (a free mass
             joined to an input or anchor); default: the uniform family's own rule.
+        match: ``"all"``: matched to the whole grown network; ``"participating"``: to the
+            masses and springs that take part in its readout (:mod:`lmorph.study.ablation`).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     region: Region | None = None
     mixture: tuple[MixtureComponent, ...] | None = Field(None, min_length=1)
     tether: float | None = Field(None, ge=0, le=1, allow_inf_nan=False)
+    match: Literal["all", "participating"] | None = None
     springs: SpringRanges | None = None
     masses: int | None = Field(None, ge=3, le=100_000)
     fixed: Literal["arm", "extremes"] = "arm"
@@ -138,6 +141,8 @@ class EvaluationSpec:
             ``variant/family/index``); they are copied into the result.
         tasks: named task instances (a study's ``tasks``), their fields under the row's
             ``"tasks"``.
+        ablation: an ablation of the grown network (:mod:`lmorph.study.ablation`; a random
+            family is then matched to the ablated network), or None.
     """
 
     experiment: Mapping[str, Any] = field(hash=False, compare=False)
@@ -152,6 +157,7 @@ class EvaluationSpec:
     variant: str = "default"
     index: int = 0
     tasks: tuple[TaskInstance, ...] = ()
+    ablation: str | None = None
 
 
 @dataclass(frozen=True)
@@ -300,6 +306,15 @@ def _share_order(instances: tuple[TaskInstance, ...]) -> list[TaskInstance]:
     return [instances[n] for n in order]
 
 
+def _grown(experiment: Experiment, ablation: str | None) -> Network:
+    """The experiment's grown network, ablated when ``ablation`` names one."""
+    from lmorph.growth import grow_network
+    from lmorph.study.ablation import ablate
+
+    network = grow_network(experiment)
+    return network if ablation is None else ablate(network, experiment, ablation)  # type: ignore[arg-type]
+
+
 def evaluate(spec: EvaluationSpec) -> Evaluation:
     """Evaluate one network (see the module docstring): grow it once, then run every task of
     the spec on it (the work two tasks share, such as one control run, made once).
@@ -310,7 +325,7 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
     executor or the machine's core count.
     """
     from lmorph.baselines import random_network
-    from lmorph.growth import grow_network
+    from lmorph.study.ablation import participating_part
 
     t0 = time.perf_counter()
     seed = int(spec.seed)
@@ -332,7 +347,9 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
                 if rnd.springs is not None:
                     growth = growth.model_copy(update={"springs": rnd.springs})
                 network_seed = derived_seeds(seed)[spec.family]
-                like = None if rnd.masses is not None else grow_network(experiment)
+                like = None if rnd.masses is not None else _grown(experiment, spec.ablation)
+                if like is not None and rnd.match == "participating":
+                    like = participating_part(like, experiment)
                 network = random_network(
                     spec.family,
                     gf.arm,
@@ -347,7 +364,7 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
                     tether=rnd.tether,
                 )
             else:
-                network = grow_network(experiment)
+                network = _grown(experiment, spec.ablation)
         except LmorphError as exc:
             error = f"{type(exc).__name__}: {exc}"
             network = None

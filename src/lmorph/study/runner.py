@@ -72,6 +72,7 @@ def plan(study: Study) -> list[EvaluationSpec]:
                         reservoir=study.file.reservoir,
                         tasks=study.tasks,
                         random=study.random_of(variant),
+                        ablation=study.ablations.get(variant),
                         task=f"{variant}/{fam}/{i:05d}",
                         variant=variant,
                         index=i,
