@@ -335,6 +335,7 @@ def test_contrasts_compare_two_groups(tmp_path):
     base = (
         "[study]\nnetworks = 2\nfamilies = ['grown', 'delaunay']\nevaluations = ['closed_loop']\n"
         "contrasts = [['long/grown', 'paper/grown'], ['long/grown', 'paper/delaunay']]\n"
+        "primary = [['long/grown', 'paper/grown'], ['long/grown', 'long/delaunay']]\n"
         "[experiment]\nperturbation = []\ntrajectory = { period = 4.0, radius = 2.0 }\n"
         "learning = { cycles = 1.0 }\nexploitation = { free_cycles = 1.0 }\n"
         "[[variant]]\nname = 'paper'\n"
@@ -364,6 +365,14 @@ def test_contrasts_compare_two_groups(tmp_path):
     assert [c["p_holm"] for c in contrasts] == holm([c["p"] for c in contrasts])
     assert all(c["favours"] in ("neither", c["variant"], c["grown_vs"]) for c in contrasts)
     assert "Contrasts" in (tmp_path / "out" / "report.html").read_text()
+    # the pre-registered primary family: its own Holm, the designs, the power of each test
+    fam = res.summary["primary"]
+    assert [(t["design"], t["n"]) for t in fam["tests"]] == [("unpaired", 2), ("paired", 2)]
+    assert fam["tests"][0]["p"] == first["p"] and fam["alpha"] == 0.01
+    assert [t["p_holm"] for t in fam["tests"]] == holm([t["p"] for t in fam["tests"]])
+    assert all(0 <= t["power"] <= 1 and t["n_needed"] > 2 for t in fam["tests"])
+    assert 0 <= first["power"] <= 1  # secondary rate tests state theirs too
+    assert "Primary family (pre-registered)" in (tmp_path / "out" / "report.html").read_text()
     for bad, needle in (
         ("[['paper/grown', 'nope/grown']]", r"contrasts\[0\]: 'nope/grown' is not a group"),
         ("[['paper/grown', 'paper/uniform']]", r"'paper/uniform' is not a group"),

@@ -178,3 +178,84 @@ def test_task_signals_and_no_body():
     assert 1.5 < no_body("volterra", sched, 1e-3) < 2.5
     with pytest.raises(ValueError, match="unknown benchmark"):
         task_signals("narma2", 10, 1e-3)
+
+
+# ---- power of the exact tests (the pre-registered primary family)
+
+
+def test_fisher_power_is_the_rejection_probability_of_scipys_fisher_exact() -> None:
+    # enumeration of every table with scipy's own test: the same rejection set, the same power
+    from scipy.stats import binom, fisher_exact
+
+    from lmorph.study.stats import fisher_power
+
+    for n1, n2, p1, p2, alpha in [(9, 11, 0.8, 0.3, 0.05), (10, 10, 0.6, 0.4, 0.2)]:
+        want = sum(
+            binom.pmf(a, n1, p1) * binom.pmf(b, n2, p2)
+            for a in range(n1 + 1)
+            for b in range(n2 + 1)
+            if fisher_exact([[a, n1 - a], [b, n2 - b]]).pvalue <= alpha
+        )
+        assert fisher_power(n1, n2, p1, p2, alpha) == pytest.approx(want, abs=1e-12)
+
+
+def test_mcnemar_power_is_the_rejection_probability_of_mcnemar_exact() -> None:
+    from scipy.stats import multinomial
+
+    from lmorph.study.stats import mcnemar_exact, mcnemar_power
+
+    n, p10, p01, alpha = 14, 0.3, 0.1, 0.05
+    want = 0.0
+    for b in range(n + 1):
+        for c in range(n + 1 - b):
+            if mcnemar_exact(b, c) <= alpha:
+                want += multinomial.pmf([b, c, n - b - c], n, [p10, p01, 1 - p10 - p01])
+    assert mcnemar_power(n, p10, p01, alpha) == pytest.approx(want, abs=1e-12)
+
+
+def test_power_agrees_with_scipys_monte_carlo_power() -> None:
+    # scipy.stats.power simulates the test: within 4 standard errors of 300 resamples
+    from scipy import stats
+
+    from lmorph.study.stats import fisher_power
+
+    rng = np.random.default_rng(1)
+
+    def fisher(x, y, axis=-1):
+        k1, k2 = x.sum(axis=axis), y.sum(axis=axis)
+        n1, n2 = x.shape[axis], y.shape[axis]
+        return np.array(
+            [
+                stats.fisher_exact([[a, n1 - a], [b, n2 - b]]).pvalue
+                for a, b in zip(k1.ravel(), k2.ravel(), strict=True)
+            ]
+        ).reshape(k1.shape)
+
+    res = stats.power(
+        fisher,
+        (lambda size: rng.random(size) < 0.7, lambda size: rng.random(size) < 0.35),
+        (12, 12),
+        significance=0.05,
+        n_resamples=300,
+        vectorized=True,
+    )
+    exact = fisher_power(12, 12, 0.7, 0.35, 0.05)
+    se = np.sqrt(exact * (1 - exact) / 300)
+    assert abs(float(res.power) - exact) < 4 * se
+
+
+def test_sample_size_is_the_least_n_that_reaches_the_power() -> None:
+    from lmorph.study.stats import contrast_power, sample_size
+
+    for design, disc in (("unpaired", None), ("paired", 0.3)):
+        n = sample_size(design, 0.5, 0.3, 0.05, 0.8, discordant=disc)
+        assert n is not None
+        assert contrast_power(design, n, 0.5, 0.3, 0.05, discordant=disc) >= 0.8
+        assert contrast_power(design, n - 1, 0.5, 0.3, 0.05, discordant=disc) < 0.8
+    # 0.8 against 0.6 at 0.05 and 80 %: the normal approximation's 82 per group; Fisher's
+    # exact test, conservative, a little more; a paired design with 30 % discordant pairs fewer
+    n = sample_size("unpaired", 0.6, 0.2, 0.05, 0.8)
+    assert n is not None and 82 <= n <= 100
+    paired = sample_size("paired", 0.6, 0.2, 0.05, 0.8, discordant=0.3)
+    assert paired is not None and paired < n
+    assert sample_size("unpaired", 0.5, 0.01, 0.05, 0.99, most=64) is None

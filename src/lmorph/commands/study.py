@@ -112,6 +112,15 @@ def run(args: argparse.Namespace) -> int:
             + (f"p_holm {p:.3g}  favours {c['favours']}" if p is not None else "no data")
         )
     _print_families(result.summary)
+    fam: dict[str, Any] = result.summary.get("primary") or {}
+    for t in fam.get("tests", ()):
+        print(
+            f"primary: {t['task']} {t['first']} vs {t['second']} ({t['design']}, n {t['n']}) "
+            f"diff {t['difference']:+.3f} p_holm {t['p_holm']:.3g} "
+            f"{'significant' if t['significant'] else 'not significant'} at {fam['alpha']:g}; "
+            f"power {t['power']:.2f} for {fam['effect']:g}, "
+            f"n for power {fam['power_target']:g}: {t['n_needed'] or 'over 20000'}"
+        )
     for name, groups in result.summary.get("tasks", {}).items():
         cells = [
             f"{g} {e['success']['k']}/{e['success']['n']} [{e['success']['low']:.2f}, "

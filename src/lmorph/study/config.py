@@ -103,6 +103,23 @@ class StudySection(BaseModel):
         "their own Holm family)",
     )
 
+    primary: tuple[tuple[str, str], ...] = Field(
+        (),
+        description="the pre-registered primary contrasts: pairs of groups 'variant/family' "
+        "tested on the success rate of each task, Holm within them at alpha (paired for one "
+        "variant's grown networks against one of its random families)",
+    )
+    primary_tasks: tuple[str, ...] = Field(
+        (), description="the tasks of the primary family (default: every task of the study)"
+    )
+    alpha: float = Field(0.01, gt=0, lt=1, description="the primary family's level")
+    effect: float = Field(
+        0.1, gt=0, le=1, description="the success-rate difference the power is stated for"
+    )
+    power: float = Field(
+        0.8, gt=0, lt=1, description="the power the needed sample size is stated for"
+    )
+
     @field_validator("families", "evaluations", "tasks")
     @classmethod
     def _unique(cls, v: tuple[str, ...]) -> tuple[str, ...]:
@@ -377,7 +394,7 @@ def build_study(
     )
     # contrasts are analysis, not rows: a study resumes when only they change; "tasks" only
     # when given, so that the fingerprints of earlier studies stay what they were
-    exclude = {"name", "experiment", "contrasts"} | (set() if named else {"tasks"})
+    exclude = {"name", "experiment", "contrasts", *_ANALYSIS} | (set() if named else {"tasks"})
     decides: dict[str, Any] = {
         "study": sf.study.model_dump(mode="json", exclude=exclude),
         "reservoir": sf.reservoir.model_dump(mode="json"),
@@ -472,19 +489,40 @@ def task_instances(
     return tuple(out)
 
 
+#: keys of [study] that decide the analysis, not the rows (not in the fingerprint)
+_ANALYSIS = ("primary", "primary_tasks", "alpha", "effect", "power")
+
+
 def _check_contrasts(sf: StudyFile, source: str) -> None:
-    """Every contrast names two existing, different groups ``variant/family``."""
+    """Every contrast (and primary contrast) names two existing, different groups
+    ``variant/family``; every primary task is a task of the study."""
     names = [v.name for v in sf.variant] or ["default"]
-    for i, pair in enumerate(sf.study.contrasts):
+    for key, pairs in (("contrasts", sf.study.contrasts), ("primary", sf.study.primary)):
+        _check_pairs(pairs, names, sf, source, key)
+    tasks = set(sf.study.tasks) | set(sf.study.flat_evaluations)
+    for i, name in enumerate(sf.study.primary_tasks):
+        if name not in tasks:
+            raise ConfigError(
+                f"{source}: study.primary_tasks[{i}]: {name!r} is not a task of this study "
+                f"({', '.join(sorted(tasks))})"
+            )
+    if sf.study.primary_tasks and not sf.study.primary:
+        raise ConfigError(f"{source}: study.primary_tasks: given without study.primary")
+
+
+def _check_pairs(
+    pairs: tuple[tuple[str, str], ...], names: list[str], sf: StudyFile, source: str, key: str
+) -> None:
+    for i, pair in enumerate(pairs):
         for g in pair:
             variant, _, family = g.partition("/")
             if variant not in names or family not in sf.study.families:
                 raise ConfigError(
-                    f"{source}: study.contrasts[{i}]: {g!r} is not a group 'variant/family' of "
+                    f"{source}: study.{key}[{i}]: {g!r} is not a group 'variant/family' of "
                     f"this study (variants {names}, families {list(sf.study.families)})"
                 )
         if pair[0] == pair[1]:
-            raise ConfigError(f"{source}: study.contrasts[{i}]: compares {pair[0]!r} with itself")
+            raise ConfigError(f"{source}: study.{key}[{i}]: compares {pair[0]!r} with itself")
 
 
 def load_study(path: str | Path, *, overrides: tuple[str, ...] | list[str] = ()) -> Study:

@@ -133,7 +133,8 @@ def _contrast_table(summary: dict[str, Any]) -> list[str]:
     parts = [
         "<h2>Contrasts</h2><table><tr><th class='l'>metric</th><th class='l'>group</th>"
         "<th class='l'>against</th><th>group</th><th>against</th><th>test</th>"
-        "<th>effect [95 % CI]</th><th>p</th><th>p (Holm)</th><th class='l'>favours</th></tr>"
+        "<th>effect [95 % CI]</th><th>p</th><th>p (Holm)</th><th>power</th>"
+        "<th class='l'>favours</th></tr>"
     ]
     for c in contrasts:
         if c["test"] == "fisher_exact":
@@ -149,11 +150,50 @@ def _contrast_table(summary: dict[str, Any]) -> list[str]:
             f"<td class='l'>{html.escape(c['variant'])}</td>"
             f"<td class='l'>{html.escape(c['grown_vs'])}</td><td>{_f(c['grown'])}</td>"
             f"<td>{_f(c['other'])}</td><td>{c['test']}</td><td>{eff}</td><td>{_f(c['p'])}</td>"
-            f"<td>{_f(c.get('p_holm'))}</td><td class='l {cls}'>{html.escape(fav)}</td></tr>"
+            f"<td>{_f(c.get('p_holm'))}</td><td>{_f(c.get('power'))}</td>"
+            f"<td class='l {cls}'>{html.escape(fav)}</td></tr>"
         )
     parts.append(
         "</table><p>Unpaired tests between two groups of the study (<code>study.contrasts</code>"
-        "), Holm-corrected as their own family; effects &gt; 0 favour the first group.</p>"
+        "), Holm-corrected as their own family; effects &gt; 0 favour the first group. Power: "
+        f"of a rate test, to detect a difference of {_f(summary.get('effect'))} at the sample "
+        "size used and 0.05 / (the family's tests).</p>"
+    )
+    return parts
+
+
+def _primary_table(summary: dict[str, Any]) -> list[str]:
+    """``study.primary``: the pre-registered primary family, its tests and their power."""
+    fam = summary.get("primary")
+    if not fam:
+        return []
+    parts = [
+        "<h2>Primary family (pre-registered)</h2><table><tr><th class='l'>task</th>"
+        "<th class='l'>group</th><th class='l'>against</th><th>design</th><th>n</th>"
+        "<th>rates</th><th>Δrate [95 % CI]</th><th>p</th><th>p (Holm)</th>"
+        "<th class='l'>significant</th><th>power</th><th>n needed</th></tr>"
+    ]
+    for t in fam["tests"]:
+        lo, hi = t["difference_ci"]
+        cls = "g" if t["significant"] else ""
+        parts.append(
+            f"<tr><td class='l'>{html.escape(t['task'])}</td>"
+            f"<td class='l'>{html.escape(t['first'])}</td>"
+            f"<td class='l'>{html.escape(t['second'])}</td><td>{t['design']}</td>"
+            f"<td>{t['n']}</td><td>{_f(t['first_rate'])} / {_f(t['second_rate'])}</td>"
+            f"<td>{_f(t['difference'])} [{_f(lo)}, {_f(hi)}]</td><td>{_f(t['p'])}</td>"
+            f"<td>{_f(t['p_holm'])}</td><td class='l {cls}'>{'yes' if t['significant'] else 'no'}"
+            f"</td><td>{_f(t['power'])}</td><td>{t['n_needed'] or '-'}</td></tr>"
+        )
+    parts.append(
+        f"</table><p>The success rate of each task; Holm within the family of "
+        f"{fam['tests_in_family']} tests, significant at p<sub>Holm</sub> &lt; {fam['alpha']:g}. "
+        f"Power: to detect a difference of {fam['effect']:g} over the second group's rate at the "
+        f"sample size used (n: per group, or pairs) and {fam['alpha']:g} / "
+        f"{fam['tests_in_family']}; n needed: for power {fam['power_target']:g}. Paired: one "
+        "variant's grown network i against its random partner i (McNemar's exact test, the "
+        "observed share of discordant pairs assumed); unpaired: Fisher's exact test. Every "
+        "other test of this report is secondary.</p>"
     )
     return parts
 
@@ -335,7 +375,7 @@ def _task_comparisons_table(summary: dict[str, Any]) -> list[str]:
     out = [
         "<h3>Per-task comparisons</h3><table><tr><th class='l'>task</th>"
         "<th class='l'>metric</th><th class='l'>group</th><th class='l'>against</th>"
-        "<th>test</th><th>effect [95 % CI]</th><th>p</th><th>p (Holm)</th>"
+        "<th>test</th><th>effect [95 % CI]</th><th>p</th><th>p (Holm)</th><th>power</th>"
         "<th class='l'>favours</th></tr>"
     ]
     for c in rows:
@@ -353,12 +393,14 @@ def _task_comparisons_table(summary: dict[str, Any]) -> list[str]:
             f"<td class='l'>{html.escape(c['label'])}</td><td class='l'>{html.escape(group)}"
             f"</td><td class='l'>{html.escape(c['grown_vs'])}</td><td>{c['test']}</td>"
             f"<td>{eff}</td><td>{_f(c.get('p'))}</td><td>{_f(c.get('p_holm'))}</td>"
-            f"<td class='l {cls}'>{html.escape(fav)}</td></tr>"
+            f"<td>{_f(c.get('power'))}</td><td class='l {cls}'>{html.escape(fav)}</td></tr>"
         )
     out.append(
         "</table><p>Paired (grown network i against the random network built like it): "
         "McNemar's exact test for rates, Wilcoxon signed-rank otherwise; the study's contrasts "
-        "unpaired (Fisher's exact test). Holm over each task's rows.</p>"
+        "unpaired (Fisher's exact test). Holm over each task's rows. Power: of a rate test, to "
+        f"detect a difference of {_f(summary.get('effect'))} at the sample size used and 0.05 / "
+        "(the task's tests).</p>"
     )
     return out
 
@@ -519,6 +561,7 @@ def write_study_report(
                         m.label,
                     )
                 )
+    parts.extend(_primary_table(summary))
     parts.extend(_contrast_table(summary))
     parts.extend(_tasks_table(summary))
     parts.extend(_task_comparisons_table(summary))

@@ -360,6 +360,8 @@ def _unpaired(grown: list[dict[str, Any]], other: list[dict[str, Any]], m: Metri
             **compare_binary(k1, len(g), k2, len(o)),
             "grown": k1 / len(g) if g else None,
             "other": k2 / len(o) if o else None,
+            "n_grown": len(g),
+            "n_other": len(o),
         }
         return {**test, "_better": test["difference"]}
     test = {
@@ -605,6 +607,12 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
                 for i in with_baseline
             }
     tasks, task_comparisons = _task_summaries(study, rows)
+    from lmorph.study.primary import primary_family, secondary_power
+
+    for family in (comparisons, paired, contrasts):
+        secondary_power(family, s.effect)
+    for inst in study.flat + study.tasks:
+        secondary_power([c for c in task_comparisons if c["task"] == inst.name], s.effect)
     return {
         "study": study.name,
         "fingerprint": study.fingerprint,
@@ -622,6 +630,8 @@ def summarize(study: Study, rows: list[dict[str, Any]]) -> dict[str, Any]:
         "diagnostics": diagnostics,
         "tasks": tasks,
         "task_comparisons": task_comparisons,
+        "primary": primary_family(study, rows),
+        "effect": s.effect,
         "rows": len(rows),
         "seconds_per_network": describe([r.get("time_s") for r in rows])["mean"],
         "written": time.strftime("%Y-%m-%dT%H:%M:%S%z"),

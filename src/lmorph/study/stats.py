@@ -447,3 +447,124 @@ def compare_paired_continuous(
     else:
         ci = [math.nan, math.nan]
     return {**out, "w_plus": w_plus, "w_minus": w_minus, "p": p, "r": float(r), "r_ci": ci}
+
+
+# ---- power of the exact tests (a pre-registered study's primary family, docs/study.md)
+#
+# The exact power of the tests the study runs, by enumeration of their outcomes under the
+# assumed rates with scipy's binomial and hypergeometric distributions: Fisher's exact test
+# (unpaired groups) rejects a table when its two-sided p (the probabilities of the tables of
+# the same margins no more likely than it, as scipy.stats.fisher_exact computes it) is at most
+# the level; McNemar's exact test (paired networks) when :func:`mcnemar_exact` of its discordant
+# pairs is. Exact tests' power is a sawtooth in n: :func:`sample_size` is the least n at which
+# it reaches the target.
+
+#: the relative tolerance of "no more likely" in Fisher's two-sided p (scipy's)
+_FISHER_RTOL = 1 + 1e-7
+
+
+def fisher_power(n1: int, n2: int, p1: float, p2: float, alpha: float) -> float:
+    """Power of Fisher's exact two-sided test at level ``alpha`` for groups of ``n1`` and
+    ``n2`` with success probabilities ``p1`` and ``p2``."""
+    if n1 < 1 or n2 < 1:
+        return 0.0
+    from scipy.special import gammaln
+
+    k1, k2 = np.arange(n1 + 1), np.arange(n2 + 1)
+    w1, w2 = sst.binom.pmf(k1, n1, p1), sst.binom.pmf(k2, n2, p2)
+    lc1 = gammaln(n1 + 1) - gammaln(k1 + 1) - gammaln(n1 - k1 + 1)  # log C(n1, k)
+    lc2 = gammaln(n2 + 1) - gammaln(k2 + 1) - gammaln(n2 - k2 + 1)
+    # the tables of each margin (rows: total successes t; columns: k1 = x, k2 = t - x)
+    t = np.arange(n1 + n2 + 1)[:, None]
+    x = k1[None, :]
+    valid = (t - x >= 0) & (t - x <= n2)
+    lp = np.where(valid, lc1[x] + lc2[np.clip(t - x, 0, n2)], -np.inf)
+    pmf = np.exp(lp - lp.max(axis=1, keepdims=True))
+    pmf /= pmf.sum(axis=1, keepdims=True)
+    # two-sided p of each table: the sum of its row's probabilities no larger than its own
+    # (rows sorted, placed side by side 2 apart, so that one searchsorted serves them all)
+    order = np.sort(pmf, axis=1)
+    cum = np.cumsum(order, axis=1).ravel()
+    shift = 2.0 * t
+    at = np.searchsorted((order + shift).ravel(), (pmf * _FISHER_RTOL + shift).ravel(), "right")
+    pvalue = cum[at - 1].reshape(pmf.shape)
+    reject = valid & (pvalue <= alpha * (1 + 1e-12))
+    rows, cols = np.nonzero(reject)
+    hit = np.zeros((n1 + 1, n2 + 1))
+    hit[cols, rows - cols] = 1.0
+    return float(w1 @ hit @ w2)
+
+
+def mcnemar_power(n: int, p10: float, p01: float, alpha: float) -> float:
+    """Power of McNemar's exact two-sided test (:func:`mcnemar_exact`) at level ``alpha`` on
+    ``n`` pairs whose discordant outcomes have probabilities ``p10`` (first only) and ``p01``
+    (second only)."""
+    pd = p10 + p01
+    if n < 1 or pd <= 0:
+        return 0.0
+    q = p10 / pd
+    # with d discordant pairs the test rejects b <= c(d) or b >= d - c(d), c(d) the largest b
+    # with P[Bin(d, 1/2) <= b] <= alpha/2 (-1: none)
+    d = np.arange(1, n + 1)
+    c = sst.binom.ppf(alpha / 2, d, 0.5)
+    c = np.where(sst.binom.cdf(c, d, 0.5) <= alpha / 2 * (1 + 1e-12), c, c - 1)
+    c = np.where(c < d / 2, c, -1)  # the two tails never meet (p = 1 at the middle)
+    tails = sst.binom.cdf(c, d, q) + sst.binom.sf(d - c - 1, d, q)
+    tails = np.where(c >= 0, tails, 0.0)
+    return float(np.sum(sst.binom.pmf(d, n, pd) * tails))
+
+
+def contrast_power(
+    design: str,
+    n: int,
+    reference: float,
+    effect: float,
+    alpha: float,
+    *,
+    discordant: float | None = None,
+) -> float:
+    """Power to detect a success-rate difference ``effect`` over ``reference`` (the second
+    group's rate) at level ``alpha``: ``design = "unpaired"`` (Fisher, two groups of ``n``) or
+    ``"paired"`` (McNemar, ``n`` pairs with discordance ``discordant``, the share of pairs that
+    differ, at least ``effect``: p10 = (discordant + effect)/2, p01 = (discordant − effect)/2).
+    A first rate above 1 is taken below the reference instead."""
+    p2 = float(reference)
+    p1 = p2 + effect if p2 + effect <= 1.0 else p2 - effect
+    if design == "unpaired":
+        return fisher_power(n, n, min(max(p1, 0.0), 1.0), p2, alpha)
+    if design != "paired":
+        raise ValueError(f"design is 'paired' or 'unpaired', got {design!r}")
+    pd = max(float(discordant if discordant is not None else effect), effect)
+    pd = min(pd, 1.0)
+    return mcnemar_power(n, (pd + effect) / 2, (pd - effect) / 2, alpha)
+
+
+def sample_size(
+    design: str,
+    reference: float,
+    effect: float,
+    alpha: float,
+    power: float,
+    *,
+    discordant: float | None = None,
+    most: int = 20_000,
+) -> int | None:
+    """The least n (per group, or pairs) at which :func:`contrast_power` reaches ``power``
+    (a doubling, then a bisection, then a step back over the sawtooth); None when even
+    ``most`` does not."""
+
+    def ok(n: int) -> bool:
+        return contrast_power(design, n, reference, effect, alpha, discordant=discordant) >= power
+
+    hi = 8
+    while not ok(hi):
+        if hi >= most:
+            return None
+        hi = min(2 * hi, most)
+    lo = hi // 2 if hi > 8 else 0
+    while hi - lo > 1:  # ok(hi), and ok(lo) false or lo = 0
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if ok(mid) else (mid, hi)
+    while hi > 1 and ok(hi - 1):  # the sawtooth: a smaller n may reach it too
+        hi -= 1
+    return hi
