@@ -44,7 +44,7 @@ import math
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Literal
 
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, field_validator
 
@@ -105,6 +105,23 @@ class StudySection(BaseModel):
         "their own Holm family)",
     )
 
+    primary: tuple[tuple[str, str], ...] = Field(
+        (),
+        description="the pre-registered primary contrasts: pairs of groups 'variant/family' "
+        "tested on the success rate of each task, Holm within them at alpha (paired for one "
+        "variant's grown networks against one of its random families)",
+    )
+    primary_tasks: tuple[str, ...] = Field(
+        (), description="the tasks of the primary family (default: every task of the study)"
+    )
+    alpha: float = Field(0.01, gt=0, lt=1, description="the primary family's level")
+    effect: float = Field(
+        0.1, gt=0, le=1, description="the success-rate difference the power is stated for"
+    )
+    power: float = Field(
+        0.8, gt=0, lt=1, description="the power the needed sample size is stated for"
+    )
+
     @field_validator("families", "evaluations", "tasks")
     @classmethod
     def _unique(cls, v: tuple[str, ...]) -> tuple[str, ...]:
@@ -145,6 +162,11 @@ class VariantSection(BaseModel):
     random: dict[str, Any] = Field(
         default_factory=dict,
         description="[random] keys over the study's, for this variant's random families",
+    )
+    ablation: Literal["passive_tail", "tethers"] | None = Field(
+        None,
+        description="the grown networks without their passive tail or their tethers "
+        "(lmorph.study.ablation); the random families are matched to the ablated networks",
     )
 
 
@@ -195,6 +217,8 @@ class Study:
     fingerprint: str
     randoms: dict[str, RandomSection] = field(default_factory=dict)
     flat: tuple[TaskInstance, ...] = ()
+    #: variant name -> its ablation (only the variants that have one)
+    ablations: dict[str, str] = field(default_factory=dict)
     tasks: tuple[TaskInstance, ...] = ()
     experiments: dict[str, Experiment] = field(default_factory=dict)
 
@@ -227,6 +251,7 @@ class Study:
                 for v, r in self.randoms.items()
                 if r != self.file.random
             },
+            **({"ablations": self.ablations} if self.ablations else {}),
         }
 
 
@@ -237,6 +262,12 @@ def _check_random(sf: StudyFile, source: str, rnd: RandomSection, key: str = "ra
         raise ConfigError(
             f"{source}: study.families: must include 'grown' (the random families are matched "
             f"to it), or set {key}.masses for random networks of a fixed size"
+        )
+    if rnd.tether is not None and "delaunay" in sf.study.families:
+        raise ConfigError(
+            f"{source}: {key}.tether: only the uniform family draws its springs pair by pair "
+            "(Delaunay's come from the triangulation): remove 'delaunay' from study.families, "
+            "or the tether"
         )
     if rnd.fixed == "extremes":
         if rnd.masses is None:
@@ -371,7 +402,7 @@ def build_study(
     )
     # contrasts are analysis, not rows: a study resumes when only they change; "tasks" only
     # when given, so that the fingerprints of earlier studies stay what they were
-    exclude = {"name", "experiment", "contrasts"} | (set() if named else {"tasks"})
+    exclude = {"name", "experiment", "contrasts", *_ANALYSIS} | (set() if named else {"tasks"})
     decides: dict[str, Any] = {
         "study": sf.study.model_dump(mode="json", exclude=exclude),
         "reservoir": sf.reservoir.model_dump(mode="json"),
@@ -384,6 +415,9 @@ def build_study(
         }
     if named:
         decides["tasks"] = {i.name: i.to_json() for i in named}
+    ablations: dict[str, str] = {v.name: v.ablation for v in sf.variant if v.ablation is not None}
+    if ablations:  # likewise
+        decides["ablations"] = ablations
     digest = hashlib.sha256(json.dumps(decides, sort_keys=True).encode()).hexdigest()[:16]
     return Study(
         file=sf,
@@ -395,6 +429,7 @@ def build_study(
         flat=flat,
         tasks=named,
         experiments=experiments,
+        ablations=ablations,
     )
 
 
@@ -463,19 +498,40 @@ def task_instances(
     return tuple(out)
 
 
+#: keys of [study] that decide the analysis, not the rows (not in the fingerprint)
+_ANALYSIS = ("primary", "primary_tasks", "alpha", "effect", "power")
+
+
 def _check_contrasts(sf: StudyFile, source: str) -> None:
-    """Every contrast names two existing, different groups ``variant/family``."""
+    """Every contrast (and primary contrast) names two existing, different groups
+    ``variant/family``; every primary task is a task of the study."""
     names = [v.name for v in sf.variant] or ["default"]
-    for i, pair in enumerate(sf.study.contrasts):
+    for key, pairs in (("contrasts", sf.study.contrasts), ("primary", sf.study.primary)):
+        _check_pairs(pairs, names, sf, source, key)
+    tasks = set(sf.study.tasks) | set(sf.study.flat_evaluations)
+    for i, name in enumerate(sf.study.primary_tasks):
+        if name not in tasks:
+            raise ConfigError(
+                f"{source}: study.primary_tasks[{i}]: {name!r} is not a task of this study "
+                f"({', '.join(sorted(tasks))})"
+            )
+    if sf.study.primary_tasks and not sf.study.primary:
+        raise ConfigError(f"{source}: study.primary_tasks: given without study.primary")
+
+
+def _check_pairs(
+    pairs: tuple[tuple[str, str], ...], names: list[str], sf: StudyFile, source: str, key: str
+) -> None:
+    for i, pair in enumerate(pairs):
         for g in pair:
             variant, _, family = g.partition("/")
             if variant not in names or family not in sf.study.families:
                 raise ConfigError(
-                    f"{source}: study.contrasts[{i}]: {g!r} is not a group 'variant/family' of "
+                    f"{source}: study.{key}[{i}]: {g!r} is not a group 'variant/family' of "
                     f"this study (variants {names}, families {list(sf.study.families)})"
                 )
         if pair[0] == pair[1]:
-            raise ConfigError(f"{source}: study.contrasts[{i}]: compares {pair[0]!r} with itself")
+            raise ConfigError(f"{source}: study.{key}[{i}]: compares {pair[0]!r} with itself")
 
 
 def load_study(path: str | Path, *, overrides: tuple[str, ...] | list[str] = ()) -> Study:

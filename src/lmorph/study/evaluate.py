@@ -21,9 +21,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field
+from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 from lmorph import seeds
+from lmorph.baselines import MixtureComponent
 from lmorph.errors import ConfigError, LmorphError
 from lmorph.growth.config import Region, SpringRanges
 from lmorph.tasks import TaskContext, TaskInstance, TaskUnavailable
@@ -87,14 +88,35 @@ class RandomSection(BaseModel):
             ``masses``; benchmarks only, no closed loop).
         min_distance: least distance between masses; default the experiment's
             ``growth.constraints.min_mass_distance``.
+        mixture: the mixture generator (:mod:`lmorph.baselines`): a list of ``{at, offset,
+            radius, weight}`` discs around arm points that the free masses go into, instead
+            of ``region``.
+        tether: the probability that a spring of the uniform family is a tether (a free mass
+            joined to an input or anchor); default: the uniform family's own rule.
+        match: ``"all"``: matched to the whole grown network; ``"participating"``: to the
+            masses and springs that take part in its readout (:mod:`lmorph.study.ablation`).
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
     region: Region | None = None
+    mixture: tuple[MixtureComponent, ...] | None = Field(None, min_length=1)
+    tether: float | None = Field(None, ge=0, le=1, allow_inf_nan=False)
+    match: Literal["all", "participating"] | None = None
     springs: SpringRanges | None = None
     masses: int | None = Field(None, ge=3, le=100_000)
     fixed: Literal["arm", "extremes"] = "arm"
     min_distance: float | None = Field(None, ge=0, allow_inf_nan=False)
+
+    @model_validator(mode="after")
+    def _one_region(self) -> RandomSection:
+        if self.mixture is not None:
+            if self.region is not None:
+                raise ValueError("give region or mixture, not both")
+            if self.fixed != "arm":
+                raise ValueError("a mixture places masses around the arm: fixed must be 'arm'")
+            if not sum(c.weight for c in self.mixture) > 0:
+                raise ValueError("mixture: the weights are all 0")
+        return self
 
 
 @dataclass(frozen=True)
@@ -123,6 +145,8 @@ class EvaluationSpec:
         tasks: named task instances (a study's ``tasks``), their fields under the row's
             ``"tasks"``.
         invalid: why the experiment did not validate (``experiment`` is then None).
+        ablation: an ablation of the grown network (:mod:`lmorph.study.ablation`; a random
+            family is then matched to the ablated network), or None.
     """
 
     experiment: Experiment | None = field(hash=False, compare=False)
@@ -138,6 +162,7 @@ class EvaluationSpec:
     index: int = 0
     tasks: tuple[TaskInstance, ...] = ()
     invalid: str | None = None
+    ablation: str | None = None
 
 
 def evaluation_experiment(table: Mapping[str, Any]) -> tuple[Experiment | None, str | None]:
@@ -302,6 +327,15 @@ def _share_order(instances: tuple[TaskInstance, ...]) -> list[TaskInstance]:
     return [instances[n] for n in order]
 
 
+def _grown(experiment: Experiment, ablation: str | None) -> Network:
+    """The experiment's grown network, ablated when ``ablation`` names one."""
+    from lmorph.growth import grow_network
+    from lmorph.study.ablation import ablate
+
+    network = grow_network(experiment)
+    return network if ablation is None else ablate(network, experiment, ablation)  # type: ignore[arg-type]
+
+
 def evaluate(spec: EvaluationSpec) -> Evaluation:
     """Evaluate one network (see the module docstring): grow it once, then run every task of
     the spec on it (the work two tasks share, such as one control run, made once).
@@ -312,7 +346,7 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
     executor or the machine's core count.
     """
     from lmorph.baselines import random_network
-    from lmorph.growth import grow_network
+    from lmorph.study.ablation import participating_part
 
     t0 = time.perf_counter()
     seed = int(spec.seed)
@@ -334,7 +368,9 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
                 if rnd.springs is not None:
                     growth = growth.model_copy(update={"springs": rnd.springs})
                 network_seed = derived_seeds(seed)[spec.family]
-                like = None if rnd.masses is not None else grow_network(experiment)
+                like = None if rnd.masses is not None else _grown(experiment, spec.ablation)
+                if like is not None and rnd.match == "participating":
+                    like = participating_part(like, experiment)
                 network = random_network(
                     spec.family,
                     gf.arm,
@@ -345,9 +381,11 @@ def evaluate(spec: EvaluationSpec) -> Evaluation:
                     region=rnd.region,
                     fixed=rnd.fixed,
                     min_distance=rnd.min_distance,
+                    mixture=rnd.mixture,
+                    tether=rnd.tether,
                 )
             else:
-                network = grow_network(experiment)
+                network = _grown(experiment, spec.ablation)
         except LmorphError as exc:
             error = f"{type(exc).__name__}: {exc}"
             network = None
