@@ -390,3 +390,24 @@ def test_repeats_run_side_by_side_each_as_alone_and_resume_after_a_kill(
         assert (out / f"repeat-{r:02d}" / "history.jsonl").read_text() == alone[r]
     assert [x.best["key"] for x in res.results] == best
     assert [run["best"]["key"] for run in res.summary["runs"]] == best
+
+
+def test_repeats_summarise_a_generator_search_by_its_own_family(tmp_path: Path) -> None:
+    """A generator search's held-out study has the paper grammar's networks as ``grown`` and the
+    tuned generator's as its family: repeats.json's held-out rates are the family's (the body
+    searched), a grammar search's the grown networks'."""
+    from lmorph.evolve.repeats import summarize_repeats
+    from lmorph.evolve.search import EvolutionResult
+
+    tasks = {"offset": {"default/grown": {"success": {"rate": 0.1}}}}
+    tasks["offset"]["default/uniform"] = {"success": {"rate": 0.4}}
+    holdout = tmp_path / "repeat-00" / "holdout"
+    holdout.mkdir(parents=True)
+    (holdout / "summary.json").write_text(json.dumps({"tasks": tasks}))
+    fitness = {"success_rate": 0.5, "success": 1, "networks": 2}
+    best = {"key": "k", "origin": "final", "generation": 1, "fitness": fitness, "score": 0.5}
+    res = EvolutionResult(tmp_path / "repeat-00", 1, 2, 0, best, {})
+    gen = ROOT / "examples" / "evolve" / "suite-generator.toml"
+    for path, want in ((gen, 0.4), (ROOT / "examples" / "evolve" / "suite.toml", 0.1)):
+        summary = summarize_repeats(load_evolution(path), tmp_path, [res])
+        assert summary["runs"][0]["holdout"] == {"offset": want}, path.name

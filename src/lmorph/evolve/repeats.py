@@ -9,7 +9,8 @@ repeat's best genome and the distribution over the repeats of their best success
 final round's where there was one) and, for every repeat whose held-out study was run into
 ``DIR/repeat-RR/holdout/``
 (``lmorph study DIR/repeat-RR/best/study.toml -o DIR/repeat-RR/holdout``), of the held-out
-tasks' success rates of its grown networks.
+tasks' success rates of the searched body (its grown networks; a generator search's: the
+networks of its tuned family).
 """
 
 from __future__ import annotations
@@ -99,8 +100,9 @@ def distribution(values: Sequence[float]) -> dict[str, Any]:
     }
 
 
-def _holdout_rates(folder: Path, tasks: Sequence[str]) -> dict[str, float] | None:
-    """The held-out study's success rates of the grown networks, per task (None: not run)."""
+def _holdout_rates(folder: Path, tasks: Sequence[str], group: str) -> dict[str, float] | None:
+    """The held-out study's success rates of ``group`` (``default/FAMILY``), per task (None:
+    not run)."""
     path = folder / "holdout" / "summary.json"
     if not path.exists():
         return None
@@ -108,7 +110,7 @@ def _holdout_rates(folder: Path, tasks: Sequence[str]) -> dict[str, float] | Non
     out = {}
     for name in tasks:
         groups: Mapping[str, Any] = data.get("tasks", {}).get(name, {})
-        rate = groups.get("default/grown", {}).get("success", {}).get("rate")
+        rate = groups.get(group, {}).get("success", {}).get("rate")
         if rate is not None:
             out[name] = float(rate)
     return out
@@ -119,6 +121,9 @@ def summarize_repeats(
 ) -> dict[str, Any]:
     """``repeats.json``: every repeat's seed, folder and best genome, and the distributions."""
     held = [i.name for i in evo.held] or list(evo.file.holdout.evaluations)
+    # the searched body: a grammar's grown networks, or a generator's own family's
+    s = evo.settings
+    group = f"default/{s.family if s.space == 'generator' else 'grown'}"
     runs = []
     best_rates: list[float] = []
     holdout: dict[str, list[float]] = {}
@@ -126,7 +131,7 @@ def summarize_repeats(
         b = res.best
         f = b["fitness"]
         best_rates.append(float(f["success_rate"]))
-        rates = _holdout_rates(repeat_folder(out, r), held)
+        rates = _holdout_rates(repeat_folder(out, r), held, group)
         for name, rate in (rates or {}).items():
             holdout.setdefault(name, []).append(rate)
         runs.append(
