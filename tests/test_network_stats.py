@@ -175,3 +175,26 @@ def test_pack_network_and_arm_geometry_raise_project_errors():
     ):
         with pytest.raises(ConfigError, match=r"^arm: "):
             ArmGeometry(**bad)
+
+
+def test_reachable_is_networkx_reachability_over_many_random_graphs() -> None:
+    """network.reachable against networkx's connected components (a second implementation):
+    the nodes joined to a source, over 200 random graphs of 1-30 nodes, isolated ones too."""
+    import networkx as nx
+
+    from lmorph.network import reachable
+
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        n = int(rng.integers(1, 31))
+        k = int(rng.integers(0, 2 * n))
+        edges = rng.integers(0, n, size=(k, 2))
+        sources = rng.random(n) < 0.15
+        g = nx.Graph()
+        g.add_nodes_from(range(n))
+        g.add_edges_from(map(tuple, edges.tolist()))
+        want = np.zeros(n, dtype=bool)
+        for comp in nx.connected_components(g):
+            if any(sources[i] for i in comp):
+                want[list(comp)] = True
+        assert np.array_equal(reachable(n, edges, sources), want)

@@ -848,20 +848,32 @@ def test_open_study_and_evolution_folders(page, root: Path) -> None:
     )
     detail.locator("button", has_text="open results").click()
     expect(detail.locator("h3")).to_have_text("study st")
-    pg.locator('#f-list div[data-path="results/st"]').click()
+    # the same results opened again from the list: wait for that opening, not the first one's
+    with pg.expect_response(lambda r: "/api/open?path=results%2Fst" in r.url):
+        pg.locator('#f-list div[data-path="results/st"]').click()
     expect(detail.locator("h3")).to_have_text("study st")
     expect(detail).to_contain_text("0.5 (1/2) [0.09, 0.91]")
     expect(detail.locator("svg circle")).to_have_count(4)
     # the strip plot zooms along its axis about the pointer; the points keep their size
     dots = detail.locator("svg circle")
-    spread = lambda: (lambda xs: max(xs) - min(xs))(  # noqa: E731
-        [b["x"] for b in (dots.nth(i).bounding_box() for i in range(4))]
-    )
-    s0, r0 = spread(), dots.first.bounding_box()["width"]
+    for i in range(4):
+        expect(dots.nth(i)).to_be_visible()
+
+    def boxes() -> list[dict[str, float]]:
+        # a box is None while a late render of the same results replaces the drawing
+        for _ in range(100):
+            got = [dots.nth(i).bounding_box() for i in range(4)]
+            if all(b is not None for b in got):
+                return got  # type: ignore[return-value]
+            pg.wait_for_timeout(50)
+        raise AssertionError("the strip plot's points did not stay visible")
+
+    spread = lambda: (lambda xs: max(xs) - min(xs))([b["x"] for b in boxes()])  # noqa: E731
+    s0, r0 = spread(), boxes()[0]["width"]
     box = detail.locator("svg.viewsvg").bounding_box()
     pg.mouse.move(box["x"] + box["width"] * 0.6, box["y"] + box["height"] / 2)
     pg.mouse.wheel(0, -200)
-    assert spread() > 1.3 * s0 and dots.first.bounding_box()["width"] == pytest.approx(r0, abs=0.3)
+    assert spread() > 1.3 * s0 and boxes()[0]["width"] == pytest.approx(r0, abs=0.3)
     detail.locator(".fitbtn").click()
     assert spread() == pytest.approx(s0, abs=0.5)
     detail.locator("button", has_text="edit").first.click()

@@ -50,7 +50,7 @@ from lmorph.arm import joint_positions
 from lmorph.errors import GrowthError
 from lmorph.growth.config import ArmSection, BoxRegion, DiscRegion, GrowthSection
 from lmorph.growth.fields import Finite
-from lmorph.network import ANCHOR, FREE, INPUT, Network, pack_network
+from lmorph.network import ANCHOR, FREE, INPUT, Network, pack_network, reachable
 
 KINDS: tuple[str, ...] = ("delaunay", "uniform")
 FIXED: tuple[str, ...] = ("arm", "extremes")
@@ -211,20 +211,8 @@ def _delaunay_edges(points: np.ndarray) -> list[tuple[int, int]]:
 
 
 def _connected_to_fixed(n: int, fixed: np.ndarray, edges: list[tuple[int, int]]) -> bool:
-    adj: list[list[int]] = [[] for _ in range(n)]
-    for a, b in edges:
-        adj[a].append(b)
-        adj[b].append(a)
-    seen = np.zeros(n, dtype=bool)
-    stack = [int(i) for i in np.flatnonzero(fixed)]
-    seen[stack] = True
-    while stack:
-        i = stack.pop()
-        for j in adj[i]:
-            if not seen[j]:
-                seen[j] = True
-                stack.append(j)
-    return bool(np.all(seen | fixed))
+    """Every node of 0..n-1 joined by ``edges`` to a fixed one."""
+    return bool(np.all(reachable(n, edges, fixed)))
 
 
 def random_network(

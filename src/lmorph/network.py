@@ -466,6 +466,18 @@ class _ArmDoc(BaseModel):
         return v
 
 
+def reachable(n: int, edges: ArrayLike, sources: ArrayLike) -> NDArray[np.bool_]:
+    """The nodes of 0..n-1 that a path over ``edges`` ((k, 2) node pairs, undirected) joins to
+    a node of ``sources`` (a boolean mask, shape (n,)), the sources included: shape (n,)."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    e = np.asarray(edges, dtype=np.int64).reshape(-1, 2)
+    graph = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, labels = connected_components(graph, directed=False)
+    return np.isin(labels, labels[np.asarray(sources, dtype=bool)])
+
+
 class _MassDoc(BaseModel):
     model_config = _DOC
     id: int = Field(ge=0, le=_MAX_ID)

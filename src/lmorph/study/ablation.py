@@ -34,7 +34,7 @@ from typing import TYPE_CHECKING, Literal
 import numpy as np
 from numpy.typing import NDArray
 
-from lmorph.network import FREE, Network
+from lmorph.network import FREE, Network, reachable
 
 if TYPE_CHECKING:
     from lmorph.config import Experiment
@@ -81,21 +81,9 @@ def mass_weights(network: Network, shares: NDArray[np.float64]) -> NDArray[np.fl
 
 def _attached(network: Network, keep: NDArray[np.bool_], springs: NDArray[np.bool_]) -> NDArray:
     """``keep`` less the free masses without a path (over ``springs``) to a fixed mass."""
-    adj: list[list[int]] = [[] for _ in range(network.n_masses)]
-    for k in np.flatnonzero(springs):
-        a, b = (int(v) for v in network.springs[k])
-        if keep[a] and keep[b]:
-            adj[a].append(b)
-            adj[b].append(a)
-    seen = (network.kinds != FREE) & keep
-    stack = [int(i) for i in np.flatnonzero(seen)]
-    while stack:
-        i = stack.pop()
-        for j in adj[i]:
-            if not seen[j]:
-                seen[j] = True
-                stack.append(j)
-    return keep & seen
+    pairs = network.springs[np.flatnonzero(springs)]
+    pairs = pairs[keep[pairs[:, 0]] & keep[pairs[:, 1]]]
+    return keep & reachable(network.n_masses, pairs, (network.kinds != FREE) & keep)
 
 
 def participating(
