@@ -828,7 +828,10 @@ def test_open_study_and_evolution_folders(page, root: Path) -> None:
     field("study.evaluations").fill('["closed_loop"]')
     field("study.evaluations").press("Tab")
     expect(detail.locator("[data-testid=file-settings]")).not_to_contain_text("narma10")
-    detail.locator("button", has_text="Save").click()
+    # the file is read once the save's answer is in (the page's state may change before)
+    saving = lambda r: r.url.endswith("/api/file") and r.request.method == "POST"  # noqa: E731
+    with pg.expect_response(saving):
+        detail.locator("button", has_text="Save").click()
     expect(pg.locator("#docname")).not_to_have_class("modified")
     saved = sfile.read_text()
     assert "networks = 1" in saved and 'families = ["grown", "delaunay"]' in saved

@@ -6,6 +6,7 @@ http.client so that the Host and Origin headers can be set freely.
 
 from __future__ import annotations
 
+import contextlib
 import http.client
 import json
 import math
@@ -343,14 +344,26 @@ rules = ["A -> AA"]
         children = Path(f"/proc/{s.proc.pid}/task/{s.proc.pid}/children")
         if not children.exists():
             pytest.skip("no /proc children list on this system")
-        caps = []
-        for pid in children.read_text().split():
-            limits = Path(f"/proc/{pid}/limits").read_text()
-            cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
-            if b"multiprocessing" not in cmd or b"resource_tracker" in cmd:
-                continue
-            row = next(r for r in limits.splitlines() if r.startswith("Max address space"))
-            caps.append(row.split()[3])
+
+        def worker_caps() -> list[str]:
+            caps = []
+            for pid in children.read_text().split():
+                with contextlib.suppress(FileNotFoundError, ProcessLookupError):
+                    limits = Path(f"/proc/{pid}/limits").read_text()
+                    cmd = Path(f"/proc/{pid}/cmdline").read_bytes()
+                    if b"multiprocessing" not in cmd or b"resource_tracker" in cmd:
+                        continue
+                    row = next(r for r in limits.splitlines() if r.startswith("Max address space"))
+                    caps.append(row.split()[3])
+            return caps
+
+        # a worker sets its cap once it has imported its libraries: the other channels' workers
+        # may still be starting (seconds on a loaded machine) when the derive job has answered
+        deadline = time.monotonic() + 120
+        caps = worker_caps()
+        while not (caps and all(c != "unlimited" for c in caps)) and time.monotonic() < deadline:
+            time.sleep(0.2)
+            caps = worker_caps()
         assert caps and all(c != "unlimited" for c in caps), caps
         assert all(300e6 < int(c) < 300e6 + 8 * 2**30 for c in caps), caps
 
