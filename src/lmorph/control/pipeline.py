@@ -491,6 +491,21 @@ def train_readout(
     Raises:
         as :func:`run_control`'s training run.
     """
+    control, cfg, traj, kw = _prepared(network, control, physics, trajectory, False)
+    _, _, _, fit, _, lengths = _train(network, control, cfg, seed, traj, kw, None)
+    return fit, np.asarray(lengths)
+
+
+def _prepared(
+    network: Network,
+    control: ControlConfig | None,
+    physics: PhysicsConfig | None,
+    trajectory: Trajectory | None,
+    record_positions: bool,
+) -> tuple[ControlConfig, PhysicsConfig, Trajectory, _GuidanceOptions]:
+    """The settings of a control run on ``network`` (defaults filled in, the path made),
+    checked before anything runs: an arm and springs, the timing and the path's reach, the
+    runs' size, the blows' masses."""
     from lmorph.physics import PhysicsConfig
 
     control = ControlConfig() if control is None else control
@@ -499,16 +514,31 @@ def train_readout(
     traj = make_trajectory(topt) if trajectory is None else trajectory
     if network.arm is None:
         raise SimulationError("the network has no arm: nothing for the readout to drive")
-    check_control(control, float(cfg.dt), network.arm, traj)
+    dt = float(cfg.dt)
+    check_control(control, dt, network.arm, traj)
     if network.n_springs < 1:
         raise SimulationError("the network has no springs: nothing for a readout to read")
+    check_run_size(
+        control,
+        dt,
+        cfg.substeps,
+        springs=network.n_springs,
+        masses=network.n_masses,
+        record_positions=record_positions,
+    )
+    for k, p in enumerate(control.perturbation):
+        bad = [i for i in p.masses or () if not 0 <= i < network.n_masses]
+        if bad:
+            raise ConfigError(
+                f"perturbation[{k}].masses: no mass {bad[0]} (the network has "
+                f"{network.n_masses} masses, indices 0..{network.n_masses - 1})"
+            )
     kw: _GuidanceOptions = {
         "elbow": topt.elbow,
         "approach": topt.approach,
         "singularity": topt.singularity,
     }
-    _, _, _, fit, _, lengths = _train(network, control, cfg, seed, traj, kw, None)
-    return fit, np.asarray(lengths)
+    return control, cfg, traj, kw
 
 
 def run_control(
@@ -542,44 +572,17 @@ def run_control(
         SimulationError: no arm or no springs, or the *training* run diverged. A diverging
         exploitation run is reported as lost control, not raised.
     """
-    from lmorph.physics import ForceWindow, PhysicsConfig, Readout, simulate
+    from lmorph.physics import ForceWindow, Readout, simulate
 
-    control = ControlConfig() if control is None else control
-    cfg = PhysicsConfig() if physics is None else physics
+    control, cfg, traj, kw = _prepared(network, control, physics, trajectory, record_positions)
     learning, exploitation = control.learning, control.exploitation
     perturbations = control.perturbation
-    topt = control.trajectory
-    traj = make_trajectory(topt) if trajectory is None else trajectory
     arm = network.arm
-    if arm is None:
-        raise SimulationError("the network has no arm: nothing for the readout to drive")
+    assert arm is not None  # checked by _prepared
     dt = float(cfg.dt)
     T = traj.period
-    check_control(control, dt, arm, traj)
     steps_per_cycle = round(T / dt)
-    if network.n_springs < 1:
-        raise SimulationError("the network has no springs: nothing for a readout to read")
-    check_run_size(
-        control,
-        dt,
-        cfg.substeps,
-        springs=network.n_springs,
-        masses=network.n_masses,
-        record_positions=record_positions,
-    )
-    for k, p in enumerate(perturbations):
-        bad = [i for i in p.masses or () if not 0 <= i < network.n_masses]
-        if bad:
-            raise ConfigError(
-                f"perturbation[{k}].masses: no mass {bad[0]} (the network has "
-                f"{network.n_masses} masses, indices 0..{network.n_masses - 1})"
-            )
     s_sensor = seeds.sequence(seed, "control.sensor")
-    kw: _GuidanceOptions = {
-        "elbow": topt.elbow,
-        "approach": topt.approach,
-        "singularity": topt.singularity,
-    }
 
     # ---- 1. training run
     n_guided = round(exploitation.guided_cycles * steps_per_cycle)
