@@ -436,9 +436,9 @@ def _assert_fields_close(got: Any, want: Any, path: str) -> None:
 def test_a_task_experiment_is_the_full_build_of_its_table_for_every_seed() -> None:
     """A task's experiment (its overrides over the evaluation's) is validated once per (table,
     overrides) and copied for each seed: every copy equals a full build of the task's table with
-    that seed (config, raw table, path), and copies of one seed share the seedless table text."""
+    that seed (config, raw table, path), and its copies for other seeds share its seedless text."""
     from lmorph.config import build_experiment
-    from lmorph.tasks.closed_loop import table_json, task_experiment, task_table
+    from lmorph.tasks.closed_loop import task_experiment, task_table
 
     table = {"trajectory": {"kind": "ellipse", "radii": [4.0, 2.0]}, "learning": {"cycles": 2.0}}
     eight = tasks.make("closed_loop", trajectory={"kind": "figure-eight", "radii": [3.0, 2.0]})
@@ -449,8 +449,8 @@ def test_a_task_experiment_is_the_full_build_of_its_table_for_every_seed() -> No
         full = build_experiment(task_table(raw, eight.config.overrides()), seed=seed)
         assert made.config == full.config and made.raw == full.raw and made.seed == seed
         assert np.array_equal(made.trajectory().knots, full.trajectory().knots)
-        assert table_json(made) == table_json(full)
+        assert made.seedless_json() == full.seedless_json()
         assert (
-            made.with_seed(seed + 1 if seed < 2**63 - 1 else 0).__dict__["_table_json"]
-            is (made.__dict__["_table_json"])
+            made.with_seed(seed + 1 if seed < 2**63 - 1 else 0).__dict__["_seedless_json"]
+            is (made.__dict__["_seedless_json"])
         )

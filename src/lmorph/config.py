@@ -71,9 +71,8 @@ class ExperimentConfig(BaseModel):
 
 
 #: What an experiment makes once and keeps on itself that its seed does not change (its target
-#: path; the seedless table text that keys a task's shared work, :mod:`lmorph.tasks.closed_loop`):
-#: :meth:`Experiment.with_seed` hands them to the copy.
-_SEEDLESS = ("_trajectory", "_table_json")
+#: path, :meth:`Experiment.seedless_json`): :meth:`Experiment.with_seed` hands them to the copy.
+_SEEDLESS = ("_trajectory", "_seedless_json")
 
 
 @dataclass(frozen=True)
@@ -135,6 +134,16 @@ class Experiment:
         else:
             texts, values = tuple(overrides), {}
         return build_experiment(self.raw, self.source, overrides=texts, values=values)
+
+    def seedless_json(self) -> str:
+        """The raw table without its ``seed`` as JSON text (sorted keys), made once and kept
+        by the seed's copies: a content key (equal texts, equal experiments but for the seed),
+        e.g. of the work a study's tasks share (:mod:`lmorph.tasks.closed_loop`)."""
+        made: str | None = self.__dict__.get("_seedless_json")
+        if made is None:
+            made = json.dumps({k: v for k, v in self.raw.items() if k != "seed"}, sort_keys=True)
+            object.__setattr__(self, "_seedless_json", made)
+        return made
 
     def with_seed(self, seed: int) -> Experiment:
         """This experiment with another top-level ``seed`` (validated; nothing else changes, so

@@ -75,17 +75,6 @@ def task_table(base: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any
     return merge(out, top)
 
 
-def table_json(experiment: Experiment) -> str:
-    """``experiment.raw`` without its ``seed`` as JSON text (sorted keys), made once per
-    experiment and kept by its seed's copies (:meth:`lmorph.config.Experiment.with_seed`): a
-    content key (equal texts, equal experiments but for the seed)."""
-    made: str | None = experiment.__dict__.get("_table_json")
-    if made is None:
-        made = json.dumps({k: v for k, v in experiment.raw.items() if k != "seed"}, sort_keys=True)
-        object.__setattr__(experiment, "_table_json", made)
-    return made
-
-
 @lru_cache(maxsize=64)
 def _task_experiment(base_json: str, overrides_json: str, source: str) -> Experiment:
     """The validated experiment of :func:`task_table` of JSON texts (sorted keys), made once
@@ -104,7 +93,7 @@ def task_experiment(experiment: Experiment, config: ControlTask) -> Experiment:
     if not over:
         return experiment
     made = _task_experiment(
-        table_json(experiment), json.dumps(over, sort_keys=True), experiment.source
+        experiment.seedless_json(), json.dumps(over, sort_keys=True), experiment.source
     )
     return made.with_seed(experiment.config.seed)
 
@@ -199,7 +188,7 @@ def control_run(
         except LmorphError as exc:
             return ClosedLoop.failed("training failed", str(exc))
 
-    key = ("control", table_json(experiment), experiment.config.seed)
+    key = ("control", experiment.seedless_json(), experiment.config.seed)
     return context.shared(key, make, exclusive=True)
 
 
