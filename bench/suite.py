@@ -2,12 +2,13 @@
 suite in one evaluation against its tasks evaluated one by one.
 
     .venv/bin/python bench/suite.py [--json] [--suite examples/suite/standard.toml]
-        [--variant paper] [--seed 7] [--family grown]
+        [--variant paper] [--seed 7] [--family grown] [--repeats 3]
 
 One network (the suite's first variant, grown from ``--seed``; or its random partner), after
 a warm-up (compilation, the shared paths and guidance, the experiment tables validated: a
 study's worker does each once for all its networks), BLAS and Numba pinned to one thread,
-one run:
+each measurement repeated ``--repeats`` times and the fastest repeat kept (as ``timeit``
+does: the other repeats differ by what else the machine did meanwhile):
 
 - ``suite_s``: one :func:`lmorph.study.evaluate` of every task of the suite (the network grown
   once, a control run two tasks share made once);
@@ -26,6 +27,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import math
 import os
 import pickle
 import sys
@@ -77,7 +79,9 @@ def _instrument(clock: Clock, instances: Any) -> None:
         registry._REGISTRY[kind] = dataclasses.replace(task, run=run)
 
 
-def measure(suite: Path, variant: str | None, seed: int, family: str) -> dict[str, Any]:
+def measure(
+    suite: Path, variant: str | None, seed: int, family: str, repeats: int = 3
+) -> dict[str, Any]:
     from lmorph.study import EvaluationSpec, evaluate, load_study
 
     study = load_study(suite)
@@ -99,22 +103,28 @@ def measure(suite: Path, variant: str | None, seed: int, family: str) -> dict[st
         )
 
     evaluate(spec(instances))  # warm-up: compilation, paths, guidance, validated tables
-    clock.runs.clear()
-    t = time.perf_counter()
-    evaluate(spec(instances))
-    suite_s = time.perf_counter() - t
-    in_suite = {i.name: clock.runs.get(id(i.config), 0.0) for i in instances}
+    suite_s, in_suite = math.inf, {}
+    for _ in range(repeats):
+        clock.runs.clear()
+        t = time.perf_counter()
+        evaluate(spec(instances))
+        wall = time.perf_counter() - t
+        if wall < suite_s:
+            suite_s = wall
+            in_suite = {i.name: clock.runs.get(id(i.config), 0.0) for i in instances}
     rows = []
     for inst in instances:
-        clock.kernel = 0.0
-        t = time.perf_counter()
-        evaluate(spec((inst,)))
-        wall = time.perf_counter() - t
+        best = (math.inf, 0.0)  # the fastest repeat's (wall, kernel)
+        for _ in range(repeats):
+            clock.kernel = 0.0
+            t = time.perf_counter()
+            evaluate(spec((inst,)))
+            best = min(best, (time.perf_counter() - t, clock.kernel))
         rows.append(
             {
                 "task": inst.name,
-                "evaluation_s": round(wall, 4),
-                "kernel_s": round(clock.kernel, 4),
+                "evaluation_s": round(best[0], 4),
+                "kernel_s": round(best[1], 4),
                 "in_suite_s": round(in_suite[inst.name], 4),
             }
         )
@@ -125,6 +135,7 @@ def measure(suite: Path, variant: str | None, seed: int, family: str) -> dict[st
         "variant": name,
         "family": family,
         "seed": seed,
+        "repeats": repeats,
     }
 
 
@@ -135,8 +146,13 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--variant", default=None, help="the suite's variant (default: its first)")
     ap.add_argument("--seed", type=int, default=7, help="the network's seed")
     ap.add_argument("--family", default="grown", choices=["grown", "delaunay", "uniform"])
+    ap.add_argument(
+        "--repeats", type=int, default=3, help="repeats per measurement, the fastest kept"
+    )
     args = ap.parse_args(argv)
-    out = measure(args.suite, args.variant, args.seed, args.family)
+    if args.repeats < 1:
+        ap.error("--repeats must be at least 1")
+    out = measure(args.suite, args.variant, args.seed, args.family, args.repeats)
     if args.json:
         print(json.dumps(out))
         return 0

@@ -262,6 +262,29 @@ def test_fit_errors_equal_the_residuals_of_the_weights():
             np.testing.assert_array_equal(fit.nrmse, fit.nrmse_clean)
 
 
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_a_non_finite_length_or_target_is_an_error(bad: float) -> None:
+    # every way through the fit (normal equations, bias column, noise, ridge, the SVD of
+    # dependent columns) names the recorded numbers; a bad number in the washout is dropped
+    L, v, _ = _synthetic()
+    dependent = np.hstack([L, L[:, :1]])
+    for lengths, kw in (
+        (L, {}),
+        (L, {"bias": True}),
+        (L, {"noise": 0.2, "rng": np.random.default_rng(4)}),
+        (L, {"ridge": 3.0}),
+        (dependent, {}),
+    ):
+        for which in ("lengths", "targets"):
+            Lb, vb = lengths.copy(), v.copy()
+            (Lb if which == "lengths" else vb)[1000, 1] = bad
+            with pytest.raises(SimulationError, match="not finite"):
+                fit_readout(Lb, vb, washout=300, **kw)
+        Lb = lengths.copy()
+        Lb[10, 1] = bad
+        assert np.all(np.isfinite(fit_readout(Lb, v, washout=300, **kw).weights))
+
+
 def test_washout_drops_rows():
     L, v, _ = _synthetic()
     Lb = L.copy()

@@ -79,8 +79,8 @@ def test_the_neighbour_list_finds_what_trying_every_vertex_finds(kind: str) -> N
 
 
 def _segment_distance(poly: np.ndarray, q: np.ndarray, k: np.ndarray) -> np.ndarray:
-    """The smaller ``hypot`` of q's offsets from its feet on the two segments at vertex k,
-    each computed as the search computes it (NumPy, both always)."""
+    """The smaller ``sqrt(dx² + dy²)`` of q's offsets from its feet on the two segments at
+    vertex k, each computed as the search computes it (NumPy, both always)."""
     m = len(poly)
     best = np.full(len(q), np.inf)
     for a, b in (((k - 1) % m, k), (k, (k + 1) % m)):
@@ -91,13 +91,13 @@ def _segment_distance(poly: np.ndarray, q: np.ndarray, k: np.ndarray) -> np.ndar
         u = np.minimum(np.maximum(u, 0.0), 1.0)
         ex = q[:, 0] - poly[a, 0] - u * ab[:, 0]
         ey = q[:, 1] - poly[a, 1] - u * ab[:, 1]
-        best = np.minimum(best, np.hypot(ex, ey))
+        best = np.minimum(best, np.sqrt(ex * ex + ey * ey))
     return best
 
 
 def test_the_distance_is_the_smaller_of_both_segments_bit_for_bit() -> None:
-    # the search takes the hypot of the nearer foot only when the two clearly differ: the
-    # same number as taking both, on random streams and on points equidistant from both
+    # the search takes the square root of the smaller squared offset: the same number as
+    # the smaller of both distances, on random streams and on points equidistant from both
     # segments (on a vertex's bisector, and on the vertices themselves)
     traj = make_trajectory(TrajectorySection(kind="figure-eight"))
     rng = np.random.default_rng(11)

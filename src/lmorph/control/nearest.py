@@ -50,31 +50,6 @@ SKIN = 0.01
 
 
 @njit(cache=True, error_model="numpy")
-def _chunks(poly: np.ndarray, size: int) -> np.ndarray:
-    """Bounding circles (centre x, centre y, radius) of consecutive chunks of ``size`` vertices."""
-    m = poly.shape[0]
-    count = (m + size - 1) // size
-    out = np.empty((count, 3))
-    for c in range(count):
-        a = c * size
-        b = min(a + size, m)
-        cx = 0.0
-        cy = 0.0
-        for k in range(a, b):
-            cx += poly[k, 0]
-            cy += poly[k, 1]
-        cx /= b - a
-        cy /= b - a
-        r = 0.0
-        for k in range(a, b):
-            r = max(r, math.hypot(poly[k, 0] - cx, poly[k, 1] - cy))
-        out[c, 0] = cx
-        out[c, 1] = cy
-        out[c, 2] = r
-    return out
-
-
-@njit(cache=True, error_model="numpy")
 def _capsules(poly: np.ndarray, size: int, tol: float) -> np.ndarray:
     """Capsules (count, 6) of consecutive chunks of ``size`` vertices: the segment from the
     first to the last vertex (start x, y, direction x, y, 1/|direction|², 0 for a point) and
@@ -134,23 +109,16 @@ def _capsule_distance(cap: np.ndarray, c: int, px: float, py: float) -> float:
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _segment_distance(poly: np.ndarray, px: float, py: float, k: int) -> float:
-    """Distance of (px, py) to the nearer of the two segments at vertex ``k``: the smaller
-    ``hypot`` of the two feet's offsets. Only the nearer foot's ``hypot`` is taken when the two
-    squares (rounded, and away from underflow) differ by more than 1e-12 relative, far above
-    their rounding: the two ``hypot`` values (each within an ulp) are then in the same order,
-    so the result is bit for bit the smaller of both."""
+    """Distance of (px, py) to the nearer of the two segments at vertex ``k``: the square root
+    of the smaller squared offset from the two feet (``sqrt(dx² + dy²)``, a tenth of
+    ``hypot``'s cost; a square root is monotonic and rounded exactly, so this is bit for bit
+    the smaller of both distances so computed)."""
     m = poly.shape[0]
     a0 = k - 1 if k > 0 else m - 1
     ex0, ey0 = _foot(poly, px, py, a0, k)
     ex1, ey1 = _foot(poly, px, py, k, k + 1 if k + 1 < m else 0)
-    q0 = ex0 * ex0 + ey0 * ey0
-    q1 = ex1 * ex1 + ey1 * ey1
-    if q0 < q1 * (1.0 - 1e-12) and q1 > 1e-290:
-        return math.hypot(ex0, ey0)
-    if q1 < q0 * (1.0 - 1e-12) and q0 > 1e-290:
-        return math.hypot(ex1, ey1)
-    # both, in the order and with the NaN handling of taking the minimum from infinity
-    return min(min(np.inf, math.hypot(ex0, ey0)), math.hypot(ex1, ey1))
+    # in the order and with the NaN handling of taking the minimum from infinity
+    return math.sqrt(min(min(np.inf, ex0 * ex0 + ey0 * ey0), ex1 * ex1 + ey1 * ey1))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -199,7 +167,7 @@ def _nearest(
     dist: np.ndarray,
 ) -> np.ndarray:
     """Index (n,) of the nearest vertex to each point (n, 2) (module docstring); ``subs`` and
-    ``chunks`` capsules, ``groups`` circles (centre x, y, radius); with ``dist`` of length n,
+    ``chunks`` and ``groups`` capsules; with ``dist`` of length n,
     also each point's :func:`_segment_distance` at that vertex into ``dist``."""
     m = poly.shape[0]
     nc = chunks.shape[0]
@@ -237,40 +205,18 @@ def _nearest(
                     break
         dx = px - x0
         dy = py - y0
-        if dx * dx + dy * dy <= half * half:
-            rb = math.sqrt(bd)
-            # the listed chunks in ascending lower bound at P: none after the first whose bound,
-            # less the distance moved, exceeds the bound here can come within it
-            lim = math.sqrt(dx * dx + dy * dy) + tol
-            for i in range(nl):
-                if lower[i] - lim > rb:
-                    break
-                c = listed[i]
-                if not _outside(chunks, c, px, py, rb):
-                    b0 = bd
-                    bd, best = _scan_chunk(poly, subs, c, px, py, bd, best)
-                    if bd != b0:
-                        rb = math.sqrt(bd)
-        else:
-            for g in range(groups.shape[0]):
-                dx = groups[g, 0] - px
-                dy = groups[g, 1] - py
-                reach = math.sqrt(bd) + groups[g, 2]
-                if dx * dx + dy * dy > reach * reach:
-                    continue
-                for c in range(g * GROUP, min((g + 1) * GROUP, nc)):
-                    if not _outside(chunks, c, px, py, math.sqrt(bd)):
-                        bd, best = _scan_chunk(poly, subs, c, px, py, bd, best)
-            # the list for the next points: every chunk within bound + skin of this one
+        if dx * dx + dy * dy > half * half:
+            # a new list at P = p: every chunk whose capsule comes within the walk's bound +
+            # skin of p (the walk's bound is at least the answer's distance, so the list holds
+            # every chunk within the answer's + skin), in ascending lower bound at P
             x0 = px
             y0 = py
+            dx = 0.0
+            dy = 0.0
             nl = 0
             r0 = math.sqrt(bd) + skin + tol
             for g in range(groups.shape[0]):
-                dx = groups[g, 0] - px
-                dy = groups[g, 1] - py
-                reach = r0 + groups[g, 2]
-                if dx * dx + dy * dy > reach * reach:
+                if _outside(groups, g, px, py, r0):
                     continue
                 for c in range(g * GROUP, min((g + 1) * GROUP, nc)):
                     if not _outside(chunks, c, px, py, r0):
@@ -284,6 +230,19 @@ def _nearest(
                         lower[i] = lb
                         listed[i] = c
                         nl += 1
+        rb = math.sqrt(bd)
+        # the listed chunks in ascending lower bound at P: none after the first whose bound,
+        # less the distance moved, exceeds the bound here can come within it
+        lim = math.sqrt(dx * dx + dy * dy) + tol
+        for i in range(nl):
+            if lower[i] - lim > rb:
+                break
+            c = listed[i]
+            if not _outside(chunks, c, px, py, rb):
+                b0 = bd
+                bd, best = _scan_chunk(poly, subs, c, px, py, bd, best)
+                if bd != b0:
+                    rb = math.sqrt(bd)
         out[q] = best
         if dist.shape[0] == n:
             dist[q] = _segment_distance(poly, px, py, best)
@@ -303,7 +262,7 @@ class PolylineIndex:
         # radii widened by the tolerance: a vertex exactly at the bound (a tie) is examined
         self.subs = _capsules(self.poly, SUB, self.tol)
         self.chunks = _capsules(self.poly, CHUNK, self.tol)
-        self.groups = _chunks(self.poly, CHUNK * GROUP) + np.array([0.0, 0.0, self.tol])
+        self.groups = _capsules(self.poly, CHUNK * GROUP, self.tol)
         self.skin = max(SKIN * float(np.hypot(*span)), 4.0 * self.tol)
 
     def _run(self, points: NDArray[np.float64], dist: NDArray[np.float64]) -> NDArray[np.int64]:

@@ -122,10 +122,13 @@ def centred_sums(y: np.ndarray) -> np.ndarray:
 
 @njit(cache=True, error_model="numpy")
 def phase_error(p: np.ndarray, target: np.ndarray) -> np.ndarray:
-    """|p − target| per row (rows,), of p and target (rows, 2)."""
+    """|p − target| per row (rows,), of p and target (rows, 2), as ``sqrt(dx² + dy²)`` (a
+    tenth of ``hypot``'s cost; the distances of a run are far from over- and underflow)."""
     out = np.empty(p.shape[0])
     for r in range(p.shape[0]):
-        out[r] = math.hypot(p[r, 0] - target[r, 0], p[r, 1] - target[r, 1])
+        dx = p[r, 0] - target[r, 0]
+        dy = p[r, 1] - target[r, 1]
+        out[r] = math.sqrt(dx * dx + dy * dy)
     return out
 
 
@@ -154,7 +157,9 @@ def cycle_sums(
         tx += target[r, 0]
         ty += target[r, 1]
         if r > lo:
-            travelled += math.hypot(p[r, 0] - p[r - 1, 0], p[r, 1] - p[r - 1, 1])
+            dx = p[r, 0] - p[r - 1, 0]
+            dy = p[r, 1] - p[r - 1, 1]
+            travelled += math.sqrt(dx * dx + dy * dy)
     return s_es, m_es, s_ep, m_ep, px, py, tx, ty, travelled
 
 

@@ -96,6 +96,10 @@ def _normalised(err: FloatArray, sd: FloatArray) -> FloatArray:
     return np.where(sd > 0, err / np.where(sd > 0, sd, 1.0), np.where(err > 0, np.inf, 0.0))
 
 
+class NonFiniteError(ValueError):
+    """A least-squares problem with a non-finite number in it (:func:`least_squares`)."""
+
+
 #: Largest condition number of the (column-scaled) regressors for which :func:`least_squares`
 #: solves the normal equations; above it, the SVD solution of ``numpy.linalg.lstsq``.
 NORMAL_COND_MAX = 1e7
@@ -117,13 +121,22 @@ def least_squares(
     refinement's ``Xᵀ(y − X·w)`` (each one compiled pass, :mod:`lmorph.control.passes`); the
     refined residual's squares follow from the pass's: ``Σ(e − X·δ)² = Σe² − 2·δᵀXᵀe +
     δᵀ·XᵀX·δ`` for the refinement step δ.
+
+    Raises:
+        NonFiniteError: X has a non-finite entry (seen on its Gram matrix's diagonal, the sums
+            of each column's squares, when rows >= cols: no pass of its own), or y has one.
     """
     import scipy.linalg as sl
 
     from lmorph.control.passes import xt_residual, xt_y
 
+    if not np.isfinite(y.sum()):
+        raise NonFiniteError("y has a non-finite entry")
     if X.shape[0] >= X.shape[1]:
         gram = X.T @ X
+        # a column with an inf or a nan has an inf or a nan among its squares, so in their sum
+        if not np.all(np.isfinite(np.diag(gram))):
+            raise NonFiniteError("X has a non-finite entry (or one beyond 1e154)")
         scale = np.sqrt(np.diag(gram))  # the column norms
         if np.all(scale > 0):
             scaled = gram / np.outer(scale, scale)  # the Gram matrix of the column-scaled X
@@ -137,6 +150,8 @@ def least_squares(
                 w += step
                 sq = sq - 2.0 * np.sum(step * xe, axis=0) + np.sum(step * (gram @ step), axis=0)
                 return w, np.maximum(sq, 0.0)
+    elif not np.isfinite(X.sum()):
+        raise NonFiniteError("X has a non-finite entry")
     sol, *_ = np.linalg.lstsq(X, y, rcond=None)
     return np.asarray(sol), None
 
@@ -179,8 +194,9 @@ def fit_readout(
             f"learning: {L.shape[0]} rows after the washout of {washout} steps for {cols} "
             "unknowns; train longer (learning.cycles) or shorten learning.washout"
         )
-    if not (np.isfinite(L.sum()) and np.isfinite(y.sum())):  # one pass; inf/nan propagate
-        raise SimulationError("learning: recorded lengths or targets are not finite")
+    not_finite = "learning: recorded lengths or targets are not finite"
+    if ridge > 0 and not (np.isfinite(L.sum()) and np.isfinite(y.sum())):  # inf/nan propagate
+        raise SimulationError(not_finite)  # (least squares finds them on its own way)
     if noise > 0:
         if rng is None:
             raise ValueError("noise > 0 needs an rng")
@@ -209,7 +225,10 @@ def fit_readout(
             b = (my - w @ mx) if bias else np.zeros(y.shape[1])
             sq = None
         else:
-            sol, sq = least_squares(X, y)
+            try:
+                sol, sq = least_squares(X, y)  # (the noise is finite: so are L's entries)
+            except NonFiniteError:
+                raise SimulationError(not_finite) from None
             w = sol[:springs].T
             b = sol[springs] if bias else np.zeros(y.shape[1])
     from lmorph.control.passes import centred_sums, residual_sums
