@@ -49,6 +49,11 @@ class Clock:
         self.runs: dict[int, float] = {}
 
 
+def _key(kind: str, config: Any) -> tuple[str, str]:
+    """A task instance's key: its task and its config's value."""
+    return kind, repr(config)
+
+
 def _instrument(clock: Clock, instances: Any) -> None:
     import lmorph.physics as physics
     from lmorph.tasks import registry
@@ -67,13 +72,13 @@ def _instrument(clock: Clock, instances: Any) -> None:
         task = registry.get(kind)
         real_run = task.run
 
-        def run(*args: Any, _real: Any = real_run, **kwargs: Any) -> Any:
+        def run(*args: Any, _real: Any = real_run, kind_: str = kind, **kwargs: Any) -> Any:
             t = time.perf_counter()
             try:
                 return _real(*args, **kwargs)
             finally:
-                # the instance is the config's owner: keyed by the config object
-                key = id(args[3])
+                # keyed by the task and its config's value (the worker's are unpickled copies)
+                key = _key(kind_, args[3])
                 clock.runs[key] = clock.runs.get(key, 0.0) + time.perf_counter() - t
 
         registry._REGISTRY[kind] = dataclasses.replace(task, run=run)
@@ -91,34 +96,39 @@ def measure(
     clock = Clock()
     _instrument(clock, instances)
 
-    def spec(chosen: tuple[Any, ...]) -> Any:
-        return EvaluationSpec(
-            experiment=pickle.loads(pickle.dumps(experiment)),  # as a worker gets it
-            seed=seed,
-            family=family,
-            evaluations=(),
-            reservoir=study.file.reservoir,
-            random=study.random_of(name),
-            tasks=chosen,
+    def spec(chosen: tuple[Any, ...]) -> bytes:
+        """The evaluation as a study's parent sends it to a worker (pickled)."""
+        return pickle.dumps(
+            EvaluationSpec(
+                experiment=experiment,
+                seed=seed,
+                family=family,
+                evaluations=(),
+                reservoir=study.file.reservoir,
+                random=study.random_of(name),
+                tasks=chosen,
+            )
         )
 
-    evaluate(spec(instances))  # warm-up: compilation, paths, guidance, validated tables
+    suite_spec = spec(instances)
+    evaluate(pickle.loads(suite_spec))  # warm-up: compilation, paths, guidance, tables
     suite_s, in_suite = math.inf, {}
     for _ in range(repeats):
         clock.runs.clear()
         t = time.perf_counter()
-        evaluate(spec(instances))
+        evaluate(pickle.loads(suite_spec))  # the worker's part: unpickle and evaluate
         wall = time.perf_counter() - t
         if wall < suite_s:
             suite_s = wall
-            in_suite = {i.name: clock.runs.get(id(i.config), 0.0) for i in instances}
+            in_suite = {i.name: clock.runs.get(_key(i.kind, i.config), 0.0) for i in instances}
     rows = []
     for inst in instances:
         best = (math.inf, 0.0)  # the fastest repeat's (wall, kernel)
+        one = spec((inst,))
         for _ in range(repeats):
             clock.kernel = 0.0
             t = time.perf_counter()
-            evaluate(spec((inst,)))
+            evaluate(pickle.loads(one))
             best = min(best, (time.perf_counter() - t, clock.kernel))
         rows.append(
             {

@@ -466,28 +466,43 @@ def test_compiled_fit_passes_equal_numpy():
         assert_sums_close(centred_sums(y), ((y - m) ** 2).sum(axis=0), scale, 2 * rows + 2)
 
 
+@pytest.mark.parametrize("cols", [3, 7])
 @pytest.mark.parametrize("k", [1, 2, 3])
 @pytest.mark.parametrize("rows", [1, 2, 101])
-def test_residual_pass_sums_in_row_order_bit_for_bit(k, rows):
-    # xt_residual takes two rows at a time for two joints; every sum must still run in row
-    # order: the same bits as the plain loop, row by row (an odd row count leaves one over)
-    from lmorph.control.passes import _dot, xt_residual
+def test_fit_passes_sum_in_row_order_bit_for_bit(k, rows, cols):
+    # the passes take two rows at a time, and both joints' dot products in one loop, for two
+    # joints; every sum must still run in row order: the same bits as the plain loops, row by
+    # row (an odd row count leaves one over; fewer than four columns, no block of four)
+    from lmorph.control.passes import _dot, centred_sums, residual_sums, xt_residual
 
-    rng = np.random.default_rng(rows + k)
-    X = 3.0 + rng.normal(size=(rows, 7))
+    rng = np.random.default_rng(rows + k + cols)
+    X = 3.0 + rng.normal(size=(rows, cols))
     y = rng.normal(size=(rows, k))
-    w = rng.normal(size=(k, 7))
-    out = np.zeros((k, 7))
+    w = rng.normal(size=(k, cols))
+    b = rng.normal(size=k)
+    out = np.zeros((k, cols))
     sq = np.zeros(k)
+    sq_b = np.zeros(k)
     for r in range(rows):
         for j in range(k):
             e = y[r, j] - _dot.py_func(X, r, w, j)
             sq[j] += e * e
-            for i in range(7):
+            for i in range(cols):
                 out[j, i] += X[r, i] * e
+            e_b = _dot.py_func(X, r, w, j) + b[j] - y[r, j]
+            sq_b[j] += e_b * e_b
     xe, s = xt_residual(X, w, y)
     np.testing.assert_array_equal(xe, out.T)
     np.testing.assert_array_equal(s, sq)
+    np.testing.assert_array_equal(residual_sums(X, w, b, y), sq_b)
+    mean = np.zeros(k)
+    for r in range(rows):
+        mean += y[r]
+    mean /= rows
+    var = np.zeros(k)
+    for r in range(rows):
+        var += (y[r] - mean) ** 2
+    np.testing.assert_array_equal(centred_sums(y), var)
 
 
 def test_guidance_head_is_the_shorter_guidance():

@@ -85,9 +85,8 @@ def _segment_distance(poly: np.ndarray, q: np.ndarray, k: np.ndarray) -> np.ndar
     best = np.full(len(q), np.inf)
     for a, b in (((k - 1) % m, k), (k, (k + 1) % m)):
         ab = poly[b] - poly[a]
-        u = ((q[:, 0] - poly[a, 0]) * ab[:, 0] + (q[:, 1] - poly[a, 1]) * ab[:, 1]) / np.maximum(
-            ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1], 1e-300
-        )
+        inv = 1.0 / np.maximum(ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1], 1e-300)
+        u = ((q[:, 0] - poly[a, 0]) * ab[:, 0] + (q[:, 1] - poly[a, 1]) * ab[:, 1]) * inv
         u = np.minimum(np.maximum(u, 0.0), 1.0)
         ex = q[:, 0] - poly[a, 0] - u * ab[:, 0]
         ey = q[:, 1] - poly[a, 1] - u * ab[:, 1]

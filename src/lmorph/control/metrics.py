@@ -268,14 +268,14 @@ def control_metrics(
     blow_out = tuple(
         _recovery(t, e_shape, bw, starts, fade_time, T, scale, options) for bw in blows
     )
-    free = t >= fade_time
+    free = slice(int(np.searchsorted(t, fade_time, side="left")), None)  # t >= fade_time
     recovered = all(
         bw.recovery_time is not None and bw.recovery_time <= options.success_recovery * T
         for bw in blow_out
     )
     summary = {}
     for name, err in (("shape_error", e_shape), ("phase_error", e_phase)):
-        if np.any(free):
+        if err[free].size:
             r = float(np.sqrt(np.mean(err[free] ** 2)))
             summary[name] = ErrorSummary(rmse=r, max=float(err[free].max()), rel_rmse=r / scale)
         else:

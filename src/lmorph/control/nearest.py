@@ -6,7 +6,7 @@ scratch; here consecutive points share their work, as a molecular-dynamics neigh
 (a Verlet list with a skin) does. The vertices are cut into chunks of :data:`CHUNK`
 consecutive vertices, each cut again into sub-chunks of :data:`SUB`; a chunk and a sub-chunk
 are bounded by a *capsule* (the segment from their first to their last vertex, widened by the
-largest distance of a vertex from it), and groups of :data:`GROUP` chunks by a circle. On a
+largest distance of a vertex from it), and so are groups of :data:`GROUP` chunks. On a
 smooth path a capsule hugs its vertices, so that far from the path, where the distance varies
 little along it, only the capsules at the nearest place come within reach. Per point p:
 
@@ -17,9 +17,9 @@ little along it, only the capsules at the nearest place come within reach. Per p
    vertex, tightening ``d`` as it goes. The list is sorted by each capsule's distance from P,
    a lower bound ``b`` of its vertices' distances from P, so the scan stops at the first chunk
    with ``b − |p − P| > d`` (no vertex of it or of any later chunk is within ``d`` of p);
-3. otherwise examine every group whose circle, then chunk and sub-chunk whose capsule, comes
-   within ``d`` (the exact search from scratch), and list, for the next points, every chunk
-   whose capsule comes within ``d + skin`` of p (P = p).
+3. otherwise first make a new list at P = p: every chunk of a group whose capsule comes
+   within ``d + skin`` of p, whose own capsule does too (``d`` the walk's bound, at least the
+   distance), then examine it as in 2.
 
 Why the list suffices: with ``d0`` the distance at P and ``δ = |p − P| <= skin / 2``, a
 vertex v at most as far from p as p's nearest vertex has ``|P − v| <= d0 + 2δ <= d0 + skin``
@@ -39,7 +39,7 @@ import numpy as np
 from numba import njit
 from numpy.typing import NDArray
 
-#: Vertices per chunk and per sub-chunk (each with a capsule), chunks per group (with a circle).
+#: Vertices per chunk and per sub-chunk, chunks per group (each with a capsule).
 CHUNK = 32
 SUB = 8
 GROUP = 8
@@ -108,27 +108,27 @@ def _capsule_distance(cap: np.ndarray, c: int, px: float, py: float) -> float:
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _segment_distance(poly: np.ndarray, px: float, py: float, k: int) -> float:
+def _segment_distance(poly: np.ndarray, seg: np.ndarray, px: float, py: float, k: int) -> float:
     """Distance of (px, py) to the nearer of the two segments at vertex ``k``: the square root
     of the smaller squared offset from the two feet (``sqrt(dx² + dy²)``, a tenth of
     ``hypot``'s cost; a square root is monotonic and rounded exactly, so this is bit for bit
     the smaller of both distances so computed)."""
     m = poly.shape[0]
-    a0 = k - 1 if k > 0 else m - 1
-    ex0, ey0 = _foot(poly, px, py, a0, k)
-    ex1, ey1 = _foot(poly, px, py, k, k + 1 if k + 1 < m else 0)
+    ex0, ey0 = _foot(poly, seg, px, py, k - 1 if k > 0 else m - 1)
+    ex1, ey1 = _foot(poly, seg, px, py, k)
     # in the order and with the NaN handling of taking the minimum from infinity
     return math.sqrt(min(min(np.inf, ex0 * ex0 + ey0 * ey0), ex1 * ex1 + ey1 * ey1))
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _foot(poly: np.ndarray, px: float, py: float, a: int, b: int) -> tuple[float, float]:
-    """(px, py) less its nearest point on the segment from vertex a to vertex b."""
+def _foot(poly: np.ndarray, seg: np.ndarray, px: float, py: float, a: int) -> tuple[float, float]:
+    """(px, py) less its nearest point on segment a (from vertex a to the next; ``seg``: each
+    segment's direction and the inverse of its squared length)."""
     ax = poly[a, 0]
     ay = poly[a, 1]
-    abx = poly[b, 0] - ax
-    aby = poly[b, 1] - ay
-    u = ((px - ax) * abx + (py - ay) * aby) / max(abx * abx + aby * aby, 1e-300)
+    abx = seg[a, 0]
+    aby = seg[a, 1]
+    u = ((px - ax) * abx + (py - ay) * aby) * seg[a, 2]
     u = min(max(u, 0.0), 1.0)
     return px - ax - u * abx, py - ay - u * aby
 
@@ -158,6 +158,7 @@ def _scan_chunk(
 @njit(cache=True, error_model="numpy")
 def _nearest(
     poly: np.ndarray,
+    seg: np.ndarray,
     subs: np.ndarray,
     chunks: np.ndarray,
     groups: np.ndarray,
@@ -245,13 +246,13 @@ def _nearest(
                     rb = math.sqrt(bd)
         out[q] = best
         if dist.shape[0] == n:
-            dist[q] = _segment_distance(poly, px, py, best)
+            dist[q] = _segment_distance(poly, seg, px, py, best)
     return out
 
 
 class PolylineIndex:
-    """A closed polyline's vertices (m, 2) and their capsules and circles, built once, for
-    :meth:`nearest` and :meth:`distance`."""
+    """A closed polyline's vertices (m, 2), its segments (direction and inverse squared
+    length) and capsules, built once, for :meth:`nearest` and :meth:`distance`."""
 
     def __init__(self, poly: NDArray[np.float64]) -> None:
         self.poly = np.ascontiguousarray(poly, dtype=np.float64)
@@ -260,6 +261,9 @@ class PolylineIndex:
         span = self.poly.max(axis=0) - self.poly.min(axis=0)
         self.tol = 1e-9 * (1.0 + float(np.abs(self.poly).max()))
         # radii widened by the tolerance: a vertex exactly at the bound (a tie) is examined
+        ab = np.roll(self.poly, -1, axis=0) - self.poly  # segment k: vertex k to k + 1
+        inv = 1.0 / np.maximum(ab[:, 0] * ab[:, 0] + ab[:, 1] * ab[:, 1], 1e-300)
+        self.seg = np.ascontiguousarray(np.column_stack([ab, inv]))
         self.subs = _capsules(self.poly, SUB, self.tol)
         self.chunks = _capsules(self.poly, CHUNK, self.tol)
         self.groups = _capsules(self.poly, CHUNK * GROUP, self.tol)
@@ -267,7 +271,15 @@ class PolylineIndex:
 
     def _run(self, points: NDArray[np.float64], dist: NDArray[np.float64]) -> NDArray[np.int64]:
         return _nearest(
-            self.poly, self.subs, self.chunks, self.groups, points, self.skin, self.tol, dist
+            self.poly,
+            self.seg,
+            self.subs,
+            self.chunks,
+            self.groups,
+            points,
+            self.skin,
+            self.tol,
+            dist,
         )
 
     def nearest(self, points: NDArray[np.float64]) -> NDArray[np.int64]:

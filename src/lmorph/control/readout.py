@@ -126,7 +126,7 @@ def least_squares(
         NonFiniteError: X has a non-finite entry (seen on its Gram matrix's diagonal, the sums
             of each column's squares, when rows >= cols: no pass of its own), or y has one.
     """
-    import scipy.linalg as sl
+    from scipy.linalg import lapack
 
     from lmorph.control.passes import xt_residual, xt_y
 
@@ -142,14 +142,18 @@ def least_squares(
             scaled = gram / np.outer(scale, scale)  # the Gram matrix of the column-scaled X
             ev = np.linalg.eigvalsh(scaled)
             if ev[0] > 0 and ev[-1] / ev[0] <= NORMAL_COND_MAX**2:
-                factor = sl.cho_factor(scaled)
-                s = scale[:, None]
-                w = sl.cho_solve(factor, xt_y(X, y) / s) / s
-                xe, sq = xt_residual(X, np.ascontiguousarray(w.T), y)
-                step = sl.cho_solve(factor, xe / s) / s
-                w += step
-                sq = sq - 2.0 * np.sum(step * xe, axis=0) + np.sum(step * (gram @ step), axis=0)
-                return w, np.maximum(sq, 0.0)
+                # LAPACK's Cholesky factor and solve (scipy's cho_factor and cho_solve call
+                # the same two routines after checks these numbers need not: the same result)
+                factor, info = lapack.dpotrf(scaled, lower=0, clean=0)
+                if info == 0:  # else not positive definite after all: the SVD below
+                    s = scale[:, None]
+                    w = lapack.dpotrs(factor, xt_y(X, y) / s, lower=0)[0] / s
+                    xe, sq = xt_residual(X, np.ascontiguousarray(w.T), y)
+                    step = lapack.dpotrs(factor, xe / s, lower=0)[0] / s
+                    w += step
+                    sq = sq - 2.0 * np.sum(step * xe, axis=0)
+                    sq = sq + np.sum(step * (gram @ step), axis=0)
+                    return w, np.maximum(sq, 0.0)
     elif not np.isfinite(X.sum()):
         raise NonFiniteError("X has a non-finite entry")
     sol, *_ = np.linalg.lstsq(X, y, rcond=None)
