@@ -7,8 +7,8 @@ suite in one evaluation against its tasks evaluated one by one.
 One network (the suite's first variant, grown from ``--seed``; or its random partner), after
 a warm-up (compilation, the shared paths and guidance, the experiment tables validated: a
 study's worker does each once for all its networks), BLAS and Numba pinned to one thread,
-each measurement repeated ``--repeats`` times and the fastest repeat kept (as ``timeit``
-does: the other repeats differ by what else the machine did meanwhile):
+``--repeats`` rounds (each: the suite in one evaluation, then every task alone), the fastest
+kept (as ``timeit`` does: the other rounds differ by what else the machine did meanwhile):
 
 - ``suite_s``: one :func:`lmorph.study.evaluate` of every task of the suite (the network grown
   once, a control run two tasks share made once);
@@ -16,7 +16,7 @@ does: the other repeats differ by what else the machine did meanwhile):
   study of that task alone would) and ``kernel_s``: the time inside the compiled kernel calls
   (``lmorph.physics.simulate``) of that evaluation; ``in_suite_s``: the time of the task's own
   run inside the suite's evaluation (work an earlier task made for it is not counted again);
-- ``separate_s``: the sum of the tasks' ``evaluation_s``.
+- ``separate_s``: the tasks alone, one after another, in the fastest round (their sum).
 
 ``--json`` prints ``{"tasks": [{"task": NAME, "evaluation_s": S, "kernel_s": S, "in_suite_s":
 S}, ...], "suite_s": S, "separate_s": S}``.
@@ -111,9 +111,11 @@ def measure(
         )
 
     suite_spec = spec(instances)
+    alone = [spec((inst,)) for inst in instances]
     evaluate(pickle.loads(suite_spec))  # warm-up: compilation, paths, guidance, tables
-    suite_s, in_suite = math.inf, {}
-    for _ in range(repeats):
+    suite_s, separate_s, in_suite = math.inf, math.inf, {}
+    best = [(math.inf, 0.0)] * len(instances)  # per task, the fastest repeat's (wall, kernel)
+    for _ in range(repeats):  # the suite, then each task alone: a drift moves both alike
         clock.runs.clear()
         t = time.perf_counter()
         evaluate(pickle.loads(suite_spec))  # the worker's part: unpickle and evaluate
@@ -121,27 +123,28 @@ def measure(
         if wall < suite_s:
             suite_s = wall
             in_suite = {i.name: clock.runs.get(_key(i.kind, i.config), 0.0) for i in instances}
-    rows = []
-    for inst in instances:
-        best = (math.inf, 0.0)  # the fastest repeat's (wall, kernel)
-        one = spec((inst,))
-        for _ in range(repeats):
+        total = 0.0
+        for k, one in enumerate(alone):
             clock.kernel = 0.0
             t = time.perf_counter()
             evaluate(pickle.loads(one))
-            best = min(best, (time.perf_counter() - t, clock.kernel))
-        rows.append(
-            {
-                "task": inst.name,
-                "evaluation_s": round(best[0], 4),
-                "kernel_s": round(best[1], 4),
-                "in_suite_s": round(in_suite[inst.name], 4),
-            }
-        )
+            wall = time.perf_counter() - t
+            total += wall
+            best[k] = min(best[k], (wall, clock.kernel))
+        separate_s = min(separate_s, total)
+    rows = [
+        {
+            "task": inst.name,
+            "evaluation_s": round(wall, 4),
+            "kernel_s": round(kernel, 4),
+            "in_suite_s": round(in_suite[inst.name], 4),
+        }
+        for inst, (wall, kernel) in zip(instances, best, strict=True)
+    ]
     return {
         "tasks": rows,
         "suite_s": round(suite_s, 4),
-        "separate_s": round(sum(r["evaluation_s"] for r in rows), 4),
+        "separate_s": round(separate_s, 4),
         "variant": name,
         "family": family,
         "seed": seed,

@@ -249,3 +249,26 @@ def test_evaluation_bench_json_contract() -> None:
         assert parts["kernel"] == r["kernel_s"]
         # the parts add up to the evaluation (rounded to 0.1 ms each)
         assert abs(sum(parts.values()) - r["evaluation_s"]) < 1e-3
+
+
+@pytest.mark.slow
+def test_suite_bench_json_contract() -> None:
+    # issue 26's contract: {"tasks": [{"task", "evaluation_s", "kernel_s"}, ...], "suite_s",
+    # "separate_s"}, one row per task of the standard suite, in its order
+    proc = subprocess.run(
+        [sys.executable, str(ROOT / "bench" / "suite.py"), "--json", "--repeats", "1"],
+        capture_output=True,
+        text=True,
+        check=True,
+        timeout=300,
+    )
+    out = json.loads(proc.stdout)
+    names = [r["task"] for r in out["tasks"]]
+    assert names[:2] == ["paper", "ellipse"] and names[-1] == "multitask" and len(names) == 11
+    for r in out["tasks"]:
+        assert 0 < r["kernel_s"] < r["evaluation_s"]
+        assert 0 < r["in_suite_s"]
+    # one round: the tasks alone one after another are the sum of their evaluations
+    total = sum(r["evaluation_s"] for r in out["tasks"])
+    assert out["separate_s"] == pytest.approx(total, abs=2e-3)
+    assert out["suite_s"] > 0 and out["repeats"] == 1

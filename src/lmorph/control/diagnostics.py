@@ -52,6 +52,15 @@ FloatArray = NDArray[np.float64]
 IntArray = NDArray[np.int64]
 
 
+#: The defaults of :meth:`Statics.equilibrium`: Newton iterations, and the force tolerance
+#: relative to (1 + the largest load).
+EQUILIBRIUM_ITER = 60
+EQUILIBRIUM_TOL = 1e-9
+#: :func:`_pose_step`'s outcomes besides 0 (equilibrium and Jacobian made).
+_SINGULAR = 1
+_NO_EQUILIBRIUM = 2
+
+
 class _Blow(TypedDict):
     force: tuple[float, float]
     start: float
@@ -171,8 +180,8 @@ class Statics:
         x0: FloatArray,
         extra: FloatArray | None = None,
         *,
-        max_iter: int = 60,
-        tol: float = 1e-9,
+        max_iter: int = EQUILIBRIUM_ITER,
+        tol: float = EQUILIBRIUM_TOL,
         inputs: FloatArray | None = None,
     ) -> FloatArray | None:
         """Positions (n, 2) in stable equilibrium at ``angles`` (2,): a minimum of the
@@ -288,19 +297,40 @@ def _diagnose(
     # the inputs' positions and rates at every pose at once (each pose's as alone, bit for bit)
     at_pose = statics.input_positions(angles[idx])
     rates_at_pose = statics.input_rates(angles[idx])
+    limit = EQUILIBRIUM_TOL * (1.0 + float(np.max(np.abs(statics.gravity))))
+    load = np.ascontiguousarray(statics.gravity)
+    none = np.zeros((2, network.n_masses, 2))
     for p, k in enumerate(idx):
         q = angles[k]
-        guess = x
-        if dxdq is not None:  # tangent predictor: x(q) ≈ x(q_prev) + ∂x/∂θ·(q − q_prev)
-            guess = x + np.einsum("jnk,j->nk", dxdq, q - q_prev)
-        xe = statics.equilibrium(q, guess, inputs=at_pose[p])
-        if xe is None and dxdq is not None:
-            xe = statics.equilibrium(q, x, inputs=at_pose[p])
-        if xe is None:
+        # one compiled step: the tangent predictor x(q) ≈ x(q_prev) + ∂x/∂θ·(q − q_prev), the
+        # equilibrium from it (from x itself if that fails) and the Jacobian there, as
+        # Statics.equilibrium and Statics.jacobian make them (the same numbers)
+        state, xe, dx, J = _pose_step(
+            x,
+            none if dxdq is None else dxdq,
+            dxdq is not None,
+            q - (q if q_prev is None else q_prev),
+            at_pose[p],
+            rates_at_pose[p],
+            statics.a,
+            statics.b,
+            statics.rest,
+            statics.k1,
+            statics.k3,
+            load,
+            statics.free,
+            statics.inp,
+            statics.fdof,
+            statics.idof,
+            limit,
+            EQUILIBRIUM_ITER,
+        )
+        if state == _NO_EQUILIBRIUM:
             dxdq = None
             continue
-        x, q_prev = xe, q
-        J, dxdq = statics.jacobian(xe, q, positions=True, rates=rates_at_pose[p])
+        if state == _SINGULAR:  # K_ff singular: the least-squares response of jacobian()
+            J, dx = statics.jacobian(xe, q, positions=True, rates=rates_at_pose[p])
+        x, q_prev, dxdq = xe, q, dx
         eq[int(k)] = (xe, dxdq)
         sens.append(np.linalg.norm(J, axis=0))
         divs.append(float(np.trace(W @ J)))
@@ -346,6 +376,78 @@ def _diagnose(
         field_divergence=divergence,
         poses_used=len(sens),
     )
+
+
+@njit(cache=True, error_model="numpy")
+def _pose_step(  # pragma: no cover - compiled
+    x: FloatArray,
+    dxdq: FloatArray,
+    predict: bool,
+    dq: FloatArray,
+    inputs: FloatArray,
+    rates: FloatArray,
+    a: IntArray,
+    b: IntArray,
+    rest: FloatArray,
+    k1: FloatArray,
+    k3: FloatArray,
+    load: FloatArray,
+    free: IntArray,
+    inp: IntArray,
+    fdof: IntArray,
+    idof: IntArray,
+    limit: float,
+    max_iter: int,
+) -> tuple[int, FloatArray, FloatArray, FloatArray]:
+    """One pose of the diagnostics: the equilibrium from ``x + dxdq·dq`` (with ``predict``;
+    from x itself when that fails or without it), the input masses at ``inputs`` (inputs, 2),
+    and there ∂x/∂θ (2, n, 2) for the inputs' ``rates`` (2, inputs, 2) and ∂L/∂θ (springs,
+    2): :meth:`Statics.equilibrium` and :meth:`Statics.jacobian`, the same arithmetic.
+    Returns (0, x, ∂x/∂θ, ∂L/∂θ); (_SINGULAR, x, ·, ·) when K_ff is singular (the caller takes
+    the least-squares response); (_NO_EQUILIBRIUM, ·, ·, ·) when neither start converges."""
+    n = x.shape[0]
+    xe = np.empty((n, 2))
+    dx = np.zeros((2, n, 2))
+    code = 1
+    for attempt in range(2):
+        if attempt == 0 and predict:
+            for i in range(n):
+                for c in range(2):
+                    xe[i, c] = x[i, c] + (dxdq[0, i, c] * dq[0] + dxdq[1, i, c] * dq[1])
+        elif attempt == 1 and not predict:
+            break
+        else:
+            xe[:, :] = x
+        for p in range(inp.shape[0]):
+            xe[inp[p], 0] = inputs[p, 0]
+            xe[inp[p], 1] = inputs[p, 1]
+        code = (
+            0
+            if free.shape[0] == 0
+            else _newton(xe, a, b, rest, k1, k3, load, free, limit, max_iter)
+        )
+        if code == 0:
+            break
+    if code != 0:
+        return _NO_EQUILIBRIUM, xe, dx, np.empty((0, 2))
+    for j in range(2):
+        for p in range(inp.shape[0]):
+            dx[j, inp[p], 0] = rates[j, p, 0]
+            dx[j, inp[p], 1] = rates[j, p, 1]
+    if free.shape[0]:
+        din = np.empty((2, 2 * inp.shape[0]))
+        for j in range(2):
+            for p in range(inp.shape[0]):
+                din[j, 2 * p] = rates[j, p, 0]
+                din[j, 2 * p + 1] = rates[j, p, 1]
+        sol = np.empty((2, fdof.shape[0]))
+        if not _free_response(xe, a, b, rest, k1, k3, fdof, idof, din, sol):
+            return _SINGULAR, xe, dx, np.empty((0, 2))
+        for j in range(2):
+            for p in range(free.shape[0]):
+                dx[j, free[p], 0] = sol[j, 2 * p]
+                dx[j, free[p], 1] = sol[j, 2 * p + 1]
+    return 0, xe, dx, _length_rates(xe, a, b, dx)
 
 
 # ---- compiled statics: the Newton loop of Statics.equilibrium (flat arrays, no Python objects)
