@@ -47,6 +47,10 @@ def test_distance_is_the_polyline_distance() -> None:
     p = np.array([0.0, 15.0]) + rho[:, None] * np.column_stack([np.cos(phi), np.sin(phi)])
     np.testing.assert_allclose(traj.distance(p), np.abs(rho - 3.0), atol=1e-6)
     assert traj.distance(np.zeros((0, 2))).shape == (0,)
+    # two columns of a wider record (a recording's effector) are read in place, the same
+    wide = np.column_stack([rho, p, phi])
+    assert not wide[:, 1:3].flags.c_contiguous
+    np.testing.assert_array_equal(traj.distance(wide[:, 1:3]), traj.distance(p))
 
 
 def _brute_force(poly: np.ndarray, q: np.ndarray) -> np.ndarray:

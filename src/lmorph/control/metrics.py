@@ -194,7 +194,7 @@ def control_metrics(
     from lmorph.control import passes
 
     t = np.ascontiguousarray(time, dtype=np.float64)
-    p = np.ascontiguousarray(effector, dtype=np.float64)
+    p = np.asarray(effector, dtype=np.float64)  # a recording's columns: read in place
     T = traj.period
     scale = traj.scale
     perim = traj.perimeter

@@ -284,7 +284,7 @@ class PolylineIndex:
 
     def nearest(self, points: NDArray[np.float64]) -> NDArray[np.int64]:
         """Index (n,) of the nearest vertex to each point of ``points`` (n, 2)."""
-        pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)  # any strides: no copy
         if pts.shape[0] == 0:
             return np.zeros(0, dtype=np.int64)
         return self._run(pts, np.empty(0))
@@ -292,7 +292,7 @@ class PolylineIndex:
     def distance(self, points: NDArray[np.float64]) -> NDArray[np.float64]:
         """Distance (n,) of each point (n, 2) to the polyline: to the two segments at its
         nearest vertex."""
-        pts = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 2)
+        pts = np.asarray(points, dtype=np.float64).reshape(-1, 2)  # any strides: no copy
         dist = np.empty(pts.shape[0])
         if pts.shape[0]:
             self._run(pts, dist)

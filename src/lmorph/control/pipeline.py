@@ -631,7 +631,7 @@ def run_control(
         rec_e = exc.partial
         diverged = (exc.time - t_offset, str(exc))
     time = np.asarray(rec_e.time) - t_offset
-    eff = np.ascontiguousarray(rec_e.effector)  # one copy for the shape error and the metrics
+    eff = np.asarray(rec_e.effector)  # two columns of the recording, read in place
     path_t0 = float(ge.path_t0) - t_offset
     opts = MetricOptions(
         lost_threshold=exploitation.lost_threshold,

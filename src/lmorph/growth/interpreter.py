@@ -146,6 +146,8 @@ class Builder:
         self.cap = max(64, 2 * n0)
         self.pos = np.zeros((self.cap, 2))
         self.pos[:n0] = fixed
+        # the same positions as Python floats, for the scalar checks (a mass never moves)
+        self.xy: list[tuple[float, float]] = [(float(x), float(y)) for x, y in fixed]
         self.n = n0
         self.kinds = [INPUT] * len(arm.inputs) + [ANCHOR] * len(arm.anchors)
         self.m = [1.0] * n0
@@ -176,9 +178,10 @@ class Builder:
         ux, uy = float(other[0]) - x, float(other[1]) - y
         nu = math.hypot(ux, uy)
         limit = self.cos_min + 1e-12
-        pos = self.pos
+        xy = self.xy
         for j in nb:
-            wx, wy = float(pos[j, 0]) - x, float(pos[j, 1]) - y
+            xj, yj = xy[j]
+            wx, wy = xj - x, yj - y
             den = math.hypot(wx, wy) * nu
             if not (den > 0.0 and (wx * ux + wy * uy) / den <= limit):
                 return False
@@ -236,6 +239,7 @@ class Builder:
             grown[: self.n] = self.pos[: self.n]
             self.pos = grown
         self.pos[self.n] = q
+        self.xy.append((float(self.pos[self.n, 0]), float(self.pos[self.n, 1])))
         self.kinds.append(FREE)
         self.m.append(m)
         self.adj.append([])
