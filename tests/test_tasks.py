@@ -390,11 +390,13 @@ def test_suite_rows_replay() -> None:
     of today's code with every outcome, count and message equal and every number within a
     relative 1e-4: a grown network on two non-circle shape errors (ellipse, figure-eight) and a
     reservoir task driven through the arm, its tuned random partner on the multitask and on
-    noisy lengths. On the CPU that made them they come out equal to the last bit; on another
-    (other SIMD widths in the compiled kernel, another BLAS blocking) a closed loop's free run
-    amplifies last-bit differences over its cycles: 6e-7 relative at most between two AMD
-    EPYC machines here (the ellipse's drift), the fits' numbers 1e-11. A change that computes
-    something else moves them by far more. The speed work keeps every number of that run."""
+    noisy lengths. On the CPU that made them they came out equal to the last bit until the
+    shape error's distances became square roots instead of ``hypot`` (issue 26's second round:
+    ``free_rel_rmse`` moved by an ulp, nothing else); on another CPU (other SIMD widths in the
+    compiled kernel, another BLAS blocking) a closed loop's free run amplifies last-bit
+    differences over its cycles: 6e-7 relative at most between two AMD EPYC machines here
+    (the ellipse's drift), the fits' numbers 1e-11. A change that computes something else
+    moves them by far more. The speed work keeps every number of that run."""
     import dataclasses
 
     from lmorph.study import evaluate, load_study
