@@ -471,7 +471,7 @@ def _train(
         washout=learning.washout,
         ridge=learning.ridge,
         bias=learning.bias,
-        rng=seeds.generator(seed, "control.noise"),
+        rng=seeds.generator(seed, "control.noise") if learning.noise > 0 else None,
     )
     return rec_t, gt, g_all, fit, n_exp, L
 
