@@ -7,6 +7,7 @@ import re
 import subprocess
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -136,16 +137,21 @@ def test_docs_examples_run() -> None:
         exec(compile(block, "docs/physics.md", "exec"), {})
 
 
-@pytest.mark.slow
-def test_bench_quick_json() -> None:
+def _bench_json(name: str, *args: str) -> Any:
+    """What ``bench/NAME.py ARGS`` prints, parsed (a run of at most 5 minutes)."""
     proc = subprocess.run(
-        [sys.executable, str(ROOT / "bench" / "physics.py"), "--quick", "--json"],
+        [sys.executable, str(ROOT / "bench" / f"{name}.py"), *args],
         capture_output=True,
         text=True,
         check=True,
         timeout=300,
     )
-    rows = json.loads(proc.stdout)["rows"]
+    return json.loads(proc.stdout)
+
+
+@pytest.mark.slow
+def test_bench_quick_json() -> None:
+    rows = _bench_json("physics", "--quick", "--json")["rows"]
     impls = {r["impl"] for r in rows}
     assert {"kernel", "batch", "numpy", "floor", "experiment"} <= impls
     timed = [r for r in rows if r["impl"] != "experiment"]
@@ -166,14 +172,7 @@ def test_bench_quick_json() -> None:
 
 
 def test_stability_bench_quick_json() -> None:
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "bench" / "stability.py"), "--quick", "--json"],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=300,
-    )
-    rows = {r["integrator"]: r for r in json.loads(proc.stdout)["rows"]}
+    rows = {r["integrator"]: r for r in _bench_json("stability", "--quick", "--json")["rows"]}
     assert set(rows) == {"semi-implicit x1", "semi-implicit x4", "adaptive", "implicit"}
     assert rows["adaptive"]["stopped"] == 0 and rows["adaptive"]["runs"] > 30
     assert rows["semi-implicit x1"]["stopped"] > 0
@@ -231,14 +230,7 @@ def test_ramp_reaches_the_velocity_smoothly_and_sudden_starts_point_to_it(
 def test_evaluation_bench_json_contract() -> None:
     # issue 13's contract: {"evaluations": [{"family", "evaluation_s", "kernel_s", "floor_s",
     # "spring_updates", "parts": {NAME: seconds}}, ...]}, grown and Delaunay
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "bench" / "evaluate.py"), "--json", "--reps", "1"],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=300,
-    )
-    rows = json.loads(proc.stdout)["evaluations"]
+    rows = _bench_json("evaluate", "--json", "--reps", "1")["evaluations"]
     assert [r["family"] for r in rows] == ["grown", "delaunay"]
     for r in rows:
         assert {"evaluation_s", "kernel_s", "floor_s", "spring_updates", "parts"} <= set(r)
@@ -255,14 +247,7 @@ def test_evaluation_bench_json_contract() -> None:
 def test_suite_bench_json_contract() -> None:
     # issue 26's contract: {"tasks": [{"task", "evaluation_s", "kernel_s"}, ...], "suite_s",
     # "separate_s"}, one row per task of the standard suite, in its order
-    proc = subprocess.run(
-        [sys.executable, str(ROOT / "bench" / "suite.py"), "--json", "--repeats", "1"],
-        capture_output=True,
-        text=True,
-        check=True,
-        timeout=300,
-    )
-    out = json.loads(proc.stdout)
+    out = _bench_json("suite", "--json", "--repeats", "1")
     names = [r["task"] for r in out["tasks"]]
     assert names[:2] == ["paper", "ellipse"] and names[-1] == "multitask" and len(names) == 11
     for r in out["tasks"]:
