@@ -190,15 +190,15 @@ class Statics:
         the caller has :meth:`input_positions` already). None when it does not converge
         (largest net force on a free mass above ``tol``·(1 + largest load))."""
         x = np.array(x0, dtype=np.float64, copy=True)
-        x[self.inp] = (
+        at = (
             self.input_positions(np.asarray(angles, dtype=np.float64)) if inputs is None else inputs
         )
-        if self.free.size == 0:
-            return x
         load = self.gravity if extra is None else self.gravity + extra
-        limit = tol * (1.0 + float(np.max(np.abs(load))))
-        code = _newton(
+        limit = tol * (1.0 + float(np.max(np.abs(load)))) if self.free.size else 0.0
+        code = _settle(
             x,
+            np.ascontiguousarray(at, dtype=np.float64),
+            self.inp,
             self.a,
             self.b,
             self.rest,
@@ -222,20 +222,27 @@ class Statics:
         """∂L/∂θ (springs, 2) at the equilibrium ``x`` (n, 2) for pose ``angles`` (2,);
         with ``positions``, also ∂x/∂θ (2, n, 2). ``rates``: :meth:`input_rates` at the pose
         when the caller has it already."""
-        i = self.inp
-        dx = np.zeros((2, self.n, 2))
-        dx[:, i] = self.input_rates(angles) if rates is None else rates
-        if self.free.size:
-            din = dx[:, i].reshape(2, -1)  # (2, input dofs)
-            sol = np.empty((2, self.fdof.size))
-            if not _free_response(
-                x, self.a, self.b, self.rest, self.k1, self.k3, self.fdof, self.idof, din, sol
-            ):  # K_ff singular (a free mass that swings without stretching): least squares
-                k = self.stiffness(x)
-                rhs = -k[np.ix_(self.fdof, self.idof)] @ din.T
-                sol = np.linalg.lstsq(k[np.ix_(self.fdof, self.fdof)], rhs, rcond=None)[0].T
+        r = self.input_rates(angles) if rates is None else rates
+        ok, dx, jac = _response(
+            np.ascontiguousarray(x, dtype=np.float64),
+            np.ascontiguousarray(r, dtype=np.float64),
+            self.a,
+            self.b,
+            self.rest,
+            self.k1,
+            self.k3,
+            self.free,
+            self.inp,
+            self.fdof,
+            self.idof,
+        )
+        if not ok:  # K_ff singular (a free mass that swings without stretching): least squares
+            din = dx[:, self.inp].reshape(2, -1)  # (2, input dofs)
+            k = self.stiffness(x)
+            rhs = -k[np.ix_(self.fdof, self.idof)] @ din.T
+            sol = np.linalg.lstsq(k[np.ix_(self.fdof, self.fdof)], rhs, rcond=None)[0].T
             dx[:, self.free] = sol.reshape(2, -1, 2)
-        jac = _length_rates(x, self.a, self.b, dx)
+            jac = _length_rates(x, self.a, self.b, dx)
         return (jac, dx) if positions else jac
 
 
@@ -407,7 +414,6 @@ def _pose_step(  # pragma: no cover - compiled
     the least-squares response); (_NO_EQUILIBRIUM, ·, ·, ·) when neither start converges."""
     n = x.shape[0]
     xe = np.empty((n, 2))
-    dx = np.zeros((2, n, 2))
     code = 1
     for attempt in range(2):
         if attempt == 0 and predict:
@@ -418,36 +424,77 @@ def _pose_step(  # pragma: no cover - compiled
             break
         else:
             xe[:, :] = x
-        for p in range(inp.shape[0]):
-            xe[inp[p], 0] = inputs[p, 0]
-            xe[inp[p], 1] = inputs[p, 1]
-        code = (
-            0
-            if free.shape[0] == 0
-            else _newton(xe, a, b, rest, k1, k3, load, free, limit, max_iter)
-        )
+        code = _settle(xe, inputs, inp, a, b, rest, k1, k3, load, free, limit, max_iter)
         if code == 0:
             break
     if code != 0:
-        return _NO_EQUILIBRIUM, xe, dx, np.empty((0, 2))
+        return _NO_EQUILIBRIUM, xe, np.zeros((2, n, 2)), np.empty((0, 2))
+    ok, dx, jac = _response(xe, rates, a, b, rest, k1, k3, free, inp, fdof, idof)
+    return (0 if ok else _SINGULAR), xe, dx, jac
+
+
+@njit(cache=True, error_model="numpy")
+def _settle(  # pragma: no cover - compiled
+    x: FloatArray,
+    inputs: FloatArray,
+    inp: IntArray,
+    a: IntArray,
+    b: IntArray,
+    rest: FloatArray,
+    k1: FloatArray,
+    k3: FloatArray,
+    load: FloatArray,
+    free: IntArray,
+    limit: float,
+    max_iter: int,
+) -> int:
+    """The input masses of x (n, 2) moved to ``inputs`` (inputs, 2), then the free ones to a
+    minimum of the energy, in place (:func:`_newton`): its code (0 without free masses)."""
+    for p in range(inp.shape[0]):
+        x[inp[p], 0] = inputs[p, 0]
+        x[inp[p], 1] = inputs[p, 1]
+    if free.shape[0] == 0:
+        return 0
+    return _newton(x, a, b, rest, k1, k3, load, free, limit, max_iter)
+
+
+@njit(cache=True, error_model="numpy")
+def _response(  # pragma: no cover - compiled
+    x: FloatArray,
+    rates: FloatArray,
+    a: IntArray,
+    b: IntArray,
+    rest: FloatArray,
+    k1: FloatArray,
+    k3: FloatArray,
+    free: IntArray,
+    inp: IntArray,
+    fdof: IntArray,
+    idof: IntArray,
+) -> tuple[bool, FloatArray, FloatArray]:
+    """At the equilibrium x (n, 2), for the inputs' ``rates`` (2, inputs, 2): (True, ∂x/∂θ
+    (2, n, 2), ∂L/∂θ (springs, 2)); (False, ∂x/∂θ with the inputs' rows only, ·) when K_ff is
+    singular (:func:`_free_response`)."""
+    n = x.shape[0]
+    dx = np.zeros((2, n, 2))
     for j in range(2):
         for p in range(inp.shape[0]):
             dx[j, inp[p], 0] = rates[j, p, 0]
             dx[j, inp[p], 1] = rates[j, p, 1]
     if free.shape[0]:
-        din = np.empty((2, 2 * inp.shape[0]))
+        din = np.empty((2, 2 * inp.shape[0]))  # dx[:, inp] as (2, input dofs)
         for j in range(2):
             for p in range(inp.shape[0]):
                 din[j, 2 * p] = rates[j, p, 0]
                 din[j, 2 * p + 1] = rates[j, p, 1]
         sol = np.empty((2, fdof.shape[0]))
-        if not _free_response(xe, a, b, rest, k1, k3, fdof, idof, din, sol):
-            return _SINGULAR, xe, dx, np.empty((0, 2))
+        if not _free_response(x, a, b, rest, k1, k3, fdof, idof, din, sol):
+            return False, dx, np.empty((0, 2))
         for j in range(2):
             for p in range(free.shape[0]):
                 dx[j, free[p], 0] = sol[j, 2 * p]
                 dx[j, free[p], 1] = sol[j, 2 * p + 1]
-    return 0, xe, dx, _length_rates(xe, a, b, dx)
+    return True, dx, _length_rates(x, a, b, dx)
 
 
 # ---- compiled statics: the Newton loop of Statics.equilibrium (flat arrays, no Python objects)
