@@ -92,6 +92,35 @@ def test_statics_equilibrium_and_jacobian_are_the_closed_form(k3):
         x = xe
 
 
+def test_a_compressed_chain_takes_the_least_squares_response():
+    # both springs of the chain pushed together along their line: the free mass's transverse
+    # stiffness is negative, K_ff is not positive definite, and the Jacobian takes the
+    # least-squares response; it is the exact linear response −K_ff⁻¹·K_fi·ẋ_in (a 2 × 2
+    # system of full rank), for any rates of the inputs
+    net, _ = chain()
+    st = Statics(net)
+    q = np.array([1.9, -0.6])
+    x = np.array(net.positions, dtype=np.float64)
+    x[st.inp] = st.input_positions(q)
+    anchor, free = x[len(x) - 2], len(x) - 1
+    u = (x[3] - anchor) / np.hypot(*(x[3] - anchor))
+    ra, rb = net.rest_length
+    d = 0.8 * (ra + rb)  # the input pulled in along the line: both springs compressed
+    x[3] = anchor + d * u  # (input 3 stands where the chain's line meets it, off the arm)
+    x[free] = anchor + 0.5 * (d + ra - rb) * u  # where the two pushes balance
+    k = st.stiffness(x)
+    kff = k[np.ix_(st.fdof, st.fdof)]
+    assert np.linalg.eigvalsh(kff)[0] < 0
+    rates = np.random.default_rng(3).normal(size=(2, len(st.inp), 2))
+    jac, dx = st.jacobian(x, q, positions=True, rates=rates)
+    din = rates.reshape(2, -1)
+    want = -np.linalg.solve(kff, k[np.ix_(st.fdof, st.idof)] @ din.T).T
+    scale = np.abs(np.linalg.inv(kff)).max() * np.abs(k).max() * np.abs(din).max()
+    assert_close_conditioned(dx[:, free], want.reshape(2, 2), scale, 64)
+    np.testing.assert_array_equal(dx[:, st.inp], rates)
+    assert jac.shape == (net.n_springs, 2) and np.all(np.isfinite(jac))
+
+
 def _assert_same_rounding(batched, single, rates) -> None:
     """Points or velocities of the paper's arm computed twice (batched, one at a time): within
     the rounding of a few products of cos/sin with lengths up to the arm's reach (20 + offsets),
