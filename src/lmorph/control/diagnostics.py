@@ -174,6 +174,11 @@ class Statics:
         )
         return k
 
+    def force_limit(self, load: FloatArray, tol: float = EQUILIBRIUM_TOL) -> float:
+        """The largest net force on a free mass of an equilibrium under ``load`` (n, 2):
+        ``tol``·(1 + the largest load) (0 without free masses)."""
+        return tol * (1.0 + float(np.max(np.abs(load)))) if self.free.size else 0.0
+
     def equilibrium(
         self,
         angles: FloatArray,
@@ -194,7 +199,7 @@ class Statics:
             self.input_positions(np.asarray(angles, dtype=np.float64)) if inputs is None else inputs
         )
         load = self.gravity if extra is None else self.gravity + extra
-        limit = tol * (1.0 + float(np.max(np.abs(load)))) if self.free.size else 0.0
+        limit = self.force_limit(load, tol)
         code = _settle(
             x,
             np.ascontiguousarray(at, dtype=np.float64),
@@ -304,9 +309,9 @@ def _diagnose(
     # the inputs' positions and rates at every pose at once (each pose's as alone, bit for bit)
     at_pose = statics.input_positions(angles[idx])
     rates_at_pose = statics.input_rates(angles[idx])
-    limit = EQUILIBRIUM_TOL * (1.0 + float(np.max(np.abs(statics.gravity))))
+    limit = statics.force_limit(statics.gravity)
     load = np.ascontiguousarray(statics.gravity)
-    none = np.zeros((2, network.n_masses, 2))
+    no_tangent = np.zeros((2, network.n_masses, 2))  # before the first pose's (unused)
     for p, k in enumerate(idx):
         q = angles[k]
         # one compiled step: the tangent predictor x(q) ≈ x(q_prev) + ∂x/∂θ·(q − q_prev), the
@@ -314,9 +319,9 @@ def _diagnose(
         # Statics.equilibrium and Statics.jacobian make them (the same numbers)
         state, xe, dx, J = _pose_step(
             x,
-            none if dxdq is None else dxdq,
+            no_tangent if dxdq is None else dxdq,
             dxdq is not None,
-            q - (q if q_prev is None else q_prev),
+            np.zeros(2) if q_prev is None else q - q_prev,
             at_pose[p],
             rates_at_pose[p],
             statics.a,
