@@ -2,12 +2,14 @@
 
 from __future__ import annotations
 
+from fractions import Fraction
+
 import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
 from lmorph.control import TrajectorySection, make_trajectory
-from lmorph.control.nearest import PolylineIndex
+from lmorph.control.nearest import CHUNK, PolylineIndex, _convexity, _label_runs
 from tests.helpers import assert_close_conditioned
 
 
@@ -120,3 +122,121 @@ def test_the_distance_is_the_smaller_of_both_segments_bit_for_bit() -> None:
         got = index.distance(q)
         # exact: the same NumPy arithmetic on the same numbers (one code path, written out)
         np.testing.assert_array_equal(got, _segment_distance(poly, q, index.nearest(q)))
+
+
+def _second_differences(poly: np.ndarray, k: np.ndarray, p: np.ndarray) -> list[Fraction]:
+    """Δ²f(k) = f(k+1) − 2f(k) + f(k−1) of f(k) = |v_k − p|², exactly (fractions of the
+    floats), for each vertex k."""
+    m = len(poly)
+    px, py = Fraction(float(p[0])), Fraction(float(p[1]))
+
+    def f(j: int) -> Fraction:
+        x, y = Fraction(float(poly[j % m, 0])), Fraction(float(poly[j % m, 1]))
+        return (x - px) ** 2 + (y - py) ** 2
+
+    return [f(j + 1) - 2 * f(j) + f(j - 1) for j in k]
+
+
+def test_the_convexity_bound_is_below_every_second_difference() -> None:
+    # the chunks' bound against the exact second differences, for points near and far, on a
+    # smooth path (where it is positive near the path) and a jagged one (where it is not)
+    rng = np.random.default_rng(5)
+    smooth = make_trajectory(TrajectorySection(kind="ellipse")).dense(512)
+    jagged = smooth + 0.01 * rng.normal(size=smooth.shape)
+    for poly in (smooth, jagged):
+        conv = _convexity(poly, CHUNK)
+        positive = 0
+        for c in range(0, len(conv), 3):
+            k = np.arange(c * CHUNK, min((c + 1) * CHUNK, len(poly)))
+            near_and_far = [poly[k[0]] + rng.normal(scale=s, size=(4, 2)) for s in (0.1, 3, 30)]
+            for p in np.vstack(near_and_far):
+                z = p - conv[c, :2]
+                bound = conv[c, 5] - 2 * z @ conv[c, 2:4] - 2 * conv[c, 4] * np.abs(z).sum()
+                exact = min(_second_differences(poly, k, p))
+                assert Fraction(bound) <= exact * (1 + Fraction(1, 10**12)) + Fraction(1, 10**20)
+                positive += bound > 0
+        assert positive > 0 if poly is smooth else positive == 0
+
+
+def test_runs_are_the_listed_chunks_convex_over_the_whole_disc() -> None:
+    poly = make_trajectory(TrajectorySection(radius=5.0)).dense(8192)  # centre (0, 15)
+    index = PolylineIndex(poly)
+    nc = len(index.chunks)
+    listed = np.arange(nc)
+    run = np.full(nc, -1)
+    # from far outside, every chunk facing the point is convex (one run), the far side not
+    _label_runs(index.conv, listed, nc, run, 0.0, 15.0 + 40.0, 0.05, 1e-8)
+    assert 0 < np.sum(run >= 0) < nc
+    facing = np.flatnonzero(run >= 0)
+    assert len(set(run[facing])) == 1
+    assert np.all(poly[facing * CHUNK, 1] > 15.0)
+    # at the centre every squared distance is the same: no chunk is convex by a margin
+    run[:] = -1
+    _label_runs(index.conv, listed, nc, run, 0.0, 15.0, 0.05, 1e-8)
+    assert np.all(run == -1)
+
+
+def test_a_run_is_convex_over_the_whole_disc() -> None:
+    # inside a circle, f is convex along the vertices on the point's side of the centre; over
+    # a disc of radius 0.5 about a point 1 to 1.5 from the centre, only along those on the side
+    # of every point of it: a labelled vertex's second difference, exact, at the disc's point
+    # least favourable to it, is positive (the vertices of each run's end chunks, where the
+    # margin is thinnest, and a sample of the others)
+    m = 8192
+    poly = make_trajectory(TrajectorySection(radius=5.0)).dense(m)
+    index = PolylineIndex(poly)
+    nc = len(index.chunks)
+    run = np.full(nc, -1)
+    centre = np.array([0.0, 15.0])
+    rng = np.random.default_rng(2)
+    for offset in ([1.0, 0.0], [0.0, -1.5], [0.8, 0.8]):
+        P = centre + offset
+        run[:] = -1
+        _label_runs(index.conv, np.arange(nc), nc, run, *P, 0.5, 1e-12)
+        chunks = np.flatnonzero(run >= 0)
+        assert 0 < len(chunks) < nc // 2 and len(set(run[chunks])) == 1
+        inside = run >= 0
+        ends = [c for c in chunks if not (inside[c - 1] and inside[(c + 1) % nc])]
+        assert len(ends) == 2
+        k = np.concatenate([np.arange(c * CHUNK, (c + 1) * CHUNK) for c in ends])
+        k = np.concatenate([k, rng.choice(chunks, 64) * CHUNK + rng.integers(0, CHUNK, 64)])
+        for j in k:
+            worst = P - 0.5 * (poly[j] - centre) / 5.0
+            assert _second_differences(poly, [j], worst)[0] > 0
+
+
+def test_ties_in_a_convex_run_go_to_the_lower_index() -> None:
+    # a circle whose vertices 0 and m − 1, and m/2 − 1 and m/2, mirror each other across the
+    # x-axis: a point on the axis is exactly as far from both (the squares of ±dy are equal);
+    # streams along the axis, from far outside through the circle, and along its tangent
+    m = 4096
+    phi = (np.arange(m // 2) + 0.5) * 2 * np.pi / m
+    upper = 5.0 * np.column_stack([np.cos(phi), np.sin(phi)])
+    poly = np.vstack([upper, upper[::-1] * [1.0, -1.0]])  # vertex m − 1 − j mirrors j
+    x = np.linspace(-40.0, 40.0, 4001)
+    q = np.vstack(
+        [np.column_stack([x, np.zeros_like(x)]), np.column_stack([np.full_like(x, 5.0), x / 8])]
+    )
+    got = PolylineIndex(poly).nearest(q)
+    np.testing.assert_array_equal(got, _brute_force(poly, q))
+    on_axis = got[: len(x)]
+    assert set(on_axis[np.abs(x) > 0.01]) == {0, m // 2 - 1}
+
+
+@pytest.mark.parametrize("noise", [0.0, 1e-4, 0.01])
+def test_the_search_is_exact_where_convexity_holds_and_where_it_fails(noise: float) -> None:
+    # streams that cross the ellipse's centres of curvature (where the squared distance stops
+    # being convex along the path), on smooth and jagged polylines, against trying every vertex
+    rng = np.random.default_rng(int(noise * 1e4) + 3)
+    traj = make_trajectory(TrajectorySection(kind="ellipse"))
+    poly = traj.dense(2048) + noise * rng.normal(size=(2048, 2))
+    t = np.linspace(0.0, 1.0, 4000)[:, None]
+    c = traj.centroid
+    q = np.vstack(
+        [
+            c + (1 - t) * (traj.at_time(np.array([0.0]))[0] - c) * 1.5,  # outside to centre
+            c + t * [6.0, 0.0] + [0.0, 0.3],  # along the major axis, past the evolute
+            traj.at_time(np.arange(4000) * 5e-3) * (0.6 + 0.8 * t),  # spiralling out
+        ]
+    )
+    np.testing.assert_array_equal(PolylineIndex(poly).nearest(q), _brute_force(poly, q))

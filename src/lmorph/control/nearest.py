@@ -19,7 +19,21 @@ little along it, only the capsules at the nearest place come within reach. Per p
    with ``b − |p − P| > d`` (no vertex of it or of any later chunk is within ``d`` of p);
 3. otherwise first make a new list at P = p: every chunk of a group whose capsule comes
    within ``d + skin`` of p, whose own capsule does too (``d`` the walk's bound, at least the
-   distance), then examine it as in 2.
+   distance), then examine it as in 2; and mark the listed chunks on which the squared
+   distance is *convex* for every point within ``skin / 2`` of P (below), in runs of
+   consecutive chunks. In 2, the run that holds the walk's vertex is not examined: the walk
+   already found its nearest vertex.
+
+Why a convex run needs no search: along the vertices v_k the squared distance f(k) = |v_k −
+p|² has the second difference Δ²f(k) = |e_k|² + |e_{k−1}|² + 2(v_k − p)·w_k (e_k = v_{k+1} −
+v_k, w_k = e_k − e_{k−1}), linear in p; per chunk, a lower bound of it over a disc of points
+takes six numbers (:func:`_convexity`). On a smooth path it is positive for every point nearer
+than the radius of curvature and for every point on the outer side, far ones included. Where
+Δ²f >= μ on a run of consecutive vertices, a local minimum there (the walk's vertex, no
+farther than either neighbour) is the run's minimum: a vertex two or more steps away is
+farther by at least μ less the rounding of three squared distances, and μ is 1e-10 of the
+coordinates' size squared, thousands of times that rounding. A neighbour exactly as far and
+of a lower index takes the walk's place (the lowest index wins ties, as below).
 
 Why the list suffices: with ``d0`` the distance at P and ``δ = |p − P| <= skin / 2``, a
 vertex v at most as far from p as p's nearest vertex has ``|P − v| <= d0 + 2δ <= d0 + skin``
@@ -47,6 +61,9 @@ GROUP = 8
 #: change the work only, not the answer: on the standard suite's exploitation runs (67,000
 #: points, 8,192 vertices) 8 and 0.01 took 8 % less time than 4 and 0.02.
 SKIN = 0.01
+#: The convexity margin μ of a run, as a share of the squared size of the coordinates (the
+#: rounding of a squared distance is below 1e-14 of it).
+MU = 1e-10
 
 
 @njit(cache=True, error_model="numpy")
@@ -81,6 +98,97 @@ def _capsules(poly: np.ndarray, size: int, tol: float) -> np.ndarray:
         out[c, 4] = inv
         out[c, 5] = r + tol
     return out
+
+
+@njit(cache=True, error_model="numpy")
+def _convexity(poly: np.ndarray, size: int) -> np.ndarray:
+    """Per chunk of ``size`` consecutive vertices, the numbers (count, 6) of a lower bound of
+    the second difference Δ²f(k) of f(k) = |v_k − p|² over its vertices k (module docstring):
+    its first vertex a (x, y), the mean w̄ (x, y) of its w_k = e_k − e_{k−1}, the largest
+    distance ρ of a w_k from w̄, and Γ = min_k |e_k|² + |e_{k−1}|² + 2(v_k − a)·w_k. Then
+    Δ²f(k) >= Γ − 2(p − a)·w̄ − 2ρ·|p − a|₁ for every p (|x|₂ <= |x|₁, Cauchy–Schwarz)."""
+    m = poly.shape[0]
+    count = (m + size - 1) // size
+    out = np.empty((count, 6))
+    for c in range(count):
+        a = c * size
+        b = min(a + size, m)
+        sx = 0.0
+        sy = 0.0
+        for k in range(a, b):
+            kp = k + 1 if k + 1 < m else 0
+            km = k - 1 if k > 0 else m - 1
+            sx += (poly[kp, 0] - poly[k, 0]) - (poly[k, 0] - poly[km, 0])
+            sy += (poly[kp, 1] - poly[k, 1]) - (poly[k, 1] - poly[km, 1])
+        wx = sx / (b - a)
+        wy = sy / (b - a)
+        rho = 0.0
+        gamma = np.inf
+        for k in range(a, b):
+            kp = k + 1 if k + 1 < m else 0
+            km = k - 1 if k > 0 else m - 1
+            e1x = poly[kp, 0] - poly[k, 0]
+            e1y = poly[kp, 1] - poly[k, 1]
+            e0x = poly[k, 0] - poly[km, 0]
+            e0y = poly[k, 1] - poly[km, 1]
+            ux = e1x - e0x
+            uy = e1y - e0y
+            rho = max(rho, math.sqrt((ux - wx) * (ux - wx) + (uy - wy) * (uy - wy)))
+            g = e1x * e1x + e1y * e1y + e0x * e0x + e0y * e0y
+            g += 2.0 * ((poly[k, 0] - poly[a, 0]) * ux + (poly[k, 1] - poly[a, 1]) * uy)
+            gamma = min(gamma, g)
+        out[c, 0] = poly[a, 0]
+        out[c, 1] = poly[a, 1]
+        out[c, 2] = wx
+        out[c, 3] = wy
+        out[c, 4] = rho
+        out[c, 5] = gamma
+    return out
+
+
+@njit(cache=True, error_model="numpy")
+def _label_runs(
+    conv: np.ndarray,
+    listed: np.ndarray,
+    nl: int,
+    run: np.ndarray,
+    px: float,
+    py: float,
+    half: float,
+    mu: float,
+) -> None:
+    """Label the listed chunks (their first ``nl`` in ``listed``) on which Δ²f >= ``mu`` for
+    every p within ``half`` of (px, py) (:func:`_convexity`, the bound's least over the disc)
+    in ``run`` (per chunk): each the first chunk of its run of consecutive such chunks, -1
+    for the others (and for all, were every chunk of the polyline such a one, which a closed
+    path cannot have: its Δ²f sum to 0)."""
+    nc = conv.shape[0]
+    for i in range(nl):
+        c = listed[i]
+        zx = px - conv[c, 0]
+        zy = py - conv[c, 1]
+        slack = conv[c, 5] - 2.0 * (zx * conv[c, 2] + zy * conv[c, 3])
+        slack -= 2.0 * half * math.sqrt(conv[c, 2] * conv[c, 2] + conv[c, 3] * conv[c, 3])
+        slack -= 2.0 * conv[c, 4] * (abs(zx) + abs(zy) + 1.5 * half)  # |t|₁ <= √2·|t|₂
+        run[c] = c if slack >= mu else -2  # -2: listed, not convex
+    for i in range(nl):
+        c = listed[i]
+        if run[c] == -2:
+            continue
+        k = c  # walk back to the run's first chunk
+        for _ in range(nc):
+            k1 = k - 1 if k > 0 else nc - 1
+            if run[k1] < 0:
+                break
+            if k1 == c:  # the whole polyline: no run (see above)
+                for j in range(nl):
+                    run[listed[j]] = -1
+                return
+            k = k1
+        run[c] = k
+    for i in range(nl):
+        if run[listed[i]] == -2:
+            run[listed[i]] = -1
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -162,20 +270,24 @@ def _nearest(
     subs: np.ndarray,
     chunks: np.ndarray,
     groups: np.ndarray,
+    conv: np.ndarray,
     points: np.ndarray,
     skin: float,
     tol: float,
+    size: float,
     dist: np.ndarray,
 ) -> np.ndarray:
     """Index (n,) of the nearest vertex to each point (n, 2) (module docstring); ``subs`` and
-    ``chunks`` and ``groups`` capsules; with ``dist`` of length n,
-    also each point's :func:`_segment_distance` at that vertex into ``dist``."""
+    ``chunks`` and ``groups`` capsules, ``conv`` the chunks' :func:`_convexity`, ``size`` 1
+    plus the largest vertex coordinate's magnitude; with ``dist`` of length n, also each
+    point's :func:`_segment_distance` at that vertex into ``dist``."""
     m = poly.shape[0]
     nc = chunks.shape[0]
     n = points.shape[0]
     out = np.empty(n, dtype=np.int64)
     listed = np.empty(nc, dtype=np.int64)
     lower = np.empty(nc)  # each listed chunk's capsule's distance from P (0 within it)
+    run = np.full(nc, -1, dtype=np.int64)  # per chunk, its convex run's label (-1: none)
     nl = 0
     x0 = np.inf  # where the list was made: none yet
     y0 = np.inf
@@ -210,6 +322,8 @@ def _nearest(
             # a new list at P = p: every chunk whose capsule comes within the walk's bound +
             # skin of p (the walk's bound is at least the answer's distance, so the list holds
             # every chunk within the answer's + skin), in ascending lower bound at P
+            for i in range(nl):
+                run[listed[i]] = -1
             x0 = px
             y0 = py
             dx = 0.0
@@ -231,6 +345,17 @@ def _nearest(
                         lower[i] = lb
                         listed[i] = c
                         nl += 1
+            mu = MU * (size + abs(px) + abs(py) + 1.5 * half) ** 2  # the largest within half
+            _label_runs(conv, listed, nl, run, px, py, half, mu)
+        # the walk's vertex in a convex run: the run's nearest vertex (a neighbour as near and
+        # of a lower index wins); none of the run's chunks is examined
+        own = run[best // CHUNK]
+        if own >= 0:
+            for k in (best - 1 if best > 0 else m - 1, best + 1 if best + 1 < m else 0):
+                ex = poly[k, 0] - px
+                ey = poly[k, 1] - py
+                if ex * ex + ey * ey == bd and k < best:
+                    best = k
         rb = math.sqrt(bd)
         # the listed chunks in ascending lower bound at P: none after the first whose bound,
         # less the distance moved, exceeds the bound here can come within it
@@ -239,6 +364,8 @@ def _nearest(
             if lower[i] - lim > rb:
                 break
             c = listed[i]
+            if own >= 0 and run[c] == own:
+                continue
             if not _outside(chunks, c, px, py, rb):
                 b0 = bd
                 bd, best = _scan_chunk(poly, subs, c, px, py, bd, best)
@@ -267,6 +394,8 @@ class PolylineIndex:
         self.subs = _capsules(self.poly, SUB, self.tol)
         self.chunks = _capsules(self.poly, CHUNK, self.tol)
         self.groups = _capsules(self.poly, CHUNK * GROUP, self.tol)
+        self.conv = _convexity(self.poly, CHUNK)
+        self.size = 1.0 + float(np.abs(self.poly).max())
         self.skin = max(SKIN * float(np.hypot(*span)), 4.0 * self.tol)
 
     def _run(self, points: NDArray[np.float64], dist: NDArray[np.float64]) -> NDArray[np.int64]:
@@ -276,9 +405,11 @@ class PolylineIndex:
             self.subs,
             self.chunks,
             self.groups,
+            self.conv,
             points,
             self.skin,
             self.tol,
+            self.size,
             dist,
         )
 
