@@ -208,19 +208,27 @@ def test_a_run_is_convex_over_the_whole_disc() -> None:
 def test_ties_in_a_convex_run_go_to_the_lower_index() -> None:
     # a circle whose vertices 0 and m − 1, and m/2 − 1 and m/2, mirror each other across the
     # x-axis: a point on the axis is exactly as far from both (the squares of ±dy are equal);
-    # streams along the axis, from far outside through the circle, and along its tangent
+    # streams along the axis, from far outside through the circle, along its tangent, and
+    # onto the axis from below (the walk then comes to the higher index first)
     m = 4096
     phi = (np.arange(m // 2) + 0.5) * 2 * np.pi / m
     upper = 5.0 * np.column_stack([np.cos(phi), np.sin(phi)])
     poly = np.vstack([upper, upper[::-1] * [1.0, -1.0]])  # vertex m − 1 − j mirrors j
     x = np.linspace(-40.0, 40.0, 4001)
+    up = np.linspace(-2.0, 0.0, 2001)  # ends on the axis, coming from the higher indices
     q = np.vstack(
-        [np.column_stack([x, np.zeros_like(x)]), np.column_stack([np.full_like(x, 5.0), x / 8])]
+        [
+            np.column_stack([x, np.zeros_like(x)]),
+            np.column_stack([np.full_like(x, 5.0), x / 8]),
+            np.column_stack([np.full_like(up, -5.5), up]),
+            np.column_stack([np.full_like(up, -4.5), up]),
+        ]
     )
     got = PolylineIndex(poly).nearest(q)
     np.testing.assert_array_equal(got, _brute_force(poly, q))
     on_axis = got[: len(x)]
     assert set(on_axis[np.abs(x) > 0.01]) == {0, m // 2 - 1}
+    assert got[2 * len(x) + len(up) - 1] == got[-1] == m // 2 - 1
 
 
 @pytest.mark.parametrize("noise", [0.0, 1e-4, 0.01])

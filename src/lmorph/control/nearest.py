@@ -299,23 +299,35 @@ def _nearest(
         dx = poly[best, 0] - px
         dy = poly[best, 1] - py
         bd = dx * dx + dy * dy
-        for fwd in (True, False):  # walk forwards, then backwards (modulo m)
-            k = best
-            for _ in range(m):
-                k2 = k + 1 if fwd else k - 1
-                if k2 == m:
-                    k2 = 0
-                elif k2 < 0:
-                    k2 = m - 1
-                dx = poly[k2, 0] - px
-                dy = poly[k2, 1] - py
-                d2 = dx * dx + dy * dy
-                if d2 < bd:
-                    bd = d2
-                    best = k2
-                    k = k2
-                else:
-                    break
+        # walk forwards, then backwards (modulo m); whether the neighbour that stopped a walk
+        # is exactly as near (a tie, for a convex run below)
+        tie_next = False
+        k = best
+        for _ in range(m):
+            k2 = k + 1 if k + 1 < m else 0
+            dx = poly[k2, 0] - px
+            dy = poly[k2, 1] - py
+            d2 = dx * dx + dy * dy
+            if d2 < bd:
+                bd = d2
+                k = k2
+            else:
+                tie_next = d2 == bd
+                break
+        tie_prev = False
+        for _ in range(m):
+            k2 = k - 1 if k > 0 else m - 1
+            dx = poly[k2, 0] - px
+            dy = poly[k2, 1] - py
+            d2 = dx * dx + dy * dy
+            if d2 < bd:
+                bd = d2
+                k = k2
+                tie_next = False  # the next vertex is the one it left, farther
+            else:
+                tie_prev = d2 == bd
+                break
+        best = k
         dx = px - x0
         dy = py - y0
         if dx * dx + dy * dy > half * half:
@@ -351,11 +363,10 @@ def _nearest(
         # of a lower index wins); none of the run's chunks is examined
         own = run[best // CHUNK]
         if own >= 0:
-            for k in (best - 1 if best > 0 else m - 1, best + 1 if best + 1 < m else 0):
-                ex = poly[k, 0] - px
-                ey = poly[k, 1] - py
-                if ex * ex + ey * ey == bd and k < best:
-                    best = k
+            if tie_next and best == m - 1:  # the next vertex is vertex 0
+                best = 0
+            elif tie_prev and best > 0:
+                best -= 1
         rb = math.sqrt(bd)
         # the listed chunks in ascending lower bound at P: none after the first whose bound,
         # less the distance moved, exceeds the bound here can come within it
