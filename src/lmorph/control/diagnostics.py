@@ -303,7 +303,7 @@ def _diagnose(
         angles = np.asarray(gt.angles)[start:]
     idx = (phase0 + np.round(np.arange(poses) * spc / poses).astype(np.int64)) % angles.shape[0]
     x = np.asarray(final.positions, dtype=np.float64)
-    sens, divs = [], []
+    jacobians = []  # each pose's ∂lengths/∂θ (springs, 2)
     eq: dict[int, tuple[FloatArray, FloatArray]] = {}  # pose index -> (equilibrium, ∂x/∂θ)
     q_prev, dxdq = None, None
     # the inputs' positions and rates at every pose at once (each pose's as alone, bit for bit)
@@ -344,14 +344,16 @@ def _diagnose(
             J, dx = statics.jacobian(xe, q, positions=True, rates=rates_at_pose[p])
         x, q_prev, dxdq = xe, q, dx
         eq[int(k)] = (xe, dxdq)
-        sens.append(np.linalg.norm(J, axis=0))
-        divs.append(float(np.trace(W @ J)))
+        jacobians.append(J)
     sensitivity = None
     divergence = None
-    if sens:
-        m = np.mean(sens, axis=0)
+    if jacobians:
+        # all poses at once, each as alone (the same sums in the same order, one BLAS
+        # product per pose)
+        stack = np.stack(jacobians)
+        m = np.mean(np.linalg.norm(stack, axis=1), axis=0)
         sensitivity = (float(m[0]), float(m[1]))
-        divergence = float(np.mean(divs))
+        divergence = float(np.mean(np.trace(W @ stack, axis1=1, axis2=2)))
 
     blow = control.perturbation[0] if control.perturbation else None
     force = np.asarray(blow.force if blow is not None else DEFAULT_BLOW["force"], dtype=float)
@@ -386,7 +388,7 @@ def _diagnose(
         readout_norm=norm if math.isfinite(norm) else None,
         blow_gain=gain if gain is None or math.isfinite(gain) else None,
         field_divergence=divergence,
-        poses_used=len(sens),
+        poses_used=len(jacobians),
     )
 
 
