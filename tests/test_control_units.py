@@ -21,7 +21,7 @@ from lmorph.control import (
     make_trajectory,
     nrmse,
 )
-from lmorph.control.fade import FADES
+from lmorph.control.fade import FADES, fade_series
 from lmorph.errors import ConfigError, SimulationError, TrajectoryError
 from lmorph.io.validation import parse_section
 from tests.helpers import assert_sums_close
@@ -210,6 +210,20 @@ def test_fade_properties(t1, kind, ts):
     assert np.all(lam[t < 0] == 1.0)
     assert np.all(lam[t >= t1] == 0.0)
     assert fade(0.0, t1, kind) == (0.0 if kind == "step" else 1.0)
+
+
+@settings(max_examples=200, deadline=None)
+@given(
+    t1=st.floats(0.01, 100.0),
+    kind=st.sampled_from(FADES),
+    ts=st.lists(st.floats(-50, 200), min_size=0, max_size=50),
+    step=st.sampled_from([1e-3, 0.1, 1.0]),
+)
+def test_a_fade_of_increasing_times_is_the_fade_bit_for_bit(t1, kind, ts, step):
+    # a run's clock (uniform steps through 0 and t1, landing on both) and sorted samples
+    clock = np.arange(round(-2 * t1 / step), round(3 * t1 / step)) * step
+    for t in (np.sort(np.asarray(ts, dtype=float)), clock, np.array([0.0, t1])):
+        np.testing.assert_array_equal(fade_series(t, t1, kind), fade(t, t1, kind))
 
 
 def test_fade_shapes():

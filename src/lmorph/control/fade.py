@@ -40,3 +40,23 @@ def fade(t: ArrayLike, t1: float, kind: FadeKind = "linear") -> NDArray[np.float
     else:
         raise ValueError(f"unknown fade kind {kind!r}; expected one of {FADES}")
     return np.clip(1.0 - up, 0.0, 1.0)
+
+
+def fade_series(
+    t: NDArray[np.float64], t1: float, kind: FadeKind = "linear"
+) -> NDArray[np.float64]:
+    """:func:`fade` of increasing times ``t`` (s, 1-D), the same numbers: computed only where
+    0 < t < t1 (outside, every kind's λ is exactly 1 before and 0 after; ``step`` is 1 before
+    t = 0 and 0 from it, as :func:`fade` gives it)."""
+    tt = np.asarray(t, dtype=np.float64)
+    if kind == "step" or tt.ndim != 1:
+        return fade(tt, t1, kind)
+    if not t1 > 0:
+        raise ValueError(f"fade time t1 must be > 0, got {t1}")
+    i0 = int(np.searchsorted(tt, 0.0, side="right"))  # the first t > 0
+    i1 = int(np.searchsorted(tt, t1, side="left"))  # the first t >= t1
+    out = np.empty(tt.shape)
+    out[:i0] = 1.0
+    out[i0:i1] = fade(tt[i0:i1], t1, kind)
+    out[max(i1, i0) :] = 0.0
+    return out

@@ -27,7 +27,7 @@ from pydantic import BaseModel, ConfigDict, Field
 
 from lmorph import seeds
 from lmorph.arm import ArmGeometry
-from lmorph.control.fade import FadeKind, fade
+from lmorph.control.fade import FadeKind, fade_series
 from lmorph.control.guidance import Guidance, guidance_memo
 from lmorph.control.metrics import Blow, Jsonable, MetricOptions, Tracking, control_metrics
 from lmorph.control.readout import Fit, LearningSection, fit_readout
@@ -594,7 +594,7 @@ def run_control(
     i_fade = ge.approach_steps + n_guided
     t_offset = float(ge.time[i_fade])
     t1 = exploitation.fade_cycles * T
-    lam = fade(ge.time[:-1] - t_offset, t1, exploitation.fade)
+    lam = fade_series(ge.time[:-1] - t_offset, t1, exploitation.fade)
     lam.setflags(write=False)
     forces = [
         ForceWindow(
