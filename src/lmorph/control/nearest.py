@@ -54,13 +54,15 @@ from numba import njit
 from numpy.typing import NDArray
 
 #: Vertices per chunk and per sub-chunk, chunks per group (each with a capsule).
-CHUNK = 32
-SUB = 8
+CHUNK = 128
+SUB = 16
 GROUP = 8
-#: The neighbour list's skin, as a share of the polyline's bounding-box diagonal. SUB and SKIN
-#: change the work only, not the answer: on the standard suite's exploitation runs (67,000
-#: points, 8,192 vertices) 8 and 0.01 took 8 % less time than 4 and 0.02.
-SKIN = 0.01
+#: The neighbour list's skin, as a share of the polyline's bounding-box diagonal. These four
+#: change the work only, not the answer. With convex runs skipped, a point costs little and a
+#: new list much: on 96 exploitation runs of the standard suite (31,000–132,000 points, 8,192
+#: vertices), chunks of 128, sub-chunks of 16 and a skin of 0.03 took 0.59 of the time of 32,
+#: 8 and 0.01 (chunks of 64 or 256, skins of 0.02 or 0.04: 0.60–0.69).
+SKIN = 0.03
 #: The convexity margin μ of a run, as a share of the squared size of the coordinates (the
 #: rounding of a squared distance is below 1e-14 of it).
 MU = 1e-10
