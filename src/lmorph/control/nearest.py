@@ -245,6 +245,32 @@ def _foot(poly: np.ndarray, seg: np.ndarray, px: float, py: float, a: int) -> tu
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _walk(
+    poly: np.ndarray, px: float, py: float, k: int, bd: float, forward: bool
+) -> tuple[int, float, bool, bool]:
+    """From vertex k at squared distance bd, step to the next (``forward``) or the previous
+    vertex (modulo m) while the squared distance falls: (the vertex reached, its squared
+    distance, whether it moved, whether the vertex that stopped it is exactly as near)."""
+    m = poly.shape[0]
+    moved = False
+    for _ in range(m):
+        if forward:
+            k2 = k + 1 if k + 1 < m else 0
+        else:
+            k2 = k - 1 if k > 0 else m - 1
+        dx = poly[k2, 0] - px
+        dy = poly[k2, 1] - py
+        d2 = dx * dx + dy * dy
+        if d2 < bd:
+            bd = d2
+            k = k2
+            moved = True
+        else:
+            return k, bd, moved, d2 == bd
+    return k, bd, moved, False
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _scan_chunk(
     poly: np.ndarray, subs: np.ndarray, c: int, px: float, py: float, bd: float, best: int
 ) -> tuple[float, int]:
@@ -302,34 +328,12 @@ def _nearest(
         dx = poly[best, 0] - px
         dy = poly[best, 1] - py
         bd = dx * dx + dy * dy
-        # walk forwards, then backwards (modulo m); whether the neighbour that stopped a walk
-        # is exactly as near (a tie, for a convex run below)
-        tie_next = False
-        k = best
-        for _ in range(m):
-            k2 = k + 1 if k + 1 < m else 0
-            dx = poly[k2, 0] - px
-            dy = poly[k2, 1] - py
-            d2 = dx * dx + dy * dy
-            if d2 < bd:
-                bd = d2
-                k = k2
-            else:
-                tie_next = d2 == bd
-                break
-        tie_prev = False
-        for _ in range(m):
-            k2 = k - 1 if k > 0 else m - 1
-            dx = poly[k2, 0] - px
-            dy = poly[k2, 1] - py
-            d2 = dx * dx + dy * dy
-            if d2 < bd:
-                bd = d2
-                k = k2
-                tie_next = False  # the next vertex is the one it left, farther
-            else:
-                tie_prev = d2 == bd
-                break
+        # walk forwards, then backwards; whether the neighbour that stopped a walk is exactly
+        # as near (a tie, for a convex run below)
+        k, bd, _, tie_next = _walk(poly, px, py, best, bd, True)
+        k, bd, moved, tie_prev = _walk(poly, px, py, k, bd, False)
+        if moved:
+            tie_next = False  # the next vertex is the one it left, farther
         best = k
         dx = px - x0
         dy = py - y0
