@@ -153,12 +153,13 @@ def test_the_convexity_bound_is_below_every_second_difference() -> None:
                 z = p - conv[c, :2]
                 bound = conv[c, 5] - 2 * z @ conv[c, 2:4] - 2 * conv[c, 4] * np.abs(z).sum()
                 exact = min(_second_differences(poly, k, p))
-                assert Fraction(bound) <= exact * (1 + Fraction(1, 10**12)) + Fraction(1, 10**20)
+                slack = abs(exact) * Fraction(1, 10**12) + Fraction(1, 10**20)  # its rounding
+                assert Fraction(bound) <= exact + slack
                 positive += bound > 0
         assert positive > 0 if poly is smooth else positive == 0
 
 
-def test_runs_are_the_listed_chunks_convex_over_the_whole_disc() -> None:
+def test_a_far_point_sees_one_run_and_the_centre_none() -> None:
     poly = make_trajectory(TrajectorySection(radius=5.0)).dense(8192)  # centre (0, 15)
     index = PolylineIndex(poly)
     nc = len(index.chunks)
